@@ -1,0 +1,52 @@
+"""lmpc_cvx: Lyapunov-based model predictive control of the Falcon AUV as convex QPs.
+
+Shen, Shi and Buckham, "Trajectory Tracking Control of an Autonomous Underwater
+Vehicle Using Lyapunov-Based Model Predictive Control", IEEE TIE 65(7), 2018.
+Equation numbers in the docstrings refer to that paper.
+"""
+
+from .backstepping import Backstepping
+from .controller import Controller, StepRecord
+from .errors import (
+    AssumptionViolationError,
+    InvalidArgumentError,
+    LmpcError,
+    SimulationError,
+    UnknownNameError,
+)
+from .factory import controller_names, make_controller, run_scenario
+from .model import FalconModel, FalconParameters, rotation, wrap_angle
+from .reference import AugmentedReference, Trajectory, augmented_reference
+from .scenarios import PAPER_TABLES, Scenario, scenario, scenario_names
+from .simulation import InertialForce, SimulationResult, simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "PAPER_TABLES",
+    "AssumptionViolationError",
+    "AugmentedReference",
+    "Backstepping",
+    "Controller",
+    "FalconModel",
+    "FalconParameters",
+    "InertialForce",
+    "InvalidArgumentError",
+    "LmpcError",
+    "Scenario",
+    "SimulationError",
+    "SimulationResult",
+    "StepRecord",
+    "Trajectory",
+    "UnknownNameError",
+    "augmented_reference",
+    "controller_names",
+    "make_controller",
+    "rotation",
+    "run_scenario",
+    "scenario",
+    "scenario_names",
+    "simulate",
+    "wrap_angle",
+    "__version__",
+]

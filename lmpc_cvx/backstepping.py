@@ -1,0 +1,210 @@
+"""The Lyapunov-based backstepping law of Section IV-A (eq. 13-24).
+
+It is both the paper's baseline controller and the auxiliary law ``h(x)`` whose
+Lyapunov function ``V2`` defines the LMPC's contraction constraint (12e).
+All functions accept one state ``(6,)`` with a scalar time, or a batch ``(K, 6)``
+with ``K`` times.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validation import FloatArray, as_weight
+from .controller import Controller, StepRecord
+from .errors import InvalidArgumentError
+from .model import FalconModel, wrap_angle
+from .reference import AugmentedReference, Trajectory, augmented_reference
+
+
+def _rot(psi: FloatArray, w: FloatArray) -> FloatArray:
+    """``R(psi) w`` for a batch of angles and vectors."""
+    c, s = np.cos(psi), np.sin(psi)
+    return np.stack((c * w[..., 0] - s * w[..., 1], s * w[..., 0] + c * w[..., 1], w[..., 2]), axis=-1)
+
+
+def _rot_t(psi: FloatArray, w: FloatArray) -> FloatArray:
+    """``R(psi)^T w`` for a batch of angles and vectors."""
+    c, s = np.cos(psi), np.sin(psi)
+    return np.stack((c * w[..., 0] + s * w[..., 1], -s * w[..., 0] + c * w[..., 1], w[..., 2]), axis=-1)
+
+
+@dataclass(frozen=True)
+class BacksteppingTerms:
+    """The intermediate signals of eq. (13)-(16) at a state and time."""
+
+    eta_tilde: FloatArray  #: eta - eta_d, heading wrapped to (-pi, pi]
+    eta_tilde_dot: FloatArray  #: R(psi) v - eta_d'
+    s: FloatArray  #: eq. (13c): eta_tilde' + eta_tilde
+    nu_r: FloatArray  #: eq. (13b): R^T (eta_d' - eta_tilde)
+    nu_r_dot: FloatArray  #: eq. (37): R^T eta_r'' - r Omega(psi) eta_r'
+
+
+class Backstepping(Controller):
+    """The backstepping law ``tau(x)`` of eq. (23) with ``h(x) = B^+ tau(x)``.
+
+    Parameters
+    ----------
+    model:
+        The controller's (nominal) model.
+    trajectory:
+        The planar reference ``p(t)``.
+    Kp, Kd:
+        Gains of eq. (17) and (23): symmetric positive definite 3x3 matrices, or a
+        vector (diagonal) or scalar. The paper uses ``Kp = Kd = I``.
+    saturate:
+        When used as a controller, apply ``h_sat(x) = clip(h(x), -u_max, u_max)``
+        instead of ``h(x)``. The paper's baseline (Tables I-II) is unsaturated.
+    """
+
+    name = "backstepping"
+
+    def __init__(
+        self,
+        model: FalconModel,
+        trajectory: Trajectory,
+        Kp: ArrayLike = 1.0,
+        Kd: ArrayLike = 1.0,
+        *,
+        saturate: bool = False,
+    ) -> None:
+        if not isinstance(model, FalconModel):
+            raise InvalidArgumentError(f"model must be a FalconModel, got {type(model).__name__}")
+        if not isinstance(trajectory, Trajectory):
+            raise InvalidArgumentError(f"trajectory must be a Trajectory, got {type(trajectory).__name__}")
+        self.model = model
+        self.trajectory = trajectory
+        self.Kp = as_weight("Kp", Kp, 3, definite=True)
+        self.Kd = as_weight("Kd", Kd, 3, definite=True)
+        self.saturate = bool(saturate)
+        self.name = "backstepping-sat" if self.saturate else "backstepping"
+
+    # --- reference --------------------------------------------------------------------------
+    def reference(self, t: ArrayLike) -> AugmentedReference:
+        """The augmented reference (7)-(9) at ``t``."""
+        return augmented_reference(self.model, self.trajectory, t)
+
+    def _ref(self, t: ArrayLike, ref: AugmentedReference | None) -> AugmentedReference:
+        return self.reference(t) if ref is None else ref
+
+    # --- eq. (13)-(16) ----------------------------------------------------------------------
+    def terms(self, x: ArrayLike, t: ArrayLike, ref: AugmentedReference | None = None) -> BacksteppingTerms:
+        """The change of variables of eq. (13); ``ref`` may be passed to reuse a reference."""
+        x = np.asarray(x, dtype=float)
+        ref = self._ref(t, ref)
+        psi, nu, r = x[..., 2], x[..., 3:6], x[..., 5]
+        eta_tilde = x[..., 0:3] - ref.eta
+        eta_tilde[..., 2] = wrap_angle(eta_tilde[..., 2])
+        eta_tilde_dot = _rot(psi, nu) - ref.eta_dot
+        eta_r_dot = ref.eta_dot - eta_tilde
+        eta_r_ddot = ref.eta_ddot - eta_tilde_dot
+        c, s_ = np.cos(psi), np.sin(psi)
+        # R^T eta_r'' - r Omega(psi) eta_r', Omega of eq. (38)
+        omega_term = np.stack(
+            (s_ * eta_r_dot[..., 0] - c * eta_r_dot[..., 1], c * eta_r_dot[..., 0] + s_ * eta_r_dot[..., 1], 0.0 * r),
+            axis=-1,
+        )
+        nu_r_dot = _rot_t(psi, eta_r_ddot) - r[..., None] * omega_term
+        return BacksteppingTerms(
+            eta_tilde=eta_tilde,
+            eta_tilde_dot=eta_tilde_dot,
+            s=eta_tilde_dot + eta_tilde,
+            nu_r=_rot_t(psi, eta_r_dot),
+            nu_r_dot=nu_r_dot,
+        )
+
+    # --- eq. (23) -----------------------------------------------------------------------------
+    def tau(self, x: ArrayLike, t: ArrayLike, ref: AugmentedReference | None = None) -> FloatArray:
+        """Generalized force of eq. (23): ``M v_r' + C v_r + D v_r - R^T Kp eta~ - R^T Kd s``."""
+        x = np.asarray(x, dtype=float)
+        k = self.terms(x, t, ref)
+        m = self.model
+        feedback = k.eta_tilde @ self.Kp.T + k.s @ self.Kd.T
+        return m.M.diagonal() * k.nu_r_dot + m.coriolis_damping_force(x[..., 3:6], k.nu_r) - _rot_t(x[..., 2], feedback)
+
+    def h(self, x: ArrayLike, t: ArrayLike, ref: AugmentedReference | None = None) -> FloatArray:
+        """Thrust allocation by pseudoinverse, ``h(x) = B^+ tau(x)`` (eq. 9, Proposition 2)."""
+        return self.tau(x, t, ref) @ self.model.B_pinv.T
+
+    def h_sat(self, x: ArrayLike, t: ArrayLike, ref: AugmentedReference | None = None) -> FloatArray:
+        """The saturated auxiliary law ``clip(B^+ tau(x), -u_max, u_max)`` (PROTOCOL.md)."""
+        u_max = self.model.u_max
+        return np.clip(self.h(x, t, ref), -u_max, u_max)
+
+    # --- eq. (19), (21), (24) -----------------------------------------------------------------
+    def V2(self, x: ArrayLike, t: ArrayLike, ref: AugmentedReference | None = None) -> FloatArray:
+        """Lyapunov function of eq. (19): ``1/2 s^T R M R^T s + 1/2 eta~^T Kp eta~``."""
+        x = np.asarray(x, dtype=float)
+        k = self.terms(x, t, ref)
+        s_body = _rot_t(x[..., 2], k.s)
+        return 0.5 * np.sum(s_body * s_body * self.model.M.diagonal(), axis=-1) + 0.5 * np.einsum(
+            "...i,ij,...j->...", k.eta_tilde, self.Kp, k.eta_tilde
+        )
+
+    def V2_dot(self, x: ArrayLike, t: ArrayLike, ref: AugmentedReference | None = None) -> FloatArray:
+        """Derivative of ``V2`` under the law itself, eq. (24): ``-s^T (D* + Kd) s - eta~^T Kp eta~``."""
+        x = np.asarray(x, dtype=float)
+        k = self.terms(x, t, ref)
+        s_body = _rot_t(x[..., 2], k.s)
+        d = self.model.linear_damping + self.model.quadratic_damping * np.abs(x[..., 3:6])
+        return -(
+            np.sum(d * s_body * s_body, axis=-1)
+            + np.einsum("...i,ij,...j->...", k.s, self.Kd, k.s)
+            + np.einsum("...i,ij,...j->...", k.eta_tilde, self.Kp, k.eta_tilde)
+        )
+
+    def V2_dot_along(
+        self,
+        x: ArrayLike,
+        t: ArrayLike,
+        thrust: ArrayLike,
+        disturbance: ArrayLike | None = None,
+        ref: AugmentedReference | None = None,
+    ) -> FloatArray:
+        """Derivative of ``V2`` along the model (6) with any thrust, eq. (21) with (22).
+
+        ``-s^T D* s + s^T R (tau - M v_r' - C v_r - D v_r) - eta~^T Kp eta~ + s^T Kp eta~``,
+        with ``tau = B thrust + disturbance``. It is affine in the thrust with slope
+        :meth:`contraction_row`, which is what makes (12e) linear.
+        """
+        x = np.asarray(x, dtype=float)
+        k = self.terms(x, t, ref)
+        m = self.model
+        tau = np.asarray(thrust, dtype=float) @ m.B.T
+        if disturbance is not None:
+            tau = tau + np.asarray(disturbance, dtype=float)
+        nu = x[..., 3:6]
+        s_body = _rot_t(x[..., 2], k.s)
+        d = m.linear_damping + m.quadratic_damping * np.abs(nu)
+        residual = tau - m.M.diagonal() * k.nu_r_dot - m.coriolis_damping_force(nu, k.nu_r)
+        return (
+            -np.sum(d * s_body * s_body, axis=-1)
+            + np.sum(s_body * residual, axis=-1)
+            - np.einsum("...i,ij,...j->...", k.eta_tilde, self.Kp, k.eta_tilde)
+            + np.einsum("...i,ij,...j->...", k.s, self.Kp, k.eta_tilde)
+        )
+
+    def contraction_row(self, x: ArrayLike, t: ArrayLike, ref: AugmentedReference | None = None) -> FloatArray:
+        """``g(x) = s^T R(psi) B``, the thrust gradient of ``dV2/dt`` in (12e), shape ``(4,)``."""
+        x = np.asarray(x, dtype=float)
+        k = self.terms(x, t, ref)
+        return _rot_t(x[..., 2], k.s) @ self.model.B
+
+    # --- controller interface -----------------------------------------------------------------
+    def control(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord]:
+        """Apply ``h(x)`` (or ``h_sat(x)`` when ``saturate=True``)."""
+        start = time.perf_counter()
+        ref = self.reference(t)
+        thrust = self.h_sat(x, t, ref) if self.saturate else self.h(x, t, ref)
+        elapsed = time.perf_counter() - start
+        record = StepRecord(
+            t=float(t),
+            time_s=elapsed,
+            phases_s={"law": elapsed},
+            info={"V2": float(self.V2(x, t, ref)), "V2_dot": float(self.V2_dot(x, t, ref))},
+        )
+        return thrust, record

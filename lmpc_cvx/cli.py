@@ -1,0 +1,148 @@
+"""The ``lmpc-cvx`` command line.
+
+``lmpc-cvx simulate``   one closed-loop run of a named scenario
+``lmpc-cvx scenarios``  list the scenarios
+``lmpc-cvx backends``   list the QP backends with their versions
+``lmpc-cvx reproduce``  the paper's scenarios, backstepping vs LMPC, Tables I-II
+
+Bad input answers with exit code 2 and one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from .errors import LmpcError
+
+
+def _add_simulate(sub: Any) -> None:
+    from .factory import controller_names
+    from .scenarios import scenario_names
+
+    p = sub.add_parser("simulate", help="run one closed loop on a named scenario")
+    p.add_argument("--scenario", required=True, help=f"one of: {', '.join(scenario_names())}")
+    p.add_argument("--controller", default="backstepping", help=f"one of: {', '.join(controller_names())}")
+    p.add_argument("--backend", default=None, help="QP backend of the LMPC (see `lmpc-cvx backends`)")
+    p.add_argument("--steps", type=int, default=None, help="number of steps (default: the scenario's)")
+    p.add_argument("--horizon", type=int, default=None, help="LMPC/NMPC prediction horizon N")
+    p.add_argument("--json", default=None, metavar="PATH", help="write the result as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _progress(enabled: bool, total: int | None = None, desc: str = "") -> Any:
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover - tqdm is a dependency
+        return None
+    return lambda it: tqdm(it, total=total, desc=desc, leave=False, file=sys.stderr)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .factory import run_scenario
+    from .scenarios import scenario
+
+    sc = scenario(args.scenario)
+    options: dict[str, Any] = {}
+    if args.backend is not None:
+        if args.controller != "lmpc":
+            raise _usage(f"--backend applies to --controller lmpc, not {args.controller!r}")
+        options["backend"] = args.backend
+    if args.horizon is not None:
+        options["horizon"] = args.horizon
+    steps = sc.steps if args.steps is None else args.steps
+    result = run_scenario(
+        sc, args.controller, steps=steps, progress=_progress(not args.quiet, steps, sc.name), **options
+    )
+    label = args.controller + (f" [{result.backend}]" if result.backend else "")
+    print(f"scenario {sc.name}: {sc.description}")
+    print(f"controller {label}, {result.steps} steps of {result.dt:g} s")
+    print(f"{'MSE':>8} {'x [m^2]':>10} {'y [m^2]':>10} {'psi [rad^2]':>12}")
+    m = result.mse
+    print(f"{'':>8} {m['x']:10.4f} {m['y']:10.4f} {m['psi']:12.4f}")
+    print(f"max |thrust| = {result.max_abs_thrust:.1f} N, fallbacks: {sum(result.fallbacks.values())}")
+    if args.json:
+        path = result.to_json(args.json)
+        print(f"wrote {path}")
+    return 0
+
+
+class _UsageError(LmpcError):
+    pass
+
+
+def _usage(message: str) -> _UsageError:
+    return _UsageError(message)
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from .scenarios import scenario, scenario_names
+
+    for name in scenario_names():
+        sc = scenario(name)
+        print(f"{name:24s} {sc.steps:4d} steps  {sc.description}")
+    return 0
+
+
+def _cmd_backends(args: argparse.Namespace) -> int:
+    import solvers
+
+    installed = set(solvers.available_backends())
+    versions = solvers.backend_versions()
+    for name in solvers.all_backends():
+        state = "installed" if name in installed else "missing"
+        print(f"{name:16s} {state:9s} {versions.get(name) or ''}")
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import reproduce
+
+    reproduce(out=args.out, backend=args.backend, progress=not args.quiet, nmpc=args.nmpc, figures=not args.no_figures)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``lmpc-cvx``."""
+    parser = argparse.ArgumentParser(prog="lmpc-cvx", description="Lyapunov-based MPC of the Falcon AUV as QPs.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_simulate(sub)
+    sub.add_parser("scenarios", help="list the named scenarios")
+    sub.add_parser("backends", help="list the QP backends and their versions")
+    p = sub.add_parser("reproduce", help="reproduce the paper's scenarios, figures and Tables I-II")
+    p.add_argument("--out", default="results", help="output directory (default: results)")
+    p.add_argument("--backend", default=None, help="QP backend of the LMPC (default: the fastest installed)")
+    p.add_argument("--nmpc", action="store_true", help="also run the nonlinear MPC reference")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+_COMMANDS = {
+    "simulate": _cmd_simulate,
+    "scenarios": _cmd_scenarios,
+    "backends": _cmd_backends,
+    "reproduce": _cmd_reproduce,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``lmpc-cvx`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return _COMMANDS[args.command](args)
+    except (LmpcError, ValueError, ImportError) as exc:
+        print(f"lmpc-cvx {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"lmpc-cvx {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,314 @@
+"""The 3-DOF Falcon AUV model in the horizontal plane (paper eq. 1-6).
+
+State ``x = [x, y, psi, surge, sway, r]`` (position and heading in the inertial
+frame, velocities ``v = [surge, sway, r]`` in the body frame); input
+``thrust = [u1, u2, u3, u4]`` in newtons. The thrust is called ``thrust``
+everywhere so that it cannot be confused with the surge speed ``u`` of the paper.
+
+Every function of the state accepts a single state of shape ``(6,)`` or a batch
+of shape ``(K, 6)`` (with thrusts ``(4,)`` or ``(K, 4)``) and is vectorized.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+from typing import ClassVar, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validation import FloatArray, as_positive, as_vector
+from .errors import InvalidArgumentError, UnknownNameError
+
+Integrator = Literal["euler", "rk4"]
+INTEGRATORS: tuple[str, ...] = ("euler", "rk4")
+
+NX = 6  #: state dimension
+NU = 4  #: number of thrusters
+
+_FALCON_B = (
+    (0.7974, 0.8643, 0.8127, 0.8270),
+    (0.6032, 0.5029, -0.5824, -0.5610),
+    (0.2945, -0.3302, -0.2847, 0.3505),
+)
+
+
+@dataclass(frozen=True)
+class FalconParameters:
+    """Rigid-body, hydrodynamic and actuator parameters (PROTOCOL.md, Saab SeaEye Falcon).
+
+    Added-mass derivatives are stored with their sign (``X_udot < 0``), damping
+    coefficients as positive numbers, so that ``M = diag(m - X_udot, m - Y_vdot,
+    Iz - N_rdot)`` and ``D(v) = diag(Xu + Du|u|, Yv + Dv|v|, Nr + Dr|r|)``.
+    """
+
+    m: float = 116.0
+    Iz: float = 13.1
+    X_udot: float = -167.6
+    Y_vdot: float = -477.2
+    N_rdot: float = -15.9
+    Xu: float = 26.9
+    Yv: float = 35.8
+    Nr: float = 3.5
+    Du: float = 241.3
+    Dv: float = 503.8
+    Dr: float = 76.9
+    B: tuple[tuple[float, ...], ...] = field(default=_FALCON_B)
+    u_max: float = 500.0
+
+    #: the coefficients scaled by ``hydro_error`` (all but m, Iz and B)
+    HYDRO: ClassVar[tuple[str, ...]] = ("X_udot", "Y_vdot", "N_rdot", "Xu", "Yv", "Nr", "Du", "Dv", "Dr")
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if f.name == "B":
+                continue
+            value = getattr(self, f.name)
+            if not np.isfinite(value):
+                raise InvalidArgumentError(f"FalconParameters.{f.name} must be finite, got {value!r}")
+        as_positive("FalconParameters.m", self.m)
+        as_positive("FalconParameters.Iz", self.Iz)
+        as_positive("FalconParameters.u_max", self.u_max)
+        for name in ("Xu", "Yv", "Nr", "Du", "Dv", "Dr"):
+            as_positive(f"FalconParameters.{name}", getattr(self, name), allow_zero=name.startswith("D"))
+        inertia = (self.m - self.X_udot, self.m - self.Y_vdot, self.Iz - self.N_rdot)
+        if min(inertia) <= 0:
+            raise InvalidArgumentError(f"FalconParameters give a non-positive inertia M = diag{inertia}")
+        b = np.asarray(self.B, dtype=float)
+        if b.shape != (3, NU) or not np.all(np.isfinite(b)):
+            raise InvalidArgumentError(f"FalconParameters.B must be a finite 3x{NU} matrix, got shape {b.shape}")
+        if np.linalg.matrix_rank(b) < 3:
+            raise InvalidArgumentError("FalconParameters.B must have full row rank 3 (property P-5)")
+
+    def scaled(self, hydro_error: float) -> FalconParameters:
+        """Return a copy with every hydrodynamic coefficient multiplied by ``1 + hydro_error``."""
+        k = 1.0 + hydro_error
+        return replace(self, **{name: getattr(self, name) * k for name in self.HYDRO})
+
+
+def rotation(psi: ArrayLike) -> FloatArray:
+    """The rotation matrix ``R(psi)`` of eq. (2), shape ``(3, 3)`` or ``(K, 3, 3)``."""
+    psi = np.asarray(psi, dtype=float)
+    c, s = np.cos(psi), np.sin(psi)
+    out = np.zeros(psi.shape + (3, 3))
+    out[..., 0, 0] = c
+    out[..., 0, 1] = -s
+    out[..., 1, 0] = s
+    out[..., 1, 1] = c
+    out[..., 2, 2] = 1.0
+    return out
+
+
+def wrap_angle(angle: ArrayLike) -> FloatArray:
+    """Wrap an angle (or array of angles) to ``(-pi, pi]``."""
+    a = np.asarray(angle, dtype=float)
+    w = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+    return w
+
+
+class FalconModel:
+    """The Falcon's nonlinear model ``xdot = f(x, thrust)`` of eq. (6).
+
+    Parameters
+    ----------
+    params:
+        Vehicle parameters; the Falcon's (PROTOCOL.md) by default.
+    hydro_error:
+        Relative error of the hydrodynamic coefficients: ``hydro_error=0.3`` is the
+        paper's perturbed plant (coefficients 1.3 times the nominal ones, Section V-C).
+    """
+
+    def __init__(self, params: FalconParameters | None = None, *, hydro_error: float = 0.0) -> None:
+        if params is None:
+            params = FalconParameters()
+        if not isinstance(params, FalconParameters):
+            raise InvalidArgumentError(f"params must be a FalconParameters, got {type(params).__name__}")
+        try:
+            hydro_error = float(hydro_error)
+        except (TypeError, ValueError) as exc:
+            raise InvalidArgumentError(f"hydro_error must be a number, got {hydro_error!r}") from exc
+        if not np.isfinite(hydro_error) or hydro_error <= -1.0:
+            raise InvalidArgumentError(f"hydro_error must be finite and > -1, got {hydro_error!r}")
+        self.nominal_params = params
+        self.hydro_error = hydro_error
+        p = params.scaled(hydro_error) if hydro_error else params
+        self.params = p
+        self.Mu = p.m - p.X_udot
+        self.Mv = p.m - p.Y_vdot
+        self.Mr = p.Iz - p.N_rdot
+        self.M = np.diag([self.Mu, self.Mv, self.Mr])
+        self.M_inv = np.diag([1.0 / self.Mu, 1.0 / self.Mv, 1.0 / self.Mr])
+        self.linear_damping = np.array([p.Xu, p.Yv, p.Nr])
+        self.quadratic_damping = np.array([p.Du, p.Dv, p.Dr])
+        self.B = np.array(p.B, dtype=float)
+        self.B_pinv = np.linalg.pinv(self.B)
+        self.u_max = float(p.u_max)
+        self._MinvB = self.M_inv @ self.B
+
+    def __repr__(self) -> str:
+        return f"FalconModel(hydro_error={self.hydro_error!r})"
+
+    @property
+    def nominal(self) -> FalconModel:
+        """The same vehicle without hydrodynamic error."""
+        return self if self.hydro_error == 0.0 else FalconModel(self.nominal_params)
+
+    # --- matrices of eq. (3)-(5) -------------------------------------------------------
+    def coriolis(self, v: ArrayLike) -> FloatArray:
+        """``C(v)`` of eq. (4), skew-symmetric (P-2)."""
+        v = np.asarray(v, dtype=float)
+        out = np.zeros(v.shape[:-1] + (3, 3))
+        out[..., 0, 2] = -self.Mv * v[..., 1]
+        out[..., 1, 2] = self.Mu * v[..., 0]
+        out[..., 2, 0] = self.Mv * v[..., 1]
+        out[..., 2, 1] = -self.Mu * v[..., 0]
+        return out
+
+    def damping(self, v: ArrayLike) -> FloatArray:
+        """``D(v) = diag(Xu + Du|u|, Yv + Dv|v|, Nr + Dr|r|)``, positive definite (P-4)."""
+        v = np.asarray(v, dtype=float)
+        d = self.linear_damping + self.quadratic_damping * np.abs(v)
+        out = np.zeros(v.shape[:-1] + (3, 3))
+        out[..., 0, 0], out[..., 1, 1], out[..., 2, 2] = d[..., 0], d[..., 1], d[..., 2]
+        return out
+
+    def coriolis_damping_force(self, v: ArrayLike, w: ArrayLike | None = None) -> FloatArray:
+        """``C(v) w + D(v) w`` without forming matrices (``w = v`` by default)."""
+        v = np.asarray(v, dtype=float)
+        w = v if w is None else np.asarray(w, dtype=float)
+        su, sv = v[..., 0], v[..., 1]
+        cw = np.stack(
+            (-self.Mv * sv * w[..., 2], self.Mu * su * w[..., 2], self.Mv * sv * w[..., 0] - self.Mu * su * w[..., 1]),
+            axis=-1,
+        )
+        return cw + (self.linear_damping + self.quadratic_damping * np.abs(v)) * w
+
+    @property
+    def tau_max(self) -> float:
+        """Proposition 2's generalized-force limit ``u_max / ||B^+||_inf`` of eq. (26)."""
+        return self.u_max / float(np.abs(self.B_pinv).sum(axis=1).max())
+
+    # --- continuous dynamics (6) --------------------------------------------------------
+    def dynamics(self, x: ArrayLike, thrust: ArrayLike, disturbance: ArrayLike | None = None) -> FloatArray:
+        """``f(x, thrust)`` of eq. (6); ``disturbance`` is a body-frame force added to ``B thrust``."""
+        x = np.asarray(x, dtype=float)
+        tau = np.asarray(thrust, dtype=float) @ self.B.T
+        if disturbance is not None:
+            tau = tau + np.asarray(disturbance, dtype=float)
+        psi, su, sv, r = x[..., 2], x[..., 3], x[..., 4], x[..., 5]
+        c, s = np.cos(psi), np.sin(psi)
+        p = self.params
+        xdot = np.empty(np.broadcast_shapes(x.shape, tau.shape[:-1] + (NX,)))
+        xdot[..., 0] = c * su - s * sv
+        xdot[..., 1] = s * su + c * sv
+        xdot[..., 2] = r
+        xdot[..., 3] = (tau[..., 0] + self.Mv * sv * r - (p.Xu + p.Du * np.abs(su)) * su) / self.Mu
+        xdot[..., 4] = (tau[..., 1] - self.Mu * su * r - (p.Yv + p.Dv * np.abs(sv)) * sv) / self.Mv
+        xdot[..., 5] = (tau[..., 2] - (self.Mv - self.Mu) * su * sv - (p.Nr + p.Dr * np.abs(r)) * r) / self.Mr
+        return xdot
+
+    def jacobian_state(self, x: ArrayLike) -> FloatArray:
+        """``df/dx``, shape ``(6, 6)`` or ``(K, 6, 6)``; it does not depend on the thrust."""
+        x = np.asarray(x, dtype=float)
+        psi, su, sv, r = x[..., 2], x[..., 3], x[..., 4], x[..., 5]
+        c, s = np.cos(psi), np.sin(psi)
+        p = self.params
+        J = np.zeros(x.shape[:-1] + (NX, NX))
+        J[..., 0, 2] = -s * su - c * sv
+        J[..., 0, 3] = c
+        J[..., 0, 4] = -s
+        J[..., 1, 2] = c * su - s * sv
+        J[..., 1, 3] = s
+        J[..., 1, 4] = c
+        J[..., 2, 5] = 1.0
+        J[..., 3, 3] = -(p.Xu + 2.0 * p.Du * np.abs(su)) / self.Mu
+        J[..., 3, 4] = self.Mv * r / self.Mu
+        J[..., 3, 5] = self.Mv * sv / self.Mu
+        J[..., 4, 3] = -self.Mu * r / self.Mv
+        J[..., 4, 4] = -(p.Yv + 2.0 * p.Dv * np.abs(sv)) / self.Mv
+        J[..., 4, 5] = -self.Mu * su / self.Mv
+        J[..., 5, 3] = -(self.Mv - self.Mu) * sv / self.Mr
+        J[..., 5, 4] = -(self.Mv - self.Mu) * su / self.Mr
+        J[..., 5, 5] = -(p.Nr + 2.0 * p.Dr * np.abs(r)) / self.Mr
+        return J
+
+    @property
+    def jacobian_thrust(self) -> FloatArray:
+        """``df/dthrust = [0; M^-1 B]``, shape ``(6, 4)``, constant."""
+        J = np.zeros((NX, NU))
+        J[3:, :] = self._MinvB
+        return J
+
+    # --- discrete steps with the input held over dt ------------------------------------
+    def step(
+        self,
+        x: ArrayLike,
+        thrust: ArrayLike,
+        dt: float,
+        disturbance: ArrayLike | None = None,
+        integrator: str = "euler",
+    ) -> FloatArray:
+        """One discrete step ``x+ = F(x, thrust)`` by explicit Euler or classical RK4."""
+        x = np.asarray(x, dtype=float)
+        if integrator == "euler":
+            return x + dt * self.dynamics(x, thrust, disturbance)
+        if integrator == "rk4":
+            k1 = self.dynamics(x, thrust, disturbance)
+            k2 = self.dynamics(x + 0.5 * dt * k1, thrust, disturbance)
+            k3 = self.dynamics(x + 0.5 * dt * k2, thrust, disturbance)
+            k4 = self.dynamics(x + dt * k3, thrust, disturbance)
+            return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        raise UnknownNameError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+
+    def step_jacobians(
+        self,
+        x: ArrayLike,
+        thrust: ArrayLike,
+        dt: float,
+        disturbance: ArrayLike | None = None,
+        integrator: str = "euler",
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The next state and the analytic Jacobians ``(x+, dx+/dx, dx+/dthrust)``.
+
+        For RK4 the chain rule runs through the four stages; batched over leading axes.
+        """
+        x = np.asarray(x, dtype=float)
+        thrust = np.asarray(thrust, dtype=float)
+        eye = np.eye(NX)
+        Fu = self.jacobian_thrust
+        if integrator == "euler":
+            x_next = x + dt * self.dynamics(x, thrust, disturbance)
+            A = eye + dt * self.jacobian_state(x)
+            Bd = np.broadcast_to(dt * Fu, A.shape[:-2] + (NX, NU)).copy()
+            return x_next, A, Bd
+        if integrator != "rk4":
+            raise UnknownNameError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+        h = 0.5 * dt
+        k1 = self.dynamics(x, thrust, disturbance)
+        J1 = self.jacobian_state(x)
+        x2 = x + h * k1
+        k2 = self.dynamics(x2, thrust, disturbance)
+        J2 = self.jacobian_state(x2)
+        x3 = x + h * k2
+        k3 = self.dynamics(x3, thrust, disturbance)
+        J3 = self.jacobian_state(x3)
+        x4 = x + dt * k3
+        k4 = self.dynamics(x4, thrust, disturbance)
+        J4 = self.jacobian_state(x4)
+        # stage sensitivities dk_i/dx and dk_i/dthrust
+        k1x, k1u = J1, np.broadcast_to(Fu, J1.shape[:-2] + (NX, NU))
+        k2x, k2u = J2 @ (eye + h * k1x), J2 @ (h * k1u) + Fu
+        k3x, k3u = J3 @ (eye + h * k2x), J3 @ (h * k2u) + Fu
+        k4x, k4u = J4 @ (eye + dt * k3x), J4 @ (dt * k3u) + Fu
+        x_next = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        A = eye + (dt / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+        Bd = (dt / 6.0) * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
+        return x_next, A, Bd
+
+    def check_state(self, x: ArrayLike, name: str = "x") -> FloatArray:
+        """Validate a single state vector (shape ``(6,)``, finite)."""
+        return as_vector(name, x, NX)
+
+    def check_thrust(self, thrust: ArrayLike, name: str = "thrust") -> FloatArray:
+        """Validate a single thrust vector (shape ``(4,)``, finite)."""
+        return as_vector(name, thrust, NU)

@@ -1,0 +1,259 @@
+"""Reference trajectories and the augmented reference of Section III (eq. 7-9).
+
+A :class:`Trajectory` is a planar path ``p(t) = [x_d(t), y_d(t)]`` with its first
+three time derivatives. :func:`augmented_reference` lifts it to the full reference
+state ``x_d = [x_d, y_d, psi_d, u_d, v_d, r_d]`` of eq. (7), the reference force
+``tau_d`` of eq. (8) and the reference thrust ``u_d = B^+ tau_d`` of eq. (9).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.interpolate import make_interp_spline
+from scipy.optimize import minimize_scalar
+
+from ._validation import FloatArray
+from .errors import AssumptionViolationError, InvalidArgumentError
+from .model import FalconModel
+
+PathFunction = Callable[[ArrayLike], ArrayLike]
+
+
+class Trajectory:
+    """A planar reference ``p(t)`` and its derivatives up to the third (Assumption 1).
+
+    Each of :meth:`p`, :meth:`dp`, :meth:`ddp`, :meth:`dddp` maps a scalar time to an
+    array of shape ``(2,)`` and an array of times of shape ``(K,)`` to ``(K, 2)``.
+    """
+
+    def __init__(
+        self,
+        p: PathFunction,
+        dp: PathFunction,
+        ddp: PathFunction,
+        dddp: PathFunction,
+        *,
+        name: str = "custom",
+    ) -> None:
+        for label, fn in (("p", p), ("dp", dp), ("ddp", ddp), ("dddp", dddp)):
+            if not callable(fn):
+                raise InvalidArgumentError(f"{label} must be callable, got {fn!r}")
+        self._fns = (p, dp, ddp, dddp)
+        self.name = name
+
+    def __repr__(self) -> str:
+        return f"Trajectory(name={self.name!r})"
+
+    def _eval(self, order: int, t: ArrayLike) -> FloatArray:
+        t_arr = np.asarray(t, dtype=float)
+        if not np.all(np.isfinite(t_arr)):
+            raise InvalidArgumentError(f"t must be finite, got {t!r}")
+        if t_arr.ndim > 1:
+            raise InvalidArgumentError(f"t must be a scalar or a 1-D array, got shape {t_arr.shape}")
+        out = np.asarray(self._fns[order](t_arr), dtype=float)
+        expected = t_arr.shape + (2,)
+        if out.shape != expected:
+            # accept the transposed layout (2, K) from vectorized user callables
+            if t_arr.ndim == 1 and out.shape == (2,) + t_arr.shape:
+                out = out.T
+            elif t_arr.ndim == 1 and out.shape == (2,):
+                out = np.broadcast_to(out, expected).copy()
+            else:
+                name = ("p", "dp", "ddp", "dddp")[order]
+                raise InvalidArgumentError(f"{self.name}.{name}(t) must return shape {expected}, got {out.shape}")
+        if not np.all(np.isfinite(out)):
+            name = ("p", "dp", "ddp", "dddp")[order]
+            raise InvalidArgumentError(f"{self.name}.{name}(t) returned a non-finite value at t = {t!r}")
+        return out
+
+    def p(self, t: ArrayLike) -> FloatArray:
+        """Position ``p(t)``."""
+        return self._eval(0, t)
+
+    def dp(self, t: ArrayLike) -> FloatArray:
+        """Velocity ``p'(t)``."""
+        return self._eval(1, t)
+
+    def ddp(self, t: ArrayLike) -> FloatArray:
+        """Acceleration ``p''(t)``."""
+        return self._eval(2, t)
+
+    def dddp(self, t: ArrayLike) -> FloatArray:
+        """Jerk ``p'''(t)``."""
+        return self._eval(3, t)
+
+    # --- constructors ---------------------------------------------------------------------
+    @classmethod
+    def sine(cls, speed: float = 0.5, amplitude: float = 1.0, omega: float = 0.5) -> Trajectory:
+        """Case I, eq. (43): ``x_d = speed t``, ``y_d = amplitude sin(omega t)``."""
+        a, w, c = float(amplitude), float(omega), float(speed)
+
+        def _pair(fx: Callable[[FloatArray], FloatArray], fy: Callable[[FloatArray], FloatArray]) -> PathFunction:
+            def fn(t: ArrayLike) -> FloatArray:
+                t = np.asarray(t, dtype=float)
+                return np.stack((fx(t), fy(t)), axis=-1)
+
+            return fn
+
+        return cls(
+            _pair(lambda t: c * t, lambda t: a * np.sin(w * t)),
+            _pair(lambda t: np.full_like(t, c), lambda t: a * w * np.cos(w * t)),
+            _pair(np.zeros_like, lambda t: -a * w**2 * np.sin(w * t)),
+            _pair(np.zeros_like, lambda t: -a * w**3 * np.cos(w * t)),
+            name="sine",
+        )
+
+    @classmethod
+    def figure_eight(cls, amplitude: float = 1.0, omega: float = 0.5) -> Trajectory:
+        """Case II, eq. (44): ``x_d = -a sin(w t)``, ``y_d = a sin(w t / 2)``."""
+        a, w = float(amplitude), float(omega)
+        h = 0.5 * w
+
+        def fn(k: int) -> PathFunction:
+            # k-th derivative of sin(w t) is w^k sin(w t + k pi/2)
+            def f(t: ArrayLike) -> FloatArray:
+                t = np.asarray(t, dtype=float)
+                xs = -a * w**k * np.sin(w * t + k * np.pi / 2)
+                ys = a * h**k * np.sin(h * t + k * np.pi / 2)
+                return np.stack((xs, ys), axis=-1)
+
+            return f
+
+        return cls(fn(0), fn(1), fn(2), fn(3), name="figure-eight")
+
+    @classmethod
+    def from_callables(
+        cls, p: PathFunction, dp: PathFunction, ddp: PathFunction, dddp: PathFunction, *, name: str = "custom"
+    ) -> Trajectory:
+        """A user-defined trajectory; each callable maps ``t`` to an array of 2.
+
+        Callables that only accept a scalar are evaluated point by point for arrays.
+        """
+
+        def vectorized(fn: PathFunction) -> PathFunction:
+            def f(t: ArrayLike) -> FloatArray:
+                t = np.asarray(t, dtype=float)
+                if t.ndim == 0:
+                    return np.asarray(fn(float(t)), dtype=float)
+                try:
+                    out = np.asarray(fn(t), dtype=float)
+                    if out.shape in (t.shape + (2,), (2,) + t.shape) and t.size != 2:
+                        return out
+                except Exception:  # noqa: BLE001 - scalar-only user function
+                    pass
+                return np.array([np.asarray(fn(float(ti)), dtype=float) for ti in t]).reshape(t.shape + (2,))
+
+            return f
+
+        return cls(vectorized(p), vectorized(dp), vectorized(ddp), vectorized(dddp), name=name)
+
+    @classmethod
+    def from_waypoints(cls, times: ArrayLike, xy: ArrayLike, *, name: str = "waypoints") -> Trajectory:
+        """A quintic interpolating spline through waypoints (C^4, smooth to the third derivative).
+
+        Parameters
+        ----------
+        times:
+            Strictly increasing times, at least 6 of them.
+        xy:
+            Waypoints, shape ``(len(times), 2)``.
+        """
+        t = np.asarray(times, dtype=float)
+        pts = np.asarray(xy, dtype=float)
+        if t.ndim != 1 or t.size < 6:
+            raise InvalidArgumentError(f"times must be a 1-D array of at least 6 times, got shape {t.shape}")
+        if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+            raise InvalidArgumentError("times must be finite and strictly increasing")
+        if pts.shape != (t.size, 2) or not np.all(np.isfinite(pts)):
+            raise InvalidArgumentError(f"xy must be a finite array of shape ({t.size}, 2), got shape {pts.shape}")
+        spline = make_interp_spline(t, pts, k=5)
+        derivs = [spline] + [spline.derivative(k) for k in (1, 2, 3)]
+        return cls(*(lambda tt, s=s: s(tt) for s in derivs), name=name)
+
+    # --- Assumption 1 -----------------------------------------------------------------------
+    def check_speed(self, t0: float, t1: float, *, samples_per_second: float = 50.0, rtol: float = 1e-6) -> float:
+        """Check Assumption 1 (``||p'(t)|| > 0``) on ``[t0, t1]``; return the smallest speed.
+
+        The speed is sampled on a grid and refined around the slowest sample.
+
+        Raises
+        ------
+        AssumptionViolationError
+            If the speed vanishes (below ``rtol`` times the largest speed) somewhere in
+            the span; the message names the time.
+        """
+        n = max(int(np.ceil((t1 - t0) * samples_per_second)) + 1, 3)
+        grid = np.linspace(t0, t1, n)
+        speed = np.linalg.norm(self.dp(grid), axis=-1)
+        k = int(np.argmin(speed))
+        lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, n - 1)]
+        res = minimize_scalar(
+            lambda s: float(np.linalg.norm(self.dp(s))), bounds=(lo, hi), method="bounded", options={"xatol": 1e-10}
+        )
+        t_min, v_min = (float(res.x), float(res.fun)) if res.fun < speed[k] else (float(grid[k]), float(speed[k]))
+        scale = max(float(speed.max()), 1e-12)
+        if v_min <= rtol * scale:
+            raise AssumptionViolationError(
+                f"trajectory {self.name!r} violates Assumption 1: its speed ||p'(t)|| = {v_min:.3g} "
+                f"vanishes at t = {t_min:.6g} s, so the heading reference psi_d of eq. (7) is undefined"
+            )
+        return v_min
+
+
+@dataclass(frozen=True)
+class AugmentedReference:
+    """The reference of eq. (7)-(9) at one time or a batch of times (leading axis)."""
+
+    t: FloatArray
+    eta: FloatArray  #: [x_d, y_d, psi_d], psi_d in (-pi, pi]
+    eta_dot: FloatArray  #: d/dt eta_d = R(psi_d) v_d
+    eta_ddot: FloatArray  #: d^2/dt^2 eta_d
+    nu: FloatArray  #: v_d = [u_d, 0, r_d]
+    nu_dot: FloatArray  #: d/dt v_d
+    tau: FloatArray  #: tau_d of eq. (8)
+    thrust: FloatArray  #: u_d = B^+ tau_d of eq. (9)
+
+    @property
+    def state(self) -> FloatArray:
+        """The full reference state ``x_d = [eta_d, v_d]`` of eq. (7)."""
+        return np.concatenate((self.eta, self.nu), axis=-1)
+
+
+def augmented_reference(model: FalconModel, trajectory: Trajectory, t: ArrayLike) -> AugmentedReference:
+    """Eq. (7)-(9): heading, body velocities, their derivatives, ``tau_d`` and ``u_d``.
+
+    ``psi_d = atan2(y_d', x_d')``, ``u_d = ||p'||``, ``v_d = 0``,
+    ``r_d = (x_d' y_d'' - y_d' x_d'') / ||p'||^2`` (eq. 7); the derivatives of ``u_d`` and
+    ``r_d`` follow eq. (10); ``tau_d = M v_d' + C(v_d) v_d + D(v_d) v_d`` (eq. 8, g = 0).
+    """
+    t_arr = np.asarray(t, dtype=float)
+    d1, d2, d3 = trajectory.dp(t_arr), trajectory.ddp(t_arr), trajectory.dddp(t_arr)
+    dx, dy = d1[..., 0], d1[..., 1]
+    ddx, ddy = d2[..., 0], d2[..., 1]
+    dddx, dddy = d3[..., 0], d3[..., 1]
+    speed2 = dx * dx + dy * dy
+    if np.any(speed2 <= 0.0):
+        bad = t_arr if t_arr.ndim == 0 else t_arr[np.argmin(speed2)]
+        raise AssumptionViolationError(
+            f"trajectory {trajectory.name!r} violates Assumption 1: its speed vanishes at t = {float(bad):.6g} s"
+        )
+    speed = np.sqrt(speed2)
+    cross = dx * ddy - dy * ddx
+    dot = dx * ddx + dy * ddy
+    psi_d = np.arctan2(dy, dx)
+    r_d = cross / speed2
+    u_dot = dot / speed
+    r_dot = (dx * dddy - dy * dddx) / speed2 - 2.0 * dot * cross / (speed2 * speed2)
+    zeros = np.zeros_like(speed)
+    eta = np.stack((trajectory.p(t_arr)[..., 0], trajectory.p(t_arr)[..., 1], psi_d), axis=-1)
+    eta_dot = np.stack((dx, dy, r_d), axis=-1)
+    eta_ddot = np.stack((ddx, ddy, r_dot), axis=-1)
+    nu = np.stack((speed, zeros, r_d), axis=-1)
+    nu_dot = np.stack((u_dot, zeros, r_dot), axis=-1)
+    tau = model.M.diagonal() * nu_dot + model.coriolis_damping_force(nu)
+    thrust = tau @ model.B_pinv.T
+    return AugmentedReference(t_arr, eta, eta_dot, eta_ddot, nu, nu_dot, tau, thrust)

@@ -1,0 +1,33 @@
+"""Shared fixtures."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lmpc_cvx import FalconModel, Trajectory
+
+
+@pytest.fixture
+def model() -> FalconModel:
+    return FalconModel()
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20180701)
+
+
+def random_state(rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+    """States away from the kinks of |surge|, |sway|, |r| at zero (D(v) is not smooth there)."""
+    shape = (6,) if n is None else (n, 6)
+    x = rng.uniform(-1.0, 1.0, shape) * np.array([3.0, 3.0, np.pi, 1.0, 0.5, 0.5])
+    vel = x[..., 3:]
+    x[..., 3:] = np.sign(vel) * (np.abs(vel) + 0.05)
+    return x
+
+
+TRAJECTORIES = {
+    "sine": Trajectory.sine,
+    "figure-eight": Trajectory.figure_eight,
+}
