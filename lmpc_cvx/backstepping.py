@@ -121,7 +121,9 @@ class Backstepping(Controller):
     def tau(self, x: ArrayLike, t: ArrayLike, ref: AugmentedReference | None = None) -> FloatArray:
         """Generalized force of eq. (23): ``M v_r' + C v_r + D v_r - R^T Kp eta~ - R^T Kd s``."""
         x = np.asarray(x, dtype=float)
-        k = self.terms(x, t, ref)
+        return self._tau(x, self.terms(x, t, ref))
+
+    def _tau(self, x: FloatArray, k: BacksteppingTerms) -> FloatArray:
         m = self.model
         feedback = k.eta_tilde @ self.Kp.T + k.s @ self.Kd.T
         return m.M.diagonal() * k.nu_r_dot + m.coriolis_damping_force(x[..., 3:6], k.nu_r) - _rot_t(x[..., 2], feedback)
@@ -193,6 +195,14 @@ class Backstepping(Controller):
         x = np.asarray(x, dtype=float)
         k = self.terms(x, t, ref)
         return _rot_t(x[..., 2], k.s) @ self.model.B
+
+    def auxiliary(
+        self, x: ArrayLike, t: ArrayLike, ref: AugmentedReference | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """``(h(x), g(x))`` from one evaluation of eq. (13): the LMPC's per-step need."""
+        x = np.asarray(x, dtype=float)
+        k = self.terms(x, t, ref)
+        return self._tau(x, k) @ self.model.B_pinv.T, _rot_t(x[..., 2], k.s) @ self.model.B
 
     # --- controller interface -----------------------------------------------------------------
     def control(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord]:

@@ -217,10 +217,17 @@ class AugmentedReference:
     tau: FloatArray  #: tau_d of eq. (8)
     thrust: FloatArray  #: u_d = B^+ tau_d of eq. (9)
 
+    def at(self, k: int) -> AugmentedReference:
+        """The ``k``-th sample of a batched reference."""
+        return AugmentedReference(*(np.asarray(getattr(self, f))[k] for f in _FIELDS))
+
     @property
     def state(self) -> FloatArray:
         """The full reference state ``x_d = [eta_d, v_d]`` of eq. (7)."""
         return np.concatenate((self.eta, self.nu), axis=-1)
+
+
+_FIELDS = ("t", "eta", "eta_dot", "eta_ddot", "nu", "nu_dot", "tau", "thrust")
 
 
 def augmented_reference(model: FalconModel, trajectory: Trajectory, t: ArrayLike) -> AugmentedReference:

@@ -1,0 +1,348 @@
+"""The LMPC controller of Algorithm 1: formulation + QP backend + certified application.
+
+Each step: reference on the horizon -> backstepping warm start -> linearization ->
+QP (:mod:`lmpc_cvx.formulation`) -> backend (:mod:`solvers`) -> certification of the
+first thrust against the bounds (12d) and the contraction constraint (12e) -> the
+thrust, or ``h_sat(x)`` with the reason recorded. ``h_sat(x)`` satisfies both by
+construction, so the applied thrust is always admissible (Theorem 1's argument) and
+a solver failure never stops the closed loop (Remark 1).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from solvers.base import Backend
+from solvers.qp import QP, QPSolution, Status
+
+from ._validation import FloatArray, as_count, as_positive, as_weight
+from .backstepping import Backstepping
+from .controller import STATUS_FALLBACK, STATUS_OK, Controller, StepRecord
+from .errors import InvalidArgumentError, UnknownNameError
+from .formulation import (
+    Contraction,
+    Linearization,
+    Weights,
+    condensed_qp,
+    linearize,
+    rollout,
+    sparse_qp,
+    thrusts_from_solution,
+)
+from .model import INTEGRATORS, NU, NX, FalconModel
+from .reference import AugmentedReference, Trajectory, augmented_reference
+
+#: the paper's weights (Section V-A) with R = 1e-4 I as PROTOCOL.md establishes
+PAPER_Q = (1e5, 1e5, 1e3, 1e2, 1e2, 1e2)
+PAPER_R = (1e-4, 1e-4, 1e-4, 1e-4)
+PAPER_P = (1e3, 1e3, 1e2, 10.0, 10.0, 10.0)
+
+FORMS = ("condensed", "sparse")
+AUXILIARIES = ("saturated", "unsaturated")
+WARM_STARTS = ("backstepping", "shifted")
+
+#: relative tolerance of the contraction check: g (u - h) <= CONTRACTION_RTOL * sum|g_i| u_max,i
+CONTRACTION_RTOL = 1e-9
+#: a solver's bound violation up to this fraction of u_max is projected away; more is rejected
+BOUND_PROJECTION_RTOL = 1e-5
+
+
+class FallbackReason:
+    """Why a step applied ``h_sat(x)`` instead of the optimizer's answer."""
+
+    SOLVER_ERROR = "solver-error"
+    INFEASIBLE = "infeasible"
+    NOT_SOLVED = "not-solved"  # max iterations, time limit, numerical trouble, unknown
+    NON_FINITE = "non-finite"
+    WRONG_SIZE = "wrong-size"
+    BOUNDS = "bounds"
+    CONTRACTION = "contraction"
+
+
+class LMPC(Controller):
+    """Lyapunov-based MPC (12) solved as a linearized time-varying QP.
+
+    Parameters
+    ----------
+    model:
+        The controller's (nominal) model.
+    trajectory:
+        The planar reference.
+    backend:
+        Name of a QP backend (``solvers.available_backends()``) or a backend object.
+    horizon:
+        Prediction horizon ``N`` (the paper: 5).
+    dt:
+        Sampling period [s] (the paper: 0.1); also the prediction step.
+    Q, R, P:
+        Weights of (12a): ``Q``, ``P`` symmetric positive semidefinite 6x6 (or diagonals),
+        ``R`` positive definite 4x4. Defaults: the paper's, with ``R = 1e-4 I``.
+    Kp, Kd:
+        Gains of the auxiliary backstepping law (23).
+    u_max:
+        Thrust bound, scalar or per thruster (default: the model's, 500 N).
+    integrator:
+        Prediction model: ``"euler"`` or ``"rk4"`` discretization of (6).
+    contraction:
+        Impose (12e) (default). ``False`` gives the plain MPC, to measure what (12e) does.
+    auxiliary:
+        ``"saturated"``: (12e) relative to ``h_sat(x)`` (PROTOCOL.md, always feasible);
+        ``"unsaturated"``: the paper's literal ``h(x) = B^+ tau(x)``, with a recorded
+        fallback when that makes the QP infeasible.
+    warm_start:
+        Linearization trajectory: ``"backstepping"`` (rollout under ``h_sat``) or
+        ``"shifted"`` (the previous solution shifted by one step).
+    form:
+        ``"condensed"`` (dense, 4N variables) or ``"sparse"`` (states and thrusts).
+    max_iterations:
+        SQP iterations: after the first QP, re-linearize along its solution and solve
+        again, up to this many QPs (Remark 1: more iterations, better optimum).
+    sqp_tol:
+        Stop the SQP iterations when no thrust changes by more than ``sqp_tol * u_max``.
+    backend_options:
+        Options passed to :func:`solvers.get_backend` (tolerances, ``max_iter``, ...).
+    """
+
+    name = "lmpc"
+
+    def __init__(
+        self,
+        model: FalconModel,
+        trajectory: Trajectory,
+        backend: str | Backend = "osqp",
+        *,
+        horizon: int = 5,
+        dt: float = 0.1,
+        Q: ArrayLike = PAPER_Q,
+        R: ArrayLike = PAPER_R,
+        P: ArrayLike = PAPER_P,
+        Kp: ArrayLike = 1.0,
+        Kd: ArrayLike = 1.0,
+        u_max: ArrayLike | None = None,
+        integrator: str = "euler",
+        contraction: bool = True,
+        auxiliary: str = "saturated",
+        warm_start: str = "backstepping",
+        form: str = "condensed",
+        max_iterations: int = 1,
+        sqp_tol: float = 1e-6,
+        backend_options: dict[str, Any] | None = None,
+    ) -> None:
+        if not isinstance(model, FalconModel):
+            raise InvalidArgumentError(f"model must be a FalconModel, got {type(model).__name__}")
+        self.model = model
+        self.trajectory = trajectory
+        self.law = Backstepping(model, trajectory, Kp=Kp, Kd=Kd)
+        self.horizon = as_count("horizon", horizon, minimum=1)
+        self.dt = as_positive("dt", dt)
+        self.weights = Weights(
+            Q=as_weight("Q", Q, NX, definite=False),
+            R=as_weight("R", R, NU, definite=True),
+            P=as_weight("P", P, NX, definite=False),
+        )
+        self.u_max = _as_u_max(model.u_max if u_max is None else u_max)
+        for label, value, known in (
+            ("integrator", integrator, INTEGRATORS),
+            ("auxiliary", auxiliary, AUXILIARIES),
+            ("warm_start", warm_start, WARM_STARTS),
+            ("form", form, FORMS),
+        ):
+            if value not in known:
+                raise UnknownNameError(f"{label} must be one of {known}, got {value!r}")
+        self.integrator = integrator
+        self.contraction = bool(contraction)
+        self.auxiliary = auxiliary
+        self.warm_start = warm_start
+        self.form = form
+        self.max_iterations = as_count("max_iterations", max_iterations, minimum=1)
+        self.sqp_tol = as_positive("sqp_tol", sqp_tol)
+        if isinstance(backend, str):
+            from solvers.registry import get_backend
+
+            self.solver = get_backend(backend, **(backend_options or {}))
+        elif hasattr(backend, "solve") and hasattr(backend, "name"):
+            self.solver = backend
+        else:
+            raise InvalidArgumentError(f"backend must be a backend name or object, got {backend!r}")
+        self.backend = str(self.solver.name)
+        self._offsets = np.arange(self.horizon + 1) * self.dt
+        self._previous: FloatArray | None = None
+
+    def __repr__(self) -> str:
+        return f"LMPC(backend={self.backend!r}, horizon={self.horizon}, form={self.form!r})"
+
+    def reset(self) -> None:
+        """Forget the previous solution (used by the shifted warm start)."""
+        self._previous = None
+
+    # --- one QP -----------------------------------------------------------------------------
+    def reference(self, t: float) -> AugmentedReference:
+        """The augmented reference at ``t, t + dt, .., t + N dt``."""
+        return augmented_reference(self.model, self.trajectory, t + self._offsets)
+
+    def contraction_at(self, x: FloatArray, t: float, ref: AugmentedReference | None = None) -> tuple[
+        Contraction, FloatArray
+    ]:
+        """(12e) at the measured state and ``h_sat(x)``."""
+        ref0 = (self.reference(t) if ref is None else ref).at(0)
+        h, g = self.law.auxiliary(x, t, ref0)
+        h_sat = np.clip(h, -self.u_max, self.u_max)
+        return Contraction(g=g, h_aux=h_sat if self.auxiliary == "saturated" else h), h_sat
+
+    def build(self, x: FloatArray, lin: Linearization, contraction: Contraction) -> QP:
+        """The QP of the configured form along ``lin``."""
+        assemble = condensed_qp if self.form == "condensed" else sparse_qp
+        return assemble(lin, self.weights, self.u_max, contraction if self.contraction else None)
+
+    def linearization(
+        self, x: FloatArray, ref: AugmentedReference, guess: FloatArray | None = None
+    ) -> Linearization:
+        """Warm start (rollout under ``h_sat`` or along ``guess``) and the model linearized along it."""
+        x_bar, u_bar = rollout(self.model, self.law, x, ref, self.dt, self.u_max, self.integrator, guess)
+        return linearize(self.model, x_bar, u_bar, ref.state, self.dt, self.integrator)
+
+    def _initial_point(self, lin: Linearization) -> FloatArray:
+        w = (lin.u_bar / self.u_max).reshape(-1)
+        return w if self.form == "condensed" else np.concatenate((np.zeros(self.horizon * NX), w))
+
+    # --- controller interface -------------------------------------------------------------------
+    def control(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord]:
+        """Algorithm 1, steps 2-4: solve (12) at ``x(t)`` and return the certified first thrust."""
+        x = self.model.check_state(x, "x")
+        phases = dict.fromkeys(("warm_start", "linearize", "build", "solve", "certify"), 0.0)
+        start = time.perf_counter()
+        ref = self.reference(t)
+        contraction, h_sat = self.contraction_at(x, t, ref)
+        guess = self._shifted_guess() if self.warm_start == "shifted" else None
+        tic = time.perf_counter()
+        phases["warm_start"] += tic - start
+
+        solution: QPSolution | None = None
+        thrusts: FloatArray | None = None
+        qp_iterations = 0
+        sqp = 0
+        for sqp in range(1, self.max_iterations + 1):
+            t0 = time.perf_counter()
+            x_bar, u_bar = rollout(self.model, self.law, x, ref, self.dt, self.u_max, self.integrator, guess)
+            t1 = time.perf_counter()
+            lin = linearize(self.model, x_bar, u_bar, ref.state, self.dt, self.integrator)
+            t2 = time.perf_counter()
+            qp = self.build(x, lin, contraction)
+            t3 = time.perf_counter()
+            solution = self.solver.solve(qp, warm_start=self._initial_point(lin))
+            t4 = time.perf_counter()
+            phases["warm_start"] += t1 - t0
+            phases["linearize"] += t2 - t1
+            phases["build"] += t3 - t2
+            phases["solve"] += t4 - t3
+            qp_iterations += solution.iterations or 0
+            if not solution.status.is_usable or solution.x is None or solution.x.shape != (qp.n,):
+                break
+            if not np.all(np.isfinite(solution.x)):
+                break
+            new = thrusts_from_solution(solution.x, self.horizon, self.u_max, self.form)
+            converged = thrusts is not None and np.all(np.abs(new - thrusts) <= self.sqp_tol * self.u_max)
+            thrusts, guess = new, new
+            if converged:
+                break
+
+        t5 = time.perf_counter()
+        thrust, reason, repaired = self._certify(solution, thrusts, contraction, h_sat)
+        phases["certify"] = time.perf_counter() - t5
+        if reason is None and thrusts is not None:
+            self._previous = thrusts
+        else:
+            self._previous = None
+        elapsed = time.perf_counter() - start
+        info: dict[str, Any] = {
+            "solver_status": solution.status.value if solution is not None else None,
+            "solver_message": solution.message if solution is not None else None,
+            "qp_iterations": qp_iterations,
+            "sqp_iterations": sqp,
+            "objective": solution.objective if solution is not None else None,
+            "contraction_margin": contraction.violation(thrust) / max(contraction.scale(self.u_max), 1e-300),
+            "repaired": repaired,
+        }
+        record = StepRecord(
+            t=float(t),
+            status=STATUS_OK if reason is None else STATUS_FALLBACK,
+            fallback_reason=reason,
+            time_s=elapsed,
+            phases_s=phases,
+            info=info,
+        )
+        return thrust, record
+
+    def _shifted_guess(self) -> FloatArray | None:
+        if self._previous is None:
+            return None
+        prev = self._previous
+        return np.vstack((prev[1:], prev[-1:]))
+
+    def _certify(
+        self,
+        solution: QPSolution | None,
+        thrusts: FloatArray | None,
+        contraction: Contraction,
+        h_sat: FloatArray,
+    ) -> tuple[FloatArray, str | None, bool]:
+        """Accept the first thrust if it satisfies (12d) exactly and (12e) to a relative 1e-9."""
+        reason = _rejection(solution, thrusts)
+        if reason is not None or thrusts is None:
+            return h_sat.copy(), reason, False
+        u0 = thrusts[0].copy()
+        excess = np.abs(u0) - self.u_max
+        if np.any(excess > BOUND_PROJECTION_RTOL * self.u_max):
+            return h_sat.copy(), FallbackReason.BOUNDS, False
+        repaired = bool(np.any(excess > 0))
+        u0 = np.clip(u0, -self.u_max, self.u_max)
+        if not self.contraction:
+            return u0, None, repaired
+        tol = CONTRACTION_RTOL * contraction.scale(self.u_max)
+        g = contraction.g
+        gg = float(g @ g)
+        for _ in range(4):  # alternate projections onto the half-space and the box
+            violation = contraction.violation(u0)
+            if violation <= tol:
+                return u0, None, repaired
+            if gg == 0.0:
+                break
+            repaired = True
+            u0 = np.clip(u0 - (violation + 0.5 * tol) / gg * g, -self.u_max, self.u_max)
+        return h_sat.copy(), FallbackReason.CONTRACTION, False
+
+
+def _rejection(solution: QPSolution | None, thrusts: FloatArray | None) -> str | None:
+    """The reason to reject a solver's answer, or None."""
+    if solution is None:
+        return FallbackReason.SOLVER_ERROR
+    status = solution.status
+    if status is Status.SOLVER_ERROR:
+        return FallbackReason.SOLVER_ERROR
+    if status in (Status.PRIMAL_INFEASIBLE, Status.DUAL_INFEASIBLE):
+        return FallbackReason.INFEASIBLE
+    if not status.is_usable:
+        return FallbackReason.NOT_SOLVED
+    if solution.x is None:
+        return FallbackReason.NON_FINITE
+    if thrusts is None:
+        x = np.asarray(solution.x)
+        return FallbackReason.NON_FINITE if x.size and not np.all(np.isfinite(x)) else FallbackReason.WRONG_SIZE
+    if not np.all(np.isfinite(thrusts)):
+        return FallbackReason.NON_FINITE
+    return None
+
+
+def _as_u_max(value: ArrayLike) -> FloatArray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(NU, float(arr))
+    if arr.shape != (NU,):
+        raise InvalidArgumentError(f"u_max must be a scalar or have shape ({NU},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise InvalidArgumentError(f"u_max must be finite and > 0, got {arr.tolist()}")
+    return arr
