@@ -15,6 +15,7 @@ from .errors import (
     UnknownNameError,
 )
 from .factory import controller_names, make_controller, run_scenario
+from .lmpc import LMPC
 from .model import FalconModel, FalconParameters, rotation, wrap_angle
 from .reference import AugmentedReference, Trajectory, augmented_reference
 from .scenarios import PAPER_TABLES, Scenario, scenario, scenario_names
@@ -32,6 +33,7 @@ __all__ = [
     "FalconParameters",
     "InertialForce",
     "InvalidArgumentError",
+    "LMPC",
     "LmpcError",
     "Scenario",
     "SimulationError",

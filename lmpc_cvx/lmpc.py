@@ -21,6 +21,7 @@ from solvers.qp import QP, QPSolution, Status
 
 from ._validation import FloatArray, as_count, as_positive, as_weight
 from .backstepping import Backstepping
+from .certify import FallbackReason, certify
 from .controller import STATUS_FALLBACK, STATUS_OK, Controller, StepRecord
 from .errors import InvalidArgumentError, UnknownNameError
 from .formulation import (
@@ -44,24 +45,6 @@ PAPER_P = (1e3, 1e3, 1e2, 10.0, 10.0, 10.0)
 FORMS = ("condensed", "sparse")
 AUXILIARIES = ("saturated", "unsaturated")
 WARM_STARTS = ("backstepping", "shifted")
-
-#: relative tolerance of the contraction check: g (u - h) <= CONTRACTION_RTOL * sum|g_i| u_max,i
-CONTRACTION_RTOL = 1e-9
-#: a solver's bound violation up to this fraction of u_max is projected away; more is rejected
-BOUND_PROJECTION_RTOL = 1e-5
-
-
-class FallbackReason:
-    """Why a step applied ``h_sat(x)`` instead of the optimizer's answer."""
-
-    SOLVER_ERROR = "solver-error"
-    INFEASIBLE = "infeasible"
-    NOT_SOLVED = "not-solved"  # max iterations, time limit, numerical trouble, unknown
-    NON_FINITE = "non-finite"
-    WRONG_SIZE = "wrong-size"
-    BOUNDS = "bounds"
-    CONTRACTION = "contraction"
-
 
 class LMPC(Controller):
     """Lyapunov-based MPC (12) solved as a linearized time-varying QP.
@@ -290,30 +273,10 @@ class LMPC(Controller):
         contraction: Contraction,
         h_sat: FloatArray,
     ) -> tuple[FloatArray, str | None, bool]:
-        """Accept the first thrust if it satisfies (12d) exactly and (12e) to a relative 1e-9."""
         reason = _rejection(solution, thrusts)
         if reason is not None or thrusts is None:
             return h_sat.copy(), reason, False
-        u0 = thrusts[0].copy()
-        excess = np.abs(u0) - self.u_max
-        if np.any(excess > BOUND_PROJECTION_RTOL * self.u_max):
-            return h_sat.copy(), FallbackReason.BOUNDS, False
-        repaired = bool(np.any(excess > 0))
-        u0 = np.clip(u0, -self.u_max, self.u_max)
-        if not self.contraction:
-            return u0, None, repaired
-        tol = CONTRACTION_RTOL * contraction.scale(self.u_max)
-        g = contraction.g
-        gg = float(g @ g)
-        for _ in range(4):  # alternate projections onto the half-space and the box
-            violation = contraction.violation(u0)
-            if violation <= tol:
-                return u0, None, repaired
-            if gg == 0.0:
-                break
-            repaired = True
-            u0 = np.clip(u0 - (violation + 0.5 * tol) / gg * g, -self.u_max, self.u_max)
-        return h_sat.copy(), FallbackReason.CONTRACTION, False
+        return certify(thrusts[0], contraction if self.contraction else None, h_sat, self.u_max)
 
 
 def _rejection(solution: QPSolution | None, thrusts: FloatArray | None) -> str | None:

@@ -1,0 +1,119 @@
+"""Figures like the paper's Figs. 2-11: the plane, the states over time, the thrusts.
+
+Needs matplotlib (``pip install "lmpc-cvx[plots]"``); the Agg backend is used, so no
+screen is required.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from .errors import LmpcError
+from .simulation import SimulationResult
+
+#: line style per controller: the paper draws BSC blue, LMPC red, the reference black
+STYLES = {
+    "backstepping": {"color": "tab:blue", "label": "BSC"},
+    "lmpc": {"color": "tab:red", "label": "LMPC"},
+    "nmpc": {"color": "tab:green", "label": "NMPC (IPOPT)", "linestyle": "--"},
+}
+
+
+def _pyplot():  # type: ignore[no-untyped-def]
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:  # pragma: no cover - exercised without matplotlib only
+        raise LmpcError('figures need matplotlib: pip install "lmpc-cvx[plots]"') from exc
+    return plt
+
+
+def _style(name: str) -> dict[str, str]:
+    return dict(STYLES.get(name, {"label": name}))
+
+
+def plot_plane(results: Mapping[str, SimulationResult], path: str | Path, title: str) -> Path:
+    """AUV trajectory in the xoy plane with the desired path (Figs. 2, 5, 8, 10)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    first = next(iter(results.values()))
+    ax.plot(first.reference[:, 0], first.reference[:, 1], color="black", lw=1.2, label="desired")
+    for name, res in results.items():
+        ax.plot(res.x[:, 0], res.x[:, 1], lw=1.2, **_style(name))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title)
+    ax.axis("equal")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return _save(fig, path)
+
+
+def plot_states(results: Mapping[str, SimulationResult], path: str | Path, title: str) -> Path:
+    """The six states over time with the reference (Figs. 3, 6, 9, 11)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 2, figsize=(9.6, 7.2), sharex=True)
+    first = next(iter(results.values()))
+    labels = ["x [m]", "y [m]", "psi [rad]", "u [m/s]", "v [m/s]", "r [rad/s]"]
+    from .reference import augmented_reference  # noqa: PLC0415 - keeps import light
+    from .scenarios import scenario
+
+    ref_state = None
+    if first.scenario is not None:
+        sc = scenario(first.scenario)
+        ref_state = augmented_reference(sc.model, sc.trajectory, first.t).state
+    for i, ax in enumerate(axes.T.ravel()):
+        if ref_state is not None:
+            ax.plot(first.t, ref_state[:, i], color="black", lw=1.0, label="desired")
+        for name, res in results.items():
+            ax.plot(res.t, res.x[:, i], lw=1.1, **_style(name))
+        ax.set_ylabel(labels[i])
+        ax.grid(True, alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_thrusts(results: Mapping[str, SimulationResult], path: str | Path, title: str, u_max: float) -> Path:
+    """Each thruster's force with its bounds (Figs. 4, 7)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(4, 1, figsize=(7.2, 7.2), sharex=True)
+    for i, ax in enumerate(axes):
+        for name, res in results.items():
+            ax.step(res.t[:-1], res.thrust[:, i], where="post", lw=1.0, **_style(name))
+        for bound in (-u_max, u_max):
+            ax.axhline(bound, color="gray", lw=0.8, linestyle=":")
+        ax.set_ylabel(f"u{i + 1} [N]")
+        ax.set_ylim(-1.15 * u_max, 1.15 * u_max)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].legend(fontsize=8, ncol=3)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def _save(fig, path: str | Path) -> Path:  # type: ignore[no-untyped-def]
+    import matplotlib.pyplot as plt
+
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(target, dpi=110)
+    plt.close(fig)
+    return target
+
+
+def errors_over_time(result: SimulationResult) -> np.ndarray:
+    """``eta - eta_d`` with the heading wrapped, shape ``(steps + 1, 3)``."""
+    from .model import wrap_angle
+
+    err = result.x[:, :3] - result.reference
+    err[:, 2] = wrap_angle(err[:, 2])
+    return err

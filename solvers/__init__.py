@@ -1,0 +1,90 @@
+"""Solver-neutral convex QP interface with interchangeable backends.
+
+Build a :class:`QP`, pick a backend by name and solve::
+
+    from solvers import QP, get_backend
+
+    backend = get_backend("osqp")            # one instance per controller
+    solution = backend.solve(QP(P, q, A, l, u, lb, ub))
+    if solution.status.is_usable:
+        z = solution.x
+
+A backend keeps its solver between calls and updates the numbers in place
+when the next QP has the same structure (sizes, sparsity patterns, which
+bounds are finite). :func:`available_backends` lists the installed backends,
+fastest first for small dense QPs. This package knows nothing about the
+application that produces the QPs.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .base import Backend, BackendBase
+from .errors import (
+    BackendExistsError,
+    BackendNotInstalledError,
+    InvalidQPError,
+    SolverError,
+    UnknownBackendError,
+)
+from .qp import QP, QPSolution, QPStructure, Status
+from .registry import (
+    all_backends,
+    available_backends,
+    backend_versions,
+    get_backend,
+    register,
+    unregister,
+)
+
+__all__ = [
+    "QP",
+    "Backend",
+    "BackendBase",
+    "BackendExistsError",
+    "BackendNotInstalledError",
+    "InvalidQPError",
+    "QPSolution",
+    "QPStructure",
+    "SolverError",
+    "Status",
+    "UnknownBackendError",
+    "all_backends",
+    "available_backends",
+    "backend_versions",
+    "get_backend",
+    "register",
+    "solve_qp",
+    "unregister",
+]
+
+
+def solve_qp(qp: QP, backend: str | Backend = "osqp", **options: Any) -> QPSolution:
+    """Solve one QP with a fresh backend (convenience for one-off solves).
+
+    Parameters
+    ----------
+    qp : QP
+        The problem.
+    backend : str or Backend
+        A backend name (a new instance is created with ``options``) or a
+        backend object (used as is; ``options`` must then be empty).
+    **options
+        Backend options (``eps_abs``, ``eps_rel``, ``max_iter``,
+        ``time_limit``, ``verbose``, ``settings``).
+
+    Returns
+    -------
+    QPSolution
+
+    Notes
+    -----
+    In a loop, create the backend once with :func:`get_backend` instead, so
+    that its solver is reused and updated in place.
+    """
+    if isinstance(backend, str):
+        return get_backend(backend, **options).solve(qp)
+    if options:
+        raise TypeError("options can only be given together with a backend name")
+    return backend.solve(qp)

@@ -1,0 +1,174 @@
+"""Input validation and dense-to-sparse conversions used by :mod:`solvers.qp`.
+
+Dense matrices are converted to CSC with *every* entry stored explicitly,
+zeros included, so that the sparsity pattern handed to a solver depends only
+on the shape. This keeps the "same structure, new numbers" update path valid
+when a number happens to become zero.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import InvalidQPError
+
+__all__ = [
+    "dense_to_csc",
+    "dense_upper_to_csc",
+    "finite_mask_bytes",
+    "matrix_arg",
+    "vector_arg",
+]
+
+_HINTS = {
+    "l": "one entry per row of A",
+    "u": "one entry per row of A",
+    "lb": "one entry per variable",
+    "ub": "one entry per variable",
+}
+
+
+def _check_real(name: str, dtype: np.dtype) -> None:
+    if dtype.kind not in "biuf":
+        raise InvalidQPError(f"{name} must hold real numbers, got dtype {dtype}")
+
+
+def vector_arg(name: str, value: Any, size: int | None, *, allow_inf: bool) -> np.ndarray:
+    """Validate a vector field and return a read-only float copy.
+
+    Parameters
+    ----------
+    name
+        Field name, used in error messages.
+    value
+        The user's value (array-like of shape ``(size,)``).
+    size
+        Expected length, or ``None`` to accept any length.
+    allow_inf
+        Whether infinite entries are allowed (NaN never is).
+
+    Raises
+    ------
+    InvalidQPError
+        On a wrong type, shape, NaN or a forbidden infinity.
+    """
+    if sp.issparse(value):
+        raise InvalidQPError(f"{name} must be a dense 1-D array, got a sparse matrix")
+    arr = np.asarray(value)
+    _check_real(name, arr.dtype)
+    if arr.ndim != 1:
+        raise InvalidQPError(f"{name} must be a 1-D array, got shape {arr.shape}")
+    if size is not None and arr.shape[0] != size:
+        hint = f" ({_HINTS[name]})" if name in _HINTS else ""
+        raise InvalidQPError(f"{name} must have shape ({size},){hint}, got {arr.shape}")
+    vec = np.array(arr, dtype=float)
+    nan = np.flatnonzero(np.isnan(vec))
+    if nan.size:
+        raise InvalidQPError(f"{name} contains NaN at index {int(nan[0])}")
+    if not allow_inf:
+        inf = np.flatnonzero(np.isinf(vec))
+        if inf.size:
+            raise InvalidQPError(f"{name} contains {vec[inf[0]]} at index {int(inf[0])}")
+    vec.setflags(write=False)
+    return vec
+
+
+def matrix_arg(
+    name: str, value: Any, shape: tuple[int | None, int], hint: str
+) -> np.ndarray | sp.csc_matrix:
+    """Validate a matrix field and return a float copy (dense or CSC).
+
+    Parameters
+    ----------
+    name
+        Field name, used in error messages.
+    value
+        NumPy array (or nested lists) or any SciPy sparse matrix/array.
+    shape
+        Expected shape; ``None`` for a free number of rows.
+    hint
+        Explanation of the expected shape, appended to the error message.
+
+    Raises
+    ------
+    InvalidQPError
+        On a wrong type or shape, or a non-finite entry.
+    """
+    if sp.issparse(value):
+        _check_real(name, value.dtype)
+        mat: np.ndarray | sp.csc_matrix = sp.csc_matrix(value, dtype=float, copy=True)
+        mat.sum_duplicates()  # also sorts the indices; keeps explicit zeros
+        values = mat.data
+    else:
+        arr = np.asarray(value)
+        _check_real(name, arr.dtype)
+        if arr.ndim != 2:
+            raise InvalidQPError(f"{name} must be a 2-D matrix, got shape {arr.shape}")
+        mat = np.array(arr, dtype=float)
+        values = mat
+    rows, cols = shape
+    if mat.shape[1] != cols or (rows is not None and mat.shape[0] != rows):
+        want = f"({rows}, {cols})" if rows is not None else f"(m, {cols})"
+        raise InvalidQPError(f"{name} must have shape {want} {hint}, got {mat.shape}")
+    bad = ~np.isfinite(values)
+    if bad.any():
+        if sp.issparse(mat):
+            k = int(np.flatnonzero(bad)[0])
+            col = int(np.searchsorted(mat.indptr, k, side="right") - 1)
+            where: tuple[int, int] = (int(mat.indices[k]), col)
+        else:
+            where = tuple(int(i) for i in np.argwhere(bad)[0])  # type: ignore[assignment]
+        raise InvalidQPError(f"{name} contains {values[bad][0]} at {where}")
+    if isinstance(mat, np.ndarray):
+        mat.setflags(write=False)
+    return mat
+
+
+@lru_cache(maxsize=64)
+def _upper_index(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row and column indices of the upper triangle of an n x n matrix, column by column."""
+    counts = np.arange(1, n + 1)
+    cols = np.repeat(np.arange(n), counts)
+    starts = np.concatenate(([0], np.cumsum(counts)))
+    rows = np.arange(cols.size) - np.repeat(starts[:-1], counts)
+    return rows.astype(np.int32), cols, starts.astype(np.int32)
+
+
+def dense_upper_to_csc(P: np.ndarray) -> sp.csc_matrix:
+    """Upper triangle of a dense square matrix as CSC, all entries explicit."""
+    n = P.shape[0]
+    rows, cols, indptr = _upper_index(n)
+    return sp.csc_matrix((P[rows, cols], rows.copy(), indptr.copy()), shape=(n, n))
+
+
+@lru_cache(maxsize=64)
+def _full_index(m: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    indices = np.tile(np.arange(m, dtype=np.int32), n)
+    indptr = (m * np.arange(n + 1)).astype(np.int32)
+    return indices, indptr
+
+
+def dense_to_csc(A: np.ndarray) -> sp.csc_matrix:
+    """Dense matrix as CSC with every entry explicit (zeros included)."""
+    m, n = A.shape
+    indices, indptr = _full_index(m, n)
+    return sp.csc_matrix(
+        (A.flatten(order="F"), indices.copy(), indptr.copy()), shape=(m, n)
+    )
+
+
+def finite_mask_bytes(*arrays: np.ndarray) -> bytes:
+    """Concatenated masks as bytes: ``isfinite`` of float arrays, bool arrays as is.
+
+    The lengths of the arrays are fixed by ``(n, m)``, which are compared
+    separately, so plain concatenation is unambiguous.
+    """
+    parts = []
+    for a in arrays:
+        mask = a if a.dtype == bool else np.isfinite(a)
+        parts.append(np.packbits(mask).tobytes())
+    return b"".join(parts)

@@ -1,0 +1,133 @@
+"""Backend for `DAQP <https://darnstrom.github.io/daqp/>`_ 0.11 (dual active set, dense).
+
+DAQP solves ``min 0.5 x'Hx + f'x  s.t.  blower <= [I; A] x <= bupper``
+where the first ``n`` entries of the bound vectors are simple bounds on the
+variables (only when the QP has bounds). Equality rows and fixed variables
+are flagged with ``sense = 5`` (equality). Matrices are passed dense.
+
+Update path: ``daqp.Model.update(H=, f=, A=, bupper=, blower=)`` on the
+existing workspace; DAQP keeps the working set of the previous solve, which
+is the warm start that matters for an active-set method. A caller's
+``warm_start`` is used as ``primal_start`` when the workspace is (re)built
+and ignored on the update path (the previous working set is better).
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from .base import BackendBase, RawResult
+from .qp import QP, Status
+
+__all__ = ["DAQPBackend"]
+
+#: DAQP's ``sense`` flag for an equality constraint.
+_EQUALITY = 5
+
+
+class DAQPBackend(BackendBase):
+    """DAQP.
+
+    ``eps_abs`` maps to ``primal_tol`` (allowed constraint violation);
+    ``eps_rel`` is not used (the dual tolerance stays at DAQP's default);
+    ``max_iter`` maps to ``iter_limit`` and ``time_limit`` to ``time_limit``.
+    ``P`` should be positive definite; for a singular ``P`` DAQP's automatic
+    proximal regularization (``eps_prox < 0``, the default) is used.
+    """
+
+    name = "daqp"
+    package = "daqp"
+    extra = "daqp"
+    default_eps_abs = 1e-9
+    default_eps_rel = 0.0
+    default_max_iter = 10000
+    # Keyed by DAQP's integer exit flags (daqp/include/constants.h).
+    status_map = MappingProxyType(
+        {
+            1: Status.OPTIMAL,  # DAQP_EXIT_OPTIMAL
+            2: Status.OPTIMAL_INACCURATE,  # DAQP_EXIT_SOFT_OPTIMAL (soft constraints relaxed)
+            -1: Status.PRIMAL_INFEASIBLE,  # DAQP_EXIT_INFEASIBLE
+            -2: Status.NUMERICAL_ERROR,  # DAQP_EXIT_CYCLE
+            -3: Status.DUAL_INFEASIBLE,  # DAQP_EXIT_UNBOUNDED
+            -4: Status.MAX_ITERATIONS,  # DAQP_EXIT_ITERLIMIT
+            -5: Status.NUMERICAL_ERROR,  # DAQP_EXIT_NONCONVEX
+            -6: Status.NUMERICAL_ERROR,  # DAQP_EXIT_OVERDETERMINED_INITIAL
+            -7: Status.TIME_LIMIT,  # DAQP_EXIT_TIMELIMIT
+            -8: Status.SOLVER_ERROR,  # DAQP_EXIT_UNSUPPORTED
+        }
+    )
+    _messages = MappingProxyType(
+        {
+            1: "optimal", 2: "soft optimal", -1: "infeasible", -2: "cycling",
+            -3: "unbounded", -4: "iteration limit", -5: "nonconvex",
+            -6: "overdetermined initial working set", -7: "time limit",
+            -8: "unsupported",
+        }
+    )
+
+    def _native_settings(self) -> dict[str, Any]:
+        values: dict[str, Any] = {"primal_tol": self.eps_abs, "iter_limit": self.max_iter}
+        if self.time_limit is not None:
+            values["time_limit"] = self.time_limit
+        values.update(self.settings)
+        return values
+
+    def _data(self, qp: QP) -> dict[str, np.ndarray]:
+        # Arrays are kept on self: the workspace may refer to their memory.
+        if qp.has_bounds:
+            lb, ub = qp.bounds()
+            bupper = np.concatenate((ub, qp.u))
+            blower = np.concatenate((lb, qp.l))
+        else:
+            bupper, blower = qp.u.copy(), qp.l.copy()
+        self._arrays = {
+            "H": np.ascontiguousarray(qp.P_dense(), dtype=float).copy(),
+            "f": qp.q.copy(),
+            "A": np.ascontiguousarray(qp.A_dense(), dtype=float).copy(),
+            "bupper": bupper,
+            "blower": blower,
+        }
+        return self._arrays
+
+    def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
+        daqp = self.module()
+        model = daqp.Model()
+        equal = qp.eq_rows
+        if qp.has_bounds:
+            equal = np.concatenate((qp.fixed_vars, equal))
+        self._sense = np.where(equal, _EQUALITY, 0).astype(np.int32)
+        settings = self._native_settings()
+        unknown = set(settings) - set(model.settings)
+        if unknown:
+            raise ValueError(f"unknown DAQP setting(s) {sorted(unknown)}")
+        data = self._data(qp)
+        flag, _ = model.setup(sense=self._sense, primal_start=warm_start, **data)
+        if flag < 0:
+            raise RuntimeError(f"DAQP setup failed with exit flag {flag}")
+        current = model.settings
+        current.update(settings)
+        model.settings = current
+        self._model = model
+
+    def _update(self, qp: QP) -> None:
+        self._model.update(**self._data(qp))
+
+    def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
+        x, _, flag, info = self._model.solve()
+        lam = np.asarray(info["lam"], dtype=float)
+        n_bounds = qp.n if qp.has_bounds else 0
+        return RawResult(
+            x=x,
+            y=lam[n_bounds:],
+            y_bounds=lam[:n_bounds] if n_bounds else None,
+            code=int(flag),
+            message=self._messages.get(int(flag), f"exit flag {flag}"),
+            iterations=int(info["iterations"]),
+        )
+
+    def _reset(self) -> None:
+        self._model = None
+        self._arrays = {}

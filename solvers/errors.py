@@ -1,0 +1,94 @@
+"""Exceptions raised by the :mod:`solvers` package.
+
+Every exception derives from :class:`SolverError`, so callers can catch all
+of them at once. Each one also derives from the matching built-in exception
+(:class:`ValueError`, :class:`ImportError`) so that generic code keeps
+working.
+
+Note that a *solver failure* (infeasible problem, iteration limit, crash of a
+native library) is never raised: it is reported through
+:attr:`solvers.qp.QPSolution.status`. The exceptions below are for programming
+errors and for configuration problems.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+__all__ = [
+    "BackendExistsError",
+    "BackendNotInstalledError",
+    "InvalidQPError",
+    "SolverError",
+    "UnknownBackendError",
+]
+
+#: Name of the distribution whose extras install the optional solvers.
+DISTRIBUTION = "lmpc-cvx"
+
+
+class SolverError(Exception):
+    """Root of all exceptions raised by :mod:`solvers`."""
+
+
+class InvalidQPError(SolverError, ValueError):
+    """The data given to :class:`solvers.qp.QP` do not define a valid QP."""
+
+
+class UnknownBackendError(SolverError, ValueError):
+    """No backend of this name is built in or registered.
+
+    Parameters
+    ----------
+    name
+        The name that was asked for.
+    known
+        Every name that would have been accepted.
+    """
+
+    def __init__(self, name: str, known: Iterable[str]) -> None:
+        self.name = name
+        self.known = tuple(known)
+        listed = ", ".join(repr(k) for k in self.known) or "none"
+        super().__init__(f"unknown backend {name!r}; known backends: {listed}")
+
+
+class BackendNotInstalledError(SolverError, ImportError):
+    """A known backend needs a Python package that is not installed.
+
+    Parameters
+    ----------
+    backend
+        Name of the backend, e.g. ``"osqp"``.
+    package
+        Import name of the missing package, e.g. ``"highspy"``.
+    extra
+        The pip extra of :data:`DISTRIBUTION` that installs it, e.g.
+        ``"highs"``.
+    """
+
+    def __init__(self, backend: str, package: str, extra: str) -> None:
+        self.backend = backend
+        self.package = package
+        self.extra = extra
+        super().__init__(
+            f"backend {backend!r} needs the package {package!r}: "
+            f'pip install "{DISTRIBUTION}[{extra}]"',
+            name=package,
+        )
+
+
+class BackendExistsError(SolverError, ValueError):
+    """:func:`solvers.registry.register` was asked to reuse a taken name.
+
+    Parameters
+    ----------
+    name
+        The backend name that is already taken.
+    """
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        super().__init__(
+            f"a backend named {name!r} already exists; pass replace=True to replace it"
+        )

@@ -1,0 +1,175 @@
+"""Backend for `HiGHS <https://highs.dev>`_ 1.16 through highspy (active-set QP solver).
+
+HiGHS solves ``min 0.5 x'Qx + c'x  s.t.  L <= Ax <= U,  l <= x <= u``,
+the same form as the QP, so rows and bounds pass through unchanged. The
+Hessian is passed as its lower triangle, column-wise
+(``HessianFormat.kTriangular``).
+
+Update path: the model stays in the ``highspy.Highs`` object;
+``changeColsCost``, ``changeColsBounds`` and ``changeRowsBounds`` load the
+new vectors, ``changeCoeff`` the entries of ``A`` that changed and
+``passHessian`` a changed ``P``. HiGHS then re-solves starting from its
+previous solution. A caller's ``warm_start`` is ignored.
+
+HiGHS prints a one-line banner to stdout the first time a ``Highs`` object
+is created in a process, whatever ``verbose`` is.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from .base import BackendBase, RawResult
+from .qp import QP, Status
+
+__all__ = ["HiGHSBackend"]
+
+
+class HiGHSBackend(BackendBase):
+    """HiGHS.
+
+    ``eps_abs`` maps to ``primal_feasibility_tolerance`` and
+    ``dual_feasibility_tolerance`` (HiGHS accepts values down to 1e-10);
+    ``eps_rel`` is not used; ``max_iter`` maps to ``qp_iteration_limit`` and
+    ``time_limit`` to ``time_limit``.
+    """
+
+    name = "highs"
+    package = "highspy"
+    extra = "highs"
+    default_eps_abs = 1e-9
+    default_eps_rel = 0.0
+    default_max_iter = 100000
+    # Keyed by the names of highspy.HighsModelStatus.
+    status_map = MappingProxyType(
+        {
+            "kOptimal": Status.OPTIMAL,
+            "kInfeasible": Status.PRIMAL_INFEASIBLE,
+            "kUnbounded": Status.DUAL_INFEASIBLE,
+            # For a convex QP with a PSD Hessian HiGHS says this when
+            # presolve finds no feasible point but cannot rule out unboundedness.
+            "kUnboundedOrInfeasible": Status.PRIMAL_INFEASIBLE,
+            "kIterationLimit": Status.MAX_ITERATIONS,
+            "kTimeLimit": Status.TIME_LIMIT,
+            "kSolveError": Status.SOLVER_ERROR,
+            "kLoadError": Status.SOLVER_ERROR,
+            "kModelError": Status.SOLVER_ERROR,
+            "kPresolveError": Status.SOLVER_ERROR,
+            "kPostsolveError": Status.SOLVER_ERROR,
+            "kMemoryLimit": Status.SOLVER_ERROR,
+            "kInterrupt": Status.SOLVER_ERROR,
+            "kHighsInterrupt": Status.SOLVER_ERROR,
+            "kNotset": Status.UNKNOWN,
+            "kUnknown": Status.UNKNOWN,
+        }
+    )
+
+    def _options(self) -> dict[str, Any]:
+        eps = max(self.eps_abs, 1e-10)
+        values: dict[str, Any] = {
+            "output_flag": self.verbose,
+            "primal_feasibility_tolerance": eps,
+            "dual_feasibility_tolerance": eps,
+            "qp_iteration_limit": self.max_iter,
+        }
+        if self.time_limit is not None:
+            values["time_limit"] = self.time_limit
+        values.update(self.settings)
+        return values
+
+    def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
+        highspy = self.module()
+        self._highspy = highspy
+        solver = highspy.Highs()
+        for key, value in self._options().items():
+            if solver.setOptionValue(key, value) != highspy.HighsStatus.kOk:
+                raise ValueError(f"HiGHS rejected the option {key}={value!r}")
+        model = highspy.HighsModel()
+        lp = model.lp_
+        n, m = qp.n, qp.m
+        lb, ub = qp.bounds()
+        A = qp.A_csc()
+        lp.num_col_, lp.num_row_ = n, m
+        lp.col_cost_, lp.col_lower_, lp.col_upper_ = qp.q, lb, ub
+        lp.row_lower_, lp.row_upper_ = qp.l, qp.u
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.num_row_, lp.a_matrix_.num_col_ = m, n
+        lp.a_matrix_.start_, lp.a_matrix_.index_ = A.indptr, A.indices
+        lp.a_matrix_.value_ = A.data
+        lower = _lower(qp)
+        hessian = model.hessian_
+        hessian.dim_ = n
+        hessian.format_ = highspy.HessianFormat.kTriangular
+        hessian.start_, hessian.index_, hessian.value_ = lower.indptr, lower.indices, lower.data
+        status = solver.passModel(model)
+        if status == highspy.HighsStatus.kError:
+            raise RuntimeError("HiGHS rejected the model (passModel returned kError)")
+        self._solver = solver
+        self._cols = np.arange(n, dtype=np.int32)
+        self._rows = np.arange(m, dtype=np.int32)
+        self._A_data = A.data.copy()
+        self._P_data = lower.data.copy()
+        # Row index of each entry of A.data, and its column.
+        self._A_rows = A.indices.astype(np.int32)
+        self._A_cols = np.repeat(np.arange(n, dtype=np.int32), np.diff(A.indptr))
+
+    def _update(self, qp: QP) -> None:
+        solver, n, m = self._solver, qp.n, qp.m
+        lb, ub = qp.bounds()
+        _check(solver.changeColsCost(n, self._cols, qp.q), "changeColsCost")
+        _check(solver.changeColsBounds(n, self._cols, lb, ub), "changeColsBounds")
+        if m:
+            _check(solver.changeRowsBounds(m, self._rows, qp.l, qp.u), "changeRowsBounds")
+        A_data = qp.A_csc().data
+        for k in np.flatnonzero(A_data != self._A_data):
+            _check(solver.changeCoeff(int(self._A_rows[k]), int(self._A_cols[k]), float(A_data[k])), "changeCoeff")
+        self._A_data = A_data.copy()
+        lower = _lower(qp)
+        if not np.array_equal(lower.data, self._P_data):
+            _check(
+                solver.passHessian(n, lower.nnz, self._highspy.HessianFormat.kTriangular,
+                                   lower.indptr, lower.indices, lower.data),
+                "passHessian",
+            )
+            self._P_data = lower.data.copy()
+
+    def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
+        solver = self._solver
+        solver.run()
+        status = solver.getModelStatus()
+        sol = solver.getSolution()
+        have_x = bool(sol.value_valid)
+        x = np.asarray(sol.col_value, dtype=float) if have_x else None
+        if bool(sol.dual_valid):
+            # HiGHS: Qx + c - A'row_dual - col_dual = 0; the convention here is +.
+            y = -np.asarray(sol.row_dual, dtype=float)
+            y_bounds = -np.asarray(sol.col_dual, dtype=float)
+        else:
+            y = y_bounds = None
+        return RawResult(
+            x=x,
+            y=y,
+            y_bounds=y_bounds,
+            code=status.name,
+            message=solver.modelStatusToString(status),
+            iterations=int(solver.getInfo().qp_iteration_count),
+        )
+
+    def _reset(self) -> None:
+        self._solver = None
+
+
+def _lower(qp: QP) -> sp.csc_matrix:
+    """Lower triangle of ``P`` in CSC (the transpose of the upper triangle)."""
+    lower = qp.P_csc_upper().T.tocsc()
+    lower.sort_indices()
+    return lower
+
+
+def _check(status: Any, what: str) -> None:
+    if status.name == "kError":
+        raise RuntimeError(f"HiGHS {what} returned kError")

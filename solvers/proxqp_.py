@@ -1,0 +1,143 @@
+"""Backend for `ProxQP <https://github.com/Simple-Robotics/proxsuite>`_ (proxsuite 0.8, dense).
+
+ProxQP (dense backend) solves ``min 0.5 x'Hx + g'x  s.t.  Ax = b,
+l <= Cx <= u,  l_box <= x <= u_box``. Equality rows and fixed variables
+form ``A``; the other rows form ``C`` with their (possibly infinite) sides;
+the remaining bounds are ProxQP's box constraints. Sparse inputs are
+densified: this backend targets small QPs.
+
+Update path: ``proxqp.dense.QP.update(H=, g=, A=, b=, C=, l=, u=, l_box=,
+u_box=)``, keeping the preconditioner (ProxQP's default). Each solve
+starts from ProxQP's default initial guess
+(``EQUALITY_CONSTRAINED_INITIAL_GUESS``): starting from the previous result
+(``WARM_START_WITH_PREVIOUS_RESULT``) made ProxQP 0.8 report
+``PROXQP_PRIMAL_INFEASIBLE`` for feasible QPs (about 1 in 100 on a
+sequence of random QPs) and was not faster. A caller's ``warm_start`` is
+used as the primal start (``WARM_START``, with the previous multipliers).
+ProxQP has no time limit.
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from .base import BackendBase, RawResult
+from .qp import QP, Status
+
+__all__ = ["ProxQPBackend"]
+
+
+class ProxQPBackend(BackendBase):
+    """ProxQP, dense backend.
+
+    ``eps_abs``/``eps_rel`` map to ``eps_abs``/``eps_rel`` (with the
+    duality-gap check on and the same tolerances), ``max_iter`` to
+    ``max_iter``.
+    """
+
+    name = "proxqp"
+    package = "proxsuite"
+    extra = "proxqp"
+    default_eps_abs = 1e-9
+    default_eps_rel = 0.0
+    default_max_iter = 10000
+    supports_time_limit = False
+    # Keyed by the names of proxsuite.proxqp.QPSolverOutput.
+    status_map = MappingProxyType(
+        {
+            "PROXQP_SOLVED": Status.OPTIMAL,
+            "PROXQP_MAX_ITER_REACHED": Status.MAX_ITERATIONS,
+            "PROXQP_PRIMAL_INFEASIBLE": Status.PRIMAL_INFEASIBLE,
+            # Only with primal_infeasibility_solving=True: the QP is infeasible.
+            "PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE": Status.PRIMAL_INFEASIBLE,
+            "PROXQP_DUAL_INFEASIBLE": Status.DUAL_INFEASIBLE,
+            "PROXQP_NOT_RUN": Status.SOLVER_ERROR,
+        }
+    )
+
+    def _apply_settings(self, solver: Any, proxqp: Any) -> None:
+        values: dict[str, Any] = {
+            "verbose": self.verbose,
+            "max_iter": self.max_iter,
+            "eps_abs": self.eps_abs,
+            "eps_rel": self.eps_rel,
+            "check_duality_gap": True,
+            "eps_duality_gap_abs": self.eps_abs,
+            "eps_duality_gap_rel": self.eps_rel,
+            "initial_guess": proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS,
+        }
+        values.update(self.settings)
+        for key, value in values.items():
+            if not hasattr(solver.settings, key):
+                raise ValueError(f"unknown ProxQP setting {key!r}")
+            setattr(solver.settings, key, value)
+
+    def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
+        proxqp = self.module().proxqp
+        self._proxqp = proxqp
+        self._rows_eq = np.flatnonzero(qp.eq_rows)
+        self._fixed = np.flatnonzero(qp.fixed_vars)
+        self._rows_in = np.flatnonzero(~qp.eq_rows)
+        n_eq = self._rows_eq.size + self._fixed.size
+        solver = proxqp.dense.QP(qp.n, n_eq, self._rows_in.size, qp.has_bounds)
+        self._apply_settings(solver, proxqp)
+        solver.init(**self._data(qp))
+        self._solver = solver
+
+    def _data(self, qp: QP) -> dict[str, Any]:
+        n = qp.n
+        A = qp.A_dense()
+        data: dict[str, Any] = {"H": qp.P_dense(), "g": qp.q}
+        lb, ub = qp.bounds()
+        if self._rows_eq.size or self._fixed.size:
+            data["A"] = np.vstack((A[self._rows_eq], np.eye(n)[self._fixed]))
+            data["b"] = np.concatenate((qp.l[self._rows_eq], lb[self._fixed]))
+        if self._rows_in.size:
+            data["C"] = A[self._rows_in]
+            data["l"] = qp.l[self._rows_in]
+            data["u"] = qp.u[self._rows_in]
+        if qp.has_bounds:
+            l_box, u_box = lb.copy(), ub.copy()
+            l_box[self._fixed], u_box[self._fixed] = -np.inf, np.inf
+            data["l_box"], data["u_box"] = l_box, u_box
+        return data
+
+    def _update(self, qp: QP) -> None:
+        self._solver.update(**self._data(qp))
+
+    def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
+        solver, proxqp = self._solver, self._proxqp
+        if warm_start is None:
+            solver.solve()
+        else:
+            initial_guess = solver.settings.initial_guess
+            solver.settings.initial_guess = proxqp.InitialGuess.WARM_START
+            try:
+                solver.solve(warm_start, solver.results.y.copy(), solver.results.z.copy())
+            finally:
+                solver.settings.initial_guess = initial_guess
+        res = solver.results
+        k = self._rows_eq.size
+        y_eq = np.asarray(res.y, dtype=float)
+        z = np.asarray(res.z, dtype=float)
+        n_in = self._rows_in.size
+        y = np.zeros(qp.m)
+        y[self._rows_eq] = y_eq[:k]
+        y[self._rows_in] = z[:n_in]
+        y_bounds = z[n_in:].copy() if qp.has_bounds else np.zeros(qp.n)
+        y_bounds[self._fixed] += y_eq[k:]
+        status = res.info.status.name
+        return RawResult(
+            x=res.x,
+            y=y,
+            y_bounds=y_bounds,
+            code=status,
+            message=status,
+            iterations=int(res.info.iter),
+        )
+
+    def _reset(self) -> None:
+        self._solver = None

@@ -1,0 +1,411 @@
+"""Solver-neutral quadratic program (:class:`QP`) and its solution.
+
+The problem solved by every backend is
+
+.. math::
+
+    \\min_z \\; \\tfrac12 z^T P z + q^T z
+    \\quad \\text{s.t.} \\quad l \\le A z \\le u, \\quad lb \\le z \\le ub.
+
+Dual convention (shared by all backends): the multipliers ``y`` (one per row
+of ``A``) and ``y_bounds`` (one per variable) satisfy the stationarity
+condition
+
+.. math::
+
+    P z + q + A^T y + y_{bounds} = 0,
+
+with ``y[i] > 0`` only where the upper side ``u[i]`` is active and
+``y[i] < 0`` only where the lower side ``l[i]`` is active (the OSQP
+convention); likewise for ``y_bounds`` and ``ub``/``lb``.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any, Union
+
+import numpy as np
+import scipy.sparse as sp
+
+from ._convert import (
+    dense_to_csc,
+    dense_upper_to_csc,
+    finite_mask_bytes,
+    matrix_arg,
+    vector_arg,
+)
+from .errors import InvalidQPError
+
+__all__ = ["QP", "QPSolution", "QPStructure", "Status", "Matrix"]
+
+#: A matrix argument: a NumPy array or any SciPy sparse matrix or array.
+Matrix = Union[np.ndarray, sp.spmatrix, sp.sparray]
+
+#: Tolerance of the symmetry check on ``P``, relative to ``max(1, max|P|)``.
+SYMMETRY_RTOL = 1e-9
+
+
+class Status(enum.Enum):
+    """Solver-neutral outcome of a solve."""
+
+    OPTIMAL = "optimal"
+    OPTIMAL_INACCURATE = "optimal_inaccurate"
+    PRIMAL_INFEASIBLE = "primal_infeasible"
+    DUAL_INFEASIBLE = "dual_infeasible"
+    MAX_ITERATIONS = "max_iterations"
+    TIME_LIMIT = "time_limit"
+    NUMERICAL_ERROR = "numerical_error"
+    SOLVER_ERROR = "solver_error"
+    UNKNOWN = "unknown"
+
+    @property
+    def is_optimal(self) -> bool:
+        """bool: True only for :attr:`OPTIMAL`."""
+        return self is Status.OPTIMAL
+
+    @property
+    def is_usable(self) -> bool:
+        """bool: True for :attr:`OPTIMAL` and :attr:`OPTIMAL_INACCURATE`."""
+        return self in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)
+
+
+@dataclass(frozen=True)
+class QPStructure:
+    """Everything about a :class:`QP` except its numbers.
+
+    Two QPs with equal structures can be solved by updating a solver's data in
+    place instead of setting it up anew. Patterns are ``"dense"`` for dense
+    inputs (every entry is structurally nonzero) or the bytes of the CSC index
+    arrays for sparse inputs; the masks are the bytes of boolean arrays.
+    """
+
+    n: int
+    m: int
+    P_pattern: str | tuple[bytes, bytes]
+    A_pattern: str | tuple[bytes, bytes]
+    masks: bytes
+
+
+@dataclass(frozen=True, eq=False)
+class QP:
+    """Convex QP ``min 0.5 z'Pz + q'z  s.t.  l <= Az <= u,  lb <= z <= ub``.
+
+    Parameters
+    ----------
+    P : ndarray or scipy.sparse matrix, shape (n, n)
+        Symmetric positive semidefinite cost matrix, stored in full (both
+        triangles). Backends take the triangle they need.
+    q : array_like, shape (n,)
+        Linear cost.
+    A : ndarray or scipy.sparse matrix, shape (m, n), optional
+        Constraint matrix; ``None`` means no rows (``m = 0``).
+    l, u : array_like, shape (m,), optional
+        Row bounds; entries may be ``-inf`` (for ``l``) or ``+inf`` (for
+        ``u``); ``l[i] == u[i]`` is an equality. ``None`` means ``-inf``
+        (for ``l``) or ``+inf`` (for ``u``) on every row.
+    lb, ub : array_like, shape (n,), optional
+        Variable bounds; ``None`` means unbounded. Entries may be infinite.
+
+    Raises
+    ------
+    InvalidQPError
+        If a field has the wrong shape, contains NaN (or an infinite entry in
+        ``P``, ``q`` or ``A``), if ``l > u`` or ``lb > ub`` somewhere, or if
+        ``P`` is not square and symmetric within :data:`SYMMETRY_RTOL`.
+
+    Notes
+    -----
+    The instance is immutable: the fields are private, read-only copies, and
+    conversions (:meth:`P_csc_upper`, :meth:`A_csc`, ...) are computed once
+    and cached. After validation ``A`` is always a matrix and ``l``/``u`` are
+    always arrays; ``lb``/``ub`` stay ``None`` when not given. To change some
+    numbers, build a new instance, e.g. ``dataclasses.replace(qp, q=q2)``.
+    Convexity (``P`` positive semidefinite) is not checked.
+    """
+
+    P: Matrix
+    q: np.ndarray
+    A: Matrix | None = None
+    l: np.ndarray | None = None
+    u: np.ndarray | None = None
+    lb: np.ndarray | None = None
+    ub: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        q = vector_arg("q", self.q, None, allow_inf=False)
+        n = q.shape[0]
+        P = matrix_arg("P", self.P, (n, n), "to match q")
+        _check_symmetric(P)
+        if self.A is None:
+            A: Matrix = sp.csc_matrix((0, n)) if sp.issparse(P) else np.zeros((0, n))
+        else:
+            A = matrix_arg("A", self.A, (None, n), "(one column per entry of q)")
+        m = A.shape[0]
+        l = _side("l", self.l, m, -np.inf)
+        u = _side("u", self.u, m, np.inf)
+        _check_order("l", l, "u", u)
+        lb = None if self.lb is None else _side("lb", self.lb, n, -np.inf)
+        ub = None if self.ub is None else _side("ub", self.ub, n, np.inf)
+        if lb is not None and ub is not None:
+            _check_order("lb", lb, "ub", ub)
+        for name, value in (("P", P), ("q", q), ("A", A), ("l", l), ("u", u)):
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "lb", lb)
+        object.__setattr__(self, "ub", ub)
+
+    # ------------------------------------------------------------ sizes
+    @property
+    def n(self) -> int:
+        """int: Number of variables."""
+        return int(self.q.shape[0])
+
+    @property
+    def m(self) -> int:
+        """int: Number of rows of ``A``."""
+        return int(self.A.shape[0])
+
+    @property
+    def has_bounds(self) -> bool:
+        """bool: Whether ``lb`` or ``ub`` was given."""
+        return self.lb is not None or self.ub is not None
+
+    # ------------------------------------------------------ conversions
+    @cached_property
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        n = self.n
+        lb = np.full(n, -np.inf) if self.lb is None else self.lb
+        ub = np.full(n, np.inf) if self.ub is None else self.ub
+        lb.setflags(write=False)
+        ub.setflags(write=False)
+        return lb, ub
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Variable bounds as arrays, with ``-inf``/``+inf`` where absent.
+
+        Returns
+        -------
+        lb, ub : ndarray, shape (n,)
+            Read-only arrays.
+        """
+        return self._bounds
+
+    @cached_property
+    def eq_rows(self) -> np.ndarray:
+        """ndarray of bool, shape (m,): rows with ``l == u`` (equalities)."""
+        return _read_only(np.isfinite(self.l) & (self.l == self.u))
+
+    @cached_property
+    def fixed_vars(self) -> np.ndarray:
+        """ndarray of bool, shape (n,): variables with ``lb == ub``."""
+        lb, ub = self._bounds
+        return _read_only(np.isfinite(lb) & (lb == ub))
+
+    @cached_property
+    def _P_upper(self) -> sp.csc_matrix:
+        if sp.issparse(self.P):
+            upper = sp.triu(self.P, format="csc")
+            upper.sort_indices()
+            return upper
+        return dense_upper_to_csc(self.P)
+
+    def P_csc_upper(self) -> sp.csc_matrix:
+        """Upper triangle of ``P`` (with the diagonal) in CSC format.
+
+        For a dense ``P`` every upper entry is stored explicitly, zeros
+        included, so that the pattern only depends on ``n``. The result is
+        cached: do not modify it.
+        """
+        return self._P_upper
+
+    @cached_property
+    def _A_csc(self) -> sp.csc_matrix:
+        if sp.issparse(self.A):
+            return self.A
+        return dense_to_csc(self.A)
+
+    def A_csc(self) -> sp.csc_matrix:
+        """``A`` in CSC format with sorted indices.
+
+        For a dense ``A`` every entry is stored explicitly, zeros included.
+        The result is cached: do not modify it.
+        """
+        return self._A_csc
+
+    @cached_property
+    def _P_dense(self) -> np.ndarray:
+        return self.P if isinstance(self.P, np.ndarray) else _read_only(self.P.toarray())
+
+    def P_dense(self) -> np.ndarray:
+        """``P`` as a read-only dense array (cached)."""
+        return self._P_dense
+
+    @cached_property
+    def _A_dense(self) -> np.ndarray:
+        return self.A if isinstance(self.A, np.ndarray) else _read_only(self.A.toarray())
+
+    def A_dense(self) -> np.ndarray:
+        """``A`` as a read-only dense array (cached)."""
+        return self._A_dense
+
+    @cached_property
+    def structure(self) -> QPStructure:
+        """QPStructure: sizes, sparsity patterns and finite/equality masks."""
+        lb, ub = self._bounds
+        masks = finite_mask_bytes(self.l, self.u, lb, ub, self.eq_rows, self.fixed_vars)
+        return QPStructure(
+            n=self.n,
+            m=self.m,
+            P_pattern=_pattern(self.P, self._P_upper),
+            A_pattern=_pattern(self.A, self._A_csc),
+            masks=masks,
+        )
+
+    # -------------------------------------------------------- residuals
+    def objective(self, z: Any) -> float:
+        """Cost ``0.5 z'Pz + q'z`` at ``z`` (shape (n,))."""
+        z = self._point(z, "z")
+        return float(0.5 * z @ (self.P @ z) + self.q @ z)
+
+    def primal_residual(self, z: Any) -> float:
+        """Largest violation of the rows and bounds at ``z`` (>= 0)."""
+        z = self._point(z, "z")
+        lb, ub = self._bounds
+        Az = self.A @ z
+        worst = 0.0
+        for excess in (self.l - Az, Az - self.u, lb - z, z - ub):
+            if excess.size:
+                worst = max(worst, float(np.max(excess)))
+        return worst
+
+    def dual_residual(self, x: Any, y: Any = None, y_bounds: Any = None) -> float:
+        """Infinity norm of ``P x + q + A'y + y_bounds`` (stationarity).
+
+        ``None`` for ``y`` or ``y_bounds`` counts as zero. See the module
+        docstring for the sign convention.
+        """
+        x = self._point(x, "x")
+        r = self.P @ x + self.q
+        if y is not None:
+            y = np.asarray(y, dtype=float)
+            if y.shape != (self.m,):
+                raise ValueError(f"y must have shape ({self.m},), got {y.shape}")
+            r = r + self.A.T @ y
+        if y_bounds is not None:
+            r = r + self._point(y_bounds, "y_bounds")
+        return float(np.max(np.abs(r))) if r.size else 0.0
+
+    def _point(self, z: Any, name: str) -> np.ndarray:
+        z = np.asarray(z, dtype=float)
+        if z.shape != (self.n,):
+            raise ValueError(f"{name} must have shape ({self.n},), got {z.shape}")
+        return z
+
+
+@dataclass(eq=False)
+class QPSolution:
+    """Outcome of :meth:`solvers.base.Backend.solve`.
+
+    Attributes
+    ----------
+    x : ndarray or None
+        Primal solution, ``None`` when the solver gave no finite point.
+    y : ndarray or None
+        Multipliers of the rows of ``A`` (see :mod:`solvers.qp` for signs).
+    y_bounds : ndarray or None
+        Multipliers of the variable bounds; ``None`` if the QP has no bounds.
+    status : Status
+        Solver-neutral status.
+    iterations : int or None
+        Iterations reported by the solver.
+    setup_time : float
+        Seconds spent setting the solver up or updating its data (for the
+        cvxpy backends: cvxpy's compilation time).
+    solve_time : float
+        Seconds spent in the solver's solve call.
+    objective : float or None
+        ``qp.objective(x)`` when ``x`` is not ``None``.
+    backend : str
+        Name of the backend that produced this solution.
+    message : str
+        Native status text, or the error message for ``SOLVER_ERROR``.
+    wall_time : float
+        Total seconds spent in ``solve`` (setup, solve and conversions).
+    """
+
+    x: np.ndarray | None = None
+    y: np.ndarray | None = None
+    y_bounds: np.ndarray | None = None
+    status: Status = Status.UNKNOWN
+    iterations: int | None = None
+    setup_time: float = 0.0
+    solve_time: float = 0.0
+    objective: float | None = None
+    backend: str = ""
+    message: str = ""
+    wall_time: float = field(default=0.0)
+
+    def primal_residual(self, qp: QP) -> float:
+        """``qp.primal_residual(x)``, or ``inf`` when there is no ``x``."""
+        if self.x is None:
+            return float("inf")
+        return qp.primal_residual(self.x)
+
+    def dual_residual(self, qp: QP) -> float:
+        """``qp.dual_residual(x, y, y_bounds)``, ``inf`` when x or y is missing."""
+        if self.x is None or self.y is None:
+            return float("inf")
+        return qp.dual_residual(self.x, self.y, self.y_bounds)
+
+
+# ---------------------------------------------------------------- helpers
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+def _side(name: str, value: Any, size: int, default: float) -> np.ndarray:
+    """Validate a bound vector; ``None`` becomes a constant array."""
+    if value is None:
+        return _read_only(np.full(size, default))
+    vec = vector_arg(name, value, size, allow_inf=True)
+    bad = np.flatnonzero(vec == -default)
+    if bad.size:
+        i = int(bad[0])
+        kind = "lower" if default < 0 else "upper"
+        raise InvalidQPError(
+            f"{name}[{i}] = {vec[i]}: a {kind} bound cannot be {-default:+}"
+        )
+    return vec
+
+
+def _check_order(lo_name: str, lo: np.ndarray, hi_name: str, hi: np.ndarray) -> None:
+    bad = np.flatnonzero(lo > hi)
+    if bad.size:
+        i = int(bad[0])
+        raise InvalidQPError(
+            f"{lo_name}[{i}] = {lo[i]} > {hi_name}[{i}] = {hi[i]} "
+            f"({bad.size} entr{'y' if bad.size == 1 else 'ies'} with {lo_name} > {hi_name})"
+        )
+
+
+def _check_symmetric(P: Matrix) -> None:
+    if sp.issparse(P):
+        asym = abs(P - P.T).max() if P.nnz else 0.0
+        scale = abs(P).max() if P.nnz else 0.0
+    else:
+        asym = float(np.max(np.abs(P - P.T))) if P.size else 0.0
+        scale = float(np.max(np.abs(P))) if P.size else 0.0
+    if asym > SYMMETRY_RTOL * max(1.0, float(scale)):
+        raise InvalidQPError(
+            f"P must be symmetric (full matrix, both triangles): "
+            f"max |P - P.T| = {float(asym):.3g}"
+        )
+
+
+def _pattern(original: Matrix, csc: sp.csc_matrix) -> str | tuple[bytes, bytes]:
+    if not sp.issparse(original):
+        return "dense"
+    return (csc.indptr.tobytes(), csc.indices.tobytes())

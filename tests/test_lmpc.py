@@ -1,0 +1,215 @@
+"""The LMPC controller: certified thrusts, backends agree, Tables I-II, fallbacks."""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+import solvers
+from lmpc_cvx import Backstepping, InvalidArgumentError, SimulationResult, run_scenario, scenario
+from lmpc_cvx.certify import CONTRACTION_RTOL
+from lmpc_cvx.lmpc import LMPC
+from lmpc_cvx.scenarios import PAPER_TABLES
+
+DISTURBED = ["paper-case1-disturbed", "paper-case2-disturbed"]
+BACKENDS = solvers.available_backends()
+
+#: How closely each backend's first thrust matches Clarabel at 1e-10 on the same QP [N].
+#: The QP's variables are thrusts / 500 N, so a solution accurate to eps in w is
+#: accurate to 500 eps in newtons. Interior-point and active-set solvers reach ~1e-8
+#: in w; OSQP (ADMM, eps 1e-6, polished) reaches ~1e-6 when polishing succeeds.
+THRUST_ATOL = {
+    "clarabel": 1e-3,
+    "piqp": 1e-3,
+    "daqp": 1e-3,
+    "highs": 1e-3,
+    "proxqp": 1e-2,
+    "osqp": 5e-2,
+    "cvxpy-clarabel": 1e-3,
+    "cvxpy-piqp": 1e-3,
+    "cvxpy-daqp": 1e-3,
+    "cvxpy-highs": 1e-3,
+    "cvxpy-proxqp": 1e-2,
+    "cvxpy-osqp": 5e-2,
+}
+DEFAULT_THRUST_ATOL = 5e-2
+
+
+def backend_params() -> list:
+    return [pytest.param(name, id=name) for name in BACKENDS]
+
+
+@lru_cache(maxsize=None)
+def closed_loop(name: str, backend: str) -> SimulationResult:
+    sc = scenario(name)
+    return run_scenario(sc, LMPC(sc.model, sc.trajectory, backend=backend))
+
+
+def _check_certified(result: SimulationResult, name: str) -> None:
+    """Recompute (12d) and (12e) at every recorded state, independently of the records."""
+    sc = scenario(name)
+    law = Backstepping(sc.model, sc.trajectory)
+    u_max = sc.model.u_max
+    assert np.all(np.abs(result.thrust) <= u_max)
+    for k, thrust in enumerate(result.thrust):
+        x, t = result.x[k], result.t[k]
+        h, g = law.auxiliary(x, t)
+        h_sat = np.clip(h, -u_max, u_max)
+        tol = CONTRACTION_RTOL * np.abs(g).sum() * u_max
+        assert g @ (thrust - h_sat) <= tol, (k, g @ (thrust - h_sat), tol)
+
+
+@pytest.mark.parametrize("backend", backend_params())
+@pytest.mark.parametrize("name", DISTURBED)
+def test_every_backend_is_certified_and_reproduces_the_tables(name: str, backend: str) -> None:
+    result = closed_loop(name, backend)
+    _check_certified(result, name)
+    assert result.fallbacks == {}
+    paper = PAPER_TABLES[name]["lmpc"]
+    for axis in ("x", "y", "psi"):
+        assert result.mse[axis] <= 1.1 * paper[axis], (axis, result.mse[axis], paper[axis])
+
+
+@pytest.mark.parametrize("backend", backend_params())
+@pytest.mark.parametrize("name", DISTURBED)
+def test_closed_loop_mse_agrees_across_backends(name: str, backend: str) -> None:
+    ref = closed_loop(name, "clarabel" if "clarabel" in BACKENDS else BACKENDS[0])
+    result = closed_loop(name, backend)
+    for axis in ("x", "y", "psi"):
+        assert result.mse[axis] == pytest.approx(ref.mse[axis], rel=0.01)
+
+
+@pytest.mark.parametrize("form", ["condensed", "sparse"])
+@pytest.mark.parametrize("backend", backend_params())
+def test_first_thrusts_agree_on_the_same_qps(backend: str, form: str) -> None:
+    """Along a recorded run, solve each step's QP with the backend and with accurate Clarabel."""
+    sc = scenario("paper-case2-disturbed")
+    run = closed_loop("paper-case2-disturbed", "clarabel")
+    reference = solvers.get_backend("clarabel", eps_abs=1e-10, eps_rel=1e-10)
+    tested = solvers.get_backend(backend)
+    ctrl = LMPC(sc.model, sc.trajectory, backend=reference, form=form)
+    atol = THRUST_ATOL.get(backend, DEFAULT_THRUST_ATOL)
+    for k in range(0, 120, 6):
+        x, t = run.x[k], float(run.t[k])
+        ref = ctrl.reference(t)
+        contraction, _ = ctrl.contraction_at(x, t, ref)
+        lin = ctrl.linearization(x, ref)
+        qp = ctrl.build(x, lin, contraction)
+        a, b = reference.solve(qp), tested.solve(qp)
+        assert a.status.is_optimal
+        assert b.status.is_usable, (k, b.status, b.message)
+        ua = a.x[-ctrl.horizon * 4 :][:4] * 500.0
+        ub = b.x[-ctrl.horizon * 4 :][:4] * 500.0
+        np.testing.assert_allclose(ub, ua, atol=atol, err_msg=f"step {k}")
+
+
+class InfeasibleWrapper:
+    """A real backend given a really infeasible QP: the LMPC's QP plus the row w_0 = 2 (outside the box)."""
+
+    def __init__(self, inner: solvers.Backend) -> None:
+        self.inner = inner
+        self.name = f"infeasible-{inner.name}"
+
+    def solve(self, qp: solvers.QP, warm_start=None) -> solvers.QPSolution:
+        row = np.zeros((1, qp.n))
+        row[0, qp.n - 20] = 1.0  # the first thrust variable, in either form (N = 5: 20 thrust variables last)
+        A = np.vstack((qp.A.toarray() if hasattr(qp.A, "toarray") else qp.A, row))
+        bad = dataclasses.replace(qp, A=A, l=np.append(qp.l, 2.0), u=np.append(qp.u, 2.0))
+        return self.inner.solve(bad, warm_start=None)
+
+
+@pytest.mark.parametrize("backend", backend_params())
+def test_infeasible_qp_falls_back_to_h_sat_with_the_reason(backend: str) -> None:
+    sc = scenario("paper-case1-disturbed")
+    ctrl = LMPC(sc.model, sc.trajectory, backend=InfeasibleWrapper(solvers.get_backend(backend)))
+    result = run_scenario(sc, ctrl, steps=8)
+    law = Backstepping(sc.model, sc.trajectory, saturate=True)
+    for k, record in enumerate(result.records):
+        assert record.status == "fallback"
+        assert record.fallback_reason in ("infeasible", "not-solved"), record.info
+        np.testing.assert_array_equal(result.thrust[k], law.h_sat(result.x[k], result.t[k]))
+    reasons = {r.fallback_reason for r in result.records}
+    assert sum(result.fallbacks.values()) == 8
+    if backend not in ("osqp", "cvxpy-osqp"):  # ADMM may stop at max_iter instead of certifying infeasibility
+        assert reasons == {"infeasible"}
+
+
+def test_contraction_option_changes_the_answer_and_stays_bounded() -> None:
+    sc = scenario("paper-case1-disturbed")
+    free = run_scenario(sc, LMPC(sc.model, sc.trajectory, backend="clarabel", contraction=False), steps=60)
+    assert np.all(np.abs(free.thrust) <= 500.0)
+    constrained = closed_loop("paper-case1-disturbed", "clarabel")
+    assert not np.allclose(free.thrust, constrained.thrust[:60])
+
+
+def test_sqp_iterations_and_shifted_warm_start_run_and_stay_certified() -> None:
+    name = "paper-case1-disturbed"
+    sc = scenario(name)
+    sqp = run_scenario(sc, LMPC(sc.model, sc.trajectory, backend="clarabel", max_iterations=3))
+    _check_certified(sqp, name)
+    assert max(r.info["sqp_iterations"] for r in sqp.records) >= 2
+    shifted = run_scenario(sc, LMPC(sc.model, sc.trajectory, backend="clarabel", warm_start="shifted"))
+    _check_certified(shifted, name)
+    base = closed_loop(name, "clarabel")
+    for axis in ("x", "y", "psi"):
+        assert sqp.mse[axis] <= 1.1 * PAPER_TABLES[name]["lmpc"][axis]
+        assert shifted.mse[axis] == pytest.approx(base.mse[axis], rel=0.1)
+
+
+def test_rk4_prediction_and_sparse_form_match_the_tables() -> None:
+    name = "paper-case2-disturbed"
+    sc = scenario(name)
+    result = run_scenario(sc, LMPC(sc.model, sc.trajectory, backend="clarabel", integrator="rk4", form="sparse"))
+    _check_certified(result, name)
+    for axis in ("x", "y", "psi"):
+        assert result.mse[axis] <= 1.1 * PAPER_TABLES[name]["lmpc"][axis]
+
+
+def test_unsaturated_auxiliary_reports_fallbacks_when_infeasible() -> None:
+    sc = scenario("paper-case2-disturbed")
+    result = run_scenario(sc, LMPC(sc.model, sc.trajectory, backend="clarabel", auxiliary="unsaturated"), steps=60)
+    assert np.all(np.abs(result.thrust) <= 500.0)
+    for record in result.records:
+        assert record.status == "ok" or record.fallback_reason in ("infeasible", "not-solved")
+
+
+def test_per_thruster_bounds_are_respected() -> None:
+    sc = scenario("paper-case1-disturbed")
+    u_max = np.array([500.0, 400.0, 300.0, 450.0])
+    result = run_scenario(sc, LMPC(sc.model, sc.trajectory, backend="clarabel", u_max=u_max), steps=40)
+    assert np.all(np.abs(result.thrust) <= u_max)
+
+
+@pytest.mark.parametrize(
+    "kwargs, exc, match",
+    [
+        ({"horizon": 0}, InvalidArgumentError, "horizon must be an integer >= 1, got 0"),
+        ({"dt": 0.0}, InvalidArgumentError, "dt must be finite and > 0, got 0.0"),
+        ({"Q": -np.eye(6)}, InvalidArgumentError, "Q must be positive semidefinite"),
+        ({"R": np.zeros(4)}, InvalidArgumentError, "R must be positive definite"),
+        ({"P": np.ones(5)}, InvalidArgumentError, "P as a diagonal must have length 6"),
+        ({"Kp": 0.0}, InvalidArgumentError, "Kp must be positive definite"),
+        ({"u_max": -1.0}, InvalidArgumentError, "u_max must be finite and > 0"),
+        ({"u_max": [1.0, 2.0]}, InvalidArgumentError, r"u_max must be a scalar or have shape \(4,\)"),
+        ({"integrator": "heun"}, InvalidArgumentError, "integrator must be one of"),
+        ({"form": "banded"}, InvalidArgumentError, "form must be one of"),
+        ({"auxiliary": "none"}, InvalidArgumentError, "auxiliary must be one of"),
+        ({"warm_start": "cold"}, InvalidArgumentError, "warm_start must be one of"),
+        ({"max_iterations": 0}, InvalidArgumentError, "max_iterations must be an integer >= 1"),
+        ({"backend": "gurobi"}, ValueError, "unknown backend 'gurobi'"),
+    ],
+)
+def test_bad_options_are_rejected(kwargs: dict, exc: type, match: str) -> None:
+    sc = scenario("paper-case1")
+    with pytest.raises(exc, match=match):
+        LMPC(sc.model, sc.trajectory, **kwargs)
+
+
+def test_non_finite_state_is_rejected() -> None:
+    sc = scenario("paper-case1")
+    ctrl = LMPC(sc.model, sc.trajectory, backend="clarabel")
+    with pytest.raises(InvalidArgumentError, match="x must be finite"):
+        ctrl.control(0.0, np.array([0.0, np.nan, 0, 0, 0, 0]))
