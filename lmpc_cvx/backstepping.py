@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import _kernels
 from ._validation import FloatArray, as_weight
 from .controller import Controller, StepRecord
 from .errors import InvalidArgumentError
@@ -82,6 +83,9 @@ class Backstepping(Controller):
         self.Kd = as_weight("Kd", Kd, 3, definite=True)
         self.saturate = bool(saturate)
         self.name = "backstepping-sat" if self.saturate else "backstepping"
+        self._constants = _kernels.model_constants(model)
+        self._Kp = _kernels.as_tuple_matrix(self.Kp)
+        self._Kd = _kernels.as_tuple_matrix(self.Kd)
 
     # --- reference --------------------------------------------------------------------------
     def reference(self, t: ArrayLike) -> AugmentedReference:
@@ -199,17 +203,35 @@ class Backstepping(Controller):
     def auxiliary(
         self, x: ArrayLike, t: ArrayLike, ref: AugmentedReference | None = None
     ) -> tuple[FloatArray, FloatArray]:
-        """``(h(x), g(x))`` from one evaluation of eq. (13): the LMPC's per-step need."""
+        """``(h(x), g(x))`` from one evaluation of eq. (13): the LMPC's per-step need.
+
+        A single state takes the scalar fast path (:mod:`lmpc_cvx._kernels`).
+        """
         x = np.asarray(x, dtype=float)
+        ref = self._ref(t, ref)
+        if x.ndim == 1 and np.ndim(ref.t) == 0:
+            h, g = self.auxiliary_single(x.tolist(), ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist())
+            return np.array(h), np.array(g)
         k = self.terms(x, t, ref)
         return self._tau(x, k) @ self.model.B_pinv.T, _rot_t(x[..., 2], k.s) @ self.model.B
 
+    def auxiliary_single(
+        self, x: list[float], eta_d: list[float], eta_d1: list[float], eta_d2: list[float]
+    ) -> tuple[list[float], list[float]]:
+        """``(h(x), g(x))`` at one state in plain floats, given ``eta_d`` and its two derivatives."""
+        return _kernels.law(self._constants, self._Kp, self._Kd, x, eta_d, eta_d1, eta_d2)
+
     # --- controller interface -----------------------------------------------------------------
     def control(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord]:
-        """Apply ``h(x)`` (or ``h_sat(x)`` when ``saturate=True``)."""
+        """Apply ``h(x)`` (or ``h_sat(x)`` when ``saturate=True``).
+
+        ``time_s`` measures the reference and the law; the record's ``V2`` and
+        ``V2_dot`` (eq. 19, 24) are computed afterwards, outside the timed part.
+        """
         start = time.perf_counter()
         ref = self.reference(t)
-        thrust = self.h_sat(x, t, ref) if self.saturate else self.h(x, t, ref)
+        h, _ = self.auxiliary(x, t, ref)
+        thrust = np.clip(h, -self.model.u_max, self.model.u_max) if self.saturate else h
         elapsed = time.perf_counter() - start
         record = StepRecord(
             t=float(t),

@@ -34,6 +34,7 @@ import scipy.sparse as sp
 
 from solvers.qp import QP
 
+from . import _kernels
 from ._validation import FloatArray
 from .backstepping import Backstepping
 from .model import NU, NX, FalconModel, wrap_angle
@@ -99,19 +100,25 @@ def rollout(
 
     Under ``h_sat`` (clipped to ``u_max``) when ``guess`` is None, else under the
     given thrusts (clipped). ``ref`` holds the reference at ``t_0 .. t_N``.
-    Returns states ``(N+1, 6)`` and thrusts ``(N, 4)``.
+    Returns states ``(N+1, 6)`` and thrusts ``(N, 4)``. Runs on the scalar kernels.
     """
     horizon = ref.t.shape[0] - 1
-    xs = np.empty((horizon + 1, NX))
-    us = np.empty((horizon, NU))
-    xs[0] = x0
-    for k in range(horizon):
-        if guess is None:
-            us[k] = np.clip(law.h(xs[k], ref.t[k], ref.at(k)), -u_max, u_max)
+    k = law._constants
+    hi = u_max.tolist()
+    eta, eta1, eta2 = ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist()
+    plan = None if guess is None else np.clip(guess, -u_max, u_max).tolist()
+    x = np.asarray(x0, dtype=float).tolist()
+    xs, us = [x], []
+    for j in range(horizon):
+        if plan is None:
+            h, _ = law.auxiliary_single(x, eta[j], eta1[j], eta2[j])
+            u = [min(max(v, -b), b) for v, b in zip(h, hi)]
         else:
-            us[k] = np.clip(guess[k], -u_max, u_max)
-        xs[k + 1] = model.step(xs[k], us[k], dt, integrator=integrator)
-    return xs, us
+            u = plan[j]
+        x = _kernels.step(k, x, _kernels.allocate(k, u), dt, integrator)
+        xs.append(x)
+        us.append(u)
+    return np.array(xs), np.array(us)
 
 
 def tracking_error(x: FloatArray, x_ref: FloatArray) -> FloatArray:
@@ -147,137 +154,166 @@ def stage_weights(weights: Weights, horizon: int) -> FloatArray:
 def prediction_matrix(lin: Linearization, u_max: FloatArray) -> FloatArray:
     """``G`` with ``dx_{1..N} = G (w - w_bar)``: block lower triangular, shape (6N, 4N).
 
-    Block ``(k, j)`` (state ``k+1``, input ``j <= k``) is ``A_k ... A_{j+1} B_j diag(u_max)``.
+    Block ``(k, j)`` (state ``k+1``, input ``j <= k``) is ``A_k ... A_{j+1} B_j diag(u_max)``;
+    built one block row at a time: ``G_k = A_k G_{k-1} + [0 .. B_k diag(u_max) .. 0]``.
     """
     N = lin.horizon
-    Bs = lin.B * u_max  # scale columns: d x / d w
-    G = np.zeros((N * NX, N * NU))
-    for j in range(N):
-        block = Bs[j]
-        G[j * NX : (j + 1) * NX, j * NU : (j + 1) * NU] = block
-        for k in range(j + 1, N):
-            block = lin.A[k] @ block
-            G[k * NX : (k + 1) * NX, j * NU : (j + 1) * NU] = block
-    return G
+    Bs = lin.B * u_max  # d x_{k+1} / d w_k
+    G = np.zeros((N, NX, N * NU))
+    G[0, :, :NU] = Bs[0]
+    for k in range(1, N):
+        G[k] = lin.A[k] @ G[k - 1]
+        G[k, :, k * NU : (k + 1) * NU] = Bs[k]
+    return G.reshape(N * NX, N * NU)
 
 
-def _contraction_row(contraction: Contraction | None, n: int, u_max: FloatArray) -> tuple[FloatArray, float]:
+def _contraction_row(contraction: Contraction | None, u_max: FloatArray) -> tuple[FloatArray, float]:
     """(12e) in ``w_0``, normalized so that its row has unit 2-norm (when nonzero)."""
-    row = np.zeros(n)
     if contraction is None:
-        return row, np.inf
+        return np.zeros(NU), np.inf
     gw = contraction.g * u_max
     norm = float(np.linalg.norm(gw))
     if norm == 0.0:  # s = 0: (12e) reads 0 <= 0
-        return row, 0.0
-    row[:NU] = gw / norm
-    return row, contraction.rhs / norm
+        return np.zeros(NU), 0.0
+    return gw / norm, contraction.rhs / norm
 
 
-def condensed_qp(
-    lin: Linearization,
-    weights: Weights,
-    u_max: FloatArray,
-    contraction: Contraction | None,
-) -> QP:
-    """The dense QP in ``w = (u_0, .., u_{N-1}) / u_max`` (4N variables).
+class CondensedQP:
+    """Builds the dense QP in ``w = (u_0, .., u_{N-1}) / u_max`` (4N variables).
 
-    ``0.5 w^T H w + f^T w`` equals ``J`` up to a constant, with
-    ``H = 2 (G^T Qbar G + Rbar)`` and ``f = 2 (G^T Qbar (e - G w_bar) + 0)`` where
-    ``Rbar`` weighs the absolute thrusts. One row: (12e); box ``-1 <= w <= 1``.
+    ``0.5 w^T H w + f^T w`` equals ``J`` of (12a) up to a constant, with
+    ``H = 2 (G^T Qbar G + Rbar)``, ``f = 2 G^T Qbar (e - G w_bar)``; one row, (12e) on
+    ``w_0``; the box ``-1 <= w <= 1``. What does not change between steps (``Rbar``,
+    ``Qbar``, bounds) is computed once here.
     """
-    N = lin.horizon
-    n = N * NU
-    G = prediction_matrix(lin, u_max)
-    W = stage_weights(weights, N)
-    Qbar = _block_diag(W)
-    Rw = weights.R * np.outer(u_max, u_max)
-    w_bar = (lin.u_bar / u_max).reshape(-1)
-    e = lin.error.reshape(-1) - G @ w_bar  # x_k - x_d,k = e_k + G (w - w_bar)
-    QG = Qbar @ G
-    H = G.T @ QG
-    for k in range(N):
-        H[k * NU : (k + 1) * NU, k * NU : (k + 1) * NU] += Rw
-    H = H + H.T  # 2 * symmetric part
-    f = 2.0 * (QG.T @ e)
-    row, rhs = _contraction_row(contraction, n, u_max)
-    return QP(
-        P=H,
-        q=f,
-        A=row[None, :],
-        l=np.array([-np.inf]),
-        u=np.array([rhs]),
-        lb=-np.ones(n),
-        ub=np.ones(n),
-    )
+
+    form = "condensed"
+
+    def __init__(self, horizon: int, weights: Weights, u_max: FloatArray) -> None:
+        self.horizon, self.u_max = horizon, u_max
+        n = horizon * NU
+        self.n = n
+        self._W = stage_weights(weights, horizon)
+        Rw = weights.R * np.outer(u_max, u_max)
+        self._Rbar2 = 2.0 * np.kron(np.eye(horizon), Rw)
+        self._lb, self._ub = -np.ones(n), np.ones(n)
+        self._l = np.array([-np.inf])
+
+    def build(self, lin: Linearization, contraction: Contraction | None) -> QP:
+        """The QP along ``lin`` with (12e) (``None``: without it)."""
+        N = self.horizon
+        G = prediction_matrix(lin, self.u_max)
+        QG = np.einsum("kij,kjn->kin", self._W, G.reshape(N, NX, -1)).reshape(N * NX, -1)
+        w_bar = (lin.u_bar / self.u_max).reshape(-1)
+        e = lin.error.reshape(-1) - G @ w_bar  # x_k - x_d,k = e_k + G (w - w_bar)
+        H = G.T @ QG
+        H = H + H.T + self._Rbar2
+        row, rhs = _contraction_row(contraction, self.u_max)
+        A = np.zeros((1, self.n))
+        A[0, :NU] = row
+        return QP(P=H, q=2.0 * (QG.T @ e), A=A, l=self._l, u=np.array([rhs]), lb=self._lb, ub=self._ub)
+
+    def initial_point(self, lin: Linearization) -> FloatArray:
+        """The warm start's thrusts as a point of this QP."""
+        return (lin.u_bar / self.u_max).reshape(-1)
+
+    def thrusts(self, z: FloatArray) -> FloatArray:
+        """The horizon's thrusts ``(N, 4)`` from a solution."""
+        return z.reshape(self.horizon, NU) * self.u_max
 
 
-def sparse_qp(
-    lin: Linearization,
-    weights: Weights,
-    u_max: FloatArray,
-    contraction: Contraction | None,
-) -> QP:
-    """The sparse QP in ``z = (dx_1, .., dx_N, w_0, .., w_{N-1})`` (10N variables).
+class SparseQP:
+    """Builds the sparse QP in ``z = (dx_1, .., dx_N, w_0, .., w_{N-1})`` (10N variables).
 
     Dynamics as equalities ``dx_{k+1} - A_k dx_k - B_k u_max w_k = -B_k u_bar_k``
     (``dx_0 = 0``), the cost ``sum ||e_k + dx_k||_{W_k}^2 + ||u_max w_k||_R^2``, (12e)
-    on ``w_0`` and the box ``-1 <= w <= 1``. The sparsity pattern depends on ``N`` only.
+    on ``w_0`` and the box ``-1 <= w <= 1``. The Hessian and the sparsity pattern of
+    the constraints depend on ``N`` only and are built once; each step fills numbers.
     """
-    N = lin.horizon
-    nx, nw = N * NX, N * NU
-    n = nx + nw
-    W = stage_weights(weights, N)
-    Rw = weights.R * np.outer(u_max, u_max)
-    H = sp.block_diag([*(2.0 * W), *([2.0 * Rw] * N)], format="csc")
-    f = np.concatenate((2.0 * np.einsum("kij,kj->ki", W, lin.error).reshape(-1), np.zeros(nw)))
-    # equality rows: dx_{k+1} - A_k dx_k - B_k u_max w_k = -B_k u_bar_k
-    rows, cols, vals = [], [], []
-    Bs = lin.B * u_max
-    ii, jj = np.meshgrid(np.arange(NX), np.arange(NX), indexing="ij")
-    iu, ju = np.meshgrid(np.arange(NX), np.arange(NU), indexing="ij")
-    for k in range(N):
-        r0 = k * NX
-        rows.append(r0 + np.arange(NX))
-        cols.append(r0 + np.arange(NX))
-        vals.append(np.ones(NX))
-        if k > 0:  # -A_k dx_k, dense 6x6 block (pattern fixed)
-            rows.append((r0 + ii).ravel())
-            cols.append(((k - 1) * NX + jj).ravel())
-            vals.append(-lin.A[k].ravel())
-        rows.append((r0 + iu).ravel())
-        cols.append((nx + k * NU + ju).ravel())
-        vals.append(-Bs[k].ravel())
-    row, rhs = _contraction_row(contraction, nw, u_max)
-    rows.append(np.full(NU, nx))
-    cols.append(nx + np.arange(NU))
-    vals.append(row[:NU] if contraction is not None else np.zeros(NU))
-    A = sp.csc_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nx + 1, n)
-    )
-    beq = -np.einsum("kij,kj->ki", lin.B, lin.u_bar).reshape(-1)
-    lb = np.concatenate((np.full(nx, -np.inf), -np.ones(nw)))
-    ub = np.concatenate((np.full(nx, np.inf), np.ones(nw)))
-    return QP(
-        P=H,
-        q=f,
-        A=A,
-        l=np.concatenate((beq, [-np.inf])),
-        u=np.concatenate((beq, [rhs])),
-        lb=lb,
-        ub=ub,
-    )
+
+    form = "sparse"
+
+    def __init__(self, horizon: int, weights: Weights, u_max: FloatArray) -> None:
+        self.horizon, self.u_max = horizon, u_max
+        N = horizon
+        nx, nw = N * NX, N * NU
+        self.n = nx + nw
+        self._nx = nx
+        self._W = stage_weights(weights, N)
+        Rw = weights.R * np.outer(u_max, u_max)
+        self._H = sp.block_diag([*(2.0 * self._W), *([2.0 * Rw] * N)], format="csc")
+        rows, cols = [], []
+        ii, jj = np.meshgrid(np.arange(NX), np.arange(NX), indexing="ij")
+        iu, ju = np.meshgrid(np.arange(NX), np.arange(NU), indexing="ij")
+        for k in range(N):
+            r0 = k * NX
+            rows += [r0 + np.arange(NX)]
+            cols += [r0 + np.arange(NX)]
+            if k > 0:  # -A_k dx_k: a dense 6x6 block, so the pattern never changes
+                rows += [(r0 + ii).ravel()]
+                cols += [((k - 1) * NX + jj).ravel()]
+            rows += [(r0 + iu).ravel()]
+            cols += [(nx + k * NU + ju).ravel()]
+        rows += [np.full(NU, nx)]
+        cols += [nx + np.arange(NU)]
+        r, c = np.concatenate(rows), np.concatenate(cols)
+        # CSC order of the entries, so each step only permutes a data vector
+        order = np.lexsort((r, c))
+        self._perm = order
+        self._indices = r[order].astype(np.int32)
+        self._indptr = np.searchsorted(c[order], np.arange(self.n + 1)).astype(np.int32)
+        self._lb = np.concatenate((np.full(nx, -np.inf), -np.ones(nw)))
+        self._ub = np.concatenate((np.full(nx, np.inf), np.ones(nw)))
+
+    def build(self, lin: Linearization, contraction: Contraction | None) -> QP:
+        """The QP along ``lin`` with (12e) (``None``: without it)."""
+        N = self.horizon
+        Bs = lin.B * self.u_max
+        vals = []
+        for k in range(N):
+            vals.append(np.ones(NX))
+            if k > 0:
+                vals.append(-lin.A[k].ravel())
+            vals.append(-Bs[k].ravel())
+        row, rhs = _contraction_row(contraction, self.u_max)
+        vals.append(row)
+        data = np.concatenate(vals)[self._perm]
+        A = sp.csc_matrix((data, self._indices, self._indptr), shape=(self._nx + 1, self.n))
+        beq = -np.einsum("kij,kj->ki", lin.B, lin.u_bar).reshape(-1)
+        q = np.concatenate((2.0 * np.einsum("kij,kj->ki", self._W, lin.error).reshape(-1), np.zeros(N * NU)))
+        return QP(
+            P=self._H,
+            q=q,
+            A=A,
+            l=np.append(beq, -np.inf),
+            u=np.append(beq, rhs),
+            lb=self._lb,
+            ub=self._ub,
+        )
+
+    def initial_point(self, lin: Linearization) -> FloatArray:
+        """The warm start as a point of this QP (zero state deviations)."""
+        return np.concatenate((np.zeros(self._nx), (lin.u_bar / self.u_max).reshape(-1)))
+
+    def thrusts(self, z: FloatArray) -> FloatArray:
+        """The horizon's thrusts ``(N, 4)`` from a solution."""
+        return z[self._nx :].reshape(self.horizon, NU) * self.u_max
+
+
+QPBuilder = CondensedQP | SparseQP
+
+
+def condensed_qp(lin: Linearization, weights: Weights, u_max: FloatArray, contraction: Contraction | None) -> QP:
+    """One-off :class:`CondensedQP` build (for inspection and tests)."""
+    return CondensedQP(lin.horizon, weights, u_max).build(lin, contraction)
+
+
+def sparse_qp(lin: Linearization, weights: Weights, u_max: FloatArray, contraction: Contraction | None) -> QP:
+    """One-off :class:`SparseQP` build (for inspection and tests)."""
+    return SparseQP(lin.horizon, weights, u_max).build(lin, contraction)
 
 
 def thrusts_from_solution(z: FloatArray, horizon: int, u_max: FloatArray, form: str) -> FloatArray:
     """The horizon's thrusts ``(N, 4)`` from a QP solution of either form."""
     w = z[horizon * NX :] if form == "sparse" else z
     return w.reshape(horizon, NU) * u_max
-
-
-def _block_diag(blocks: FloatArray) -> FloatArray:
-    N, a, _ = blocks.shape
-    out = np.zeros((N * a, N * a))
-    for k in range(N):
-        out[k * a : (k + 1) * a, k * a : (k + 1) * a] = blocks[k]
-    return out

@@ -26,13 +26,12 @@ from .controller import STATUS_FALLBACK, STATUS_OK, Controller, StepRecord
 from .errors import InvalidArgumentError, UnknownNameError
 from .formulation import (
     Contraction,
+    CondensedQP,
     Linearization,
+    SparseQP,
     Weights,
-    condensed_qp,
     linearize,
     rollout,
-    sparse_qp,
-    thrusts_from_solution,
 )
 from .model import INTEGRATORS, NU, NX, FalconModel
 from .reference import AugmentedReference, Trajectory, augmented_reference
@@ -153,6 +152,8 @@ class LMPC(Controller):
             raise InvalidArgumentError(f"backend must be a backend name or object, got {backend!r}")
         self.backend = str(self.solver.name)
         self._offsets = np.arange(self.horizon + 1) * self.dt
+        builder = CondensedQP if form == "condensed" else SparseQP
+        self.builder = builder(self.horizon, self.weights, self.u_max)
         self._previous: FloatArray | None = None
 
     def __repr__(self) -> str:
@@ -178,8 +179,7 @@ class LMPC(Controller):
 
     def build(self, x: FloatArray, lin: Linearization, contraction: Contraction) -> QP:
         """The QP of the configured form along ``lin``."""
-        assemble = condensed_qp if self.form == "condensed" else sparse_qp
-        return assemble(lin, self.weights, self.u_max, contraction if self.contraction else None)
+        return self.builder.build(lin, contraction if self.contraction else None)
 
     def linearization(
         self, x: FloatArray, ref: AugmentedReference, guess: FloatArray | None = None
@@ -187,10 +187,6 @@ class LMPC(Controller):
         """Warm start (rollout under ``h_sat`` or along ``guess``) and the model linearized along it."""
         x_bar, u_bar = rollout(self.model, self.law, x, ref, self.dt, self.u_max, self.integrator, guess)
         return linearize(self.model, x_bar, u_bar, ref.state, self.dt, self.integrator)
-
-    def _initial_point(self, lin: Linearization) -> FloatArray:
-        w = (lin.u_bar / self.u_max).reshape(-1)
-        return w if self.form == "condensed" else np.concatenate((np.zeros(self.horizon * NX), w))
 
     # --- controller interface -------------------------------------------------------------------
     def control(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord]:
@@ -216,7 +212,7 @@ class LMPC(Controller):
             t2 = time.perf_counter()
             qp = self.build(x, lin, contraction)
             t3 = time.perf_counter()
-            solution = self.solver.solve(qp, warm_start=self._initial_point(lin))
+            solution = self.solver.solve(qp, warm_start=self.builder.initial_point(lin))
             t4 = time.perf_counter()
             phases["warm_start"] += t1 - t0
             phases["linearize"] += t2 - t1
@@ -227,7 +223,7 @@ class LMPC(Controller):
                 break
             if not np.all(np.isfinite(solution.x)):
                 break
-            new = thrusts_from_solution(solution.x, self.horizon, self.u_max, self.form)
+            new = self.builder.thrusts(solution.x)
             converged = thrusts is not None and np.all(np.abs(new - thrusts) <= self.sqp_tol * self.u_max)
             thrusts, guess = new, new
             if converged:

@@ -256,7 +256,8 @@ def augmented_reference(model: FalconModel, trajectory: Trajectory, t: ArrayLike
     u_dot = dot / speed
     r_dot = (dx * dddy - dy * dddx) / speed2 - 2.0 * dot * cross / (speed2 * speed2)
     zeros = np.zeros_like(speed)
-    eta = np.stack((trajectory.p(t_arr)[..., 0], trajectory.p(t_arr)[..., 1], psi_d), axis=-1)
+    pos = trajectory.p(t_arr)
+    eta = np.stack((pos[..., 0], pos[..., 1], psi_d), axis=-1)
     eta_dot = np.stack((dx, dy, r_d), axis=-1)
     eta_ddot = np.stack((ddx, ddy, r_dot), axis=-1)
     nu = np.stack((speed, zeros, r_d), axis=-1)

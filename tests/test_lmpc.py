@@ -130,7 +130,7 @@ def test_infeasible_qp_falls_back_to_h_sat_with_the_reason(backend: str) -> None
     for k, record in enumerate(result.records):
         assert record.status == "fallback"
         assert record.fallback_reason in ("infeasible", "not-solved"), record.info
-        np.testing.assert_array_equal(result.thrust[k], law.h_sat(result.x[k], result.t[k]))
+        np.testing.assert_allclose(result.thrust[k], law.h_sat(result.x[k], result.t[k]), rtol=1e-12, atol=1e-9)
     reasons = {r.fallback_reason for r in result.records}
     assert sum(result.fallbacks.values()) == 8
     if backend not in ("osqp", "cvxpy-osqp"):  # ADMM may stop at max_iter instead of certifying infeasibility

@@ -1,0 +1,443 @@
+"""The nonlinear MPC reference: problem (12) itself, solved as an NLP with CasADi.
+
+Where the LMPC (:mod:`lmpc_cvx.lmpc`) solves (12) as a QP linearized along the
+backstepping warm start, this controller keeps the nonlinear discrete model (the
+same Euler or RK4 step as :meth:`FalconModel.step`) and solves the NLP with IPOPT
+(the reference) or CasADi's ``sqpmethod`` (the cross-check). Cost, bounds and the
+contraction constraint are exactly the LMPC's:
+
+* multiple shooting: decision variables ``X_1 .. X_N`` (6 each) and the normalized
+  thrusts ``W_0 .. W_{N-1}`` (``w = u / u_max``, 4 each); ``X_0`` is the measured
+  state (a parameter); equality constraints ``X_{k+1} = F(X_k, u_max W_k)``;
+* cost (12a) ``sum_{k=1}^{N} ||X_k - x_d,k||_{W_k}^2 + sum_{k=0}^{N-1} ||u_k||_R^2``
+  with ``W_k = Q`` and ``W_N = Q + P`` (:func:`~lmpc_cvx.formulation.stage_weights`),
+  divided by a constant (``objective_scale``) for IPOPT's benefit; the reported
+  objective is the unscaled ``J``;
+* the bounds (12d) as variable bounds ``-1 <= W_k <= 1``;
+* (12e) ``g W_0 u_max <= g h_aux``, normalized as the LMPC normalizes its row (unit
+  2-norm in ``w``); dropped when ``contraction=False``.
+
+The reference heading is passed unwrapped to the branch nearest the measured heading,
+``psi_d,k -> psi + wrap(psi_d,k - psi)``, so the heading error is smooth in the NLP
+and never asks for a full turn.
+
+The NLP is built once (``casadi.nlpsol`` with a parameter vector holding ``x(t)``,
+the reference states on the horizon and the contraction row and right-hand side);
+each step only assembles the parameter vector and the initial point: the
+backstepping rollout under ``h_sat`` (primal) and, by default, the previous step's
+multipliers shifted by one stage (used by ``sqpmethod``'s first QP, and by IPOPT
+only when ``ipopt.warm_start_init_point`` is ``"yes"``). The first thrust is applied
+only after :func:`~lmpc_cvx.certify.certify`; any solver failure (including an
+exception) applies ``h_sat(x)`` with the reason recorded.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validation import FloatArray, as_count, as_positive, as_weight
+from .backstepping import Backstepping
+from .certify import FallbackReason, certify
+from .controller import STATUS_FALLBACK, STATUS_OK, Controller, StepRecord
+from .errors import InvalidArgumentError, UnknownNameError
+from .formulation import Contraction, Weights, rollout, stage_weights
+from .lmpc import AUXILIARIES, PAPER_P, PAPER_Q, PAPER_R, _as_u_max
+from .model import INTEGRATORS, NU, NX, FalconModel, wrap_angle
+from .reference import AugmentedReference, Trajectory, augmented_reference
+
+#: NLP methods: IPOPT (interior point, the reference) and CasADi's SQP (the cross-check)
+METHODS: tuple[str, ...] = ("ipopt", "sqpmethod")
+
+#: IPOPT's return statuses that mean "the problem is infeasible"
+_INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected", "infeasible"})
+#: statuses that mean "the solver itself failed" (rather than "did not converge")
+_ERROR_STATUSES = frozenset(
+    {
+        "Error_In_Step_Computation",
+        "Invalid_Number_Detected",
+        "Invalid_Option",
+        "Invalid_Problem_Definition",
+        "Insufficient_Memory",
+        "Internal_Error",
+        "NonIpopt_Exception_Thrown",
+        "Unrecoverable_Exception",
+        "Not_Enough_Degrees_Of_Freedom",
+    }
+)
+
+
+def _ipopt_defaults() -> dict[str, Any]:
+    """IPOPT as shipped, silenced: exact Hessian, MUMPS, ``tol = 1e-8`` (its default)."""
+    return {
+        "print_time": False,
+        "error_on_fail": False,
+        "ipopt": {
+            "print_level": 0,
+            "sb": "yes",  # no banner
+            "tol": 1e-8,
+            "hessian_approximation": "exact",
+            "linear_solver": "mumps",
+            # IPOPT relaxes every bound by 1e-8 (relative) by default, so its answer can exceed
+            # |u| <= u_max by ~5e-6 N and (12e) by ~1e-8; clipping that back onto the box can
+            # leave (12e) violated beyond certify's 1e-9, which costs a fallback. With 0 the
+            # interior-point iterates stay inside the original bounds (measured: no repairs, no
+            # fallbacks, same speed).
+            "bound_relax_factor": 0.0,
+        },
+    }
+
+
+def _sqpmethod_defaults() -> dict[str, Any]:
+    """CasADi's SQP with the exact Hessian and the QRQP active-set QP solver that ships with it."""
+    return {
+        "print_time": False,
+        "error_on_fail": False,
+        "print_header": False,
+        "print_iteration": False,
+        "print_status": False,
+        "hessian_approximation": "exact",
+        "tol_pr": 1e-8,
+        "tol_du": 1e-8,
+        "max_iter": 100,
+        "qpsol": "qrqp",
+        "qpsol_options": {
+            "print_iter": False,
+            "print_header": False,
+            "print_info": False,
+            "error_on_fail": False,
+        },
+    }
+
+
+def _merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``extra``, merging nested dictionaries (``ipopt``, ``qpsol_options``)."""
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _import_casadi() -> Any:
+    try:
+        import casadi
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            "the nonlinear MPC needs CasADi with IPOPT: pip install 'lmpc-cvx[nmpc]' (casadi>=3.6)"
+        ) from exc
+    return casadi
+
+
+class NMPC(Controller):
+    """Problem (12) on the nonlinear discrete model, solved by IPOPT or CasADi's SQP.
+
+    Parameters
+    ----------
+    model:
+        The controller's (nominal) model.
+    trajectory:
+        The planar reference.
+    horizon, dt, Q, R, P, Kp, Kd, u_max, integrator, contraction, auxiliary:
+        As for :class:`~lmpc_cvx.lmpc.LMPC`: the same cost (12a), bounds (12d) and
+        contraction constraint (12e); ``integrator`` is the prediction model.
+    method:
+        ``"ipopt"`` (interior point, the reference) or ``"sqpmethod"`` (CasADi's SQP
+        with the exact Hessian and the ``qrqp`` QP solver, the cross-check).
+    solver_options:
+        Options merged into the ``casadi.nlpsol`` options (nested dictionaries such as
+        ``{"ipopt": {"max_iter": 20}}`` or ``{"qpsol_options": {...}}`` are merged key
+        by key). Defaults: silent, exact Hessian; IPOPT with MUMPS and ``tol = 1e-8``;
+        ``sqpmethod`` with ``tol_pr = tol_du = 1e-8``.
+    dual_warm_start:
+        Pass the previous step's multipliers, shifted by one stage, as ``lam_x0`` and
+        ``lam_g0`` (default). ``sqpmethod`` uses them in its first QP's Hessian; IPOPT
+        reads them only with ``ipopt.warm_start_init_point = "yes"``.
+
+    Attributes
+    ----------
+    method:
+        The NLP method (``backend`` is ``None``: there is no QP backend).
+    solver:
+        The ``casadi.Function`` returned by ``nlpsol``, built once.
+    """
+
+    name = "nmpc"
+    backend = None
+
+    def __init__(
+        self,
+        model: FalconModel,
+        trajectory: Trajectory,
+        *,
+        horizon: int = 5,
+        dt: float = 0.1,
+        Q: ArrayLike = PAPER_Q,
+        R: ArrayLike = PAPER_R,
+        P: ArrayLike = PAPER_P,
+        Kp: ArrayLike = 1.0,
+        Kd: ArrayLike = 1.0,
+        u_max: ArrayLike | None = None,
+        integrator: str = "euler",
+        contraction: bool = True,
+        auxiliary: str = "saturated",
+        method: str = "ipopt",
+        solver_options: dict[str, Any] | None = None,
+        dual_warm_start: bool = True,
+    ) -> None:
+        if not isinstance(model, FalconModel):
+            raise InvalidArgumentError(f"model must be a FalconModel, got {type(model).__name__}")
+        self.model = model
+        self.trajectory = trajectory
+        self.law = Backstepping(model, trajectory, Kp=Kp, Kd=Kd)
+        self.horizon = as_count("horizon", horizon, minimum=1)
+        self.dt = as_positive("dt", dt)
+        self.weights = Weights(
+            Q=as_weight("Q", Q, NX, definite=False),
+            R=as_weight("R", R, NU, definite=True),
+            P=as_weight("P", P, NX, definite=False),
+        )
+        self.u_max = _as_u_max(model.u_max if u_max is None else u_max)
+        for label, value, known in (
+            ("integrator", integrator, INTEGRATORS),
+            ("auxiliary", auxiliary, AUXILIARIES),
+            ("method", method, METHODS),
+        ):
+            if value not in known:
+                raise UnknownNameError(f"{label} must be one of {known}, got {value!r}")
+        if solver_options is not None and not isinstance(solver_options, dict):
+            raise InvalidArgumentError(f"solver_options must be a dict or None, got {solver_options!r}")
+        self.integrator = integrator
+        self.contraction = bool(contraction)
+        self.auxiliary = auxiliary
+        self.method = method
+        self.dual_warm_start = bool(dual_warm_start)
+        defaults = _ipopt_defaults() if method == "ipopt" else _sqpmethod_defaults()
+        self.solver_options = _merge(defaults, solver_options or {})
+        self._offsets = np.arange(self.horizon + 1) * self.dt
+        self._build()
+        self.reset()
+
+    def __repr__(self) -> str:
+        return f"NMPC(method={self.method!r}, horizon={self.horizon}, integrator={self.integrator!r})"
+
+    # --- the NLP, built once ----------------------------------------------------------------
+    def _build(self) -> None:
+        ca = _import_casadi()
+        N, nxs, nws = self.horizon, self.horizon * NX, self.horizon * NU
+        self._nz = nxs + nws
+        z = ca.SX.sym("z", self._nz)
+        p = ca.SX.sym("p", NX + nxs + NU + 1)
+        x0 = p[:NX]
+        x_ref = [p[NX + k * NX : NX + (k + 1) * NX] for k in range(N)]
+        row = p[NX + nxs : NX + nxs + NU]
+        rhs = p[NX + nxs + NU]
+        X = [x0] + [z[k * NX : (k + 1) * NX] for k in range(N)]
+        Wv = [z[nxs + k * NU : nxs + (k + 1) * NU] for k in range(N)]
+
+        step = self._symbolic_step(ca)
+        W = stage_weights(self.weights, N)
+        Rw = self.weights.R * np.outer(self.u_max, self.u_max)
+        cost = 0
+        residuals = []
+        for k in range(N):
+            residuals.append(X[k + 1] - step(X[k], Wv[k]))
+            e = X[k + 1] - x_ref[k]
+            cost += ca.dot(e, ca.mtimes(ca.DM(W[k]), e)) + ca.dot(Wv[k], ca.mtimes(ca.DM(Rw), Wv[k]))
+        constraints = list(residuals)
+        lbg = [0.0] * nxs
+        ubg = [0.0] * nxs
+        if self.contraction:
+            constraints.append(ca.dot(row, Wv[0]) - rhs)
+            lbg.append(-np.inf)
+            ubg.append(0.0)
+        nlp = {"x": z, "p": p, "f": cost, "g": ca.vertcat(*constraints)}
+        try:
+            self.solver = ca.nlpsol("nmpc", self.method, nlp, self.solver_options)
+        except RuntimeError as exc:
+            raise InvalidArgumentError(f"solver_options rejected by casadi.nlpsol({self.method!r}): {exc}") from exc
+        self._ng = nxs + (1 if self.contraction else 0)
+        self._lbx = np.concatenate((np.full(nxs, -np.inf), -np.ones(nws)))
+        self._ubx = np.concatenate((np.full(nxs, np.inf), np.ones(nws)))
+        self._lbg = np.array(lbg)
+        self._ubg = np.array(ubg)
+
+    def _symbolic_step(self, ca: Any) -> Any:
+        """``F(x, w)``: :meth:`FalconModel.step` with thrust ``u_max * w``, as a CasADi function."""
+        m, prm = self.model, self.model.params
+        B = ca.DM(m.B)
+        x = ca.SX.sym("x", NX)
+        w = ca.SX.sym("w", NU)
+        tau = ca.mtimes(B, w * ca.DM(self.u_max))
+
+        def f(s: Any) -> Any:
+            psi, su, sv, r = s[2], s[3], s[4], s[5]
+            c, sn = ca.cos(psi), ca.sin(psi)
+            return ca.vertcat(
+                c * su - sn * sv,
+                sn * su + c * sv,
+                r,
+                (tau[0] + m.Mv * sv * r - (prm.Xu + prm.Du * ca.fabs(su)) * su) / m.Mu,
+                (tau[1] - m.Mu * su * r - (prm.Yv + prm.Dv * ca.fabs(sv)) * sv) / m.Mv,
+                (tau[2] - (m.Mv - m.Mu) * su * sv - (prm.Nr + prm.Dr * ca.fabs(r)) * r) / m.Mr,
+            )
+
+        dt = self.dt
+        if self.integrator == "euler":
+            x_next = x + dt * f(x)
+        else:
+            k1 = f(x)
+            k2 = f(x + 0.5 * dt * k1)
+            k3 = f(x + 0.5 * dt * k2)
+            k4 = f(x + dt * k3)
+            x_next = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return ca.Function("F", [x, w], [x_next], ["x", "w"], ["x_next"])
+
+    # --- the pieces shared with the LMPC ----------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the previous step's multipliers."""
+        self._lam_x: FloatArray | None = None
+        self._lam_g: FloatArray | None = None
+
+    def reference(self, t: float) -> AugmentedReference:
+        """The augmented reference at ``t, t + dt, .., t + N dt``."""
+        return augmented_reference(self.model, self.trajectory, t + self._offsets)
+
+    def contraction_at(self, x: FloatArray, t: float, ref: AugmentedReference | None = None) -> tuple[
+        Contraction, FloatArray
+    ]:
+        """(12e) at the measured state and ``h_sat(x)``, as :meth:`LMPC.contraction_at`."""
+        ref0 = (self.reference(t) if ref is None else ref).at(0)
+        h, g = self.law.auxiliary(x, t, ref0)
+        h_sat = np.clip(h, -self.u_max, self.u_max)
+        return Contraction(g=g, h_aux=h_sat if self.auxiliary == "saturated" else h), h_sat
+
+    def reference_states(self, x: FloatArray, ref: AugmentedReference) -> FloatArray:
+        """``x_d,1 .. x_d,N`` with the heading on the branch nearest the measured one, shape ``(N, 6)``."""
+        x_ref = np.array(ref.state[1:], dtype=float)
+        x_ref[:, 2] = x[2] + wrap_angle(x_ref[:, 2] - x[2])
+        return x_ref
+
+    def parameters(self, x: FloatArray, ref: AugmentedReference, contraction: Contraction) -> FloatArray:
+        """The NLP's parameter vector: ``x(t)``, the reference states, (12e)'s row and rhs in ``w``."""
+        gw = contraction.g * self.u_max
+        norm = float(np.linalg.norm(gw))
+        if norm > 0.0:
+            row, rhs = gw / norm, contraction.rhs / norm
+        else:  # s = 0: (12e) reads 0 <= 0
+            row, rhs = np.zeros(NU), 0.0
+        return np.concatenate((x, self.reference_states(x, ref).reshape(-1), row, [rhs]))
+
+    def initial_point(self, x_bar: FloatArray, u_bar: FloatArray) -> FloatArray:
+        """The NLP variables ``(X_1 .. X_N, W_0 .. W_{N-1})`` of a state and thrust trajectory."""
+        return np.concatenate((x_bar[1:].reshape(-1), (u_bar / self.u_max).reshape(-1)))
+
+    def split(self, z: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """States ``X_1 .. X_N`` ``(N, 6)`` and thrusts ``u_0 .. u_{N-1}`` ``(N, 4)`` [N] of an NLP point."""
+        nxs = self.horizon * NX
+        return z[:nxs].reshape(self.horizon, NX), z[nxs:].reshape(self.horizon, NU) * self.u_max
+
+    def _shifted_multipliers(self) -> tuple[FloatArray, FloatArray] | None:
+        if not self.dual_warm_start or self._lam_x is None or self._lam_g is None:
+            return None
+        N, nxs = self.horizon, self.horizon * NX
+
+        def shift(v: FloatArray, size: int) -> FloatArray:
+            blocks = v.reshape(N, size)
+            return np.vstack((blocks[1:], blocks[-1:])).reshape(-1)
+
+        lam_x = np.concatenate((shift(self._lam_x[:nxs], NX), shift(self._lam_x[nxs:], NU)))
+        lam_g = np.concatenate((shift(self._lam_g[:nxs], NX), self._lam_g[nxs:]))
+        return lam_x, lam_g
+
+    # --- controller interface -------------------------------------------------------------------
+    def control(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord]:
+        """Algorithm 1, steps 2-4: solve (12) at ``x(t)`` and return the certified first thrust."""
+        x = self.model.check_state(x, "x")
+        phases = dict.fromkeys(("warm_start", "build", "solve", "certify"), 0.0)
+        start = time.perf_counter()
+        ref = self.reference(t)
+        contraction, h_sat = self.contraction_at(x, t, ref)
+        x_bar, u_bar = rollout(self.model, self.law, x, ref, self.dt, self.u_max, self.integrator)
+        t1 = time.perf_counter()
+        phases["warm_start"] = t1 - start
+
+        args: dict[str, Any] = {
+            "x0": self.initial_point(x_bar, u_bar),
+            "p": self.parameters(x, ref, contraction),
+            "lbx": self._lbx,
+            "ubx": self._ubx,
+            "lbg": self._lbg,
+            "ubg": self._ubg,
+        }
+        duals = self._shifted_multipliers()
+        if duals is not None:
+            args["lam_x0"], args["lam_g0"] = duals
+        t2 = time.perf_counter()
+        phases["build"] = t2 - t1
+
+        status: str | None = None
+        message: str | None = None
+        iterations: int | None = None
+        objective: float | None = None
+        thrusts: FloatArray | None = None
+        reason: str | None = None
+        try:
+            sol = self.solver(**args)
+            stats = self.solver.stats()
+            status = str(stats.get("return_status"))
+            iterations = int(stats.get("iter_count", 0))
+            z = np.asarray(sol["x"], dtype=float).reshape(-1)
+            objective = float(sol["f"])
+            _, thrusts = self.split(z)
+            reason = _rejection(bool(stats.get("success", False)), status)
+            if reason is None:
+                self._lam_x = np.asarray(sol["lam_x"], dtype=float).reshape(-1)
+                self._lam_g = np.asarray(sol["lam_g"], dtype=float).reshape(-1)
+        except Exception as exc:  # a solver failure never stops the closed loop (Remark 1)
+            reason, message = FallbackReason.SOLVER_ERROR, f"{type(exc).__name__}: {exc}"
+        t3 = time.perf_counter()
+        phases["solve"] = t3 - t2
+
+        repaired = False
+        if reason is None and thrusts is not None:
+            thrust, reason, repaired = certify(thrusts[0], contraction if self.contraction else None, h_sat, self.u_max)
+        else:
+            thrust = h_sat.copy()
+        if reason is not None:
+            self.reset()
+        phases["certify"] = time.perf_counter() - t3
+        info: dict[str, Any] = {
+            "method": self.method,
+            "solver_status": status,
+            "solver_message": message,
+            "nlp_iterations": iterations,
+            "objective": objective,
+            "contraction_margin": contraction.violation(thrust) / max(contraction.scale(self.u_max), 1e-300),
+            "repaired": repaired,
+        }
+        record = StepRecord(
+            t=float(t),
+            status=STATUS_OK if reason is None else STATUS_FALLBACK,
+            fallback_reason=reason,
+            time_s=time.perf_counter() - start,
+            phases_s=phases,
+            info=info,
+        )
+        return thrust, record
+
+
+def _rejection(success: bool, status: str) -> str | None:
+    """The fallback reason for an NLP solver's outcome, or None when it succeeded."""
+    if success:
+        return None
+    if status in _INFEASIBLE_STATUSES or "nfeasib" in status:
+        return FallbackReason.INFEASIBLE
+    if status in _ERROR_STATUSES or "rror" in status or "xception" in status:
+        return FallbackReason.SOLVER_ERROR
+    return FallbackReason.NOT_SOLVED
