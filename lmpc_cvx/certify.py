@@ -17,6 +17,8 @@ from .formulation import Contraction
 CONTRACTION_RTOL = 1e-9
 #: a bound violation up to this fraction of u_max is projected away; more is rejected
 BOUND_PROJECTION_RTOL = 1e-5
+#: a contraction violation up to this fraction of sum|g_i| u_max,i is projected away; more is rejected
+REPAIR_RTOL = 1e-4
 
 
 class FallbackReason:
@@ -40,9 +42,10 @@ def certify(
     """Return ``(thrust, fallback_reason, repaired)`` for a candidate first thrust ``u0``.
 
     A bound excess up to ``BOUND_PROJECTION_RTOL * u_max`` (solver tolerance) is clipped;
-    a contraction excess within solver tolerance is removed by a few alternating
-    projections onto the half-space (12e) and the box. ``repaired`` tells whether either
-    happened. ``contraction=None`` skips (12e) (the plain MPC).
+    a contraction excess up to ``REPAIR_RTOL`` (relative) is removed by the Euclidean
+    projection onto the box intersected with (12e), which is never empty because
+    ``h_aux`` = ``h_sat`` lies in it. ``repaired`` tells whether either happened.
+    ``contraction=None`` skips (12e) (the plain MPC).
     """
     u0 = np.asarray(u0, dtype=float)
     if u0.shape != h_sat.shape:
@@ -57,17 +60,45 @@ def certify(
     if contraction is None:
         return u, None, repaired
     tol = CONTRACTION_RTOL * contraction.scale(u_max)
-    g = contraction.g
-    gg = float(g @ g)
-    for _ in range(4):
-        violation = contraction.violation(u)
-        if violation <= tol:
-            return u, None, repaired
-        if gg == 0.0 or violation > 1e-4 * max(contraction.scale(u_max), 1e-300):
-            break  # zero row, or far beyond any solver tolerance: not a rounding issue
-        repaired = True
-        u = np.clip(u - (violation + 0.5 * tol) / gg * g, -u_max, u_max)
+    violation = contraction.violation(u)
+    if violation <= tol:
+        return u, None, repaired
+    if violation > REPAIR_RTOL * max(contraction.scale(u_max), 1e-300):
+        return h_sat.copy(), FallbackReason.CONTRACTION, False  # not a rounding issue
+    u = _project(u, contraction, u_max, 0.5 * tol)
+    if contraction.violation(u) <= tol and np.all(np.abs(u) <= u_max):
+        return u, None, True
     return h_sat.copy(), FallbackReason.CONTRACTION, False
+
+
+def _project(u: FloatArray, contraction: Contraction, u_max: FloatArray, slack: float) -> FloatArray:
+    """Euclidean projection of ``u`` onto ``{|v| <= u_max, g (v - h_aux) <= slack}``.
+
+    The projection is ``v(lam) = clip(u - lam g, -u_max, u_max)`` for the smallest
+    ``lam >= 0`` that satisfies the half-space; ``g v(lam)`` is non-increasing in
+    ``lam``, so bisection finds it. Used only for violations within solver tolerance.
+    """
+    g = contraction.g
+
+    def excess(lam: float) -> float:
+        return contraction.violation(np.clip(u - lam * g, -u_max, u_max)) - slack
+
+    gg = float(g @ g)
+    if gg == 0.0:
+        return u
+    hi = 2.0 * contraction.scale(u_max) / gg  # moves g v across the whole box
+    for _ in range(60):
+        if excess(hi) <= 0.0:
+            break
+        hi *= 2.0
+    lo = 0.0
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if excess(mid) > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return np.clip(u - hi * g, -u_max, u_max)
 
 
 def contraction_satisfied(thrust: FloatArray, contraction: Contraction, u_max: FloatArray) -> bool:

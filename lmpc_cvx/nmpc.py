@@ -11,8 +11,9 @@ contraction constraint are exactly the LMPC's:
   state (a parameter); equality constraints ``X_{k+1} = F(X_k, u_max W_k)``;
 * cost (12a) ``sum_{k=1}^{N} ||X_k - x_d,k||_{W_k}^2 + sum_{k=0}^{N-1} ||u_k||_R^2``
   with ``W_k = Q`` and ``W_N = Q + P`` (:func:`~lmpc_cvx.formulation.stage_weights`),
-  divided by a constant (``objective_scale``) for IPOPT's benefit; the reported
-  objective is the unscaled ``J``;
+  in its own units: IPOPT's gradient-based scaling (its default) scales it per solve,
+  which measured more accurate than any fixed divisor (a fixed 1/max(Q+P) left the
+  optimum 5e-5 relative and 0.3 N away at tol 1e-8; unscaled, 1e-8 and 1e-3 N);
 * the bounds (12d) as variable bounds ``-1 <= W_k <= 1``;
 * (12e) ``g W_0 u_max <= g h_aux``, normalized as the LMPC normalizes its row (unit
   2-norm in ``w``); dropped when ``contraction=False``.
@@ -24,10 +25,13 @@ and never asks for a full turn.
 The NLP is built once (``casadi.nlpsol`` with a parameter vector holding ``x(t)``,
 the reference states on the horizon and the contraction row and right-hand side);
 each step only assembles the parameter vector and the initial point: the
-backstepping rollout under ``h_sat`` (primal) and, by default, the previous step's
-multipliers shifted by one stage (used by ``sqpmethod``'s first QP, and by IPOPT
-only when ``ipopt.warm_start_init_point`` is ``"yes"``). The first thrust is applied
-only after :func:`~lmpc_cvx.certify.certify`; any solver failure (including an
+backstepping rollout under ``h_sat`` (primal; it satisfies the dynamics, the bounds
+and (12e) exactly) and, for IPOPT, the previous step's multipliers shifted by one
+stage. IPOPT reads multipliers only with ``warm_start_init_point = "yes"``, so two
+IPOPT instances are built at construction: a warm one (``warm_start_init_point``,
+``mu_init = 1e-4``) for steps with multipliers and a cold one (IPOPT's own
+initialization) for the first step and after a reset or fallback. The first thrust is
+applied only after :func:`~lmpc_cvx.certify.certify`; any solver failure (including an
 exception) applies ``h_sat(x)`` with the reason recorded.
 """
 
@@ -84,11 +88,19 @@ def _ipopt_defaults() -> dict[str, Any]:
             # IPOPT relaxes every bound by 1e-8 (relative) by default, so its answer can exceed
             # |u| <= u_max by ~5e-6 N and (12e) by ~1e-8; clipping that back onto the box can
             # leave (12e) violated beyond certify's 1e-9, which costs a fallback. With 0 the
-            # interior-point iterates stay inside the original bounds (measured: no repairs, no
-            # fallbacks, same speed).
+            # interior-point iterates stay inside the original bounds (measured on the four
+            # paper scenarios: 0 repairs and 0 fallbacks instead of 20-213 repairs and 1-2
+            # fallbacks per run, at the same speed).
             "bound_relax_factor": 0.0,
         },
     }
+
+
+#: IPOPT options of the warm-started solver (previous multipliers available). IPOPT reads
+#: lam_x0/lam_g0 only with warm_start_init_point; with its default mu_init = 0.1 that is
+#: slower than IPOPT's own initialization (8.2-8.4 iterations per step instead of 6.3 on the
+#: disturbed runs), with mu_init = 1e-4 it is faster (4.5-4.7) for the same answers.
+IPOPT_WARM_OPTIONS: dict[str, Any] = {"warm_start_init_point": "yes", "mu_init": 1e-4}
 
 
 def _sqpmethod_defaults() -> dict[str, Any]:
@@ -119,6 +131,22 @@ def _merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
     for key, value in extra.items():
         if isinstance(value, dict) and isinstance(out.get(key), dict):
             out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _nested(options: dict[str, Any]) -> dict[str, Any]:
+    """CasADi's dotted option names (``"ipopt.tol"``) as nested dictionaries (``{"ipopt": {"tol": ..}}``)."""
+    out: dict[str, Any] = {}
+    for key, value in options.items():
+        if not isinstance(key, str):
+            raise InvalidArgumentError(f"solver_options keys must be strings, got {key!r}")
+        head, dot, rest = key.partition(".")
+        if dot:
+            out = _merge(out, {head: _nested({rest: value})})
+        elif isinstance(value, dict):
+            out = _merge(out, {key: _nested(value)})
         else:
             out[key] = value
     return out
@@ -156,15 +184,26 @@ class NMPC(Controller):
         ``sqpmethod`` with ``tol_pr = tol_du = 1e-8``.
     dual_warm_start:
         Pass the previous step's multipliers, shifted by one stage, as ``lam_x0`` and
-        ``lam_g0`` (default). ``sqpmethod`` uses them in its first QP's Hessian; IPOPT
-        reads them only with ``ipopt.warm_start_init_point = "yes"``.
+        ``lam_g0``. ``None`` (default): what measured faster for the same answers, i.e.
+        yes for IPOPT (4.5 instead of 6.3 iterations per step on the disturbed runs) and
+        no for ``sqpmethod`` (about 3.1 iterations either way).
 
     Attributes
     ----------
     method:
         The NLP method (``backend`` is ``None``: there is no QP backend).
     solver:
-        The ``casadi.Function`` returned by ``nlpsol``, built once.
+        The ``casadi.Function`` returned by ``nlpsol``, built once (the warm-started
+        instance for IPOPT).
+    cold_solver:
+        The instance used without multipliers (``solver`` itself for ``sqpmethod`` or
+        without dual warm start).
+    step_function:
+        The prediction model ``F(x, w) -> x+`` (``w = thrust / u_max``) as a
+        ``casadi.Function``: :meth:`FalconModel.step` with the configured integrator.
+    plan:
+        The last accepted solution: predicted states ``X_1 .. X_N`` ``(N, 6)`` and thrusts
+        ``u_0 .. u_{N-1}`` ``(N, 4)`` [N], or ``None`` (before the first step, after a fallback).
     """
 
     name = "nmpc"
@@ -188,7 +227,7 @@ class NMPC(Controller):
         auxiliary: str = "saturated",
         method: str = "ipopt",
         solver_options: dict[str, Any] | None = None,
-        dual_warm_start: bool = True,
+        dual_warm_start: bool | None = None,
     ) -> None:
         if not isinstance(model, FalconModel):
             raise InvalidArgumentError(f"model must be a FalconModel, got {type(model).__name__}")
@@ -216,9 +255,25 @@ class NMPC(Controller):
         self.contraction = bool(contraction)
         self.auxiliary = auxiliary
         self.method = method
-        self.dual_warm_start = bool(dual_warm_start)
-        defaults = _ipopt_defaults() if method == "ipopt" else _sqpmethod_defaults()
-        self.solver_options = _merge(defaults, solver_options or {})
+        self.dual_warm_start = (method == "ipopt") if dual_warm_start is None else bool(dual_warm_start)
+        user = _nested(solver_options or {})
+        if method == "ipopt":
+            # cold: IPOPT's own initialization (first step, after a reset or a fallback);
+            # warm: the previous multipliers, shifted (every other step)
+            cold = _merge(_ipopt_defaults(), user)
+            if isinstance(cold.get("ipopt"), dict):
+                cold["ipopt"] = {k: v for k, v in cold["ipopt"].items() if k != "warm_start_init_point"}
+            self.cold_solver_options = cold
+            if self.dual_warm_start:
+                self.solver_options = _merge(_merge(_ipopt_defaults(), {"ipopt": IPOPT_WARM_OPTIONS}), user)
+            else:
+                self.solver_options = cold
+        else:
+            defaults = _sqpmethod_defaults()
+            if user.get("qpsol", "qrqp") != "qrqp":  # the print options are QRQP's
+                defaults["qpsol_options"] = {"error_on_fail": False}
+            self.solver_options = _merge(defaults, user)
+            self.cold_solver_options = self.solver_options
         self._offsets = np.arange(self.horizon + 1) * self.dt
         self._build()
         self.reset()
@@ -240,7 +295,7 @@ class NMPC(Controller):
         X = [x0] + [z[k * NX : (k + 1) * NX] for k in range(N)]
         Wv = [z[nxs + k * NU : nxs + (k + 1) * NU] for k in range(N)]
 
-        step = self._symbolic_step(ca)
+        step = self.step_function = self._symbolic_step(ca)
         W = stage_weights(self.weights, N)
         Rw = self.weights.R * np.outer(self.u_max, self.u_max)
         cost = 0
@@ -259,9 +314,12 @@ class NMPC(Controller):
         nlp = {"x": z, "p": p, "f": cost, "g": ca.vertcat(*constraints)}
         try:
             self.solver = ca.nlpsol("nmpc", self.method, nlp, self.solver_options)
+            if self.cold_solver_options is self.solver_options:
+                self.cold_solver = self.solver
+            else:
+                self.cold_solver = ca.nlpsol("nmpc_cold", self.method, nlp, self.cold_solver_options)
         except RuntimeError as exc:
             raise InvalidArgumentError(f"solver_options rejected by casadi.nlpsol({self.method!r}): {exc}") from exc
-        self._ng = nxs + (1 if self.contraction else 0)
         self._lbx = np.concatenate((np.full(nxs, -np.inf), -np.ones(nws)))
         self._ubx = np.concatenate((np.full(nxs, np.inf), np.ones(nws)))
         self._lbg = np.array(lbg)
@@ -300,17 +358,18 @@ class NMPC(Controller):
 
     # --- the pieces shared with the LMPC ----------------------------------------------------------
     def reset(self) -> None:
-        """Forget the previous step's multipliers."""
+        """Forget the previous step's multipliers and plan."""
         self._lam_x: FloatArray | None = None
         self._lam_g: FloatArray | None = None
+        self.plan: tuple[FloatArray, FloatArray] | None = None
 
     def reference(self, t: float) -> AugmentedReference:
         """The augmented reference at ``t, t + dt, .., t + N dt``."""
         return augmented_reference(self.model, self.trajectory, t + self._offsets)
 
-    def contraction_at(self, x: FloatArray, t: float, ref: AugmentedReference | None = None) -> tuple[
-        Contraction, FloatArray
-    ]:
+    def contraction_at(
+        self, x: FloatArray, t: float, ref: AugmentedReference | None = None
+    ) -> tuple[Contraction, FloatArray]:
         """(12e) at the measured state and ``h_sat(x)``, as :meth:`LMPC.contraction_at`."""
         ref0 = (self.reference(t) if ref is None else ref).at(0)
         h, g = self.law.auxiliary(x, t, ref0)
@@ -376,8 +435,10 @@ class NMPC(Controller):
             "ubg": self._ubg,
         }
         duals = self._shifted_multipliers()
+        solver = self.cold_solver
         if duals is not None:
             args["lam_x0"], args["lam_g0"] = duals
+            solver = self.solver
         t2 = time.perf_counter()
         phases["build"] = t2 - t1
 
@@ -385,16 +446,17 @@ class NMPC(Controller):
         message: str | None = None
         iterations: int | None = None
         objective: float | None = None
+        states: FloatArray | None = None
         thrusts: FloatArray | None = None
         reason: str | None = None
         try:
-            sol = self.solver(**args)
-            stats = self.solver.stats()
+            sol = solver(**args)
+            stats = solver.stats()
             status = str(stats.get("return_status"))
             iterations = int(stats.get("iter_count", 0))
             z = np.asarray(sol["x"], dtype=float).reshape(-1)
             objective = float(sol["f"])
-            _, thrusts = self.split(z)
+            states, thrusts = self.split(z)
             reason = _rejection(bool(stats.get("success", False)), status)
             if reason is None:
                 self._lam_x = np.asarray(sol["lam_x"], dtype=float).reshape(-1)
@@ -411,12 +473,15 @@ class NMPC(Controller):
             thrust = h_sat.copy()
         if reason is not None:
             self.reset()
+        elif states is not None and thrusts is not None:
+            self.plan = (states, thrusts)
         phases["certify"] = time.perf_counter() - t3
         info: dict[str, Any] = {
             "method": self.method,
             "solver_status": status,
             "solver_message": message,
             "nlp_iterations": iterations,
+            "warm_started": duals is not None,
             "objective": objective,
             "contraction_margin": contraction.violation(thrust) / max(contraction.scale(self.u_max), 1e-300),
             "repaired": repaired,
