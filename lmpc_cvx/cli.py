@@ -4,6 +4,8 @@
 ``lmpc-cvx scenarios``  list the scenarios
 ``lmpc-cvx backends``   list the QP backends with their versions
 ``lmpc-cvx reproduce``  the paper's scenarios, backstepping vs LMPC, Tables I-II
+``lmpc-cvx bench``      backstepping, the LMPC on every backend and the NMPC side by side
+``lmpc-cvx compare``    every backend on the QPs of a paper run, and the QP-vs-NLP gap
 
 Bad input answers with exit code 2 and one line on stderr.
 """
@@ -106,6 +108,32 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import bench, format_bench
+    from .reproduce import _progress_factory
+    from .simulation import write_json_atomic
+
+    backends = args.backends.split(",") if args.backends else None
+    data = bench(args.scenario, backends=backends, nmpc=not args.no_nmpc, steps=args.steps,
+                 progress=_progress_factory(not args.quiet))
+    print(format_bench(data))
+    if args.json:
+        print(f"wrote {write_json_atomic(args.json, data)}")
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .compare import compare, format_compare
+    from .simulation import write_json_atomic
+
+    backends = args.backends.split(",") if args.backends else None
+    data = compare(args.scenario, backends=backends, steps=args.steps, stride=args.stride, nmpc=not args.no_nmpc)
+    print(format_compare(data))
+    if args.json:
+        print(f"wrote {write_json_atomic(args.json, data)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``lmpc-cvx``."""
     parser = argparse.ArgumentParser(prog="lmpc-cvx", description="Lyapunov-based MPC of the Falcon AUV as QPs.")
@@ -119,6 +147,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--nmpc", action="store_true", help="also run the nonlinear MPC reference")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    for cmd, text, default in (
+        ("bench", "time backstepping, the LMPC on every backend and the NMPC in one process", "paper-case1-disturbed"),
+        ("compare", "compare the backends on the QPs of a paper run", "paper-case2-disturbed"),
+    ):
+        p = sub.add_parser(cmd, help=text)
+        p.add_argument("--scenario", default=default, help=f"scenario (default: {default})")
+        p.add_argument("--backends", default=None, help="comma-separated backends (default: all installed)")
+        p.add_argument("--steps", type=int, default=None, help="number of steps (default: the scenario's)")
+        p.add_argument("--no-nmpc", action="store_true", help="leave out the nonlinear reference")
+        p.add_argument("--json", default=None, metavar="PATH", help="write the results as JSON")
+        if cmd == "compare":
+            p.add_argument("--stride", type=int, default=3, help="use every STRIDE-th step's QP (default: 3)")
+        else:
+            p.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
 
@@ -127,6 +169,8 @@ _COMMANDS = {
     "scenarios": _cmd_scenarios,
     "backends": _cmd_backends,
     "reproduce": _cmd_reproduce,
+    "bench": _cmd_bench,
+    "compare": _cmd_compare,
 }
 
 

@@ -317,3 +317,26 @@ def thrusts_from_solution(z: FloatArray, horizon: int, u_max: FloatArray, form: 
     """The horizon's thrusts ``(N, 4)`` from a QP solution of either form."""
     w = z[horizon * NX :] if form == "sparse" else z
     return w.reshape(horizon, NU) * u_max
+
+
+def horizon_cost(
+    model: FalconModel,
+    x0: FloatArray,
+    thrusts: FloatArray,
+    x_ref: FloatArray,
+    weights: Weights,
+    dt: float,
+    integrator: str = "euler",
+) -> float:
+    """The cost (12a) of a thrust plan ``(N, 4)`` rolled out on the nonlinear model.
+
+    ``x_ref`` holds the reference states at ``t_0 .. t_N``; heading errors are wrapped.
+    """
+    W = stage_weights(weights, len(thrusts))
+    x = np.asarray(x0, dtype=float)
+    J = 0.0
+    for k, u in enumerate(np.asarray(thrusts, dtype=float)):
+        x = model.step(x, u, dt, integrator=integrator)
+        e = tracking_error(x, x_ref[k + 1])
+        J += float(e @ W[k] @ e + u @ weights.R @ u)
+    return J

@@ -19,6 +19,7 @@ from .errors import InvalidQPError
 __all__ = [
     "dense_to_csc",
     "dense_upper_to_csc",
+    "dense_upper_values",
     "finite_mask_bytes",
     "matrix_arg",
     "vector_arg",
@@ -66,20 +67,17 @@ def vector_arg(name: str, value: Any, size: int | None, *, allow_inf: bool) -> n
         hint = f" ({_HINTS[name]})" if name in _HINTS else ""
         raise InvalidQPError(f"{name} must have shape ({size},){hint}, got {arr.shape}")
     vec = np.array(arr, dtype=float)
-    nan = np.flatnonzero(np.isnan(vec))
-    if nan.size:
-        raise InvalidQPError(f"{name} contains NaN at index {int(nan[0])}")
-    if not allow_inf:
-        inf = np.flatnonzero(np.isinf(vec))
-        if inf.size:
-            raise InvalidQPError(f"{name} contains {vec[inf[0]]} at index {int(inf[0])}")
+    # Cheap checks first (this runs on every QP); locate the culprit only on failure.
+    if np.isnan(vec).any():
+        raise InvalidQPError(f"{name} contains NaN at index {int(np.flatnonzero(np.isnan(vec))[0])}")
+    if not allow_inf and np.isinf(vec).any():
+        i = int(np.flatnonzero(np.isinf(vec))[0])
+        raise InvalidQPError(f"{name} contains {vec[i]} at index {i}")
     vec.setflags(write=False)
     return vec
 
 
-def matrix_arg(
-    name: str, value: Any, shape: tuple[int | None, int], hint: str
-) -> np.ndarray | sp.csc_matrix:
+def matrix_arg(name: str, value: Any, shape: tuple[int | None, int], hint: str) -> np.ndarray | sp.csc_matrix:
     """Validate a matrix field and return a float copy (dense or CSC).
 
     Parameters
@@ -98,34 +96,34 @@ def matrix_arg(
     InvalidQPError
         On a wrong type or shape, or a non-finite entry.
     """
+    rows, cols = shape
     if sp.issparse(value):
         _check_real(name, value.dtype)
-        mat: np.ndarray | sp.csc_matrix = sp.csc_matrix(value, dtype=float, copy=True)
-        mat.sum_duplicates()  # also sorts the indices; keeps explicit zeros
-        values = mat.data
-    else:
-        arr = np.asarray(value)
-        _check_real(name, arr.dtype)
-        if arr.ndim != 2:
-            raise InvalidQPError(f"{name} must be a 2-D matrix, got shape {arr.shape}")
-        mat = np.array(arr, dtype=float)
-        values = mat
-    rows, cols = shape
-    if mat.shape[1] != cols or (rows is not None and mat.shape[0] != rows):
+        sparse = sp.csc_matrix(value, dtype=float, copy=True)
+        sparse.sum_duplicates()  # also sorts the indices; keeps explicit zeros
+        _check_shape(name, sparse.shape, rows, cols, hint)
+        if not np.isfinite(sparse.data).all():
+            k = int(np.flatnonzero(~np.isfinite(sparse.data))[0])
+            col = int(np.searchsorted(sparse.indptr, k, side="right") - 1)
+            raise InvalidQPError(f"{name} contains {sparse.data[k]} at {(int(sparse.indices[k]), col)}")
+        return sparse
+    arr = np.asarray(value)
+    _check_real(name, arr.dtype)
+    if arr.ndim != 2:
+        raise InvalidQPError(f"{name} must be a 2-D matrix, got shape {arr.shape}")
+    dense = np.array(arr, dtype=float)
+    _check_shape(name, dense.shape, rows, cols, hint)
+    if not np.isfinite(dense).all():
+        i, j = (int(k) for k in np.argwhere(~np.isfinite(dense))[0])
+        raise InvalidQPError(f"{name} contains {dense[i, j]} at {(i, j)}")
+    dense.setflags(write=False)
+    return dense
+
+
+def _check_shape(name: str, shape: tuple[int, ...], rows: int | None, cols: int, hint: str) -> None:
+    if shape[1] != cols or (rows is not None and shape[0] != rows):
         want = f"({rows}, {cols})" if rows is not None else f"(m, {cols})"
-        raise InvalidQPError(f"{name} must have shape {want} {hint}, got {mat.shape}")
-    bad = ~np.isfinite(values)
-    if bad.any():
-        if sp.issparse(mat):
-            k = int(np.flatnonzero(bad)[0])
-            col = int(np.searchsorted(mat.indptr, k, side="right") - 1)
-            where: tuple[int, int] = (int(mat.indices[k]), col)
-        else:
-            where = tuple(int(i) for i in np.argwhere(bad)[0])  # type: ignore[assignment]
-        raise InvalidQPError(f"{name} contains {values[bad][0]} at {where}")
-    if isinstance(mat, np.ndarray):
-        mat.setflags(write=False)
-    return mat
+        raise InvalidQPError(f"{name} must have shape {want} {hint}, got {shape}")
 
 
 @lru_cache(maxsize=64)
@@ -138,11 +136,17 @@ def _upper_index(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return rows.astype(np.int32), cols, starts.astype(np.int32)
 
 
+def dense_upper_values(P: np.ndarray) -> np.ndarray:
+    """Upper-triangle entries of a dense square matrix, column by column (CSC order)."""
+    rows, cols, _ = _upper_index(P.shape[0])
+    return P[rows, cols]
+
+
 def dense_upper_to_csc(P: np.ndarray) -> sp.csc_matrix:
     """Upper triangle of a dense square matrix as CSC, all entries explicit."""
     n = P.shape[0]
-    rows, cols, indptr = _upper_index(n)
-    return sp.csc_matrix((P[rows, cols], rows.copy(), indptr.copy()), shape=(n, n))
+    rows, _, indptr = _upper_index(n)
+    return sp.csc_matrix((dense_upper_values(P), rows.copy(), indptr.copy()), shape=(n, n))
 
 
 @lru_cache(maxsize=64)
@@ -156,9 +160,7 @@ def dense_to_csc(A: np.ndarray) -> sp.csc_matrix:
     """Dense matrix as CSC with every entry explicit (zeros included)."""
     m, n = A.shape
     indices, indptr = _full_index(m, n)
-    return sp.csc_matrix(
-        (A.flatten(order="F"), indices.copy(), indptr.copy()), shape=(m, n)
-    )
+    return sp.csc_matrix((A.flatten(order="F"), indices.copy(), indptr.copy()), shape=(m, n))
 
 
 def finite_mask_bytes(*arrays: np.ndarray) -> bytes:
@@ -167,8 +169,4 @@ def finite_mask_bytes(*arrays: np.ndarray) -> bytes:
     The lengths of the arrays are fixed by ``(n, m)``, which are compared
     separately, so plain concatenation is unambiguous.
     """
-    parts = []
-    for a in arrays:
-        mask = a if a.dtype == bool else np.isfinite(a)
-        parts.append(np.packbits(mask).tobytes())
-    return b"".join(parts)
+    return np.concatenate([a if a.dtype == bool else np.isfinite(a) for a in arrays]).tobytes()

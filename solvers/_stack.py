@@ -46,9 +46,7 @@ class RowStack:
         m, n = A.shape
         nnz = A.nnz
         # Label every source entry with its 1-based position in [A.data, ones(n)].
-        labels_A = sp.csc_matrix(
-            (np.arange(1, nnz + 1, dtype=float), A.indices, A.indptr), shape=(m, n)
-        )
+        labels_A = sp.csc_matrix((np.arange(1, nnz + 1, dtype=float), A.indices, A.indptr), shape=(m, n))
         labels_I = sp.csc_matrix(
             (np.arange(nnz + 1, nnz + n + 1, dtype=float), np.arange(n), np.arange(n + 1)),
             shape=(n, n),
@@ -86,6 +84,4 @@ class RowStack:
 
     def matrix(self, A_data: np.ndarray) -> sp.csc_matrix:
         """The stacked matrix (a new CSC object) for the given ``A`` data."""
-        return sp.csc_matrix(
-            (self.values(A_data), self.indices.copy(), self.indptr.copy()), shape=self.shape
-        )
+        return sp.csc_matrix((self.values(A_data), self.indices.copy(), self.indptr.copy()), shape=self.shape)

@@ -50,7 +50,7 @@ class Backend(Protocol):
 
     def solve(self, qp: QP, warm_start: np.ndarray | None = None) -> QPSolution:
         """Solve ``qp``, optionally starting from the primal point ``warm_start``."""
-        ...
+        ...  # pragma: no cover
 
 
 class RawResult(NamedTuple):
@@ -93,6 +93,12 @@ class BackendBase(ABC):
         Native settings applied last, overriding the ones derived above
         (names as in the solver's own documentation).
 
+    Attributes
+    ----------
+    setups, updates : int
+        How many solves set the solver up (first call, structure changes,
+        recovery after an exception) and how many updated it in place.
+
     Raises
     ------
     BackendNotInstalledError
@@ -101,8 +107,8 @@ class BackendBase(ABC):
         If an option is out of range.
     """
 
-    #: Registry key.
-    name: ClassVar[str]
+    #: Registry key (a class attribute of each backend).
+    name: str
     #: Import name of the package the backend needs.
     package: ClassVar[str]
     #: Pip extra of lmpc-cvx that installs :attr:`package`.
@@ -147,13 +153,17 @@ class BackendBase(ABC):
         self.time_limit = None if time_limit is None else float(time_limit)
         self.verbose = bool(verbose)
         self.settings: dict[str, Any] = dict(settings or {})
+        #: Number of solver setups (first call and structure changes).
+        self.setups = 0
+        #: Number of in-place data updates (calls with an unchanged structure).
+        self.updates = 0
         self._structure: QPStructure | None = None
 
     # ----------------------------------------------------------- packages
     @classmethod
     def requirements(cls) -> tuple[tuple[str, str], ...]:
         """``(import name, pip extra)`` of every package the backend needs."""
-        return ((cls.package, cls.extra),) + tuple(cls.extra_requirements)
+        return ((cls.package, cls.extra), *cls.extra_requirements)
 
     @classmethod
     def missing_requirement(cls) -> tuple[str, str] | None:
@@ -245,10 +255,12 @@ class BackendBase(ABC):
             structure = qp.structure
             if structure == self._structure:
                 self._update(qp)
+                self.updates += 1
             else:
                 self._structure = None
                 self._setup(qp, x0)
                 self._structure = structure
+                self.setups += 1
             t1 = time.perf_counter()
             raw = self._solve(qp, x0)
         except Exception as exc:  # a solver crash must not propagate
@@ -301,7 +313,7 @@ class BackendBase(ABC):
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         """Run the solver on the loaded data."""
 
-    def _reset(self) -> None:
+    def _reset(self) -> None:  # noqa: B027 - optional hook, nothing to drop by default
         """Drop the solver object (override to release native resources)."""
 
     def __repr__(self) -> str:

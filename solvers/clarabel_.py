@@ -41,8 +41,11 @@ class ClarabelBackend(BackendBase):
     name = "clarabel"
     package = "clarabel"
     extra = "clarabel"
-    default_eps_abs = 1e-8
-    default_eps_rel = 1e-8
+    # 1e-10, not Clarabel's 1e-8: near-degenerate constraints make x converge
+    # like the square root of the gap, and at 1e-8 x was off by up to 1e-4
+    # on random test QPs (1.6e-7 at 1e-10) for about one more iteration.
+    default_eps_abs = 1e-10
+    default_eps_rel = 1e-10
     default_max_iter = 200
     # Keyed by str(clarabel.SolverStatus).
     status_map = MappingProxyType(
@@ -113,8 +116,12 @@ class ClarabelBackend(BackendBase):
         if n_nonneg:
             cones.append(clarabel.NonnegativeConeT(n_nonneg))
         self._solver = clarabel.DefaultSolver(
-            qp.P_csc_upper(), qp.q, self._stack.matrix(qp.A_csc().data), self._rhs(qp),
-            cones, self._native_settings(),
+            qp.P_csc_upper(),
+            qp.q,
+            self._stack.matrix(qp.A_data()),
+            self._rhs(qp),
+            cones,
+            self._native_settings(),
         )
         self._updatable = bool(self._solver.is_data_update_allowed())
 
@@ -136,8 +143,10 @@ class ClarabelBackend(BackendBase):
             self._setup(qp, None)
             return
         self._solver.update(
-            P=qp.P_csc_upper().data, q=qp.q,
-            A=self._stack.values(qp.A_csc().data), b=self._rhs(qp),
+            P=qp.P_upper_data(),
+            q=qp.q,
+            A=self._stack.values(qp.A_data()),
+            b=self._rhs(qp),
         )
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
@@ -145,10 +154,7 @@ class ClarabelBackend(BackendBase):
         z = np.asarray(sol.z, dtype=float)
         parts = np.split(
             z,
-            np.cumsum(
-                [self._rows_eq.size, self._fixed.size, self._rows_u.size,
-                 self._rows_l.size, self._vars_u.size]
-            ),
+            np.cumsum([self._rows_eq.size, self._fixed.size, self._rows_u.size, self._rows_l.size, self._vars_u.size]),
         )
         z_eq, z_fixed, z_u, z_l, z_vu, z_vl = parts
         y = np.zeros(qp.m)

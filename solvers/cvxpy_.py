@@ -21,15 +21,18 @@ propagation into the cached canonical form), ``solve_time`` the solver's own
 time (``solver_stats.solve_time``, or the remaining wall time when the
 solver does not report it), ``wall_time`` the whole call.
 
-There is no ``cvxpy-highs``: on the reformulated problem HiGHS 1.16's QP
+Not offered: ``cvxpy-highs`` (on the reformulated problem HiGHS 1.16's QP
 solver ended about 1 solve in 200 with "QP solver claims optimality, but
-with ... primal infeasibilities" (a solve error), where the native
-``highs`` backend solved the same QPs.
+with ... primal infeasibilities" on QPs that the native ``highs`` backend
+solved) and ``cvxpy-proxqp`` (CVXPY 1.9.3's warm-start path for PROXQP
+calls ``update`` with an invalid keyword, and without warm start ProxQP
+reported a feasible random QP as primal infeasible).
 """
 
 from __future__ import annotations
 
 import time
+from abc import abstractmethod
 from types import MappingProxyType
 from typing import Any, ClassVar
 
@@ -44,7 +47,6 @@ __all__ = [
     "CvxpyDAQPBackend",
     "CvxpyOSQPBackend",
     "CvxpyPIQPBackend",
-    "CvxpyProxQPBackend",
 ]
 
 _STATUS = MappingProxyType(
@@ -83,13 +85,10 @@ class CvxpyBackend(BackendBase):
     status_map = _STATUS
     #: CVXPY's name of the solver.
     solver: ClassVar[str]
-    #: Passed as ``warm_start`` to ``problem.solve``: lets CVXPY keep the
-    #: solver object and warm-start it (the canonicalization is reused anyway).
-    solver_warm_start: ClassVar[bool] = True
 
+    @abstractmethod
     def _solver_options(self) -> dict[str, Any]:
         """Keyword arguments for ``problem.solve`` (tolerances, limits)."""
-        raise NotImplementedError
 
     def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
         cp = self.module()
@@ -150,23 +149,16 @@ class CvxpyBackend(BackendBase):
             self._x.value = warm_start
         start = time.perf_counter()
         problem.solve(
-            solver=self.solver, warm_start=self.solver_warm_start, verbose=self.verbose,
+            solver=self.solver,
+            warm_start=True,
+            verbose=self.verbose,
             **self._solver_options(),
         )
         wall = time.perf_counter() - start
         stats = problem.solver_stats
         setup = float(problem.compilation_time or 0.0)
         solve = stats.solve_time if stats is not None and stats.solve_time is not None else wall - setup
-        y = np.zeros(qp.m)
-        y_bounds = np.zeros(qp.n)
-        for key, con in self._cons.items():
-            dual = con.dual_value
-            if dual is None:
-                y = y_bounds = None
-                break
-            target = y if key.startswith("A") else y_bounds
-            sign = -1.0 if key.endswith("_l") else 1.0
-            target[self._sel[key]] += sign * np.asarray(dual, dtype=float).reshape(-1)
+        y, y_bounds = self._duals(qp)
         return RawResult(
             x=self._x.value,
             y=y,
@@ -178,6 +170,23 @@ class CvxpyBackend(BackendBase):
             solve_time=float(solve),
         )
 
+    def _duals(self, qp: QP) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Row and bound multipliers in the sign convention of :mod:`solvers.qp`.
+
+        CVXPY's duals are >= 0 for ``<=`` and ``>=`` constraints and follow
+        ``+A'y`` for equalities, so lower sides flip sign.
+        """
+        y, y_bounds = np.zeros(qp.m), np.zeros(qp.n)
+        for key, con in self._cons.items():
+            if con.dual_value is None:
+                return None, None
+            dual = np.asarray(con.dual_value, dtype=float).reshape(-1)
+            if not np.all(np.isfinite(dual)):
+                return None, None
+            target = y if key.startswith("A") else y_bounds
+            target[self._sel[key]] += -dual if key.endswith("_l") else dual
+        return y, y_bounds
+
     def _reset(self) -> None:
         self._problem = None
 
@@ -188,11 +197,16 @@ class CvxpyClarabelBackend(CvxpyBackend):
     name = "cvxpy-clarabel"
     solver = "CLARABEL"
     extra_requirements = (("clarabel", "clarabel"),)
+    default_eps_abs = 1e-10
+    default_eps_rel = 1e-10
+    default_max_iter = 200
 
     def _solver_options(self) -> dict[str, Any]:
         opts: dict[str, Any] = {
-            "tol_gap_abs": self.eps_abs, "tol_feas": self.eps_abs,
-            "tol_gap_rel": self.eps_rel, "max_iter": self.max_iter,
+            "tol_gap_abs": self.eps_abs,
+            "tol_feas": self.eps_abs,
+            "tol_gap_rel": self.eps_rel,
+            "max_iter": self.max_iter,
         }
         if self.time_limit is not None:
             opts["time_limit"] = self.time_limit
@@ -211,8 +225,10 @@ class CvxpyOSQPBackend(CvxpyBackend):
 
     def _solver_options(self) -> dict[str, Any]:
         opts: dict[str, Any] = {
-            "eps_abs": self.eps_abs, "eps_rel": self.eps_rel,
-            "max_iter": self.max_iter, "polishing": True,
+            "eps_abs": self.eps_abs,
+            "eps_rel": self.eps_rel,
+            "max_iter": self.max_iter,
+            "polishing": True,
         }
         if self.time_limit is not None:
             opts["time_limit"] = self.time_limit
@@ -225,13 +241,17 @@ class CvxpyPIQPBackend(CvxpyBackend):
     name = "cvxpy-piqp"
     solver = "PIQP"
     extra_requirements = (("piqp", "piqp"),)
-    default_eps_rel = 1e-9
+    default_eps_abs = 1e-10
+    default_eps_rel = 1e-10
+    default_max_iter = 250
     supports_time_limit = False
 
     def _solver_options(self) -> dict[str, Any]:
         return {
-            "eps_abs": self.eps_abs, "eps_rel": self.eps_rel,
-            "eps_duality_gap_abs": self.eps_abs, "eps_duality_gap_rel": self.eps_rel,
+            "eps_abs": self.eps_abs,
+            "eps_rel": self.eps_rel,
+            "eps_duality_gap_abs": self.eps_abs,
+            "eps_duality_gap_rel": self.eps_rel,
             "max_iter": self.max_iter,
         } | self.settings
 
@@ -251,25 +271,3 @@ class CvxpyDAQPBackend(CvxpyBackend):
         if self.time_limit is not None:
             opts["time_limit"] = self.time_limit
         return opts | self.settings
-
-
-class CvxpyProxQPBackend(CvxpyBackend):
-    """ProxQP through CVXPY (CVXPY applies only ``eps_abs``, ``eps_rel``, ``max_iter``).
-
-    CVXPY 1.9.3's warm-start path for PROXQP calls ``update`` with an invalid
-    keyword (``ub``) and fails on every second solve, so this backend solves
-    with ``warm_start=False``: CVXPY still reuses its canonicalization but
-    builds a new ProxQP object on each call.
-    """
-
-    name = "cvxpy-proxqp"
-    solver = "PROXQP"
-    solver_warm_start = False
-    extra_requirements = (("proxsuite", "proxqp"),)
-    default_eps_abs = 1e-9
-    default_eps_rel = 0.0
-    default_max_iter = 10000
-    supports_time_limit = False
-
-    def _solver_options(self) -> dict[str, Any]:
-        return {"eps_abs": self.eps_abs, "eps_rel": self.eps_rel, "max_iter": self.max_iter} | self.settings

@@ -61,9 +61,15 @@ class DAQPBackend(BackendBase):
     )
     _messages = MappingProxyType(
         {
-            1: "optimal", 2: "soft optimal", -1: "infeasible", -2: "cycling",
-            -3: "unbounded", -4: "iteration limit", -5: "nonconvex",
-            -6: "overdetermined initial working set", -7: "time limit",
+            1: "optimal",
+            2: "soft optimal",
+            -1: "infeasible",
+            -2: "cycling",
+            -3: "unbounded",
+            -4: "iteration limit",
+            -5: "nonconvex",
+            -6: "overdetermined initial working set",
+            -7: "time limit",
             -8: "unsupported",
         }
     )
@@ -100,16 +106,15 @@ class DAQPBackend(BackendBase):
             equal = np.concatenate((qp.fixed_vars, equal))
         self._sense = np.where(equal, _EQUALITY, 0).astype(np.int32)
         settings = self._native_settings()
-        unknown = set(settings) - set(model.settings)
+        current = model.settings
+        unknown = set(settings) - set(current)
         if unknown:
             raise ValueError(f"unknown DAQP setting(s) {sorted(unknown)}")
-        data = self._data(qp)
-        flag, _ = model.setup(sense=self._sense, primal_start=warm_start, **data)
-        if flag < 0:
-            raise RuntimeError(f"DAQP setup failed with exit flag {flag}")
-        current = model.settings
         current.update(settings)
         model.settings = current
+        flag, _ = model.setup(sense=self._sense, primal_start=warm_start, **self._data(qp))
+        if flag < 0:
+            raise RuntimeError(f"DAQP setup failed with exit flag {flag}")
         self._model = model
 
     def _update(self, qp: QP) -> None:

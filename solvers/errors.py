@@ -72,8 +72,7 @@ class BackendNotInstalledError(SolverError, ImportError):
         self.package = package
         self.extra = extra
         super().__init__(
-            f"backend {backend!r} needs the package {package!r}: "
-            f'pip install "{DISTRIBUTION}[{extra}]"',
+            f'backend {backend!r} needs the package {package!r}: pip install "{DISTRIBUTION}[{extra}]"',
             name=package,
         )
 
@@ -89,6 +88,4 @@ class BackendExistsError(SolverError, ValueError):
 
     def __init__(self, name: str) -> None:
         self.name = name
-        super().__init__(
-            f"a backend named {name!r} already exists; pass replace=True to replace it"
-        )
+        super().__init__(f"a backend named {name!r} already exists; pass replace=True to replace it")

@@ -11,8 +11,13 @@ new vectors, ``changeCoeff`` the entries of ``A`` that changed and
 ``passHessian`` a changed ``P``. HiGHS then re-solves starting from its
 previous solution. A caller's ``warm_start`` is ignored.
 
-HiGHS prints a one-line banner to stdout the first time a ``Highs`` object
-is created in a process, whatever ``verbose`` is.
+Known limitations: HiGHS 1.16's active-set QP solver occasionally (2 of
+105 random small QPs in this package's tests) stops with "QP solver claims
+optimality, but with ... primal infeasibilities" and the model status
+``kSolveError``, reported here as ``NUMERICAL_ERROR`` (a long-standing
+upstream problem, see ERGO-Code/HiGHS#768). HiGHS prints a banner to stdout
+the first time a ``Highs`` object is created in a process, whatever
+``verbose`` is.
 """
 
 from __future__ import annotations
@@ -55,7 +60,8 @@ class HiGHSBackend(BackendBase):
             "kUnboundedOrInfeasible": Status.PRIMAL_INFEASIBLE,
             "kIterationLimit": Status.MAX_ITERATIONS,
             "kTimeLimit": Status.TIME_LIMIT,
-            "kSolveError": Status.SOLVER_ERROR,
+            # "QP solver claims optimality, but with ... primal infeasibilities".
+            "kSolveError": Status.NUMERICAL_ERROR,
             "kLoadError": Status.SOLVER_ERROR,
             "kModelError": Status.SOLVER_ERROR,
             "kPresolveError": Status.SOLVER_ERROR,
@@ -113,6 +119,7 @@ class HiGHSBackend(BackendBase):
         self._rows = np.arange(m, dtype=np.int32)
         self._A_data = A.data.copy()
         self._P_data = lower.data.copy()
+        self._P_indptr, self._P_indices = lower.indptr.copy(), lower.indices.copy()
         # Row index of each entry of A.data, and its column.
         self._A_rows = A.indices.astype(np.int32)
         self._A_cols = np.repeat(np.arange(n, dtype=np.int32), np.diff(A.indptr))
@@ -124,18 +131,18 @@ class HiGHSBackend(BackendBase):
         _check(solver.changeColsBounds(n, self._cols, lb, ub), "changeColsBounds")
         if m:
             _check(solver.changeRowsBounds(m, self._rows, qp.l, qp.u), "changeRowsBounds")
-        A_data = qp.A_csc().data
+        A_data = qp.A_data()
         for k in np.flatnonzero(A_data != self._A_data):
             _check(solver.changeCoeff(int(self._A_rows[k]), int(self._A_cols[k]), float(A_data[k])), "changeCoeff")
         self._A_data = A_data.copy()
-        lower = _lower(qp)
-        if not np.array_equal(lower.data, self._P_data):
+        values = _lower_values(qp)
+        if not np.array_equal(values, self._P_data):
+            kind = self._highspy.HessianFormat.kTriangular
             _check(
-                solver.passHessian(n, lower.nnz, self._highspy.HessianFormat.kTriangular,
-                                   lower.indptr, lower.indices, lower.data),
+                solver.passHessian(n, values.size, kind, self._P_indptr, self._P_indices, values),
                 "passHessian",
             )
-            self._P_data = lower.data.copy()
+            self._P_data = values.copy()
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         solver = self._solver
@@ -144,12 +151,12 @@ class HiGHSBackend(BackendBase):
         sol = solver.getSolution()
         have_x = bool(sol.value_valid)
         x = np.asarray(sol.col_value, dtype=float) if have_x else None
+        y: np.ndarray | None = None
+        y_bounds: np.ndarray | None = None
         if bool(sol.dual_valid):
             # HiGHS: Qx + c - A'row_dual - col_dual = 0; the convention here is +.
             y = -np.asarray(sol.row_dual, dtype=float)
             y_bounds = -np.asarray(sol.col_dual, dtype=float)
-        else:
-            y = y_bounds = None
         return RawResult(
             x=x,
             y=y,
@@ -168,6 +175,17 @@ def _lower(qp: QP) -> sp.csc_matrix:
     lower = qp.P_csc_upper().T.tocsc()
     lower.sort_indices()
     return lower
+
+
+def _lower_values(qp: QP) -> np.ndarray:
+    """Values of :func:`_lower` in its storage order, without building it for dense ``P``.
+
+    For a symmetric ``P`` column ``j`` of the lower triangle is row ``j`` of
+    the upper one, so the values are ``P[triu_indices(n)]`` (row-major).
+    """
+    if sp.issparse(qp.P):
+        return np.asarray(_lower(qp).data)
+    return np.asarray(qp.P[np.triu_indices(qp.n)])
 
 
 def _check(status: Any, what: str) -> None:

@@ -81,13 +81,17 @@ class OSQPBackend(BackendBase):
         osqp = self.module()
         lb, ub = qp.bounds()
         self._bounded = np.flatnonzero(np.isfinite(lb) | np.isfinite(ub))
-        self._stack = RowStack(
-            qp.A_csc(), [("A", np.arange(qp.m), 1.0), ("I", self._bounded, 1.0)]
-        )
+        self._stack = RowStack(qp.A_csc(), [("A", np.arange(qp.m), 1.0), ("I", self._bounded, 1.0)])
         l, u = self._rows(qp)
         solver = osqp.OSQP()
+        # OSQP keeps the matrix objects given to setup and later assigns their
+        # .data on update: hand it a copy, never the QP's cached matrix.
         solver.setup(
-            qp.P_csc_upper(), qp.q, self._stack.matrix(qp.A_csc().data), l, u,
+            qp.P_csc_upper().copy(),
+            qp.q,
+            self._stack.matrix(qp.A_data()),
+            l,
+            u,
             **self._native_settings(),
         )
         self._solver = solver
@@ -96,8 +100,11 @@ class OSQPBackend(BackendBase):
     def _update(self, qp: QP) -> None:
         l, u = self._rows(qp)
         self._solver.update(
-            q=qp.q, l=l, u=u,
-            Px=qp.P_csc_upper().data, Ax=self._stack.values(qp.A_csc().data),
+            q=qp.q,
+            l=l,
+            u=u,
+            Px=qp.P_upper_data(),
+            Ax=self._stack.values(qp.A_data()),
         )
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
@@ -107,7 +114,7 @@ class OSQPBackend(BackendBase):
         info = res.info
         y = np.asarray(res.y, dtype=float)
         y_bounds = np.zeros(qp.n)
-        y_bounds[self._bounded] = y[qp.m:]
+        y_bounds[self._bounded] = y[qp.m :]
         return RawResult(
             x=res.x,
             y=y[: qp.m],

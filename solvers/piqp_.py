@@ -38,8 +38,10 @@ class PIQPBackend(BackendBase):
     name = "piqp"
     package = "piqp"
     extra = "piqp"
-    default_eps_abs = 1e-8
-    default_eps_rel = 1e-9
+    # 1e-10 rather than PIQP's 1e-8/1e-9, for the same reason as Clarabel:
+    # at the defaults x was off by up to 2.5e-4 on random test QPs (3e-7 at 1e-10).
+    default_eps_abs = 1e-10
+    default_eps_rel = 1e-10
     default_max_iter = 250
     supports_time_limit = False
     # Keyed by the names of piqp.Status.
@@ -79,9 +81,7 @@ class PIQPBackend(BackendBase):
         self._has_eq = self._rows_eq.size + self._fixed.size > 0
         self._has_in = self._rows_in.size > 0
         if not self._dense:
-            self._eq_stack = RowStack(
-                qp.A_csc(), [("A", self._rows_eq, 1.0), ("I", self._fixed, 1.0)]
-            )
+            self._eq_stack = RowStack(qp.A_csc(), [("A", self._rows_eq, 1.0), ("I", self._fixed, 1.0)])
             self._in_stack = RowStack(qp.A_csc(), [("A", self._rows_in, 1.0)])
         solver = piqp.DenseSolver() if self._dense else piqp.SparseSolver()
         self._apply_settings(solver)
@@ -109,7 +109,7 @@ class PIQPBackend(BackendBase):
     def _rows(self, qp: QP, rows: np.ndarray, unit_rows: np.ndarray, stack: str) -> Any:
         """``[A[rows]; I[unit_rows]]``, Fortran-ordered dense or CSC."""
         if not self._dense:
-            matrix: Any = getattr(self, stack).matrix(qp.A_csc().data)
+            matrix: Any = getattr(self, stack).matrix(qp.A_data())
             return matrix
         M = np.zeros((rows.size + unit_rows.size, qp.n), order="F")
         M[: rows.size] = qp.A_dense()[rows]
@@ -127,7 +127,7 @@ class PIQPBackend(BackendBase):
         if self._has_eq:
             y_eq = np.asarray(res.y, dtype=float)
             y[self._rows_eq] = y_eq[: self._rows_eq.size]
-            y_bounds[self._fixed] = y_eq[self._rows_eq.size:]
+            y_bounds[self._fixed] = y_eq[self._rows_eq.size :]
         if self._has_in:
             y[self._rows_in] = np.asarray(res.z_u, dtype=float) - np.asarray(res.z_l, dtype=float)
         return RawResult(

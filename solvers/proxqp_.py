@@ -13,8 +13,13 @@ starts from ProxQP's default initial guess
 (``WARM_START_WITH_PREVIOUS_RESULT``) made ProxQP 0.8 report
 ``PROXQP_PRIMAL_INFEASIBLE`` for feasible QPs (about 1 in 100 on a
 sequence of random QPs) and was not faster. A caller's ``warm_start`` is
-used as the primal start (``WARM_START``, with the previous multipliers).
-ProxQP has no time limit.
+used as the primal start (``WARM_START``) only for QPs without bounds:
+with box constraints ProxQP 0.8's warm start ran to the iteration limit or
+diverged in tests, so it is ignored there. ProxQP has no time limit.
+
+Known limitation: ProxQP 0.8 did not detect any of the infeasible test QPs
+(see Simple-Robotics/proxsuite#291); it returns ``MAX_ITERATIONS`` after
+``max_iter`` iterations instead of ``PRIMAL_INFEASIBLE``.
 """
 
 from __future__ import annotations
@@ -43,7 +48,9 @@ class ProxQPBackend(BackendBase):
     extra = "proxqp"
     default_eps_abs = 1e-9
     default_eps_rel = 0.0
-    default_max_iter = 10000
+    # ProxQP needs ~10-50 iterations on small QPs; its infeasibility
+    # detection rarely fires, so an infeasible QP runs to the limit.
+    default_max_iter = 1000
     supports_time_limit = False
     # Keyed by the names of proxsuite.proxqp.QPSolverOutput.
     status_map = MappingProxyType(
@@ -110,13 +117,13 @@ class ProxQPBackend(BackendBase):
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         solver, proxqp = self._solver, self._proxqp
-        if warm_start is None:
+        if warm_start is None or qp.has_bounds:
             solver.solve()
         else:
             initial_guess = solver.settings.initial_guess
             solver.settings.initial_guess = proxqp.InitialGuess.WARM_START
             try:
-                solver.solve(warm_start, solver.results.y.copy(), solver.results.z.copy())
+                solver.solve(warm_start, None, None)
             finally:
                 solver.settings.initial_guess = initial_guess
         res = solver.results

@@ -1,11 +1,11 @@
-"""Solver-neutral quadratic program (:class:`QP`) and its solution.
+r"""Solver-neutral quadratic program (:class:`QP`) and its solution.
 
 The problem solved by every backend is
 
 .. math::
 
-    \\min_z \\; \\tfrac12 z^T P z + q^T z
-    \\quad \\text{s.t.} \\quad l \\le A z \\le u, \\quad lb \\le z \\le ub.
+    \min_z \; \tfrac12 z^T P z + q^T z
+    \quad \text{s.t.} \quad l \le A z \le u, \quad lb \le z \le ub.
 
 Dual convention (shared by all backends): the multipliers ``y`` (one per row
 of ``A``) and ``y_bounds`` (one per variable) satisfy the stationarity
@@ -23,41 +23,53 @@ convention); likewise for ``y_bounds`` and ``ub``/``lb``.
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, Union
+from typing import Any, TypeAlias
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike
 
 from ._convert import (
     dense_to_csc,
     dense_upper_to_csc,
+    dense_upper_values,
     finite_mask_bytes,
     matrix_arg,
     vector_arg,
 )
 from .errors import InvalidQPError
 
-__all__ = ["QP", "QPSolution", "QPStructure", "Status", "Matrix"]
+__all__ = ["QP", "Matrix", "QPSolution", "QPStructure", "Status"]
 
 #: A matrix argument: a NumPy array or any SciPy sparse matrix or array.
-Matrix = Union[np.ndarray, sp.spmatrix, sp.sparray]
+Matrix: TypeAlias = np.ndarray | sp.spmatrix | sp.sparray
 
 #: Tolerance of the symmetry check on ``P``, relative to ``max(1, max|P|)``.
 SYMMETRY_RTOL = 1e-9
 
 
 class Status(enum.Enum):
-    """Solver-neutral outcome of a solve."""
+    """Solver-neutral outcome of a solve.
 
+    Each backend maps its native codes to these through one table
+    (``status_map``); codes missing from the table become :attr:`UNKNOWN`.
+    """
+
+    #: Solved to the requested tolerances.
     OPTIMAL = "optimal"
+    #: Solved to reduced tolerances only; ``x`` is usually still usable.
     OPTIMAL_INACCURATE = "optimal_inaccurate"
+    #: No point satisfies the constraints (certificate found).
     PRIMAL_INFEASIBLE = "primal_infeasible"
+    #: The cost is unbounded below (impossible for a positive definite ``P``).
     DUAL_INFEASIBLE = "dual_infeasible"
     MAX_ITERATIONS = "max_iterations"
     TIME_LIMIT = "time_limit"
+    #: The solver stopped on numerical trouble, or returned a non-finite ``x``.
     NUMERICAL_ERROR = "numerical_error"
+    #: The solver raised an exception (message in ``QPSolution.message``).
     SOLVER_ERROR = "solver_error"
     UNKNOWN = "unknown"
 
@@ -89,7 +101,7 @@ class QPStructure:
     masks: bytes
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class QP:
     """Convex QP ``min 0.5 z'Pz + q'z  s.t.  l <= Az <= u,  lb <= z <= ub``.
 
@@ -124,23 +136,44 @@ class QP:
     always arrays; ``lb``/``ub`` stay ``None`` when not given. To change some
     numbers, build a new instance, e.g. ``dataclasses.replace(qp, q=q2)``.
     Convexity (``P`` positive semidefinite) is not checked.
+
+    The field annotations are the types *after* validation; ``__init__``
+    (written out, so that it can accept ``None`` and array-likes) stores the
+    arguments and calls ``__post_init__``, which validates and normalizes.
     """
 
     P: Matrix
     q: np.ndarray
-    A: Matrix | None = None
-    l: np.ndarray | None = None
-    u: np.ndarray | None = None
-    lb: np.ndarray | None = None
-    ub: np.ndarray | None = None
+    A: Matrix
+    l: np.ndarray
+    u: np.ndarray
+    lb: np.ndarray | None
+    ub: np.ndarray | None
+
+    def __init__(
+        self,
+        P: Matrix | ArrayLike,
+        q: ArrayLike,
+        A: Matrix | ArrayLike | None = None,
+        l: ArrayLike | None = None,
+        u: ArrayLike | None = None,
+        lb: ArrayLike | None = None,
+        ub: ArrayLike | None = None,
+    ) -> None:
+        for name, value in (("P", P), ("q", q), ("A", A), ("l", l), ("u", u), ("lb", lb), ("ub", ub)):
+            object.__setattr__(self, name, value)
+        self.__post_init__()
 
     def __post_init__(self) -> None:
         q = vector_arg("q", self.q, None, allow_inf=False)
         n = q.shape[0]
+        if n == 0:
+            raise InvalidQPError("q must have at least one entry (n >= 1), got shape (0,)")
         P = matrix_arg("P", self.P, (n, n), "to match q")
         _check_symmetric(P)
-        if self.A is None:
-            A: Matrix = sp.csc_matrix((0, n)) if sp.issparse(P) else np.zeros((0, n))
+        A: Matrix
+        if self.A is None:  # the raw argument (see __init__)
+            A = sp.csc_matrix((0, n)) if sp.issparse(P) else np.zeros((0, n))
         else:
             A = matrix_arg("A", self.A, (None, n), "(one column per entry of q)")
         m = A.shape[0]
@@ -221,6 +254,30 @@ class QP:
         return self._P_upper
 
     @cached_property
+    def _P_upper_data(self) -> np.ndarray:
+        if sp.issparse(self.P):
+            return self._P_upper.data
+        return _read_only(dense_upper_values(self.P))
+
+    def P_upper_data(self) -> np.ndarray:
+        """Values of :meth:`P_csc_upper`, in its storage order (cached).
+
+        Cheap for dense inputs (no sparse matrix is built): this is what a
+        backend needs to update a solver whose pattern is already loaded.
+        """
+        return self._P_upper_data
+
+    @cached_property
+    def _A_data(self) -> np.ndarray:
+        if sp.issparse(self.A):
+            return np.asarray(self.A.data)
+        return _read_only(self.A.flatten(order="F"))
+
+    def A_data(self) -> np.ndarray:
+        """Values of :meth:`A_csc`, in its storage order (cached, cheap for dense inputs)."""
+        return self._A_data
+
+    @cached_property
     def _A_csc(self) -> sp.csc_matrix:
         if sp.issparse(self.A):
             return self.A
@@ -255,13 +312,9 @@ class QP:
         """QPStructure: sizes, sparsity patterns and finite/equality masks."""
         lb, ub = self._bounds
         masks = finite_mask_bytes(self.l, self.u, lb, ub, self.eq_rows, self.fixed_vars)
-        return QPStructure(
-            n=self.n,
-            m=self.m,
-            P_pattern=_pattern(self.P, self._P_upper),
-            A_pattern=_pattern(self.A, self._A_csc),
-            masks=masks,
-        )
+        P_pattern = _sparse_pattern(self._P_upper) if sp.issparse(self.P) else "dense"
+        A_pattern = _sparse_pattern(self._A_csc) if sp.issparse(self.A) else "dense"
+        return QPStructure(n=self.n, m=self.m, P_pattern=P_pattern, A_pattern=A_pattern, masks=masks)
 
     # -------------------------------------------------------- residuals
     def objective(self, z: Any) -> float:
@@ -345,7 +398,7 @@ class QPSolution:
     objective: float | None = None
     backend: str = ""
     message: str = ""
-    wall_time: float = field(default=0.0)
+    wall_time: float = 0.0
 
     def primal_residual(self, qp: QP) -> float:
         """``qp.primal_residual(x)``, or ``inf`` when there is no ``x``."""
@@ -371,19 +424,16 @@ def _side(name: str, value: Any, size: int, default: float) -> np.ndarray:
     if value is None:
         return _read_only(np.full(size, default))
     vec = vector_arg(name, value, size, allow_inf=True)
-    bad = np.flatnonzero(vec == -default)
-    if bad.size:
-        i = int(bad[0])
-        kind = "lower" if default < 0 else "upper"
-        raise InvalidQPError(
-            f"{name}[{i}] = {vec[i]}: a {kind} bound cannot be {-default:+}"
-        )
+    if (vec == -default).any():
+        i = int(np.flatnonzero(vec == -default)[0])
+        kind = "a lower" if default < 0 else "an upper"
+        raise InvalidQPError(f"{name}[{i}] = {vec[i]}: {kind} bound cannot be {-default:+}")
     return vec
 
 
 def _check_order(lo_name: str, lo: np.ndarray, hi_name: str, hi: np.ndarray) -> None:
-    bad = np.flatnonzero(lo > hi)
-    if bad.size:
+    if (lo > hi).any():
+        bad = np.flatnonzero(lo > hi)
         i = int(bad[0])
         raise InvalidQPError(
             f"{lo_name}[{i}] = {lo[i]} > {hi_name}[{i}] = {hi[i]} "
@@ -392,20 +442,15 @@ def _check_order(lo_name: str, lo: np.ndarray, hi_name: str, hi: np.ndarray) -> 
 
 
 def _check_symmetric(P: Matrix) -> None:
-    if sp.issparse(P):
-        asym = abs(P - P.T).max() if P.nnz else 0.0
-        scale = abs(P).max() if P.nnz else 0.0
-    else:
+    if isinstance(P, np.ndarray):
         asym = float(np.max(np.abs(P - P.T))) if P.size else 0.0
         scale = float(np.max(np.abs(P))) if P.size else 0.0
+    else:
+        asym = abs(P - P.T).max() if P.nnz else 0.0
+        scale = abs(P).max() if P.nnz else 0.0
     if asym > SYMMETRY_RTOL * max(1.0, float(scale)):
-        raise InvalidQPError(
-            f"P must be symmetric (full matrix, both triangles): "
-            f"max |P - P.T| = {float(asym):.3g}"
-        )
+        raise InvalidQPError(f"P must be symmetric (full matrix, both triangles): max |P - P.T| = {float(asym):.3g}")
 
 
-def _pattern(original: Matrix, csc: sp.csc_matrix) -> str | tuple[bytes, bytes]:
-    if not sp.issparse(original):
-        return "dense"
+def _sparse_pattern(csc: sp.csc_matrix) -> tuple[bytes, bytes]:
     return (csc.indptr.tobytes(), csc.indices.tobytes())

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable
-from typing import Any, Union
+from typing import Any
 
 from .base import Backend, BackendBase
 from .errors import BackendExistsError, UnknownBackendError
@@ -30,28 +30,31 @@ __all__ = [
 ]
 
 #: Built-in backends in order of preference, fastest first on small dense
-#: QPs (n = 20, one general row, all variables boxed, numbers changing),
-#: median per-call time of ``solve`` on the update path, measured once with
-#: the versions pinned in the project (see the package README):
-#: daqp 21 us, proxqp 31 us, piqp 43 us, highs 85 us, osqp 90 us,
-#: clarabel 180 us, cvxpy-daqp 1.0 ms, cvxpy-osqp 1.4 ms, cvxpy-clarabel
-#: 1.4 ms, cvxpy-piqp 1.2 ms, cvxpy-proxqp 1.3 ms, cvxpy-highs 1.6 ms.
+#: QPs. Measured once: 200 QPs with n = 20 (dense P), one general row and
+#: every variable boxed, same structure, all numbers changing (the update
+#: path); median wall time of ``solve`` on a new QP object each call (so
+#: including the QP's conversions), best of 6 runs on a 2-core VM
+#: (daqp 0.11, piqp 0.7, osqp 1.1.3, proxsuite 0.8, clarabel 0.11.1,
+#: highspy 1.16, cvxpy 1.9.3), in microseconds:
+#: daqp 75, piqp 117, osqp 175, proxqp 272, clarabel 305, highs 851,
+#: cvxpy-daqp 1888, cvxpy-piqp 2003, cvxpy-clarabel 2227, cvxpy-osqp 2294.
+#: (Run-to-run spread was up to 2x; the order of the native backends was
+#: stable, the cvxpy ones are within noise of each other.)
 _BUILTINS: dict[str, str] = {
     "daqp": ".daqp_:DAQPBackend",
-    "proxqp": ".proxqp_:ProxQPBackend",
     "piqp": ".piqp_:PIQPBackend",
-    "highs": ".highs_:HiGHSBackend",
     "osqp": ".osqp_:OSQPBackend",
+    "proxqp": ".proxqp_:ProxQPBackend",
     "clarabel": ".clarabel_:ClarabelBackend",
+    "highs": ".highs_:HiGHSBackend",
     "cvxpy-daqp": ".cvxpy_:CvxpyDAQPBackend",
     "cvxpy-piqp": ".cvxpy_:CvxpyPIQPBackend",
-    "cvxpy-proxqp": ".cvxpy_:CvxpyProxQPBackend",
-    "cvxpy-osqp": ".cvxpy_:CvxpyOSQPBackend",
     "cvxpy-clarabel": ".cvxpy_:CvxpyClarabelBackend",
+    "cvxpy-osqp": ".cvxpy_:CvxpyOSQPBackend",
 }
 
 #: A registered user backend: a ready object, or a factory called with the options.
-Registered = Union[Backend, Callable[..., Backend]]
+Registered = Backend | Callable[..., Backend]
 
 # name -> (entry, is_factory), in registration order.
 _USER: dict[str, tuple[Registered, bool]] = {}
@@ -130,8 +133,7 @@ def get_backend(name: str, **options: Any) -> Backend:
             return entry(**options)  # type: ignore[operator]
         if options:
             raise TypeError(
-                f"backend {name!r} was registered as an object; options "
-                f"{sorted(options)} cannot be applied to it"
+                f"backend {name!r} was registered as an object; options {sorted(options)} cannot be applied to it"
             )
         return entry  # type: ignore[return-value]
     cls = backend_class(name)
@@ -173,7 +175,7 @@ def register(backend: Registered, *, name: str | None = None, replace: bool = Fa
             "backend must be an object with a solve(qp, warm_start=None) method, "
             f"or a class/factory returning one; got {type(backend).__name__}"
         )
-    if not is_factory and not callable(getattr(backend, "solve")):
+    if not is_factory and not callable(getattr(backend, "solve", None)):
         raise TypeError("backend.solve must be callable")
     key = name if name is not None else getattr(backend, "name", None)
     if not isinstance(key, str) or not key:

@@ -34,6 +34,7 @@ CASES = {
     "sparse": {"sparse": True},
     "one-sided-rows": {"n_eq": 0, "m": 3},
     "rows-only": {"box": False},
+    "bounds-only": {"m": 0, "n_eq": 0},
     "fixed-vars": {"n_fixed": 2},
     "mpc-dense": {"n": 20, "m": 1, "n_eq": 0},
     "mpc-sparse": {"n": 56, "m": 37, "n_eq": 30, "sparse": True},
@@ -71,6 +72,26 @@ def test_expect_table_covers_every_backend() -> None:
 @pytest.mark.parametrize("name", BACKENDS)
 def test_matches_reference(name: str, case: str, seed: int) -> None:
     qp = random_qp(seed, **CASES[case])
+    check_against_reference(name, qp, get_backend(name).solve(qp), reference(qp))
+
+
+@pytest.mark.parametrize("sparse_part", ["P", "A"])
+@pytest.mark.parametrize("name", BACKENDS)
+def test_mixed_dense_and_sparse_inputs(name: str, sparse_part: str) -> None:
+    base = random_qp(3)
+    P = sp.csc_matrix(base.P) if sparse_part == "P" else base.P
+    A = sp.csc_matrix(base.A) if sparse_part == "A" else base.A
+    qp = QP(P, base.q, A, base.l, base.u, base.lb, base.ub)
+    check_against_reference(name, qp, get_backend(name).solve(qp), reference(base))
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_semidefinite_cost(name: str) -> None:
+    """A singular P (one variable enters the cost linearly only), all variables boxed."""
+    base = random_qp(3, n=6, m=3, n_eq=1)
+    lb, ub = base.bounds()
+    P = np.diag([2.0, 1.0, 1.0, 1.0, 1.0, 0.0])
+    qp = QP(P, base.q, base.A, base.l, base.u, np.maximum(lb, -2.0), np.minimum(ub, 2.0))
     check_against_reference(name, qp, get_backend(name).solve(qp), reference(qp))
 
 

@@ -1,0 +1,157 @@
+"""Solver comparison on the QPs met along a paper run, and the LMPC-QP vs NLP gap.
+
+1. A closed loop of the LMPC with an accurate reference backend (Clarabel at 1e-10)
+   records the states; the QP of every ``stride``-th step is rebuilt from them.
+2. Every backend solves that sequence of QPs (one backend object, so the update path
+   is what is timed): agreement of ``u_0`` with the reference, objective gap,
+   constraint residual, solve time, status.
+3. The nonlinear reference solves problem (12) at the same states: the gap between the
+   nonlinear cost of the LMPC's plan and the NLP optimum, and the closed-loop MSE of
+   both controllers.
+
+The JSON layout is :data:`COMPARE_SCHEMA`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .factory import run_scenario
+from .formulation import horizon_cost
+from .lmpc import LMPC
+from .scenarios import scenario
+
+COMPARE_SCHEMA = "lmpc-cvx/compare/1"
+REFERENCE_BACKEND = "clarabel"
+
+
+def compare(
+    scenario_name: str = "paper-case2-disturbed",
+    *,
+    backends: Sequence[str] | None = None,
+    steps: int | None = None,
+    stride: int = 3,
+    nmpc: bool = True,
+) -> dict[str, Any]:
+    """Compare every backend on the QPs of a paper run; return the comparison object."""
+    import solvers
+
+    sc = scenario(scenario_name)
+    n = sc.steps if steps is None else steps
+    accurate = solvers.get_backend(REFERENCE_BACKEND, eps_abs=1e-10, eps_rel=1e-10)
+    lmpc = LMPC(sc.model, sc.trajectory, backend=accurate)
+    run = run_scenario(sc, lmpc, steps=n)
+    samples = list(range(0, n, stride))
+    qps, plans = [], []
+    for k in samples:
+        x, t = run.x[k], float(run.t[k])
+        ref = lmpc.reference(t)
+        contraction, _ = lmpc.contraction_at(x, t, ref)
+        lin = lmpc.linearization(x, ref)
+        qp = lmpc.build(x, lin, contraction)
+        qps.append((qp, lmpc.builder.initial_point(lin)))
+    reference = [accurate.solve(qp) for qp, _ in qps]
+    for sol in reference:
+        if not sol.status.is_optimal:
+            raise RuntimeError(f"the reference backend did not solve a QP: {sol.status} {sol.message}")
+
+    rows = []
+    for name in solvers.available_backends() if backends is None else backends:
+        backend = solvers.get_backend(name)
+        du, gaps, residuals, times, statuses = [], [], [], [], {}
+        for (qp, start), ref_sol in zip(qps, reference):
+            tic = time.perf_counter()
+            sol = backend.solve(qp, warm_start=start)
+            times.append(time.perf_counter() - tic)
+            statuses[sol.status.value] = statuses.get(sol.status.value, 0) + 1
+            if sol.x is None or not sol.status.is_usable:
+                continue
+            u0 = lmpc.builder.thrusts(sol.x)[0]
+            u0_ref = lmpc.builder.thrusts(ref_sol.x)[0]
+            du.append(float(np.max(np.abs(u0 - u0_ref))))
+            gaps.append(abs(qp.objective(sol.x) - ref_sol.objective) / max(1.0, abs(ref_sol.objective)))
+            residuals.append(qp.primal_residual(sol.x))
+        rows.append({
+            "backend": name,
+            "qps": len(qps),
+            "solved": len(du),
+            "statuses": statuses,
+            "u0_max_abs_diff_N": max(du) if du else None,
+            "u0_median_abs_diff_N": float(np.median(du)) if du else None,
+            "objective_rel_gap_max": max(gaps) if gaps else None,
+            "primal_residual_max": max(residuals) if residuals else None,
+            "solve_time_s": {"median": float(np.median(times)), "max": float(np.max(times))},
+        })
+
+    out: dict[str, Any] = {
+        "schema": COMPARE_SCHEMA,
+        "scenario": sc.name,
+        "steps": n,
+        "stride": stride,
+        "reference_backend": f"{REFERENCE_BACKEND} (eps 1e-10)",
+        "backends": rows,
+        "lmpc_mse": run.mse,
+    }
+    if nmpc:
+        out["nonlinear_gap"] = _nonlinear_gap(sc, lmpc, run, samples, reference, n)
+    return out
+
+
+def _nonlinear_gap(sc: Any, lmpc: LMPC, run: Any, samples: list[int], reference: list[Any], n: int) -> dict[str, Any]:
+    """The LMPC-QP plan's nonlinear cost vs the NLP optimum at the same states, and both MSEs."""
+    from .nmpc import NMPC
+
+    nlp = NMPC(sc.model, sc.trajectory)
+    rel = []
+    for k, sol in zip(samples, reference):
+        x, t = run.x[k], float(run.t[k])
+        nlp.reset()
+        _, record = nlp.control(t, x)
+        if record.status != "ok" or record.info.get("objective") is None:
+            continue
+        j_nlp = float(record.info["objective"])
+        plan = lmpc.builder.thrusts(sol.x)
+        j_lmpc = horizon_cost(sc.model, x, plan, lmpc.reference(t).state, lmpc.weights, lmpc.dt, lmpc.integrator)
+        rel.append((j_lmpc - j_nlp) / max(abs(j_nlp), 1e-12))
+    nmpc_run = run_scenario(sc, NMPC(sc.model, sc.trajectory), steps=n)
+    return {
+        "states": len(rel),
+        "objective_rel_gap": {"median": float(np.median(rel)), "max": float(np.max(rel)), "min": float(np.min(rel))},
+        "nmpc_mse": nmpc_run.mse,
+        "lmpc_mse": run.mse,
+        "mse_ratio_lmpc_over_nmpc": {a: run.mse[a] / nmpc_run.mse[a] for a in ("x", "y", "psi")},
+    }
+
+
+def format_compare(data: dict[str, Any]) -> str:
+    """The comparison as a table for the screen."""
+    lines = [
+        f"solver comparison on {data['scenario']}: {data['backends'][0]['qps']} QPs (every {data['stride']}-th "
+        f"step of {data['steps']}), reference {data['reference_backend']}",
+        f"{'backend':16s} {'solved':>7s} {'max|du0| [N]':>13s} {'obj gap':>9s} {'residual':>9s} "
+        f"{'median [us]':>12s} {'max [us]':>9s}",
+    ]
+
+    def num(v: float | None, fmt: str) -> str:
+        return format(v, fmt) if v is not None else "-"
+
+    for r in data["backends"]:
+        lines.append(
+            f"{r['backend']:16s} {r['solved']:3d}/{r['qps']:<3d} {num(r['u0_max_abs_diff_N'], '13.2e')} "
+            f"{num(r['objective_rel_gap_max'], '9.1e')} {num(r['primal_residual_max'], '9.1e')} "
+            f"{r['solve_time_s']['median'] * 1e6:12.0f} {r['solve_time_s']['max'] * 1e6:9.0f}"
+        )
+    gap = data.get("nonlinear_gap")
+    if gap:
+        g = gap["objective_rel_gap"]
+        lines.append(
+            f"LMPC-QP plan vs NLP optimum (IPOPT), nonlinear cost, {gap['states']} states: relative gap "
+            f"median {g['median']:.2e}, max {g['max']:.2e}"
+        )
+        for label, mse in (("LMPC", gap["lmpc_mse"]), ("NMPC", gap["nmpc_mse"])):
+            lines.append(f"  closed-loop MSE {label}: x {mse['x']:.4f}  y {mse['y']:.4f}  psi {mse['psi']:.4f}")
+    return "\n".join(lines)
