@@ -1,0 +1,77 @@
+"""bench, compare and reproduce end to end on short runs; their JSON has the documented keys.
+
+No timing is asserted: machines are noisy. The full-length runs are the README's main job.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lmpc_cvx.cli import main
+
+pytest.importorskip("casadi", reason="bench and compare include the nonlinear reference: pip install 'lmpc-cvx[nmpc]'")
+
+ENTRY_KEYS = {"controller", "backend", "step_time_s", "phases_s", "mse", "fallbacks", "iterations"}
+
+
+def test_bench_json(tmp_path, capsys) -> None:
+    path = tmp_path / "bench.json"
+    assert main(["bench", "--scenario", "paper-case1-disturbed", "--steps", "12", "--backends", "clarabel,osqp",
+                 "--json", str(path), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "benchmark on paper-case1-disturbed" in out
+    data = json.loads(path.read_text())
+    assert data["scenario"] == "paper-case1-disturbed" and data["steps"] == 12
+    entries = data["controllers"]
+    assert [(e["controller"], e["backend"]) for e in entries] == [
+        ("backstepping", None), ("lmpc", "clarabel"), ("lmpc", "osqp"), ("nmpc", None), ("nmpc-sqp", None)
+    ]
+    for e in entries:
+        assert ENTRY_KEYS <= set(e)
+        assert set(e["step_time_s"]) == {"median", "p95", "max"}
+        assert set(e["mse"]) == {"x", "y", "psi"}
+        assert e["step_time_s"]["median"] > 0
+    lmpc = entries[1]
+    assert {"warm_start", "linearize", "build", "solve", "certify"} <= set(lmpc["phases_s"])
+    assert all({"target", "ratio", "required", "met"} <= set(t) for t in data["targets"])
+
+
+def test_compare_json(tmp_path, capsys) -> None:
+    path = tmp_path / "compare.json"
+    assert main(["compare", "--scenario", "paper-case2-disturbed", "--steps", "20", "--stride", "5",
+                 "--backends", "clarabel,osqp,daqp", "--json", str(path)]) == 0
+    data = json.loads(path.read_text())
+    assert [r["backend"] for r in data["backends"]] == ["clarabel", "osqp", "daqp"]
+    for row in data["backends"]:
+        assert row["qps"] == 4 and row["solved"] == 4
+        # each backend's first thrust agrees with Clarabel at 1e-10 to its tolerance (< 0.05 N)
+        assert row["u0_max_abs_diff_N"] < 0.05
+        assert row["primal_residual_max"] < 1e-5
+    gap = data["nonlinear_gap"]
+    assert gap["states"] == 4 and set(gap["nmpc_mse"]) == {"x", "y", "psi"}
+    # the NLP optimum can be no worse than the LMPC plan on the nonlinear model (IPOPT tol 1e-8)
+    assert gap["objective_rel_gap"]["min"] > -1e-6
+    assert "solver comparison" in capsys.readouterr().out
+
+
+def test_reproduce_writes_tables_figures_and_runs(tmp_path) -> None:
+    pytest.importorskip("matplotlib", reason="figures need matplotlib: pip install 'lmpc-cvx[plots]'")
+    from lmpc_cvx.reproduce import reproduce
+
+    lines: list[str] = []
+    data = reproduce(tmp_path, backend="clarabel", progress=False, steps=10, echo=lines.append)
+    assert data["backend"] == "clarabel"
+    assert set(data["scenarios"]) == {"paper-case1", "paper-case2", "paper-case1-disturbed", "paper-case2-disturbed"}
+    table1 = data["scenarios"]["paper-case1-disturbed"]
+    assert table1["table"] == "I"
+    for row in table1["rows"]:
+        assert {"axis", "backstepping", "lmpc", "improvement_pct", "paper"} <= set(row)
+    loaded = json.loads((tmp_path / "tables.json").read_text())
+    assert loaded["schema"] == "lmpc-cvx/tables/1" and len(loaded["figures"]) == 10
+    for name in loaded["figures"]:
+        assert (tmp_path / name).stat().st_size > 10_000
+    assert (tmp_path / "tables.md").read_text().count("| x [m^2]") == 4
+    assert (tmp_path / "paper-case2-disturbed-lmpc.json").exists()
+    assert any("Table II" in line for line in lines)
