@@ -31,6 +31,7 @@ class FallbackReason:
     WRONG_SIZE = "wrong-size"
     BOUNDS = "bounds"
     CONTRACTION = "contraction"
+    TIME_BUDGET = "time-budget"
 
 
 def certify(

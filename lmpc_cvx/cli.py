@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 from .errors import LmpcError
 
@@ -134,9 +134,16 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``lmpc-cvx``."""
-    parser = argparse.ArgumentParser(prog="lmpc-cvx", description="Lyapunov-based MPC of the Falcon AUV as QPs.")
+    parser = _Parser(prog="lmpc-cvx", description="Lyapunov-based MPC of the Falcon AUV as QPs.")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_simulate(sub)
     sub.add_parser("scenarios", help="list the named scenarios")

@@ -27,6 +27,14 @@ class UnknownNameError(InvalidArgumentError):
     """An unknown scenario, controller or integrator name; the message lists the known ones."""
 
 
+class UnknownBackendError(UnknownNameError):
+    """An unknown QP backend name; the message lists the known backends."""
+
+
+class BackendUnavailableError(LmpcError, ImportError):
+    """A known QP backend whose package is not installed; the message names the pip extra."""
+
+
 class SimulationError(LmpcError, RuntimeError):
     """A closed-loop simulation could not continue (e.g. a non-finite plant state).
 

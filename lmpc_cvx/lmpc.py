@@ -23,7 +23,7 @@ from ._validation import FloatArray, as_count, as_positive, as_weight
 from .backstepping import Backstepping
 from .certify import FallbackReason, certify
 from .controller import STATUS_FALLBACK, STATUS_OK, Controller, StepRecord
-from .errors import InvalidArgumentError, UnknownNameError
+from .errors import BackendUnavailableError, InvalidArgumentError, UnknownBackendError, UnknownNameError
 from .formulation import (
     Contraction,
     CondensedQP,
@@ -87,6 +87,11 @@ class LMPC(Controller):
         Stop the SQP iterations when no thrust changes by more than ``sqp_tol * u_max``.
     backend_options:
         Options passed to :func:`solvers.get_backend` (tolerances, ``max_iter``, ...).
+    time_budget:
+        Seconds allowed per control step (Remark 1). The QP solve runs in a worker
+        thread; when the budget runs out the controller stops waiting and applies
+        ``h_sat(x)`` (reason ``"time-budget"``), and further SQP iterations are skipped
+        once the budget is spent (the last certified solution is used). ``None``: no limit.
     """
 
     name = "lmpc"
@@ -113,6 +118,7 @@ class LMPC(Controller):
         max_iterations: int = 1,
         sqp_tol: float = 1e-6,
         backend_options: dict[str, Any] | None = None,
+        time_budget: float | None = None,
     ) -> None:
         if not isinstance(model, FalconModel):
             raise InvalidArgumentError(f"model must be a FalconModel, got {type(model).__name__}")
@@ -142,19 +148,15 @@ class LMPC(Controller):
         self.form = form
         self.max_iterations = as_count("max_iterations", max_iterations, minimum=1)
         self.sqp_tol = as_positive("sqp_tol", sqp_tol)
-        if isinstance(backend, str):
-            from solvers.registry import get_backend
-
-            self.solver = get_backend(backend, **(backend_options or {}))
-        elif hasattr(backend, "solve") and hasattr(backend, "name"):
-            self.solver = backend
-        else:
-            raise InvalidArgumentError(f"backend must be a backend name or object, got {backend!r}")
+        self.time_budget = None if time_budget is None else as_positive("time_budget", time_budget)
+        self.solver = _make_backend(backend, backend_options)
         self.backend = str(self.solver.name)
+        self._budget = _BudgetedCall() if self.time_budget is not None else None
         self._offsets = np.arange(self.horizon + 1) * self.dt
         builder = CondensedQP if form == "condensed" else SparseQP
         self.builder = builder(self.horizon, self.weights, self.u_max)
         self._previous: FloatArray | None = None
+        self._last_error: str | None = None
 
     def __repr__(self) -> str:
         return f"LMPC(backend={self.backend!r}, horizon={self.horizon}, form={self.form!r})"
@@ -202,6 +204,7 @@ class LMPC(Controller):
 
         solution: QPSolution | None = None
         thrusts: FloatArray | None = None
+        error: str | None = None
         qp_iterations = 0
         sqp = 0
         for sqp in range(1, self.max_iterations + 1):
@@ -212,25 +215,34 @@ class LMPC(Controller):
             t2 = time.perf_counter()
             qp = self.build(x, lin, contraction)
             t3 = time.perf_counter()
-            solution = self.solver.solve(qp, warm_start=self.builder.initial_point(lin))
+            candidate, failure = self._solve(qp, self.builder.initial_point(lin), start)
             t4 = time.perf_counter()
             phases["warm_start"] += t1 - t0
             phases["linearize"] += t2 - t1
             phases["build"] += t3 - t2
             phases["solve"] += t4 - t3
-            qp_iterations += solution.iterations or 0
-            if not solution.status.is_usable or solution.x is None or solution.x.shape != (qp.n,):
+            if failure is not None:
+                if sqp == 1:
+                    solution, thrusts, error = None, None, failure
+                break  # a later SQP iteration failed: keep the previous one (Remark 1)
+            assert candidate is not None
+            qp_iterations += candidate.iterations or 0
+            z = candidate.x
+            if not candidate.status.is_usable or z is None or z.shape != (qp.n,) or not np.all(np.isfinite(z)):
+                if sqp == 1:
+                    solution, thrusts = candidate, None
                 break
-            if not np.all(np.isfinite(solution.x)):
-                break
-            new = self.builder.thrusts(solution.x)
+            new = self.builder.thrusts(z)
             converged = thrusts is not None and np.all(np.abs(new - thrusts) <= self.sqp_tol * self.u_max)
-            thrusts, guess = new, new
-            if converged:
+            solution, thrusts, guess = candidate, new, new
+            if converged or self._budget_spent(start):
                 break
 
         t5 = time.perf_counter()
-        thrust, reason, repaired = self._certify(solution, thrusts, contraction, h_sat)
+        if error is not None:
+            thrust, reason, repaired = h_sat.copy(), error, False
+        else:
+            thrust, reason, repaired = self._certify(solution, thrusts, contraction, h_sat)
         phases["certify"] = time.perf_counter() - t5
         if reason is None and thrusts is not None:
             self._previous = thrusts
@@ -239,7 +251,7 @@ class LMPC(Controller):
         elapsed = time.perf_counter() - start
         info: dict[str, Any] = {
             "solver_status": solution.status.value if solution is not None else None,
-            "solver_message": solution.message if solution is not None else None,
+            "solver_message": solution.message if solution is not None else self._last_error,
             "qp_iterations": qp_iterations,
             "sqp_iterations": sqp,
             "objective": solution.objective if solution is not None else None,
@@ -255,6 +267,28 @@ class LMPC(Controller):
             info=info,
         )
         return thrust, record
+
+    def _solve(self, qp: QP, start_point: FloatArray, step_start: float) -> tuple[QPSolution | None, str | None]:
+        """Call the backend; return ``(solution, None)`` or ``(None, fallback reason)``.
+
+        A backend that raises gives ``"solver-error"``; with a time budget, a solve that
+        does not return in time gives ``"time-budget"``.
+        """
+        self._last_error = None
+        try:
+            if self._budget is None:
+                return self.solver.solve(qp, warm_start=start_point), None
+            remaining = self.time_budget - (time.perf_counter() - step_start)  # type: ignore[operator]
+            return self._budget.call(self.solver.solve, remaining, qp, warm_start=start_point), None
+        except _BudgetExceeded as exc:
+            self._last_error = str(exc)
+            return None, FallbackReason.TIME_BUDGET
+        except Exception as exc:  # a solver failure never stops the closed loop (Remark 1)
+            self._last_error = f"{type(exc).__name__}: {exc}"
+            return None, FallbackReason.SOLVER_ERROR
+
+    def _budget_spent(self, step_start: float) -> bool:
+        return self.time_budget is not None and time.perf_counter() - step_start >= self.time_budget
 
     def _shifted_guess(self) -> FloatArray | None:
         if self._previous is None:
@@ -305,3 +339,58 @@ def _as_u_max(value: ArrayLike) -> FloatArray:
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise InvalidArgumentError(f"u_max must be finite and > 0, got {arr.tolist()}")
     return arr
+
+
+def _make_backend(backend: str | Backend, options: dict[str, Any] | None) -> Backend:
+    """A backend object from a registry name (errors in the library's hierarchy) or as given."""
+    if isinstance(backend, str):
+        import solvers
+
+        try:
+            return solvers.get_backend(backend, **(options or {}))
+        except solvers.UnknownBackendError as exc:
+            raise UnknownBackendError(str(exc)) from None
+        except solvers.BackendNotInstalledError as exc:
+            raise BackendUnavailableError(str(exc)) from None
+        except (TypeError, ValueError) as exc:
+            raise InvalidArgumentError(f"backend_options {options!r} rejected by backend {backend!r}: {exc}") from None
+    if hasattr(backend, "solve") and hasattr(backend, "name"):
+        if options:
+            raise InvalidArgumentError("backend_options apply to a backend given by name, not to a backend object")
+        return backend
+    raise InvalidArgumentError(f"backend must be a backend name or an object with name and solve(), got {backend!r}")
+
+
+class _BudgetExceeded(Exception):
+    pass
+
+
+class _BudgetedCall:
+    """Run calls in one worker thread and stop waiting after a deadline.
+
+    A call that overruns keeps running in the worker (Python threads cannot be
+    killed); until it returns, later calls are refused at once, so the backend is
+    never entered twice.
+    """
+
+    def __init__(self) -> None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="lmpc-solve")
+        self._pending: Any = None
+
+    def call(self, fn: Any, timeout: float, *args: Any, **kwargs: Any) -> Any:
+        from concurrent.futures import TimeoutError as FutureTimeout
+
+        if self._pending is not None:
+            if not self._pending.done():
+                raise _BudgetExceeded("the previous solve is still running past its budget")
+            self._pending = None
+        if timeout <= 0:
+            raise _BudgetExceeded("the time budget was spent before the solve")
+        future = self._pool.submit(fn, *args, **kwargs)
+        try:
+            return future.result(timeout=timeout)
+        except FutureTimeout:
+            self._pending = future
+            raise _BudgetExceeded(f"the solve did not return within {timeout * 1e3:.1f} ms") from None

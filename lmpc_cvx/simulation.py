@@ -261,7 +261,8 @@ def simulate(
             failure = f"controller {controller.name!r} returned an invalid thrust {thrust!r} at t = {t:g} s"
             break
         d = None if dist is None else as_vector("disturbance(t, x)", dist(t, xs[k]), 3)
-        x_next = plant.step(xs[k], thrust, dt, disturbance=d, integrator=integrator)
+        with np.errstate(over="ignore", invalid="ignore"):  # a diverging plant is reported below
+            x_next = plant.step(xs[k], thrust, dt, disturbance=d, integrator=integrator)
         thrusts[k] = thrust
         records.append(record)
         done = k + 1

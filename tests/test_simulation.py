@@ -137,9 +137,32 @@ def test_cli_simulate_writes_json(tmp_path, capsys) -> None:
         (["simulate", "--scenario", "nope"], "unknown scenario 'nope'"),
         (["simulate", "--scenario", "paper-case1", "--controller", "pid"], "unknown controller 'pid'"),
         (["simulate", "--scenario", "paper-case1", "--steps", "0"], "steps must be an integer >= 1"),
+        (["simulate", "--scenario", "paper-case1", "--steps", "many"], "invalid int value: 'many'"),
+        (["simulate", "--scenario", "paper-case1", "--controller", "lmpc", "--backend", "gurobi"],
+         "unknown backend 'gurobi'"),
+        (["simulate", "--scenario", "paper-case1", "--controller", "lmpc", "--horizon", "0"],
+         "horizon must be an integer >= 1"),
+        (["simulate", "--scenario", "paper-case1", "--backend", "osqp"], "--backend applies to --controller lmpc"),
+        (["simulate"], "the following arguments are required: --scenario"),
+        (["frobnicate"], "invalid choice: 'frobnicate'"),
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(argv: list[str], match: str, capsys) -> None:
-    assert main([*argv, "--quiet"]) == 2
+    try:
+        code = main([*argv, "--quiet"] if argv and argv[0] == "simulate" else argv)
+    except SystemExit as exc:  # argparse's own usage errors
+        code = exc.code
+    assert code == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and match in err
+    assert len(err.splitlines()) == 1 and match in err, err
+
+
+def test_interrupted_write_leaves_the_previous_file_intact(tmp_path) -> None:
+    from lmpc_cvx.simulation import write_json_atomic
+
+    path = tmp_path / "result.json"
+    write_json_atomic(path, {"ok": [1, 2, 3]})
+    with pytest.raises(TypeError):
+        write_json_atomic(path, {"a": list(range(1000)), "z": object()})  # fails halfway through the dump
+    assert json.loads(path.read_text()) == {"ok": [1, 2, 3]}
+    assert [p.name for p in tmp_path.iterdir()] == ["result.json"]
