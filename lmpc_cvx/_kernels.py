@@ -125,3 +125,21 @@ def law(
 def as_tuple_matrix(a: np.ndarray) -> tuple[tuple[float, ...], ...]:
     """A small matrix as nested tuples of floats."""
     return tuple(tuple(float(v) for v in row) for row in np.asarray(a))
+
+
+def euler_jacobians(k: ModelConstants, xs: list[list[float]], dt: float) -> list[float]:
+    """``I + dt df/dx`` at each state, flattened row-major (6x6 per state)."""
+    out: list[float] = []
+    for x in xs:
+        psi, su, sv, r = x[2], x[3], x[4], x[5]
+        c, s = cos(psi), sin(psi)
+        out += [
+            1.0, 0.0, dt * (-s * su - c * sv), dt * c, -dt * s, 0.0,
+            0.0, 1.0, dt * (c * su - s * sv), dt * s, dt * c, 0.0,
+            0.0, 0.0, 1.0, 0.0, 0.0, dt,
+            0.0, 0.0, 0.0, 1.0 - dt * (k.Xu + 2.0 * k.Du * abs(su)) / k.Mu, dt * k.Mv * r / k.Mu, dt * k.Mv * sv / k.Mu,
+            0.0, 0.0, 0.0, -dt * k.Mu * r / k.Mv, 1.0 - dt * (k.Yv + 2.0 * k.Dv * abs(sv)) / k.Mv, -dt * k.Mu * su / k.Mv,
+            0.0, 0.0, 0.0, -dt * (k.Mv - k.Mu) * sv / k.Mr, -dt * (k.Mv - k.Mu) * su / k.Mr,
+            1.0 - dt * (k.Nr + 2.0 * k.Dr * abs(r)) / k.Mr,
+        ]
+    return out

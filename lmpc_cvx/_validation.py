@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,11 @@ def _show(value: Any) -> str:
     return text if len(text) < 120 else text[:117] + "..."
 
 
+def all_finite(*arrays: FloatArray) -> bool:
+    """Whether every entry of every array is finite (one reduction per array)."""
+    return math.isfinite(sum(float(np.add.reduce(a, axis=None)) for a in arrays))
+
+
 def as_vector(name: str, value: ArrayLike, size: int) -> FloatArray:
     """Return ``value`` as a finite float vector of length ``size`` or raise."""
     try:
@@ -25,7 +31,7 @@ def as_vector(name: str, value: ArrayLike, size: int) -> FloatArray:
         raise InvalidArgumentError(f"{name} must be a numeric vector of length {size}, got {_show(value)}") from exc
     if arr.shape != (size,):
         raise InvalidArgumentError(f"{name} must have shape ({size},), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not all_finite(arr):
         raise InvalidArgumentError(f"{name} must be finite, got {_show(arr)}")
     return arr
 

@@ -83,7 +83,7 @@ class Backstepping(Controller):
         self.Kd = as_weight("Kd", Kd, 3, definite=True)
         self.saturate = bool(saturate)
         self.name = "backstepping-sat" if self.saturate else "backstepping"
-        self._constants = _kernels.model_constants(model)
+        self._constants = model._constants
         self._Kp = _kernels.as_tuple_matrix(self.Kp)
         self._Kd = _kernels.as_tuple_matrix(self.Kd)
 

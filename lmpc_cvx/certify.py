@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import FloatArray
+from ._validation import FloatArray, all_finite
 from .formulation import Contraction
 
 #: relative tolerance of the contraction check: g (u - h) <= CONTRACTION_RTOL * sum|g_i| u_max,i
@@ -51,12 +51,12 @@ def certify(
     u0 = np.asarray(u0, dtype=float)
     if u0.shape != h_sat.shape:
         return h_sat.copy(), FallbackReason.WRONG_SIZE, False
-    if not np.all(np.isfinite(u0)):
+    if not all_finite(u0):
         return h_sat.copy(), FallbackReason.NON_FINITE, False
     excess = np.abs(u0) - u_max
-    if np.any(excess > BOUND_PROJECTION_RTOL * u_max):
+    if (excess > BOUND_PROJECTION_RTOL * u_max).any():
         return h_sat.copy(), FallbackReason.BOUNDS, False
-    repaired = bool(np.any(excess > 0))
+    repaired = bool((excess > 0).any())
     u = np.clip(u0, -u_max, u_max)
     if contraction is None:
         return u, None, repaired

@@ -141,6 +141,26 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+def _cmd_roa(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ._validation import as_positive
+    from .scenarios import scenario
+    from .theory import DEFAULT_GAINS, format_region, region_of_attraction, roa_versus_gains
+
+    kp, kd = as_positive("--kp", args.kp), as_positive("--kd", args.kd)
+    sc = scenario(args.scenario)
+    span = (0.0, sc.steps * sc.dt)
+    model, traj = sc.model, sc.trajectory
+    roa = region_of_attraction(model, traj, kp, kd, span=span, x0=np.asarray(sc.x0))
+    printed = region_of_attraction(model, traj, kp, kd, span=span, x0=np.asarray(sc.x0), printed=True)
+    table = roa_versus_gains(model, traj, DEFAULT_GAINS, span=span)
+    printed_table = roa_versus_gains(model, traj, DEFAULT_GAINS, span=span, printed=True)
+    print(f"scenario {sc.name}: {sc.description}")
+    print(format_region(roa, printed=printed, table=table, printed_table=printed_table))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``lmpc-cvx``."""
     parser = _Parser(prog="lmpc-cvx", description="Lyapunov-based MPC of the Falcon AUV as QPs.")
@@ -168,6 +188,10 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--stride", type=int, default=3, help="use every STRIDE-th step's QP (default: 3)")
         else:
             p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p = sub.add_parser("roa", help="the guaranteed region of attraction (42) of Theorem 1 for a scenario")
+    p.add_argument("--scenario", required=True, help="a scenario name (see `lmpc-cvx scenarios`)")
+    p.add_argument("--kp", type=float, default=1.0, help="Kp = kp I (default: 1, the paper's)")
+    p.add_argument("--kd", type=float, default=1.0, help="Kd = kd I (default: 1, the paper's)")
     return parser
 
 
@@ -178,6 +202,7 @@ _COMMANDS = {
     "reproduce": _cmd_reproduce,
     "bench": _cmd_bench,
     "compare": _cmd_compare,
+    "roa": _cmd_roa,
 }
 
 

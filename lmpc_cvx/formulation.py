@@ -32,10 +32,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from solvers.qp import QP
+from solvers.qp import QP, QPStructure
 
 from . import _kernels
-from ._validation import FloatArray
+from ._validation import FloatArray, all_finite
+from .errors import InvalidArgumentError
 from .backstepping import Backstepping
 from .model import NU, NX, FalconModel, wrap_angle
 from .reference import AugmentedReference
@@ -95,11 +96,13 @@ def rollout(
     u_max: FloatArray,
     integrator: str = "euler",
     guess: FloatArray | None = None,
+    first: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Roll the nominal model forward from ``x0``.
 
     Under ``h_sat`` (clipped to ``u_max``) when ``guess`` is None, else under the
     given thrusts (clipped). ``ref`` holds the reference at ``t_0 .. t_N``.
+    ``first`` may pass ``h_sat(x0)`` when the caller has it already.
     Returns states ``(N+1, 6)`` and thrusts ``(N, 4)``. Runs on the scalar kernels.
     """
     horizon = ref.t.shape[0] - 1
@@ -110,7 +113,9 @@ def rollout(
     x = np.asarray(x0, dtype=float).tolist()
     xs, us = [x], []
     for j in range(horizon):
-        if plan is None:
+        if plan is None and j == 0 and first is not None:
+            u = first.tolist()
+        elif plan is None:
             h, _ = law.auxiliary_single(x, eta[j], eta1[j], eta2[j])
             u = [min(max(v, -b), b) for v, b in zip(h, hi)]
         else:
@@ -140,7 +145,7 @@ def linearize(
 
     ``x_ref`` is the reference state at ``t_0 .. t_N`` (shape ``(N+1, 6)``).
     """
-    _, A, B = model.step_jacobians(x_bar[:-1], u_bar, dt, integrator=integrator)
+    A, B = model.discrete_jacobians(x_bar[:-1], u_bar, dt, integrator=integrator)
     return Linearization(x_bar, u_bar, A, B, tracking_error(x_bar[1:], x_ref[1:]))
 
 
@@ -198,6 +203,7 @@ class CondensedQP:
         self._Rbar2 = 2.0 * np.kron(np.eye(horizon), Rw)
         self._lb, self._ub = -np.ones(n), np.ones(n)
         self._l = np.array([-np.inf])
+        self._structures: dict[bool, QPStructure] = {}
 
     def build(self, lin: Linearization, contraction: Contraction | None) -> QP:
         """The QP along ``lin`` with (12e) (``None``: without it)."""
@@ -211,7 +217,13 @@ class CondensedQP:
         row, rhs = _contraction_row(contraction, self.u_max)
         A = np.zeros((1, self.n))
         A[0, :NU] = row
-        return QP(P=H, q=2.0 * (QG.T @ e), A=A, l=self._l, u=np.array([rhs]), lb=self._lb, ub=self._ub)
+        q = 2.0 * (QG.T @ e)
+        if not all_finite(H, q, A):
+            raise InvalidArgumentError("the linearization produced a non-finite QP (state or reference out of range)")
+        key = contraction is None
+        qp = QP.trusted(H, q, A, self._l, np.array([rhs]), self._lb, self._ub, structure=self._structures.get(key))
+        self._structures.setdefault(key, qp.structure)
+        return qp
 
     def initial_point(self, lin: Linearization) -> FloatArray:
         """The warm start's thrusts as a point of this QP."""
@@ -264,6 +276,7 @@ class SparseQP:
         self._indptr = np.searchsorted(c[order], np.arange(self.n + 1)).astype(np.int32)
         self._lb = np.concatenate((np.full(nx, -np.inf), -np.ones(nw)))
         self._ub = np.concatenate((np.full(nx, np.inf), np.ones(nw)))
+        self._structures: dict[bool, QPStructure] = {}
 
     def build(self, lin: Linearization, contraction: Contraction | None) -> QP:
         """The QP along ``lin`` with (12e) (``None``: without it)."""
@@ -281,15 +294,13 @@ class SparseQP:
         A = sp.csc_matrix((data, self._indices, self._indptr), shape=(self._nx + 1, self.n))
         beq = -np.einsum("kij,kj->ki", lin.B, lin.u_bar).reshape(-1)
         q = np.concatenate((2.0 * np.einsum("kij,kj->ki", self._W, lin.error).reshape(-1), np.zeros(N * NU)))
-        return QP(
-            P=self._H,
-            q=q,
-            A=A,
-            l=np.append(beq, -np.inf),
-            u=np.append(beq, rhs),
-            lb=self._lb,
-            ub=self._ub,
-        )
+        if not all_finite(data, q, beq):
+            raise InvalidArgumentError("the linearization produced a non-finite QP (state or reference out of range)")
+        key = contraction is None
+        qp = QP.trusted(self._H, q, A, np.append(beq, -np.inf), np.append(beq, rhs), self._lb, self._ub,
+                        structure=self._structures.get(key))
+        self._structures.setdefault(key, qp.structure)
+        return qp
 
     def initial_point(self, lin: Linearization) -> FloatArray:
         """The warm start as a point of this QP (zero state deviations)."""

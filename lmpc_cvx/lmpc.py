@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 from solvers.base import Backend
 from solvers.qp import QP, QPSolution, Status
 
-from ._validation import FloatArray, as_count, as_positive, as_weight
+from ._validation import FloatArray, all_finite, as_count, as_positive, as_weight
 from .backstepping import Backstepping
 from .certify import FallbackReason, certify
 from .controller import STATUS_FALLBACK, STATUS_OK, Controller, StepRecord
@@ -209,7 +209,7 @@ class LMPC(Controller):
         sqp = 0
         for sqp in range(1, self.max_iterations + 1):
             t0 = time.perf_counter()
-            x_bar, u_bar = rollout(self.model, self.law, x, ref, self.dt, self.u_max, self.integrator, guess)
+            x_bar, u_bar = rollout(self.model, self.law, x, ref, self.dt, self.u_max, self.integrator, guess, h_sat)
             t1 = time.perf_counter()
             lin = linearize(self.model, x_bar, u_bar, ref.state, self.dt, self.integrator)
             t2 = time.perf_counter()
@@ -228,7 +228,7 @@ class LMPC(Controller):
             assert candidate is not None
             qp_iterations += candidate.iterations or 0
             z = candidate.x
-            if not candidate.status.is_usable or z is None or z.shape != (qp.n,) or not np.all(np.isfinite(z)):
+            if not candidate.status.is_usable or z is None or z.shape != (qp.n,) or not all_finite(z):
                 if sqp == 1:
                     solution, thrusts = candidate, None
                 break

@@ -17,6 +17,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import _kernels
 from ._validation import FloatArray, as_positive, as_vector
 from .errors import InvalidArgumentError, UnknownNameError
 
@@ -144,6 +145,7 @@ class FalconModel:
         self.B_pinv = np.linalg.pinv(self.B)
         self.u_max = float(p.u_max)
         self._MinvB = self.M_inv @ self.B
+        self._constants = _kernels.model_constants(self)
 
     def __repr__(self) -> str:
         return f"FalconModel(hydro_error={self.hydro_error!r})"
@@ -304,6 +306,32 @@ class FalconModel:
         A = eye + (dt / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
         Bd = (dt / 6.0) * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
         return x_next, A, Bd
+
+    def discrete_jacobians(
+        self,
+        x: ArrayLike,
+        thrust: ArrayLike,
+        dt: float,
+        disturbance: ArrayLike | None = None,
+        integrator: str = "euler",
+    ) -> tuple[FloatArray, FloatArray]:
+        """``(dx+/dx, dx+/dthrust)`` only; for Euler without evaluating the step itself.
+
+        For Euler, ``dx+/dthrust = dt [0; M^-1 B]`` is constant and returned as a
+        read-only broadcast view.
+        """
+        if integrator == "euler":
+            x = np.asarray(x, dtype=float)
+            if x.ndim == 2:  # a horizon of states: the scalar kernel beats numpy for small K
+                flat = _kernels.euler_jacobians(self._constants, x.tolist(), dt)
+                A = np.array(flat).reshape(x.shape[0], NX, NX)
+            else:
+                A = self.jacobian_state(x)
+                A *= dt
+                A[..., range(NX), range(NX)] += 1.0
+            return A, np.broadcast_to(dt * self.jacobian_thrust, A.shape[:-2] + (NX, NU))
+        _, A, Bd = self.step_jacobians(x, thrust, dt, disturbance, integrator)
+        return A, Bd
 
     def check_state(self, x: ArrayLike, name: str = "x") -> FloatArray:
         """Validate a single state vector (shape ``(6,)``, finite)."""

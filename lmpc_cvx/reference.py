@@ -9,7 +9,8 @@ state ``x_d = [x_d, y_d, psi_d, u_d, v_d, r_d]`` of eq. (7), the reference force
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -38,11 +39,13 @@ class Trajectory:
         dddp: PathFunction,
         *,
         name: str = "custom",
+        fused: Callable[[FloatArray], FloatArray] | None = None,
     ) -> None:
         for label, fn in (("p", p), ("dp", dp), ("ddp", ddp), ("dddp", dddp)):
             if not callable(fn):
                 raise InvalidArgumentError(f"{label} must be callable, got {fn!r}")
         self._fns = (p, dp, ddp, dddp)
+        self._fused = fused
         self.name = name
 
     def __repr__(self) -> str:
@@ -69,6 +72,16 @@ class Trajectory:
             name = ("p", "dp", "ddp", "dddp")[order]
             raise InvalidArgumentError(f"{self.name}.{name}(t) returned a non-finite value at t = {t!r}")
         return out
+
+    def derivatives(self, t: ArrayLike) -> FloatArray:
+        """The position and its first three derivatives at once, shape ``(4,) + shape(t) + (2,)``.
+
+        Built-in trajectories evaluate their trigonometric terms once for all four.
+        """
+        t_arr = np.asarray(t, dtype=float)
+        if self._fused is None or not np.all(np.isfinite(t_arr)) or t_arr.ndim > 1:
+            return np.stack([self._eval(k, t) for k in range(4)])  # _eval raises the clear errors
+        return self._fused(t_arr)
 
     def p(self, t: ArrayLike) -> FloatArray:
         """Position ``p(t)``."""
@@ -99,12 +112,24 @@ class Trajectory:
 
             return fn
 
+        def fused(t: FloatArray) -> FloatArray:
+            sn, cs = a * np.sin(w * t), a * np.cos(w * t)
+            out = np.zeros((4,) + t.shape + (2,))
+            out[0, ..., 0] = c * t
+            out[1, ..., 0] = c
+            out[0, ..., 1] = sn
+            out[1, ..., 1] = w * cs
+            out[2, ..., 1] = -(w**2) * sn
+            out[3, ..., 1] = -(w**3) * cs
+            return out
+
         return cls(
             _pair(lambda t: c * t, lambda t: a * np.sin(w * t)),
             _pair(lambda t: np.full_like(t, c), lambda t: a * w * np.cos(w * t)),
             _pair(np.zeros_like, lambda t: -a * w**2 * np.sin(w * t)),
             _pair(np.zeros_like, lambda t: -a * w**3 * np.cos(w * t)),
             name="sine",
+            fused=fused,
         )
 
     @classmethod
@@ -123,7 +148,21 @@ class Trajectory:
 
             return f
 
-        return cls(fn(0), fn(1), fn(2), fn(3), name="figure-eight")
+        def fused(t: FloatArray) -> FloatArray:
+            s1, c1 = np.sin(w * t), np.cos(w * t)
+            s2, c2 = np.sin(h * t), np.cos(h * t)
+            out = np.empty((4,) + t.shape + (2,))
+            out[0, ..., 0] = -a * s1
+            out[1, ..., 0] = -a * w * c1
+            out[2, ..., 0] = a * w**2 * s1
+            out[3, ..., 0] = a * w**3 * c1
+            out[0, ..., 1] = a * s2
+            out[1, ..., 1] = a * h * c2
+            out[2, ..., 1] = -a * h**2 * s2
+            out[3, ..., 1] = -a * h**3 * c2
+            return out
+
+        return cls(fn(0), fn(1), fn(2), fn(3), name="figure-eight", fused=fused)
 
     @classmethod
     def from_callables(
@@ -214,12 +253,21 @@ class AugmentedReference:
     eta_ddot: FloatArray  #: d^2/dt^2 eta_d
     nu: FloatArray  #: v_d = [u_d, 0, r_d]
     nu_dot: FloatArray  #: d/dt v_d
-    tau: FloatArray  #: tau_d of eq. (8)
-    thrust: FloatArray  #: u_d = B^+ tau_d of eq. (9)
+    model: FalconModel = field(repr=False, compare=False)
+
+    @cached_property
+    def tau(self) -> FloatArray:
+        """The reference force of eq. (8): ``M v_d_dot + C(v_d) v_d + D(v_d) v_d`` (g = 0)."""
+        return self.model.M.diagonal() * self.nu_dot + self.model.coriolis_damping_force(self.nu)
+
+    @cached_property
+    def thrust(self) -> FloatArray:
+        """The reference thrust ``u_d = B^+ tau_d`` of eq. (9)."""
+        return self.tau @ self.model.B_pinv.T
 
     def at(self, k: int) -> AugmentedReference:
         """The ``k``-th sample of a batched reference."""
-        return AugmentedReference(*(np.asarray(getattr(self, f))[k] for f in _FIELDS))
+        return AugmentedReference(*(np.asarray(getattr(self, f))[k] for f in _FIELDS), model=self.model)
 
     @property
     def state(self) -> FloatArray:
@@ -227,7 +275,7 @@ class AugmentedReference:
         return np.concatenate((self.eta, self.nu), axis=-1)
 
 
-_FIELDS = ("t", "eta", "eta_dot", "eta_ddot", "nu", "nu_dot", "tau", "thrust")
+_FIELDS = ("t", "eta", "eta_dot", "eta_ddot", "nu", "nu_dot")
 
 
 def augmented_reference(model: FalconModel, trajectory: Trajectory, t: ArrayLike) -> AugmentedReference:
@@ -238,30 +286,32 @@ def augmented_reference(model: FalconModel, trajectory: Trajectory, t: ArrayLike
     ``r_d`` follow eq. (10); ``tau_d = M v_d' + C(v_d) v_d + D(v_d) v_d`` (eq. 8, g = 0).
     """
     t_arr = np.asarray(t, dtype=float)
-    d1, d2, d3 = trajectory.dp(t_arr), trajectory.ddp(t_arr), trajectory.dddp(t_arr)
-    dx, dy = d1[..., 0], d1[..., 1]
-    ddx, ddy = d2[..., 0], d2[..., 1]
-    dddx, dddy = d3[..., 0], d3[..., 1]
+    D = trajectory.derivatives(t_arr)
+    dx, dy = D[1, ..., 0], D[1, ..., 1]
+    ddx, ddy = D[2, ..., 0], D[2, ..., 1]
     speed2 = dx * dx + dy * dy
-    if np.any(speed2 <= 0.0):
+    if np.min(speed2) <= 0.0:
         bad = t_arr if t_arr.ndim == 0 else t_arr[np.argmin(speed2)]
         raise AssumptionViolationError(
             f"trajectory {trajectory.name!r} violates Assumption 1: its speed vanishes at t = {float(bad):.6g} s"
         )
+    inv2 = 1.0 / speed2
     speed = np.sqrt(speed2)
     cross = dx * ddy - dy * ddx
     dot = dx * ddx + dy * ddy
-    psi_d = np.arctan2(dy, dx)
-    r_d = cross / speed2
-    u_dot = dot / speed
-    r_dot = (dx * dddy - dy * dddx) / speed2 - 2.0 * dot * cross / (speed2 * speed2)
-    zeros = np.zeros_like(speed)
-    pos = trajectory.p(t_arr)
-    eta = np.stack((pos[..., 0], pos[..., 1], psi_d), axis=-1)
-    eta_dot = np.stack((dx, dy, r_d), axis=-1)
-    eta_ddot = np.stack((ddx, ddy, r_dot), axis=-1)
-    nu = np.stack((speed, zeros, r_d), axis=-1)
-    nu_dot = np.stack((u_dot, zeros, r_dot), axis=-1)
-    tau = model.M.diagonal() * nu_dot + model.coriolis_damping_force(nu)
-    thrust = tau @ model.B_pinv.T
-    return AugmentedReference(t_arr, eta, eta_dot, eta_ddot, nu, nu_dot, tau, thrust)
+    r_d = cross * inv2
+    shape = t_arr.shape + (3,)
+    eta, eta_dot, eta_ddot = np.empty(shape), np.empty(shape), np.empty(shape)
+    nu, nu_dot = np.zeros(shape), np.zeros(shape)
+    eta[..., :2] = D[0]
+    eta[..., 2] = np.arctan2(dy, dx)
+    eta_dot[..., :2] = D[1]
+    eta_dot[..., 2] = r_d
+    eta_ddot[..., :2] = D[2]
+    # eq. (10): the derivative of r_d
+    eta_ddot[..., 2] = (dx * D[3, ..., 1] - dy * D[3, ..., 0]) * inv2 - 2.0 * dot * cross * inv2 * inv2
+    nu[..., 0] = speed
+    nu[..., 2] = r_d
+    nu_dot[..., 0] = dot / speed
+    nu_dot[..., 2] = eta_ddot[..., 2]
+    return AugmentedReference(t_arr, eta, eta_dot, eta_ddot, nu, nu_dot, model=model)

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_count, as_positive, as_vector
+from ._validation import FloatArray, all_finite, as_count, as_positive, as_vector
 from .controller import STATUS_FALLBACK, Controller, StepRecord, _jsonable
 from .errors import InvalidArgumentError, SimulationError, UnknownNameError
 from .model import INTEGRATORS, NU, NX, FalconModel, wrap_angle
@@ -257,7 +257,7 @@ def simulate(
         t = float(t_grid[k])
         thrust, record = controller.control(t, xs[k].copy())
         thrust = np.asarray(thrust, dtype=float)
-        if thrust.shape != (NU,) or not np.all(np.isfinite(thrust)):
+        if thrust.shape != (NU,) or not all_finite(thrust):
             failure = f"controller {controller.name!r} returned an invalid thrust {thrust!r} at t = {t:g} s"
             break
         d = None if dist is None else as_vector("disturbance(t, x)", dist(t, xs[k]), 3)
@@ -267,7 +267,7 @@ def simulate(
         records.append(record)
         done = k + 1
         xs[k + 1] = x_next
-        if not np.all(np.isfinite(x_next)):
+        if not all_finite(x_next):
             failure = f"plant state became non-finite at t = {t_grid[k + 1]:g} s: {x_next}"
             break
     n_ok = done if failure is None or np.all(np.isfinite(xs[done])) else done - 1

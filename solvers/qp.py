@@ -189,6 +189,35 @@ class QP:
         object.__setattr__(self, "lb", lb)
         object.__setattr__(self, "ub", ub)
 
+    @classmethod
+    def trusted(
+        cls,
+        P: Matrix,
+        q: np.ndarray,
+        A: Matrix,
+        l: np.ndarray,
+        u: np.ndarray,
+        lb: np.ndarray | None = None,
+        ub: np.ndarray | None = None,
+        *,
+        structure: QPStructure | None = None,
+    ) -> QP:
+        """Wrap arrays that a producer guarantees valid, without validating or copying them.
+
+        For hot loops whose QPs are built by code that already ensures what
+        ``__post_init__`` checks (float arrays of matching shapes, no NaN, finite
+        ``P``, ``q``, ``A``, ``l <= u``, ``lb <= ub``, symmetric ``P``, ``A`` a matrix).
+        The caller must not modify the arrays afterwards. ``structure`` may pass a
+        :class:`QPStructure` known from an earlier QP of the same producer, which
+        saves recomputing it. Use the normal constructor for anything else.
+        """
+        self = object.__new__(cls)
+        for name, value in (("P", P), ("q", q), ("A", A), ("l", l), ("u", u), ("lb", lb), ("ub", ub)):
+            object.__setattr__(self, name, value)
+        if structure is not None:
+            self.__dict__["structure"] = structure
+        return self
+
     # ------------------------------------------------------------ sizes
     @property
     def n(self) -> int:

@@ -104,3 +104,20 @@ def test_sparse_pattern_does_not_depend_on_the_numbers(model: FalconModel, rng: 
         qp = sparse_qp(lin, ctrl.weights, ctrl.u_max, contraction)
         shapes.add(qp.structure)
     assert len(shapes) == 1
+
+
+@pytest.mark.parametrize("form", ["condensed", "sparse"])
+@pytest.mark.parametrize("contraction_on", [True, False])
+def test_trusted_qps_pass_full_validation(model: FalconModel, rng: np.random.Generator, form: str,
+                                          contraction_on: bool) -> None:
+    """The builders skip QP validation in the hot path; the full constructor accepts what they build."""
+    from solvers import QP
+
+    from lmpc_cvx.formulation import CondensedQP, SparseQP
+
+    ctrl, x, ref, lin, contraction, _ = _setup(model, rng)
+    builder = (CondensedQP if form == "condensed" else SparseQP)(ctrl.horizon, ctrl.weights, ctrl.u_max)
+    for _ in range(2):  # the second build reuses the cached structure
+        qp = builder.build(lin, contraction if contraction_on else None)
+        checked = QP(P=qp.P, q=qp.q, A=qp.A, l=qp.l, u=qp.u, lb=qp.lb, ub=qp.ub)
+        assert checked.structure == qp.structure

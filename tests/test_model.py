@@ -194,3 +194,21 @@ def test_parameters_reject_bad_values(kwargs: dict, match: str) -> None:
 def test_unknown_integrator_names_the_known_ones(model: FalconModel) -> None:
     with pytest.raises(InvalidArgumentError, match=r"integrator must be one of \('euler', 'rk4'\), got 'midpoint'"):
         model.step(np.zeros(6), np.zeros(4), 0.1, integrator="midpoint")
+
+
+def test_scalar_kernels_match_the_vectorized_model(model: FalconModel, rng: np.random.Generator) -> None:
+    """The hot path's float kernels compute the same numbers as the numpy implementation."""
+    from lmpc_cvx import _kernels
+
+    k = model._constants
+    xs = random_state(rng, 8)
+    for x in xs:
+        u = rng.uniform(-500, 500, 4)
+        for integrator in ("euler", "rk4"):
+            fast = _kernels.step(k, x.tolist(), _kernels.allocate(k, u.tolist()), 0.1, integrator)
+            np.testing.assert_allclose(fast, model.step(x, u, 0.1, integrator=integrator), rtol=1e-13, atol=1e-13)
+    A_fast, _ = model.discrete_jacobians(xs, np.zeros((8, 4)), 0.1)
+    _, A, _ = model.step_jacobians(xs, np.zeros((8, 4)), 0.1)
+    np.testing.assert_allclose(A_fast, A, rtol=1e-13, atol=1e-15)
+    A_one, _ = model.discrete_jacobians(xs[0], np.zeros(4), 0.1)
+    np.testing.assert_allclose(A_one, A[0], rtol=1e-13, atol=1e-15)
