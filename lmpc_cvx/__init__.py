@@ -24,6 +24,7 @@ from .simulation import InertialForce, SimulationResult, simulate
 __version__ = "0.1.0"
 
 __all__ = [
+    "LMPC",
     "PAPER_TABLES",
     "AssumptionViolationError",
     "AugmentedReference",
@@ -33,7 +34,6 @@ __all__ = [
     "FalconParameters",
     "InertialForce",
     "InvalidArgumentError",
-    "LMPC",
     "LmpcError",
     "Scenario",
     "SimulationError",
@@ -41,6 +41,7 @@ __all__ = [
     "StepRecord",
     "Trajectory",
     "UnknownNameError",
+    "__version__",
     "augmented_reference",
     "controller_names",
     "make_controller",
@@ -50,5 +51,4 @@ __all__ = [
     "scenario_names",
     "simulate",
     "wrap_angle",
-    "__version__",
 ]

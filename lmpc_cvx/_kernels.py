@@ -138,7 +138,8 @@ def euler_jacobians(k: ModelConstants, xs: list[list[float]], dt: float) -> list
             0.0, 1.0, dt * (c * su - s * sv), dt * s, dt * c, 0.0,
             0.0, 0.0, 1.0, 0.0, 0.0, dt,
             0.0, 0.0, 0.0, 1.0 - dt * (k.Xu + 2.0 * k.Du * abs(su)) / k.Mu, dt * k.Mv * r / k.Mu, dt * k.Mv * sv / k.Mu,
-            0.0, 0.0, 0.0, -dt * k.Mu * r / k.Mv, 1.0 - dt * (k.Yv + 2.0 * k.Dv * abs(sv)) / k.Mv, -dt * k.Mu * su / k.Mv,
+            0.0, 0.0, 0.0, -dt * k.Mu * r / k.Mv, 1.0 - dt * (k.Yv + 2.0 * k.Dv * abs(sv)) / k.Mv,
+            -dt * k.Mu * su / k.Mv,
             0.0, 0.0, 0.0, -dt * (k.Mv - k.Mu) * sv / k.Mr, -dt * (k.Mv - k.Mu) * su / k.Mr,
             1.0 - dt * (k.Nr + 2.0 * k.Dr * abs(r)) / k.Mr,
         ]

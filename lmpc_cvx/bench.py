@@ -46,11 +46,11 @@ def summarize(result: SimulationResult, *, label: str | None = None, method: str
     phases: dict[str, float] = {}
     for key in records[0].phases_s if records else ():
         phases[key] = float(np.median([r.phases_s.get(key, 0.0) for r in records]))
-    iterations = [
-        r.info.get("qp_iterations", r.info.get("nlp_iterations"))
-        for r in records
-        if r.info.get("qp_iterations", r.info.get("nlp_iterations")) is not None
-    ]
+    iterations: list[float] = []
+    for r in records:
+        value = r.info.get("qp_iterations", r.info.get("nlp_iterations"))
+        if value is not None:
+            iterations.append(float(value))
     return {
         "controller": result.controller if label is None else label,
         "backend": result.backend,
@@ -169,7 +169,7 @@ def format_bench(data: dict[str, Any]) -> str:
         it = e["iterations"]["median"] if e["iterations"] else float("nan")
         speed = e["speedup_vs_nmpc"]
         lines.append(
-            f"{e['controller']:13s} {str(e['backend'] or e['method'] or '-'):15s} {st['median'] * 1e6:9.0f} "
+            f"{e['controller']:13s} {e['backend'] or e['method'] or '-'!s:15s} {st['median'] * 1e6:9.0f} "
             f"{st['p95'] * 1e6:9.0f} {st['max'] * 1e6:9.0f} {speed if speed else float('nan'):8.1f} "
             f"{e['ratio_to_backstepping']:7.1f} {warm * 1e6:9.0f} {ph.get('build', 0.0) * 1e6:8.0f} "
             f"{ph.get('solve', 0.0) * 1e6:8.0f} {it:6.1f} {e['fallbacks']:5d} "
@@ -177,5 +177,6 @@ def format_bench(data: dict[str, Any]) -> str:
         )
     lines.append("'x NMPC': speed-up over the IPOPT reference; 'x BSC': step time over the backstepping step")
     for t in data["targets"]:
-        lines.append(f"  [{'met' if t['met'] else 'MISSED'}] {t['target']}: {t['ratio']:.2f} (required {t['required']})")
+        mark = "met" if t["met"] else "MISSED"
+        lines.append(f"  [{mark}] {t['target']}: {t['ratio']:.2f} (required {t['required']})")
     return "\n".join(lines)

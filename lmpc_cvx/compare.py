@@ -46,7 +46,7 @@ def compare(
     lmpc = LMPC(sc.model, sc.trajectory, backend=accurate)
     run = run_scenario(sc, lmpc, steps=n)
     samples = list(range(0, n, stride))
-    qps, plans = [], []
+    qps = []
     for k in samples:
         x, t = run.x[k], float(run.t[k])
         ref = lmpc.reference(t)
@@ -62,13 +62,17 @@ def compare(
     rows = []
     for name in solvers.available_backends() if backends is None else backends:
         backend = solvers.get_backend(name)
-        du, gaps, residuals, times, statuses = [], [], [], [], {}
+        du: list[float] = []
+        gaps: list[float] = []
+        residuals: list[float] = []
+        times: list[float] = []
+        statuses: dict[str, int] = {}
         for (qp, start), ref_sol in zip(qps, reference):
             tic = time.perf_counter()
             sol = backend.solve(qp, warm_start=start)
             times.append(time.perf_counter() - tic)
             statuses[sol.status.value] = statuses.get(sol.status.value, 0) + 1
-            if sol.x is None or not sol.status.is_usable:
+            if sol.x is None or not sol.status.is_usable or ref_sol.x is None or ref_sol.objective is None:
                 continue
             u0 = lmpc.builder.thrusts(sol.x)[0]
             u0_ref = lmpc.builder.thrusts(ref_sol.x)[0]

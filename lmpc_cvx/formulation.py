@@ -36,8 +36,8 @@ from solvers.qp import QP, QPStructure
 
 from . import _kernels
 from ._validation import FloatArray, all_finite
-from .errors import InvalidArgumentError
 from .backstepping import Backstepping
+from .errors import InvalidArgumentError
 from .model import NU, NX, FalconModel, wrap_angle
 from .reference import AugmentedReference
 
@@ -172,7 +172,7 @@ def prediction_matrix(lin: Linearization, u_max: FloatArray) -> FloatArray:
     return G.reshape(N * NX, N * NU)
 
 
-def _contraction_row(contraction: Contraction | None, u_max: FloatArray) -> tuple[FloatArray, float]:
+def normalized_contraction_row(contraction: Contraction | None, u_max: FloatArray) -> tuple[FloatArray, float]:
     """(12e) in ``w_0``, normalized so that its row has unit 2-norm (when nonzero)."""
     if contraction is None:
         return np.zeros(NU), np.inf
@@ -214,7 +214,7 @@ class CondensedQP:
         e = lin.error.reshape(-1) - G @ w_bar  # x_k - x_d,k = e_k + G (w - w_bar)
         H = G.T @ QG
         H = H + H.T + self._Rbar2
-        row, rhs = _contraction_row(contraction, self.u_max)
+        row, rhs = normalized_contraction_row(contraction, self.u_max)
         A = np.zeros((1, self.n))
         A[0, :NU] = row
         q = 2.0 * (QG.T @ e)
@@ -288,7 +288,7 @@ class SparseQP:
             if k > 0:
                 vals.append(-lin.A[k].ravel())
             vals.append(-Bs[k].ravel())
-        row, rhs = _contraction_row(contraction, self.u_max)
+        row, rhs = normalized_contraction_row(contraction, self.u_max)
         vals.append(row)
         data = np.concatenate(vals)[self._perm]
         A = sp.csc_matrix((data, self._indices, self._indptr), shape=(self._nx + 1, self.n))

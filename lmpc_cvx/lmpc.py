@@ -19,33 +19,26 @@ from numpy.typing import ArrayLike
 from solvers.base import Backend
 from solvers.qp import QP, QPSolution, Status
 
-from ._validation import FloatArray, all_finite, as_count, as_positive, as_weight
-from .backstepping import Backstepping
+from ._validation import FloatArray, all_finite, as_count, as_positive
 from .certify import FallbackReason, certify
-from .controller import STATUS_FALLBACK, STATUS_OK, Controller, StepRecord
-from .errors import BackendUnavailableError, InvalidArgumentError, UnknownBackendError, UnknownNameError
+from .controller import STATUS_FALLBACK, STATUS_OK, StepRecord
+from .errors import BackendUnavailableError, InvalidArgumentError, UnknownBackendError
 from .formulation import (
-    Contraction,
     CondensedQP,
+    Contraction,
     Linearization,
     SparseQP,
-    Weights,
     linearize,
     rollout,
 )
-from .model import INTEGRATORS, NU, NX, FalconModel
-from .reference import AugmentedReference, Trajectory, augmented_reference
-
-#: the paper's weights (Section V-A) with R = 1e-4 I as PROTOCOL.md establishes
-PAPER_Q = (1e5, 1e5, 1e3, 1e2, 1e2, 1e2)
-PAPER_R = (1e-4, 1e-4, 1e-4, 1e-4)
-PAPER_P = (1e3, 1e3, 1e2, 10.0, 10.0, 10.0)
+from .horizon import PAPER_P, PAPER_Q, PAPER_R, RecedingHorizonController, check_name
+from .model import FalconModel
+from .reference import AugmentedReference, Trajectory
 
 FORMS = ("condensed", "sparse")
-AUXILIARIES = ("saturated", "unsaturated")
 WARM_STARTS = ("backstepping", "shifted")
 
-class LMPC(Controller):
+class LMPC(RecedingHorizonController):
     """Lyapunov-based MPC (12) solved as a linearized time-varying QP.
 
     Parameters
@@ -120,30 +113,12 @@ class LMPC(Controller):
         backend_options: dict[str, Any] | None = None,
         time_budget: float | None = None,
     ) -> None:
-        if not isinstance(model, FalconModel):
-            raise InvalidArgumentError(f"model must be a FalconModel, got {type(model).__name__}")
-        self.model = model
-        self.trajectory = trajectory
-        self.law = Backstepping(model, trajectory, Kp=Kp, Kd=Kd)
-        self.horizon = as_count("horizon", horizon, minimum=1)
-        self.dt = as_positive("dt", dt)
-        self.weights = Weights(
-            Q=as_weight("Q", Q, NX, definite=False),
-            R=as_weight("R", R, NU, definite=True),
-            P=as_weight("P", P, NX, definite=False),
+        super().__init__(
+            model, trajectory, horizon=horizon, dt=dt, Q=Q, R=R, P=P, Kp=Kp, Kd=Kd, u_max=u_max,
+            integrator=integrator, contraction=contraction, auxiliary=auxiliary,
         )
-        self.u_max = _as_u_max(model.u_max if u_max is None else u_max)
-        for label, value, known in (
-            ("integrator", integrator, INTEGRATORS),
-            ("auxiliary", auxiliary, AUXILIARIES),
-            ("warm_start", warm_start, WARM_STARTS),
-            ("form", form, FORMS),
-        ):
-            if value not in known:
-                raise UnknownNameError(f"{label} must be one of {known}, got {value!r}")
-        self.integrator = integrator
-        self.contraction = bool(contraction)
-        self.auxiliary = auxiliary
+        check_name("warm_start", warm_start, WARM_STARTS)
+        check_name("form", form, FORMS)
         self.warm_start = warm_start
         self.form = form
         self.max_iterations = as_count("max_iterations", max_iterations, minimum=1)
@@ -152,7 +127,6 @@ class LMPC(Controller):
         self.solver = _make_backend(backend, backend_options)
         self.backend = str(self.solver.name)
         self._budget = _BudgetedCall() if self.time_budget is not None else None
-        self._offsets = np.arange(self.horizon + 1) * self.dt
         builder = CondensedQP if form == "condensed" else SparseQP
         self.builder = builder(self.horizon, self.weights, self.u_max)
         self._previous: FloatArray | None = None
@@ -166,19 +140,6 @@ class LMPC(Controller):
         self._previous = None
 
     # --- one QP -----------------------------------------------------------------------------
-    def reference(self, t: float) -> AugmentedReference:
-        """The augmented reference at ``t, t + dt, .., t + N dt``."""
-        return augmented_reference(self.model, self.trajectory, t + self._offsets)
-
-    def contraction_at(self, x: FloatArray, t: float, ref: AugmentedReference | None = None) -> tuple[
-        Contraction, FloatArray
-    ]:
-        """(12e) at the measured state and ``h_sat(x)``."""
-        ref0 = (self.reference(t) if ref is None else ref).at(0)
-        h, g = self.law.auxiliary(x, t, ref0)
-        h_sat = np.clip(h, -self.u_max, self.u_max)
-        return Contraction(g=g, h_aux=h_sat if self.auxiliary == "saturated" else h), h_sat
-
     def build(self, x: FloatArray, lin: Linearization, contraction: Contraction) -> QP:
         """The QP of the configured form along ``lin``."""
         return self.builder.build(lin, contraction if self.contraction else None)
@@ -239,6 +200,7 @@ class LMPC(Controller):
                 break
 
         t5 = time.perf_counter()
+        reason: str | None
         if error is not None:
             thrust, reason, repaired = h_sat.copy(), error, False
         else:
@@ -328,17 +290,6 @@ def _rejection(solution: QPSolution | None, thrusts: FloatArray | None) -> str |
     if not np.all(np.isfinite(thrusts)):
         return FallbackReason.NON_FINITE
     return None
-
-
-def _as_u_max(value: ArrayLike) -> FloatArray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(NU, float(arr))
-    if arr.shape != (NU,):
-        raise InvalidArgumentError(f"u_max must be a scalar or have shape ({NU},), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise InvalidArgumentError(f"u_max must be finite and > 0, got {arr.tolist()}")
-    return arr
 
 
 def _make_backend(backend: str | Backend, options: dict[str, Any] | None) -> Backend:

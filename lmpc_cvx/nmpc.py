@@ -43,15 +43,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_count, as_positive, as_weight
-from .backstepping import Backstepping
+from ._validation import FloatArray
 from .certify import FallbackReason, certify
-from .controller import STATUS_FALLBACK, STATUS_OK, Controller, StepRecord
-from .errors import InvalidArgumentError, UnknownNameError
-from .formulation import Contraction, Weights, rollout, stage_weights
-from .lmpc import AUXILIARIES, PAPER_P, PAPER_Q, PAPER_R, _as_u_max
-from .model import INTEGRATORS, NU, NX, FalconModel, wrap_angle
-from .reference import AugmentedReference, Trajectory, augmented_reference
+from .controller import STATUS_FALLBACK, STATUS_OK, StepRecord
+from .errors import InvalidArgumentError
+from .formulation import Contraction, normalized_contraction_row, rollout, stage_weights
+from .horizon import PAPER_P, PAPER_Q, PAPER_R, RecedingHorizonController, check_name
+from .model import NU, NX, FalconModel, wrap_angle
+from .reference import AugmentedReference, Trajectory
 
 #: NLP methods: IPOPT (interior point, the reference) and CasADi's SQP (the cross-check)
 METHODS: tuple[str, ...] = ("ipopt", "sqpmethod")
@@ -162,7 +161,7 @@ def _import_casadi() -> Any:
     return casadi
 
 
-class NMPC(Controller):
+class NMPC(RecedingHorizonController):
     """Problem (12) on the nonlinear discrete model, solved by IPOPT or CasADi's SQP.
 
     Parameters
@@ -229,31 +228,13 @@ class NMPC(Controller):
         solver_options: dict[str, Any] | None = None,
         dual_warm_start: bool | None = None,
     ) -> None:
-        if not isinstance(model, FalconModel):
-            raise InvalidArgumentError(f"model must be a FalconModel, got {type(model).__name__}")
-        self.model = model
-        self.trajectory = trajectory
-        self.law = Backstepping(model, trajectory, Kp=Kp, Kd=Kd)
-        self.horizon = as_count("horizon", horizon, minimum=1)
-        self.dt = as_positive("dt", dt)
-        self.weights = Weights(
-            Q=as_weight("Q", Q, NX, definite=False),
-            R=as_weight("R", R, NU, definite=True),
-            P=as_weight("P", P, NX, definite=False),
+        super().__init__(
+            model, trajectory, horizon=horizon, dt=dt, Q=Q, R=R, P=P, Kp=Kp, Kd=Kd, u_max=u_max,
+            integrator=integrator, contraction=contraction, auxiliary=auxiliary,
         )
-        self.u_max = _as_u_max(model.u_max if u_max is None else u_max)
-        for label, value, known in (
-            ("integrator", integrator, INTEGRATORS),
-            ("auxiliary", auxiliary, AUXILIARIES),
-            ("method", method, METHODS),
-        ):
-            if value not in known:
-                raise UnknownNameError(f"{label} must be one of {known}, got {value!r}")
+        check_name("method", method, METHODS)
         if solver_options is not None and not isinstance(solver_options, dict):
             raise InvalidArgumentError(f"solver_options must be a dict or None, got {solver_options!r}")
-        self.integrator = integrator
-        self.contraction = bool(contraction)
-        self.auxiliary = auxiliary
         self.method = method
         self.dual_warm_start = (method == "ipopt") if dual_warm_start is None else bool(dual_warm_start)
         user = _nested(solver_options or {})
@@ -274,7 +255,6 @@ class NMPC(Controller):
                 defaults["qpsol_options"] = {"error_on_fail": False}
             self.solver_options = _merge(defaults, user)
             self.cold_solver_options = self.solver_options
-        self._offsets = np.arange(self.horizon + 1) * self.dt
         self._build()
         self.reset()
 
@@ -363,19 +343,6 @@ class NMPC(Controller):
         self._lam_g: FloatArray | None = None
         self.plan: tuple[FloatArray, FloatArray] | None = None
 
-    def reference(self, t: float) -> AugmentedReference:
-        """The augmented reference at ``t, t + dt, .., t + N dt``."""
-        return augmented_reference(self.model, self.trajectory, t + self._offsets)
-
-    def contraction_at(
-        self, x: FloatArray, t: float, ref: AugmentedReference | None = None
-    ) -> tuple[Contraction, FloatArray]:
-        """(12e) at the measured state and ``h_sat(x)``, as :meth:`LMPC.contraction_at`."""
-        ref0 = (self.reference(t) if ref is None else ref).at(0)
-        h, g = self.law.auxiliary(x, t, ref0)
-        h_sat = np.clip(h, -self.u_max, self.u_max)
-        return Contraction(g=g, h_aux=h_sat if self.auxiliary == "saturated" else h), h_sat
-
     def reference_states(self, x: FloatArray, ref: AugmentedReference) -> FloatArray:
         """``x_d,1 .. x_d,N`` with the heading on the branch nearest the measured one, shape ``(N, 6)``."""
         x_ref = np.array(ref.state[1:], dtype=float)
@@ -384,12 +351,7 @@ class NMPC(Controller):
 
     def parameters(self, x: FloatArray, ref: AugmentedReference, contraction: Contraction) -> FloatArray:
         """The NLP's parameter vector: ``x(t)``, the reference states, (12e)'s row and rhs in ``w``."""
-        gw = contraction.g * self.u_max
-        norm = float(np.linalg.norm(gw))
-        if norm > 0.0:
-            row, rhs = gw / norm, contraction.rhs / norm
-        else:  # s = 0: (12e) reads 0 <= 0
-            row, rhs = np.zeros(NU), 0.0
+        row, rhs = normalized_contraction_row(contraction, self.u_max)
         return np.concatenate((x, self.reference_states(x, ref).reshape(-1), row, [rhs]))
 
     def initial_point(self, x_bar: FloatArray, u_bar: FloatArray) -> FloatArray:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +23,7 @@ STYLES = {
 }
 
 
-def _pyplot():  # type: ignore[no-untyped-def]
+def _pyplot() -> Any:
     try:
         import matplotlib
 
@@ -60,7 +61,7 @@ def plot_states(results: Mapping[str, SimulationResult], path: str | Path, title
     fig, axes = plt.subplots(3, 2, figsize=(9.6, 7.2), sharex=True)
     first = next(iter(results.values()))
     labels = ["x [m]", "y [m]", "psi [rad]", "u [m/s]", "v [m/s]", "r [rad/s]"]
-    from .reference import augmented_reference  # noqa: PLC0415 - keeps import light
+    from .reference import augmented_reference
     from .scenarios import scenario
 
     ref_state = None
@@ -99,7 +100,7 @@ def plot_thrusts(results: Mapping[str, SimulationResult], path: str | Path, titl
     return _save(fig, path)
 
 
-def _save(fig, path: str | Path) -> Path:  # type: ignore[no-untyped-def]
+def _save(fig: Any, path: str | Path) -> Path:
     import matplotlib.pyplot as plt
 
     target = Path(path)

@@ -182,7 +182,7 @@ class Trajectory:
                     out = np.asarray(fn(t), dtype=float)
                     if out.shape in (t.shape + (2,), (2,) + t.shape) and t.size != 2:
                         return out
-                except Exception:  # noqa: BLE001 - scalar-only user function
+                except Exception:
                     pass
                 return np.array([np.asarray(fn(float(ti)), dtype=float) for ti in t]).reshape(t.shape + (2,))
 
@@ -267,15 +267,14 @@ class AugmentedReference:
 
     def at(self, k: int) -> AugmentedReference:
         """The ``k``-th sample of a batched reference."""
-        return AugmentedReference(*(np.asarray(getattr(self, f))[k] for f in _FIELDS), model=self.model)
+        return AugmentedReference(
+            self.t[k], self.eta[k], self.eta_dot[k], self.eta_ddot[k], self.nu[k], self.nu_dot[k], model=self.model
+        )
 
     @property
     def state(self) -> FloatArray:
         """The full reference state ``x_d = [eta_d, v_d]`` of eq. (7)."""
         return np.concatenate((self.eta, self.nu), axis=-1)
-
-
-_FIELDS = ("t", "eta", "eta_dot", "eta_ddot", "nu", "nu_dot")
 
 
 def augmented_reference(model: FalconModel, trajectory: Trajectory, t: ArrayLike) -> AugmentedReference:

@@ -243,7 +243,7 @@ def simulate(
     dist = _disturbance_function(disturbance)
     controller.reset()
 
-    t_grid = np.arange(steps + 1) * dt
+    t_grid: FloatArray = np.arange(steps + 1, dtype=float) * dt
     xs = np.empty((steps + 1, NX))
     thrusts = np.empty((steps, NU))
     xs[0] = x

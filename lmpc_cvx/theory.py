@@ -99,7 +99,9 @@ def _check_time(name: str, value: Any) -> float:
 def _check_interval(t0: Any, t1: Any, names: tuple[str, str] = ("t0", "t1")) -> tuple[float, float]:
     a, b = _check_time(names[0], t0), _check_time(names[1], t1)
     if not b > a:
-        raise InvalidArgumentError(f"{names[1]} must be greater than {names[0]}, got {names[0]}={a!r}, {names[1]}={b!r}")
+        raise InvalidArgumentError(
+            f"{names[1]} must be greater than {names[0]}, got {names[0]}={a!r}, {names[1]}={b!r}"
+        )
     return a, b
 
 
@@ -113,7 +115,7 @@ def _check_span(span: Any) -> tuple[float, float]:
 
 def _check_samples(samples: Any, t0: float, t1: float) -> int:
     if samples is None:
-        return max(4001, int(math.ceil(100.0 * (t1 - t0))) + 1)
+        return max(4001, math.ceil(100.0 * (t1 - t0)) + 1)
     return as_count("samples", samples, minimum=3)
 
 
@@ -622,7 +624,9 @@ def region_of_attraction(
     The left side of (36) increases with ``||gamma(0)||_2`` (a quadratic with positive
     coefficients), so the admitted set is an interval ``[0, radius]``; the radius is its root,
     found by bracketing and :func:`scipy.optimize.brentq`. It is ``0`` (the guaranteed region is
-    empty) when (36) fails at ``||gamma(0)|| = 0``.
+    empty) when (36) fails at ``||gamma(0)|| = 0``. It is also kept below ``pi / kappa`` so that
+    the heading error never reaches the wrap at ``+-pi`` (where ``V2`` would jump); for the
+    Falcon (36) binds long before that.
 
     Parameters
     ----------
@@ -663,7 +667,9 @@ def region_of_attraction(
     def fun(g: float) -> Condition36:
         return _condition(model, bounds.eta_d1_bar, bounds.eta_d2_bar, kp_bar, kd_bar, g, kappa, printed)
 
-    radius = _radius(fun)
+    # the argument needs |eta~_3| < pi throughout (no wrap of the heading error, so V2 stays
+    # continuous and non-increasing): keep rho = kappa ||gamma(0)|| below pi
+    radius = min(_radius(fun), math.nextafter(math.pi / kappa, 0.0))
     grid = np.linspace(t0, t1, bounds.trajectory.samples)
     ref = augmented_reference(model, trajectory, grid)
     result: dict[str, Any] = {}

@@ -111,9 +111,8 @@ def test_sparse_pattern_does_not_depend_on_the_numbers(model: FalconModel, rng: 
 def test_trusted_qps_pass_full_validation(model: FalconModel, rng: np.random.Generator, form: str,
                                           contraction_on: bool) -> None:
     """The builders skip QP validation in the hot path; the full constructor accepts what they build."""
-    from solvers import QP
-
     from lmpc_cvx.formulation import CondensedQP, SparseQP
+    from solvers import QP
 
     ctrl, x, ref, lin, contraction, _ = _setup(model, rng)
     builder = (CondensedQP if form == "condensed" else SparseQP)(ctrl.horizon, ctrl.weights, ctrl.u_max)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pytest
@@ -47,7 +47,7 @@ def backend_params() -> list:
     return [pytest.param(name, id=name) for name in BACKENDS]
 
 
-@lru_cache(maxsize=None)
+@cache
 def closed_loop(name: str, backend: str) -> SimulationResult:
     sc = scenario(name)
     return run_scenario(sc, LMPC(sc.model, sc.trajectory, backend=backend))
