@@ -104,7 +104,10 @@ def _cmd_backends(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
-    reproduce(out=args.out, backend=args.backend, progress=not args.quiet, nmpc=args.nmpc, figures=not args.no_figures)
+    import importlib.util
+
+    nmpc = not args.no_nmpc and importlib.util.find_spec("casadi") is not None
+    reproduce(out=args.out, backend=args.backend, progress=not args.quiet, nmpc=nmpc, figures=not args.no_figures)
     return 0
 
 
@@ -171,7 +174,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("reproduce", help="reproduce the paper's scenarios, figures and Tables I-II")
     p.add_argument("--out", default="results", help="output directory (default: results)")
     p.add_argument("--backend", default=None, help="QP backend of the LMPC (default: the fastest installed)")
-    p.add_argument("--nmpc", action="store_true", help="also run the nonlinear MPC reference")
+    p.add_argument("--no-nmpc", action="store_true", help="leave out the nonlinear MPC reference (run by default "
+                   "when CasADi is installed)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     for cmd, text, default in (
