@@ -102,9 +102,9 @@ def _cmd_backends(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .reproduce import reproduce
-
     import importlib.util
+
+    from .reproduce import reproduce
 
     nmpc = not args.no_nmpc and importlib.util.find_spec("casadi") is not None
     reproduce(out=args.out, backend=args.backend, progress=not args.quiet, nmpc=nmpc, figures=not args.no_figures)

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from ._quiet import quiet_c_stdout
 from .base import BackendBase, RawResult
 from .qp import QP, Status
 
@@ -90,7 +91,11 @@ class HiGHSBackend(BackendBase):
     def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
         highspy = self.module()
         self._highspy = highspy
-        solver = highspy.Highs()
+        if self.verbose:
+            solver = highspy.Highs()
+        else:  # its constructor prints a banner once per process, whatever output_flag says
+            with quiet_c_stdout():
+                solver = highspy.Highs()
         for key, value in self._options().items():
             if solver.setOptionValue(key, value) != highspy.HighsStatus.kOk:
                 raise ValueError(f"HiGHS rejected the option {key}={value!r}")

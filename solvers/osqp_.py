@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ._quiet import quiet_c_stdout
 from ._stack import RowStack
 from .base import BackendBase, RawResult
 from .qp import QP, Status
@@ -110,7 +111,11 @@ class OSQPBackend(BackendBase):
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         if warm_start is not None:
             self._solver.warm_start(x=warm_start)
-        res = self._solver.solve(raise_error=False)
+        if self.verbose:
+            res = self._solver.solve(raise_error=False)
+        else:
+            with quiet_c_stdout():
+                res = self._solver.solve(raise_error=False)
         info = res.info
         y = np.asarray(res.y, dtype=float)
         y_bounds = np.zeros(qp.n)
