@@ -225,8 +225,9 @@ class Backstepping(Controller):
     def control(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord]:
         """Apply ``h(x)`` (or ``h_sat(x)`` when ``saturate=True``).
 
-        ``time_s`` measures the reference and the law; the record's ``V2`` and
-        ``V2_dot`` (eq. 19, 24) are computed afterwards, outside the timed part.
+        ``time_s`` measures the reference and the law; the record's ``V2`` (eq. 19) and
+        its rate under the applied thrust on the nominal model (eq. 21; eq. 24 when
+        unsaturated) are computed afterwards, outside the timed part.
         """
         start = time.perf_counter()
         ref = self.reference(t)
@@ -237,6 +238,6 @@ class Backstepping(Controller):
             t=float(t),
             time_s=elapsed,
             phases_s={"law": elapsed},
-            info={"V2": float(self.V2(x, t, ref)), "V2_dot": float(self.V2_dot(x, t, ref))},
+            info={"V2": float(self.V2(x, t, ref)), "V2_dot": float(self.V2_dot_along(x, t, thrust, ref=ref))},
         )
         return thrust, record

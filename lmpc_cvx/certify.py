@@ -2,8 +2,9 @@
 
 An MPC answer is applied only if it satisfies ``|u_i| <= u_max,i`` exactly and
 ``g(x) (u_0 - h_aux(x)) <= 0`` to a relative ``1e-9``; otherwise the auxiliary law
-``h_sat(x)`` is applied, which satisfies both by construction, and the reason is
-recorded. Shared by the LMPC and the nonlinear reference.
+``h_sat(x)`` is applied, which satisfies both by construction when ``h_aux = h_sat``
+(the default), and the reason is recorded (with the paper's unsaturated ``h_aux = h``,
+see :func:`fallback_thrust`). Shared by the LMPC and the nonlinear reference.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ class FallbackReason:
     BOUNDS = "bounds"
     CONTRACTION = "contraction"
     TIME_BUDGET = "time-budget"
+    PREDICTION = "prediction"  #: the warm-start rollout or its linearization overflowed
 
 
 def certify(
@@ -44,18 +46,19 @@ def certify(
 
     A bound excess up to ``BOUND_PROJECTION_RTOL * u_max`` (solver tolerance) is clipped;
     a contraction excess up to ``REPAIR_RTOL`` (relative) is removed by the Euclidean
-    projection onto the box intersected with (12e), which is never empty because
-    ``h_aux`` = ``h_sat`` lies in it. ``repaired`` tells whether either happened.
+    projection onto the box intersected with (12e) (never empty when ``h_aux = h_sat``,
+    which lies in it). ``repaired`` tells whether either happened. A rejected candidate
+    is replaced by :func:`fallback_thrust`.
     ``contraction=None`` skips (12e) (the plain MPC).
     """
     u0 = np.asarray(u0, dtype=float)
     if u0.shape != h_sat.shape:
-        return h_sat.copy(), FallbackReason.WRONG_SIZE, False
+        return fallback_thrust(contraction, h_sat, u_max), FallbackReason.WRONG_SIZE, False
     if not all_finite(u0):
-        return h_sat.copy(), FallbackReason.NON_FINITE, False
+        return fallback_thrust(contraction, h_sat, u_max), FallbackReason.NON_FINITE, False
     excess = np.abs(u0) - u_max
     if (excess > BOUND_PROJECTION_RTOL * u_max).any():
-        return h_sat.copy(), FallbackReason.BOUNDS, False
+        return fallback_thrust(contraction, h_sat, u_max), FallbackReason.BOUNDS, False
     repaired = bool((excess > 0).any())
     u = np.clip(u0, -u_max, u_max)
     if contraction is None:
@@ -65,11 +68,32 @@ def certify(
     if violation <= tol:
         return u, None, repaired
     if violation > REPAIR_RTOL * max(contraction.scale(u_max), 1e-300):
-        return h_sat.copy(), FallbackReason.CONTRACTION, False  # not a rounding issue
+        return fallback_thrust(contraction, h_sat, u_max), FallbackReason.CONTRACTION, False  # not rounding
     u = _project(u, contraction, u_max, 0.5 * tol)
     if contraction.violation(u) <= tol and np.all(np.abs(u) <= u_max):
         return u, None, True
-    return h_sat.copy(), FallbackReason.CONTRACTION, False
+    return fallback_thrust(contraction, h_sat, u_max), FallbackReason.CONTRACTION, False
+
+
+def fallback_thrust(contraction: Contraction | None, h_sat: FloatArray, u_max: FloatArray) -> FloatArray:
+    """The thrust applied when the optimizer's answer is rejected.
+
+    ``h_sat(x)``, which satisfies the bounds and, with the default auxiliary law
+    ``h_aux = h_sat``, (12e) by construction. With the paper's unsaturated
+    ``h_aux = h`` it may violate (12e); then the projection of ``h_sat`` onto the box
+    intersected with (12e), or, if that set is empty, the box vertex ``-u_max sign(g)``
+    that makes ``dV2/dt`` as negative as the thrusters can.
+    """
+    if contraction is None:
+        return h_sat.copy()
+    tol = CONTRACTION_RTOL * contraction.scale(u_max)
+    if contraction.violation(h_sat) <= tol:
+        return h_sat.copy()
+    vertex = -u_max * np.sign(contraction.g)
+    if contraction.violation(vertex) > tol:
+        return vertex
+    u = _project(h_sat, contraction, u_max, 0.5 * tol)
+    return u if contraction.violation(u) <= tol else vertex
 
 
 def _project(u: FloatArray, contraction: Contraction, u_max: FloatArray, slack: float) -> FloatArray:

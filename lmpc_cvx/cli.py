@@ -34,18 +34,10 @@ def _add_simulate(sub: Any) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _progress(enabled: bool, total: int | None = None, desc: str = "") -> Any:
-    if not enabled:
-        return None
-    try:
-        from tqdm import tqdm
-    except ImportError:  # pragma: no cover - tqdm is a dependency
-        return None
-    return lambda it: tqdm(it, total=total, desc=desc, leave=False, file=sys.stderr)
-
-
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .errors import SimulationError
     from .factory import run_scenario
+    from .reproduce import _progress_factory
     from .scenarios import scenario
 
     sc = scenario(args.scenario)
@@ -55,11 +47,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             raise _usage(f"--backend applies to --controller lmpc, not {args.controller!r}")
         options["backend"] = args.backend
     if args.horizon is not None:
+        if args.controller not in ("lmpc", "nmpc"):
+            raise _usage(f"--horizon applies to --controller lmpc or nmpc, not {args.controller!r}")
         options["horizon"] = args.horizon
     steps = sc.steps if args.steps is None else args.steps
-    result = run_scenario(
-        sc, args.controller, steps=steps, progress=_progress(not args.quiet, steps, sc.name), **options
-    )
+    try:
+        result = run_scenario(
+            sc, args.controller, steps=steps, progress=_progress_factory(not args.quiet)(sc.name, steps), **options
+        )
+    except SimulationError as exc:
+        if args.json and exc.result is not None:
+            exc.result.to_json(args.json)  # type: ignore[attr-defined]
+            raise SimulationError(f"{exc} (the steps before it are in {args.json})") from exc
+        raise
     label = args.controller + (f" [{result.backend}]" if result.backend else "")
     print(f"scenario {sc.name}: {sc.description}")
     print(f"controller {label}, {result.steps} steps of {result.dt:g} s")

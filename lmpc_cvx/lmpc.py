@@ -3,9 +3,11 @@
 Each step: reference on the horizon -> backstepping warm start -> linearization ->
 QP (:mod:`lmpc_cvx.formulation`) -> backend (:mod:`solvers`) -> certification of the
 first thrust against the bounds (12d) and the contraction constraint (12e) -> the
-thrust, or ``h_sat(x)`` with the reason recorded. ``h_sat(x)`` satisfies both by
-construction, so the applied thrust is always admissible (Theorem 1's argument) and
-a solver failure never stops the closed loop (Remark 1).
+thrust, or ``h_sat(x)`` with the reason recorded. With the default auxiliary law
+``h_aux = h_sat``, ``h_sat(x)`` satisfies both by construction, so the applied thrust
+is always admissible (Theorem 1's argument) and a solver failure never stops the
+closed loop (Remark 1); with the paper's unsaturated ``h`` the fallback is the
+admissible thrust nearest ``h_sat`` when one exists (:func:`~lmpc_cvx.certify.fallback_thrust`).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from solvers.base import Backend
 from solvers.qp import QP, QPSolution, Status
 
 from ._validation import FloatArray, all_finite, as_count, as_positive
-from .certify import FallbackReason, certify
+from .certify import FallbackReason, certify, fallback_thrust
 from .controller import STATUS_FALLBACK, STATUS_OK, StepRecord
 from .errors import BackendUnavailableError, InvalidArgumentError, UnknownBackendError
 from .formulation import (
@@ -166,17 +168,28 @@ class LMPC(RecedingHorizonController):
         solution: QPSolution | None = None
         thrusts: FloatArray | None = None
         error: str | None = None
+        self._last_error = None
         qp_iterations = 0
         sqp = 0
         for sqp in range(1, self.max_iterations + 1):
             t0 = time.perf_counter()
-            x_bar, u_bar = rollout(self.model, self.law, x, ref, self.dt, self.u_max, self.integrator, guess, h_sat)
-            t1 = time.perf_counter()
-            lin = linearize(self.model, x_bar, u_bar, ref.state, self.dt, self.integrator)
-            t2 = time.perf_counter()
-            qp = self.build(x, lin, contraction)
-            t3 = time.perf_counter()
-            candidate, failure = self._solve(qp, self.builder.initial_point(lin), start)
+            t1 = t2 = t3 = t0
+            candidate: QPSolution | None
+            failure: str | None
+            try:  # a diverging prediction (a state far outside the model's range) is a fallback
+                with np.errstate(over="ignore", invalid="ignore"):  # detected below, reported as a fallback
+                    x_bar, u_bar = rollout(self.model, self.law, x, ref, self.dt, self.u_max, self.integrator,
+                                           guess, h_sat)
+                    t1 = time.perf_counter()
+                    lin = linearize(self.model, x_bar, u_bar, ref.state, self.dt, self.integrator)
+                    t2 = time.perf_counter()
+                    qp = self.build(x, lin, contraction)
+                    t3 = time.perf_counter()
+            except (ArithmeticError, ValueError) as exc:
+                self._last_error = f"{type(exc).__name__}: {exc}"
+                candidate, failure = None, FallbackReason.PREDICTION
+            else:
+                candidate, failure = self._solve(qp, self.builder.initial_point(lin), start)
             t4 = time.perf_counter()
             phases["warm_start"] += t1 - t0
             phases["linearize"] += t2 - t1
@@ -202,7 +215,8 @@ class LMPC(RecedingHorizonController):
         t5 = time.perf_counter()
         reason: str | None
         if error is not None:
-            thrust, reason, repaired = h_sat.copy(), error, False
+            active = contraction if self.contraction else None
+            thrust, reason, repaired = fallback_thrust(active, h_sat, self.u_max), error, False
         else:
             thrust, reason, repaired = self._certify(solution, thrusts, contraction, h_sat)
         phases["certify"] = time.perf_counter() - t5
@@ -236,7 +250,6 @@ class LMPC(RecedingHorizonController):
         A backend that raises gives ``"solver-error"``; with a time budget, a solve that
         does not return in time gives ``"time-budget"``.
         """
-        self._last_error = None
         try:
             if self._budget is None:
                 return self.solver.solve(qp, warm_start=start_point), None
@@ -265,10 +278,11 @@ class LMPC(RecedingHorizonController):
         contraction: Contraction,
         h_sat: FloatArray,
     ) -> tuple[FloatArray, str | None, bool]:
+        active = contraction if self.contraction else None
         reason = _rejection(solution, thrusts)
         if reason is not None or thrusts is None:
-            return h_sat.copy(), reason, False
-        return certify(thrusts[0], contraction if self.contraction else None, h_sat, self.u_max)
+            return fallback_thrust(active, h_sat, self.u_max), reason, False
+        return certify(thrusts[0], active, h_sat, self.u_max)
 
 
 def _rejection(solution: QPSolution | None, thrusts: FloatArray | None) -> str | None:

@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._validation import FloatArray
-from .certify import FallbackReason, certify
+from .certify import FallbackReason, certify, fallback_thrust
 from .controller import STATUS_FALLBACK, STATUS_OK, StepRecord
 from .errors import InvalidArgumentError
 from .formulation import Contraction, normalized_contraction_row, rollout, stage_weights
@@ -346,7 +346,10 @@ class NMPC(RecedingHorizonController):
     def reference_states(self, x: FloatArray, ref: AugmentedReference) -> FloatArray:
         """``x_d,1 .. x_d,N`` with the heading on the branch nearest the measured one, shape ``(N, 6)``."""
         x_ref = np.array(ref.state[1:], dtype=float)
-        x_ref[:, 2] = x[2] + wrap_angle(x_ref[:, 2] - x[2])
+        # the first stage on the branch nearest the measured heading, then continuous along the
+        # horizon (a reference crossing +-pi inside the horizon must not jump by 2 pi)
+        psi_d = np.unwrap(x_ref[:, 2])
+        x_ref[:, 2] = psi_d + (x[2] + wrap_angle(psi_d[0] - x[2]) - psi_d[0])
         return x_ref
 
     def parameters(self, x: FloatArray, ref: AugmentedReference, contraction: Contraction) -> FloatArray:
@@ -384,7 +387,7 @@ class NMPC(RecedingHorizonController):
         start = time.perf_counter()
         ref = self.reference(t)
         contraction, h_sat = self.contraction_at(x, t, ref)
-        x_bar, u_bar = rollout(self.model, self.law, x, ref, self.dt, self.u_max, self.integrator)
+        x_bar, u_bar = rollout(self.model, self.law, x, ref, self.dt, self.u_max, self.integrator, first=h_sat)
         t1 = time.perf_counter()
         phases["warm_start"] = t1 - start
 
@@ -432,7 +435,7 @@ class NMPC(RecedingHorizonController):
         if reason is None and thrusts is not None:
             thrust, reason, repaired = certify(thrusts[0], contraction if self.contraction else None, h_sat, self.u_max)
         else:
-            thrust = h_sat.copy()
+            thrust = fallback_thrust(contraction if self.contraction else None, h_sat, self.u_max)
         if reason is not None:
             self.reset()
         elif states is not None and thrusts is not None:

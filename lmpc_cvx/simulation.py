@@ -159,8 +159,8 @@ class SimulationResult:
             thrust=np.asarray(data["thrust"], dtype=float).reshape(-1, NU),
             reference=np.asarray(data["reference"], dtype=float).reshape(-1, 3),
             records=[StepRecord.from_dict(r) for r in data["steps"]],
-            mse={k: float(v) for k, v in data["mse"].items()},
-            max_abs_thrust=float(data["max_abs_thrust"]),
+            mse={k: _float(v) for k, v in data["mse"].items()},
+            max_abs_thrust=_float(data["max_abs_thrust"]),
             meta=dict(data.get("meta", {})),
         )
 
@@ -173,6 +173,11 @@ class SimulationResult:
         """Load a result written by :meth:`to_json`."""
         with open(path, encoding="utf-8") as fh:
             return cls.from_dict(json.load(fh))
+
+
+def _float(value: Any) -> float:
+    """JSON ``null`` (how non-finite numbers are written) back to NaN."""
+    return float("nan") if value is None else float(value)
 
 
 def write_json_atomic(path: str | os.PathLike[str], data: Any) -> Path:
@@ -252,10 +257,16 @@ def simulate(
     if progress is not None:
         iterator = progress(iterator)
     failure: str | None = None
+    cause: BaseException | None = None
     done = 0
     for k in iterator:
         t = float(t_grid[k])
-        thrust, record = controller.control(t, xs[k].copy())
+        try:
+            thrust, record = controller.control(t, xs[k].copy())
+        except Exception as exc:  # keep the steps done so far with the error
+            failure = f"controller {controller.name!r} raised at t = {t:g} s: {type(exc).__name__}: {exc}"
+            cause = exc
+            break
         thrust = np.asarray(thrust, dtype=float)
         if thrust.shape != (NU,) or not all_finite(thrust):
             failure = f"controller {controller.name!r} returned an invalid thrust {thrust!r} at t = {t:g} s"
@@ -277,7 +288,7 @@ def simulate(
         thrusts[:n_ok], records[:n_ok],
     )
     if failure is not None:
-        raise SimulationError(failure, result)
+        raise SimulationError(failure, result) from cause
     return result
 
 

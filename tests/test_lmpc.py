@@ -179,12 +179,76 @@ def test_rk4_prediction_and_sparse_form_match_the_tables() -> None:
         assert result.mse[axis] <= 1.1 * PAPER_TABLES[name]["lmpc"][axis]
 
 
-def test_unsaturated_auxiliary_reports_fallbacks_when_infeasible() -> None:
+def test_unsaturated_auxiliary_certifies_against_the_literal_h() -> None:
+    """With h_aux = h (the paper's literal (12e)), every applied thrust satisfies g (u - h) <= 0 when
+    some thrust in the box does, and is the most contracting vertex -u_max sign(g) otherwise.
+
+    OSQP limited to one ADMM iteration makes every step a fallback, so the fallback law is what is
+    checked; h_sat itself violates g (h_sat - h) <= 0 at some of these states.
+    """
     sc = scenario("paper-case2-disturbed")
-    result = run_scenario(sc, LMPC(sc.model, sc.trajectory, backend="clarabel", auxiliary="unsaturated"), steps=60)
-    assert np.all(np.abs(result.thrust) <= 500.0)
-    for record in result.records:
-        assert record.status == "ok" or record.fallback_reason in ("infeasible", "not-solved")
+    runs = {
+        "solved": LMPC(sc.model, sc.trajectory, backend="clarabel", auxiliary="unsaturated"),
+        "fallback": LMPC(sc.model, sc.trajectory, backend="osqp", auxiliary="unsaturated",
+                         backend_options={"max_iter": 1}),
+    }
+    law = Backstepping(sc.model, sc.trajectory)
+    h_sat_violates = 0
+    for label, ctrl in runs.items():
+        result = run_scenario(sc, ctrl, steps=60)
+        assert np.all(np.abs(result.thrust) <= 500.0)
+        if label == "fallback":
+            assert sum(result.fallbacks.values()) == 60
+        for k, thrust in enumerate(result.thrust):
+            h, g = law.auxiliary(result.x[k], result.t[k])
+            tol = CONTRACTION_RTOL * np.abs(g).sum() * 500.0
+            vertex = -500.0 * np.sign(g)
+            if g @ (vertex - h) <= tol:  # (12e) with the literal h is feasible in the box
+                assert g @ (thrust - h) <= tol, (label, k)
+            else:
+                np.testing.assert_array_equal(thrust, vertex)
+            h_sat_violates += int(g @ (np.clip(h, -500, 500) - h) > tol)
+    assert h_sat_violates > 0  # so the test exercises the projected fallback
+
+
+def test_qp_objective_is_the_discretized_cost_12a(rng: np.random.Generator) -> None:
+    """0.5 w'Hw + f'w equals J of PROTOCOL.md on the linearized prediction, up to a constant.
+
+    J = sum_{k=1..N} ||x_k - x_d,k||_Q^2 + sum_{k=0..N-1} ||u_k||_R^2 + ||x_N - x_d,N||_P^2, with
+    x_{k+1} = x_bar_{k+1} + A_k (x_k - x_bar_k) + B_k (u_k - u_bar_k), computed here step by step.
+    """
+    from lmpc_cvx.formulation import tracking_error
+
+    sc = scenario("paper-case2-disturbed")
+    ctrl = LMPC(sc.model, sc.trajectory, backend="clarabel", Q=rng.uniform(1, 1e3, 6), P=rng.uniform(0, 1e2, 6),
+                R=rng.uniform(1e-4, 1e-2, 4))
+    x, t = np.array([0.3, -0.2, 2.0, 0.1, 0.05, -0.1]), 4.0
+    ref = ctrl.reference(t)
+    contraction, _ = ctrl.contraction_at(x, t, ref)
+    lin = ctrl.linearization(x, ref)
+    qp = ctrl.build(x, lin, contraction)
+    Q, R, P = ctrl.weights.Q, ctrl.weights.R, ctrl.weights.P
+    gaps = []
+    for _ in range(6):
+        w = rng.uniform(-1, 1, qp.n)
+        u = w.reshape(ctrl.horizon, 4) * 500.0
+        xk, J = x.copy(), 0.0
+        for k in range(ctrl.horizon):
+            xk = lin.x_bar[k + 1] + lin.A[k] @ (xk - lin.x_bar[k]) + lin.B[k] @ (u[k] - lin.u_bar[k])
+            e = tracking_error(xk, ref.state[k + 1])
+            J += e @ Q @ e + u[k] @ R @ u[k] + (e @ P @ e if k == ctrl.horizon - 1 else 0.0)
+        gaps.append(J - qp.objective(w))
+    np.testing.assert_allclose(gaps, gaps[0], rtol=1e-10, atol=1e-8 * abs(gaps[0]))
+
+
+def test_diverging_prediction_falls_back_instead_of_crashing() -> None:
+    """N = 10 steps of 0.2 s from a fast sideways state: explicit Euler diverges in the prediction."""
+    sc = scenario("paper-case1")
+    ctrl = LMPC(sc.model, sc.trajectory, backend="clarabel", horizon=10, dt=0.2)
+    x = np.array([0.0, 0.0, 0.0, 2.0, 2.0, 0.0])
+    thrust, record = ctrl.control(0.0, x)
+    assert record.status == "fallback" and record.fallback_reason == "prediction"
+    np.testing.assert_allclose(thrust, Backstepping(sc.model, sc.trajectory, saturate=True).h_sat(x, 0.0))
 
 
 def test_per_thruster_bounds_are_respected() -> None:

@@ -219,8 +219,10 @@ def test_infeasible_problem_falls_back(method: str) -> None:
     # IPOPT detects the infeasibility; the SQP's line search just stalls
     expected = FallbackReason.INFEASIBLE if method == "ipopt" else FallbackReason.NOT_SOLVED
     assert record.fallback_reason == expected, record.info
-    _, h_sat = ctrl.contraction_at(sc.x0, 0.0)
-    np.testing.assert_array_equal(thrust, h_sat)
+    # no thrust in the box satisfies (12e) with the literal h: the fallback is the box vertex that
+    # makes dV2/dt as negative as it can be, -u_max sign(g)
+    contraction, _ = ctrl.contraction_at(sc.x0, 0.0)
+    np.testing.assert_array_equal(thrust, -50.0 * np.sign(contraction.g))
     assert ctrl.plan is None
 
 

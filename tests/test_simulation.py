@@ -94,6 +94,37 @@ class _Exploding(Controller):
         return np.full(4, 1e200 if t > 0.25 else 10.0), StepRecord(t=t)
 
 
+class _Raising(Controller):
+    name = "raising"
+
+    def control(self, t: float, x: np.ndarray) -> tuple[np.ndarray, StepRecord]:
+        if t > 0.35:
+            raise RuntimeError("bug in a user controller")
+        return np.zeros(4), StepRecord(t=t)
+
+
+def test_controller_exception_stops_with_partial_result(model: FalconModel, tmp_path) -> None:
+    with pytest.raises(SimulationError, match="raised at t = 0.4 s: RuntimeError") as info:
+        simulate(model, _Raising(), Trajectory.sine(), np.zeros(6), 20)
+    partial = info.value.result
+    assert partial.steps == 4 and isinstance(info.value.__cause__, RuntimeError)
+    back = SimulationResult.from_json(partial.to_json(tmp_path / "partial.json"))
+    assert back.steps == 4
+
+
+def test_empty_partial_result_round_trips_through_json(model: FalconModel, tmp_path) -> None:
+    """A run that fails at its first step has NaN MSE, written as null and read back as NaN."""
+
+    class _Immediately(_Raising):
+        def control(self, t, x):
+            raise RuntimeError("at once")
+
+    with pytest.raises(SimulationError) as info:
+        simulate(model, _Immediately(), Trajectory.sine(), np.zeros(6), 5)
+    back = SimulationResult.from_json(info.value.result.to_json(tmp_path / "empty.json"))
+    assert back.steps == 0 and np.isnan(back.mse["x"])
+
+
 def test_non_finite_plant_state_stops_with_partial_result(model: FalconModel) -> None:
     with pytest.raises(SimulationError, match="non-finite") as info:
         simulate(model, _Exploding(), Trajectory.sine(), np.zeros(6), 50)
@@ -143,6 +174,7 @@ def test_cli_simulate_writes_json(tmp_path, capsys) -> None:
         (["simulate", "--scenario", "paper-case1", "--controller", "lmpc", "--horizon", "0"],
          "horizon must be an integer >= 1"),
         (["simulate", "--scenario", "paper-case1", "--backend", "osqp"], "--backend applies to --controller lmpc"),
+        (["simulate", "--scenario", "paper-case1", "--horizon", "3"], "--horizon applies to --controller lmpc or nmpc"),
         (["simulate"], "the following arguments are required: --scenario"),
         (["frobnicate"], "invalid choice: 'frobnicate'"),
     ],
