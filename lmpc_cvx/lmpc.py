@@ -40,6 +40,10 @@ from .reference import AugmentedReference, Trajectory
 FORMS = ("condensed", "sparse")
 WARM_STARTS = ("backstepping", "shifted")
 
+#: a predicted speed (m/s or rad/s) beyond this means the discrete prediction diverged
+PREDICTION_SPEED_LIMIT = 1e3
+
+
 class LMPC(RecedingHorizonController):
     """Lyapunov-based MPC (12) solved as a linearized time-varying QP.
 
@@ -180,6 +184,11 @@ class LMPC(RecedingHorizonController):
                 with np.errstate(over="ignore", invalid="ignore"):  # detected below, reported as a fallback
                     x_bar, u_bar = rollout(self.model, self.law, x, ref, self.dt, self.u_max, self.integrator,
                                            guess, h_sat)
+                    if not float(np.max(np.abs(x_bar[:, 3:]))) <= PREDICTION_SPEED_LIMIT:  # NaN fails too
+                        raise ArithmeticError(
+                            f"the warm-start prediction diverged (|velocity| up to {np.max(np.abs(x_bar[:, 3:])):.3g});"
+                            " dt is too long for explicit integration at this state"
+                        )
                     t1 = time.perf_counter()
                     lin = linearize(self.model, x_bar, u_bar, ref.state, self.dt, self.integrator)
                     t2 = time.perf_counter()
