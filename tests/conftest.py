@@ -31,3 +31,15 @@ TRAJECTORIES = {
     "sine": Trajectory.sine,
     "figure-eight": Trajectory.figure_eight,
 }
+
+
+def circle(radius: float = 2.0, rate: float = 0.3) -> Trajectory:
+    """A user-defined circle given by scalar-only callables; its heading turns through +-pi."""
+    a, w = radius, rate
+    return Trajectory.from_callables(
+        lambda t: np.array([a * np.cos(w * t), a * np.sin(w * t)]),
+        lambda t: np.array([-a * w * np.sin(w * t), a * w * np.cos(w * t)]),
+        lambda t: np.array([-a * w**2 * np.cos(w * t), -a * w**2 * np.sin(w * t)]),
+        lambda t: np.array([a * w**3 * np.sin(w * t), -a * w**3 * np.cos(w * t)]),
+        name="circle",
+    )

@@ -14,18 +14,9 @@ import pytest
 from lmpc_cvx import LMPC, Backstepping, FalconModel, Trajectory, simulate
 from lmpc_cvx.model import wrap_angle
 
+from .conftest import circle
+
 RADIUS, RATE, DT, STEPS = 2.0, 0.3, 0.1, 600
-
-
-def circle() -> Trajectory:
-    a, w = RADIUS, RATE
-    return Trajectory.from_callables(
-        lambda t: np.array([a * np.cos(w * t), a * np.sin(w * t)]),
-        lambda t: np.array([-a * w * np.sin(w * t), a * w * np.cos(w * t)]),
-        lambda t: np.array([-a * w**2 * np.cos(w * t), -a * w**2 * np.sin(w * t)]),
-        lambda t: np.array([a * w**3 * np.sin(w * t), -a * w**3 * np.cos(w * t)]),
-        name="circle",
-    )
 
 
 def controllers(model: FalconModel, traj: Trajectory) -> dict:
@@ -51,7 +42,7 @@ NAMES = ["backstepping", "lmpc-condensed", "lmpc-sparse-rk4", "nmpc"]
 @pytest.mark.parametrize("turns", [0, 3, -2])
 @pytest.mark.parametrize("name", NAMES)
 def test_tracks_a_multi_turn_heading_without_unwinding(name: str, turns: int) -> None:
-    model, traj = FalconModel(), circle()
+    model, traj = FalconModel(), circle(RADIUS, RATE)
     factories = controllers(model, traj)
     if name not in factories:
         pytest.skip("the nonlinear reference needs CasADi: pip install 'lmpc-cvx[nmpc]'")

@@ -8,17 +8,7 @@ import pytest
 from lmpc_cvx import AssumptionViolationError, FalconModel, InvalidArgumentError, Trajectory, augmented_reference
 from lmpc_cvx.model import rotation, wrap_angle
 
-
-def _custom() -> Trajectory:
-    # a circle of radius 2 at 0.3 rad/s, given by scalar-only callables
-    w, a = 0.3, 2.0
-    return Trajectory.from_callables(
-        lambda t: np.array([a * np.cos(w * t), a * np.sin(w * t)]),
-        lambda t: np.array([-a * w * np.sin(w * t), a * w * np.cos(w * t)]),
-        lambda t: np.array([-a * w**2 * np.cos(w * t), -a * w**2 * np.sin(w * t)]),
-        lambda t: np.array([a * w**3 * np.sin(w * t), -a * w**3 * np.cos(w * t)]),
-        name="circle",
-    )
+from .conftest import circle
 
 
 def _waypoints() -> Trajectory:
@@ -30,7 +20,7 @@ def _waypoints() -> Trajectory:
 TRAJECTORIES = {
     "sine": Trajectory.sine,
     "figure-eight": Trajectory.figure_eight,
-    "circle": _custom,
+    "circle": circle,
     "waypoints": _waypoints,
 }
 
