@@ -340,31 +340,53 @@ class _BudgetExceeded(Exception):
 
 
 class _BudgetedCall:
-    """Run calls in one worker thread and stop waiting after a deadline.
+    """Run calls in one daemon worker thread and stop waiting after a deadline.
 
     A call that overruns keeps running in the worker (Python threads cannot be
     killed); until it returns, later calls are refused at once, so the backend is
-    never entered twice.
+    never entered twice. The worker is a daemon thread, so a solver that never
+    returns does not keep the interpreter from exiting.
     """
 
     def __init__(self) -> None:
-        from concurrent.futures import ThreadPoolExecutor
+        import queue
+        import threading
 
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="lmpc-solve")
-        self._pending: Any = None
+        self._jobs: queue.Queue[Any] = queue.Queue()
+        self._pending: _Job | None = None
+        threading.Thread(target=self._work, name="lmpc-solve", daemon=True).start()
+
+    def _work(self) -> None:
+        while True:
+            job = self._jobs.get()
+            try:
+                job.result = job.fn(*job.args, **job.kwargs)
+            except BaseException as exc:  # handed back to the caller
+                job.error = exc
+            job.done.set()
 
     def call(self, fn: Any, timeout: float, *args: Any, **kwargs: Any) -> Any:
-        from concurrent.futures import TimeoutError as FutureTimeout
-
         if self._pending is not None:
-            if not self._pending.done():
+            if not self._pending.done.is_set():
                 raise _BudgetExceeded("the previous solve is still running past its budget")
             self._pending = None
         if timeout <= 0:
             raise _BudgetExceeded("the time budget was spent before the solve")
-        future = self._pool.submit(fn, *args, **kwargs)
-        try:
-            return future.result(timeout=timeout)
-        except FutureTimeout:
-            self._pending = future
-            raise _BudgetExceeded(f"the solve did not return within {timeout * 1e3:.1f} ms") from None
+        job = _Job(fn, args, kwargs)
+        self._jobs.put(job)
+        if not job.done.wait(timeout):
+            self._pending = job
+            raise _BudgetExceeded(f"the solve did not return within {timeout * 1e3:.1f} ms")
+        if job.error is not None:
+            raise job.error
+        return job.result
+
+
+class _Job:
+    def __init__(self, fn: Any, args: tuple[Any, ...], kwargs: dict[str, Any]) -> None:
+        import threading
+
+        self.fn, self.args, self.kwargs = fn, args, kwargs
+        self.done = threading.Event()
+        self.result: Any = None
+        self.error: BaseException | None = None
