@@ -137,7 +137,7 @@ class Backstepping(Controller):
         return self.tau(x, t, ref) @ self.model.B_pinv.T
 
     def h_sat(self, x: ArrayLike, t: ArrayLike, ref: AugmentedReference | None = None) -> FloatArray:
-        """The saturated auxiliary law ``clip(B^+ tau(x), -u_max, u_max)`` (PROTOCOL.md)."""
+        """The saturated auxiliary law ``clip(B^+ tau(x), -u_max, u_max)`` (docs/protocol.md)."""
         u_max = self.model.u_max
         return np.clip(self.h(x, t, ref), -u_max, u_max)
 

@@ -13,7 +13,7 @@ The decision variables are the normalized thrusts ``w_k = u_k / u_max`` (so the
 bounds are ``-1 <= w <= 1`` and the numbers are well scaled); the sparse form adds the
 state deviations ``dx_1 .. dx_N`` from the warm start.
 
-Cost (12a) discretized as PROTOCOL.md says::
+Cost (12a) discretized as docs/protocol.md says::
 
     J = sum_{k=1}^{N} ||x_k - x_d,k||_Q^2 + sum_{k=0}^{N-1} ||u_k||_R^2 + ||x_N - x_d,N||_P^2
 

@@ -19,7 +19,7 @@ from .formulation import Contraction, Weights
 from .model import INTEGRATORS, NU, NX, FalconModel
 from .reference import AugmentedReference, Trajectory, augmented_reference
 
-#: the paper's weights (Section V-A) with R = 1e-4 I as PROTOCOL.md establishes
+#: the paper's weights (Section V-A) with R = 1e-4 I as docs/protocol.md establishes
 PAPER_Q = (1e5, 1e5, 1e3, 1e2, 1e2, 1e2)
 PAPER_R = (1e-4, 1e-4, 1e-4, 1e-4)
 PAPER_P = (1e3, 1e3, 1e2, 10.0, 10.0, 10.0)

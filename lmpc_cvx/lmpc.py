@@ -71,7 +71,7 @@ class LMPC(RecedingHorizonController):
     contraction:
         Impose (12e) (default). ``False`` gives the plain MPC, to measure what (12e) does.
     auxiliary:
-        ``"saturated"``: (12e) relative to ``h_sat(x)`` (PROTOCOL.md, always feasible);
+        ``"saturated"``: (12e) relative to ``h_sat(x)`` (docs/protocol.md, always feasible);
         ``"unsaturated"``: the paper's literal ``h(x) = B^+ tau(x)``, with a recorded
         fallback when that makes the QP infeasible.
     warm_start:

@@ -36,7 +36,7 @@ _FALCON_B = (
 
 @dataclass(frozen=True)
 class FalconParameters:
-    """Rigid-body, hydrodynamic and actuator parameters (PROTOCOL.md, Saab SeaEye Falcon).
+    """Rigid-body, hydrodynamic and actuator parameters (docs/protocol.md, Saab SeaEye Falcon).
 
     Added-mass derivatives are stored with their sign (``X_udot < 0``), damping
     coefficients as positive numbers, so that ``M = diag(m - X_udot, m - Y_vdot,
@@ -113,7 +113,7 @@ class FalconModel:
     Parameters
     ----------
     params:
-        Vehicle parameters; the Falcon's (PROTOCOL.md) by default.
+        Vehicle parameters; the Falcon's (docs/protocol.md) by default.
     hydro_error:
         Relative error of the hydrodynamic coefficients: ``hydro_error=0.3`` is the
         paper's perturbed plant (coefficients 1.3 times the nominal ones, Section V-C).

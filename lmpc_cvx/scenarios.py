@@ -1,4 +1,4 @@
-"""The paper's simulation scenarios (Section V and PROTOCOL.md).
+"""The paper's simulation scenarios (Section V and docs/protocol.md).
 
 ``paper-case1`` and ``paper-case2`` are the nominal runs of Figs. 2-7;
 ``paper-case1-disturbed`` and ``paper-case2-disturbed`` are the robustness runs of

@@ -1,7 +1,7 @@
 """Closed-loop simulation, its result and the result's JSON form.
 
 The plant is integrated with the thrust held over each sampling period, by explicit
-Euler (the paper's protocol) or RK4. The tracking error is measured as PROTOCOL.md
+Euler (the paper's protocol) or RK4. The tracking error is measured as docs/protocol.md
 defines it: the MSE per axis over the steps ``k = 0 .. steps-1``, sampled before the
 input of step ``k`` is applied, with the heading error wrapped to ``(-pi, pi]``.
 """
@@ -84,7 +84,7 @@ class SimulationResult:
     records:
         The controller's :class:`StepRecord` of each step.
     mse:
-        ``{"x", "y", "psi"}``: tracking MSE over steps ``0 .. steps-1`` (PROTOCOL.md).
+        ``{"x", "y", "psi"}``: tracking MSE over steps ``0 .. steps-1`` (docs/protocol.md).
     max_abs_thrust:
         Largest ``|thrust_i|`` applied.
     """
@@ -227,7 +227,7 @@ def simulate(
         Generalized body-frame force added to ``B thrust``: a constant ``(3,)`` vector or a
         callable ``(t, x) -> (3,)`` (use :class:`InertialForce` for an inertial-frame force).
     integrator:
-        ``"euler"`` (PROTOCOL.md) or ``"rk4"`` for the plant, input held over each step.
+        ``"euler"`` (docs/protocol.md) or ``"rk4"`` for the plant, input held over each step.
     progress:
         Optional wrapper of the step iterator (e.g. ``tqdm.tqdm``) to show progress.
 

@@ -477,7 +477,7 @@ def _condition(
     lemma = coriolis_damping_bounds(model, eta1, rho)
     v_r = SQRT2 * (eta1 + rho)
     v_r1 = SQRT2 * eta2 + 2.0 * eta1**2 + (2.0 * SQRT2 + 6.0 * eta1) * rho + 4.0 * rho**2
-    g_bar = 0.0  # the Falcon in the horizontal plane: g(eta) = 0 (PROTOCOL.md)
+    g_bar = 0.0  # the Falcon in the horizontal plane: g(eta) = 0 (docs/protocol.md)
     lhs = lemma.m_bar * v_r1 + (lemma.c_bar + lemma.d_bar) * v_r + g_bar + SQRT2 * (kp_bar + kd_bar) * rho
     return Condition36(
         gamma0_norm=g,

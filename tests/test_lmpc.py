@@ -212,7 +212,7 @@ def test_unsaturated_auxiliary_certifies_against_the_literal_h() -> None:
 
 
 def test_qp_objective_is_the_discretized_cost_12a(rng: np.random.Generator) -> None:
-    """0.5 w'Hw + f'w equals J of PROTOCOL.md on the linearized prediction, up to a constant.
+    """0.5 w'Hw + f'w equals J of docs/protocol.md on the linearized prediction, up to a constant.
 
     J = sum_{k=1..N} ||x_k - x_d,k||_Q^2 + sum_{k=0..N-1} ||u_k||_R^2 + ||x_N - x_d,N||_P^2, with
     x_{k+1} = x_bar_{k+1} + A_k (x_k - x_bar_k) + B_k (u_k - u_bar_k), computed here step by step.
