@@ -130,7 +130,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .simulation import write_json_atomic
 
     backends = args.backends.split(",") if args.backends else None
-    data = compare(args.scenario, backends=backends, steps=args.steps, stride=args.stride, nmpc=not args.no_nmpc)
+    data = compare(args.scenario, backends=backends, steps=args.steps, stride=args.stride, nmpc=not args.no_nmpc,
+                   progress=not args.quiet)
     print(format_compare(data))
     if args.json:
         print(f"wrote {write_json_atomic(args.json, data)}")
@@ -190,8 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--json", default=None, metavar="PATH", help="write the results as JSON")
         if cmd == "compare":
             p.add_argument("--stride", type=int, default=3, help="use every STRIDE-th step's QP (default: 3)")
-        else:
-            p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
     p = sub.add_parser("roa", help="the guaranteed region of attraction (42) of Theorem 1 for a scenario")
     p.add_argument("--scenario", required=True, help="a scenario name (see `lmpc-cvx scenarios`)")
     p.add_argument("--kp", type=float, default=1.0, help="Kp = kp I (default: 1, the paper's)")

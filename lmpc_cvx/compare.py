@@ -14,6 +14,7 @@ The JSON layout is :data:`COMPARE_SCHEMA`.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -36,6 +37,7 @@ def compare(
     steps: int | None = None,
     stride: int = 3,
     nmpc: bool = True,
+    progress: bool = False,
 ) -> dict[str, Any]:
     """Compare every backend on the QPs of a paper run; return the comparison object."""
     import solvers
@@ -60,7 +62,12 @@ def compare(
             raise RuntimeError(f"the reference backend did not solve a QP: {sol.status} {sol.message}")
 
     rows = []
-    for name in solvers.available_backends() if backends is None else backends:
+    names = list(solvers.available_backends() if backends is None else backends)
+    if progress:
+        from tqdm import tqdm
+
+        names = tqdm(names, desc="backends", leave=False, file=sys.stderr)
+    for name in names:
         backend = solvers.get_backend(name)
         du: list[float] = []
         gaps: list[float] = []
