@@ -338,10 +338,12 @@ def as_flag(name: str, value: Any) -> bool:
     return bool(value)
 
 
-def as_weight(name: str, value: ArrayLike, size: int, *, definite: bool) -> FloatArray:
+def as_weight(name: str, value: ArrayLike, size: int | None, *, definite: bool) -> FloatArray:
     """Return a symmetric weight matrix of shape ``(size, size)``.
 
-    A vector of length ``size`` or a scalar is taken as the diagonal. The matrix
+    A vector of length ``size`` or a scalar is taken as the diagonal. With ``size=None``
+    the order is the value's own (a vector's length, a matrix's order) and a scalar is
+    returned as a 0-d array, to be expanded once the order is known. The matrix
     must be symmetric and positive definite (``definite=True``) or positive
     semidefinite (``definite=False``), as the paper requires of Q, R, P, Kp, Kd.
 
@@ -351,8 +353,8 @@ def as_weight(name: str, value: ArrayLike, size: int, *, definite: bool) -> Floa
         The argument's name, for the message.
     value : ArrayLike
         A matrix, a diagonal or a scalar.
-    size : int
-        The matrix's order.
+    size : int or None
+        The matrix's order; ``None`` accepts any order.
     definite : bool
         Require positive definiteness (else semidefiniteness).
 
@@ -365,8 +367,19 @@ def as_weight(name: str, value: ArrayLike, size: int, *, definite: bool) -> Floa
         arr = float_array(value)
     except (TypeError, ValueError) as exc:
         raise InvalidArgumentError(f"{name} must be a real numeric matrix, got {show(value)}") from exc
-    if arr.ndim == 0:
+    if arr.ndim == 0 and size is None:
+        if not np.isfinite(arr):
+            raise InvalidArgumentError(f"{name} must be finite, got {show(value)}")
+        if arr < 0.0 or (definite and arr == 0.0):
+            kind = "definite" if definite else "semidefinite"
+            raise InvalidArgumentError(f"{name} must be positive {kind}, got the scalar {show(value)}")
+        return np.array(arr, dtype=float)
+    if arr.ndim == 0 and size is not None:
         arr = np.full(size, float(arr))
+    if size is None:
+        if arr.ndim not in (1, 2):
+            raise InvalidArgumentError(f"{name} must be a scalar, a diagonal or a square matrix, got shape {arr.shape}")
+        size = int(arr.shape[0])
     if arr.ndim == 1:
         if arr.shape != (size,):
             raise InvalidArgumentError(f"{name} as a diagonal must have length {size}, got shape {arr.shape}")

@@ -29,6 +29,7 @@ from .controller import Controller, StepRecord
 from .errors import InvalidArgumentError
 from .model import NX, FalconModel, wrap_angle
 from .reference import AugmentedReference, Trajectory, augmented_reference, inertia_force
+from .vehicles.model import VehicleModel
 
 
 def _rot(psi: FloatArray, w: FloatArray) -> FloatArray:
@@ -96,7 +97,7 @@ class Backstepping(Controller):
 
     def __init__(
         self,
-        model: FalconModel,
+        model: FalconModel | VehicleModel,
         trajectory: Trajectory,
         Kp: ArrayLike = 1.0,
         Kd: ArrayLike = 1.0,

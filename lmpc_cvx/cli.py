@@ -147,9 +147,12 @@ def _usage(message: str) -> _UsageError:
 def _cmd_scenarios(args: argparse.Namespace) -> int:
     from .scenarios import scenario, scenario_names
 
-    for name in scenario_names():
+    names = scenario_names()
+    width = max(len(n) for n in names)
+    print(f"{'scenario':{width}s} {'vehicle':14s} {'steps':>5s} {'dt [s]':>6s}  description")
+    for name in names:
         sc = scenario(name)
-        print(f"{name:24s} {sc.steps:4d} steps  {sc.description}")
+        print(f"{name:{width}s} {sc.vehicle:14s} {sc.steps:5d} {sc.dt:6g}  {sc.description}")
     return 0
 
 

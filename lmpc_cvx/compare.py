@@ -76,7 +76,7 @@ def compare(
         check_nmpc_available()
     n = sc.steps if steps is None else steps
     accurate = solvers.get_backend(REFERENCE_BACKEND, eps_abs=1e-10, eps_rel=1e-10)
-    lmpc = LMPC(sc.model, sc.trajectory, backend=accurate)
+    lmpc = LMPC(sc.model, sc.trajectory, backend=accurate, **sc.controller_options("lmpc"))
     run = run_scenario(sc, lmpc, steps=n)
     samples = list(range(0, n, stride))
     qps = []
@@ -101,6 +101,7 @@ def compare(
     for name in names:
         backend = solvers.get_backend(name)
         du: list[float] = []
+        du_rel: list[float] = []
         gaps: list[float] = []
         residuals: list[float] = []
         times: list[float] = []
@@ -115,6 +116,7 @@ def compare(
             u0 = lmpc.builder.thrusts(sol.x)[0]
             u0_ref = lmpc.builder.thrusts(ref_sol.x)[0]
             du.append(float(np.max(np.abs(u0 - u0_ref))))
+            du_rel.append(float(np.max(np.abs(u0 - u0_ref) / lmpc.box.radius)))
             gaps.append(abs(qp.objective(sol.x) - ref_sol.objective) / max(1.0, abs(ref_sol.objective)))
             residuals.append(qp.primal_residual(sol.x))
         rows.append(
@@ -125,6 +127,7 @@ def compare(
                 "statuses": statuses,
                 "u0_max_abs_diff_N": max(du) if du else None,
                 "u0_median_abs_diff_N": float(np.median(du)) if du else None,
+                "u0_max_rel_diff": max(du_rel) if du_rel else None,
                 "objective_rel_gap_max": max(gaps) if gaps else None,
                 "primal_residual_max": max(residuals) if residuals else None,
                 "solve_time_s": {"median": float(np.median(times)), "max": float(np.max(times))},
@@ -149,7 +152,7 @@ def _nonlinear_gap(sc: Any, lmpc: LMPC, run: Any, samples: list[int], reference:
     """The LMPC-QP plan's nonlinear cost vs the NLP optimum at the same states, and both MSEs."""
     from .nmpc import NMPC
 
-    nlp = NMPC(sc.model, sc.trajectory)
+    nlp = NMPC(sc.model, sc.trajectory, **sc.controller_options("nmpc"))
     rel = []
     for k, sol in zip(samples, reference):
         x, t = run.x[k], float(run.t[k])
@@ -161,7 +164,7 @@ def _nonlinear_gap(sc: Any, lmpc: LMPC, run: Any, samples: list[int], reference:
         plan = lmpc.builder.thrusts(sol.x)
         j_lmpc = horizon_cost(sc.model, x, plan, lmpc.reference(t).state, lmpc.weights, lmpc.dt, lmpc.integrator)
         rel.append((j_lmpc - j_nlp) / max(abs(j_nlp), 1e-12))
-    nmpc_run = run_scenario(sc, NMPC(sc.model, sc.trajectory), steps=n)
+    nmpc_run = run_scenario(sc, "nmpc", steps=n)
     gaps = np.asarray(rel, dtype=float)
     nan = float("nan")
     return {
@@ -193,7 +196,7 @@ def format_compare(data: dict[str, Any]) -> str:
     lines = [
         f"solver comparison on {data['scenario']}: {data['backends'][0]['qps']} QPs (every {data['stride']}-th "
         f"step of {data['steps']}), reference {data['reference_backend']}",
-        f"{'backend':16s} {'solved':>7s} {'max|du0| [N]':>13s} {'obj gap':>9s} {'residual':>9s} "
+        f"{'backend':16s} {'solved':>7s} {'max|du0| [N]':>13s} {'max|du0|/r':>10s} {'obj gap':>9s} {'residual':>9s} "
         f"{'median [us]':>12s} {'max [us]':>9s}",
     ]
 
@@ -203,6 +206,7 @@ def format_compare(data: dict[str, Any]) -> str:
     for r in data["backends"]:
         lines.append(
             f"{r['backend']:16s} {r['solved']:3d}/{r['qps']:<3d} {num(r['u0_max_abs_diff_N'], '13.2e')} "
+            f"{num(r.get('u0_max_rel_diff'), '10.1e')} "
             f"{num(r['objective_rel_gap_max'], '9.1e')} {num(r['primal_residual_max'], '9.1e')} "
             f"{r['solve_time_s']['median'] * 1e6:12.0f} {r['solve_time_s']['max'] * 1e6:9.0f}"
         )

@@ -12,23 +12,24 @@ from .model import FalconModel
 from .reference import Trajectory
 from .scenarios import Scenario, scenario
 from .simulation import SimulationResult, simulate
+from .vehicles.model import VehicleModel
 
 
-def _backstepping(model: FalconModel, trajectory: Trajectory, **options: Any) -> Controller:
+def _backstepping(model: FalconModel | VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
     return Backstepping(model, trajectory, **options)
 
 
-def _backstepping_sat(model: FalconModel, trajectory: Trajectory, **options: Any) -> Controller:
+def _backstepping_sat(model: FalconModel | VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
     return Backstepping(model, trajectory, saturate=True, **options)
 
 
-def _lmpc(model: FalconModel, trajectory: Trajectory, **options: Any) -> Controller:
+def _lmpc(model: FalconModel | VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
     from .lmpc import LMPC
 
     return LMPC(model, trajectory, **options)
 
 
-def _nmpc(model: FalconModel, trajectory: Trajectory, **options: Any) -> Controller:
+def _nmpc(model: FalconModel | VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
     from .nmpc import NMPC
 
     return NMPC(model, trajectory, **options)
@@ -53,7 +54,7 @@ def controller_names() -> list[str]:
     return list(_FACTORIES)
 
 
-def make_controller(name: str, model: FalconModel, trajectory: Trajectory, **options: Any) -> Controller:
+def make_controller(name: str, model: FalconModel | VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
     """Build the controller ``name`` (``backstepping``, ``backstepping-sat``, ``lmpc``, ``nmpc``).
 
     Parameters
@@ -61,8 +62,8 @@ def make_controller(name: str, model: FalconModel, trajectory: Trajectory, **opt
     name : str
         One of :func:`controller_names`: the backstepping law ``h(x)`` of eq. (23),
         ``h_sat(x)`` (``backstepping-sat``), the LMPC or the nonlinear MPC reference.
-    model : FalconModel
-        The controller's (nominal) model.
+    model : FalconModel or VehicleModel
+        The controller's (nominal) model, any vehicle.
     trajectory : Trajectory
         The planar reference ``p(t)``.
     **options
@@ -96,7 +97,9 @@ def run_scenario(
 ) -> SimulationResult:
     """Run a named scenario with a controller given by name (and options) or as an object.
 
-    The controller is built on the scenario's nominal model, as in the paper.
+    The controller is built on the scenario's nominal model, as in the paper, with the
+    scenario's options for it (:meth:`~lmpc_cvx.scenarios.Scenario.controller_options`)
+    under the ``options`` given here.
 
     Parameters
     ----------
@@ -131,7 +134,7 @@ def run_scenario(
     ctrl = (
         controller
         if isinstance(controller, Controller)
-        else make_controller(controller, sc.model, sc.trajectory, **options)
+        else make_controller(controller, sc.model, sc.trajectory, **{**sc.controller_options(controller), **options})
     )
     return simulate(
         sc.plant,

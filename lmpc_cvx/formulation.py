@@ -9,9 +9,12 @@ At the measured state ``x(t)``:
 3. :func:`condensed_qp` or :func:`sparse_qp` - the QP of the cost (12a), the bounds
    (12d) and the contraction constraint (12e).
 
-The decision variables are the normalized thrusts ``w_k = u_k / u_max`` (so the
-bounds are ``-1 <= w <= 1`` and the numbers are well scaled); the sparse form adds the
-state deviations ``dx_1 .. dx_N`` from the warm start.
+The decision variables are the normalized thrusts ``w_k = (u_k - c) / r`` of the
+thrust box (:class:`~lmpc_cvx.thrust.ThrustBox`: ``c`` its center, ``r`` its half-width
+per thruster), so that every stage's box is ``-1 <= w <= 1`` whatever the vehicle; for the
+Falcon's symmetric ``+-u_max``, ``w = u / u_max``. The sparse form adds the state
+deviations ``dx_1 .. dx_N`` from the warm start. Where a bound argument is documented as
+``bounds``, a :class:`~lmpc_cvx.thrust.ThrustBox` or a symmetric ``u_max`` vector is accepted.
 
 Cost (12a) discretized as docs/protocol.md says::
 
@@ -27,6 +30,7 @@ linearized error ``x_k - x_d,k ~ e_k + dx_k`` never asks for a full turn.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,13 +42,15 @@ from . import _kernels
 from ._validation import FloatArray, all_finite
 from .backstepping import Backstepping
 from .errors import InvalidArgumentError
-from .model import NU, NX, FalconModel, wrap_angle
+from .model import NX, FalconModel, wrap_angle
 from .reference import AugmentedReference
+from .thrust import ThrustBox, as_box
+from .vehicles.model import VehicleModel
 
 
 @dataclass(frozen=True)
 class Weights:
-    """Stage and terminal weights of (12a): ``Q`` (6x6), ``R`` (4x4), ``P`` (6x6).
+    """Stage and terminal weights of (12a): ``Q`` (6x6), ``R`` (n x n), ``P`` (6x6).
 
     ``J = sum_{k=1}^{N} ||x_k - x_d,k||_Q^2 + sum_{k=0}^{N-1} ||u_k||_R^2 + ||x_N - x_d,N||_P^2``
     with the state ``x = [eta, nu] = [x, y, psi, u, v, r]`` and the thrusts ``u`` in N.
@@ -53,8 +59,8 @@ class Weights:
     ----------
     Q : ndarray, shape (6, 6)
         Stage weight of the tracking error ``x_k - x_d,k``.
-    R : ndarray, shape (4, 4)
-        Stage weight of the thrusts ``u_k`` [N] (of ``u_k`` itself, not of ``u_k - u_d,k``).
+    R : ndarray, shape (n, n)
+        Stage weight of the ``n`` thrusts ``u_k`` [N] (of ``u_k`` itself, not of ``u_k - u_d,k``).
     P : ndarray, shape (6, 6)
         Terminal weight of ``x_N - x_d,N`` (added to ``Q`` at ``k = N``, see :func:`stage_weights`).
     """
@@ -73,10 +79,10 @@ class Contraction:
 
     Attributes
     ----------
-    g : ndarray, shape (4,)
+    g : ndarray, shape (n,)
         ``g(x) = s^T R(psi) B``, with ``s`` of eq. (13c) at the measured state and ``B`` the
         thrust allocation of (5): the thrust's contribution to ``dV2/dt`` is ``g u``.
-    h_aux : ndarray, shape (4,)
+    h_aux : ndarray, shape (n,)
         The auxiliary thrust [N] that (12e) compares with: ``h_sat(x)`` (the default) or the
         paper's unsaturated ``h(x) = B^+ tau(x)`` of eq. (23).
     """
@@ -94,7 +100,7 @@ class Contraction:
 
         Parameters
         ----------
-        thrust : ndarray, shape (4,)
+        thrust : ndarray, shape (n,)
             The candidate first thrust ``u_0`` [N].
 
         Returns
@@ -104,20 +110,24 @@ class Contraction:
         """
         return float(self.g @ (thrust - self.h_aux))
 
-    def scale(self, u_max: FloatArray) -> float:
-        """``sum |g_i| u_max,i``: the size of ``g u`` over the thrust box, for relative checks.
+    def scale(self, bounds: ThrustBox | FloatArray) -> float:
+        """``sum |g_i| reach_i``: the size of ``g u`` over the thrust box, for relative checks.
+
+        ``reach_i = max(|lower_i|, upper_i)`` (``u_max,i`` for a symmetric box).
 
         Parameters
         ----------
-        u_max : ndarray, shape (4,)
-            The thrust bounds of (12d) [N].
+        bounds : ThrustBox or ndarray, shape (n,)
+            The thrust box of (12d), or a symmetric bound ``u_max`` [N].
 
         Returns
         -------
         float
-            ``max |g u|`` over ``|u| <= u_max``, the scale of the tolerances on :meth:`violation`.
+            ``max |g u|`` over the box enlarged to ``|u_i| <= reach_i``, the scale of the
+            tolerances on :meth:`violation`.
         """
-        return float(np.abs(self.g) @ u_max)
+        reach = bounds.reach if isinstance(bounds, ThrustBox) else bounds
+        return float(np.abs(self.g) @ reach)
 
 
 @dataclass(frozen=True)
@@ -131,11 +141,11 @@ class Linearization:
     ----------
     x_bar : ndarray, shape (N + 1, 6)
         Warm-start states ``x_bar_0 .. x_bar_N`` (``x_bar_0`` the measured state ``x(t)``).
-    u_bar : ndarray, shape (N, 4)
+    u_bar : ndarray, shape (N, n)
         Warm-start thrusts ``u_bar_0 .. u_bar_{N-1}`` [N].
     A : ndarray, shape (N, 6, 6)
         ``A_k = dF/dx`` at ``(x_bar_k, u_bar_k)``, i.e. ``dx_{k+1}/dx_k``, for ``k = 0 .. N-1``.
-    B : ndarray, shape (N, 6, 4)
+    B : ndarray, shape (N, 6, n)
         ``B_k = dF/du`` at ``(x_bar_k, u_bar_k)``, i.e. ``dx_{k+1}/du_k`` [per N] (not the
         allocation matrix ``B`` of (5)).
     error : ndarray, shape (N, 6)
@@ -159,37 +169,37 @@ def rollout(
     x0: FloatArray,
     ref: AugmentedReference,
     dt: float,
-    u_max: FloatArray,
+    bounds: ThrustBox | FloatArray,
     integrator: str = "euler",
     guess: FloatArray | None = None,
     first: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Roll the nominal model (``law.model``) forward from ``x0``.
 
-    Under ``h_sat`` (clipped to ``u_max``) when ``guess`` is None, else under the
+    Under ``h_sat`` (``h`` clipped to the thrust box) when ``guess`` is None, else under the
     given thrusts (clipped): ``x_bar_0 = x0``, ``x_bar_{k+1} = F(x_bar_k, u_bar_k)`` (no
-    disturbance) with ``u_bar_k = h_sat(x_bar_k) = clip(h(x_bar_k), -u_max, u_max)``, ``h``
-    evaluated with the reference at ``t_k``, or ``u_bar_k = clip(guess_k, -u_max, u_max)``.
-    Runs on the scalar kernels.
+    disturbance) with ``u_bar_k = h_sat(x_bar_k) = clip(h(x_bar_k), lower, upper)``, ``h``
+    evaluated with the reference at ``t_k``, or ``u_bar_k = clip(guess_k, lower, upper)``.
+    The Falcon runs on the scalar kernels, any other vehicle on its NumPy model.
 
     Parameters
     ----------
     law : Backstepping
-        The auxiliary law ``h(x) = B^+ tau(x)`` of eq. (23); the steps run on the scalar
-        kernels of its model (the controller's nominal model).
+        The auxiliary law ``h(x) = B^+ tau(x)`` of eq. (23); the steps run on its model (the
+        controller's nominal model).
     x0 : ndarray, shape (6,)
         The measured state ``x(t) = [eta, nu]``.
     ref : AugmentedReference
         The reference at ``t_0 .. t_N`` (batched, ``N + 1`` samples; it fixes the horizon ``N``).
     dt : float
         The sampling period [s].
-    u_max : ndarray, shape (4,)
-        The thrust bounds of (12d) [N].
+    bounds : ThrustBox or ndarray, shape (n,)
+        The thrust box of (12d), or a symmetric bound ``u_max`` [N].
     integrator : str
         The discrete model ``F``: ``"euler"`` or ``"rk4"``.
-    guess : ndarray, shape (N, 4), optional
-        A thrust plan [N] to roll out instead of ``h_sat``; clipped to ``|u| <= u_max``.
-    first : ndarray, shape (4,), optional
+    guess : ndarray, shape (N, n), optional
+        A thrust plan [N] to roll out instead of ``h_sat``; clipped to the box.
+    first : ndarray, shape (n,), optional
         ``h_sat(x0)`` [N] when the caller has it already; used as ``u_bar_0`` as given
         when ``guess`` is None, ignored otherwise.
 
@@ -197,16 +207,17 @@ def rollout(
     -------
     x_bar : ndarray, shape (N + 1, 6)
         The states ``x_bar_0 = x0 .. x_bar_N``.
-    u_bar : ndarray, shape (N, 4)
+    u_bar : ndarray, shape (N, n)
         The thrusts ``u_bar_0 .. u_bar_{N-1}`` [N].
     """
+    box = as_box(bounds)
     horizon = ref.t.shape[0] - 1
     k = law.kernel_constants
     if k is None:
-        raise InvalidArgumentError(f"the rollout's scalar kernels exist for the Falcon only, not for {law.model!r}")
-    hi = u_max.tolist()
+        return _rollout_numpy(law, x0, ref, dt, box, integrator, guess, first)
+    lo, hi = box.lower.tolist(), box.upper.tolist()
     eta, eta1, eta2 = ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist()
-    plan = None if guess is None else np.clip(guess, -u_max, u_max).tolist()
+    plan = None if guess is None else box.clip(guess).tolist()
     x = np.asarray(x0, dtype=float).tolist()
     xs, us = [x], []
     for j in range(horizon):
@@ -214,13 +225,43 @@ def rollout(
             u = first.tolist()
         elif plan is None:
             h, _ = law.auxiliary_single(x, eta[j], eta1[j], eta2[j])
-            u = [min(max(v, -b), b) for v, b in zip(h, hi)]
+            u = [min(max(v, a), b) for v, a, b in zip(h, lo, hi)]
         else:
             u = plan[j]
         x = _kernels.step(k, x, _kernels.allocate(k, u), dt, integrator)
         xs.append(x)
         us.append(u)
     return np.array(xs), np.array(us)
+
+
+def _rollout_numpy(
+    law: Backstepping,
+    x0: FloatArray,
+    ref: AugmentedReference,
+    dt: float,
+    box: ThrustBox,
+    integrator: str,
+    guess: FloatArray | None,
+    first: FloatArray | None,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`rollout` on the model's NumPy methods (any vehicle)."""
+    model = law.model
+    horizon = ref.t.shape[0] - 1
+    plan = None if guess is None else box.clip(np.asarray(guess, dtype=float))
+    x = np.array(x0, dtype=float)
+    xs, us = np.empty((horizon + 1, NX)), np.empty((horizon, box.n))
+    xs[0] = x
+    for j in range(horizon):
+        if plan is not None:
+            u = plan[j]
+        elif j == 0 and first is not None:
+            u = np.asarray(first, dtype=float)
+        else:
+            h, _ = law.auxiliary(x, ref.t[j], ref.at(j))
+            u = box.clip(h)
+        x = model.step(x, u, dt, integrator=integrator)
+        xs[j + 1], us[j] = x, u
+    return xs, us
 
 
 def tracking_error(x: FloatArray, x_ref: FloatArray) -> FloatArray:
@@ -244,7 +285,7 @@ def tracking_error(x: FloatArray, x_ref: FloatArray) -> FloatArray:
 
 
 def linearize(
-    model: FalconModel,
+    model: FalconModel | VehicleModel,
     x_bar: FloatArray,
     u_bar: FloatArray,
     x_ref: FloatArray,
@@ -254,16 +295,16 @@ def linearize(
     """Jacobians of the discrete step along the warm start (batched over the horizon).
 
     ``A_k = dF/dx`` and ``B_k = dF/du`` at ``(x_bar_k, u_bar_k)``, ``k = 0 .. N-1``, analytic
-    (:meth:`FalconModel.discrete_jacobians`), and the errors ``e_k = x_bar_k - x_d,k``,
+    (``model.discrete_jacobians``), and the errors ``e_k = x_bar_k - x_d,k``,
     ``k = 1 .. N`` (:func:`tracking_error`).
 
     Parameters
     ----------
-    model : FalconModel
+    model : FalconModel or VehicleModel
         The prediction model (nominal, no disturbance).
     x_bar : ndarray, shape (N + 1, 6)
         Warm-start states ``x_bar_0 .. x_bar_N``.
-    u_bar : ndarray, shape (N, 4)
+    u_bar : ndarray, shape (N, n)
         Warm-start thrusts ``u_bar_0 .. u_bar_{N-1}`` [N].
     x_ref : ndarray, shape (N + 1, 6)
         The reference state ``x_d`` at ``t_0 .. t_N``.
@@ -301,71 +342,144 @@ def stage_weights(weights: Weights, horizon: int) -> FloatArray:
     return W
 
 
-def prediction_matrix(lin: Linearization, u_max: FloatArray) -> FloatArray:
-    """``G`` with ``dx_{1..N} = G (w - w_bar)``: block lower triangular, shape (6N, 4N).
+def prediction_matrix(lin: Linearization, bounds: ThrustBox | FloatArray) -> FloatArray:
+    """``G`` with ``dx_{1..N} = G (w - w_bar)``: block lower triangular, shape (6N, nN).
 
-    Block ``(k, j)`` (state ``k+1``, input ``j <= k``) is ``A_k ... A_{j+1} B_j diag(u_max)``;
-    built one block row at a time: ``G_k = A_k G_{k-1} + [0 .. B_k diag(u_max) .. 0]``.
+    Block ``(k, j)`` (state ``k+1``, input ``j <= k``) is ``A_k ... A_{j+1} B_j diag(r)``
+    (``u = c + diag(r) w``); built one block row at a time:
+    ``G_k = A_k G_{k-1} + [0 .. B_k diag(r) .. 0]``.
 
     Parameters
     ----------
     lin : Linearization
         The warm start and the Jacobians ``A_k``, ``B_k``.
-    u_max : ndarray, shape (4,)
-        The thrust bounds [N], the scaling ``u_k = diag(u_max) w_k``.
+    bounds : ThrustBox or ndarray, shape (n,)
+        The thrust box, or a symmetric bound ``u_max`` [N]: the scaling ``u_k = c + diag(r) w_k``.
 
     Returns
     -------
-    G : ndarray, shape (6N, 4N)
-        Rows ``dx_1 .. dx_N`` (6 each), columns ``w_0 .. w_{N-1}`` (4 each).
+    G : ndarray, shape (6N, nN)
+        Rows ``dx_1 .. dx_N`` (6 each), columns ``w_0 .. w_{N-1}`` (``n`` each).
     """
-    N = lin.horizon
-    Bs = lin.B * u_max  # d x_{k+1} / d w_k
-    G = np.zeros((N, NX, N * NU))
-    G[0, :, :NU] = Bs[0]
+    box = as_box(bounds)
+    N, nu = lin.horizon, box.n
+    Bs = lin.B * box.radius  # d x_{k+1} / d w_k
+    G = np.zeros((N, NX, N * nu))
+    G[0, :, :nu] = Bs[0]
     for k in range(1, N):
         G[k] = lin.A[k] @ G[k - 1]
-        G[k, :, k * NU : (k + 1) * NU] = Bs[k]
-    return G.reshape(N * NX, N * NU)
+        G[k, :, k * nu : (k + 1) * nu] = Bs[k]
+    return G.reshape(N * NX, N * nu)
 
 
-def normalized_contraction_row(contraction: Contraction | None, u_max: FloatArray) -> tuple[FloatArray, float]:
+def normalized_contraction_row(
+    contraction: Contraction | None, bounds: ThrustBox | FloatArray
+) -> tuple[FloatArray, float]:
     """(12e) in ``w_0``, normalized so that its row has unit 2-norm (when nonzero).
 
-    With ``u_0 = diag(u_max) w_0``, ``g (u_0 - h_aux) <= 0`` reads ``a w_0 <= b`` with
-    ``a = g diag(u_max) / ||g diag(u_max)||`` and ``b = g h_aux / ||g diag(u_max)||``.
+    With ``u_0 = c + diag(r) w_0``, ``g (u_0 - h_aux) <= 0`` reads ``a w_0 <= b`` with
+    ``a = g diag(r) / ||g diag(r)||`` and ``b = g (h_aux - c) / ||g diag(r)||``.
 
     Parameters
     ----------
     contraction : Contraction or None
         (12e) at the measured state; ``None`` for none (the plain MPC).
-    u_max : ndarray, shape (4,)
-        The thrust bounds [N].
+    bounds : ThrustBox or ndarray, shape (n,)
+        The thrust box, or a symmetric bound ``u_max`` [N].
 
     Returns
     -------
-    row : ndarray, shape (4,)
+    row : ndarray, shape (n,)
         ``a``; zero when ``contraction`` is None or ``g = 0`` (``s = 0``).
     rhs : float
         ``b``; ``inf`` (a vacuous row) when ``contraction`` is None, ``0.0`` when ``g = 0``.
     """
+    box = as_box(bounds)
     if contraction is None:
-        return np.zeros(NU), np.inf
-    gw = contraction.g * u_max
+        return np.zeros(box.n), np.inf
+    gw = contraction.g * box.radius
     norm = float(np.linalg.norm(gw))
     if norm == 0.0:  # s = 0: (12e) reads 0 <= 0
-        return np.zeros(NU), 0.0
-    return gw / norm, contraction.rhs / norm
+        return np.zeros(box.n), 0.0
+    rhs = contraction.rhs if box.symmetric else contraction.rhs - float(contraction.g @ box.center)
+    return gw / norm, rhs / norm
+
+
+def thrust_cost(weights: Weights, box: ThrustBox, horizon: int) -> tuple[FloatArray, FloatArray | None]:
+    """The thrust term of (12a) in normalized thrusts: ``||c + r w||_R^2 = w^T Rw w + q_u^T w + const``.
+
+    Parameters
+    ----------
+    weights : Weights
+        ``R`` of (12a), ``n x n``.
+    box : ThrustBox
+        The thrust box (center ``c``, half-widths ``r``).
+    horizon : int
+        The horizon ``N``.
+
+    Returns
+    -------
+    Rw : ndarray, shape (n, n)
+        ``diag(r) R diag(r)``.
+    q_u : ndarray, shape (nN,) or None
+        ``2 diag(r) R c`` for each stage; ``None`` for a symmetric box (``c = 0``).
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``R`` is not ``n x n`` for the box's ``n`` thrusters.
+    """
+    if weights.R.shape != (box.n, box.n):
+        raise InvalidArgumentError(
+            f"R must have shape ({box.n}, {box.n}) for the {box.n} thrusters, got shape {weights.R.shape}"
+        )
+    Rw = weights.R * np.outer(box.radius, box.radius)
+    if box.symmetric:
+        return Rw, None
+    return Rw, np.tile(2.0 * box.radius * (weights.R @ box.center), horizon)
+
+
+#: the range of the Hessian's largest diagonal entry left unscaled (the paper's Falcon: 1e2 .. 2e5)
+UNSCALED_HESSIAN = (1e-2, 1e6)
+#: where :func:`cost_scale` brings the largest diagonal entry of a Hessian outside that range
+SCALED_HESSIAN = 1e3
+
+
+def cost_scale(h_max: float) -> float:
+    """The factor the QP's cost is multiplied by, so that every vehicle's QP is numerically alike.
+
+    ``1`` while the Hessian's largest diagonal entry ``h_max`` lies in
+    :data:`UNSCALED_HESSIAN`; otherwise the power of two that brings it nearest
+    :data:`SCALED_HESSIAN` (a power of two scales every number exactly, so the minimizer is
+    the same and only the solvers' absolute tolerances see the change). A 6000-tonne vessel
+    weighted with the Falcon's ``R = 1e-4`` gives ``h_max ~ 1e8``; scaled, its QP is solved
+    as reliably as the Falcon's.
+
+    Parameters
+    ----------
+    h_max : float
+        The largest diagonal entry of the Hessian.
+
+    Returns
+    -------
+    float
+        The factor, ``1.0`` or a power of two.
+    """
+    lo, hi = UNSCALED_HESSIAN
+    if not math.isfinite(h_max) or lo <= h_max <= hi or h_max <= 0.0:
+        return 1.0
+    return 2.0 ** -round(math.log2(h_max / SCALED_HESSIAN))
 
 
 class CondensedQP:
-    """Builds the dense QP in ``w = (u_0, .., u_{N-1}) / u_max`` (4N variables).
+    """Builds the dense QP in ``w = (w_0, .., w_{N-1})``, ``u_k = c + diag(r) w_k`` (nN variables).
 
     ``0.5 w^T H w + f^T w`` equals ``J`` of (12a) up to a constant, with
-    ``H = 2 (G^T Qbar G + Rbar)``, ``f = 2 G^T Qbar (e - G w_bar)``; one row, (12e) on
+    ``H = 2 (G^T Qbar G + Rbar)``, ``f = 2 G^T Qbar (e - G w_bar) + q_u``; one row, (12e) on
     ``w_0``; the box ``-1 <= w <= 1``. What does not change between steps (``Rbar``,
     ``Qbar``, bounds) is computed once here. ``Qbar = blkdiag(W_1 .. W_N)`` (:func:`stage_weights`),
-    ``Rbar = blkdiag(diag(u_max) R diag(u_max))``, ``G`` of :func:`prediction_matrix` and
+    ``Rbar = blkdiag(diag(r) R diag(r))``, ``q_u`` the thrust cost's linear term for an
+    asymmetric box (:func:`thrust_cost`), ``G`` of :func:`prediction_matrix` and
     ``e = (e_1, .., e_N)`` the warm start's errors.
 
     Parameters
@@ -374,8 +488,8 @@ class CondensedQP:
         The horizon ``N``.
     weights : Weights
         ``Q``, ``R`` and ``P`` of (12a).
-    u_max : ndarray, shape (4,)
-        The thrust bounds of (12d) [N], the scaling ``w = u / u_max``.
+    bounds : ThrustBox or ndarray, shape (n,)
+        The thrust box of (12d), or a symmetric bound ``u_max`` [N].
 
     Attributes
     ----------
@@ -383,27 +497,37 @@ class CondensedQP:
         ``"condensed"``.
     horizon : int
         The horizon ``N``.
-    u_max : ndarray, shape (4,)
-        The thrust bounds [N].
+    box : ThrustBox
+        The thrust box.
+    u_max : ndarray, shape (n,)
+        The largest thrust magnitude per thruster [N] (the bound of a symmetric box).
     n : int
-        The number of variables, ``4N``.
+        The number of variables, ``nN``.
+    scale : float
+        The factor :func:`cost_scale` applied to the cost of the last QP built: its objective
+        divided by ``scale`` is (12a) up to a constant.
     """
 
     form = "condensed"
 
-    def __init__(self, horizon: int, weights: Weights, u_max: FloatArray) -> None:
-        self.horizon, self.u_max = horizon, u_max
-        n = horizon * NU
+    def __init__(self, horizon: int, weights: Weights, bounds: ThrustBox | FloatArray) -> None:
+        box = as_box(bounds)
+        self.horizon, self.box, self.u_max = horizon, box, box.reach
+        self._nu = box.n
+        n = horizon * box.n
         self.n = n
         self._W = stage_weights(weights, horizon)
-        Rw = weights.R * np.outer(u_max, u_max)
+        Rw, self._q_u = thrust_cost(weights, box, horizon)
         self._Rbar2 = 2.0 * np.kron(np.eye(horizon), Rw)
         self._lb, self._ub = -np.ones(n), np.ones(n)
         self._l = np.array([-np.inf])
         self._structures: dict[bool, QPStructure] = {}
+        self.scale = 1.0
 
     def build(self, lin: Linearization, contraction: Contraction | None) -> QP:
         """The QP along ``lin`` with (12e) (``None``: without it).
+
+        The cost is multiplied by :func:`cost_scale` of the Hessian (kept in :attr:`scale`).
 
         Parameters
         ----------
@@ -424,16 +548,21 @@ class CondensedQP:
             If the linearization produced a non-finite QP.
         """
         N = self.horizon
-        G = prediction_matrix(lin, self.u_max)
+        G = prediction_matrix(lin, self.box)
         QG = np.einsum("kij,kjn->kin", self._W, G.reshape(N, NX, -1)).reshape(N * NX, -1)
-        w_bar = (lin.u_bar / self.u_max).reshape(-1)
+        w_bar = self.initial_point(lin)
         e = lin.error.reshape(-1) - G @ w_bar  # x_k - x_d,k = e_k + G (w - w_bar)
         H = G.T @ QG
         H = H + H.T + self._Rbar2
-        row, rhs = normalized_contraction_row(contraction, self.u_max)
+        row, rhs = normalized_contraction_row(contraction, self.box)
         A = np.zeros((1, self.n))
-        A[0, :NU] = row
+        A[0, : self._nu] = row
         q = 2.0 * (QG.T @ e)
+        if self._q_u is not None:
+            q = q + self._q_u
+        self.scale = cost_scale(float(np.max(np.diagonal(H)))) if H.size else 1.0
+        if self.scale != 1.0:
+            H, q = H * self.scale, q * self.scale
         if not all_finite(H, q, A):
             raise InvalidArgumentError("the linearization produced a non-finite QP (state or reference out of range)")
         key = contraction is None
@@ -451,25 +580,25 @@ class CondensedQP:
 
         Returns
         -------
-        ndarray, shape (4N,)
-            ``w_bar = (u_bar_0, .., u_bar_{N-1}) / u_max``.
+        ndarray, shape (nN,)
+            ``w_bar = ((u_bar_0 - c) / r, .., (u_bar_{N-1} - c) / r)``.
         """
-        return (lin.u_bar / self.u_max).reshape(-1)
+        return self.box.normalize(lin.u_bar).reshape(-1)
 
     def thrusts(self, z: FloatArray) -> FloatArray:
-        """The horizon's thrusts ``(N, 4)`` from a solution.
+        """The horizon's thrusts ``(N, n)`` from a solution.
 
         Parameters
         ----------
-        z : ndarray, shape (4N,)
+        z : ndarray, shape (nN,)
             A point of this QP, ``w = (w_0, .., w_{N-1})``.
 
         Returns
         -------
-        ndarray, shape (N, 4)
-            ``u_k = diag(u_max) w_k`` for ``k = 0 .. N-1`` [N].
+        ndarray, shape (N, n)
+            ``u_k = c + diag(r) w_k`` for ``k = 0 .. N-1`` [N].
         """
-        return z.reshape(self.horizon, NU) * self.u_max
+        return self.box.thrust(z.reshape(self.horizon, self._nu))
 
     def states(self, lin: Linearization, z: FloatArray) -> FloatArray:
         """The linearized prediction ``x_bar_k + G (w - w_bar)`` of a solution, ``x_0 .. x_N`` ``(N+1, 6)``.
@@ -478,7 +607,7 @@ class CondensedQP:
         ----------
         lin : Linearization
             The linearization the QP was built along.
-        z : ndarray, shape (4N,)
+        z : ndarray, shape (nN,)
             A point of this QP, ``w = (w_0, .., w_{N-1})``.
 
         Returns
@@ -486,16 +615,16 @@ class CondensedQP:
         ndarray, shape (N + 1, 6)
             ``x_0 = x_bar_0`` (the measured state) and ``x_k = x_bar_k + dx_k``, ``k = 1 .. N``.
         """
-        w_bar = (lin.u_bar / self.u_max).reshape(-1)
-        dx = (prediction_matrix(lin, self.u_max) @ (z - w_bar)).reshape(self.horizon, NX)
+        w_bar = self.initial_point(lin)
+        dx = (prediction_matrix(lin, self.box) @ (z - w_bar)).reshape(self.horizon, NX)
         return np.vstack((lin.x_bar[:1], lin.x_bar[1:] + dx))
 
 
 class SparseQP:
-    """Builds the sparse QP in ``z = (dx_1, .., dx_N, w_0, .., w_{N-1})`` (10N variables).
+    """Builds the sparse QP in ``z = (dx_1, .., dx_N, w_0, .., w_{N-1})`` ((6 + n)N variables).
 
-    Dynamics as equalities ``dx_{k+1} - A_k dx_k - B_k u_max w_k = -B_k u_bar_k``
-    (``dx_0 = 0``), the cost ``sum ||e_k + dx_k||_{W_k}^2 + ||u_max w_k||_R^2``, (12e)
+    Dynamics as equalities ``dx_{k+1} - A_k dx_k - B_k diag(r) w_k = B_k (c - u_bar_k)``
+    (``dx_0 = 0``), the cost ``sum ||e_k + dx_k||_{W_k}^2 + ||c + diag(r) w_k||_R^2``, (12e)
     on ``w_0`` and the box ``-1 <= w <= 1``. The Hessian and the sparsity pattern of
     the constraints depend on ``N`` only and are built once; each step fills numbers.
     ``W_k`` are the weights of :func:`stage_weights` and ``e_k`` the warm start's errors.
@@ -506,8 +635,8 @@ class SparseQP:
         The horizon ``N``.
     weights : Weights
         ``Q``, ``R`` and ``P`` of (12a).
-    u_max : ndarray, shape (4,)
-        The thrust bounds of (12d) [N], the scaling ``w = u / u_max``.
+    bounds : ThrustBox or ndarray, shape (n,)
+        The thrust box of (12d), or a symmetric bound ``u_max`` [N].
 
     Attributes
     ----------
@@ -515,26 +644,36 @@ class SparseQP:
         ``"sparse"``.
     horizon : int
         The horizon ``N``.
-    u_max : ndarray, shape (4,)
-        The thrust bounds [N].
+    box : ThrustBox
+        The thrust box.
+    u_max : ndarray, shape (n,)
+        The largest thrust magnitude per thruster [N] (the bound of a symmetric box).
     n : int
-        The number of variables, ``10N`` (``6N`` state deviations, ``4N`` normalized thrusts).
+        The number of variables, ``(6 + n_u) N`` (``6N`` state deviations, ``n_u N``
+        normalized thrusts for ``n_u`` thrusters).
+    scale : float
+        The factor :func:`cost_scale` applied to the cost (fixed: the Hessian is constant).
     """
 
     form = "sparse"
 
-    def __init__(self, horizon: int, weights: Weights, u_max: FloatArray) -> None:
-        self.horizon, self.u_max = horizon, u_max
-        N = horizon
-        nx, nw = N * NX, N * NU
+    def __init__(self, horizon: int, weights: Weights, bounds: ThrustBox | FloatArray) -> None:
+        box = as_box(bounds)
+        self.horizon, self.box, self.u_max = horizon, box, box.reach
+        N, nu = horizon, box.n
+        self._nu = nu
+        nx, nw = N * NX, N * nu
         self.n = nx + nw
         self._nx = nx
         self._W = stage_weights(weights, N)
-        Rw = weights.R * np.outer(u_max, u_max)
-        self._H = sp.block_diag([*(2.0 * self._W), *([2.0 * Rw] * N)], format="csc")
+        Rw, q_u = thrust_cost(weights, box, N)
+        self._q_w = np.zeros(nw) if q_u is None else q_u
+        H = sp.block_diag([*(2.0 * self._W), *([2.0 * Rw] * N)], format="csc")
+        self.scale = cost_scale(float(H.diagonal().max())) if H.shape[0] else 1.0
+        self._H = H * self.scale if self.scale != 1.0 else H
         rows, cols = [], []
         ii, jj = np.meshgrid(np.arange(NX), np.arange(NX), indexing="ij")
-        iu, ju = np.meshgrid(np.arange(NX), np.arange(NU), indexing="ij")
+        iu, ju = np.meshgrid(np.arange(NX), np.arange(nu), indexing="ij")
         for k in range(N):
             r0 = k * NX
             rows += [r0 + np.arange(NX)]
@@ -543,9 +682,9 @@ class SparseQP:
                 rows += [(r0 + ii).ravel()]
                 cols += [((k - 1) * NX + jj).ravel()]
             rows += [(r0 + iu).ravel()]
-            cols += [(nx + k * NU + ju).ravel()]
-        rows += [np.full(NU, nx)]
-        cols += [nx + np.arange(NU)]
+            cols += [(nx + k * nu + ju).ravel()]
+        rows += [np.full(nu, nx)]
+        cols += [nx + np.arange(nu)]
         r, c = np.concatenate(rows), np.concatenate(cols)
         # CSC order of the entries, so each step only permutes a data vector
         order = np.lexsort((r, c))
@@ -578,19 +717,22 @@ class SparseQP:
             If the linearization produced a non-finite QP.
         """
         N = self.horizon
-        Bs = lin.B * self.u_max
+        Bs = lin.B * self.box.radius
         vals = []
         for k in range(N):
             vals.append(np.ones(NX))
             if k > 0:
                 vals.append(-lin.A[k].ravel())
             vals.append(-Bs[k].ravel())
-        row, rhs = normalized_contraction_row(contraction, self.u_max)
+        row, rhs = normalized_contraction_row(contraction, self.box)
         vals.append(row)
         data = np.concatenate(vals)[self._perm]
         A = sp.csc_matrix((data, self._indices, self._indptr), shape=(self._nx + 1, self.n))
-        beq = -np.einsum("kij,kj->ki", lin.B, lin.u_bar).reshape(-1)
-        q = np.concatenate((2.0 * np.einsum("kij,kj->ki", self._W, lin.error).reshape(-1), np.zeros(N * NU)))
+        du = lin.u_bar if self.box.symmetric else lin.u_bar - self.box.center
+        beq = -np.einsum("kij,kj->ki", lin.B, du).reshape(-1)
+        q = np.concatenate((2.0 * np.einsum("kij,kj->ki", self._W, lin.error).reshape(-1), self._q_w))
+        if self.scale != 1.0:
+            q = q * self.scale
         if not all_finite(data, q, beq):
             raise InvalidArgumentError("the linearization produced a non-finite QP (state or reference out of range)")
         key = contraction is None
@@ -617,25 +759,25 @@ class SparseQP:
 
         Returns
         -------
-        ndarray, shape (10N,)
-            ``(0, .., 0, w_bar)`` with ``w_bar = (u_bar_0, .., u_bar_{N-1}) / u_max``.
+        ndarray, shape ((6 + n) N,)
+            ``(0, .., 0, w_bar)`` with ``w_bar = ((u_bar_0 - c) / r, .., (u_bar_{N-1} - c) / r)``.
         """
-        return np.concatenate((np.zeros(self._nx), (lin.u_bar / self.u_max).reshape(-1)))
+        return np.concatenate((np.zeros(self._nx), self.box.normalize(lin.u_bar).reshape(-1)))
 
     def thrusts(self, z: FloatArray) -> FloatArray:
-        """The horizon's thrusts ``(N, 4)`` from a solution.
+        """The horizon's thrusts ``(N, n)`` from a solution.
 
         Parameters
         ----------
-        z : ndarray, shape (10N,)
+        z : ndarray, shape ((6 + n) N,)
             A point of this QP, ``(dx_1, .., dx_N, w_0, .., w_{N-1})``.
 
         Returns
         -------
-        ndarray, shape (N, 4)
-            ``u_k = diag(u_max) w_k`` for ``k = 0 .. N-1`` [N].
+        ndarray, shape (N, n)
+            ``u_k = c + diag(r) w_k`` for ``k = 0 .. N-1`` [N].
         """
-        return z[self._nx :].reshape(self.horizon, NU) * self.u_max
+        return self.box.thrust(z[self._nx :].reshape(self.horizon, self._nu))
 
     def states(self, lin: Linearization, z: FloatArray) -> FloatArray:
         """The linearized prediction ``x_bar_k + dx_k`` of a solution, ``x_0 .. x_N`` ``(N+1, 6)``.
@@ -644,7 +786,7 @@ class SparseQP:
         ----------
         lin : Linearization
             The linearization the QP was built along.
-        z : ndarray, shape (10N,)
+        z : ndarray, shape ((6 + n) N,)
             A point of this QP, ``(dx_1, .., dx_N, w_0, .., w_{N-1})``.
 
         Returns
@@ -656,7 +798,9 @@ class SparseQP:
         return np.vstack((lin.x_bar[:1], lin.x_bar[1:] + dx))
 
 
-def condensed_qp(lin: Linearization, weights: Weights, u_max: FloatArray, contraction: Contraction | None) -> QP:
+def condensed_qp(
+    lin: Linearization, weights: Weights, bounds: ThrustBox | FloatArray, contraction: Contraction | None
+) -> QP:
     """One-off :class:`CondensedQP` build (for inspection and tests).
 
     Parameters
@@ -665,8 +809,8 @@ def condensed_qp(lin: Linearization, weights: Weights, u_max: FloatArray, contra
         The warm start and the Jacobians.
     weights : Weights
         ``Q``, ``R`` and ``P`` of (12a).
-    u_max : ndarray, shape (4,)
-        The thrust bounds of (12d) [N].
+    bounds : ThrustBox or ndarray, shape (n,)
+        The thrust box of (12d), or a symmetric bound ``u_max`` [N].
     contraction : Contraction or None
         (12e) at the measured state; ``None`` drops it.
 
@@ -675,10 +819,12 @@ def condensed_qp(lin: Linearization, weights: Weights, u_max: FloatArray, contra
     QP
         The condensed QP in ``w`` (see :meth:`CondensedQP.build`).
     """
-    return CondensedQP(lin.horizon, weights, u_max).build(lin, contraction)
+    return CondensedQP(lin.horizon, weights, bounds).build(lin, contraction)
 
 
-def sparse_qp(lin: Linearization, weights: Weights, u_max: FloatArray, contraction: Contraction | None) -> QP:
+def sparse_qp(
+    lin: Linearization, weights: Weights, bounds: ThrustBox | FloatArray, contraction: Contraction | None
+) -> QP:
     """One-off :class:`SparseQP` build (for inspection and tests).
 
     Parameters
@@ -687,8 +833,8 @@ def sparse_qp(lin: Linearization, weights: Weights, u_max: FloatArray, contracti
         The warm start and the Jacobians.
     weights : Weights
         ``Q``, ``R`` and ``P`` of (12a).
-    u_max : ndarray, shape (4,)
-        The thrust bounds of (12d) [N].
+    bounds : ThrustBox or ndarray, shape (n,)
+        The thrust box of (12d), or a symmetric bound ``u_max`` [N].
     contraction : Contraction or None
         (12e) at the measured state; ``None`` drops it.
 
@@ -697,11 +843,11 @@ def sparse_qp(lin: Linearization, weights: Weights, u_max: FloatArray, contracti
     QP
         The sparse QP in ``(dx, w)`` (see :meth:`SparseQP.build`).
     """
-    return SparseQP(lin.horizon, weights, u_max).build(lin, contraction)
+    return SparseQP(lin.horizon, weights, bounds).build(lin, contraction)
 
 
 def horizon_cost(
-    model: FalconModel,
+    model: FalconModel | VehicleModel,
     x0: FloatArray,
     thrusts: FloatArray,
     x_ref: FloatArray,
@@ -709,7 +855,7 @@ def horizon_cost(
     dt: float,
     integrator: str = "euler",
 ) -> float:
-    """The cost (12a) of a thrust plan ``(N, 4)`` rolled out on the nonlinear model.
+    """The cost (12a) of a thrust plan ``(N, n)`` rolled out on the nonlinear model.
 
     ``x_ref`` holds the reference states at ``t_0 .. t_N``; heading errors are wrapped.
     With ``x_0 = x0`` and ``x_{k+1} = F(x_k, u_k)`` (no disturbance),
@@ -718,11 +864,11 @@ def horizon_cost(
 
     Parameters
     ----------
-    model : FalconModel
+    model : FalconModel or VehicleModel
         The model the plan is rolled out on.
     x0 : ndarray, shape (6,)
         The initial state ``x_0``.
-    thrusts : ndarray, shape (N, 4)
+    thrusts : ndarray, shape (N, n)
         The plan ``u_0 .. u_{N-1}`` [N], applied as given (not clipped).
     x_ref : ndarray, shape (N + 1, 6)
         The reference state ``x_d`` at ``t_0 .. t_N`` (``x_d,0`` is not used).

@@ -16,7 +16,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ._validation import all_finite
+from ._validation import all_finite, as_vehicle_model
 from .backstepping import Backstepping, out_of_range
 from .certify import CONTRACTION_RTOL, certify, fallback_thrust
 from .controller import STATUS_FALLBACK, STATUS_OK, Controller, SolverInfo, StepRecord
@@ -25,6 +25,8 @@ from .formulation import Contraction, Weights
 from .model import FalconModel
 from .reference import AugmentedReference, Trajectory, augmented_reference
 from .settings import HorizonSettings
+from .thrust import ThrustBox
+from .vehicles.model import VehicleModel
 
 #: phases of a step, in the order of Algorithm 1, as keys of ``StepRecord.phases_s``
 PHASES = ("warm_start", "linearize", "build", "solve", "certify")
@@ -37,7 +39,7 @@ class Plan:
     ----------
     t : ndarray, shape (N + 1,)
         Times ``t, t + dt, .., t + N dt`` [s].
-    thrusts : ndarray, shape (N, 4)
+    thrusts : ndarray, shape (N, n)
         Planned thrusts ``u_0 .. u_{N-1}`` [N] (``u_0`` as the optimizer returned it, before
         certification).
     states : ndarray, shape (N + 1, 6) or callable
@@ -50,7 +52,7 @@ class Plan:
     ----------
     t : ndarray, shape (N + 1,)
         The times [s].
-    thrusts : ndarray, shape (N, 4)
+    thrusts : ndarray, shape (N, n)
         The planned thrusts [N].
     """
 
@@ -107,8 +109,8 @@ class RecedingHorizonController(Controller):
 
     Parameters
     ----------
-    model : FalconModel
-        The controller's (nominal) model.
+    model : FalconModel or VehicleModel
+        The controller's (nominal) model, any vehicle.
     trajectory : Trajectory
         The planar reference.
     settings : HorizonSettings
@@ -120,26 +122,32 @@ class RecedingHorizonController(Controller):
         The options of (12).
     law : Backstepping
         The auxiliary law (23) with the settings' gains.
-    u_max : ndarray, shape (4,)
-        The thrust bound in use [N].
+    box : ThrustBox
+        The thrust box (12d) in use: the model's bounds, or ``+-u_max`` from the settings.
+    u_max : ndarray, shape (n,)
+        The largest thrust magnitude per thruster [N], ``box.reach`` (the bound itself for
+        a symmetric box such as the Falcon's).
+    n_thrusters : int
+        The number of thrusters ``n``.
     weights : Weights
-        ``Q``, ``R``, ``P`` of (12a).
+        ``Q``, ``R`` (``n x n``), ``P`` of (12a).
     plan : Plan or None
         The plan of the last accepted step; ``None`` before the first step, after
         :meth:`reset` and after a fallback.
     """
 
-    def __init__(self, model: FalconModel, trajectory: Trajectory, settings: HorizonSettings) -> None:
-        if not isinstance(model, FalconModel):
-            raise InvalidArgumentError(f"model must be a FalconModel, got {type(model).__name__}")
+    def __init__(self, model: FalconModel | VehicleModel, trajectory: Trajectory, settings: HorizonSettings) -> None:
+        model = as_vehicle_model("model", model)
         if not isinstance(trajectory, Trajectory):
             raise InvalidArgumentError(f"trajectory must be a Trajectory, got {type(trajectory).__name__}")
         self.model = model
         self.trajectory = trajectory
         self.settings = settings
         self.law = Backstepping(model, trajectory, Kp=settings.Kp, Kd=settings.Kd)
-        self.u_max = settings.thrust_bound(model.u_max)
-        self.weights = Weights(Q=settings.Q, R=settings.R, P=settings.P)
+        self.box: ThrustBox = settings.thrust_box(model)
+        self.u_max = self.box.reach
+        self.n_thrusters = self.box.n
+        self.weights = Weights(Q=settings.Q, R=settings.thrust_weight(self.box.n), P=settings.P)
         self._offsets = np.arange(settings.horizon + 1) * settings.dt
         self.plan: Plan | None = None
 
@@ -211,7 +219,7 @@ class RecedingHorizonController(Controller):
         -------
         contraction : Contraction
             The row ``g`` and the auxiliary thrust ``h_aux``.
-        h_sat : ndarray, shape (4,)
+        h_sat : ndarray, shape (n,)
             The saturated auxiliary thrust [N].
 
         Raises
@@ -223,7 +231,7 @@ class RecedingHorizonController(Controller):
         h, g = self.law.auxiliary(x, t, ref0)
         if not all_finite(h, g):  # no admissible thrust can be computed: never apply one unchecked
             raise InvalidArgumentError(out_of_range(x, h))
-        h_sat = np.clip(h, -self.u_max, self.u_max)
+        h_sat = self.box.clip(h)
         return Contraction(g=g, h_aux=h_sat if self.auxiliary == "saturated" else h), h_sat
 
     def conclude(
@@ -250,7 +258,7 @@ class RecedingHorizonController(Controller):
             What the optimizer produced.
         contraction : Contraction
             (12e) at the measured state.
-        h_sat : ndarray, shape (4,)
+        h_sat : ndarray, shape (n,)
             The saturated auxiliary thrust.
         phases : dict of str to float
             Time per phase so far [s]; the certification's time is added.
@@ -259,7 +267,7 @@ class RecedingHorizonController(Controller):
 
         Returns
         -------
-        thrust : ndarray, shape (4,)
+        thrust : ndarray, shape (n,)
             The thrust to apply [N].
         record : StepRecord
             The step's record, with a :class:`~lmpc_cvx.controller.SolverInfo`.
@@ -270,11 +278,11 @@ class RecedingHorizonController(Controller):
         active = contraction if self.contraction else None
         reason, repaired = outcome.reason, False
         if reason is None and outcome.thrust is not None:
-            thrust, reason, repaired = certify(outcome.thrust, active, h_sat, self.u_max)
+            thrust, reason, repaired = certify(outcome.thrust, active, h_sat, self.box)
         else:
-            thrust = fallback_thrust(active, h_sat, self.u_max)
+            thrust = fallback_thrust(active, h_sat, self.box)
         self.plan = outcome.plan if reason is None else None
-        margin = contraction.violation(thrust) / max(contraction.scale(self.u_max), 1e-300)
+        margin = contraction.violation(thrust) / max(contraction.scale(self.box), 1e-300)
         phases["certify"] = phases.get("certify", 0.0) + time.perf_counter() - tic
         info = SolverInfo(
             solver=self.solver_name,

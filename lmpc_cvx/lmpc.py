@@ -40,6 +40,7 @@ from .horizon import PHASES, Outcome, Plan, RecedingHorizonController
 from .model import FalconModel
 from .reference import AugmentedReference, Trajectory
 from .settings import HorizonSettings, check_name, resolve_settings
+from .vehicles.model import VehicleModel
 
 FORMS = ("condensed", "sparse")
 WARM_STARTS = ("backstepping", "shifted")
@@ -66,8 +67,8 @@ class LMPC(RecedingHorizonController):
 
     Parameters
     ----------
-    model : FalconModel
-        The controller's (nominal) model.
+    model : FalconModel or VehicleModel
+        The controller's (nominal) model, any vehicle.
     trajectory : Trajectory
         The planar reference.
     backend : str or Backend
@@ -79,12 +80,14 @@ class LMPC(RecedingHorizonController):
         Linearization trajectory: ``"backstepping"`` (rollout under ``h_sat``) or
         ``"shifted"`` (the previous plan shifted by one step).
     form : str
-        ``"condensed"`` (dense, 4N variables) or ``"sparse"`` (states and thrusts).
+        ``"condensed"`` (dense, ``nN`` variables for ``n`` thrusters) or ``"sparse"`` (states
+        and thrusts).
     max_iterations : int
         SQP iterations: after the first QP, re-linearize along its solution and solve
         again, up to this many QPs (Remark 1: more iterations, better optimum).
     sqp_tol : float
-        Stop the SQP iterations when no thrust changes by more than ``sqp_tol * u_max``.
+        Stop the SQP iterations when no thrust changes by more than ``sqp_tol`` times its
+        box's half-width (``sqp_tol * u_max`` for a symmetric box).
     backend_options : dict, optional
         Options passed to :func:`solvers.get_backend` (tolerances, ``max_iter``, ...).
     time_budget : float, optional
@@ -122,7 +125,7 @@ class LMPC(RecedingHorizonController):
 
     def __init__(
         self,
-        model: FalconModel,
+        model: FalconModel | VehicleModel,
         trajectory: Trajectory,
         backend: str | Backend = "osqp",
         *,
@@ -149,7 +152,7 @@ class LMPC(RecedingHorizonController):
         self._worker: SolveWorker | None = None
         builder = CondensedQP if form == "condensed" else SparseQP
         try:
-            self.builder = builder(self.horizon, self.weights, self.u_max)
+            self.builder = builder(self.horizon, self.weights, self.box)
         except MemoryError:
             raise InvalidArgumentError(
                 f"horizon = {self.horizon} is too long: the {form} QP's matrices do not fit in memory"
@@ -192,16 +195,16 @@ class LMPC(RecedingHorizonController):
             The measured state.
         ref : AugmentedReference
             The reference over the horizon.
-        guess : ndarray, shape (N, 4), optional
+        guess : ndarray, shape (N, n), optional
             Thrusts to roll out along (clipped to the bounds); ``None``: the law ``h_sat``.
-        h_sat : ndarray, shape (4,), optional
+        h_sat : ndarray, shape (n,), optional
             ``h_sat(x)`` if already known.
 
         Returns
         -------
         x_bar : ndarray, shape (N + 1, 6)
             The states.
-        u_bar : ndarray, shape (N, 4)
+        u_bar : ndarray, shape (N, n)
             The thrusts [N].
 
         Raises
@@ -211,7 +214,7 @@ class LMPC(RecedingHorizonController):
             ``dt`` is too long for explicit integration at this state.
         """
         with np.errstate(over="ignore", invalid="ignore"):  # divergence is detected below
-            x_bar, u_bar = rollout(self.law, x, ref, self.dt, self.u_max, self.integrator, guess, h_sat)
+            x_bar, u_bar = rollout(self.law, x, ref, self.dt, self.box, self.integrator, guess, h_sat)
             speed = float(np.max(np.abs(x_bar[:, 3:])))
         if not speed <= PREDICTION_SPEED_LIMIT:  # NaN fails too
             raise ArithmeticError(
@@ -229,7 +232,7 @@ class LMPC(RecedingHorizonController):
             The measured state.
         ref : AugmentedReference
             The reference over the horizon.
-        guess : ndarray, shape (N, 4), optional
+        guess : ndarray, shape (N, n), optional
             Thrusts to linearize along; ``None``: the backstepping rollout.
 
         Returns
@@ -247,7 +250,7 @@ class LMPC(RecedingHorizonController):
         ----------
         x_bar : ndarray, shape (N + 1, 6)
             Warm-start states.
-        u_bar : ndarray, shape (N, 4)
+        u_bar : ndarray, shape (N, n)
             Warm-start thrusts [N].
         ref : AugmentedReference
             The reference over the horizon.
@@ -292,7 +295,7 @@ class LMPC(RecedingHorizonController):
 
         Returns
         -------
-        thrust : ndarray, shape (4,)
+        thrust : ndarray, shape (n,)
             The certified thrust [N].
         record : StepRecord
             The step's record.
@@ -356,7 +359,7 @@ class LMPC(RecedingHorizonController):
                 break
             new = attempt.plan.thrusts
             converged = best.plan is not None and bool(
-                np.all(np.abs(new - best.plan.thrusts) <= self.sqp_tol * self.u_max)
+                np.all(np.abs(new - best.plan.thrusts) <= self.sqp_tol * self.box.radius)
             )
             best, guess = attempt, new
             best.subproblems = sqp
@@ -385,6 +388,8 @@ class LMPC(RecedingHorizonController):
         except Exception as exc:  # a solver failure never stops the closed loop (Remark 1)
             return Outcome(reason=FallbackReason.SOLVER_ERROR, message=f"{type(exc).__name__}: {exc}")
         outcome = checked_answer(answer, qp.n)
+        if outcome.objective is not None and self.builder.scale != 1.0:
+            outcome.objective /= self.builder.scale  # in the units of (12a)
         z = outcome.thrust  # the whole solution vector, checked
         if outcome.reason is None and z is not None:
             thrusts = self.builder.thrusts(z)

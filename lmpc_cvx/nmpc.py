@@ -2,21 +2,29 @@
 
 Where the LMPC (:mod:`lmpc_cvx.lmpc`) solves (12) as a QP linearized along the
 backstepping warm start, this controller keeps the nonlinear discrete model (the
-same Euler or RK4 step as :meth:`FalconModel.step`) and solves the NLP with IPOPT
-(the reference) or CasADi's ``sqpmethod`` (the cross-check). Cost, bounds and the
-contraction constraint are exactly the LMPC's:
+same Euler or RK4 step as the model's ``step``, :meth:`FalconModel.step` or
+:meth:`VehicleModel.step <lmpc_cvx.vehicles.VehicleModel.step>`) and solves the NLP
+with IPOPT (the reference) or CasADi's ``sqpmethod`` (the cross-check). Any planar
+vehicle with ``n >= 3`` thrusters works. Cost, bounds and the contraction constraint
+are exactly the LMPC's:
 
 * multiple shooting: decision variables ``X_1 .. X_N`` (6 each) and the normalized
-  thrusts ``W_0 .. W_{N-1}`` (``w = u / u_max``, 4 each); ``X_0`` is the measured
-  state (a parameter); equality constraints ``X_{k+1} = F(X_k, u_max W_k)``;
+  thrusts ``W_0 .. W_{N-1}`` (``n`` each), ``w = (u - c) / r`` with the thrust box's
+  center ``c`` and half-widths ``r`` (:class:`~lmpc_cvx.thrust.ThrustBox`; ``c = 0``,
+  ``r = u_max`` for a symmetric box such as the Falcon's); ``X_0`` is the measured
+  state (a parameter); equality constraints ``X_{k+1} = F(X_k, c + r W_k)``;
 * cost (12a) ``sum_{k=1}^{N} ||X_k - x_d,k||_{W_k}^2 + sum_{k=0}^{N-1} ||u_k||_R^2``
-  with ``W_k = Q`` and ``W_N = Q + P`` (:func:`~lmpc_cvx.formulation.stage_weights`),
-  in its own units: IPOPT's gradient-based scaling (its default) scales it per solve,
-  which measured more accurate than any fixed divisor (a fixed 1/max(Q+P) left the
-  optimum 5e-5 relative and 0.3 N away at tol 1e-8; unscaled, 1e-8 and 1e-3 N);
+  with ``W_k = Q`` and ``W_N = Q + P`` (:func:`~lmpc_cvx.formulation.stage_weights`);
+  the thrust term in ``w`` is ``W_k^T Rw W_k + q_u^T W_k`` (+ a constant) of
+  :func:`~lmpc_cvx.formulation.thrust_cost` (``q_u = 0`` for a symmetric box). The cost
+  is in its own units: IPOPT's gradient-based scaling (its default) scales it per solve,
+  which measured more accurate than any fixed divisor (on the Falcon, a fixed
+  1/max(Q+P) left the optimum 5e-5 relative and 0.3 N away at tol 1e-8; unscaled, 1e-8
+  and 1e-3 N);
 * the bounds (12d) as variable bounds ``-1 <= W_k <= 1``;
-* (12e) ``g W_0 u_max <= g h_aux``, normalized as the LMPC normalizes its row (unit
-  2-norm in ``w``); dropped when ``contraction=False``.
+* (12e) ``g (c + r W_0) <= g h_aux``, normalized as the LMPC normalizes its row (unit
+  2-norm in ``w``, :func:`~lmpc_cvx.formulation.normalized_contraction_row`); dropped
+  when ``contraction=False``.
 
 The reference heading is passed unwrapped to the branch nearest the measured heading,
 ``psi_d,k -> psi + wrap(psi_d,k - psi)``, so the heading error is smooth in the NLP
@@ -46,11 +54,12 @@ from .budget import StepClock
 from .certify import FallbackReason
 from .controller import StepRecord
 from .errors import InvalidArgumentError
-from .formulation import Contraction, normalized_contraction_row, rollout, stage_weights
+from .formulation import Contraction, normalized_contraction_row, rollout, stage_weights, thrust_cost
 from .horizon import Outcome, Plan, RecedingHorizonController
-from .model import NU, NX, FalconModel, wrap_angle
+from .model import NX, FalconModel, wrap_angle
 from .reference import AugmentedReference, Trajectory
 from .settings import HorizonSettings, check_name, resolve_settings
+from .vehicles.model import VehicleModel
 
 #: NLP methods: IPOPT (interior point, the reference) and CasADi's SQP (the cross-check)
 METHODS: tuple[str, ...] = ("ipopt", "sqpmethod")
@@ -97,7 +106,7 @@ def _ipopt_defaults() -> dict[str, Any]:
             "hessian_approximation": "exact",
             "linear_solver": "mumps",
             # IPOPT relaxes every bound by 1e-8 (relative) by default, so its answer can exceed
-            # |u| <= u_max by ~5e-6 N and (12e) by ~1e-8; clipping that back onto the box can
+            # the thrust box by ~5e-6 N and (12e) by ~1e-8; clipping that back onto the box can
             # leave (12e) violated beyond certify's 1e-9, which costs a fallback. With 0 the
             # interior-point iterates stay inside the original bounds (measured on the four
             # paper scenarios: 0 repairs and 0 fallbacks instead of 20-213 repairs and 1-2
@@ -173,18 +182,64 @@ def _import_casadi() -> Any:
     return casadi
 
 
+def _falcon_rhs(ca: Any, m: FalconModel, tau: Any) -> Any:
+    """``s -> f(s, u)`` of :meth:`FalconModel.dynamics` (diagonal ``M`` and ``D``), symbolic."""
+    prm = m.params
+
+    def f(s: Any) -> Any:
+        psi, su, sv, r = s[2], s[3], s[4], s[5]
+        c, sn = ca.cos(psi), ca.sin(psi)
+        return ca.vertcat(
+            c * su - sn * sv,
+            sn * su + c * sv,
+            r,
+            (tau[0] + m.Mv * sv * r - (prm.Xu + prm.Du * ca.fabs(su)) * su) / m.Mu,
+            (tau[1] - m.Mu * su * r - (prm.Yv + prm.Dv * ca.fabs(sv)) * sv) / m.Mv,
+            (tau[2] - (m.Mv - m.Mu) * su * sv - (prm.Nr + prm.Dr * ca.fabs(r)) * r) / m.Mr,
+        )
+
+    return f
+
+
+def _vehicle_rhs(ca: Any, m: VehicleModel, tau: Any) -> Any:
+    """``s -> f(s, u)`` of :meth:`VehicleModel.dynamics`, symbolic.
+
+    ``nu_dot = M^-1 (tau - C(nu) nu - D(nu) nu)`` with the full ``M``, the skew
+    ``C(nu) nu = [-a_2 r, a_1 r, a_2 u - a_1 v]``, ``a = M nu`` (zero without Coriolis)
+    and ``D(nu) nu = D_linear nu + D_quadratic |nu| nu``.
+    """
+    M, M_inv, D_lin = ca.DM(m.M), ca.DM(m.M_inv), ca.DM(m.D_linear)
+    D_quad = ca.DM(m.D_quadratic)
+    coriolis = bool(m.params.coriolis)
+
+    def f(s: Any) -> Any:
+        psi, nu = s[2], s[3:6]
+        su, sv, r = nu[0], nu[1], nu[2]
+        c, sn = ca.cos(psi), ca.sin(psi)
+        force = ca.mtimes(D_lin, nu) + D_quad * ca.fabs(nu) * nu
+        if coriolis:
+            a = ca.mtimes(M, nu)
+            force = force + ca.vertcat(-a[1] * r, a[0] * r, a[1] * su - a[0] * sv)
+        return ca.vertcat(c * su - sn * sv, sn * su + c * sv, r, ca.mtimes(M_inv, tau - force))
+
+    return f
+
+
 class NMPC(RecedingHorizonController):
     """Problem (12) on the nonlinear discrete model, solved by IPOPT or CasADi's SQP.
 
     Parameters
     ----------
-    model : FalconModel
-        The controller's (nominal) model.
+    model : FalconModel or VehicleModel
+        The controller's (nominal) model, any planar vehicle with ``n >= 3`` thrusters.
     trajectory : Trajectory
         The planar reference.
     settings : HorizonSettings, optional
         The options of (12), shared with :class:`~lmpc_cvx.lmpc.LMPC`: the same cost (12a),
         bounds (12d) and contraction constraint (12e); ``integrator`` is the prediction model.
+        ``R`` is ``n x n`` (a scalar ``R`` is ``R I``); for a vehicle whose thrusts are far from
+        the Falcon's 500 N, scale it with the box (e.g. ``R_i ~ 1e-4 (500 / r_i)^2``) so that
+        the thrust term weighs as in the paper.
     method : str
         ``"ipopt"`` (interior point, the reference) or ``"sqpmethod"`` (CasADi's SQP
         with the exact Hessian and the ``qrqp`` QP solver, the cross-check).
@@ -212,8 +267,9 @@ class NMPC(RecedingHorizonController):
         The instance used without multipliers (``solver`` itself for ``sqpmethod`` or
         without dual warm start).
     step_function : casadi.Function
-        The prediction model ``F(x, w) -> x+`` (``w = thrust / u_max``):
-        :meth:`FalconModel.step` with the configured integrator.
+        The prediction model ``F(x, w) -> x+`` in the normalized thrusts ``w = (u - c) / r``
+        of :attr:`box` (``w = u / u_max`` for a symmetric box): the model's ``step`` with the
+        configured integrator.
     plan : Plan or None
         The last accepted solution (states ``x_0 .. x_N`` of the nonlinear prediction and
         thrusts ``u_0 .. u_{N-1}``), or ``None`` (before the first step, after a fallback).
@@ -224,7 +280,7 @@ class NMPC(RecedingHorizonController):
 
     def __init__(
         self,
-        model: FalconModel,
+        model: FalconModel | VehicleModel,
         trajectory: Trajectory,
         *,
         settings: HorizonSettings | None = None,
@@ -266,26 +322,30 @@ class NMPC(RecedingHorizonController):
     # --- the NLP, built once ----------------------------------------------------------------
     def _build(self) -> None:
         ca = _import_casadi()
-        N, nxs, nws = self.horizon, self.horizon * NX, self.horizon * NU
+        n = self.n_thrusters
+        N, nxs, nws = self.horizon, self.horizon * NX, self.horizon * n
         self._nz = nxs + nws
         z = ca.SX.sym("z", self._nz)
-        p = ca.SX.sym("p", NX + nxs + NU + 1)
+        p = ca.SX.sym("p", NX + nxs + n + 1)
         x0 = p[:NX]
         x_ref = [p[NX + k * NX : NX + (k + 1) * NX] for k in range(N)]
-        row = p[NX + nxs : NX + nxs + NU]
-        rhs = p[NX + nxs + NU]
+        row = p[NX + nxs : NX + nxs + n]
+        rhs = p[NX + nxs + n]
         X = [x0] + [z[k * NX : (k + 1) * NX] for k in range(N)]
-        Wv = [z[nxs + k * NU : nxs + (k + 1) * NU] for k in range(N)]
+        Wv = [z[nxs + k * n : nxs + (k + 1) * n] for k in range(N)]
 
         step = self.step_function = self._symbolic_step(ca)
         W = stage_weights(self.weights, N)
-        Rw = self.weights.R * np.outer(self.u_max, self.u_max)
+        # ||c + r w||_R^2 = w^T Rw w + q_u^T w + const (q_u is None for a symmetric box, c = 0)
+        Rw, q_u = thrust_cost(self.weights, self.box, N)
         cost = 0
         residuals = []
         for k in range(N):
             residuals.append(X[k + 1] - step(X[k], Wv[k]))
             e = X[k + 1] - x_ref[k]
             cost += ca.dot(e, ca.mtimes(ca.DM(W[k]), e)) + ca.dot(Wv[k], ca.mtimes(ca.DM(Rw), Wv[k]))
+            if q_u is not None:
+                cost += ca.dot(ca.DM(q_u[k * n : (k + 1) * n]), Wv[k])
         constraints = list(residuals)
         lbg = [0.0] * nxs
         ubg = [0.0] * nxs
@@ -308,24 +368,17 @@ class NMPC(RecedingHorizonController):
         self._ubg = np.array(ubg)
 
     def _symbolic_step(self, ca: Any) -> Any:
-        """``F(x, w)``: :meth:`FalconModel.step` with thrust ``u_max * w``, as a CasADi function."""
-        m, prm = self.model, self.model.params
-        B = ca.DM(m.B)
+        """``F(x, w)``: the model's ``step`` with the thrust ``c + r w``, as a CasADi function."""
+        box = self.box
         x = ca.SX.sym("x", NX)
-        w = ca.SX.sym("w", NU)
-        tau = ca.mtimes(B, w * ca.DM(self.u_max))
-
-        def f(s: Any) -> Any:
-            psi, su, sv, r = s[2], s[3], s[4], s[5]
-            c, sn = ca.cos(psi), ca.sin(psi)
-            return ca.vertcat(
-                c * su - sn * sv,
-                sn * su + c * sv,
-                r,
-                (tau[0] + m.Mv * sv * r - (prm.Xu + prm.Du * ca.fabs(su)) * su) / m.Mu,
-                (tau[1] - m.Mu * su * r - (prm.Yv + prm.Dv * ca.fabs(sv)) * sv) / m.Mv,
-                (tau[2] - (m.Mv - m.Mu) * su * sv - (prm.Nr + prm.Dr * ca.fabs(r)) * r) / m.Mr,
-            )
+        w = ca.SX.sym("w", box.n)
+        if box.symmetric:  # c = 0: the thrust is r w (r = u_max), the Falcon's expression as it was
+            thrust = w * ca.DM(box.radius)
+        else:
+            thrust = ca.DM(box.center) + w * ca.DM(box.radius)
+        tau = ca.mtimes(ca.DM(self.model.B), thrust)
+        model = self.model
+        f = _falcon_rhs(ca, model, tau) if isinstance(model, FalconModel) else _vehicle_rhs(ca, model, tau)
 
         dt = self.dt
         if self.integrator == "euler":
@@ -378,6 +431,9 @@ class NMPC(RecedingHorizonController):
     def parameters(self, x: FloatArray, ref: AugmentedReference, contraction: Contraction) -> FloatArray:
         """The NLP's parameter vector: ``x(t)``, the reference states, (12e)'s row and rhs in ``w``.
 
+        With ``u_0 = c + r w_0``, (12e) ``g (u_0 - h_aux) <= 0`` is ``a w_0 <= b`` with
+        ``a = g r / ||g r||`` and ``b = g (h_aux - c) / ||g r||``.
+
         Parameters
         ----------
         x : ndarray, shape (6,)
@@ -389,11 +445,12 @@ class NMPC(RecedingHorizonController):
 
         Returns
         -------
-        ndarray, shape (6N + 11,)
-            ``x(t)`` (6), :meth:`reference_states` flattened (``6N``), the unit row ``a`` (4) and
-            the right-hand side ``b`` (1) of :func:`~lmpc_cvx.formulation.normalized_contraction_row`.
+        ndarray, shape (6N + n + 7,)
+            ``x(t)`` (6), :meth:`reference_states` flattened (``6N``), the unit row ``a`` (``n``)
+            and the right-hand side ``b`` (1) of
+            :func:`~lmpc_cvx.formulation.normalized_contraction_row`.
         """
-        row, rhs = normalized_contraction_row(contraction, self.u_max)
+        row, rhs = normalized_contraction_row(contraction, self.box)
         return np.concatenate((x, self.reference_states(x, ref).reshape(-1), row, [rhs]))
 
     def initial_point(self, x_bar: FloatArray, u_bar: FloatArray) -> FloatArray:
@@ -403,33 +460,35 @@ class NMPC(RecedingHorizonController):
         ----------
         x_bar : ndarray, shape (N + 1, 6)
             States ``x_bar_0 .. x_bar_N`` (``x_bar_0``, the measured state, is not a variable).
-        u_bar : ndarray, shape (N, 4)
+        u_bar : ndarray, shape (N, n)
             Thrusts ``u_bar_0 .. u_bar_{N-1}`` [N].
 
         Returns
         -------
-        ndarray, shape (10N,)
-            ``(x_bar_1, .., x_bar_N, u_bar_0 / u_max, .., u_bar_{N-1} / u_max)``.
+        ndarray, shape ((6 + n) N,)
+            ``(x_bar_1, .., x_bar_N, w_bar_0, .., w_bar_{N-1})`` with the normalized thrusts
+            ``w_bar_k = (u_bar_k - c) / r`` (``u_bar_k / u_max`` for a symmetric box).
         """
-        return np.concatenate((x_bar[1:].reshape(-1), (u_bar / self.u_max).reshape(-1)))
+        return np.concatenate((x_bar[1:].reshape(-1), self.box.normalize(u_bar).reshape(-1)))
 
     def split(self, z: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """States ``X_1 .. X_N`` ``(N, 6)`` and thrusts ``u_0 .. u_{N-1}`` ``(N, 4)`` [N] of an NLP point.
+        """States ``X_1 .. X_N`` ``(N, 6)`` and thrusts ``u_0 .. u_{N-1}`` ``(N, n)`` [N] of an NLP point.
 
         Parameters
         ----------
-        z : ndarray, shape (10N,)
+        z : ndarray, shape ((6 + n) N,)
             An NLP point ``(X_1 .. X_N, W_0 .. W_{N-1})``.
 
         Returns
         -------
         states : ndarray, shape (N, 6)
             ``X_1 .. X_N``.
-        thrusts : ndarray, shape (N, 4)
-            ``u_k = u_max W_k`` for ``k = 0 .. N-1`` [N].
+        thrusts : ndarray, shape (N, n)
+            ``u_k = c + r W_k`` for ``k = 0 .. N-1`` [N] (``u_max W_k`` for a symmetric box).
         """
         nxs = self.horizon * NX
-        return z[:nxs].reshape(self.horizon, NX), z[nxs:].reshape(self.horizon, NU) * self.u_max
+        states = z[:nxs].reshape(self.horizon, NX)
+        return states, self.box.thrust(z[nxs:].reshape(self.horizon, self.n_thrusters))
 
     def _shifted_multipliers(self) -> tuple[FloatArray, FloatArray] | None:
         if not self.dual_warm_start or self._lam_x is None or self._lam_g is None:
@@ -440,7 +499,7 @@ class NMPC(RecedingHorizonController):
             blocks = v.reshape(N, size)
             return np.vstack((blocks[1:], blocks[-1:])).reshape(-1)
 
-        lam_x = np.concatenate((shift(self._lam_x[:nxs], NX), shift(self._lam_x[nxs:], NU)))
+        lam_x = np.concatenate((shift(self._lam_x[:nxs], NX), shift(self._lam_x[nxs:], self.n_thrusters)))
         lam_g = np.concatenate((shift(self._lam_g[:nxs], NX), self._lam_g[nxs:]))
         return lam_x, lam_g
 
@@ -457,8 +516,8 @@ class NMPC(RecedingHorizonController):
 
         Returns
         -------
-        thrust : ndarray, shape (4,)
-            The certified thrust [N].
+        thrust : ndarray, shape (n,)
+            The certified thrust [N], inside the thrust box.
         record : StepRecord
             The step's record.
         """
@@ -468,7 +527,7 @@ class NMPC(RecedingHorizonController):
         # 1. predict: the reference, (12e) and the backstepping rollout as the initial point
         ref = self.reference(t)
         contraction, h_sat = self.contraction_at(x, t, ref)
-        x_bar, u_bar = rollout(self.law, x, ref, self.dt, self.u_max, self.integrator, first=h_sat)
+        x_bar, u_bar = rollout(self.law, x, ref, self.dt, self.box, self.integrator, first=h_sat)
         clock.lap("warm_start")
         args: dict[str, Any] = {
             "x0": self.initial_point(x_bar, u_bar),

@@ -14,6 +14,7 @@ import numpy as np
 
 from .errors import LmpcError
 from .simulation import SimulationResult
+from .thrust import ThrustBox
 
 #: line style per controller: the paper draws BSC blue, LMPC red, the reference black
 STYLES = {
@@ -112,8 +113,10 @@ def plot_states(results: Mapping[str, SimulationResult], path: str | Path, title
     return _save(fig, path)
 
 
-def plot_thrusts(results: Mapping[str, SimulationResult], path: str | Path, title: str, u_max: float) -> Path:
-    """Each thruster's force with its bounds (Figs. 4, 7).
+def plot_thrusts(
+    results: Mapping[str, SimulationResult], path: str | Path, title: str, u_max: float | ThrustBox
+) -> Path:
+    """Each thruster's force with its bounds (Figs. 4, 7), one panel per thruster.
 
     Parameters
     ----------
@@ -123,8 +126,8 @@ def plot_thrusts(results: Mapping[str, SimulationResult], path: str | Path, titl
         The PNG file, written atomically.
     title : str
         The figure's title.
-    u_max : float
-        The thrust bound drawn [N].
+    u_max : float or ThrustBox
+        The thrust bound drawn [N]: ``+-u_max``, or a box's per-thruster bounds.
 
     Returns
     -------
@@ -132,17 +135,22 @@ def plot_thrusts(results: Mapping[str, SimulationResult], path: str | Path, titl
         ``path``.
     """
     plt = _pyplot()
-    fig, axes = plt.subplots(4, 1, figsize=(7.2, 7.2), sharex=True)
-    for i, ax in enumerate(axes):
+    n = next(iter(results.values())).thrust.shape[1] if results else 4
+    if isinstance(u_max, ThrustBox):
+        lower, upper = u_max.lower.tolist(), u_max.upper.tolist()
+    else:
+        lower, upper = [-float(u_max)] * n, [float(u_max)] * n
+    fig, axes = plt.subplots(n, 1, figsize=(7.2, 1.8 * n), sharex=True, squeeze=False)
+    for i, ax in enumerate(axes[:, 0]):
         for name, res in results.items():
             ax.step(res.t[:-1], res.thrust[:, i], where="post", lw=1.0, **_style(name))
-        for bound in (-u_max, u_max):
+        for bound in (lower[i], upper[i]):
             ax.axhline(bound, color="gray", lw=0.8, linestyle=":")
         ax.set_ylabel(f"u{i + 1} [N]")
-        ax.set_ylim(-1.15 * u_max, 1.15 * u_max)
+        ax.set_ylim(1.15 * lower[i], 1.15 * upper[i])
         ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].legend(fontsize=8, ncol=3)
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=8, ncol=3)
     fig.suptitle(_wrapped(title), fontsize=10)
     return _save(fig, path)
 

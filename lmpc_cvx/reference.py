@@ -16,6 +16,7 @@ import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -37,6 +38,9 @@ from ._validation import (
 )
 from .errors import AssumptionViolationError, InvalidArgumentError, TrajectorySpanError
 from .model import FalconModel
+
+if TYPE_CHECKING:
+    from .vehicles.model import VehicleModel
 
 PathFunction = Callable[[ArrayLike], ArrayLike]
 
@@ -532,7 +536,7 @@ class AugmentedReference:
     eta_ddot: FloatArray
     nu: FloatArray
     nu_dot: FloatArray
-    model: FalconModel = field(repr=False, compare=False)
+    model: FalconModel | VehicleModel = field(repr=False, compare=False)
 
     @cached_property
     def tau(self) -> FloatArray:
@@ -566,7 +570,7 @@ class AugmentedReference:
         return np.concatenate((self.eta, self.nu), axis=-1)
 
 
-def augmented_reference(model: FalconModel, trajectory: Trajectory, t: ArrayLike) -> AugmentedReference:
+def augmented_reference(model: FalconModel | VehicleModel, trajectory: Trajectory, t: ArrayLike) -> AugmentedReference:
     """Eq. (7)-(9): heading, body velocities, their derivatives, ``tau_d`` and ``u_d``.
 
     ``psi_d = atan2(y_d', x_d')``, ``u_d = ||p'||``, ``v_d = 0``,

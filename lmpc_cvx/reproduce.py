@@ -21,8 +21,9 @@ import numpy as np
 from .errors import BackendUnavailableError, LmpcError
 from .factory import run_scenario
 from .io import check_output_dir, check_output_path, write_atomic, write_json_atomic
-from .scenarios import PAPER_TABLES, Scenario, scenario, scenario_names
+from .scenarios import PAPER_SCENARIOS, PAPER_TABLES, Scenario, scenario
 from .simulation import SimulationResult
+from .thrust import ThrustBox
 
 TABLES_SCHEMA = "lmpc-cvx/tables/1"
 AXES = ("x", "y", "psi")
@@ -263,7 +264,7 @@ def write_figures(results: dict[str, dict[str, SimulationResult]], out: Path) ->
             elif kind == "states":
                 paths.append(plot_states(runs, out / filename, title))
             else:
-                paths.append(plot_thrusts(runs, out / filename, title, sc.model.u_max))
+                paths.append(plot_thrusts(runs, out / filename, title, ThrustBox.of_model(sc.model)))
     return paths
 
 
@@ -336,7 +337,7 @@ def reproduce(
     controllers: dict[str, dict[str, Any]] = {"backstepping": {}, "lmpc": {"backend": backend}}
     if nmpc:
         controllers["nmpc"] = {}
-    names = list(scenarios) if scenarios is not None else scenario_names()
+    names = list(scenarios) if scenarios is not None else list(PAPER_SCENARIOS)
     for name in names:
         scenario(name)  # an unknown name fails here, before any run
     _check_outputs(out_dir, names, controllers, figures)

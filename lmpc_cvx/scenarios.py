@@ -1,14 +1,22 @@
-"""The paper's simulation scenarios (Section V and docs/protocol.md).
+"""The named simulation scenarios: the paper's (Section V, docs/protocol.md) and one pair per preset.
 
 ``paper-case1`` and ``paper-case2`` are the nominal runs of Figs. 2-7;
 ``paper-case1-disturbed`` and ``paper-case2-disturbed`` are the robustness runs of
 Figs. 8-11 and Tables I-II: the plant's hydrodynamic coefficients are 1.3 times the
 nominal ones and a constant body-frame force [100 N, 100 N, 0 N m] acts on it.
+
+The other presets (:func:`lmpc_cvx.vehicles`) get the same pair, sized to the vehicle:
+``bluerov2-sine`` / ``bluerov2-sine-disturbed`` (the BlueROV2 Heavy on a 0.3 m/s sinusoid,
+dt = 0.1 s) and ``supply-vessel-sine`` / ``supply-vessel-sine-disturbed`` (the 76 m supply
+vessel on a 2 m/s sinusoid of 40 m amplitude, dt = 1 s, horizon 10). Their controllers take
+the thrust weight :func:`falcon_equivalent_R`, so that the cost weighs the normalized thrusts
+as the paper weighs the Falcon's.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -16,6 +24,9 @@ from ._validation import FloatArray
 from .errors import UnknownNameError
 from .model import FalconModel
 from .reference import Trajectory
+from .settings import PAPER_R
+from .thrust import ThrustBox
+from .vehicles import VehicleModel, vehicle
 
 #: initial state of every paper scenario (Section V-A)
 PAPER_X0 = (0.5, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -45,9 +56,9 @@ class Scenario:
         The scenario's name (one of :func:`scenario_names` for the paper's).
     description : str
         A one-line description (case, trajectory, plant).
-    plant : FalconModel
+    plant : FalconModel or VehicleModel
         The simulated vehicle; its ``nominal`` model is the controllers' (:attr:`model`).
-        The paper's disturbed runs use ``hydro_error=0.3``.
+        The disturbed runs use ``hydro_error=0.3``.
     trajectory : Trajectory
         The planar reference ``p(t)``; in the paper's runs the sinusoid (43) or the figure eight (44).
     x0 : ndarray, shape (6,)
@@ -65,11 +76,16 @@ class Scenario:
     paper_mse : dict
         The MSE values of Tables I-II, ``{controller: {"x" | "y" | "psi": mse}}`` (empty when
         the paper prints none).
+    settings : dict
+        Options of :class:`~lmpc_cvx.settings.HorizonSettings` sized to the vehicle (``dt``,
+        ``horizon``, ``R``, ...), given to the receding-horizon controllers built for the
+        scenario; the gains ``Kp``, ``Kd`` among them also go to the backstepping law. Empty
+        for the paper's scenarios (the defaults are the paper's).
     """
 
     name: str
     description: str
-    plant: FalconModel
+    plant: FalconModel | VehicleModel
     trajectory: Trajectory
     x0: FloatArray
     steps: int
@@ -78,11 +94,56 @@ class Scenario:
     integrator: str = "euler"
     figures: tuple[int, ...] = ()
     paper_mse: dict[str, dict[str, float]] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
 
     @property
-    def model(self) -> FalconModel:
+    def model(self) -> FalconModel | VehicleModel:
         """The controllers' model: the nominal vehicle."""
         return self.plant.nominal
+
+    @property
+    def vehicle(self) -> str:
+        """str: The vehicle's preset name (``"falcon"`` for the paper's scenarios)."""
+        return "falcon" if isinstance(self.plant, FalconModel) else self.plant.name
+
+    def controller_options(self, controller: str) -> dict[str, Any]:
+        """The options this scenario gives a controller built by name.
+
+        Parameters
+        ----------
+        controller : str
+            A name of :func:`~lmpc_cvx.factory.controller_names`.
+
+        Returns
+        -------
+        dict
+            :attr:`settings` for ``lmpc`` and ``nmpc``; its gains ``Kp``, ``Kd`` for the
+            backstepping laws.
+        """
+        if controller in ("lmpc", "nmpc"):
+            return dict(self.settings)
+        return {k: v for k, v in self.settings.items() if k in ("Kp", "Kd")}
+
+
+def falcon_equivalent_R(model: Any) -> FloatArray:
+    """The thrust weight that weighs a vehicle's normalized thrusts as ``R = 1e-4 I`` weighs the Falcon's.
+
+    With ``u = c + r w`` (:class:`~lmpc_cvx.thrust.ThrustBox`), the thrust cost is
+    ``w^T diag(r) R diag(r) w`` (plus terms linear in ``w``); the Falcon's ``r = 500 N`` and
+    ``R = 1e-4`` give ``25`` per thruster. This returns ``R = diag(25 / r_i^2)``.
+
+    Parameters
+    ----------
+    model : FalconModel or VehicleModel
+        The vehicle (its thrust bounds).
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+        The diagonal weight [1/N^2].
+    """
+    r = ThrustBox.of_model(model).radius
+    return np.diag(PAPER_R[0] * 500.0**2 / r**2)
 
 
 def _paper(name: str) -> Scenario:
@@ -109,7 +170,48 @@ def _paper(name: str) -> Scenario:
     )
 
 
-SCENARIOS: tuple[str, ...] = ("paper-case1", "paper-case2", "paper-case1-disturbed", "paper-case2-disturbed")
+def _bluerov2(name: str) -> Scenario:
+    disturbed = name.endswith("-disturbed")
+    plant = VehicleModel(vehicle("bluerov2-heavy"), hydro_error=0.3 if disturbed else 0.0)
+    extra = ", 30 % hydrodynamic error and a [5 N, 5 N, 0] body-frame force" if disturbed else ", nominal plant"
+    return Scenario(
+        name=name,
+        description=f"BlueROV2 Heavy: sinusoid at 0.3 m/s (amplitude 1 m, 0.3 rad/s){extra}",
+        plant=plant,
+        trajectory=Trajectory.sine(speed=0.3, amplitude=1.0, omega=0.3),
+        x0=np.array(PAPER_X0),
+        steps=300,
+        dt=0.1,
+        disturbance=np.array([5.0, 5.0, 0.0]) if disturbed else None,
+        settings={"R": falcon_equivalent_R(plant)},
+    )
+
+
+def _supply_vessel(name: str) -> Scenario:
+    disturbed = name.endswith("-disturbed")
+    plant = VehicleModel(vehicle("supply-vessel"), hydro_error=0.3 if disturbed else 0.0)
+    extra = ", 30 % hydrodynamic error and a [50 kN, 50 kN, 0] body-frame force" if disturbed else ", nominal plant"
+    return Scenario(
+        name=name,
+        description=f"supply vessel (76 m): sinusoid at 2 m/s (amplitude 40 m, 0.02 rad/s), 10 m off{extra}",
+        plant=plant,
+        trajectory=Trajectory.sine(speed=2.0, amplitude=40.0, omega=0.02),
+        x0=np.array([10.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        steps=300,
+        dt=1.0,
+        disturbance=np.array([5e4, 5e4, 0.0]) if disturbed else None,
+        settings={"dt": 1.0, "horizon": 10, "R": falcon_equivalent_R(plant)},
+    )
+
+
+#: the paper's scenarios (Figs. 2-11, Tables I-II)
+PAPER_SCENARIOS: tuple[str, ...] = ("paper-case1", "paper-case2", "paper-case1-disturbed", "paper-case2-disturbed")
+#: the other presets' scenarios, by vehicle
+VEHICLE_SCENARIOS: dict[str, tuple[str, ...]] = {
+    "bluerov2-heavy": ("bluerov2-sine", "bluerov2-sine-disturbed"),
+    "supply-vessel": ("supply-vessel-sine", "supply-vessel-sine-disturbed"),
+}
+SCENARIOS: tuple[str, ...] = PAPER_SCENARIOS + tuple(n for names in VEHICLE_SCENARIOS.values() for n in names)
 
 
 def scenario_names() -> list[str]:
@@ -118,7 +220,7 @@ def scenario_names() -> list[str]:
     Returns
     -------
     list of str
-        The paper's scenarios, :data:`SCENARIOS`.
+        :data:`SCENARIOS`: the paper's, then the other presets'.
     """
     return list(SCENARIOS)
 
@@ -143,4 +245,8 @@ def scenario(name: str) -> Scenario:
     """
     if name not in SCENARIOS:
         raise UnknownNameError(f"unknown scenario {name!r}; known scenarios: {', '.join(SCENARIOS)}")
+    if name.startswith("bluerov2"):
+        return _bluerov2(name)
+    if name.startswith("supply-vessel"):
+        return _supply_vessel(name)
     return _paper(name)

@@ -25,9 +25,11 @@ from numpy.typing import ArrayLike
 
 from ._validation import FloatArray, as_count, as_positive, as_weight, float_array
 from .errors import InvalidArgumentError, UnknownNameError, UnknownOptionError
-from .model import INTEGRATORS, NU, NX
+from .model import INTEGRATORS, NX
+from .thrust import ThrustBox
 
-#: the paper's weights (Section V-A) with R = 1e-4 I as docs/protocol.md establishes
+#: the paper's weights (Section V-A) with R = 1e-4 I as docs/protocol.md establishes (the
+#: default ``R`` is the scalar ``1e-4``: ``1e-4 I`` for any number of thrusters)
 PAPER_Q = (1e5, 1e5, 1e3, 1e2, 1e2, 1e2)
 PAPER_R = (1e-4, 1e-4, 1e-4, 1e-4)
 PAPER_P = (1e3, 1e3, 1e2, 10.0, 10.0, 10.0)
@@ -52,8 +54,9 @@ class HorizonSettings:
     Q : array_like
         Stage weight of (12a): symmetric positive semidefinite 6x6, a diagonal of 6 or a scalar.
     R : array_like
-        Thrust weight of (12a): symmetric positive definite 4x4, a diagonal of 4 or a scalar
-        (default ``1e-4 I``, docs/protocol.md).
+        Thrust weight of (12a) [1/N^2]: symmetric positive definite ``n x n`` for ``n``
+        thrusters, a diagonal of ``n`` or a scalar (default ``1e-4 I``, docs/protocol.md; the
+        order is checked against the vehicle when a controller is built).
     P : array_like
         Terminal weight of (12a): symmetric positive semidefinite 6x6, a diagonal or a scalar.
     Kp : array_like
@@ -62,7 +65,9 @@ class HorizonSettings:
     Kd : array_like
         Velocity gain of (23), same forms as ``Kp``.
     u_max : array_like or None
-        Thrust bound [N], scalar or per thruster; ``None`` takes the model's (500 N for the Falcon).
+        A symmetric thrust bound ``|u_i| <= u_max,i`` [N], scalar or per thruster, that replaces
+        the model's bounds; ``None`` (default) takes the model's per-thruster box
+        ``thrust_lower <= u <= thrust_upper`` (``+-500 N`` for the Falcon).
     integrator : str
         Prediction model: ``"euler"`` or ``"rk4"`` discretization of (6).
     contraction : bool
@@ -90,7 +95,7 @@ class HorizonSettings:
     horizon: int = 5
     dt: float = 0.1
     Q: FloatArray = field(default=PAPER_Q)  # type: ignore[arg-type]
-    R: FloatArray = field(default=PAPER_R)  # type: ignore[arg-type]
+    R: FloatArray = field(default=PAPER_R[0])  # type: ignore[arg-type]
     P: FloatArray = field(default=PAPER_P)  # type: ignore[arg-type]
     Kp: FloatArray = field(default=1.0)  # type: ignore[arg-type]
     Kd: FloatArray = field(default=1.0)  # type: ignore[arg-type]
@@ -106,7 +111,7 @@ class HorizonSettings:
             raise InvalidArgumentError(f"horizon must be an integer from 1 to {MAX_HORIZON}, got {self.horizon}")
         fix(self, "dt", as_positive("dt", self.dt))
         fix(self, "Q", _frozen(as_weight("Q", self.Q, NX, definite=False)))
-        fix(self, "R", _frozen(as_weight("R", self.R, NU, definite=True)))
+        fix(self, "R", _frozen(as_weight("R", self.R, None, definite=True)))
         fix(self, "P", _frozen(as_weight("P", self.P, NX, definite=False)))
         fix(self, "Kp", _frozen(as_weight("Kp", self.Kp, 3, definite=True)))
         fix(self, "Kd", _frozen(as_weight("Kd", self.Kd, 3, definite=True)))
@@ -145,20 +150,52 @@ class HorizonSettings:
         check_options("HorizonSettings", changes, field_names())
         return dataclasses.replace(self, **changes)
 
-    def thrust_bound(self, model_u_max: ArrayLike) -> FloatArray:
-        """``u_max`` per thruster: this setting's, or ``model_u_max`` when it is ``None``.
+    def thrust_box(self, model: Any) -> ThrustBox:
+        """The thrust box (12d) for ``model``: ``+-u_max`` when it is set, else the model's bounds.
 
         Parameters
         ----------
-        model_u_max : array_like
-            The model's bound, used when ``u_max`` is ``None``.
+        model : FalconModel or VehicleModel
+            The vehicle (its ``n_thrusters``, ``thrust_lower`` and ``thrust_upper``).
 
         Returns
         -------
-        ndarray, shape (4,)
-            The bound [N].
+        ThrustBox
+            The box.
+
+        Raises
+        ------
+        InvalidArgumentError
+            If ``u_max`` has one bound per thruster for another number of thrusters.
         """
-        return self.u_max if self.u_max is not None else as_u_max(model_u_max)
+        n = int(model.n_thrusters)
+        if self.u_max is None:
+            return ThrustBox.of_model(model)
+        if self.u_max.ndim == 1 and self.u_max.shape != (n,):
+            raise InvalidArgumentError(
+                f"u_max must be a scalar or have shape ({n},) for the {n} thrusters, got shape {self.u_max.shape}"
+            )
+        return ThrustBox.symmetric_bound(self.u_max, n)
+
+    def thrust_weight(self, n: int) -> FloatArray:
+        """``R`` as an ``n x n`` matrix for a vehicle with ``n`` thrusters.
+
+        Parameters
+        ----------
+        n : int
+            The number of thrusters.
+
+        Returns
+        -------
+        ndarray, shape (n, n)
+            The weight (a scalar ``R`` is ``R I``).
+
+        Raises
+        ------
+        InvalidArgumentError
+            If ``R`` is a diagonal or a matrix of another order.
+        """
+        return _frozen(as_weight("R", self.R, n, definite=True))
 
 
 def field_names() -> tuple[str, ...]:
@@ -240,17 +277,17 @@ def check_name(label: str, value: object, known: tuple[str, ...]) -> None:
 
 
 def as_u_max(value: ArrayLike) -> FloatArray:
-    """A thrust bound, scalar or per thruster, as a positive finite vector of 4.
+    """A symmetric thrust bound, a scalar or one per thruster, positive and finite.
 
     Parameters
     ----------
     value : array_like
-        A scalar or 4 numbers [N].
+        A scalar or a vector of bounds [N].
 
     Returns
     -------
-    ndarray, shape (4,)
-        The bound.
+    ndarray, shape () or (n,)
+        The bound (a scalar stays 0-d until the number of thrusters is known).
 
     Raises
     ------
@@ -260,11 +297,11 @@ def as_u_max(value: ArrayLike) -> FloatArray:
     try:
         arr = float_array(value)
     except (TypeError, ValueError) as exc:
-        raise InvalidArgumentError(f"u_max must be a number or {NU} numbers, got {value!r}") from exc
-    if arr.ndim == 0:
-        arr = np.full(NU, float(arr))
-    if arr.shape != (NU,):
-        raise InvalidArgumentError(f"u_max must be a scalar or have shape ({NU},), got shape {arr.shape}")
+        raise InvalidArgumentError(f"u_max must be a number or one number per thruster, got {value!r}") from exc
+    if arr.ndim > 1 or (arr.ndim == 1 and arr.shape[0] < 3):
+        raise InvalidArgumentError(
+            f"u_max must be a scalar or a vector of one bound per thruster (n >= 3), got shape {arr.shape}"
+        )
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise InvalidArgumentError(f"u_max must be finite and > 0, got {arr.tolist()}")
     return arr

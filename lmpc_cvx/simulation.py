@@ -18,7 +18,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, all_finite, as_count, as_model, as_positive, as_trajectory, as_vector, float_array
+from ._validation import (
+    FloatArray,
+    all_finite,
+    as_count,
+    as_positive,
+    as_trajectory,
+    as_vector,
+    as_vehicle_model,
+    float_array,
+)
 from .controller import STATUS_FALLBACK, Controller, StepRecord
 from .errors import (
     AssumptionViolationError,
@@ -40,6 +49,7 @@ from .io import (
 )
 from .model import INTEGRATORS, NU, NX, FalconModel, wrap_angle
 from .reference import Trajectory, augmented_reference
+from .vehicles.model import VehicleModel
 
 #: version of the JSON layout written by :meth:`SimulationResult.to_json`
 RESULT_SCHEMA = "lmpc-cvx/simulation-result/2"
@@ -270,7 +280,7 @@ class SimulationResult:
 
         t = decode_array(need("t"), "t", null_is_nan=legacy)
         x = decode_array(need("x"), "x", width=NX, null_is_nan=legacy)
-        thrust = decode_array(need("thrust"), "thrust", width=NU, null_is_nan=legacy)
+        thrust = decode_array(need("thrust"), "thrust", width=_thrust_width(need("thrust")), null_is_nan=legacy)
         reference = decode_array(need("reference"), "reference", width=3, null_is_nan=legacy)
         steps = need("steps")
         if not isinstance(steps, list):
@@ -393,7 +403,14 @@ _RESULT_KEYS = {
 }
 
 
-def _reference_grid(plant: FalconModel, trajectory: Trajectory, t: FloatArray) -> FloatArray | None:
+def _thrust_width(rows: Any) -> int:
+    """The number of thrust columns of a result file: the first row's length (4 when empty)."""
+    if isinstance(rows, list) and rows and isinstance(rows[0], list) and len(rows[0]) >= 3:
+        return len(rows[0])
+    return NU
+
+
+def _reference_grid(plant: FalconModel | VehicleModel, trajectory: Trajectory, t: FloatArray) -> FloatArray | None:
     """``eta_d`` at every time in one vectorized evaluation, or ``None`` if that fails anywhere."""
     try:
         with np.errstate(all="ignore"):
@@ -405,7 +422,7 @@ def _reference_grid(plant: FalconModel, trajectory: Trajectory, t: FloatArray) -
     return eta
 
 
-def _reference_at(plant: FalconModel, trajectory: Trajectory, t: float) -> FloatArray:
+def _reference_at(plant: FalconModel | VehicleModel, trajectory: Trajectory, t: float) -> FloatArray:
     """``eta_d(t)``, checked: shape ``(3,)`` and finite."""
     with np.errstate(all="ignore"):
         eta = np.asarray(augmented_reference(plant, trajectory, t).eta, dtype=float)
@@ -417,7 +434,7 @@ def _reference_at(plant: FalconModel, trajectory: Trajectory, t: float) -> Float
 
 
 def simulate(
-    plant: FalconModel,
+    plant: FalconModel | VehicleModel,
     controller: Controller,
     trajectory: Trajectory,
     x0: ArrayLike,
@@ -433,8 +450,9 @@ def simulate(
 
     Parameters
     ----------
-    plant : FalconModel
-        The simulated vehicle (may differ from the controller's model).
+    plant : FalconModel or VehicleModel
+        The simulated vehicle, any vehicle (may differ from the controller's model, but it
+        must have as many thrusters).
     controller : Controller
         Anything implementing :class:`~lmpc_cvx.controller.Controller`.
     trajectory : Trajectory
@@ -476,9 +494,15 @@ def simulate(
         state turns non-finite. ``exc.result`` holds the steps done before it and the
         original exception, if any, is chained as ``exc.__cause__``.
     """
-    plant = as_model("plant", plant)
+    plant = as_vehicle_model("plant", plant)
     if not isinstance(controller, Controller):
         raise InvalidArgumentError(f"controller must implement lmpc_cvx.Controller, got {type(controller).__name__}")
+    n_thrusters = int(plant.n_thrusters)
+    own = getattr(getattr(controller, "model", None), "n_thrusters", n_thrusters)
+    if own != n_thrusters:
+        raise InvalidArgumentError(
+            f"controller {controller.name!r} commands {own} thrusters but the plant {plant!r} has {n_thrusters}"
+        )
     trajectory = as_trajectory("trajectory", trajectory)
     x = as_vector("x0", x0, NX)
     steps = as_count("steps", steps, minimum=1)
@@ -501,7 +525,7 @@ def simulate(
     try:
         t_grid: FloatArray = np.arange(steps + 1, dtype=float) * dt
         xs = np.empty((steps + 1, NX))
-        thrusts = np.empty((steps, NU))
+        thrusts = np.empty((steps, n_thrusters))
     except MemoryError as exc:
         raise InvalidArgumentError(f"steps = {steps} is too large: the arrays of the run do not fit in memory") from exc
     controller.reset()
@@ -537,7 +561,7 @@ def simulate(
             failure = f"controller {controller.name!r} raised at t = {t:g} s: {type(exc).__name__}: {exc}"
             cause = exc
             break
-        if thrust.shape != (NU,) or not all_finite(thrust):
+        if thrust.shape != (n_thrusters,) or not all_finite(thrust):
             failure = f"controller {controller.name!r} returned an invalid thrust {thrust!r} at t = {t:g} s"
             break
         if not isinstance(record, StepRecord):

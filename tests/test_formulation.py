@@ -77,7 +77,7 @@ def test_linearization_is_first_order_accurate(
 
     def error(eps: float) -> float:
         guess = lin.u_bar + eps * direction * ctrl.u_max
-        xs, _ = rollout(ctrl.law, x, ref, ctrl.dt, np.full(4, np.inf), integrator, guess)
+        xs, _ = rollout(ctrl.law, x, ref, ctrl.dt, np.full(4, 1e12), integrator, guess)
         linear = lin.x_bar[1:].ravel() + G @ (eps * direction.ravel())
         return float(np.linalg.norm(xs[1:].ravel() - linear))
 

@@ -260,7 +260,7 @@ def test_per_thruster_bounds_are_respected() -> None:
         ({"P": np.ones(5)}, InvalidArgumentError, "P as a diagonal must have length 6"),
         ({"Kp": 0.0}, InvalidArgumentError, "Kp must be positive definite"),
         ({"u_max": -1.0}, InvalidArgumentError, "u_max must be finite and > 0"),
-        ({"u_max": [1.0, 2.0]}, InvalidArgumentError, r"u_max must be a scalar or have shape \(4,\)"),
+        ({"u_max": [1.0, 2.0, 3.0]}, InvalidArgumentError, r"u_max must be a scalar or have shape \(4,\)"),
         ({"integrator": "heun"}, InvalidArgumentError, "integrator must be one of"),
         ({"form": "banded"}, InvalidArgumentError, "form must be one of"),
         ({"auxiliary": "none"}, InvalidArgumentError, "auxiliary must be one of"),

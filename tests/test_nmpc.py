@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import cache
 
 import numpy as np
@@ -19,15 +20,20 @@ from lmpc_cvx import (  # noqa: E402
     SimulationResult,
     Trajectory,
     UnknownNameError,
+    VehicleModel,
+    VehicleParameters,
     make_controller,
     run_scenario,
     scenario,
+    simulate,
+    vehicle,
 )
 from lmpc_cvx.certify import CONTRACTION_RTOL, FallbackReason, certify  # noqa: E402
 from lmpc_cvx.controller import STATUS_FALLBACK, STATUS_OK  # noqa: E402
 from lmpc_cvx.formulation import stage_weights, tracking_error  # noqa: E402
 from lmpc_cvx.lmpc import LMPC  # noqa: E402
 from lmpc_cvx.nmpc import METHODS, NMPC  # noqa: E402
+from lmpc_cvx.thrust import ThrustBox  # noqa: E402
 
 DISTURBED = ["paper-case1-disturbed", "paper-case2-disturbed"]
 QP_BACKENDS = [b for b in ("clarabel", "osqp") if b in solvers.available_backends()]
@@ -158,6 +164,175 @@ def test_prediction_model_is_the_models_discrete_step(integrator: str, rng: np.r
         u = rng.uniform(-500, 500, 4)
         got = np.asarray(ctrl.step_function(x, u / 500.0)).ravel()
         np.testing.assert_allclose(got, model.step(x, u, 0.1, integrator=integrator), rtol=1e-13, atol=1e-13)
+
+
+# --- any vehicle: the general model, asymmetric boxes, n != 4 thrusters ------------------------------
+def full_vehicle(coriolis: bool) -> VehicleModel:
+    """A vehicle with a full M and D_linear, 5 thrusters and asymmetric, unequal bounds."""
+    rng = np.random.default_rng(7)
+    G, K, S = rng.normal(size=(3, 3)), rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
+    params = VehicleParameters(
+        name="full",
+        M_rigid=np.diag([30.0, 30.0, 4.0]),
+        M_added=3.0 * G @ G.T,
+        D_linear=S @ S.T + 5.0 * np.eye(3) + 2.0 * (K - K.T),
+        D_quadratic=rng.uniform(5.0, 50.0, 3),
+        B=rng.normal(size=(3, 5)),
+        thrust_lower=-rng.uniform(50.0, 80.0, 5),
+        thrust_upper=rng.uniform(60.0, 100.0, 5),
+        coriolis=coriolis,
+    )
+    return VehicleModel(params)
+
+
+def general_vehicle(name: str) -> VehicleModel:
+    if name.startswith("full"):
+        return full_vehicle(coriolis=name == "full")
+    return VehicleModel(vehicle(name))
+
+
+def falcon_equivalent_R(model: VehicleModel) -> np.ndarray:
+    """``R_i = 1e-4 (500 / r_i)^2``: ``diag(r) R diag(r)`` is the Falcon's ``25 I``."""
+    return np.diag(1e-4 * (500.0 / ThrustBox.of_model(model).radius) ** 2)
+
+
+#: (state scale, dt) of each vehicle's random states in the prediction-model test
+STATE_SCALES = {
+    "bluerov2-heavy": (np.array([3.0, 3.0, np.pi, 1.0, 0.5, 0.5]), 0.1),
+    "supply-vessel": (np.array([300.0, 300.0, np.pi, 5.0, 2.0, 0.05]), 1.0),
+    "falcon": (np.array([3.0, 3.0, np.pi, 1.0, 0.5, 0.5]), 0.1),
+    "full": (np.array([3.0, 3.0, np.pi, 1.0, 0.5, 0.5]), 0.1),
+    "full-no-coriolis": (np.array([3.0, 3.0, np.pi, 1.0, 0.5, 0.5]), 0.1),
+}
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+@pytest.mark.parametrize("name", list(STATE_SCALES))
+def test_prediction_model_is_the_general_models_discrete_step(
+    name: str, integrator: str, rng: np.random.Generator
+) -> None:
+    """``F(x, w) = model.step(x, c + r w)`` for the general model (full M, C(nu), D, n thrusters)."""
+    model = general_vehicle(name)
+    scale, dt = STATE_SCALES[name]
+    ctrl = NMPC(model, Trajectory.sine(), integrator=integrator, dt=dt)
+    box = ctrl.box
+    assert box == ThrustBox(model.thrust_lower, model.thrust_upper) and ctrl.n_thrusters == model.n_thrusters
+    assert ctrl.step_function.size1_in("w") == model.n_thrusters
+    for _ in range(10):
+        x = rng.uniform(-1.0, 1.0, 6) * scale
+        w = rng.uniform(-1.0, 1.0, box.n)
+        got = np.asarray(ctrl.step_function(x, w)).ravel()
+        expected = model.step(x, box.thrust(w), dt, integrator=integrator)
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * float(np.max(np.abs(expected))))
+
+
+def test_general_model_of_the_falcon_predicts_as_the_falcon() -> None:
+    """The general branch with the Falcon's numbers and the Falcon's own expression agree."""
+    falcon = NMPC(FalconModel(), Trajectory.sine(), integrator="rk4")
+    general = NMPC(VehicleModel(vehicle("falcon")), Trajectory.sine(), integrator="rk4")
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        x = rng.uniform(-1, 1, 6) * np.array([3.0, 3.0, np.pi, 1.0, 0.5, 0.5])
+        w = rng.uniform(-1, 1, 4)
+        np.testing.assert_allclose(
+            np.asarray(general.step_function(x, w)), np.asarray(falcon.step_function(x, w)), rtol=1e-13, atol=1e-13
+        )
+
+
+def test_asymmetric_box_is_normalized_about_its_center() -> None:
+    """The NLP variables are ``w = (u - c) / r``; the plan's thrusts are ``c + r w``."""
+    model = VehicleModel(vehicle("bluerov2-heavy"))
+    ctrl = NMPC(model, Trajectory.sine(speed=0.3, amplitude=1.0, omega=0.3), R=falcon_equivalent_R(model))
+    box = ctrl.box
+    assert not box.symmetric and np.all(box.center > 0.0)
+    N, n = ctrl.horizon, box.n
+    x_bar = np.zeros((N + 1, 6))
+    u_bar = np.tile(box.lower, (N, 1))
+    z = ctrl.initial_point(x_bar, u_bar)
+    assert z.shape == ((6 + n) * N,)
+    np.testing.assert_allclose(z[6 * N :], -1.0, rtol=0, atol=1e-15)
+    states, thrusts = ctrl.split(z)
+    assert states.shape == (N, 6) and thrusts.shape == (N, n)
+    np.testing.assert_allclose(thrusts, u_bar, rtol=1e-15, atol=1e-13)
+    assert ctrl.solver.size1_in("p") == 6 + 6 * N + n + 1 and ctrl.solver.size1_in("x0") == (6 + n) * N
+
+
+def test_asymmetric_box_objective_is_the_nonlinear_cost_up_to_a_constant() -> None:
+    """With ``c != 0`` the thrust cost has a linear term: objective = (12a) - N c^T R c."""
+    model = VehicleModel(vehicle("bluerov2-heavy"))
+    traj = Trajectory.sine(speed=0.3, amplitude=1.0, omega=0.3)
+    ctrl = NMPC(model, traj, R=falcon_equivalent_R(model))
+    c = ctrl.box.center
+    x = np.array([0.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+    for t in (0.0, 1.0):
+        ctrl.reset()
+        _, record = ctrl.control(t, x)
+        assert record.status == STATUS_OK, record.info
+        ref = ctrl.reference(t)
+        j = nonlinear_cost(model, x, ref.state, ctrl.plan.thrusts, ctrl)
+        constant = ctrl.horizon * float(c @ ctrl.weights.R @ c)
+        assert record.solver.objective + constant == pytest.approx(j, rel=1e-8)
+        x = ctrl.plan.states[1]
+
+
+def vehicle_loop(
+    name: str, method: str, circle: Callable[..., Trajectory]
+) -> tuple[SimulationResult, NMPC, Backstepping]:
+    """A short disturbed closed loop of a preset (30 % hydrodynamic error, a constant force)."""
+    nominal = VehicleModel(vehicle(name))
+    plant = VehicleModel(vehicle(name), hydro_error=0.3)
+    if name == "bluerov2-heavy":  # a 0.3 m/s sinusoid, starting 0.5 m off; a 5 N force
+        traj = Trajectory.sine(speed=0.3, amplitude=1.0, omega=0.3)
+        x0, dt, force, options = [0.5, 0.0, 0.0, 0.0, 0.0, 0.0], 0.1, 5.0, {}
+    else:  # the 76 m vessel on a 200 m circle at 2 m/s, starting 10 m off; a 50 kN force
+        traj = circle(200.0, 0.01)
+        x0, dt, force, options = [210.0, 0.0, np.pi / 2, 0.0, 0.0, 0.0], 1.0, 5e4, {"horizon": 10}
+    ctrl = NMPC(nominal, traj, dt=dt, R=falcon_equivalent_R(nominal), method=method, **options)
+    result = simulate(plant, ctrl, traj, x0, steps=VEHICLE_STEPS, dt=dt, disturbance=[force, force, 0.0])
+    return result, ctrl, Backstepping(nominal, traj)
+
+
+VEHICLE_STEPS = 25
+
+
+@pytest.mark.parametrize(
+    ("name", "method"), [("bluerov2-heavy", "ipopt"), ("bluerov2-heavy", "sqpmethod"), ("supply-vessel", "ipopt")]
+)
+def test_vehicle_closed_loop_stays_in_the_box_and_contracts(
+    name: str, method: str, circle: Callable[..., Trajectory]
+) -> None:
+    result, ctrl, law = vehicle_loop(name, method, circle)
+    box = ctrl.box
+    assert result.steps == VEHICLE_STEPS and result.thrust.shape == (VEHICLE_STEPS, box.n)
+    # every applied thrust inside its own (asymmetric) bounds, exactly
+    assert np.all(result.thrust >= box.lower) and np.all(result.thrust <= box.upper)
+    assert result.fallbacks == {}
+    for k, record in enumerate(result.records):
+        assert record.status == STATUS_OK, (k, record.info)
+        assert record.solver.contraction_satisfied, (k, record.solver.contraction_margin)
+        # (12e) recomputed independently of the records
+        h, g = law.auxiliary(result.x[k], result.t[k])
+        h_sat = box.clip(h)
+        tol = CONTRACTION_RTOL * float(np.abs(g) @ box.reach)
+        assert g @ (result.thrust[k] - h_sat) <= tol, (k, g @ (result.thrust[k] - h_sat), tol)
+    # the tracking error shrinks from the offset start
+    start, end = np.abs(result.x[0, :2] - result.reference[0, :2]), np.abs(result.x[-1, :2] - result.reference[-1, :2])
+    assert np.linalg.norm(end) < 0.5 * np.linalg.norm(start)
+
+
+def test_ipopt_and_sqpmethod_agree_on_an_asymmetric_box(circle: Callable[..., Trajectory]) -> None:
+    """The cross-check of the general branch: both NLP methods, the BlueROV2's asymmetric box."""
+    run, ipopt, _ = vehicle_loop("bluerov2-heavy", "ipopt", circle)
+    sqp = NMPC(ipopt.model, ipopt.trajectory, R=ipopt.weights.R, method="sqpmethod")
+    # measured: <= 1.1e-6 N and 7.5e-10 relative; 1e-5 of the thrusters' reach (4.4e-4 N)
+    atol = 1e-5 * float(np.max(ipopt.box.reach))
+    for k in (0, 1, 3, 10, 20):
+        ipopt.reset()
+        u_i, rec_i = ipopt.control(run.t[k], run.x[k])
+        u_s, rec_s = sqp.control(run.t[k], run.x[k])
+        assert rec_i.status == STATUS_OK and rec_s.status == STATUS_OK, (k, rec_i.info, rec_s.info)
+        np.testing.assert_allclose(u_i, u_s, rtol=0, atol=atol, err_msg=f"step {k}")
+        assert rec_i.solver.objective == pytest.approx(rec_s.solver.objective, rel=OBJECTIVE_RTOL)
 
 
 def test_heading_reference_is_unwrapped_to_the_measured_branch() -> None:

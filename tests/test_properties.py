@@ -690,18 +690,18 @@ KNOWN_DISAGREEMENTS = [
         Case(traj=("paper-sine",), t=0.0, offset=(0.0, 0.0), psi=0.0, nu=(0.0, 1.0, 0.0),
              Q=(1.0, 1.0, 1.0, 1.0, 1.0, 1e6), R=(0.1,) * 4, P=_I6,
              horizon=4, dt=0.1875, integrator="euler", form="condensed"),
+        # cond(H) = 1.5e3, max diag(H) > 1e6: unscaled, ProxQP stopped at max_iter = 1000 although its
+        # iterate was 2e-11 N from DAQP; the cost scaling (formulation.cost_scale) lets it converge
         id="proxqp-max-iterations",
-        marks=_xfail("cond(H) = 1.5e3: ProxQP stops at max_iter = 1000 (MAX_ITERATIONS, not usable) although "
-                     "its iterate is 2e-11 N from DAQP"),
     ),
     pytest.param(
         "proxqp",
         Case(traj=("circle", (0.0, 0.0), 4.5, -0.39026901334047176, -1.0), t=0.0, offset=(1.0, -2.5),
              psi=0.0, nu=(-1.0, 1.5625, -0.75), Q=(1.0, 1.0, 1.0, 1e6, 1.0, 1.0), R=(0.1, 0.0001, 0.1, 0.1),
              P=_I6, horizon=1, dt=0.11158992304198928, integrator="euler", form="sparse"),
+        # cond(H) = 22 (sparse form, N = 1), max diag(H) = 2e6: unscaled, ProxQP reported PRIMAL_INFEASIBLE
+        # although the warm start is feasible (residual 1e-16); with the cost scaling it solves it
         id="proxqp-claims-infeasible",
-        marks=_xfail("cond(H) = 22 (sparse form, N = 1): ProxQP reports PRIMAL_INFEASIBLE although the "
-                     "warm start is feasible (residual 1e-16) and DAQP, HiGHS, Clarabel solve it"),
     ),
 ]
 # fmt: on

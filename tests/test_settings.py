@@ -45,13 +45,18 @@ def test_bad_settings_name_the_field(kwargs: dict, exception: type, match: str) 
 def test_settings_are_frozen_and_validated_once() -> None:
     s = HorizonSettings(Q=2.0, R=[1e-4, 1e-4, 1e-4, 1e-4], u_max=400.0)
     assert s.Q.shape == (6, 6) and s.R.shape == (4, 4) and s.Kp.shape == (3, 3)
-    np.testing.assert_array_equal(s.u_max, np.full(4, 400.0))
+    # the thrust weight and bound keep their form until the vehicle fixes the number of thrusters
+    assert s.u_max.shape == () and float(s.u_max) == 400.0
+    np.testing.assert_array_equal(HorizonSettings(R=1e-4).thrust_weight(6), 1e-4 * np.eye(6))
+    np.testing.assert_array_equal(s.thrust_weight(4), np.diag(np.full(4, 1e-4)))
+    with pytest.raises(InvalidArgumentError, match=r"R must have shape \(6, 6\), got shape \(4, 4\)"):
+        s.thrust_weight(6)
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.horizon = 3  # type: ignore[misc]
     with pytest.raises(ValueError, match="read-only"):
         s.Q[0, 0] = 1.0
     assert s.replace(horizon=7).horizon == 7 and s.horizon == 5
-    assert s.replace(horizon=7) == HorizonSettings(Q=2.0, R=1e-4, u_max=400.0, horizon=7)
+    assert s.replace(horizon=7) == HorizonSettings(Q=2.0, R=[1e-4] * 4, u_max=400.0, horizon=7)
     with pytest.raises(InvalidArgumentError, match="dt"):
         s.replace(dt=-1.0)
 

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+import lmpc_cvx
 from lmpc_cvx import (
     Backstepping,
     Controller,
@@ -41,12 +42,18 @@ TOP_LEVEL_KEYS = {
 
 
 def test_scenarios_have_the_documented_attributes() -> None:
-    assert scenario_names() == ["paper-case1", "paper-case2", "paper-case1-disturbed", "paper-case2-disturbed"]
+    paper = ["paper-case1", "paper-case2", "paper-case1-disturbed", "paper-case2-disturbed"]
+    assert scenario_names()[:4] == paper
+    # every preset has a nominal and a disturbed scenario
+    vehicles = {scenario(n).vehicle for n in scenario_names()}
+    assert vehicles == set(lmpc_cvx.vehicles())
     for name in scenario_names():
         sc = scenario(name)
-        for attr in ("plant", "trajectory", "x0", "steps", "dt", "disturbance"):
+        for attr in ("plant", "trajectory", "x0", "steps", "dt", "disturbance", "settings"):
             assert hasattr(sc, attr)
-        assert sc.dt == 0.1 and sc.steps in (195, 295)
+        if name in paper:
+            assert sc.dt == 0.1 and sc.steps in (195, 295) and sc.settings == {} and sc.vehicle == "falcon"
+        assert sc.settings.get("dt", 0.1) == sc.dt  # the controllers predict with the plant's period
         assert (sc.disturbance is not None) == name.endswith("disturbed")
         assert sc.plant.hydro_error == (0.3 if name.endswith("disturbed") else 0.0)
         assert sc.model.hydro_error == 0.0

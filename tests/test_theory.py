@@ -19,15 +19,21 @@ from lmpc_cvx import (
     FalconModel,
     InvalidArgumentError,
     Trajectory,
+    VehicleModel,
+    VehicleParameters,
     augmented_reference,
     scenario,
+    vehicle,
+    vehicles,
 )
 from lmpc_cvx.cli import main
 from lmpc_cvx.theory import (
     condition_36,
     coriolis_damping_bounds,
     force_limit,
+    format_region,
     gamma0,
+    proof_assumptions,
     psi_d_bounds,
     reference_bounds,
     region_of_attraction,
@@ -83,10 +89,10 @@ def closed_loop(law: Backstepping, X0: np.ndarray, span: tuple[float, float], dt
     x = np.array(X0, dtype=float)
     K = len(x)
     steps = round((span[1] - span[0]) / dt)
-    keys = ("eta_tilde", "s", "gamma", "v", "C", "D", "v_r", "v_r_dot", "tau", "u")
+    keys = ("eta_tilde", "s", "gamma", "v", "C", "D", "v_r", "v_r_dot", "tau", "u", "u_ratio")
     peak = {k: np.zeros(K) for k in keys}
     V2_rise = -np.inf
-    V_prev = None
+    V_prev = V_0 = None
     for k in range(steps + 1):
         t = np.full(K, span[0] + k * dt)
         ref = law.reference(t)
@@ -105,6 +111,8 @@ def closed_loop(law: Backstepping, X0: np.ndarray, span: tuple[float, float], dt
             "v_r_dot": linf(terms.nu_r_dot),
             "tau": linf(tau),
             "u": linf(u),
+            # max_i u_i / thrust_upper_i or u_i / thrust_lower_i: <= 1 inside the per-thruster box
+            "u_ratio": np.maximum(u / model.thrust_upper, u / model.thrust_lower).max(axis=-1),
         }
         for name, val in values.items():
             peak[name] = np.maximum(peak[name], val)
@@ -112,11 +120,14 @@ def closed_loop(law: Backstepping, X0: np.ndarray, span: tuple[float, float], dt
         s_body = np.stack(
             (c * terms.s[:, 0] + sn * terms.s[:, 1], -sn * terms.s[:, 0] + c * terms.s[:, 1], terms.s[:, 2]), axis=1
         )
-        V = 0.5 * (s_body**2 @ model.M.diagonal()) + 0.5 * np.einsum(
+        V = 0.5 * np.einsum("ki,ij,kj->k", s_body, model.M, s_body) + 0.5 * np.einsum(
             "ki,ij,kj->k", terms.eta_tilde, law.Kp, terms.eta_tilde
         )  # V2 of eq. (19)
         if V_prev is not None:
             V2_rise = max(V2_rise, float(np.max((V - V_prev) / np.maximum(V_prev, 1e-300))))
+        else:
+            V_0 = V
+        peak["V2_ratio"] = np.maximum(peak.get("V2_ratio", 0.0), V / np.maximum(V_0, 1e-300))  # V2(t) / V2(0)
         V_prev = V
         assert np.all(np.isfinite(x))
         if k < steps:
@@ -407,6 +418,184 @@ def test_region_grows_as_the_gains_shrink(model: FalconModel) -> None:
     assert rows[0].radius == pytest.approx(0.018233, abs=1e-6) and rows[-1].radius == pytest.approx(0.018210, abs=1e-6)
 
 
+# --- any vehicle: the presets and a random one with a full inertia ------------------------------------
+def random_vehicle(rng: np.random.Generator, coriolis: bool = True) -> VehicleModel:
+    """Full (off-diagonal) M, D_linear with a positive definite symmetric part plus a skew part,
+    five thrusters of a random B with asymmetric, unequal bounds."""
+    G, K, S = rng.normal(size=(3, 3)), rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
+    params = VehicleParameters(
+        name="random",
+        M_rigid=np.diag([30.0, 30.0, 4.0]),
+        M_added=3.0 * G @ G.T,
+        D_linear=S @ S.T + 5.0 * np.eye(3) + 2.0 * (K - K.T),
+        D_quadratic=rng.uniform(5.0, 50.0, 3),
+        B=rng.normal(size=(3, 5)),
+        thrust_lower=-rng.uniform(50.0, 80.0, 5),
+        thrust_upper=rng.uniform(60.0, 100.0, 5),
+        coriolis=coriolis,
+    )
+    return VehicleModel(params)
+
+
+def preset_or_random(name: str, rng: np.random.Generator) -> VehicleModel:
+    return random_vehicle(rng) if name == "random" else VehicleModel(vehicle(name))
+
+
+VEHICLES = [*vehicles(), "random"]
+CUBE = np.array([[a, b, c] for a in (-1, 1) for b in (-1, 1) for c in (-1, 1)], dtype=float)
+
+
+def test_force_limit_of_the_falcon_is_bit_identical_to_eq_26() -> None:
+    """The per-thruster formula gives exactly u_max / ||B^+||_inf for symmetric bounds, for both classes."""
+    for m in (FalconModel(), FalconModel(hydro_error=0.3), VehicleModel(vehicle("falcon"))):
+        u_max = float(m.thrust_upper[0])
+        assert force_limit(m) == u_max / np.abs(m.B_pinv).sum(axis=1).max()
+        assert force_limit(m) == m.tau_max
+    assert force_limit(VehicleModel(vehicle("falcon"))) == force_limit(FalconModel())
+
+
+@pytest.mark.parametrize("name", VEHICLES)
+def test_force_limit_allocates_inside_the_thruster_box(name: str, rng: np.random.Generator) -> None:
+    """Proposition 2 with asymmetric bounds: every corner of ||tau||_inf <= tau_max is allocated by
+    B^+ tau inside [thrust_lower, thrust_upper], and one corner reaches a bound (the limit is tight)."""
+    model = preset_or_random(name, rng)
+    tau_max = force_limit(model)
+    assert tau_max == model.tau_max and tau_max > 0
+    u = (tau_max * CUBE) @ model.B_pinv.T
+    tol = 1e-12 * np.maximum(model.thrust_upper, -model.thrust_lower)
+    assert np.all(u >= model.thrust_lower - tol) and np.all(u <= model.thrust_upper + tol)
+    ratio = np.maximum(u / model.thrust_upper, u / model.thrust_lower)
+    assert ratio.max() == pytest.approx(1.0, rel=1e-12)
+    # and slightly beyond tau_max some corner leaves the box
+    assert np.maximum(1.001 * u / model.thrust_upper, 1.001 * u / model.thrust_lower).max() > 1.0
+
+
+@pytest.mark.parametrize("name", [*VEHICLES, "random without C"])
+@pytest.mark.parametrize("eta1, g", [(0.5, 0.1), (0.07, 0.02), (1.0, 1.0)])
+def test_lemma_1_bounds_hold_for_every_vehicle(name: str, eta1: float, g: float, rng: np.random.Generator) -> None:
+    """||C(nu)||_inf <= c_bar and ||D(nu)||_inf <= d_bar on 2000 random nu with ||nu||_inf <= v_bar and the
+    8 corners of that cube; m_bar = ||M||_inf bounds ||M a||_inf (what (39) needs)."""
+    model = random_vehicle(rng, coriolis=False) if name == "random without C" else preset_or_random(name, rng)
+    lemma = coriolis_damping_bounds(model, eta1, g)
+    assert lemma.v_bar == SQRT2 * eta1 + 2 * SQRT2 * g
+    nu = np.vstack((rng.uniform(-lemma.v_bar, lemma.v_bar, (2000, 3)), lemma.v_bar * CUBE))
+    C = np.abs(model.coriolis(nu)).sum(axis=-1).max(axis=-1)
+    D = np.abs(model.damping(nu)).sum(axis=-1).max(axis=-1)
+    assert np.all(C <= lemma.c_bar * (1 + 1e-12))
+    assert np.all(D <= lemma.d_bar * (1 + 1e-12))
+    Ma = linf(nu @ model.M.T)
+    assert np.all(Ma <= lemma.m_bar * linf(nu) * (1 + 1e-12))
+    if not model.params.coriolis:
+        assert lemma.c_bar == lemma.mc_bar == 0.0 and np.all(C == 0.0)
+    else:
+        # the Coriolis bound is attained up to the factor 2 mc_bar / (||M_1,:||_1 + ||M_2,:||_1) <= 2
+        rows = np.abs(model.M).sum(axis=1)
+        assert C.max() <= (rows[0] + rows[1]) * lemma.v_bar * (1 + 1e-12)
+
+
+def test_lemma_1_of_the_falcon_is_the_papers_formula() -> None:
+    """For the Falcon's diagonal M the general bounds are the paper's (29)-(30) exactly:
+    2 m_bar v_bar with m_bar = lambda_max(M), and d1_bar, d2_bar from the named coefficients."""
+    for m in (FalconModel(), FalconModel(hydro_error=0.3)):
+        p = m.params
+        lemma = coriolis_damping_bounds(m, 0.5, 0.1)
+        m_bar = float(np.linalg.eigvalsh(m.M).max())
+        assert lemma.m_bar == lemma.mc_bar == m_bar
+        assert lemma.c_bar == 2.0 * m_bar * lemma.v_bar
+        assert lemma.d1_bar == max(abs(p.Xu), abs(p.Yv), abs(p.Nr)) and lemma.d2_bar == max(p.Du, p.Dv, p.Dr)
+        assert lemma.d_bar == lemma.d1_bar + lemma.d2_bar * lemma.v_bar
+        assert lemma == coriolis_damping_bounds(VehicleModel(vehicle("falcon"), m.hydro_error), 0.5, 0.1)
+
+
+def test_off_diagonal_inertia_needs_its_infinity_norm(rng: np.random.Generator) -> None:
+    """lambda_max(M) (P-1) is no bound of ||M a||_inf / ||a||_inf for a full M; ||M||_inf is."""
+    model = VehicleModel(vehicle("supply-vessel"))
+    lemma = coriolis_damping_bounds(model, 0.5, 0.1)
+    lam = float(np.linalg.eigvalsh(model.M).max())
+    a = np.array([0.0, -1.0, 1.0])  # the signs of the yaw row of M
+    assert linf(model.M @ a) > lam * linf(a)
+    assert linf(model.M @ a) == pytest.approx(lemma.m_bar * linf(a), rel=1e-12)
+    assert transient_factor(model, 1.0) == pytest.approx(math.sqrt(lam / np.linalg.eigvalsh(model.M).min()))
+
+
+@pytest.mark.parametrize("name", VEHICLES)
+def test_region_of_attraction_for_every_vehicle(name: str, rng: np.random.Generator) -> None:
+    model = preset_or_random(name, rng)
+    traj = slow_sine()
+    law = Backstepping(model, traj)
+    x0 = law.reference(0.0).state + np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.0])
+    for printed in (False, True):
+        roa = region_of_attraction(model, traj, 1.0, 1.0, span=SLOW_SPAN, x0=x0, printed=printed)
+        numbers = (roa.radius, roa.rho_max, roa.tau_max, roa.transient, roa.at_zero.lhs, roa.at_radius.lhs)
+        assert all(math.isfinite(v) for v in numbers)
+        assert roa.tau_max == force_limit(model) and roa.radius >= 0.0
+        assert (
+            roa.gamma0 == pytest.approx(0.01 * SQRT2, rel=1e-9) and roa.margin is not None and math.isfinite(roa.margin)
+        )
+        assert roa.inside == (roa.gamma0 <= roa.radius)
+        assert roa.transient == (1.0 if printed else transient_factor(model, 1.0))
+        assert roa.assumptions is not None and roa.assumptions.holds
+    rows = roa_versus_gains(model, traj, (0.2, 1.0), span=SLOW_SPAN)
+    assert all(math.isfinite(r.radius) and math.isfinite(r.lhs_at_zero) for r in rows)
+    text = format_region(roa, table=rows)
+    if name == "falcon":
+        assert "tau_max = u_max/||B^+||_inf = 318.14 N" in text and "note:" not in text
+    else:
+        assert "tau_max = min_i min(u_hi_i, -u_lo_i)/||row_i(B^+)||_1" in text and "note: Assumption 2 fails" in text
+    assert "WARNING" not in text
+
+
+def test_falcon_as_a_vehicle_model_has_the_same_region() -> None:
+    traj = slow_sine()
+    a = region_of_attraction(FalconModel(), traj, span=SLOW_SPAN)
+    b = region_of_attraction(VehicleModel(vehicle("falcon")), traj, span=SLOW_SPAN, bounds=a.bounds)
+    assert (a.radius, a.transient, a.tau_max, a.at_zero.lhs) == (b.radius, b.transient, b.tau_max, b.at_zero.lhs)
+    assert format_region(a) == format_region(b)
+    assert a.assumptions == b.assumptions and a.assumptions.lines() == []
+
+
+@pytest.mark.parametrize("name", ["bluerov2-heavy", "random"])
+def test_unsaturated_law_stays_in_the_thruster_box_for_a_general_vehicle(name: str, rng: np.random.Generator) -> None:
+    """The sufficiency check of the region for vehicles with asymmetric bounds, a semi-definite
+    D_linear (BlueROV2) and a full M and D_linear (random): every bound of Lemma 1 and Theorem 1
+    along RK4 closed loops from six states at 0.999 radius, and thrust_lower <= h(x) <= thrust_upper."""
+    model = preset_or_random(name, rng)
+    traj = slow_sine()
+    law = Backstepping(model, traj)
+    roa = region_of_attraction(model, traj, span=SLOW_SPAN)
+    assert not roa.empty
+    X0 = states_at_gamma(law, 0.0, np.vstack((np.eye(6)[3:], rng.normal(size=(3, 6)))), np.full(6, 0.999 * roa.radius))
+    peak = closed_loop(law, X0, SLOW_SPAN)
+    # V2(t) <= V2(0), all that kappa needs; step to step V2 rises by a few per cent once it is ~1e-7 V2(0),
+    # where the thrust held over dt = 0.01 s dominates (a fast vehicle converges that far in 40 s)
+    assert np.all(peak["V2_ratio"] <= 1.0)
+    for i, x in enumerate(X0):
+        c = condition_36(model, roa.bounds, 1.0, 1.0, gamma0(law, x, 0.0))
+        assert peak["eta_tilde"][i] <= c.rho and peak["s"][i] <= c.rho
+        assert peak["C"][i] <= c.c_bar and peak["D"][i] <= c.d_bar
+        assert peak["v_r"][i] <= c.v_r_bar and peak["v_r_dot"][i] <= c.v_r1_bar
+        assert peak["tau"][i] <= c.lhs <= c.tau_max
+        assert peak["u_ratio"][i] <= 1.0
+
+
+def test_a_failed_p4_is_a_warning_not_an_error(rng: np.random.Generator) -> None:
+    """D_linear with an indefinite symmetric part: -s^T D s is not dissipative; the report warns."""
+    base = vehicle("bluerov2-heavy")
+    fields = {k: getattr(base, k) for k in ("M_rigid", "M_added", "D_quadratic", "B", "thrust_lower", "thrust_upper")}
+    model = VehicleModel(VehicleParameters(name="leaky", D_linear=np.diag([13.7, -2.0, 0.5]), **fields))
+    checks = proof_assumptions(model)
+    assert not checks.holds and checks.damping_eig_min == -2.0
+    assert any("P-4 fails" in w and "NOT guaranteed" in w for w in checks.warnings)
+    roa = region_of_attraction(model, slow_sine(), span=SLOW_SPAN)  # no exception
+    assert any(line.startswith("WARNING: P-4 fails") for line in format_region(roa).splitlines())
+    # a damping gain larger than the negative eigenvalue restores (24): a note instead
+    covered = proof_assumptions(model, Kd=3.0)
+    assert covered.holds and any("lambda_min(Kd)" in n for n in covered.notes)
+    assert proof_assumptions(FalconModel()).lines() == []
+    semi = proof_assumptions(VehicleModel(base))
+    assert semi.holds and semi.damping_eig_min == 0.0 and any("semi-definitely" in n for n in semi.notes)
+
+
 # --- argument checks and the command line ---------------------------------------------------------------
 def _bad_calls():
     model, traj = FalconModel(), Trajectory.sine()
@@ -437,10 +626,12 @@ def _bad_calls():
         (lambda: roa_versus_gains(model, traj, [], span=span), "gains"),
         (lambda: roa_versus_gains(model, traj, 1.0, span=span), "gains"),
         (lambda: transient_factor(model, -1.0), "Kp"),
+        (lambda: proof_assumptions(None), "model must be a FalconModel or a VehicleModel"),
+        (lambda: proof_assumptions(model, Kd=-1.0), "Kd"),
     ]
 
 
-@pytest.mark.parametrize("index", range(23))
+@pytest.mark.parametrize("index", range(25))
 def test_bad_arguments_name_the_argument(index: int) -> None:
     call, match = _bad_calls()[index]
     with pytest.raises(InvalidArgumentError, match=match):
@@ -477,6 +668,7 @@ PUBLIC = [
     "Condition36",
     "CoriolisDampingBounds",
     "GainRow",
+    "ProofAssumptions",
     "ReferenceBounds",
     "RegionOfAttraction",
     "TrajectoryBounds",
@@ -485,6 +677,7 @@ PUBLIC = [
     "force_limit",
     "format_region",
     "gamma0",
+    "proof_assumptions",
     "psi_d_bounds",
     "reference_bounds",
     "region_of_attraction",

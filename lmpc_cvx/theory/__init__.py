@@ -2,7 +2,8 @@
 
 Section IV-B of the paper guarantees recursive feasibility of the LMPC (12) on the set (42) of
 initial states whose ``||gamma(0)||_2 = ||col(eta~(0), s(0))||_2`` satisfies condition (36). This
-package evaluates every bound of that chain for a given vehicle, trajectory and pair of gains:
+package evaluates every bound of that chain for a given vehicle (a :class:`~lmpc_cvx.FalconModel`
+or any :class:`~lmpc_cvx.VehicleModel`), trajectory and pair of gains:
 
 * :mod:`.bounds` -- Assumption 1's bounds of ``p`` and its derivatives
   (:func:`trajectory_bounds`), Proposition 1, eq. (11a)-(11c), next to the sampled maxima
@@ -12,7 +13,9 @@ package evaluates every bound of that chain for a given vehicle, trajectory and 
   :func:`region_of_attraction`);
 * :mod:`.gains` -- the remark after Theorem 2, smaller gains giving a larger region
   (:func:`roa_versus_gains`);
-* :mod:`.report` -- the plain-text report of ``lmpc-cvx roa`` (:func:`format_region`).
+* :mod:`.report` -- the plain-text report of ``lmpc-cvx roa`` (:func:`format_region`);
+* :mod:`.assumptions` -- which of the proofs' model assumptions hold for a vehicle
+  (:func:`proof_assumptions`).
 
 Two steps of the printed derivation are not valid as printed, and both are corrected here
 (``printed=True`` reproduces the formulas as printed, for comparison):
@@ -48,8 +51,38 @@ Two steps of the printed derivation are not valid as printed, and both are corre
 All the bounds are very conservative: for the paper's Cases I and II with ``Kp = Kd = I`` the
 guaranteed region is empty (the bound (39) of ``||tau||_inf`` exceeds ``tau_max`` already at
 ``gamma(0) = 0``), although backstepping tracks both references with a fraction of the thrust.
+
+What the proofs assume for a general vehicle
+--------------------------------------------
+The paper proves Proposition 2, Lemma 1 and Theorem 1 for the Falcon; for another vehicle the
+bounds here are generalized as follows, and :func:`proof_assumptions` checks (and
+:func:`format_region` prints as ``WARNING:`` / ``note:`` lines, never raising) what the code
+can check:
+
+* **Assumption 2** (every thruster ``|u_i| <= u_max``): Proposition 2 is used with the
+  per-thruster box, ``tau_max = min_i min(u_hi_i, -u_lo_i) / ||row_i(B^+)||_1``
+  (:func:`force_limit`); Theorem 1 then gives ``thrust_lower <= h(x) <= thrust_upper``. The
+  symmetric inner box wastes the larger side of asymmetric bounds.
+* **P-1 and eq. (2)** (diagonal ``M``, ``m_bar I > M``): (39) bounds ``||M v_r'||_inf``, which
+  needs ``m_bar = ||M||_inf``, not ``lambda_max(M)`` (equal only for a diagonal ``M``);
+  ``kappa`` uses the extreme eigenvalues of the full ``M``, symmetric positive definite as
+  :class:`~lmpc_cvx.VehicleParameters` checks.
+* **Eq. (4)** (Lemma 1's Coriolis bound assumes the diagonal ``C`` of the Falcon): for the
+  planar skew form ``C(v)`` with ``a = M v``,
+  ``||C(v)||_inf = |a_1| + |a_2| <= 2 max(||M_1,:||_1, ||M_2,:||_1) ||v||_inf``, which is
+  ``2 m_bar ||v||_inf`` for the Falcon. With ``coriolis=False``, ``C = 0``: ``c_bar = 0`` and
+  P-2 and (22) hold trivially, but the bound is then one of the model without ``C``.
+* **P-4** (``D(v)`` diagonal and positive definite): (30) uses ``||D_linear||_inf``; (24)
+  needs ``-s^T (D(v) + Kd) s <= 0``. With ``D_quadratic >= 0`` it suffices that
+  ``D_linear + D_linear^T`` is positive semi-definite (a singular one is a note, ``Kd > 0``
+  covers it); if it is indefinite, ``-s^T D s`` is not necessarily dissipative, ``V2`` may
+  grow and the region is *not* guaranteed unless ``lambda_min(Kd)`` covers the negative
+  eigenvalue of the symmetric part (a warning).
+* **P-5** (``B`` of full row rank) and **P-3** hold for every :class:`~lmpc_cvx.VehicleModel`;
+  **P-6** is ``g = 0`` in the horizontal plane for every vehicle.
 """
 
+from .assumptions import ProofAssumptions, proof_assumptions
 from .bounds import (
     SQRT2,
     CoriolisDampingBounds,
@@ -78,6 +111,7 @@ __all__ = [
     "Condition36",
     "CoriolisDampingBounds",
     "GainRow",
+    "ProofAssumptions",
     "ReferenceBounds",
     "RegionOfAttraction",
     "TrajectoryBounds",
@@ -86,6 +120,7 @@ __all__ = [
     "force_limit",
     "format_region",
     "gamma0",
+    "proof_assumptions",
     "psi_d_bounds",
     "reference_bounds",
     "region_of_attraction",

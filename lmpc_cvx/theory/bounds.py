@@ -3,10 +3,11 @@
 * :func:`trajectory_bounds` -- Assumption 1's bounds of ``p`` and its derivatives, numerically;
 * :func:`reference_bounds` -- Proposition 1, eq. (11a)-(11c), next to the sampled maxima
   (with the corrected bounds of ``|psi_d'|`` and ``|psi_d''|``, :func:`psi_d_bounds`);
-* :func:`force_limit` -- Proposition 2, eq. (26);
-* :func:`coriolis_damping_bounds` -- Lemma 1, eq. (29)-(30).
+* :func:`force_limit` -- Proposition 2, eq. (26), for per-thruster (asymmetric) bounds;
+* :func:`coriolis_damping_bounds` -- Lemma 1, eq. (29)-(30), for any planar vehicle.
 
-The corrections to the printed formulas are described in :mod:`lmpc_cvx.theory`.
+The corrections to the printed formulas, and what the proofs assume of a general vehicle, are
+described in :mod:`lmpc_cvx.theory`.
 """
 
 from __future__ import annotations
@@ -19,10 +20,11 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .._validation import FloatArray, as_count, as_interval, as_model, as_positive, as_trajectory
+from .._validation import FloatArray, as_count, as_interval, as_positive, as_trajectory, as_vehicle_model
 from ..errors import AssumptionViolationError, InvalidArgumentError
 from ..model import FalconModel
 from ..reference import MIN_REFERENCE_SPEED, Trajectory, augmented_reference
+from ..vehicles import VehicleModel
 
 SQRT2 = math.sqrt(2.0)
 
@@ -268,15 +270,19 @@ def reference_bounds(
 
 
 # --- Proposition 2 --------------------------------------------------------------------------------
-def force_limit(model: FalconModel) -> float:
-    """Proposition 2, eq. (26): ``tau_max = u_max / ||B^+||_inf``.
+def force_limit(model: FalconModel | VehicleModel) -> float:
+    """Proposition 2, eq. (26), per thruster: ``tau_max = min_i min(u_hi_i, -u_lo_i) / ||row_i(B^+)||_1``.
 
-    Any generalized force with ``||tau||_inf <= tau_max`` is allocated by ``u = B^+ tau``
-    within ``|u_i| <= u_max`` (eq. 27-28). Cross-checked against ``model.tau_max``.
+    Any generalized force with ``||tau||_inf <= tau_max`` is allocated by ``u = B^+ tau`` (eq.
+    27-28) inside ``thrust_lower <= u <= thrust_upper``, as
+    ``|u_i| <= ||row_i(B^+)||_1 ||tau||_inf <= min(u_hi_i, -u_lo_i)``; a vertex of the cube
+    reaches the bound, so it is the largest such ``tau_max``. With the bounds ``+-u_max`` of
+    Assumption 2 (the Falcon) it is the paper's ``u_max / ||B^+||_inf``, bit for bit (rounded
+    division is monotone). Cross-checked against ``model.tau_max``.
 
     Parameters
     ----------
-    model : FalconModel
+    model : FalconModel or VehicleModel
         The vehicle.
 
     Returns
@@ -284,11 +290,11 @@ def force_limit(model: FalconModel) -> float:
     float
         ``tau_max`` [N].
     """
-    model = as_model("model", model)
-    b_plus = float(np.abs(model.B_pinv).sum(axis=1).max())
-    tau_max = model.u_max / b_plus
+    model = as_vehicle_model("model", model)
+    reach = np.minimum(np.asarray(model.thrust_upper, dtype=float), -np.asarray(model.thrust_lower, dtype=float))
+    tau_max = float(np.min(reach / np.abs(model.B_pinv).sum(axis=1)))
     if not math.isclose(tau_max, model.tau_max, rel_tol=1e-12):  # pragma: no cover - same formula
-        raise AssertionError(f"force_limit {tau_max!r} disagrees with FalconModel.tau_max {model.tau_max!r}")
+        raise AssertionError(f"force_limit {tau_max!r} disagrees with {type(model).__name__}.tau_max {model.tau_max!r}")
     return tau_max
 
 
@@ -306,13 +312,17 @@ class CoriolisDampingBounds:
     v_bar : float
         The velocity bound (35) they rest on.
     m_bar : float
-        The largest entry of ``M`` (P-1).
+        ``||M||_inf``, the bound of ``||M a||_inf / ||a||_inf`` used in (39); for a diagonal ``M``
+        its largest entry, the ``m_bar`` of P-1.
     d1_bar : float
-        ``max(|Xu|, |Yv|, |Nr|)``.
+        ``||D_linear||_inf``; ``max(|Xu|, |Yv|, |Nr|)`` for a diagonal ``D_linear``.
     d2_bar : float
-        ``max(Du, Dv, Dr)``.
+        ``max(D_quadratic)``, i.e. ``max(Du, Dv, Dr)``.
     gamma0_norm : float
         The ``||gamma(0)||_2`` (or ``rho``) they were evaluated at.
+    mc_bar : float
+        ``max(||M_1,:||_1, ||M_2,:||_1)`` (surge and sway rows of ``M``, the only ones ``C``
+        contains), ``c_bar = 2 mc_bar v_bar``; ``0`` without ``C`` (``coriolis=False``).
     """
 
     c_bar: float
@@ -322,21 +332,32 @@ class CoriolisDampingBounds:
     d1_bar: float
     d2_bar: float
     gamma0_norm: float
+    mc_bar: float
 
 
-def _mass_bar(model: FalconModel) -> float:
-    return float(np.linalg.eigvalsh(model.M).max())
+def coriolis_damping_bounds(
+    model: FalconModel | VehicleModel, eta_d1_bar: float, gamma0_norm: float
+) -> CoriolisDampingBounds:
+    """Lemma 1, eq. (29)-(30), with the velocity bound (35), for any planar vehicle.
 
+    ``c_bar = 2 mc_bar v_bar`` and ``d_bar = d1_bar + d2_bar v_bar`` with
+    ``v_bar = sqrt(2) eta_d1_bar + 2 sqrt(2) g`` (35) and ``g = gamma0_norm``:
 
-def coriolis_damping_bounds(model: FalconModel, eta_d1_bar: float, gamma0_norm: float) -> CoriolisDampingBounds:
-    """Lemma 1, eq. (29)-(30), with the velocity bound (35).
-
-    ``c_bar = 2 sqrt(2) m_bar eta_d1_bar + 4 sqrt(2) m_bar g`` and
-    ``d_bar = d1_bar + d2_bar (sqrt(2) eta_d1_bar + 2 sqrt(2) g)`` with ``g = gamma0_norm``.
+    * ``C(v) = [[0, 0, -a_2], [0, 0, a_1], [a_2, -a_1, 0]]`` with ``a = M v``, so
+      ``||C(v)||_inf = |a_1| + |a_2| <= (||M_1,:||_1 + ||M_2,:||_1) ||v||_inf
+      <= 2 mc_bar ||v||_inf``, ``mc_bar = max(||M_1,:||_1, ||M_2,:||_1)``. For the Falcon's
+      diagonal ``M`` ``mc_bar = max(Mu, Mv) = Mv = m_bar``: the paper's
+      ``c_bar = 2 sqrt(2) m_bar eta_d1_bar + 4 sqrt(2) m_bar g``, bit for bit (the tighter
+      ``(Mu + Mv) v_bar`` is not used, to keep the paper's numbers). ``c_bar = 0`` with
+      ``coriolis=False``.
+    * ``D(v) = D_linear + diag(D_quadratic |v|)``, so
+      ``||D(v)||_inf <= ||D_linear||_inf + max(D_quadratic) ||v||_inf``; for a diagonal
+      ``D_linear`` this is (30) with ``d1_bar = max(|Xu|, |Yv|, |Nr|)``,
+      ``d2_bar = max(Du, Dv, Dr)``.
 
     Parameters
     ----------
-    model : FalconModel
+    model : FalconModel or VehicleModel
         The vehicle.
     eta_d1_bar : float
         Proposition 1's bound of ``||eta_d'||_inf`` (11b).
@@ -344,21 +365,27 @@ def coriolis_damping_bounds(model: FalconModel, eta_d1_bar: float, gamma0_norm: 
         As printed, ``||gamma(0)||_2``, standing for ``sup_t ||gamma(t)||_2`` by eq. (31). A
         rigorous bound needs the bound ``rho`` of ``||eta~||_inf`` and ``||s||_inf`` instead,
         ``rho = transient_factor(model, Kp) ||gamma(0)||_2`` (see :mod:`lmpc_cvx.theory`).
+
+    Returns
+    -------
+    CoriolisDampingBounds
     """
-    model = as_model("model", model)
+    model = as_vehicle_model("model", model)
     eta1 = as_positive("eta_d1_bar", eta_d1_bar, allow_zero=True)
     g = as_positive("gamma0_norm", gamma0_norm, allow_zero=True)
-    p = model.params
-    m_bar = _mass_bar(model)
-    d1 = max(abs(p.Xu), abs(p.Yv), abs(p.Nr))
-    d2 = max(p.Du, p.Dv, p.Dr)
+    rows = np.abs(np.asarray(model.M, dtype=float)).sum(axis=1)  # ||M_i,:||_1
+    m_bar = float(rows.max())  # ||M||_inf
+    mc = float(max(rows[0], rows[1])) if getattr(model.params, "coriolis", True) else 0.0
+    d1 = float(np.abs(np.asarray(model.D_linear, dtype=float)).sum(axis=1).max())  # ||D_linear||_inf
+    d2 = float(np.max(model.D_quadratic))
     v_bar = SQRT2 * eta1 + 2.0 * SQRT2 * g  # eq. (35)
     return CoriolisDampingBounds(
-        c_bar=2.0 * m_bar * v_bar,  # ||C(v)||_inf <= (Mu + Mv) ||v||_inf <= 2 m_bar ||v||_inf
+        c_bar=2.0 * mc * v_bar,  # ||C(v)||_inf <= (|M_1,:| + |M_2,:|) ||v||_inf <= 2 mc_bar ||v||_inf
         d_bar=d1 + d2 * v_bar,
         v_bar=v_bar,
         m_bar=m_bar,
         d1_bar=d1,
         d2_bar=d2,
         gamma0_norm=g,
+        mc_bar=mc,
     )

@@ -9,10 +9,11 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from .._validation import as_model, as_positive, as_span, as_trajectory
+from .._validation import as_positive, as_span, as_trajectory, as_vehicle_model
 from ..errors import InvalidArgumentError
 from ..model import FalconModel
 from ..reference import Trajectory
+from ..vehicles import VehicleModel
 from .bounds import reference_bounds
 from .region import region_of_attraction
 
@@ -51,7 +52,7 @@ class GainRow:
 
 
 def roa_versus_gains(
-    model: FalconModel,
+    model: FalconModel | VehicleModel,
     trajectory: Trajectory,
     gains: Iterable[float] = DEFAULT_GAINS,
     *,
@@ -67,7 +68,7 @@ def roa_versus_gains(
 
     Parameters
     ----------
-    model : FalconModel
+    model : FalconModel or VehicleModel
         The controller's nominal vehicle.
     trajectory : Trajectory
         The reference ``p(t)``.
@@ -84,7 +85,7 @@ def roa_versus_gains(
     -------
     list of GainRow
     """
-    model = as_model("model", model)
+    model = as_vehicle_model("model", model)
     trajectory = as_trajectory("trajectory", trajectory)
     t0, t1 = as_span("span", span)
     if isinstance(gains, (str, bytes)):

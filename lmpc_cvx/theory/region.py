@@ -17,11 +17,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
-from .._validation import FloatArray, as_model, as_positive, as_span, as_time, as_trajectory, as_weight
+from .._validation import FloatArray, as_positive, as_span, as_time, as_trajectory, as_vehicle_model, as_weight
 from ..backstepping import Backstepping
 from ..errors import InvalidArgumentError
 from ..model import FalconModel
 from ..reference import Trajectory, augmented_reference
+from ..vehicles import VehicleModel
+from .assumptions import ProofAssumptions, Vehicle, proof_assumptions
 from .bounds import SQRT2, ReferenceBounds, coriolis_damping_bounds, force_limit, reference_bounds
 
 
@@ -31,15 +33,16 @@ def _gain_bar(K: FloatArray) -> float:
 
 
 # --- Theorem 1 ------------------------------------------------------------------------------------
-def transient_factor(model: FalconModel, Kp: ArrayLike = 1.0) -> float:
+def transient_factor(model: FalconModel | VehicleModel, Kp: ArrayLike = 1.0) -> float:
     """``kappa`` with ``||eta~(t)||_2, ||s(t)||_2 <= kappa ||gamma(0)||_2`` under the backstepping law.
 
     ``kappa = sqrt(max(lambda_max(Kp), m_max) / m_min)`` from ``V2(t) <= V2(0)`` (eq. 19, 24);
-    it replaces the factor 1 that eq. (31) claims (see :mod:`lmpc_cvx.theory`).
+    it replaces the factor 1 that eq. (31) claims (see :mod:`lmpc_cvx.theory`). ``m_min`` and
+    ``m_max`` are the extreme eigenvalues of the full (symmetric, positive definite) ``M``.
 
     Parameters
     ----------
-    model : FalconModel
+    model : FalconModel or VehicleModel
         The vehicle.
     Kp : ArrayLike
         The gain of eq. (17) (matrix, diagonal or scalar).
@@ -49,7 +52,7 @@ def transient_factor(model: FalconModel, Kp: ArrayLike = 1.0) -> float:
     float
         ``kappa >= 1``.
     """
-    model = as_model("model", model)
+    model = as_vehicle_model("model", model)
     K = as_weight("Kp", Kp, 3, definite=True)
     eig_m = np.linalg.eigvalsh(model.M)
     return math.sqrt(max(float(np.linalg.eigvalsh(K).max()), float(eig_m.max())) / float(eig_m.min()))
@@ -77,7 +80,7 @@ class Condition36:
     tau_max : float
         The right side, eq. (26) [N].
     m_bar : float
-        The largest entry of ``M``.
+        ``||M||_inf`` (the largest entry of a diagonal ``M``).
     v_r_bar, v_r1_bar : float
         The bounds of ``||v_r||_inf`` and ``||v_r'||_inf``.
     c_bar, d_bar : float
@@ -117,13 +120,13 @@ class Condition36:
 
 
 def _condition(
-    model: FalconModel, eta1: float, eta2: float, kp_bar: float, kd_bar: float, g: float, kappa: float, printed: bool
+    model: Vehicle, eta1: float, eta2: float, kp_bar: float, kd_bar: float, g: float, kappa: float, printed: bool
 ) -> Condition36:
     rho = g * kappa
     lemma = coriolis_damping_bounds(model, eta1, rho)
     v_r = SQRT2 * (eta1 + rho)
     v_r1 = SQRT2 * eta2 + 2.0 * eta1**2 + (2.0 * SQRT2 + 6.0 * eta1) * rho + 4.0 * rho**2
-    g_bar = 0.0  # the Falcon in the horizontal plane: g(eta) = 0 (docs/protocol.md)
+    g_bar = 0.0  # a vehicle in the horizontal plane: g(eta) = 0 (docs/protocol.md)
     lhs = lemma.m_bar * v_r1 + (lemma.c_bar + lemma.d_bar) * v_r + g_bar + SQRT2 * (kp_bar + kd_bar) * rho
     return Condition36(
         gamma0_norm=g,
@@ -144,7 +147,7 @@ def _condition(
 
 
 def condition_36(
-    model: FalconModel,
+    model: FalconModel | VehicleModel,
     bounds: ReferenceBounds,
     Kp: ArrayLike,
     Kd: ArrayLike,
@@ -160,7 +163,7 @@ def condition_36(
 
     Parameters
     ----------
-    model : FalconModel
+    model : FalconModel or VehicleModel
         The (nominal) vehicle.
     bounds : ReferenceBounds
         Proposition 1's bounds, from :func:`reference_bounds`.
@@ -172,8 +175,12 @@ def condition_36(
     printed : bool or None
         ``True``: ``rho = ||gamma(0)||_2`` as eq. (31) claims. ``False``: the valid
         ``rho = transient_factor(model, Kp) ||gamma(0)||_2``. Default: ``bounds.printed``.
+
+    Returns
+    -------
+    Condition36
     """
-    model = as_model("model", model)
+    model = as_vehicle_model("model", model)
     if not isinstance(bounds, ReferenceBounds):
         raise InvalidArgumentError(f"bounds must be a ReferenceBounds, got {type(bounds).__name__}")
     Kp_m = as_weight("Kp", Kp, 3, definite=True)
@@ -244,6 +251,8 @@ class RegionOfAttraction:
         margin ``tau_max - lhs`` of (36) at it and ``radius - gamma0``; ``None`` without ``x0``.
     extra : dict
         Room for further results.
+    assumptions : ProofAssumptions or None
+        The vehicle's check of the proofs' assumptions (:func:`~lmpc_cvx.theory.proof_assumptions`).
     """
 
     span: tuple[float, float]
@@ -266,6 +275,7 @@ class RegionOfAttraction:
     margin: float | None = None
     radius_margin: float | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+    assumptions: ProofAssumptions | None = None
 
 
 def _radius(fun: Callable[[float], Condition36]) -> float:
@@ -284,7 +294,7 @@ def _radius(fun: Callable[[float], Condition36]) -> float:
 
 
 def region_of_attraction(
-    model: FalconModel,
+    model: FalconModel | VehicleModel,
     trajectory: Trajectory,
     Kp: ArrayLike = 1.0,
     Kd: ArrayLike = 1.0,
@@ -306,7 +316,7 @@ def region_of_attraction(
 
     Parameters
     ----------
-    model : FalconModel
+    model : FalconModel or VehicleModel
         The controller's nominal vehicle.
     trajectory : Trajectory
         The reference ``p(t)``.
@@ -324,8 +334,14 @@ def region_of_attraction(
         Grid size of the numerical bounds.
     bounds : ReferenceBounds or None
         Precomputed :func:`reference_bounds` for this trajectory, span and ``printed``.
+
+    Returns
+    -------
+    RegionOfAttraction
+        With the vehicle's :func:`~lmpc_cvx.theory.proof_assumptions` (warnings, not errors).
     """
-    model = as_model("model", model)
+    model = as_vehicle_model("model", model)
+    vehicle: Any = model  # Backstepping and augmented_reference accept any vehicle (annotated FalconModel)
     trajectory = as_trajectory("trajectory", trajectory)
     t0, t1 = as_span("span", span)
     Kp_m = as_weight("Kp", Kp, 3, definite=True)
@@ -347,10 +363,10 @@ def region_of_attraction(
     # continuous and non-increasing): keep rho = kappa ||gamma(0)|| below pi
     radius = min(_radius(fun), math.nextafter(math.pi / kappa, 0.0))
     grid = np.linspace(t0, t1, bounds.trajectory.samples)
-    ref = augmented_reference(model, trajectory, grid)
+    ref = augmented_reference(vehicle, trajectory, grid)
     result: dict[str, Any] = {}
     if x0 is not None:
-        law = Backstepping(model, trajectory, Kp_m, Kd_m)
+        law = Backstepping(vehicle, trajectory, Kp_m, Kd_m)
         x = model.check_state(x0, "x0")
         g0 = gamma0(law, x, t0)
         cond = fun(g0)
@@ -377,4 +393,5 @@ def region_of_attraction(
         reference_tau_max=float(np.abs(ref.tau).max()),
         reference_thrust_max=float(np.abs(ref.thrust).max()),
         **result,
+        assumptions=proof_assumptions(model, Kd_m),
     )

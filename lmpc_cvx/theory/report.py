@@ -1,4 +1,9 @@
-"""The plain-text report of a region of attraction (``lmpc-cvx roa``)."""
+"""The plain-text report of a region of attraction (``lmpc-cvx roa``).
+
+For a vehicle other than the paper's Falcon the report also prints the warnings (a property the
+proofs need fails: ``WARNING: ...``) and notes (``note: ...``) of
+:func:`~lmpc_cvx.theory.proof_assumptions`; for the Falcon it prints neither.
+"""
 
 from __future__ import annotations
 
@@ -19,6 +24,9 @@ def format_region(
 ) -> str:
     """A plain-text report of a region (and optionally the paper's as-printed one and a gain table).
 
+    A failed assumption of the proofs (``roa.assumptions``) is printed as a ``WARNING:`` line
+    after the first line, never raised.
+
     Parameters
     ----------
     roa : RegionOfAttraction
@@ -34,9 +42,10 @@ def format_region(
     -------
     str
     """
-    b, tb = roa.bounds, roa.bounds.trajectory
+    b, tb, checks = roa.bounds, roa.bounds.trajectory, roa.assumptions
     lines = [
         f"span [{tb.t0:g}, {tb.t1:g}] s, Kp_bar = {roa.at_zero.kp_bar:g}, Kd_bar = {roa.at_zero.kd_bar:g}",
+        *([] if checks is None else checks.lines()),
         "Assumption 1: "
         f"p_bar = {tb.p_bar:.6g}, p1 in [{tb.p1_lo:.6g}, {tb.p1_hi:.6g}], p2_hi = {tb.p2_hi:.6g}, "
         f"p3_hi = {tb.p3_hi:.6g}",
@@ -50,10 +59,16 @@ def format_region(
             f"{'  as printed':14s} {p.eta_d_bar:10.4g} {p.eta_d1_bar:10.4g} {p.eta_d2_bar:10.4g} "
             f"{p.psi_d1_bar:10.4g} {p.psi_d2_bar:10.4g}"
         )
+    # Proposition 2: u_max/||B^+||_inf under Assumption 2, the per-thruster formula otherwise
+    limit = (
+        "u_max/||B^+||_inf"
+        if checks is None or checks.symmetric_bounds
+        else "min_i min(u_hi_i, -u_lo_i)/||row_i(B^+)||_1"
+    )
     lines += [
         f"{'  sampled max':14s} {b.eta_d_max:10.4g} {b.eta_d1_max:10.4g} {b.eta_d2_max:10.4g} "
         f"{b.psi_d1_max:10.4g} {b.psi_d2_max:10.4g}",
-        f"tau_max = u_max/||B^+||_inf = {roa.tau_max:.2f} N (Proposition 2); the reference itself needs "
+        f"tau_max = {limit} = {roa.tau_max:.2f} N (Proposition 2); the reference itself needs "
         f"||tau_d||_inf <= {roa.reference_tau_max:.1f} N, |u_d| <= {roa.reference_thrust_max:.1f} N",
     ]
 

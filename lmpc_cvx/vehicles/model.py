@@ -311,6 +311,39 @@ class VehicleModel:
         """
         return integrate_with_jacobians(self, x, thrust, dt, disturbance, integrator)
 
+    def discrete_jacobians(
+        self,
+        x: ArrayLike,
+        thrust: ArrayLike,
+        dt: float,
+        disturbance: ArrayLike | None = None,
+        integrator: str = "euler",
+    ) -> tuple[FloatArray, FloatArray]:
+        """``(dx+/dx, dx+/du)`` only (the linearization's need).
+
+        Parameters
+        ----------
+        x : array_like, shape (6,) or (K, 6)
+            States.
+        thrust : array_like, shape (n,) or (K, n)
+            Thrusts [N], held over the step.
+        dt : float
+            Step length [s], finite and ``> 0``.
+        disturbance : array_like, shape (3,), optional
+            Body-frame generalized force, held over the step.
+        integrator : str
+            ``"euler"`` or ``"rk4"``.
+
+        Returns
+        -------
+        A : ndarray, shape (..., 6, 6)
+            ``dx+/dx``.
+        B : ndarray, shape (..., 6, n)
+            ``dx+/du``.
+        """
+        _, A, Bd = integrate_with_jacobians(self, x, thrust, dt, disturbance, integrator)
+        return A, Bd
+
     def check_state(self, x: ArrayLike, name: str = "x") -> FloatArray:
         """Validate a single state vector (shape ``(6,)``, finite).
 
