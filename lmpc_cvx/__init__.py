@@ -26,7 +26,8 @@ from .reference import AugmentedReference, Trajectory, augmented_reference
 from .scenarios import PAPER_TABLES, Scenario, scenario, scenario_names
 from .settings import HorizonSettings
 from .simulation import InertialForce, SimulationResult, simulate
-from .vehicles import VehicleModel, VehicleParameters, vehicle, vehicles
+from .thrust import ThrustBox
+from .vehicles import VehicleModel, VehicleParameters, thruster_matrix, vehicle, vehicles
 
 __version__ = "0.1.0"
 
@@ -51,6 +52,7 @@ __all__ = [
     "SimulationResult",
     "SolverInfo",
     "StepRecord",
+    "ThrustBox",
     "Trajectory",
     "TrajectorySpanError",
     "UnknownNameError",
@@ -66,6 +68,7 @@ __all__ = [
     "scenario",
     "scenario_names",
     "simulate",
+    "thruster_matrix",
     "vehicle",
     "vehicles",
     "wrap_angle",

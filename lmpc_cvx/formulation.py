@@ -439,36 +439,39 @@ def thrust_cost(weights: Weights, box: ThrustBox, horizon: int) -> tuple[FloatAr
     return Rw, np.tile(2.0 * box.radius * (weights.R @ box.center), horizon)
 
 
-#: the range of the Hessian's largest diagonal entry left unscaled (the paper's Falcon: 1e2 .. 2e5)
-UNSCALED_HESSIAN = (1e-2, 1e6)
-#: where :func:`cost_scale` brings the largest diagonal entry of a Hessian outside that range
-SCALED_HESSIAN = 1e3
+#: the range of the cost's size (:func:`cost_scale`) left unscaled (the paper's Falcon: 1e2 .. 2e5)
+UNSCALED_COST = (1e-2, 1e6)
+#: the size :func:`cost_scale` brings a cost outside that range to
+SCALED_COST = 1e3
 
 
-def cost_scale(h_max: float) -> float:
+def cost_scale(h_max: float, q_max: float) -> float:
     """The factor the QP's cost is multiplied by, so that every vehicle's QP is numerically alike.
 
-    ``1`` while the Hessian's largest diagonal entry ``h_max`` lies in
-    :data:`UNSCALED_HESSIAN`; otherwise the power of two that brings it nearest
-    :data:`SCALED_HESSIAN` (a power of two scales every number exactly, so the minimizer is
-    the same and only the solvers' absolute tolerances see the change). A 6000-tonne vessel
-    weighted with the Falcon's ``R = 1e-4`` gives ``h_max ~ 1e8``; scaled, its QP is solved
-    as reliably as the Falcon's.
+    The cost's size is ``m = max(h_max, q_max)``, the largest diagonal entry of the Hessian
+    and the largest gradient entry at ``w = 0``. The factor is ``1`` while ``m`` lies in
+    :data:`UNSCALED_COST`, otherwise the power of two that brings ``m`` nearest
+    :data:`SCALED_COST`. A power of two scales every number exactly, so the minimizer is the
+    same and only the solvers' absolute tolerances see the change. A 6000-tonne vessel gives
+    ``m ~ 1e6 .. 1e8``; scaled, its QPs are solved as reliably as the Falcon's.
 
     Parameters
     ----------
     h_max : float
         The largest diagonal entry of the Hessian.
+    q_max : float
+        The largest absolute entry of the linear term.
 
     Returns
     -------
     float
         The factor, ``1.0`` or a power of two.
     """
-    lo, hi = UNSCALED_HESSIAN
-    if not math.isfinite(h_max) or lo <= h_max <= hi or h_max <= 0.0:
+    size = max(h_max, q_max)
+    lo, hi = UNSCALED_COST
+    if not math.isfinite(size) or lo <= size <= hi or size <= 0.0:
         return 1.0
-    return 2.0 ** -round(math.log2(h_max / SCALED_HESSIAN))
+    return 2.0 ** -round(math.log2(size / SCALED_COST))
 
 
 class CondensedQP:
@@ -560,7 +563,7 @@ class CondensedQP:
         q = 2.0 * (QG.T @ e)
         if self._q_u is not None:
             q = q + self._q_u
-        self.scale = cost_scale(float(np.max(np.diagonal(H)))) if H.size else 1.0
+        self.scale = cost_scale(float(np.max(np.diagonal(H))), float(np.max(np.abs(q)))) if H.size else 1.0
         if self.scale != 1.0:
             H, q = H * self.scale, q * self.scale
         if not all_finite(H, q, A):
@@ -652,7 +655,8 @@ class SparseQP:
         The number of variables, ``(6 + n_u) N`` (``6N`` state deviations, ``n_u N``
         normalized thrusts for ``n_u`` thrusters).
     scale : float
-        The factor :func:`cost_scale` applied to the cost (fixed: the Hessian is constant).
+        The factor :func:`cost_scale` applied to the cost of the last QP built: its objective
+        divided by ``scale`` is (12a) up to a constant.
     """
 
     form = "sparse"
@@ -668,9 +672,10 @@ class SparseQP:
         self._W = stage_weights(weights, N)
         Rw, q_u = thrust_cost(weights, box, N)
         self._q_w = np.zeros(nw) if q_u is None else q_u
-        H = sp.block_diag([*(2.0 * self._W), *([2.0 * Rw] * N)], format="csc")
-        self.scale = cost_scale(float(H.diagonal().max())) if H.shape[0] else 1.0
-        self._H = H * self.scale if self.scale != 1.0 else H
+        self._H = sp.block_diag([*(2.0 * self._W), *([2.0 * Rw] * N)], format="csc")
+        self._h_max = float(self._H.diagonal().max())
+        self._scaled_H: dict[float, sp.csc_matrix] = {1.0: self._H}
+        self.scale = 1.0
         rows, cols = [], []
         ii, jj = np.meshgrid(np.arange(NX), np.arange(NX), indexing="ij")
         iu, ju = np.meshgrid(np.arange(NX), np.arange(nu), indexing="ij")
@@ -731,13 +736,17 @@ class SparseQP:
         du = lin.u_bar if self.box.symmetric else lin.u_bar - self.box.center
         beq = -np.einsum("kij,kj->ki", lin.B, du).reshape(-1)
         q = np.concatenate((2.0 * np.einsum("kij,kj->ki", self._W, lin.error).reshape(-1), self._q_w))
+        self.scale = cost_scale(self._h_max, float(np.max(np.abs(q))))
+        H = self._scaled_H.get(self.scale)
+        if H is None:  # one matrix per factor, so that a backend sees the same Hessian again
+            H = self._scaled_H.setdefault(self.scale, (self._H * self.scale).tocsc())
         if self.scale != 1.0:
             q = q * self.scale
         if not all_finite(data, q, beq):
             raise InvalidArgumentError("the linearization produced a non-finite QP (state or reference out of range)")
         key = contraction is None
         qp = QP.trusted(
-            self._H,
+            H,
             q,
             A,
             np.append(beq, -np.inf),

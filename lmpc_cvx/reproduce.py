@@ -225,6 +225,8 @@ def format_tables(data: dict[str, Any], *, markdown: bool = False) -> str:
 def _figure_files(name: str) -> list[tuple[str, int, str]]:
     """``(kind, figure number, file name)`` of the figures of scenario ``name``."""
     sc: Scenario = scenario(name)
+    if not sc.figures:  # a scenario the paper has no figure of: named after the scenario
+        return [(kind, 0, f"{name}_{kind}.png") for kind in ("plane", "states", "thrusts")]
     case = "case2" if "case2" in name else "case1"
     tag = case + ("_disturbed" if name.endswith("disturbed") else "")
     fig_plane, fig_states, *rest = sc.figures
@@ -258,7 +260,7 @@ def write_figures(results: dict[str, dict[str, SimulationResult]], out: Path) ->
         sc: Scenario = scenario(name)
         label = sc.description
         for kind, fig, filename in _figure_files(name):
-            title = f"Fig. {fig}. {label}"
+            title = f"Fig. {fig}. {label}" if fig else f"{name}: {label}"
             if kind == "plane":
                 paths.append(plot_plane(runs, out / filename, title))
             elif kind == "states":

@@ -273,3 +273,15 @@ def test_general_law_rates_are_the_derivative_of_V2(rng: np.random.Generator, wh
         assert slope == pytest.approx(g[0], rel=1e-7, abs=1e-9 * np.abs(g).max())
     h_sat = law.h_sat(_states(rng, 20), rng.uniform(0, 20, 20))
     assert np.all(h_sat <= model.thrust_upper) and np.all(h_sat >= model.thrust_lower)
+
+
+def test_thruster_matrix_from_the_layout_is_the_bluerov2s_tam() -> None:
+    """Positions and angles of Table A1 / TAM.mat give the preset's B (to the 6 printed digits)."""
+    from lmpc_cvx import thruster_matrix
+
+    lx, ly = 0.156, 0.111
+    positions = [(lx, ly), (lx, -ly), (-lx, ly), (-lx, -ly)]
+    angles = np.deg2rad([-45.0, 45.0, -135.0, 135.0])
+    np.testing.assert_allclose(thruster_matrix(positions, angles), vehicle("bluerov2-heavy").B, atol=1e-6)
+    with pytest.raises(InvalidArgumentError, match=r"angles must have shape \(4,\)"):
+        thruster_matrix(positions, angles[:3])

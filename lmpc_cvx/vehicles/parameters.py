@@ -46,6 +46,45 @@ def _symmetric(label: str, arr: FloatArray) -> None:
         raise InvalidArgumentError(f"{label} must be symmetric, got {show(arr)}")
 
 
+def thruster_matrix(positions: Any, angles: Any) -> FloatArray:
+    """The 3 x n configuration matrix ``B`` of horizontal thrusters from their layout.
+
+    Thruster ``i`` at ``(l_x,i, l_y,i)`` in the body frame (x forward, y starboard), pushing
+    along the angle ``a_i`` from the x axis (positive towards starboard), gives the column
+    ``[cos a_i, sin a_i, l_x,i sin a_i - l_y,i cos a_i]`` (surge force, sway force, yaw moment
+    of a unit thrust; Fossen 2021, eq. 11.6).
+
+    Parameters
+    ----------
+    positions : array_like, shape (n, 2)
+        Thruster positions ``(l_x, l_y)`` [m].
+    angles : array_like, shape (n,)
+        Thrust directions [rad].
+
+    Returns
+    -------
+    ndarray, shape (3, n)
+        ``B``.
+
+    Raises
+    ------
+    InvalidArgumentError
+        For wrong shapes or non-finite numbers.
+    """
+    try:
+        pos, ang = float_array(positions), float_array(angles)
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgumentError(f"positions and angles must be real numbers, got {show(positions)}") from exc
+    if pos.ndim != 2 or pos.shape[1] != 2:
+        raise InvalidArgumentError(f"positions must have shape (n, 2), got shape {pos.shape}")
+    if ang.shape != (pos.shape[0],):
+        raise InvalidArgumentError(f"angles must have shape ({pos.shape[0]},) like positions, got shape {ang.shape}")
+    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(ang))):
+        raise InvalidArgumentError("positions and angles must be finite")
+    c, s = np.cos(ang), np.sin(ang)
+    return np.vstack((c, s, pos[:, 0] * s - pos[:, 1] * c))
+
+
 @dataclass(frozen=True, eq=False)
 class VehicleParameters:
     """A planar vehicle: the numbers of ``M nu_dot + C(nu) nu + D(nu) nu = B u``.

@@ -1,0 +1,59 @@
+"""Your own vehicle: define it from its numbers, then track a trajectory with backstepping and the LMPC.
+
+The vehicle is an illustrative 120 kg work-class ROV (not a preset): coupled sway-yaw inertia
+and damping, five horizontal thrusters (four vectored at +-35 deg and one lateral tunnel
+thruster) whose propellers push harder forward (150 N) than in reverse (-110 N).
+
+Run: python examples/custom_vehicle.py
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import solvers
+from lmpc_cvx import LMPC, Backstepping, Trajectory, VehicleModel, VehicleParameters, simulate, thruster_matrix
+from lmpc_cvx.scenarios import falcon_equivalent_R
+
+# --- the vehicle ------------------------------------------------------------------------------
+angle = np.deg2rad(35.0)
+B = thruster_matrix(
+    positions=[(0.6, 0.35), (0.6, -0.35), (-0.6, 0.35), (-0.6, -0.35), (0.0, 0.0)],
+    angles=[-angle, angle, angle + np.pi, -angle - np.pi, np.pi / 2],
+)
+params = VehicleParameters(
+    name="work-rov",
+    M_rigid=np.diag([120.0, 120.0, 25.0]),  # m, m, Iz [kg, kg, kg m^2]
+    M_added=[[60.0, 0.0, 0.0], [0.0, 95.0, 4.0], [0.0, 4.0, 12.0]],  # sway-yaw coupled
+    D_linear=[[40.0, 0.0, 0.0], [0.0, 65.0, 3.0], [0.0, 2.0, 15.0]],
+    D_quadratic=[160.0, 260.0, 35.0],
+    B=B,
+    thrust_lower=-110.0,  # every thruster [N]
+    thrust_upper=150.0,
+)
+model = VehicleModel(params)  # the controllers' model
+plant = VehicleModel(params, hydro_error=0.2)  # the "real" vehicle: 20 % off in its hydrodynamics
+print(model, f"tau_max (Proposition 2) = {model.tau_max:.1f} N")
+
+# --- the task: a 0.4 m/s sinusoid, starting 0.5 m off, against a 20 N current force ----------------
+trajectory = Trajectory.sine(speed=0.4, amplitude=1.5, omega=0.3)
+x0 = np.array([0.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+disturbance = np.array([20.0, -20.0, 0.0])
+R = falcon_equivalent_R(model)  # weighs the normalized thrusts as the paper weighs the Falcon's
+
+backend = solvers.available_backends()[0]
+controllers = {
+    "backstepping-sat": Backstepping(model, trajectory, saturate=True),
+    f"LMPC [{backend}]": LMPC(model, trajectory, backend, R=R),
+}
+print(f"{'controller':18s} {'MSE x':>8s} {'MSE y':>8s} {'MSE psi':>8s} {'fallbacks':>9s}  thrust range [N]")
+for label, controller in controllers.items():
+    result = simulate(plant, controller, trajectory, x0, steps=300, dt=0.1, disturbance=disturbance)
+    m = result.mse
+    inside = np.all((result.thrust >= plant.thrust_lower) & (result.thrust <= plant.thrust_upper))
+    assert inside, "every applied thrust is inside its thruster's bounds"
+    span = f"{result.thrust.min():.1f} .. {result.thrust.max():.1f}"
+    print(f"{label:18s} {m['x']:8.4f} {m['y']:8.4f} {m['psi']:8.4f} {sum(result.fallbacks.values()):9d}  {span}")
+
+# every LMPC step satisfied the contraction constraint (12e)
+assert all(r.solver is not None and r.solver.contraction_satisfied for r in result.records)
