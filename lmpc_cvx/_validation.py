@@ -377,7 +377,7 @@ def as_weight(name: str, value: ArrayLike, size: int | None, *, definite: bool) 
     if arr.ndim == 0 and size is not None:
         arr = np.full(size, float(arr))
     if size is None:
-        if arr.ndim not in (1, 2):
+        if arr.ndim not in (1, 2) or (arr.ndim == 2 and arr.shape[0] != arr.shape[1]):
             raise InvalidArgumentError(f"{name} must be a scalar, a diagonal or a square matrix, got shape {arr.shape}")
         size = int(arr.shape[0])
     if arr.ndim == 1:

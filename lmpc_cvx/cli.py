@@ -6,6 +6,7 @@
 ``lmpc-cvx reproduce``  the paper's scenarios, backstepping vs LMPC, Tables I-II
 ``lmpc-cvx bench``      backstepping, the LMPC on every backend and the NMPC side by side
 ``lmpc-cvx compare``    every backend on the QPs of a paper run, and the QP-vs-NLP gap
+``lmpc-cvx campaign``   Monte Carlo campaigns: ``run SPEC --out DIR``, ``status DIR``, ``report DIR``
 
 Exit codes: 0 on success; 2 on any user error (bad option or value, unknown name, an
 output path that cannot be written, a simulation that cannot continue, not enough
@@ -285,7 +286,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", required=True, help="a scenario name (see `lmpc-cvx scenarios`)")
     p.add_argument("--kp", type=float, default=1.0, help="Kp = kp I (default: 1, the paper's)")
     p.add_argument("--kd", type=float, default=1.0, help="Kd = kd I (default: 1, the paper's)")
+    from .campaign.cli import add_parser as add_campaign
+
+    add_campaign(sub, _positive_int_arg)
     return parser
+
+
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from .campaign.cli import command
+
+    return command(args)
 
 
 _COMMANDS = {
@@ -296,6 +306,7 @@ _COMMANDS = {
     "bench": _cmd_bench,
     "compare": _cmd_compare,
     "roa": _cmd_roa,
+    "campaign": _cmd_campaign,
 }
 
 

@@ -87,6 +87,13 @@ def make_controller(name: str, model: FalconModel | VehicleModel, trajectory: Tr
     return factory(model, trajectory, **options)
 
 
+def _with_scenario_options(sc: Scenario, controller: str, options: dict[str, Any]) -> dict[str, Any]:
+    """The scenario's options under the given ones; a ``settings`` object given replaces them all."""
+    if options.get("settings") is not None:
+        return options
+    return {**sc.controller_options(controller), **options}
+
+
 def run_scenario(
     name: str | Scenario,
     controller: str | Controller = "backstepping",
@@ -99,7 +106,8 @@ def run_scenario(
 
     The controller is built on the scenario's nominal model, as in the paper, with the
     scenario's options for it (:meth:`~lmpc_cvx.scenarios.Scenario.controller_options`)
-    under the ``options`` given here.
+    under the ``options`` given here; a ``settings=`` object given here replaces the
+    scenario's options altogether.
 
     Parameters
     ----------
@@ -134,7 +142,7 @@ def run_scenario(
     ctrl = (
         controller
         if isinstance(controller, Controller)
-        else make_controller(controller, sc.model, sc.trajectory, **{**sc.controller_options(controller), **options})
+        else make_controller(controller, sc.model, sc.trajectory, **_with_scenario_options(sc, controller, options))
     )
     return simulate(
         sc.plant,

@@ -507,8 +507,9 @@ class CondensedQP:
     n : int
         The number of variables, ``nN``.
     scale : float
-        The factor :func:`cost_scale` applied to the cost of the last QP built: its objective
-        divided by ``scale`` is (12a) up to a constant.
+        The factor :func:`cost_scale` applied to the cost of the last QP built (chosen at the
+        first build, see :meth:`reset_scale`): its objective divided by ``scale`` is (12a) up
+        to a constant.
     """
 
     form = "condensed"
@@ -526,11 +527,18 @@ class CondensedQP:
         self._l = np.array([-np.inf])
         self._structures: dict[bool, QPStructure] = {}
         self.scale = 1.0
+        self._fixed_scale: float | None = None
+
+    def reset_scale(self) -> None:
+        """Let the next :meth:`build` choose the cost scale again (a new closed-loop run)."""
+        self._fixed_scale = None
 
     def build(self, lin: Linearization, contraction: Contraction | None) -> QP:
         """The QP along ``lin`` with (12e) (``None``: without it).
 
-        The cost is multiplied by :func:`cost_scale` of the Hessian (kept in :attr:`scale`).
+        The cost is multiplied by :func:`cost_scale`, chosen at the first build after
+        construction or :meth:`reset_scale` and kept (in :attr:`scale`), so that the QPs of
+        one run are scaled alike.
 
         Parameters
         ----------
@@ -563,7 +571,9 @@ class CondensedQP:
         q = 2.0 * (QG.T @ e)
         if self._q_u is not None:
             q = q + self._q_u
-        self.scale = cost_scale(float(np.max(np.diagonal(H))), float(np.max(np.abs(q)))) if H.size else 1.0
+        if self._fixed_scale is None:  # fixed at the first QP, so it does not switch from step to step
+            self._fixed_scale = cost_scale(float(np.max(np.diagonal(H))), float(np.max(np.abs(q)))) if H.size else 1.0
+        self.scale = self._fixed_scale
         if self.scale != 1.0:
             H, q = H * self.scale, q * self.scale
         if not all_finite(H, q, A):
@@ -655,8 +665,9 @@ class SparseQP:
         The number of variables, ``(6 + n_u) N`` (``6N`` state deviations, ``n_u N``
         normalized thrusts for ``n_u`` thrusters).
     scale : float
-        The factor :func:`cost_scale` applied to the cost of the last QP built: its objective
-        divided by ``scale`` is (12a) up to a constant.
+        The factor :func:`cost_scale` applied to the cost of the last QP built (chosen at the
+        first build, see :meth:`reset_scale`): its objective divided by ``scale`` is (12a) up
+        to a constant.
     """
 
     form = "sparse"
@@ -676,6 +687,7 @@ class SparseQP:
         self._h_max = float(self._H.diagonal().max())
         self._scaled_H: dict[float, sp.csc_matrix] = {1.0: self._H}
         self.scale = 1.0
+        self._fixed_scale: float | None = None
         rows, cols = [], []
         ii, jj = np.meshgrid(np.arange(NX), np.arange(NX), indexing="ij")
         iu, ju = np.meshgrid(np.arange(NX), np.arange(nu), indexing="ij")
@@ -699,6 +711,10 @@ class SparseQP:
         self._lb = np.concatenate((np.full(nx, -np.inf), -np.ones(nw)))
         self._ub = np.concatenate((np.full(nx, np.inf), np.ones(nw)))
         self._structures: dict[bool, QPStructure] = {}
+
+    def reset_scale(self) -> None:
+        """Let the next :meth:`build` choose the cost scale again (a new closed-loop run)."""
+        self._fixed_scale = None
 
     def build(self, lin: Linearization, contraction: Contraction | None) -> QP:
         """The QP along ``lin`` with (12e) (``None``: without it).
@@ -736,7 +752,9 @@ class SparseQP:
         du = lin.u_bar if self.box.symmetric else lin.u_bar - self.box.center
         beq = -np.einsum("kij,kj->ki", lin.B, du).reshape(-1)
         q = np.concatenate((2.0 * np.einsum("kij,kj->ki", self._W, lin.error).reshape(-1), self._q_w))
-        self.scale = cost_scale(self._h_max, float(np.max(np.abs(q))))
+        if self._fixed_scale is None:  # fixed at the first QP, so it does not switch from step to step
+            self._fixed_scale = cost_scale(self._h_max, float(np.max(np.abs(q))))
+        self.scale = self._fixed_scale
         H = self._scaled_H.get(self.scale)
         if H is None:  # one matrix per factor, so that a backend sees the same Hessian again
             H = self._scaled_H.setdefault(self.scale, (self._H * self.scale).tocsc())
@@ -812,6 +830,9 @@ def condensed_qp(
 ) -> QP:
     """One-off :class:`CondensedQP` build (for inspection and tests).
 
+    The cost may be scaled by :func:`cost_scale`; build with :class:`CondensedQP` to read the
+    factor (``builder.scale``).
+
     Parameters
     ----------
     lin : Linearization
@@ -835,6 +856,9 @@ def sparse_qp(
     lin: Linearization, weights: Weights, bounds: ThrustBox | FloatArray, contraction: Contraction | None
 ) -> QP:
     """One-off :class:`SparseQP` build (for inspection and tests).
+
+    The cost may be scaled by :func:`cost_scale`; build with :class:`SparseQP` to read the
+    factor (``builder.scale``).
 
     Parameters
     ----------

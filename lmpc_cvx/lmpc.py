@@ -166,6 +166,9 @@ class LMPC(RecedingHorizonController):
         """Forget the plan (used by the shifted warm start)."""
         super().reset()
         self._previous = None
+        reset_scale = getattr(self.builder, "reset_scale", None)
+        if callable(reset_scale):  # a new run chooses its cost scale again
+            reset_scale()
 
     def close(self) -> None:
         """Release the solve worker thread, if one was started (also done on garbage collection)."""

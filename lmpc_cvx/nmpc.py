@@ -565,6 +565,9 @@ class NMPC(RecedingHorizonController):
         outcome.reason = nlp_rejection(bool(stats.get("success", False)), status)
         z = np.asarray(sol["x"], dtype=float).reshape(-1)
         outcome.objective = float(sol["f"])
+        if not self.box.symmetric:  # the constant N c^T R c of ||c + r w||_R^2, so that it is (12a)
+            c = self.box.center
+            outcome.objective += self.horizon * float(c @ self.weights.R @ c)
         states, thrusts = self.split(z)
         outcome.thrust = thrusts[0]
         if outcome.reason is None:

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_count, as_positive, as_weight, float_array
+from ._validation import FloatArray, as_count, as_positive, as_weight, float_array, show
 from .errors import InvalidArgumentError, UnknownNameError, UnknownOptionError
 from .model import INTEGRATORS, NX
 from .thrust import ThrustBox
@@ -173,7 +173,8 @@ class HorizonSettings:
             return ThrustBox.of_model(model)
         if self.u_max.ndim == 1 and self.u_max.shape != (n,):
             raise InvalidArgumentError(
-                f"u_max must be a scalar or have shape ({n},) for the {n} thrusters, got shape {self.u_max.shape}"
+                f"u_max must be a scalar or have shape ({n},) for the {n} thrusters, got shape {self.u_max.shape}: "
+                f"{show(self.u_max)}"
             )
         return ThrustBox.symmetric_bound(self.u_max, n)
 
@@ -195,7 +196,13 @@ class HorizonSettings:
         InvalidArgumentError
             If ``R`` is a diagonal or a matrix of another order.
         """
-        return _frozen(as_weight("R", self.R, n, definite=True))
+        R = self.R
+        if (R.ndim == 1 and R.shape != (n,)) or (R.ndim == 2 and R.shape != (n, n)):
+            raise InvalidArgumentError(
+                f"R must be a scalar, a diagonal of {n} or a {n} x {n} matrix for the {n} thrusters, "
+                f"got shape {R.shape}: {show(R)}"
+            )
+        return _frozen(as_weight("R", R, n, definite=True))
 
 
 def field_names() -> tuple[str, ...]:

@@ -52,7 +52,9 @@ from .reference import Trajectory, augmented_reference
 from .vehicles.model import VehicleModel
 
 #: version of the JSON layout written by :meth:`SimulationResult.to_json`
-RESULT_SCHEMA = "lmpc-cvx/simulation-result/2"
+RESULT_SCHEMA = "lmpc-cvx/simulation-result/3"
+#: the previous schema (no ``n_thrusters``; the thrust width is read from the rows), still read
+RESULT_SCHEMA_V2 = "lmpc-cvx/simulation-result/2"
 #: the previous layout, still read: non-finite floats were written as ``null``
 RESULT_SCHEMA_V1 = "lmpc-cvx/simulation-result/1"
 #: the largest number of steps :func:`simulate` accepts (a run keeps every state and record in memory)
@@ -188,10 +190,11 @@ class SimulationResult:
 
     # --- JSON ---------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
-        """The JSON object of schema :data:`RESULT_SCHEMA` (``lmpc-cvx/simulation-result/2``).
+        """The JSON object of schema :data:`RESULT_SCHEMA` (``lmpc-cvx/simulation-result/3``).
 
         Keys: ``schema``, ``scenario``, ``controller``, ``backend`` (strings or ``null``),
-        ``dt``, ``integrator``, the arrays ``t``, ``x``, ``thrust``, ``reference`` (lists, of
+        ``dt``, ``integrator``, ``n_thrusters`` (the thrust columns, also for a run of no
+        step), the arrays ``t``, ``x``, ``thrust``, ``reference`` (lists, of
         rows for the matrices), ``mse`` (``x``, ``y``, ``psi``), ``max_abs_thrust``,
         ``fallbacks`` (count by reason, derived from the records and not read back),
         ``steps`` (one :meth:`StepRecord.to_dict` object per step) and ``meta``.
@@ -214,6 +217,7 @@ class SimulationResult:
             "backend": self.backend,
             "dt": encode_float(self.dt),
             "integrator": self.integrator,
+            "n_thrusters": int(self.thrust.shape[1]) if self.thrust.ndim == 2 else NU,
             "t": encode_array(self.t),
             "x": encode_array(self.x),
             "thrust": encode_array(self.thrust),
@@ -229,8 +233,9 @@ class SimulationResult:
     def from_dict(cls, data: dict[str, Any]) -> SimulationResult:
         """Inverse of :meth:`to_dict`; every key is checked.
 
-        Documents of the previous schema ``lmpc-cvx/simulation-result/1`` are read too
-        (their ``null`` where a float is expected is read as NaN).
+        Documents of the previous schemas are read too: ``lmpc-cvx/simulation-result/2`` (the
+        thrust width is that of the rows, 4 for a run of no step) and ``/1`` (its ``null``
+        where a float is expected is read as NaN).
 
         Parameters
         ----------
@@ -254,9 +259,10 @@ class SimulationResult:
         if "schema" not in data:
             raise ResultFileError(f"not a simulation result: no 'schema' key (expected {RESULT_SCHEMA!r})")
         schema = data["schema"]
-        if schema not in (RESULT_SCHEMA, RESULT_SCHEMA_V1):
+        if schema not in (RESULT_SCHEMA, RESULT_SCHEMA_V2, RESULT_SCHEMA_V1):
             raise ResultFileError(
-                f"unsupported schema {schema!r}: this version reads {RESULT_SCHEMA!r} and {RESULT_SCHEMA_V1!r}",
+                f"unsupported schema {schema!r}: this version reads {RESULT_SCHEMA!r}, {RESULT_SCHEMA_V2!r} "
+                f"and {RESULT_SCHEMA_V1!r}",
                 "schema",
             )
         legacy = schema == RESULT_SCHEMA_V1
@@ -280,7 +286,15 @@ class SimulationResult:
 
         t = decode_array(need("t"), "t", null_is_nan=legacy)
         x = decode_array(need("x"), "x", width=NX, null_is_nan=legacy)
-        thrust = decode_array(need("thrust"), "thrust", width=_thrust_width(need("thrust")), null_is_nan=legacy)
+        if schema == RESULT_SCHEMA:
+            width = need("n_thrusters")
+            if isinstance(width, bool) or not isinstance(width, int) or width < 3:
+                raise ResultFileError(f"expected an integer >= 3, got {width!r:.60}", "n_thrusters")
+        elif "n_thrusters" in data:
+            raise ResultFileError(f"unknown keys ['n_thrusters'] in a {schema} document")
+        else:
+            width = _thrust_width(need("thrust"))
+        thrust = decode_array(need("thrust"), "thrust", width=width, null_is_nan=legacy)
         reference = decode_array(need("reference"), "reference", width=3, null_is_nan=legacy)
         steps = need("steps")
         if not isinstance(steps, list):
@@ -386,6 +400,7 @@ class SimulationResult:
 
 _RESULT_KEYS = {
     "schema",
+    "n_thrusters",
     "scenario",
     "controller",
     "backend",

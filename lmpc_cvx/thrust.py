@@ -144,6 +144,8 @@ class ThrustBox:
         ndarray, shape (..., n)
             The thrusts [N].
         """
+        if self.symmetric:  # c = 0: w * u_max, as the symmetric formulation always computed it
+            return w * self.radius
         return w * self.radius + self.center
 
     # --- membership ----------------------------------------------------------------------------
@@ -207,6 +209,8 @@ class ThrustBox:
         ndarray, shape (n,)
             The vertex [N].
         """
+        if self.symmetric:
+            return -self.reach * np.sign(g)
         return np.where(g > 0.0, self.lower, np.where(g < 0.0, self.upper, 0.0))
 
 

@@ -186,7 +186,7 @@ def test_json_written_through_a_symlink(tmp_path, capsys) -> None:
     link = tmp_path / "link.json"
     link.symlink_to(real)
     assert main([*SIM, "--json", str(link)]) == 0
-    assert link.is_symlink() and json.loads(real.read_text())["schema"] == "lmpc-cvx/simulation-result/2"
+    assert link.is_symlink() and json.loads(real.read_text())["schema"] == "lmpc-cvx/simulation-result/3"
     assert f"wrote {link}" in capsys.readouterr().out
 
 

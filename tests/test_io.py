@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -241,7 +242,7 @@ def test_special_values_everywhere_round_trip(tmp_path) -> None:
     assert_same(result, back)
     assert back.records[1].solver.objective is None and math.isnan(back.records[1].solver.contraction_margin)
     data = json.loads((tmp_path / "special.json").read_text())
-    assert data["schema"] == RESULT_SCHEMA == "lmpc-cvx/simulation-result/2"
+    assert data["schema"] == RESULT_SCHEMA == "lmpc-cvx/simulation-result/3"
 
 
 def test_nan_time_of_a_record_and_nan_phase_round_trip(tmp_path) -> None:
@@ -255,6 +256,7 @@ def test_nan_time_of_a_record_and_nan_phase_round_trip(tmp_path) -> None:
 def test_reads_a_schema_1_file_with_nulls_as_nan(tmp_path) -> None:
     data = make_result(np.array([1.0]), 2).to_dict()
     data["schema"] = "lmpc-cvx/simulation-result/1"
+    del data["n_thrusters"]  # added by schema /3
     data["mse"]["x"] = None
     data["x"][1][2] = None
     data["steps"][0]["time_s"] = None
@@ -263,6 +265,25 @@ def test_reads_a_schema_1_file_with_nulls_as_nan(tmp_path) -> None:
     path.write_text(json.dumps(data))
     back = SimulationResult.from_json(path)
     assert math.isnan(back.mse["x"]) and math.isnan(back.x[1, 2]) and math.isnan(back.records[0].time_s)
+
+
+def test_reads_a_schema_2_file_and_keeps_the_thrust_width_of_an_empty_run(tmp_path) -> None:
+    """/2 files have no n_thrusters (the width is the rows'); /3 keeps it for a run of no step."""
+    data = make_result(np.array([1.0]), 2).to_dict()
+    data["schema"] = "lmpc-cvx/simulation-result/2"
+    del data["n_thrusters"]
+    (tmp_path / "v2.json").write_text(json.dumps(data))
+    assert SimulationResult.from_json(tmp_path / "v2.json").thrust.shape == (2, 4)
+    data["n_thrusters"] = 4
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    with pytest.raises(ResultFileError, match="n_thrusters"):
+        SimulationResult.from_json(tmp_path / "bad.json")
+    empty = make_result(np.array([1.0]), 2)
+    empty = dataclasses.replace(
+        empty, t=empty.t[:1], x=empty.x[:1], thrust=np.zeros((0, 6)), reference=empty.reference[:1], records=[]
+    )
+    back = SimulationResult.from_dict(json.loads(json.dumps(empty.to_dict())))
+    assert back.thrust.shape == (0, 6)
 
 
 # --- malformed files -------------------------------------------------------------------------------

@@ -258,7 +258,7 @@ def test_asymmetric_box_is_normalized_about_its_center() -> None:
 
 
 def test_asymmetric_box_objective_is_the_nonlinear_cost_up_to_a_constant() -> None:
-    """With ``c != 0`` the thrust cost has a linear term: objective = (12a) - N c^T R c."""
+    """With ``c != 0`` the thrust cost has a linear term and a constant ``N c^T R c``; the objective is (12a)."""
     model = VehicleModel(vehicle("bluerov2-heavy"))
     traj = Trajectory.sine(speed=0.3, amplitude=1.0, omega=0.3)
     ctrl = NMPC(model, traj, R=falcon_equivalent_R(model))
@@ -271,7 +271,8 @@ def test_asymmetric_box_objective_is_the_nonlinear_cost_up_to_a_constant() -> No
         ref = ctrl.reference(t)
         j = nonlinear_cost(model, x, ref.state, ctrl.plan.thrusts, ctrl)
         constant = ctrl.horizon * float(c @ ctrl.weights.R @ c)
-        assert record.solver.objective + constant == pytest.approx(j, rel=1e-8)
+        assert constant > 0.0  # the NLP leaves it out; the recorded objective adds it back
+        assert record.solver.objective == pytest.approx(j, rel=1e-8)
         x = ctrl.plan.states[1]
 
 

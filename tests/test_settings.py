@@ -49,7 +49,10 @@ def test_settings_are_frozen_and_validated_once() -> None:
     assert s.u_max.shape == () and float(s.u_max) == 400.0
     np.testing.assert_array_equal(HorizonSettings(R=1e-4).thrust_weight(6), 1e-4 * np.eye(6))
     np.testing.assert_array_equal(s.thrust_weight(4), np.diag(np.full(4, 1e-4)))
-    with pytest.raises(InvalidArgumentError, match=r"R must have shape \(6, 6\), got shape \(4, 4\)"):
+    with pytest.raises(
+        InvalidArgumentError,
+        match=r"R must be a scalar, a diagonal of 6 or a 6 x 6 matrix for the 6 thrusters, got shape \(4, 4\)",
+    ):
         s.thrust_weight(6)
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.horizon = 3  # type: ignore[misc]

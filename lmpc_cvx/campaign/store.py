@@ -1,0 +1,270 @@
+"""The campaign directory: one file per finished run, the table rebuilt from them.
+
+::
+
+    DIR/campaign.json          the normalized spec, its digest and the number of runs
+    DIR/runs/<run_key>.json    one finished run (metrics, fallbacks, checks, step times), atomic
+    DIR/trajectories/<key>.json the run's full trajectory (when the spec keeps them)
+    DIR/table.parquet          the summary table (table.csv when pyarrow is not installed)
+
+A run file is written atomically when the run finishes, so an interrupted campaign leaves only
+complete files; a file that does not parse, has another schema or does not name its own run is
+treated as missing and the run is computed again. The table is always rebuilt from the run
+files, never appended to.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+from ..codec import decode_float
+from ..errors import InvalidArgumentError, ResultFileError
+from ..io import check_output_dir, read_json, write_atomic, write_json_atomic
+from .run import METRICS, RUN_SCHEMA
+
+CAMPAIGN_SCHEMA = "lmpc-cvx/campaign/1"
+#: the columns of the table, before the parameter columns and after them
+ID_COLUMNS = ("run_key", "scenario", "controller", "backend", "label", "sample")
+OUTCOME_COLUMNS = ("status", "error", *METRICS, "wall_s")
+
+
+class CampaignStore:
+    """A campaign's directory.
+
+    Parameters
+    ----------
+    root : str or Path
+        The directory (created if missing).
+
+    Attributes
+    ----------
+    root : Path
+        The directory.
+    """
+
+    def __init__(self, root: str | os.PathLike[str]) -> None:
+        self.root = check_output_dir(root)
+        self.runs_dir = self.root / "runs"
+        self.trajectories_dir = self.root / "trajectories"
+
+    # --- the spec -----------------------------------------------------------------------------
+    def bind(self, spec: Any, n_runs: int) -> None:
+        """Write ``campaign.json``, or check that the directory holds this same campaign.
+
+        Parameters
+        ----------
+        spec : CampaignSpec
+            The campaign.
+        n_runs : int
+            Its number of runs.
+
+        Raises
+        ------
+        InvalidArgumentError
+            If the directory holds runs of another campaign (another spec digest).
+        """
+        path = self.root / "campaign.json"
+        info = {"schema": CAMPAIGN_SCHEMA, "name": spec.name, "digest": spec.digest, "runs": n_runs, "spec": spec.raw}
+        if path.exists():
+            try:
+                old = read_json(path)
+            except ResultFileError:
+                old = None
+            if isinstance(old, dict) and old.get("digest") not in (None, spec.digest):
+                raise InvalidArgumentError(
+                    f"{self.root} holds the runs of another campaign ({old.get('name')!r}, digest "
+                    f"{str(old.get('digest'))[:12]}); use another --out directory"
+                )
+        self.runs_dir.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(path, info)
+
+    def info(self) -> dict[str, Any]:
+        """The content of ``campaign.json``.
+
+        Returns
+        -------
+        dict
+            Schema, name, digest, number of runs and the spec.
+
+        Raises
+        ------
+        InvalidArgumentError
+            If the directory is not a campaign directory.
+        """
+        path = self.root / "campaign.json"
+        try:
+            info = read_json(path)
+        except ResultFileError as exc:
+            raise InvalidArgumentError(f"{self.root} is not a campaign directory: {exc}") from None
+        if not isinstance(info, dict) or info.get("schema") != CAMPAIGN_SCHEMA:
+            raise InvalidArgumentError(f"{path} is not a campaign file of schema {CAMPAIGN_SCHEMA}")
+        return info
+
+    # --- runs ----------------------------------------------------------------------------------
+    def path(self, key: str) -> Path:
+        """The file of run ``key``.
+
+        Parameters
+        ----------
+        key : str
+            The run key.
+
+        Returns
+        -------
+        Path
+            ``DIR/runs/<key>.json``.
+        """
+        return self.runs_dir / f"{key}.json"
+
+    def load(self, key: str) -> dict[str, Any] | None:
+        """The record of a finished run, or ``None`` when it is missing, partial or corrupt.
+
+        Parameters
+        ----------
+        key : str
+            The run key.
+
+        Returns
+        -------
+        dict or None
+            The record with its metrics decoded.
+        """
+        try:
+            data = read_json(self.path(key))
+        except ResultFileError:
+            return None
+        if not isinstance(data, dict) or data.get("schema") != RUN_SCHEMA or data.get("run_key") != key:
+            return None
+        if data.get("status") not in ("ok", "failed") or not isinstance(data.get("metrics"), dict):
+            return None
+        try:
+            data["metrics"] = {m: _number(data["metrics"][m]) for m in METRICS}
+            data["wall_s"] = _number(data.get("wall_s", math.nan))
+        except (KeyError, ResultFileError, TypeError):
+            return None
+        if not isinstance(data.get("identity"), dict) or not isinstance(data.get("params"), dict):
+            return None
+        return data
+
+    def finished(self, keys: list[str], *, retry_failed: bool = False) -> set[str]:
+        """The keys among ``keys`` whose run file is complete (failed runs too unless ``retry_failed``).
+
+        Parameters
+        ----------
+        keys : list of str
+            The campaign's run keys.
+        retry_failed : bool
+            Count failed runs as not finished (to compute them again).
+
+        Returns
+        -------
+        set of str
+            The finished keys.
+        """
+        present = {p.stem for p in self.runs_dir.glob("*.json")} if self.runs_dir.is_dir() else set()
+        done = set()
+        for key in keys:
+            if key in present:
+                record = self.load(key)
+                if record is not None and not (retry_failed and record["status"] == "failed"):
+                    done.add(key)
+        return done
+
+    def save(self, record: dict[str, Any]) -> Path:
+        """Write a finished run atomically (its trajectory, if any, to ``trajectories/``).
+
+        Parameters
+        ----------
+        record : dict
+            The record of :func:`~lmpc_cvx.campaign.run.execute`.
+
+        Returns
+        -------
+        Path
+            The run file.
+        """
+        record = dict(record)
+        trajectory = record.pop("trajectory", None)
+        if trajectory is not None:
+            self.trajectories_dir.mkdir(exist_ok=True)
+            write_json_atomic(self.trajectories_dir / f"{record['run_key']}.json", trajectory)
+        return write_json_atomic(self.path(record["run_key"]), record)
+
+    # --- the table -----------------------------------------------------------------------------
+    def table(self, keys: list[str] | None = None) -> Any:
+        """The summary table rebuilt from the run files: one row per finished run.
+
+        Parameters
+        ----------
+        keys : list of str, optional
+            The runs to include, in this order (default: every run file, sorted by key).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns :data:`ID_COLUMNS`, the grid and random parameters by their spec names,
+            then :data:`OUTCOME_COLUMNS`.
+        """
+        import pandas as pd
+
+        if keys is None:
+            keys = sorted(p.stem for p in self.runs_dir.glob("*.json")) if self.runs_dir.is_dir() else []
+        rows, params = [], []
+        for key in keys:
+            record = self.load(key)
+            if record is None:
+                continue
+            ident = record["identity"]
+            row: dict[str, Any] = {
+                "run_key": key,
+                "scenario": ident.get("scenario"),
+                "controller": ident.get("controller"),
+                "backend": ident.get("backend"),
+                "label": ident.get("label"),
+                "sample": ident.get("sample"),
+            }
+            for name, value in record["params"].items():
+                if name not in params:
+                    params.append(name)
+                row[name] = value
+            row["status"], row["error"] = record["status"], record.get("error")
+            row.update(record["metrics"])
+            row["wall_s"] = record["wall_s"]
+            rows.append(row)
+        columns = [*ID_COLUMNS, *params, *OUTCOME_COLUMNS]
+        return pd.DataFrame(rows, columns=columns)
+
+    def write_table(self, table: Any) -> Path:
+        """Write the table as Parquet (``table.parquet``), or CSV when pyarrow is missing.
+
+        Parameters
+        ----------
+        table : pandas.DataFrame
+            The table of :meth:`table`.
+
+        Returns
+        -------
+        Path
+            The file written.
+        """
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            return write_atomic(self.root / "table.csv", table.to_csv(index=False))
+        import io
+
+        buffer = io.BytesIO()
+        table.to_parquet(buffer, index=False)
+        return write_atomic(self.root / "table.parquet", buffer.getvalue())
+
+
+def _number(value: Any) -> float | int:
+    """A metric as stored: an int (counts), a float, or a non-finite float written as a string."""
+    if isinstance(value, bool):
+        raise TypeError("a metric is a number, not a boolean")
+    if isinstance(value, (int, float)):
+        return value
+    return decode_float(value, "metrics")

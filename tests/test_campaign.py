@@ -1,0 +1,286 @@
+"""Campaigns: the spec, the runs, the executors (local processes and a real Dask cluster), resuming."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lmpc_cvx.campaign import Campaign, CampaignSpecError, parse_spec, status
+from lmpc_cvx.campaign.executors import drive
+from lmpc_cvx.campaign.run import METRICS
+from lmpc_cvx.cli import main
+
+#: the example of the campaign issue and the README, as written
+DEMO_TOML = """\
+[campaign]
+name = "demo"
+seed = 7
+samples = 3
+steps = 60
+
+[base]
+scenario = "paper-case1-disturbed"
+
+[[controllers]]
+controller = "backstepping"
+
+[[controllers]]
+controller = "lmpc"
+backend = "daqp"
+
+[grid]
+hydro_error = [0.0, 0.3]
+
+[random]
+disturbance_magnitude = { uniform = [0.0, 200.0] }
+disturbance_direction = { uniform = [0.0, 6.283185307179586] }
+"""
+
+#: what differs between two executions of the same run: wall-clock times
+TIMES = ["step_time_median_s", "step_time_p95_s", "step_time_max_s", "wall_s"]
+
+
+def _spec_file(tmp_path: Path, text: str = DEMO_TOML) -> Path:
+    path = tmp_path / "spec.toml"
+    path.write_text(text)
+    return path
+
+
+def _results(table: object) -> object:
+    return table.drop(columns=TIMES).sort_values("run_key").reset_index(drop=True)  # type: ignore[attr-defined]
+
+
+@pytest.fixture(scope="module")
+def demo_inline(tmp_path_factory: pytest.TempPathFactory) -> tuple[Campaign, object]:
+    """The demo campaign computed once, in this process."""
+    out = tmp_path_factory.mktemp("demo-inline")
+    spec = _spec_file(out)
+    campaign = Campaign.from_file(spec)
+    stats = campaign.run(out / "dir", workers=1, progress=False)
+    assert (stats.total, stats.computed, stats.skipped, stats.failed) == (12, 12, 0, 0)
+    return campaign, campaign.table(out / "dir")
+
+
+def test_the_issues_demo_spec_works_as_written(demo_inline: tuple[Campaign, object]) -> None:
+    campaign, table = demo_inline
+    assert len(campaign.runs()) == 12  # 2 controllers x 2 model errors x 3 samples
+    for column in ("run_key", "controller", "backend", "hydro_error", "sample", "mse_x", "mse_y", "mse_psi"):
+        assert column in table.columns  # type: ignore[attr-defined]
+    for column in ("fallbacks", "status", "disturbance_magnitude", "disturbance_direction"):
+        assert column in table.columns  # type: ignore[attr-defined]
+    assert len(table) == 12 and set(table["status"]) == {"ok"}  # type: ignore[arg-type, index]
+    assert table["run_key"].is_unique  # type: ignore[index]
+    assert sorted(set(table["hydro_error"])) == [0.0, 0.3]  # type: ignore[index]
+    assert table["disturbance_magnitude"].between(0.0, 200.0).all()  # type: ignore[index]
+    lmpc = table[table["controller"] == "lmpc"]  # type: ignore[index]
+    assert (lmpc["backend"] == "daqp").all() and (lmpc["violations"] == 0).all()
+    assert (lmpc["max_box_excess"] <= 0.0).all() and (lmpc["max_contraction_margin"] <= 1e-9).all()
+    assert (table["steps_done"] == 60).all()  # type: ignore[index]
+
+
+def test_every_controller_meets_the_same_draws_in_a_sample(demo_inline: tuple[Campaign, object]) -> None:
+    """Common random numbers: a sample's disturbance is the same for backstepping and the LMPC."""
+    _, table = demo_inline
+    drawn = table.groupby(["hydro_error", "sample"])["disturbance_magnitude"].nunique()  # type: ignore[attr-defined]
+    assert (drawn == 1).all()
+    # and different samples draw differently
+    assert table["disturbance_magnitude"].nunique() == 6  # type: ignore[index]
+
+
+def test_run_keys_are_stable_and_depend_on_what_makes_the_run(tmp_path: Path) -> None:
+    a = [r.key for r in Campaign.from_file(_spec_file(tmp_path)).runs()]
+    b = [r.key for r in Campaign.from_file(_spec_file(tmp_path)).runs()]
+    assert a == b and len(set(a)) == 12
+    other_seed = [
+        r.key for r in Campaign.from_file(_spec_file(tmp_path, DEMO_TOML.replace("seed = 7", "seed = 8"))).runs()
+    ]
+    assert not set(a) & set(other_seed)
+
+
+def test_results_are_identical_in_a_process_pool_and_on_a_dask_cluster(
+    demo_inline: tuple[Campaign, object], tmp_path: Path
+) -> None:
+    """The same per-run results whatever the executor, the workers and the order of completion."""
+    pytest.importorskip("distributed", reason='the Dask executor needs pip install "lmpc-cvx[cluster]"')
+    campaign, reference = demo_inline
+    pool = campaign.run(tmp_path / "pool", workers=2, progress=False)
+    assert pool.computed == 12
+    assert _results(campaign.table(tmp_path / "pool")).equals(_results(reference))  # type: ignore[attr-defined]
+    dask = campaign.run(tmp_path / "dask", scheduler="local", workers=2, progress=False)  # a real LocalCluster
+    assert dask.computed == 12
+    assert _results(campaign.table(tmp_path / "dask")).equals(_results(reference))  # type: ignore[attr-defined]
+
+
+def test_an_interrupted_campaign_resumes_with_only_the_missing_runs(
+    demo_inline: tuple[Campaign, object], tmp_path: Path
+) -> None:
+    """Kill the CLI mid-way, corrupt one finished file, rerun: only the missing and corrupt runs are computed."""
+    spec = _spec_file(tmp_path, DEMO_TOML.replace("samples = 3", "samples = 8"))
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    cmd = [sys.executable, "-m", "lmpc_cvx.cli", "campaign", "run", str(spec), "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen([*cmd, "--quiet"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    runs_dir = out / "runs"
+    while time.monotonic() < deadline and proc.poll() is None:
+        if runs_dir.is_dir() and len(list(runs_dir.glob("*.json"))) >= 6:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    finished = sorted(runs_dir.glob("*.json"))
+    campaign = Campaign.from_file(spec)
+    total = len(campaign.runs())
+    assert 6 <= len(finished) < total, "the campaign was not interrupted mid-way"
+    finished[0].write_text(finished[0].read_text()[:50])  # a truncated file: recomputed
+    seen: list[str] = []
+    stats = campaign.run(out, workers=1, progress=False, on_record=lambda r: seen.append(r["run_key"]))
+    assert stats.computed == total - len(finished) + 1 and stats.skipped == len(finished) - 1
+    assert len(seen) == len(set(seen)) and finished[0].stem in seen
+    assert not {p.stem for p in finished[1:]} & set(seen)  # nothing finished was computed again
+    whole = campaign.run(tmp_path / "whole", workers=1, progress=False)
+    assert whole.computed == total
+    assert _results(campaign.table(out)).equals(_results(campaign.table(tmp_path / "whole")))  # type: ignore[attr-defined]
+    again = campaign.run(out, workers=1, progress=False)
+    assert (again.computed, again.skipped) == (0, total)
+
+
+def test_a_run_that_fails_is_recorded_and_does_not_stop_the_campaign(tmp_path: Path) -> None:
+    campaign = Campaign.from_dict(
+        {
+            "campaign": {"name": "fails", "steps": 30},
+            "base": {"scenario": "paper-case1"},
+            "controllers": [{"controller": "backstepping"}],
+            "grid": {"dt": [0.1, 4.0]},  # Euler at 4 s diverges
+        }
+    )
+    stats = campaign.run(tmp_path, workers=1, progress=False)
+    assert (stats.computed, stats.failed) == (2, 1)
+    table = campaign.table(tmp_path).set_index("dt")
+    assert table.loc[0.1, "status"] == "ok" and table.loc[4.0, "status"] == "failed"
+    assert "SimulationError" in table.loc[4.0, "error"] and table.loc[4.0, "steps_done"] < 30
+    record = json.loads((tmp_path / "runs" / f"{table.loc[4.0, 'run_key']}.json").read_text())
+    assert record["status"] == "failed" and set(record["metrics"]) == set(METRICS)
+    assert status(tmp_path) == {"name": "fails", "runs": 2, "finished": 2, "ok": 1, "failed": 1, "missing": 0}
+
+
+def _bad(change: dict) -> dict:
+    spec = {
+        "campaign": {"name": "bad", "samples": 2},
+        "base": {"scenario": "paper-case1"},
+        "controllers": [{"controller": "lmpc", "backend": "daqp"}],
+        "grid": {"hydro_error": [0.0]},
+    }
+    for key, value in change.items():
+        table, _, field = key.partition(".")
+        if field:
+            if value is None:
+                spec[table].pop(field)  # type: ignore[attr-defined]
+            else:
+                spec.setdefault(table, {})[field] = value  # type: ignore[index]
+        else:
+            spec[table] = value
+    return spec
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"campaign.colour": 1}, r"campaign\.colour: unknown key; valid keys"),
+        ({"extra": {}}, r"extra: unknown key"),
+        ({"campaign.samples": -1}, r"campaign\.samples: must be an integer >= 1, got -1"),
+        ({"campaign.samples": "3"}, r"campaign\.samples: must be an integer >= 1, got '3'"),
+        ({"campaign.name": None}, r"campaign\.name: must be a non-empty string"),
+        ({"grid.hydro_error": []}, r"grid\.hydro_error: must be a non-empty list"),
+        ({"grid.hydro_error": [0.0, -1.5]}, r"grid\.hydro_error: must be > -1, got -1.5"),
+        ({"grid.speed": [1.0]}, r"grid\.speed: unknown parameter; known: hydro_error"),
+        ({"grid.horizon": [2.5]}, r"grid\.horizon: must be an integer >= 1, got 2.5"),
+        ({"random.hydro_error": {"uniform": [0, 1]}}, r"random\.hydro_error: is also in \[grid\]"),
+        ({"random.offset_x": {"gauss": [0, 1]}}, r"random\.offset_x: unknown distribution 'gauss'"),
+        ({"random.offset_x": {"uniform": [1, 0]}}, r"random\.offset_x\.uniform: needs low < high"),
+        ({"random.offset_x": {"normal": [0, 0]}}, r"random\.offset_x\.normal: needs a standard deviation > 0"),
+        ({"controllers": [{"controller": "pid"}]}, r"controllers\[0\]\.controller: unknown controller 'pid'"),
+        ({"controllers": [{"controller": "lmpc", "backend": "gurobi"}]}, r"controllers\[0\]\.backend: .*gurobi"),
+        ({"controllers": [{"controller": "nmpc", "backend": "daqp"}]}, r"only the lmpc takes a QP backend"),
+        ({"controllers": [{"controller": "lmpc", "options": {"horizn": 3}}]}, r"controllers\[0\]\.options: rejected"),
+        ({"controllers": []}, r"controllers: must be a non-empty array"),
+        ({"base.scenario": "paper-case3"}, r"base\.scenario: unknown scenario 'paper-case3'"),
+    ],
+)
+def test_bad_specs_fail_before_any_run_naming_the_key(change: dict, match: str) -> None:
+    with pytest.raises(CampaignSpecError, match=match):
+        parse_spec(_bad(change))
+
+
+def test_drive_keeps_at_most_the_window_in_flight() -> None:
+    """The submitting process holds only the runs in flight, whatever the campaign's size."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    in_flight = 0
+    peak = 0
+    done: list[int] = []
+
+    def work(i: int) -> dict:
+        time.sleep(0.001)
+        return {"i": i}
+
+    with ThreadPoolExecutor(4) as pool:
+
+        def submit(i: int):
+            nonlocal in_flight, peak
+            in_flight += 1
+            peak = max(peak, in_flight)
+            return pool.submit(work, i)
+
+        def on_done(record: dict) -> None:
+            nonlocal in_flight
+            in_flight -= 1
+            done.append(record["i"])
+
+        drive(submit, iter(range(500)), 6, on_done)
+    assert sorted(done) == list(range(500)) and peak <= 6
+
+
+def test_cli_runs_a_builtin_campaign_with_a_sample_override_and_reports(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "demo"
+    assert main(["campaign", "run", "demo", "--out", str(out), "--samples", "1", "--workers", "1", "--quiet"]) == 0
+    assert "4 computed" in capsys.readouterr().out  # 2 controllers x 2 model errors x 1 sample
+    assert main(["campaign", "status", str(out)]) == 0
+    assert "4/4 runs finished (4 ok, 0 failed), 0 missing" in capsys.readouterr().out
+    assert main(["campaign", "report", str(out), "--json", str(tmp_path / "r.json"), "--no-figures"]) == 0
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["schema"] == "lmpc-cvx/campaign-report/1" and report["runs"] == 4
+    assert main(["campaign", "run", str(tmp_path / "missing.toml"), "--out", str(out)]) == 2
+    assert "cannot read the campaign spec" in capsys.readouterr().err
+    assert main(["campaign", "status", str(tmp_path)]) == 2
+
+
+def test_a_directory_holds_one_campaign(tmp_path: Path) -> None:
+    Campaign.builtin("demo").with_samples(1).run(tmp_path, workers=1, progress=False)
+    other = Campaign.builtin("demo").with_samples(1)
+    other = Campaign(parse_spec({**other.spec.raw, "grid": {"hydro_error": [0.1]}}))
+    with pytest.raises(Exception, match="holds the runs of another campaign"):
+        other.run(tmp_path, workers=1, progress=False)
+
+
+def test_the_robustness_campaign_is_the_tables_extended() -> None:
+    campaign = Campaign.builtin("robustness")
+    spec = campaign.spec
+    assert spec.scenarios == ("paper-case1-disturbed", "paper-case2-disturbed")
+    assert spec.grid["hydro_error"][0] == 0.0 and spec.grid["hydro_error"][-1] == 0.6
+    assert {c.controller for c in spec.controllers} == {"backstepping", "lmpc", "nmpc"}
+    assert spec.random["disturbance_magnitude"].args == (0.0, 200.0)
+    assert len(campaign.runs()) == 2 * 5 * spec.samples * 3
+    assert len(campaign.with_samples(2).runs()) == 2 * 5 * 2 * 3
+    rng = np.random.default_rng(0)
+    assert 0.0 <= spec.random["disturbance_direction"].draw(rng) <= 2 * np.pi
