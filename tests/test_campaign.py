@@ -284,3 +284,32 @@ def test_the_robustness_campaign_is_the_tables_extended() -> None:
     assert len(campaign.with_samples(2).runs()) == 2 * 5 * 2 * 3
     rng = np.random.default_rng(0)
     assert 0.0 <= spec.random["disturbance_direction"].draw(rng) <= 2 * np.pi
+
+
+def test_the_report_is_recomputed_from_the_run_files(demo_inline: tuple[Campaign, object], tmp_path: Path) -> None:
+    """Every group's statistics equal those computed directly from DIR/runs/*.json."""
+    from lmpc_cvx.campaign.report import summarize
+
+    campaign, table = demo_inline
+    report = summarize(table, list(campaign.spec.grid))
+    runs_dir = Path(campaign._last_dir or "") / "runs"  # the directory of the fixture's run
+    records = [json.loads(p.read_text()) for p in sorted(runs_dir.glob("*.json"))]
+    assert report["runs"] == len(records) == 12
+    for group in report["groups"]:
+        mine = [
+            r
+            for r in records
+            if r["identity"]["label"] == group["label"]
+            and r["params"]["hydro_error"] == group["condition"]["hydro_error"]
+        ]
+        assert group["runs"] == len(mine) == 3
+        for axis in ("x", "y", "psi"):
+            values = np.array([r["metrics"][f"mse_{axis}"] for r in mine])
+            assert group["mse"][axis]["mean"] == pytest.approx(values.mean(), rel=1e-12)
+            assert group["mse"][axis]["median"] == pytest.approx(np.median(values), rel=1e-12)
+            assert group["mse"][axis]["p95"] == pytest.approx(np.percentile(values, 95), rel=1e-12)
+            lo, hi = group["mse"][axis]["mean_ci"]
+            assert lo <= values.mean() <= hi
+        steps = sum(r["metrics"]["steps_done"] for r in mine)
+        assert group["fallback_rate"] == pytest.approx(sum(r["metrics"]["fallbacks"] for r in mine) / steps)
+        assert group["violations"] == sum(r["metrics"]["violations"] for r in mine)

@@ -2,8 +2,8 @@
 
 * ``robustness`` extends Tables I and II: the paper's two disturbed cases, the hydrodynamic
   error from 0 to 60 %, a body-frame disturbance of 0-200 N in a random direction, backstepping
-  vs the LMPC vs the NMPC. Its size is ``samples`` per level (default 12: 5 levels x 12 samples x
-  2 cases x 3 controllers = 360 runs, about 10 minutes on 2 cores; ``--samples`` sets it).
+  vs the LMPC vs the NMPC. Its size is ``samples`` per level (default 24: 5 levels x 24 samples x
+  2 cases x 3 controllers = 720 runs, about 8 minutes on 2 cores; ``--samples`` sets it).
 * ``demo`` is the small example of the README (12 runs, seconds).
 """
 
@@ -26,7 +26,7 @@ def robustness() -> dict[str, Any]:
         "campaign": {
             "name": "robustness",
             "seed": 2018,
-            "samples": 12,
+            "samples": 24,
             "description": "Tables I-II extended: model error 0-60 %, disturbance 0-200 N in random directions",
         },
         "base": {"scenarios": ["paper-case1-disturbed", "paper-case2-disturbed"]},
