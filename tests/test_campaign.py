@@ -313,3 +313,81 @@ def test_the_report_is_recomputed_from_the_run_files(demo_inline: tuple[Campaign
         steps = sum(r["metrics"]["steps_done"] for r in mine)
         assert group["fallback_rate"] == pytest.approx(sum(r["metrics"]["fallbacks"] for r in mine) / steps)
         assert group["violations"] == sum(r["metrics"]["violations"] for r in mine)
+
+
+def test_a_run_that_fails_at_its_first_step_is_recorded(tmp_path: Path) -> None:
+    """A start the law overflows at fails before any step; the record keeps it and the campaign goes on."""
+    campaign = Campaign.from_dict(
+        {
+            "campaign": {"name": "zero", "steps": 20},
+            "base": {"scenario": "paper-case1"},
+            "controllers": [{"controller": "backstepping"}],
+            "grid": {"offset_x": [0.0, 1e308]},
+        }
+    )
+    stats = campaign.run(tmp_path, workers=1, progress=False)
+    table = campaign.table(tmp_path).set_index("offset_x")
+    assert (stats.computed, stats.failed) == (2, 1)
+    assert table.loc[1e308, "status"] == "failed" and table.loc[0.0, "status"] == "ok"
+
+
+def test_keys_follow_the_draws_and_the_streams_are_per_parameter(tmp_path: Path) -> None:
+    """Changing a distribution changes the runs; adding a random parameter changes no other's draws."""
+    base = parse_spec(_bad({"random.offset_x": {"uniform": [0.0, 1.0]}}))
+    wider = parse_spec(_bad({"random.offset_x": {"uniform": [0.0, 2.0]}}))
+    assert not {r.key for r in base.runs()} & {r.key for r in wider.runs()}
+    more = parse_spec(_bad({"random.offset_x": {"uniform": [0.0, 1.0]}, "random.offset_y": {"uniform": [0.0, 1.0]}}))
+    assert [r.params["offset_x"] for r in base.runs()] == [r.params["offset_x"] for r in more.runs()]
+
+
+def test_a_corrupt_campaign_file_beside_runs_is_refused(tmp_path: Path) -> None:
+    campaign = Campaign.builtin("demo").with_samples(1)
+    campaign.run(tmp_path, workers=1, progress=False)
+    (tmp_path / "campaign.json").write_text("{not json")
+    with pytest.raises(Exception, match="corrupt"):
+        campaign.run(tmp_path, workers=1, progress=False)
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"grid.horizon": [5, 5000]}, r"grid\.horizon = 5000: rejected by lmpc \[daqp\] on paper-case1"),
+        ({"random.dt": {"normal": [0.1, 0.05]}}, r"random\.dt: dt is bounded below by 0: use uniform or choice"),
+        (
+            {"campaign.steps": 20, "grid.steps": [10, 20]},
+            r"campaign\.steps: is also a \[grid\] or \[random\] parameter",
+        ),
+        ({"controllers": [{"controller": "lmpc", "options": {"horizon": 7}}]}, r"options\.horizon: is a campaign"),
+        ({"controllers": [{"controller": "lmpc", "options": {"dt": 0.2}}]}, r"options\.dt: is a campaign parameter"),
+        ({"base.scenario": "supply-vessel-sine", "grid.R": [1e-4], "grid.hydro_error": None}, None),
+    ],
+)
+def test_conflicts_and_values_the_controller_rejects_fail_at_the_spec(change: dict, match: str | None) -> None:
+    if match is None:  # a scalar R is accepted for the 6-thruster vessel
+        parse_spec(_bad(change))
+        return
+    with pytest.raises(CampaignSpecError, match=match):
+        parse_spec(_bad(change))
+
+
+def test_options_must_be_plain_values_and_fit_every_scenario() -> None:
+    with pytest.raises(CampaignSpecError, match=r"options: must hold plain TOML/JSON values"):
+        parse_spec(
+            _bad({"controllers": [{"controller": "lmpc", "options": {"form": np.str_("sparse"), "x": np.ones(2)}}]})
+        )
+    vessel = {"base.scenario": "supply-vessel-sine"}
+    parse_spec(
+        _bad({**vessel, "controllers": [{"controller": "lmpc", "backend": "daqp", "options": {"form": "sparse"}}]})
+    )
+    with pytest.raises(CampaignSpecError, match=r"rejected by nmpc on supply-vessel-sine: method must be one of"):
+        parse_spec(_bad({**vessel, "controllers": [{"controller": "nmpc", "options": {"method": "newton"}}]}))
+
+
+def test_report_of_a_directory_without_finished_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    campaign = Campaign.builtin("demo").with_samples(1)
+    from lmpc_cvx.campaign.store import CampaignStore
+
+    CampaignStore(tmp_path).bind(campaign.spec, len(campaign.runs()))
+    assert main(["campaign", "report", str(tmp_path), "--no-figures"]) == 0
+    assert main(["campaign", "status", str(tmp_path)]) == 0
+    assert "0/4 runs finished" in capsys.readouterr().out

@@ -118,7 +118,7 @@ def test_statistics_equal_the_values_recomputed_from_the_table() -> None:
             assert _close(g["worst_contraction_margin"], float(np.nanmax(margin)))
         assert g["violations"] == int(rows["violations"].sum())
         assert _close(g["step_time_s"]["median"], float(np.median(rows["step_time_median_s"])))
-        assert _close(g["step_time_s"]["p95"], float(np.percentile(rows["step_time_p95_s"], 95)))
+        assert _close(g["step_time_s"]["run_p95_median"], float(np.median(rows["step_time_p95_s"])))
         assert _close(g["step_time_s"]["max"], float(rows["step_time_max_s"].max()))
     assert sum(g["violations"] for g in report["groups"]) == 2
     assert max(g["worst_box_excess"] for g in report["groups"]) == 0.25

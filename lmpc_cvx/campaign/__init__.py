@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import InvalidArgumentError, UnknownNameError
+from ..errors import InvalidArgumentError, LmpcError, UnknownNameError
 from .builtin import BUILTIN, builtin_names
 from .run import execute
 from .spec import CampaignSpec, CampaignSpecError, RunSpec, load_spec, parse_spec
@@ -248,7 +248,7 @@ class Campaign:
         keys = [r.key for r in runs]
         store.bind(self.spec, len(runs))
         self._last_dir = store.root
-        done = store.finished(keys, retry_failed=retry_failed)
+        done = store.finished(runs, retry_failed=retry_failed)
         todo = [r for r in runs if r.key not in done]
         bar = _progress(len(todo), self.spec.name) if progress and todo else None
         computed = 0
@@ -269,10 +269,17 @@ class Campaign:
                 run_local(todo, workers or min(default_workers(), max(1, len(todo))), on_done)
             else:
                 run_dask(todo, scheduler, workers, on_done)
+        except (InvalidArgumentError, KeyboardInterrupt):
+            raise
+        except Exception as exc:  # a worker process died (out of memory, killed): the finished runs are kept
+            raise LmpcError(
+                f"the campaign stopped after {computed} new runs: {type(exc).__name__}: {exc}; "
+                "rerun the same command to resume"
+            ) from exc
         finally:
             if bar is not None:
                 bar.close()
-        table = store.table(keys)
+        table = store.table(keys, self.parameters)
         path = store.write_table(table)
         failed = int((table["status"] == "failed").sum()) if len(table) else 0
         return RunStats(len(runs), len(done), computed, failed, time.perf_counter() - tic, path)
@@ -293,7 +300,12 @@ class Campaign:
         root = out_dir if out_dir is not None else self._last_dir
         if root is None:
             raise InvalidArgumentError("table() needs the campaign directory (or call run() first)")
-        return CampaignStore(root).table([r.key for r in self.runs()])
+        return CampaignStore(root).table([r.key for r in self.runs()], self.parameters)
+
+    @property
+    def parameters(self) -> list[str]:
+        """list of str: The grid and random parameters, the table's parameter columns."""
+        return [*self.spec.grid, *self.spec.random]
 
 
 def status(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
@@ -313,7 +325,7 @@ def status(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
     info = store.info()
     spec = parse_spec(info["spec"], source=str(Path(out_dir) / "campaign.json"))
     keys = [r.key for r in spec.runs()]
-    table = store.table(keys)
+    table = store.table(keys, [*spec.grid, *spec.random])
     failed = int((table["status"] == "failed").sum()) if len(table) else 0
     return {
         "name": info["name"],

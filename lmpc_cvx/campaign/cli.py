@@ -89,6 +89,21 @@ def command(args: argparse.Namespace) -> int:
     return _report(args)
 
 
+def _normalize_conditions(report: dict[str, Any]) -> None:
+    """Condition values in their spec types: integers as integers, a parameter a run does not take as null."""
+    import math
+
+    from .spec import PARAMETERS
+
+    for group in report.get("groups", []):
+        condition = group.get("condition", {})
+        for name, value in condition.items():
+            if isinstance(value, float) and math.isnan(value):
+                condition[name] = None
+            elif name in PARAMETERS and PARAMETERS[name][0] == "int" and isinstance(value, float):
+                condition[name] = int(value)
+
+
 def _report(args: argparse.Namespace) -> int:
     from ..io import check_output_path, write_json_atomic
     from .report import format_report, summarize, write_figures
@@ -100,10 +115,11 @@ def _report(args: argparse.Namespace) -> int:
     store = CampaignStore(args.dir)
     info = store.info()
     spec = parse_spec(info["spec"], source=str(Path(args.dir) / "campaign.json"))
-    table = store.table([r.key for r in spec.runs()])
+    table = store.table([r.key for r in spec.runs()], [*spec.grid, *spec.random])
     grid = list(spec.grid)
     report = summarize(table, grid)
     report["campaign"] = spec.name
+    _normalize_conditions(report)
     print(format_report(report))
     if args.json is not None:
         print(f"wrote {write_json_atomic(args.json, report)}")

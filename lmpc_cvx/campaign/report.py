@@ -14,7 +14,9 @@ values (in ``grid`` order) and label: numbers, then strings, then missing values
 - Over every run, ok or failed, NaN ignored: ``worst_box_excess`` and ``worst_contraction_margin``
   (maxima; the margin is None when all are NaN, e.g. backstepping, which has no (12e)),
   ``violations`` (sum: zero in a correct library; reported, never asserted), ``step_time_s``
-  (median of ``step_time_median_s``, 95th percentile of ``step_time_p95_s``, max of ``step_time_max_s``).
+  (``median``: the median over runs of each run's median step time; ``run_p95_median``: the
+  median over runs of each run's 95th percentile; ``max``: the longest step of any run; the
+  per-step times themselves are not kept, so a pooled percentile is not available).
 
 Non-finite floats stay float NaN (:func:`lmpc_cvx.io.dumps` writes ``"NaN"``); None marks a value
 that does not exist; statistics without values are NaN. The layout is :data:`REPORT_SCHEMA`.
@@ -65,7 +67,7 @@ def p95(values: Any, axis: int | None = None) -> Any:
 
 
 _STATS: dict[str, Callable[..., Any]] = {"mean": np.mean, "median": np.median, "p95": p95}
-_TIMES = (("median", np.median), ("p95", p95), ("max", np.max))
+_TIMES = (("median", "median", np.median), ("run_p95_median", "p95", np.median), ("max", "max", np.max))
 
 
 def bootstrap_ci(
@@ -329,7 +331,7 @@ def _group(g: Any, key: tuple[Any, ...], names: list[str], level: float, resampl
         "worst_box_excess": _point(np.max, _present(g, "max_box_excess")),
         "worst_contraction_margin": None if math.isnan(margin) else margin,
         "violations": int(np.nansum(_floats(g, "violations"))),
-        "step_time_s": {k: _point(f, _present(g, f"step_time_{k}_s")) for k, f in _TIMES},
+        "step_time_s": {k: _point(f, _present(g, f"step_time_{col}_s")) for k, col, f in _TIMES},
     }
 
 

@@ -33,9 +33,6 @@ METRICS = (
     "step_time_max_s",
 )
 
-#: a (12e) margin above this (relative, as the certification uses it) is a violation
-CONTRACTION_TOLERANCE = 1e-9
-
 
 def build(run: Any) -> tuple[Any, Any, dict[str, Any]]:
     """The scenario and the controller of a run, with its parameters applied.
@@ -157,9 +154,13 @@ def execute(run: Any) -> dict[str, Any]:
         if callable(close):
             close()
     if result is not None:
-        record["metrics"] = metrics(result, sc.plant)
-        if run.save_trajectory:
-            record["trajectory"] = result.to_dict()
+        try:
+            record["metrics"] = metrics(result, sc.plant)
+            if run.save_trajectory:
+                record["trajectory"] = result.to_dict()
+        except Exception as exc:  # a record is always returned: the campaign goes on
+            record["status"] = "failed"
+            record["error"] = record["error"] or f"{type(exc).__name__} in the metrics: {exc}"
     record["wall_s"] = time.perf_counter() - tic
     return record
 
@@ -199,7 +200,9 @@ def metrics(result: Any, plant: Any) -> dict[str, Any]:
         ],
         dtype=float,
     )
-    unsatisfied = np.array([r.solver is not None and not r.solver.contraction_satisfied for r in result.records])
+    unsatisfied = np.array(
+        [r.solver is not None and not r.solver.contraction_satisfied for r in result.records], dtype=bool
+    )
     bad = (excess > 0.0) | (unsatisfied if unsatisfied.size == n else np.zeros(n, dtype=bool))
     times = np.array([r.time_s for r in result.records], dtype=float)
     finite = margins[np.isfinite(margins)]

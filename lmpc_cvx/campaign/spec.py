@@ -221,7 +221,9 @@ class CampaignSpec:
     @property
     def digest(self) -> str:
         """str: A hash of the normalized spec; a campaign directory holds runs of one digest."""
-        return _digest({k: v for k, v in self.raw.items() if k != "campaign"} | {"seed": self.seed})
+        camp = self.raw["campaign"]
+        fixed = {k: camp[k] for k in ("seed", "steps", "save_trajectories")}  # samples may grow or shrink
+        return _digest({k: v for k, v in self.raw.items() if k != "campaign"} | {"campaign": fixed})
 
     def with_samples(self, samples: int) -> CampaignSpec:
         """The same campaign with another sample count (``run --samples``).
@@ -248,10 +250,13 @@ class CampaignSpec:
         list of RunSpec
             Scenarios x controllers x grid points x samples.
         """
+        from .. import __version__
+
         names = list(self.grid)
         points = [dict(zip(names, values)) for values in itertools.product(*(self.grid[n] for n in names))]
         out: dict[str, RunSpec] = {}
         for scenario_name in self.scenarios:
+            fingerprint = scenario_fingerprint(scenario_name)
             for point in points:
                 plant_point = {k: v for k, v in point.items() if k in PLANT_PARAMETERS}
                 for sample in range(self.samples):
@@ -270,6 +275,9 @@ class CampaignSpec:
                             "sample": sample,
                             "seed": self.seed,
                             "steps": self.steps,
+                            "params": params,
+                            "scenario_fingerprint": fingerprint,
+                            "version": __version__,
                         }
                         key = _digest(identity)[:16]
                         out.setdefault(key, RunSpec(key, identity, params, self.save_trajectories))
@@ -279,10 +287,43 @@ class CampaignSpec:
         """The random parameters of one sample: the same for every controller (paired comparison)."""
         if not self.random:
             return {}
-        sample_key = _digest({"scenario": scenario_name, "grid": plant_point, "sample": sample})
-        words = tuple(int(sample_key[i : i + 8], 16) for i in range(0, 32, 8))
-        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=words))
-        return {name: dist.draw(rng) for name, dist in sorted(self.random.items())}
+        out = {}
+        for name, dist in sorted(self.random.items()):  # one stream per parameter: adding one changes no other
+            key = _digest({"scenario": scenario_name, "grid": plant_point, "sample": sample, "parameter": name})
+            words = tuple(int(key[i : i + 8], 16) for i in range(0, 32, 8))
+            out[name] = dist.draw(np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=words)))
+        return out
+
+
+def scenario_fingerprint(name: str) -> str:
+    """A hash of what a scenario defines (so that a changed scenario changes its runs' keys).
+
+    Parameters
+    ----------
+    name : str
+        A scenario name.
+
+    Returns
+    -------
+    str
+        16 hex digits.
+    """
+    from ..scenarios import scenario
+
+    sc = scenario(name)
+    disturbance = None if sc.disturbance is None else np.asarray(sc.disturbance).tolist()
+    settings = {k: np.asarray(v).tolist() for k, v in sc.settings.items()}
+    what = [
+        sc.description,
+        repr(sc.plant),
+        np.asarray(sc.x0).tolist(),
+        sc.steps,
+        sc.dt,
+        disturbance,
+        sc.integrator,
+        settings,
+    ]
+    return _digest(what)[:16]
 
 
 def _digest(obj: Any) -> str:
@@ -370,6 +411,8 @@ def parse_spec(data: Any, source: str = "spec") -> CampaignSpec:
     seed = _integer(camp.get("seed", 0), "campaign.seed", 0, fail)
     samples = _integer(camp.get("samples", 1), "campaign.samples", 1, fail)
     steps = None if camp.get("steps") is None else _integer(camp["steps"], "campaign.steps", 1, fail)
+    if steps is not None and "steps" in data.get("grid", {}) | data.get("random", {}):
+        raise fail("campaign.steps", "is also a [grid] or [random] parameter; give it in one place")
     save = camp.get("save_trajectories", False)
     if not isinstance(save, bool):
         raise fail("campaign.save_trajectories", f"must be true or false, got {save!r}")
@@ -431,9 +474,11 @@ def parse_spec(data: Any, source: str = "spec") -> CampaignSpec:
         "grid": grid,
         "random": {k: {d.kind: list(d.args)} for k, d in random.items()},
     }
-    return CampaignSpec(
+    spec = CampaignSpec(
         name, seed, samples, steps, tuple(names), tuple(controllers), grid, random, save, description, raw
     )
+    _check_controllers(spec, fail)
+    return spec
 
 
 def _known(table: dict[str, Any], valid: tuple[str, ...], prefix: str, fail: Any) -> None:
@@ -472,7 +517,7 @@ def _value(key: str, value: Any, where: str, fail: Any) -> Any:
         raise fail(where, f"must be a finite number, got {value!r}")
     if lower is not None and (value < lower or (value == lower and not inclusive)):
         raise fail(where, f"must be {'>=' if inclusive else '>'} {lower:g}, got {value!r}")
-    return float(value)
+    return float(value) + 0.0  # -0.0 is 0.0
 
 
 def _distribution(key: str, dist: Any, where: str, fail: Any) -> Distribution:
@@ -502,6 +547,8 @@ def _distribution(key: str, dist: Any, where: str, fail: Any) -> Distribution:
         _value(key, b, f"{where}.uniform", fail)
     elif not b > 0.0:
         raise fail(f"{where}.normal", f"needs a standard deviation > 0, got {args!r}")
+    elif PARAMETERS[key][1] is not None:
+        raise fail(where, f"{key} is bounded below by {PARAMETERS[key][1]:g}: use uniform or choice, not normal")
     return Distribution(kind, (a, b))
 
 
@@ -528,12 +575,24 @@ def _controller(entry: Any, i: int, fail: Any, known: list[str]) -> ControllerSp
     for key in options:
         if key in ("backend", "settings"):
             raise fail(f"{where}.options.{key}", "is not an option here (give backend = ... in the controller's table)")
+        if key in PARAMETERS:
+            raise fail(
+                f"{where}.options.{key}",
+                f"is a campaign parameter: vary it in [grid] or [random] (or give it once as grid.{key} = [value])",
+            )
+    try:
+        plain = json.loads(json.dumps(options, allow_nan=False))
+    except (TypeError, ValueError):
+        plain = None
+    if plain != options:
+        raise fail(
+            f"{where}.options",
+            f"must hold plain TOML/JSON values (numbers, strings, booleans, lists, tables), got {options!r:.120}",
+        )
     label = entry.get("label", f"{name} [{backend}]" if backend else name)
     if not isinstance(label, str) or not label:
         raise fail(f"{where}.label", f"must be a non-empty string, got {label!r}")
-    spec = ControllerSpec(name, backend, label, dict(options))
-    _check_controller(spec, where, fail)
-    return spec
+    return ControllerSpec(name, backend, label, dict(options))
 
 
 def _check_backend(backend: Any, where: str, fail: Any) -> None:
@@ -547,19 +606,39 @@ def _check_backend(backend: Any, where: str, fail: Any) -> None:
         raise fail(where, str(exc)) from None
 
 
-def _check_controller(spec: ControllerSpec, where: str, fail: Any) -> None:
-    """Build the controller once on its first scenario-independent model: options fail here, not in a worker."""
+def _check_controllers(spec: CampaignSpec, fail: Any) -> None:
+    """Build each controller on each base scenario, once per value of each controller parameter.
+
+    So that options and grid values a controller rejects (an ``R`` of the wrong size for the
+    vehicle, a horizon beyond the limit) fail here, before any run, not in every worker.
+    """
     from ..factory import make_controller
     from ..scenarios import scenario
 
-    sc = scenario("paper-case1")
-    options = dict(spec.options)
-    if spec.backend is not None:
-        options["backend"] = spec.backend
-    try:
-        ctrl = make_controller(spec.controller, sc.model, sc.trajectory, **options)
-    except (InvalidArgumentError, UnknownNameError, TypeError, ValueError) as exc:
-        raise fail(f"{where}.options", f"rejected by {spec.controller}: {exc}") from None
-    close = getattr(ctrl, "close", None)
-    if callable(close):
-        close()
+    for i, ctrl in enumerate(spec.controllers):
+        where = f"controllers[{i}]"
+        trials: list[tuple[str, dict[str, Any]]] = [("options", {})]
+        for name, values in spec.grid.items():
+            if name in CONTROLLER_PARAMETERS and ctrl.takes(name):
+                trials += [(f"grid.{name} = {v!r}", {name: v}) for v in values]
+        for name, dist in spec.random.items():
+            if name in CONTROLLER_PARAMETERS and ctrl.takes(name):
+                trials += [(f"random.{name} = {v!r}", {name: v}) for v in dist.args]
+        for scenario_name in spec.scenarios:
+            sc = scenario(scenario_name)
+            for label, extra in trials:
+                options = {**sc.controller_options(ctrl.controller), **ctrl.options, **extra}
+                if spec.grid.get("dt") is None and ctrl.controller in ("lmpc", "nmpc"):
+                    options["dt"] = sc.dt
+                if ctrl.backend is not None:
+                    options["backend"] = ctrl.backend
+                try:
+                    built = make_controller(ctrl.controller, sc.model, sc.trajectory, **options)
+                except (InvalidArgumentError, UnknownNameError, TypeError, ValueError) as exc:
+                    raise fail(
+                        f"{where}.options" if label == "options" else label,
+                        f"rejected by {ctrl.label} on {scenario_name}: {exc}",
+                    ) from None
+                close = getattr(built, "close", None)
+                if callable(close):
+                    close()

@@ -73,6 +73,11 @@ class CampaignStore:
                 old = read_json(path)
             except ResultFileError:
                 old = None
+            has_runs = self.runs_dir.is_dir() and any(self.runs_dir.glob("*.json"))
+            if not isinstance(old, dict) and has_runs:
+                raise InvalidArgumentError(
+                    f"{path} is corrupt and {self.runs_dir} holds runs: cannot tell which campaign they belong to"
+                )
             if isinstance(old, dict) and old.get("digest") not in (None, spec.digest):
                 raise InvalidArgumentError(
                     f"{self.root} holds the runs of another campaign ({old.get('name')!r}, digest "
@@ -99,8 +104,12 @@ class CampaignStore:
             info = read_json(path)
         except ResultFileError as exc:
             raise InvalidArgumentError(f"{self.root} is not a campaign directory: {exc}") from None
-        if not isinstance(info, dict) or info.get("schema") != CAMPAIGN_SCHEMA:
-            raise InvalidArgumentError(f"{path} is not a campaign file of schema {CAMPAIGN_SCHEMA}")
+        if (
+            not isinstance(info, dict)
+            or info.get("schema") != CAMPAIGN_SCHEMA
+            or not isinstance(info.get("spec"), dict)
+        ):
+            raise InvalidArgumentError(f"{path} is not a campaign file of schema {CAMPAIGN_SCHEMA} (with its spec)")
         return info
 
     # --- runs ----------------------------------------------------------------------------------
@@ -149,13 +158,16 @@ class CampaignStore:
             return None
         return data
 
-    def finished(self, keys: list[str], *, retry_failed: bool = False) -> set[str]:
-        """The keys among ``keys`` whose run file is complete (failed runs too unless ``retry_failed``).
+    def finished(self, runs: list[Any], *, retry_failed: bool = False) -> set[str]:
+        """The keys of ``runs`` whose run file is complete and is that run (failed runs too unless ``retry_failed``).
+
+        A file whose recorded identity differs from the run's (another spec wrote it) is not
+        finished: the run is computed again.
 
         Parameters
         ----------
-        keys : list of str
-            The campaign's run keys.
+        runs : list of RunSpec
+            The campaign's runs.
         retry_failed : bool
             Count failed runs as not finished (to compute them again).
 
@@ -166,11 +178,13 @@ class CampaignStore:
         """
         present = {p.stem for p in self.runs_dir.glob("*.json")} if self.runs_dir.is_dir() else set()
         done = set()
-        for key in keys:
-            if key in present:
-                record = self.load(key)
-                if record is not None and not (retry_failed and record["status"] == "failed"):
-                    done.add(key)
+        for run in runs:
+            if run.key in present:
+                record = self.load(run.key)
+                if record is None or _plain(record["identity"]) != _plain(run.identity):
+                    continue
+                if not (retry_failed and record["status"] == "failed"):
+                    done.add(run.key)
         return done
 
     def save(self, record: dict[str, Any]) -> Path:
@@ -194,13 +208,16 @@ class CampaignStore:
         return write_json_atomic(self.path(record["run_key"]), record)
 
     # --- the table -----------------------------------------------------------------------------
-    def table(self, keys: list[str] | None = None) -> Any:
+    def table(self, keys: list[str] | None = None, parameters: list[str] | None = None) -> Any:
         """The summary table rebuilt from the run files: one row per finished run.
 
         Parameters
         ----------
         keys : list of str, optional
             The runs to include, in this order (default: every run file, sorted by key).
+        parameters : list of str, optional
+            Parameter columns to have even when no finished run has them (the spec's grid and
+            random parameters); a run that does not take a parameter has NaN there.
 
         Returns
         -------
@@ -212,7 +229,7 @@ class CampaignStore:
 
         if keys is None:
             keys = sorted(p.stem for p in self.runs_dir.glob("*.json")) if self.runs_dir.is_dir() else []
-        rows, params = [], []
+        rows, params = [], list(parameters or [])
         for key in keys:
             record = self.load(key)
             if record is None:
@@ -259,6 +276,13 @@ class CampaignStore:
         buffer = io.BytesIO()
         table.to_parquet(buffer, index=False)
         return write_atomic(self.root / "table.parquet", buffer.getvalue())
+
+
+def _plain(obj: Any) -> Any:
+    """``obj`` as it reads back from JSON (tuples become lists), for comparisons."""
+    import json
+
+    return json.loads(json.dumps(obj, default=str))
 
 
 def _number(value: Any) -> float | int:
