@@ -38,7 +38,7 @@ import scipy.sparse as sp
 
 from solvers.qp import QP, QPStructure
 
-from . import _kernels
+from . import _kernels, compiled
 from ._validation import FloatArray, all_finite
 from .backstepping import Backstepping
 from .errors import InvalidArgumentError
@@ -214,6 +214,8 @@ def rollout(
     horizon = ref.t.shape[0] - 1
     k = law.kernel_constants
     if k is None:
+        if compiled.AVAILABLE and isinstance(law.model, VehicleModel):
+            return _rollout_compiled(law, x0, ref, dt, box, integrator, guess, first)
         return _rollout_numpy(law, x0, ref, dt, box, integrator, guess, first)
     lo, hi = box.lower.tolist(), box.upper.tolist()
     eta, eta1, eta2 = ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist()
@@ -232,6 +234,45 @@ def rollout(
         xs.append(x)
         us.append(u)
     return np.array(xs), np.array(us)
+
+
+def _rollout_compiled(
+    law: Backstepping,
+    x0: FloatArray,
+    ref: AugmentedReference,
+    dt: float,
+    box: ThrustBox,
+    integrator: str,
+    guess: FloatArray | None,
+    first: FloatArray | None,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`rollout` on the compiled kernels (:mod:`lmpc_cvx.compiled`), any vehicle."""
+    M, Minv, Dl, Dq, cor, B, Bp = law.model.kernel_arrays
+    n = box.n
+    plan = np.empty((0, n)) if guess is None else np.ascontiguousarray(guess, dtype=float)
+    given = np.empty(0) if (first is None or guess is not None) else np.ascontiguousarray(first, dtype=float)
+    xs, us = compiled.rollout(
+        np.ascontiguousarray(x0, dtype=float),
+        np.ascontiguousarray(ref.eta),
+        np.ascontiguousarray(ref.eta_dot),
+        np.ascontiguousarray(ref.eta_ddot),
+        float(dt),
+        integrator == "rk4",
+        np.ascontiguousarray(law.Kp),
+        np.ascontiguousarray(law.Kd),
+        M,
+        Minv,
+        Dl,
+        Dq,
+        cor,
+        B,
+        Bp,
+        np.ascontiguousarray(box.lower),
+        np.ascontiguousarray(box.upper),
+        plan,
+        given,
+    )
+    return xs, us
 
 
 def _rollout_numpy(

@@ -13,12 +13,15 @@ Falcon's diagonal ``M`` it is the paper's eq. (4)), and
 
 from __future__ import annotations
 
+from functools import cached_property
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_array, as_vector
+from .._validation import FloatArray, as_array, as_positive, as_vector
 from ..errors import InvalidArgumentError
-from ..model import NX, as_hydro_error, integrate, integrate_with_jacobians
+from ..model import NX, as_hydro_error, check_integrator, integrate, integrate_with_jacobians
 from .parameters import VehicleParameters
 
 
@@ -341,8 +344,28 @@ class VehicleModel:
         B : ndarray, shape (..., 6, n)
             ``dx+/du``.
         """
+        from .. import compiled
+
+        xs = np.asarray(x)
+        if compiled.AVAILABLE and disturbance is None and xs.ndim == 2 and xs.shape[1] == NX:
+            check_integrator(integrator)
+            us = as_array("thrust", thrust, self.n_thrusters)
+            if us.shape == (xs.shape[0], self.n_thrusters):  # a horizon: the compiled kernel
+                M, Minv, Dl, Dq, cor, B, _ = self.kernel_arrays
+                xs = np.ascontiguousarray(as_array("x", xs, NX))
+                dt = as_positive("dt", dt)
+                return compiled.jacobians(
+                    xs, np.ascontiguousarray(us), dt, integrator == "rk4", M, Minv, Dl, Dq, cor, B
+                )
         _, A, Bd = integrate_with_jacobians(self, x, thrust, dt, disturbance, integrator)
         return A, Bd
+
+    @cached_property
+    def kernel_arrays(self) -> tuple[Any, ...]:
+        """tuple: The model's numbers for the compiled kernels (:func:`lmpc_cvx.compiled.vehicle_arrays`)."""
+        from ..compiled import vehicle_arrays
+
+        return vehicle_arrays(self)
 
     def check_state(self, x: ArrayLike, name: str = "x") -> FloatArray:
         """Validate a single state vector (shape ``(6,)``, finite).

@@ -1,0 +1,104 @@
+"""The compiled kernels (lmpc_cvx.compiled) against the NumPy model and law they replace.
+
+Tolerance: 1e-12 relative to the size of each quantity. The kernels evaluate the same formulas
+in another order of summation, so they differ from NumPy by rounding only (measured: below
+1e-14); 1e-12 leaves room for the growth of rounding over a horizon of steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lmpc_cvx import LMPC, Backstepping, Trajectory, VehicleModel, compiled, vehicle
+from lmpc_cvx.formulation import _rollout_numpy, rollout
+from lmpc_cvx.lmpc import PREDICTION_SPEED_LIMIT
+from lmpc_cvx.model import integrate_with_jacobians
+from lmpc_cvx.scenarios import falcon_equivalent_R
+from tests.test_presets import wide_random_vehicle
+
+pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="the compiled kernels need numba (pip install numba)")
+
+RTOL = 1e-12
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> None:
+    scale = max(1.0, float(np.max(np.abs(b))))
+    np.testing.assert_allclose(a, b, rtol=0.0, atol=RTOL * scale)
+
+
+def _models(seed: int) -> list[VehicleModel]:
+    rng = np.random.default_rng(seed)
+    return [VehicleModel(vehicle("bluerov2-heavy")), VehicleModel(vehicle("supply-vessel"))] + [
+        VehicleModel(wide_random_vehicle(rng), hydro_error=float(rng.uniform(0, 0.5))) for _ in range(6)
+    ]
+
+
+def _state(rng: np.random.Generator, t: float, trajectory: Trajectory) -> np.ndarray:
+    return np.concatenate((trajectory.p(t) + rng.normal(0, 0.5, 2), [rng.normal(0, 1.0)], rng.normal(0, 0.5, 3)))
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_step_and_jacobians_are_the_numpy_models(integrator: str) -> None:
+    rng = np.random.default_rng(1)
+    for model in _models(2):
+        M, Minv, Dl, Dq, cor, B, _ = model.kernel_arrays
+        r = (model.thrust_upper - model.thrust_lower) / 2
+        xs = rng.normal(0, 1, (7, 6))
+        us = rng.uniform(-1, 1, (7, model.n_thrusters)) * r
+        dt = float(rng.uniform(0.01, 0.5))
+        for x, u in zip(xs, us):
+            _close(
+                compiled.step(x, u, dt, integrator == "rk4", M, Minv, Dl, Dq, cor, B),
+                model.step(x, u, dt, integrator=integrator),
+            )
+        A, Bd = model.discrete_jacobians(xs, us, dt, integrator=integrator)  # the compiled path (a batch)
+        _, A_ref, B_ref = integrate_with_jacobians(model, xs, us, dt, None, integrator)
+        _close(A, A_ref)
+        _close(Bd, B_ref)
+
+
+def test_law_is_the_general_backstepping_law() -> None:
+    rng = np.random.default_rng(3)
+    trajectory = Trajectory.sine(speed=0.5, amplitude=1.0, omega=0.5)
+    for model in _models(4):
+        Kp, Kd = np.diag(rng.uniform(0.5, 2, 3)), np.diag(rng.uniform(0.5, 2, 3))
+        law = Backstepping(model, trajectory, Kp=Kp, Kd=Kd)
+        M, _, Dl, Dq, cor, B, Bp = model.kernel_arrays
+        for _ in range(10):
+            t = float(rng.uniform(0, 20))
+            x = _state(rng, t, trajectory)
+            ref = law.reference(t)
+            h_ref, g_ref = law.auxiliary(x, t, ref)
+            h, g = compiled.law(x, ref.eta, ref.eta_dot, ref.eta_ddot, law.Kp, law.Kd, M, Dl, Dq, cor, B, Bp)
+            _close(h, h_ref)
+            _close(g, g_ref)
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_rollout_is_the_numpy_rollout_on_random_vehicles_and_horizons(integrator: str) -> None:
+    rng = np.random.default_rng(5)
+    trajectory = Trajectory.sine(speed=0.5, amplitude=1.0, omega=0.5)
+    compared = 0
+    for model in _models(6):
+        ctrl = LMPC(model, trajectory, "daqp", R=falcon_equivalent_R(model), horizon=int(rng.integers(1, 15)))
+        for case in ("law", "first", "guess"):
+            t = float(rng.uniform(0, 20))
+            x = _state(rng, t, trajectory)
+            ref = ctrl.reference(t)
+            _, h_sat = ctrl.contraction_at(x, t, ref)
+            guess = rng.uniform(-2, 2, (ctrl.horizon, model.n_thrusters)) * ctrl.box.radius if case == "guess" else None
+            first = h_sat if case == "first" else None
+            xs, us = rollout(ctrl.law, x, ref, ctrl.dt, ctrl.box, integrator, guess, first)
+            with np.errstate(all="ignore"):
+                xs_ref, us_ref = _rollout_numpy(ctrl.law, x, ref, ctrl.dt, ctrl.box, integrator, guess, first)
+            speed = float(np.max(np.abs(xs_ref[:, 3:])))
+            if not speed <= PREDICTION_SPEED_LIMIT:  # a diverging prediction: rounding grows without bound,
+                assert not float(np.max(np.abs(xs[:, 3:]))) <= PREDICTION_SPEED_LIMIT  # both are rejected alike
+                continue
+            _close(us, us_ref)
+            for k in range(xs.shape[1]):  # each state component on its own scale
+                _close(xs[:, k], xs_ref[:, k])
+            assert ctrl.box.contains(us)
+            compared += 1
+    assert compared >= 16, compared  # of 24 cases, most predictions stay bounded
