@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _kernels
+from . import _kernels, compiled
 from ._validation import (
     FloatArray,
     all_finite,
@@ -114,6 +114,8 @@ class Backstepping(Controller):
         self.kernel_constants: _kernels.ModelConstants | None = getattr(model, "kernel_constants", None)
         self._Kp = _kernels.as_tuple_matrix(self.Kp)
         self._Kd = _kernels.as_tuple_matrix(self.Kd)
+        self._Kp_arr = np.ascontiguousarray(self.Kp, dtype=float)
+        self._Kd_arr = np.ascontiguousarray(self.Kd, dtype=float)
 
     # --- reference --------------------------------------------------------------------------
     def reference(self, t: ArrayLike) -> AugmentedReference:
@@ -375,7 +377,8 @@ class Backstepping(Controller):
     ) -> tuple[FloatArray, FloatArray]:
         """``(h(x), g(x))`` from one evaluation of eq. (13): the LMPC's per-step need.
 
-        A single state takes the scalar fast path (:mod:`lmpc_cvx._kernels`).
+        A single state takes a fast path: the Falcon's scalar kernels (:mod:`lmpc_cvx._kernels`),
+        any other vehicle the compiled ones (:mod:`lmpc_cvx.compiled`); batches take NumPy.
 
         Parameters
         ----------
@@ -393,9 +396,16 @@ class Backstepping(Controller):
         """
         x = as_array("x", x, NX)
         ref = self._ref(t, ref)
-        if x.ndim == 1 and np.ndim(ref.t) == 0 and self.kernel_constants is not None:
-            h, g = self.auxiliary_single(x.tolist(), ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist())
-            return np.array(h), np.array(g)
+        if x.ndim == 1 and np.ndim(ref.t) == 0:
+            if self.kernel_constants is not None:  # the Falcon: its scalar kernels
+                h, g = self.auxiliary_single(x.tolist(), ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist())
+                return np.array(h), np.array(g)
+            if compiled.AVAILABLE and isinstance(self.model, VehicleModel):  # any other vehicle: compiled
+                M, _, Dl, Dq, cor, B, Bp = self.model.kernel_arrays
+                eta, eta1, eta2 = (np.ascontiguousarray(a, dtype=float) for a in (ref.eta, ref.eta_dot, ref.eta_ddot))
+                return compiled.law(
+                    np.ascontiguousarray(x), eta, eta1, eta2, self._Kp_arr, self._Kd_arr, M, Dl, Dq, cor, B, Bp
+                )
         k = self.terms(x, t, ref)
         return self._tau(x, k) @ self.model.B_pinv.T, _rot_t(x[..., 2], k.s) @ self.model.B
 

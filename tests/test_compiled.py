@@ -69,7 +69,7 @@ def test_law_is_the_general_backstepping_law() -> None:
             t = float(rng.uniform(0, 20))
             x = _state(rng, t, trajectory)
             ref = law.reference(t)
-            h_ref, g_ref = law.auxiliary(x, t, ref)
+            h_ref, g_ref = law.h(x, t, ref), law.contraction_row(x, t, ref)  # the NumPy formulas
             h, g = compiled.law(x, ref.eta, ref.eta_dot, ref.eta_ddot, law.Kp, law.Kd, M, Dl, Dq, cor, B, Bp)
             _close(h, h_ref)
             _close(g, g_ref)
