@@ -2,9 +2,11 @@
 
 All contenders run the same closed loop in one process, one after the other; each
 step's controller time comes from its :class:`~lmpc_cvx.controller.StepRecord`. The
-report gives per-step time (median, p95, max), the median of each phase, solver
-iterations, fallbacks and the MSE, with ratios to the IPOPT reference and to the
-backstepping step. The JSON layout is :data:`BENCH_SCHEMA`.
+report gives per-step time in the steady state (median, p95, max over every step after the
+first) and the first step's time apart (it includes JIT compilation or the loading of the
+compiled cache, and the solvers' first setup), the median of each phase, solver iterations,
+fallbacks and the MSE, with ratios to the IPOPT reference and to the backstepping step, and the
+peak resident memory of the process. The JSON layout is :data:`BENCH_SCHEMA`.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from .factory import run_scenario
 from .scenarios import scenario
 from .simulation import MAX_STEPS, SimulationResult
 
-BENCH_SCHEMA = "lmpc-cvx/bench/1"
+BENCH_SCHEMA = "lmpc-cvx/bench/2"
 
 #: the speed and accuracy targets, as ratios measured in one run
 TARGET_NATIVE_VS_IPOPT = 30.0
@@ -119,13 +121,34 @@ def check_nmpc_available() -> None:
 
 
 def _percentiles(values: np.ndarray) -> dict[str, float]:
-    if values.size == 0:
-        return {"median": float("nan"), "p95": float("nan"), "max": float("nan")}
+    """Steady-state statistics (every step after the first) and the first step apart."""
+    nan = float("nan")
+    first = float(values[0]) if values.size else nan
+    steady = values[1:] if values.size > 1 else values
+    if steady.size == 0:
+        return {"median": nan, "p95": nan, "max": nan, "first": first}
     return {
-        "median": float(np.median(values)),
-        "p95": float(np.percentile(values, 95)),
-        "max": float(np.max(values)),
+        "median": float(np.median(steady)),
+        "p95": float(np.percentile(steady, 95)),
+        "max": float(np.max(steady)),
+        "first": first,
     }
+
+
+def peak_rss_mb() -> float:
+    """The peak resident memory of this process so far [MB] (``getrusage``; NaN where unavailable).
+
+    Returns
+    -------
+    float
+        Megabytes (10^6 bytes).
+    """
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not POSIX
+        return float("nan")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak * (1.0 if sys.platform == "darwin" else 1024.0) / 1e6
 
 
 def summarize(result: SimulationResult, *, label: str | None = None, method: str | None = None) -> dict[str, Any]:
@@ -315,6 +338,7 @@ def bench(
         },
         "controllers": entries,
         "targets": evaluate_targets(entries),
+        "peak_rss_mb": peak_rss_mb(),
     }
 
 
@@ -332,7 +356,7 @@ def format_bench(data: dict[str, Any]) -> str:
         The table.
     """
     head = (
-        f"{'controller':13s} {'backend':15s} {'median':>9s} {'p95':>9s} {'max':>9s} {'x NMPC':>8s} "
+        f"{'controller':13s} {'backend':15s} {'median':>9s} {'p95':>9s} {'max':>9s} {'first':>9s} {'x NMPC':>8s} "
         f"{'x BSC':>7s} {'warm+lin':>9s} {'build':>8s} {'solve':>8s} {'iters':>6s} {'fallb':>5s} "
         f"{'MSE x':>8s} {'MSE y':>8s} {'MSE psi':>8s}"
     )
@@ -344,12 +368,17 @@ def format_bench(data: dict[str, Any]) -> str:
         speed = e["speedup_vs_nmpc"]
         lines.append(
             f"{e['controller']:13s} {e['backend'] or e['method'] or '-'!s:15s} {st['median'] * 1e6:9.0f} "
-            f"{st['p95'] * 1e6:9.0f} {st['max'] * 1e6:9.0f} {speed if speed else float('nan'):8.1f} "
+            f"{st['p95'] * 1e6:9.0f} {st['max'] * 1e6:9.0f} {st['first'] * 1e6:9.0f} "
+            f"{speed if speed else float('nan'):8.1f} "
             f"{e['ratio_to_backstepping']:7.1f} {warm * 1e6:9.0f} {ph.get('build', 0.0) * 1e6:8.0f} "
             f"{ph.get('solve', 0.0) * 1e6:8.0f} {it:6.1f} {e['fallbacks']:5d} "
             f"{e['mse']['x']:8.4f} {e['mse']['y']:8.4f} {e['mse']['psi']:8.4f}"
         )
-    lines.append("'x NMPC': speed-up over the IPOPT reference; 'x BSC': step time over the backstepping step")
+    lines.append(
+        "median, p95, max: steps after the first; 'first': the first step (compilation, cache load, solver setup); "
+        "'x NMPC': speed-up over the IPOPT reference; 'x BSC': step time over the backstepping step"
+    )
+    lines.append(f"peak resident memory of the process: {data.get('peak_rss_mb', float('nan')):.0f} MB")
     for t in data["targets"]:
         mark = "met" if t["met"] else "MISSED"
         lines.append(f"  [{mark}] {t['target']}: {t['ratio']:.2f} (required {t['required']})")

@@ -49,12 +49,13 @@ def test_bench_json(tmp_path, capsys) -> None:
     ]
     for e in entries:
         assert ENTRY_KEYS <= set(e)
-        assert set(e["step_time_s"]) == {"median", "p95", "max"}
+        assert set(e["step_time_s"]) == {"median", "p95", "max", "first"}
         assert set(e["mse"]) == {"x", "y", "psi"}
         assert e["step_time_s"]["median"] > 0
     lmpc = entries[1]
     assert {"warm_start", "linearize", "build", "solve", "certify"} <= set(lmpc["phases_s"])
     assert all({"target", "ratio", "required", "met"} <= set(t) for t in data["targets"])
+    assert data["schema"] == "lmpc-cvx/bench/2" and data["peak_rss_mb"] > 10.0
 
 
 def test_compare_json(tmp_path, capsys) -> None:
