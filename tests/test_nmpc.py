@@ -21,7 +21,6 @@ from lmpc_cvx import (  # noqa: E402
     Trajectory,
     UnknownNameError,
     VehicleModel,
-    VehicleParameters,
     make_controller,
     run_scenario,
     scenario,
@@ -34,6 +33,7 @@ from lmpc_cvx.formulation import stage_weights, tracking_error  # noqa: E402
 from lmpc_cvx.lmpc import LMPC  # noqa: E402
 from lmpc_cvx.nmpc import METHODS, NMPC  # noqa: E402
 from lmpc_cvx.thrust import ThrustBox  # noqa: E402
+from tests.test_theory import random_vehicle  # noqa: E402
 
 DISTURBED = ["paper-case1-disturbed", "paper-case2-disturbed"]
 QP_BACKENDS = [b for b in ("clarabel", "osqp") if b in solvers.available_backends()]
@@ -168,21 +168,8 @@ def test_prediction_model_is_the_models_discrete_step(integrator: str, rng: np.r
 
 # --- any vehicle: the general model, asymmetric boxes, n != 4 thrusters ------------------------------
 def full_vehicle(coriolis: bool) -> VehicleModel:
-    """A vehicle with a full M and D_linear, 5 thrusters and asymmetric, unequal bounds."""
-    rng = np.random.default_rng(7)
-    G, K, S = rng.normal(size=(3, 3)), rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
-    params = VehicleParameters(
-        name="full",
-        M_rigid=np.diag([30.0, 30.0, 4.0]),
-        M_added=3.0 * G @ G.T,
-        D_linear=S @ S.T + 5.0 * np.eye(3) + 2.0 * (K - K.T),
-        D_quadratic=rng.uniform(5.0, 50.0, 3),
-        B=rng.normal(size=(3, 5)),
-        thrust_lower=-rng.uniform(50.0, 80.0, 5),
-        thrust_upper=rng.uniform(60.0, 100.0, 5),
-        coriolis=coriolis,
-    )
-    return VehicleModel(params)
+    """A vehicle with a full M and D_linear, 5 thrusters and asymmetric, unequal bounds (fixed seed)."""
+    return random_vehicle(np.random.default_rng(7), coriolis=coriolis)
 
 
 def general_vehicle(name: str) -> VehicleModel:
