@@ -328,18 +328,51 @@ def jacobians(xs: Any, us: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any
     N, n = xs.shape[0], us.shape[1]
     A = np.empty((N, 6, 6))
     Bd = np.empty((N, 6, n))
+    jacobians_into(xs, us, dt, rk4, M, Minv, Dl, Dq, cor, B, A, Bd)
+    return A, Bd
+
+
+@njit(cache=True)
+def jacobians_into(
+    xs: Any, us: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, B: Any, A: Any, Bd: Any
+) -> None:
+    """:func:`jacobians` written into ``A`` ``(N, 6, 6)`` and ``Bd`` ``(N, 6, n)``.
+
+    Parameters
+    ----------
+    xs : ndarray, shape (N, 6)
+        States ``x_0 .. x_{N-1}`` (the first ``N`` rows are used).
+    us : ndarray, shape (N, n)
+        Thrusts.
+    dt : float
+        The step [s].
+    rk4 : bool
+        RK4 (else explicit Euler).
+    M, Minv, Dl, Dq, cor, B : arrays and bool
+        The model's numbers (:func:`vehicle_arrays`).
+    A : ndarray, shape (N, 6, 6)
+        Out: ``dx+/dx``.
+    Bd : ndarray, shape (N, 6, n)
+        Out: ``dx+/du``.
+    """
+    N, n = us.shape[0], us.shape[1]
     Fu = np.zeros((6, n))
     MB = Minv @ B
     Fu[3:, :] = MB
-    eye = np.eye(6)
     J = np.empty((6, 6))
+    if not rk4:
+        for k in range(N):
+            _jac(xs[k], M, Minv, Dl, Dq, cor, J)
+            for a in range(6):
+                for b in range(6):
+                    A[k, a, b] = dt * J[a, b]
+                A[k, a, a] += 1.0
+                for i in range(n):
+                    Bd[k, a, i] = dt * Fu[a, i]
+        return
+    eye = np.eye(6)
     for k in range(N):
         x = xs[k]
-        if not rk4:
-            _jac(x, M, Minv, Dl, Dq, cor, J)
-            A[k] = eye + dt * J
-            Bd[k] = dt * Fu
-            continue
         h = 0.5 * dt
         tau = np.empty(3)
         _tau_of(B, us[k], tau)
@@ -361,7 +394,6 @@ def jacobians(xs: Any, us: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any
         k4x, k4u = J4 @ (eye + dt * k3x), J4 @ (dt * k3u) + Fu
         A[k] = eye + (dt / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
         Bd[k] = (dt / 6.0) * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
-    return A, Bd
 
 
 def vehicle_arrays(model: Any) -> tuple[Any, ...]:

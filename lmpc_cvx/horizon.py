@@ -16,9 +16,10 @@ from functools import cached_property
 
 import numpy as np
 
+from . import compiled, compiled_qp
 from ._validation import all_finite, as_vehicle_model
 from .backstepping import Backstepping, out_of_range
-from .certify import CONTRACTION_RTOL, certify, fallback_thrust
+from .certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL, certify, fallback_thrust
 from .controller import STATUS_FALLBACK, STATUS_OK, Controller, SolverInfo, StepRecord
 from .errors import InvalidArgumentError
 from .formulation import Contraction, Weights
@@ -277,12 +278,34 @@ class RecedingHorizonController(Controller):
         tic = time.perf_counter()
         active = contraction if self.contraction else None
         reason, repaired = outcome.reason, False
-        if reason is None and outcome.thrust is not None:
-            thrust, reason, repaired = certify(outcome.thrust, active, h_sat, self.box)
+        candidate = outcome.thrust
+        code = 2
+        if compiled.AVAILABLE and reason is None and type(candidate) is np.ndarray and candidate.shape == h_sat.shape:
+            box = self.box
+            thrust = np.empty(box.n)
+            code, violation, scale = compiled_qp.certify_first(
+                candidate.astype(float, copy=False),
+                contraction.g,
+                contraction.h_aux,
+                box.lower,
+                box.upper,
+                box.radius,
+                box.reach,
+                BOUND_PROJECTION_RTOL,
+                CONTRACTION_RTOL,
+                active is not None,
+                thrust,
+            )
+        if code < 2:  # accepted (the common case), as certify would accept it
+            repaired = code == 1
+            margin = violation / max(scale, 1e-300)
         else:
-            thrust = fallback_thrust(active, h_sat, self.box)
+            if reason is None and candidate is not None:
+                thrust, reason, repaired = certify(candidate, active, h_sat, self.box)
+            else:
+                thrust = fallback_thrust(active, h_sat, self.box)
+            margin = contraction.violation(thrust) / max(contraction.scale(self.box), 1e-300)
         self.plan = outcome.plan if reason is None else None
-        margin = contraction.violation(thrust) / max(contraction.scale(self.box), 1e-300)
         phases["certify"] = phases.get("certify", 0.0) + time.perf_counter() - tic
         info = SolverInfo(
             solver=self.solver_name,

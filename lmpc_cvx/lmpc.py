@@ -23,6 +23,7 @@ otherwise a box vertex that violates (12e), recorded as
 from __future__ import annotations
 
 import inspect
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,9 @@ import numpy as np
 from solvers.base import Backend
 from solvers.qp import QP, QPSolution, Status
 
+from . import compiled
 from ._validation import FloatArray, all_finite, as_count, as_positive, as_time
+from .backstepping import out_of_range
 from .budget import BudgetExceeded, SolveWorker, StepClock
 from .certify import FallbackReason
 from .controller import StepRecord
@@ -40,6 +43,7 @@ from .horizon import PHASES, Outcome, Plan, RecedingHorizonController
 from .model import FalconModel
 from .reference import AugmentedReference, Trajectory
 from .settings import HorizonSettings, check_name, resolve_settings
+from .steppath import StepPath
 from .vehicles.model import VehicleModel
 
 FORMS = ("condensed", "sparse")
@@ -60,6 +64,12 @@ STATUS_REASONS: dict[Status, str | None] = {
     Status.SOLVER_ERROR: FallbackReason.SOLVER_ERROR,
     Status.UNKNOWN: FallbackReason.NOT_SOLVED,
 }
+
+
+#: a prepared subproblem: the QP, its initial point and the plan's states of a solution
+Prepared = tuple[QP, FloatArray, Callable[[FloatArray], Any]]
+#: builds the QP along a warm start: ``(contraction, guess, clock) -> Prepared``
+Subproblem = Callable[[Contraction, "FloatArray | None", StepClock], Prepared]
 
 
 class LMPC(RecedingHorizonController):
@@ -158,6 +168,21 @@ class LMPC(RecedingHorizonController):
                 f"horizon = {self.horizon} is too long: the {form} QP's matrices do not fit in memory"
             ) from None
         self._previous: FloatArray | None = None
+        #: the compiled per-step route (None: the NumPy route, when Numba is not installed)
+        self.path: StepPath | None = None
+        if compiled.AVAILABLE and hasattr(self.model, "kernel_arrays"):
+            self.path = StepPath(
+                self.model,
+                self.trajectory,
+                self.law.Kp,
+                self.law.Kd,
+                self.box,
+                self.weights,
+                self.horizon,
+                self.dt,
+                self.integrator,
+                self.builder,
+            )
 
     def __repr__(self) -> str:
         return f"LMPC(backend={self.backend!r}, horizon={self.horizon}, form={self.form!r})"
@@ -307,24 +332,80 @@ class LMPC(RecedingHorizonController):
         x = self.model.check_state(x, "x")
         clock = StepClock(self.time_budget, PHASES)
         # 1. predict
-        ref = self.reference(t)
-        contraction, h_sat = self.contraction_at(x, t, ref)
         guess = self._shifted_guess() if self.warm_start == "shifted" else None
+        path = self.path
+        if path is None:
+            ref = self.reference(t)
+            contraction, h_sat = self.contraction_at(x, t, ref)
+            times = ref.t
+            subproblem = self._numpy_subproblem(x, ref, h_sat)
+        else:  # the compiled route: the law at x and the first warm start in one kernel call
+            path.reference(t)
+            fastest, finite = path.predict(x, guess)
+            if not finite:  # no admissible thrust can be computed: never apply one unchecked
+                raise InvalidArgumentError(out_of_range(x, path.h))
+            h_sat = path.h_sat.copy()
+            contraction = Contraction(g=path.g.copy(), h_aux=h_sat if self.auxiliary == "saturated" else path.h.copy())
+            times = path.t.copy()
+            subproblem = self._compiled_subproblem(x, fastest)
         clock.lap("warm_start")
         # 2. iterate
-        outcome = self._iterate(x, ref, contraction, h_sat, guess, clock)
+        outcome = self._iterate(subproblem, times, contraction, guess, clock)
         outcome.warm_started = guess is not None
         # 3. certify
         thrust, record = self.conclude(t, outcome, contraction, h_sat, clock.phases, clock.elapsed())
         self._previous = self.plan.thrusts if self.plan is not None else None
         return thrust, record
 
+    def _numpy_subproblem(self, x: FloatArray, ref: AugmentedReference, h_sat: FloatArray) -> Subproblem:
+        """The QP along a warm start on the readable route (rollout, linearize, build)."""
+
+        def subproblem(contraction: Contraction, guess: FloatArray | None, clock: StepClock) -> Prepared:
+            x_bar, u_bar = self.warm_start_trajectory(x, ref, guess, h_sat)
+            clock.lap("warm_start")
+            clock.check("warm start")
+            lin = self.linearize(x_bar, u_bar, ref)
+            clock.lap("linearize")
+            clock.check("linearize")
+            qp = self.build(x, lin, contraction)
+            clock.lap("build")
+            clock.check("build")
+            builder = self.builder
+            return qp, builder.initial_point(lin), lambda z: lambda: builder.states(lin, z)
+
+        return subproblem
+
+    def _compiled_subproblem(self, x: FloatArray, fastest: float) -> Subproblem:
+        """The QP along a warm start on the compiled route (:class:`~lmpc_cvx.steppath.StepPath`)."""
+        path = self.path
+        assert path is not None
+        predicted = [True]  # the first warm start was rolled out with the law at x
+
+        def subproblem(contraction: Contraction, guess: FloatArray | None, clock: StepClock) -> Prepared:
+            speed = fastest if predicted[0] else path.predict(x, guess)[0]
+            predicted[0] = False
+            if not speed <= PREDICTION_SPEED_LIMIT:  # NaN fails too
+                raise ArithmeticError(
+                    f"the warm-start prediction diverged (|velocity| up to {speed:.3g});"
+                    " dt is too long for explicit integration at this state"
+                )
+            clock.lap("warm_start")
+            clock.check("warm start")
+            path.linearize()
+            clock.lap("linearize")
+            clock.check("linearize")
+            qp = path.build(contraction if self.contraction else None)
+            clock.lap("build")
+            clock.check("build")
+            return qp, path.initial_point(), path.states  # the buffers change next step: states now
+
+        return subproblem
+
     def _iterate(
         self,
-        x: FloatArray,
-        ref: AugmentedReference,
+        subproblem: Subproblem,
+        times: FloatArray,
         contraction: Contraction,
-        h_sat: FloatArray,
         guess: FloatArray | None,
         clock: StepClock,
     ) -> Outcome:
@@ -333,21 +414,13 @@ class LMPC(RecedingHorizonController):
         iterations = 0
         for sqp in range(1, self.max_iterations + 1):
             try:
-                x_bar, u_bar = self.warm_start_trajectory(x, ref, guess, h_sat)
-                clock.lap("warm_start")
-                clock.check("warm start")
-                lin = self.linearize(x_bar, u_bar, ref)
-                clock.lap("linearize")
-                clock.check("linearize")
-                qp = self.build(x, lin, contraction)
-                clock.lap("build")
-                clock.check("build")
+                qp, start, states = subproblem(contraction, guess, clock)
             except BudgetExceeded as exc:
                 attempt = Outcome(reason=FallbackReason.TIME_BUDGET, message=str(exc))
             except (ArithmeticError, ValueError) as exc:  # a diverging prediction, a non-finite QP
                 attempt = Outcome(reason=FallbackReason.PREDICTION, message=f"{type(exc).__name__}: {exc}")
             else:
-                attempt = self._solve(qp, lin, ref, clock)
+                attempt = self._solve(qp, start, states, times, clock)
                 clock.lap("solve")
                 left = clock.remaining()
                 if left is not None and left <= 0.0 and attempt.reason is None:  # the answer came too late
@@ -373,9 +446,15 @@ class LMPC(RecedingHorizonController):
         best.subproblems = max(best.subproblems, 1)
         return best
 
-    def _solve(self, qp: QP, lin: Linearization, ref: AugmentedReference, clock: StepClock) -> Outcome:
+    def _solve(
+        self,
+        qp: QP,
+        start: FloatArray,
+        states: Callable[[FloatArray], Any],
+        times: FloatArray,
+        clock: StepClock,
+    ) -> Outcome:
         """Call the backend and check its answer; any failure is an :class:`Outcome` with a reason."""
-        start = self.builder.initial_point(lin)
         remaining = clock.remaining()
         try:
             if remaining is None:
@@ -397,8 +476,7 @@ class LMPC(RecedingHorizonController):
         if outcome.reason is None and z is not None:
             thrusts = self.builder.thrusts(z)
             outcome.thrust = thrusts[0]
-            builder = self.builder
-            outcome.plan = Plan(ref.t.copy(), thrusts, lambda: builder.states(lin, z))
+            outcome.plan = Plan(times, thrusts, states(z))
         elif outcome.status == Status.TIME_LIMIT.value and self.time_budget is not None:
             outcome.reason = FallbackReason.TIME_BUDGET
         return outcome

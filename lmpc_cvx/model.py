@@ -12,6 +12,7 @@ of shape ``(K, 6)`` (with thrusts ``(4,)`` or ``(K, 4)``) and is vectorized.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
+from functools import cached_property
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -270,6 +271,27 @@ class FalconModel:
 
     def __repr__(self) -> str:
         return f"FalconModel(hydro_error={self.hydro_error!r})"
+
+    @cached_property
+    def kernel_arrays(self) -> tuple[Any, ...]:
+        """tuple: The model's numbers for the compiled kernels (as :func:`lmpc_cvx.compiled.vehicle_arrays`).
+
+        The Falcon is the general model with a diagonal ``M`` and ``D`` and the Coriolis terms
+        of eq. (3), so the kernels of any vehicle serve it too.
+        """
+
+        def arr(a: Any) -> Any:
+            return np.ascontiguousarray(a, dtype=float)
+
+        return (
+            arr(self.M),
+            arr(self.M_inv),
+            arr(self.D_linear),
+            arr(self.D_quadratic),
+            True,
+            arr(self.B),
+            arr(self.B_pinv),
+        )
 
     @property
     def nominal(self) -> FalconModel:

@@ -240,22 +240,26 @@ class Counting:
         return self.inner.solve(qp, warm_start=warm_start)
 
 
-def test_budget_spent_in_the_build_skips_the_solve(registered) -> None:
-    """The build counts: a build that outlasts the budget falls back without calling the solver."""
+@pytest.mark.parametrize("route", ["compiled", "numpy"])
+def test_budget_spent_in_the_build_skips_the_solve(registered, route: str) -> None:
+    """The build counts: a build that outlasts the budget falls back without calling the solver (either route)."""
     import time
 
     counting = Counting("fault-counting")
     name = registered(counting)
     sc = scenario("paper-case1-disturbed")
     ctrl = LMPC(sc.model, sc.trajectory, backend=name, time_budget=0.01)
-    build = ctrl.build
+    if route == "numpy":
+        ctrl.path = None
+    owner = ctrl if ctrl.path is None else ctrl.path
+    build = owner.build
 
     def slow_build(*args):
         qp = build(*args)
         time.sleep(0.02)  # a build longer than the whole budget
         return qp
 
-    ctrl.build = slow_build
+    owner.build = slow_build  # type: ignore[method-assign]
     result = run_scenario(sc, ctrl, steps=STEPS)
     _check(result, sc)
     assert result.fallbacks == {"time-budget": STEPS}

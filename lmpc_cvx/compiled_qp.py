@@ -1,0 +1,534 @@
+"""Compiled kernels of one LMPC step's data, from the measured state to the QP's numbers (Numba).
+
+The readable reference of every formula here is in NumPy: the reference (7)-(10) in
+:func:`lmpc_cvx.reference.augmented_reference`, the warm start in
+:func:`lmpc_cvx.formulation.rollout`, the Jacobians in
+:meth:`lmpc_cvx.VehicleModel.discrete_jacobians` and the QPs in
+:class:`~lmpc_cvx.formulation.CondensedQP` and :class:`~lmpc_cvx.formulation.SparseQP`. The
+kernels write into buffers that :class:`lmpc_cvx.steppath.StepPath` allocates once per
+controller, and the tests compare them with the reference to 1e-12.
+
+The condensed QP is formed by recursions over the horizon rather than from the full
+prediction matrix ``G`` (``dx_{k+1} = sum_{j<=k} G_kj w_j``, ``G_kj = A_k .. A_{j+1} B_j diag(r)``):
+
+* ``Z_j = W_j + A_{j+1}^T Z_{j+1} A_{j+1}`` (backwards, ``Z_{N-1} = W_{N-1}``) gives the
+  Hessian's blocks ``H_ij = 2 G_ji^T Z_j B_j diag(r)`` for ``i <= j``;
+* ``v_j = W_j e_j + A_{j+1}^T v_{j+1}`` gives the gradient ``f_i = 2 diag(r) B_i^T v_i``,
+  with ``e_k = x_bar_{k+1} - x_d,k+1 - sum_{j<=k} G_kj w_bar_j``;
+
+so a step costs ``O(N^2)`` small products instead of the ``O(N^3)`` of ``G^T Qbar G``.
+(Indices here count the states from ``x_1``: ``W_k`` weighs ``x_{k+1}``.)
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .compiled import _wrap, jacobians_into, law, step
+from .compiled import njit as njit
+
+
+@njit(cache=True)
+def augment(D: Any, eta: Any, eta1: Any, eta2: Any, state: Any) -> float:
+    """Eq. (7)-(10) of the reference over the horizon, as :func:`~lmpc_cvx.reference.augmented_reference`.
+
+    Parameters
+    ----------
+    D : ndarray, shape (4, N + 1, 2)
+        The position ``p_d`` and its first three derivatives at ``t_0 .. t_N``.
+    eta, eta1, eta2 : ndarray, shape (N + 1, 3)
+        Out: ``eta_d``, ``eta_d'``, ``eta_d''``.
+    state : ndarray, shape (N + 1, 6)
+        Out: ``x_d = [eta_d, u_d, 0, r_d]``.
+
+    Returns
+    -------
+    float
+        The smallest squared speed ``||p_d'||^2`` over the horizon.
+    """
+    slowest = math.inf
+    for k in range(D.shape[1]):
+        dx, dy = D[1, k, 0], D[1, k, 1]
+        ddx, ddy = D[2, k, 0], D[2, k, 1]
+        speed2 = dx * dx + dy * dy
+        slowest = min(slowest, speed2)
+        inv2 = 1.0 / speed2
+        cross = dx * ddy - dy * ddx
+        dot = dx * ddx + dy * ddy
+        r_d = cross * inv2
+        eta[k, 0], eta[k, 1], eta[k, 2] = D[0, k, 0], D[0, k, 1], math.atan2(dy, dx)
+        eta1[k, 0], eta1[k, 1], eta1[k, 2] = dx, dy, r_d
+        eta2[k, 0], eta2[k, 1] = ddx, ddy
+        eta2[k, 2] = (dx * D[3, k, 1] - dy * D[3, k, 0]) * inv2 - 2.0 * dot * cross * inv2 * inv2
+        state[k, 0], state[k, 1], state[k, 2] = eta[k, 0], eta[k, 1], eta[k, 2]
+        state[k, 3], state[k, 4], state[k, 5] = math.sqrt(speed2), 0.0, r_d
+    return slowest
+
+
+@njit(cache=True)
+def predict(
+    x: Any,
+    eta: Any,
+    eta1: Any,
+    eta2: Any,
+    dt: float,
+    rk4: bool,
+    Kp: Any,
+    Kd: Any,
+    M: Any,
+    Minv: Any,
+    Dl: Any,
+    Dq: Any,
+    cor: bool,
+    B: Any,
+    Bp: Any,
+    lower: Any,
+    upper: Any,
+    plan: Any,
+    h: Any,
+    g: Any,
+    h_sat: Any,
+    xs: Any,
+    us: Any,
+) -> Any:
+    """The law (23) at the measured state and the warm start, as :func:`~lmpc_cvx.formulation.rollout`.
+
+    ``h(x)``, ``g(x) = s^T R(psi) B`` and ``h_sat(x)`` at ``x`` with the reference at ``t_0``;
+    then ``x_bar_0 = x``, ``x_bar_{k+1} = F(x_bar_k, u_bar_k)`` with ``u_bar_0 = h_sat(x)``
+    and ``u_bar_k = h_sat(x_bar_k)`` (or the clipped ``plan`` when one is given).
+
+    Parameters
+    ----------
+    x : ndarray, shape (6,)
+        The measured state.
+    eta, eta1, eta2 : ndarray, shape (N + 1, 3)
+        The reference and its derivatives at ``t_0 .. t_N``.
+    dt : float
+        The step [s].
+    rk4 : bool
+        RK4 (else explicit Euler).
+    Kp, Kd : ndarray, shape (3, 3)
+        The gains of the law.
+    M, Minv, Dl, Dq, cor, B, Bp : arrays and bool
+        The model's numbers (:func:`lmpc_cvx.compiled.vehicle_arrays`).
+    lower, upper : ndarray, shape (n,)
+        The thrust box.
+    plan : ndarray, shape (N, n) or (0, n)
+        Thrusts to roll out (clipped); empty: under ``h_sat``.
+    h, g, h_sat : ndarray, shape (n,)
+        Out: the law's thrust, the row of (12e) and the saturated thrust at ``x``.
+    xs : ndarray, shape (N + 1, 6)
+        Out: the warm-start states.
+    us : ndarray, shape (N, n)
+        Out: the warm-start thrusts.
+
+    Returns
+    -------
+    fastest : float
+        The largest speed ``|nu|`` along the warm start (NaN if it is not finite).
+    finite : bool
+        Whether ``h(x)`` and ``g(x)`` are finite (else nothing else was computed).
+    """
+    n = B.shape[1]
+    h0, g0 = law(x, eta[0], eta1[0], eta2[0], Kp, Kd, M, Dl, Dq, cor, B, Bp)
+    finite = True
+    for i in range(n):
+        h[i], g[i] = h0[i], g0[i]
+        h_sat[i] = min(max(h0[i], lower[i]), upper[i])
+        finite = finite and math.isfinite(h0[i]) and math.isfinite(g0[i])
+    if not finite:
+        return math.nan, False
+    N = us.shape[0]
+    xs[0] = x
+    xk = x.copy()
+    u = np.empty(n)
+    fastest = 0.0
+    for j in range(N):
+        if plan.shape[0] > 0:
+            for i in range(n):
+                u[i] = min(max(plan[j, i], lower[i]), upper[i])
+        elif j == 0:
+            u[:] = h_sat
+        else:
+            hj, _ = law(xk, eta[j], eta1[j], eta2[j], Kp, Kd, M, Dl, Dq, cor, B, Bp)
+            for i in range(n):
+                u[i] = min(max(hj[i], lower[i]), upper[i])
+        xk = step(xk, u, dt, rk4, M, Minv, Dl, Dq, cor, B)
+        xs[j + 1] = xk
+        us[j] = u
+        for i in range(3, 6):
+            a = abs(xk[i])
+            if not a <= fastest:  # NaN propagates
+                fastest = a
+    return fastest, True
+
+
+@njit(cache=True)
+def linearize(
+    xs: Any,
+    us: Any,
+    state: Any,
+    dt: float,
+    rk4: bool,
+    M: Any,
+    Minv: Any,
+    Dl: Any,
+    Dq: Any,
+    cor: bool,
+    B: Any,
+    A_out: Any,
+    B_out: Any,
+    error: Any,
+) -> None:
+    """The Jacobians along the warm start and its errors, as :func:`~lmpc_cvx.formulation.linearize`.
+
+    Parameters
+    ----------
+    xs : ndarray, shape (N + 1, 6)
+        The warm-start states.
+    us : ndarray, shape (N, n)
+        The warm-start thrusts.
+    state : ndarray, shape (N + 1, 6)
+        The reference state ``x_d`` at ``t_0 .. t_N``.
+    dt : float
+        The step [s].
+    rk4 : bool
+        RK4 (else explicit Euler).
+    M, Minv, Dl, Dq, cor, B : arrays and bool
+        The model's numbers.
+    A_out : ndarray, shape (N, 6, 6)
+        Out: ``A_k``.
+    B_out : ndarray, shape (N, 6, n)
+        Out: ``B_k`` (per N of thrust).
+    error : ndarray, shape (N, 6)
+        Out: ``e_k = x_bar_k - x_d,k``, ``k = 1 .. N``, heading wrapped.
+    """
+    N = us.shape[0]
+    jacobians_into(xs[:N], us, dt, rk4, M, Minv, Dl, Dq, cor, B, A_out, B_out)
+    for k in range(N):
+        for i in range(6):
+            error[k, i] = xs[k + 1, i] - state[k + 1, i]
+        error[k, 2] = _wrap(error[k, 2])
+
+
+@njit(cache=True)
+def condense(
+    A: Any,
+    Bd: Any,
+    error: Any,
+    us: Any,
+    W: Any,
+    center: Any,
+    radius: Any,
+    symmetric: bool,
+    Rbar2: Any,
+    q_u: Any,
+    G: Any,
+    w_bar: Any,
+    H: Any,
+    f: Any,
+) -> bool:
+    """The condensed QP's Hessian and gradient, as :meth:`~lmpc_cvx.formulation.CondensedQP.build` (unscaled).
+
+    Parameters
+    ----------
+    A : ndarray, shape (N, 6, 6)
+        ``A_k``.
+    Bd : ndarray, shape (N, 6, n)
+        ``B_k``.
+    error : ndarray, shape (N, 6)
+        The warm start's errors ``e_1 .. e_N``.
+    us : ndarray, shape (N, n)
+        The warm-start thrusts.
+    W : ndarray, shape (N, 6, 6)
+        The stage weights (:func:`~lmpc_cvx.formulation.stage_weights`).
+    center, radius : ndarray, shape (n,)
+        The thrust box.
+    symmetric : bool
+        Whether the box is symmetric (``c = 0``).
+    Rbar2 : ndarray, shape (nN, nN)
+        ``2 blkdiag(diag(r) R diag(r))``.
+    q_u : ndarray, shape (nN,) or (0,)
+        The thrust cost's linear term (empty for a symmetric box).
+    G : ndarray, shape (N, 6, nN)
+        Out: the prediction matrix's blocks ``G_kj`` (``j <= k``; the others stay zero).
+    w_bar : ndarray, shape (nN,)
+        Out: the warm start's normalized thrusts.
+    H : ndarray, shape (nN, nN)
+        Out: ``2 (G^T Qbar G + Rbar)``, symmetric.
+    f : ndarray, shape (nN,)
+        Out: ``2 G^T Qbar (e - G w_bar) + q_u``.
+
+    Returns
+    -------
+    bool
+        Whether ``H`` and ``f`` are finite.
+    """
+    N, n = us.shape
+    for k in range(N):
+        for i in range(n):
+            w_bar[k * n + i] = us[k, i] / radius[i] if symmetric else (us[k, i] - center[i]) / radius[i]
+    # G_kj: G_kk = B_k diag(r), G_kj = A_k G_{k-1,j}
+    for k in range(N):
+        for a in range(6):
+            for i in range(n):
+                G[k, a, k * n + i] = Bd[k, a, i] * radius[i]
+        if k > 0:
+            for a in range(6):
+                for c in range(k * n):
+                    acc = 0.0
+                    for b in range(6):
+                        acc += A[k, a, b] * G[k - 1, b, c]
+                    G[k, a, c] = acc
+    # the linear prediction of w_bar and the linearized errors e_k - G_k w_bar
+    e = np.empty((N, 6))
+    for k in range(N):
+        for a in range(6):
+            acc = 0.0
+            for c in range((k + 1) * n):
+                acc += G[k, a, c] * w_bar[c]
+            e[k, a] = error[k, a] - acc
+    # backward: Z_j, v_j
+    Z = W[N - 1].copy()
+    v = np.empty(6)
+    for a in range(6):
+        acc = 0.0
+        for b in range(6):
+            acc += W[N - 1, a, b] * e[N - 1, b]
+        v[a] = acc
+    ZB = np.empty((6, n))
+    T = np.empty((6, 6))
+    for j in range(N - 1, -1, -1):
+        if j < N - 1:
+            Aj = A[j + 1]
+            # T = Z A, Z = W_j + A^T T
+            for a in range(6):
+                for b in range(6):
+                    acc = 0.0
+                    for c in range(6):
+                        acc += Z[a, c] * Aj[c, b]
+                    T[a, b] = acc
+            for a in range(6):
+                for b in range(6):
+                    acc = W[j, a, b]
+                    for c in range(6):
+                        acc += Aj[c, a] * T[c, b]
+                    Z[a, b] = acc
+            vn = np.empty(6)
+            for a in range(6):
+                acc = 0.0
+                for b in range(6):
+                    acc += W[j, a, b] * e[j, b] + Aj[b, a] * v[b]
+                vn[a] = acc
+            v = vn
+        # ZB = Z_j G_jj
+        for a in range(6):
+            for i in range(n):
+                acc = 0.0
+                for b in range(6):
+                    acc += Z[a, b] * G[j, b, j * n + i]
+                ZB[a, i] = acc
+        # H_ij = 2 G_ji^T Z_j G_jj for the blocks i <= j (columns c of block i)
+        for c in range((j + 1) * n):
+            for i in range(n):
+                acc = 0.0
+                for a in range(6):
+                    acc += G[j, a, c] * ZB[a, i]
+                H[c, j * n + i] = 2.0 * acc
+        # f_j = 2 G_jj^T v_j
+        for i in range(n):
+            acc = 0.0
+            for a in range(6):
+                acc += G[j, a, j * n + i] * v[a]
+            f[j * n + i] = 2.0 * acc + (q_u[j * n + i] if q_u.shape[0] > 0 else 0.0)
+    m = N * n
+    for j in range(N):  # the diagonal blocks symmetrized, the lower triangle mirrored, R added
+        for i in range(n):
+            for i2 in range(i + 1, n):
+                s = 0.5 * (H[j * n + i, j * n + i2] + H[j * n + i2, j * n + i])
+                H[j * n + i, j * n + i2] = s
+                H[j * n + i2, j * n + i] = s
+    for c in range(m):
+        for d in range(c + 1, m):
+            if d // n > c // n:
+                H[d, c] = H[c, d]
+    total = 0.0
+    for c in range(m):
+        for d in range(m):
+            H[c, d] += Rbar2[c, d]
+            total += abs(H[c, d])
+        total += abs(f[c])
+    return math.isfinite(total)  # NaN and inf propagate into the sum (an overflow of it fails too)
+
+
+@njit(cache=True)
+def contraction_row(g: Any, h_aux: Any, center: Any, radius: Any, symmetric: bool, row: Any) -> float:
+    """(12e) in ``w_0``, normalized, as :func:`~lmpc_cvx.formulation.normalized_contraction_row`.
+
+    Parameters
+    ----------
+    g, h_aux : ndarray, shape (n,)
+        The row ``g(x)`` and the auxiliary thrust of (12e).
+    center, radius : ndarray, shape (n,)
+        The thrust box.
+    symmetric : bool
+        Whether the box is symmetric.
+    row : ndarray, shape (n,)
+        Out: ``g diag(r) / ||g diag(r)||`` (zero when ``g = 0``).
+
+    Returns
+    -------
+    float
+        ``g (h_aux - c) / ||g diag(r)||`` (``0.0`` when ``g = 0``).
+    """
+    n = g.shape[0]
+    norm2 = 0.0
+    for i in range(n):
+        row[i] = g[i] * radius[i]
+        norm2 += row[i] * row[i]
+    norm = math.sqrt(norm2)
+    if norm == 0.0:
+        row[:] = 0.0
+        return 0.0
+    rhs = 0.0
+    for i in range(n):
+        rhs += g[i] * (h_aux[i] if symmetric else h_aux[i] - center[i])
+        row[i] /= norm
+    return rhs / norm
+
+
+@njit(cache=True)
+def sparse_values(
+    A: Any,
+    Bd: Any,
+    error: Any,
+    us: Any,
+    W: Any,
+    center: Any,
+    radius: Any,
+    symmetric: bool,
+    vals: Any,
+    beq: Any,
+    q: Any,
+) -> None:
+    """The sparse QP's changing numbers, as :meth:`~lmpc_cvx.formulation.SparseQP.build` (unscaled).
+
+    Parameters
+    ----------
+    A : ndarray, shape (N, 6, 6)
+        ``A_k``.
+    Bd : ndarray, shape (N, 6, n)
+        ``B_k``.
+    error : ndarray, shape (N, 6)
+        The warm start's errors.
+    us : ndarray, shape (N, n)
+        The warm-start thrusts.
+    W : ndarray, shape (N, 6, 6)
+        The stage weights.
+    center, radius : ndarray, shape (n,)
+        The thrust box.
+    symmetric : bool
+        Whether the box is symmetric.
+    vals : ndarray
+        Out: the constraint matrix's entries in the builder's order (before its CSC
+        permutation), without the (12e) row's ``n`` entries at the end.
+    beq : ndarray, shape (6N,)
+        Out: ``B_k (c - u_bar_k)``.
+    q : ndarray, shape (6N,)
+        Out: the state part of the gradient, ``2 W_k e_k``.
+    """
+    N, n = us.shape
+    p = 0
+    for k in range(N):
+        for _ in range(6):
+            vals[p] = 1.0
+            p += 1
+        if k > 0:
+            for a in range(6):
+                for b in range(6):
+                    vals[p] = -A[k, a, b]
+                    p += 1
+        for a in range(6):
+            for i in range(n):
+                vals[p] = -(Bd[k, a, i] * radius[i])
+                p += 1
+    for k in range(N):
+        for a in range(6):
+            acc = 0.0
+            for i in range(n):
+                du = us[k, i] if symmetric else us[k, i] - center[i]
+                acc += Bd[k, a, i] * du
+            beq[k * 6 + a] = -acc
+            acc = 0.0
+            for b in range(6):
+                acc += W[k, a, b] * error[k, b]
+            q[k * 6 + a] = 2.0 * acc
+
+
+@njit(cache=True)
+def certify_first(
+    u0: Any,
+    g: Any,
+    h_aux: Any,
+    lower: Any,
+    upper: Any,
+    radius: Any,
+    reach: Any,
+    bound_rtol: float,
+    rtol: float,
+    check_contraction: bool,
+    u: Any,
+) -> Any:
+    """The accepting branch of :func:`~lmpc_cvx.certify.certify`; anything else is left to it.
+
+    Parameters
+    ----------
+    u0 : ndarray, shape (n,)
+        The candidate first thrust [N].
+    g, h_aux : ndarray, shape (n,)
+        (12e) at the measured state.
+    lower, upper, radius, reach : ndarray, shape (n,)
+        The thrust box, its half-widths and ``max(|lower|, upper)``.
+    bound_rtol : float
+        ``BOUND_PROJECTION_RTOL``: a bound excess up to this fraction of ``radius`` is clipped.
+    rtol : float
+        ``CONTRACTION_RTOL``.
+    check_contraction : bool
+        Whether (12e) is imposed.
+    u : ndarray, shape (n,)
+        Out: the candidate clipped to the box.
+
+    Returns
+    -------
+    code : int
+        0: accepted as it is; 1: accepted after clipping a rounding excess; 2: not accepted
+        here (non-finite, out of the box, or (12e) not met to ``rtol``: the full
+        certification decides).
+    violation : float
+        ``g (u - h_aux)`` of the clipped candidate.
+    scale : float
+        ``sum |g_i| reach_i``.
+    """
+    n = u0.shape[0]
+    clipped = False
+    for i in range(n):
+        a = u0[i]
+        if not math.isfinite(a):
+            return 2, 0.0, 0.0
+        excess = max(a - upper[i], lower[i] - a)
+        if excess > bound_rtol * radius[i]:
+            return 2, 0.0, 0.0
+        if excess > 0.0:
+            clipped = True
+        u[i] = min(max(a, lower[i]), upper[i])
+    violation = 0.0
+    scale = 0.0
+    for i in range(n):
+        violation += g[i] * (u[i] - h_aux[i])
+        scale += abs(g[i]) * reach[i]
+    if check_contraction and not violation <= rtol * scale:
+        return 2, violation, scale
+    return (1 if clipped else 0), violation, scale

@@ -1,0 +1,350 @@
+"""The LMPC's compiled per-step path: buffers allocated once, the kernels of :mod:`lmpc_cvx.compiled_qp`.
+
+:class:`StepPath` computes, at each measured state, what :class:`~lmpc_cvx.LMPC` computes
+through its readable NumPy route (:meth:`~lmpc_cvx.LMPC.reference`,
+:meth:`~lmpc_cvx.LMPC.contraction_at`, :meth:`~lmpc_cvx.LMPC.warm_start_trajectory`,
+:meth:`~lmpc_cvx.LMPC.linearize`, :meth:`~lmpc_cvx.LMPC.build`), into arrays it owns:
+
+1. :meth:`StepPath.reference` - the reference (7)-(10) at ``t_0 .. t_N``;
+2. :meth:`StepPath.predict` - ``h(x)``, ``g(x)``, ``h_sat(x)`` and the warm start;
+3. :meth:`StepPath.linearize` - ``A_k``, ``B_k`` and the errors ``e_k``;
+4. :meth:`StepPath.build` - the QP of the controller's form.
+
+The QP returned by :meth:`StepPath.build` refers to these buffers: it is valid until the next
+step (the controller hands it to its backend and reads the answer before that).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from solvers.qp import QP, QPStructure
+
+from . import compiled_qp
+from ._validation import FloatArray, all_finite
+from .errors import InvalidArgumentError
+from .formulation import (
+    CondensedQP,
+    Contraction,
+    SparseQP,
+    Weights,
+    cost_scale,
+    stage_weights,
+    thrust_cost,
+)
+from .model import NX
+from .reference import _MIN_SPEED2 as MIN_SPEED2
+from .reference import Trajectory, augmented_reference
+from .thrust import ThrustBox
+
+
+class StepPath:
+    """The buffers and kernels of one controller's steps (any vehicle, either QP form).
+
+    Parameters
+    ----------
+    model : FalconModel or VehicleModel
+        The controller's nominal model (with ``kernel_arrays``).
+    trajectory : Trajectory
+        The reference path.
+    Kp, Kd : ndarray, shape (3, 3)
+        The gains of the law (23).
+    box : ThrustBox
+        The thrust box of (12d).
+    weights : Weights
+        ``Q``, ``R``, ``P`` of (12a).
+    horizon : int
+        ``N``.
+    dt : float
+        The sampling period [s].
+    integrator : str
+        ``"euler"`` or ``"rk4"``.
+    builder : CondensedQP or SparseQP
+        The controller's builder: its form, and its cost scale (shared, so that a run's
+        scale is the same on either route).
+
+    Attributes
+    ----------
+    t : ndarray, shape (N + 1,)
+        The times of the last reference.
+    eta, eta_dot, eta_ddot, state : ndarray
+        The last reference: ``eta_d`` and its derivatives ``(N + 1, 3)``, ``x_d`` ``(N + 1, 6)``.
+    h, g, h_sat : ndarray, shape (n,)
+        The law's thrust, the row of (12e) and the saturated thrust at the last state.
+    x_bar : ndarray, shape (N + 1, 6)
+        The last warm start's states.
+    u_bar : ndarray, shape (N, n)
+        Its thrusts.
+    A, B : ndarray, shape (N, 6, 6) and (N, 6, n)
+        The last Jacobians.
+    error : ndarray, shape (N, 6)
+        The last warm start's errors ``e_1 .. e_N``.
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        trajectory: Trajectory,
+        Kp: FloatArray,
+        Kd: FloatArray,
+        box: ThrustBox,
+        weights: Weights,
+        horizon: int,
+        dt: float,
+        integrator: str,
+        builder: CondensedQP | SparseQP,
+    ) -> None:
+        N, n = horizon, box.n
+        self.model, self.trajectory, self.builder = model, trajectory, builder
+        self.form = builder.form
+        self._arrays = model.kernel_arrays
+        self._Kp, self._Kd = np.ascontiguousarray(Kp, dtype=float), np.ascontiguousarray(Kd, dtype=float)
+        self.box = box
+        self._lower, self._upper = np.ascontiguousarray(box.lower), np.ascontiguousarray(box.upper)
+        self._center, self._radius = np.ascontiguousarray(box.center), np.ascontiguousarray(box.radius)
+        self.horizon, self.dt, self._rk4 = N, float(dt), integrator == "rk4"
+        self._offsets = np.arange(N + 1) * dt
+        self.t = np.empty(N + 1)
+        self.eta, self.eta_dot, self.eta_ddot = np.empty((N + 1, 3)), np.empty((N + 1, 3)), np.empty((N + 1, 3))
+        self.state = np.empty((N + 1, NX))
+        self.h, self.g, self.h_sat = np.empty(n), np.empty(n), np.empty(n)
+        self.x_bar, self.u_bar = np.empty((N + 1, NX)), np.empty((N, n))
+        self.A, self.B = np.empty((N, NX, NX)), np.empty((N, NX, n))
+        self.error = np.empty((N, NX))
+        self._no_plan = np.empty((0, n))
+        self._row = np.empty(n)
+        self._W = np.ascontiguousarray(stage_weights(weights, N))
+        Rw, q_u = thrust_cost(weights, box, N)
+        self._q_u = np.empty(0) if q_u is None else np.ascontiguousarray(q_u)
+        self._structures: dict[bool, QPStructure] = {}
+        if self.form == "condensed":
+            m = N * n
+            self._Rbar2 = np.ascontiguousarray(2.0 * np.kron(np.eye(N), Rw))
+            self.G = np.zeros((N, NX, m))
+            self.w_bar, self._H, self._f = np.empty(m), np.empty((m, m)), np.empty(m)
+            self._Arow = np.zeros((1, m))
+            self._l, self._u = np.array([-np.inf]), np.empty(1)
+            self._lb, self._ub = -np.ones(m), np.ones(m)
+        else:
+            assert isinstance(builder, SparseQP)
+            sb = builder
+            nx = N * NX
+            self._nx = nx
+            self._vals = np.empty(sb._perm.shape[0])
+            self._beq, self._q = np.empty(nx), np.empty(nx + N * n)
+            self._q[nx:] = sb._q_w
+            self._l, self._u = np.empty(nx + 1), np.empty(nx + 1)
+            self._l[nx] = -np.inf
+
+    # --- the phases of a step -----------------------------------------------------------------
+    def reference(self, t: float) -> None:
+        """The reference (7)-(10) at ``t, t + dt, .., t + N dt`` into :attr:`eta`, ... :attr:`state`.
+
+        Parameters
+        ----------
+        t : float
+            The current time [s].
+
+        Raises
+        ------
+        AssumptionViolationError
+            If the reference speed falls below ``MIN_REFERENCE_SPEED`` on the horizon (the
+            error of :func:`~lmpc_cvx.reference.augmented_reference`).
+        """
+        np.add(t, self._offsets, out=self.t)
+        D = np.ascontiguousarray(self.trajectory.derivatives(self.t), dtype=float)
+        slowest = compiled_qp.augment(D, self.eta, self.eta_dot, self.eta_ddot, self.state)
+        if not slowest >= MIN_SPEED2:
+            augmented_reference(self.model, self.trajectory, self.t.copy())  # raises, naming the time
+            raise InvalidArgumentError(f"the reference is not finite on the horizon at t = {t:g} s")
+
+    def predict(self, x: FloatArray, plan: FloatArray | None = None) -> tuple[float, bool]:
+        """The law at ``x`` into :attr:`h`, :attr:`g`, :attr:`h_sat`; the warm start into :attr:`x_bar`, :attr:`u_bar`.
+
+        Parameters
+        ----------
+        x : ndarray, shape (6,)
+            The measured state (finite).
+        plan : ndarray, shape (N, n), optional
+            Thrusts to roll out (clipped to the box); ``None``: under ``h_sat``.
+
+        Returns
+        -------
+        fastest : float
+            The largest speed along the warm start (NaN when it diverged to non-finite values).
+        finite : bool
+            Whether the law is finite at ``x``; if not, nothing else was computed.
+        """
+        M, Minv, Dl, Dq, cor, B, Bp = self._arrays
+        return compiled_qp.predict(
+            x,
+            self.eta,
+            self.eta_dot,
+            self.eta_ddot,
+            self.dt,
+            self._rk4,
+            self._Kp,
+            self._Kd,
+            M,
+            Minv,
+            Dl,
+            Dq,
+            cor,
+            B,
+            Bp,
+            self._lower,
+            self._upper,
+            self._no_plan if plan is None else np.ascontiguousarray(plan, dtype=float),
+            self.h,
+            self.g,
+            self.h_sat,
+            self.x_bar,
+            self.u_bar,
+        )
+
+    def linearize(self) -> None:
+        """The Jacobians along the warm start into :attr:`A`, :attr:`B` and its errors into :attr:`error`."""
+        M, Minv, Dl, Dq, cor, B, _ = self._arrays
+        compiled_qp.linearize(
+            self.x_bar, self.u_bar, self.state, self.dt, self._rk4, M, Minv, Dl, Dq, cor, B, self.A, self.B, self.error
+        )
+
+    def build(self, contraction: Contraction | None) -> QP:
+        """The QP of the builder's form along the last linearization, with (12e) unless ``None``.
+
+        Parameters
+        ----------
+        contraction : Contraction or None
+            (12e) at the measured state.
+
+        Returns
+        -------
+        QP
+            As :meth:`CondensedQP.build` or :meth:`SparseQP.build` would build it; its arrays are
+            this object's buffers, valid until the next step.
+
+        Raises
+        ------
+        InvalidArgumentError
+            If the linearization produced a non-finite QP.
+        """
+        row = self._row
+        if contraction is None:
+            row[:] = 0.0
+            rhs = math.inf
+        else:
+            rhs = compiled_qp.contraction_row(
+                contraction.g, contraction.h_aux, self._center, self._radius, self.box.symmetric, row
+            )
+        if self.form == "condensed":
+            return self._condensed(row, rhs, contraction is None)
+        return self._sparse(row, rhs, contraction is None)
+
+    def _condensed(self, row: FloatArray, rhs: float, key: bool) -> QP:
+        b = self.builder
+        H, f = self._H, self._f
+        finite = compiled_qp.condense(
+            self.A,
+            self.B,
+            self.error,
+            self.u_bar,
+            self._W,
+            self._center,
+            self._radius,
+            self.box.symmetric,
+            self._Rbar2,
+            self._q_u,
+            self.G,
+            self.w_bar,
+            H,
+            f,
+        )
+        if b._fixed_scale is None:
+            b._fixed_scale = cost_scale(float(np.max(np.diagonal(H))), float(np.max(np.abs(f)))) if H.size else 1.0
+        b.scale = b._fixed_scale
+        if b.scale != 1.0:
+            H *= b.scale
+            f *= b.scale
+        self._Arow[0, : self.box.n] = row
+        self._u[0] = rhs
+        if not finite:
+            raise InvalidArgumentError("the linearization produced a non-finite QP (state or reference out of range)")
+        qp = QP.trusted(H, f, self._Arow, self._l, self._u, self._lb, self._ub, structure=self._structures.get(key))
+        self._structures.setdefault(key, qp.structure)
+        return qp
+
+    def _sparse(self, row: FloatArray, rhs: float, key: bool) -> QP:
+        b = self.builder
+        assert isinstance(b, SparseQP)
+        vals, nx = self._vals, self._nx
+        compiled_qp.sparse_values(
+            self.A,
+            self.B,
+            self.error,
+            self.u_bar,
+            self._W,
+            self._center,
+            self._radius,
+            self.box.symmetric,
+            vals,
+            self._beq,
+            self._q,
+        )
+        n = self.box.n
+        vals[-n:] = row
+        data = vals[b._perm]
+        A = sp.csc_matrix((data, b._indices, b._indptr), shape=(nx + 1, b.n))
+        q = self._q
+        if b._fixed_scale is None:
+            b._fixed_scale = cost_scale(b._h_max, float(np.max(np.abs(q))))
+        b.scale = b._fixed_scale
+        H = b._scaled_H.get(b.scale)
+        if H is None:
+            H = b._scaled_H.setdefault(b.scale, (b._H * b.scale).tocsc())
+        q_out = q * b.scale if b.scale != 1.0 else q
+        self._l[:nx] = self._beq
+        self._u[:nx] = self._beq
+        self._u[nx] = rhs
+        if not all_finite(data, q_out, self._beq):
+            raise InvalidArgumentError("the linearization produced a non-finite QP (state or reference out of range)")
+        qp = QP.trusted(H, q_out, A, self._l, self._u, b._lb, b._ub, structure=self._structures.get(key))
+        self._structures.setdefault(key, qp.structure)
+        return qp
+
+    # --- a solution -----------------------------------------------------------------------------
+    def initial_point(self) -> FloatArray:
+        """The warm start as a point of the last QP (as the builder's ``initial_point``).
+
+        Returns
+        -------
+        ndarray
+            ``w_bar`` (condensed) or ``(0, w_bar)`` (sparse).
+        """
+        if self.form == "condensed":
+            return self.w_bar.copy()  # computed by the build
+        return np.concatenate((np.zeros(self._nx), self.box.normalize(self.u_bar).reshape(-1)))
+
+    def states(self, z: FloatArray) -> FloatArray:
+        """The linearized prediction of a solution of the last QP, ``x_0 .. x_N`` ``(N + 1, 6)``.
+
+        Parameters
+        ----------
+        z : ndarray
+            A point of the last QP.
+
+        Returns
+        -------
+        ndarray, shape (N + 1, 6)
+            ``x_bar_0`` and ``x_bar_k + dx_k``.
+        """
+        out = self.x_bar.copy()
+        if self.form == "condensed":
+            N = self.horizon
+            out[1:] += (self.G.reshape(N * NX, -1) @ (z - self.w_bar)).reshape(N, NX)
+        else:
+            out[1:] += z[: self._nx].reshape(self.horizon, NX)
+        return out
