@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _kernels, compiled
+from . import _kernels, compiled, compiled_qp
 from ._validation import (
     FloatArray,
     all_finite,
@@ -28,6 +28,7 @@ from ._validation import (
 from .controller import Controller, StepRecord
 from .errors import InvalidArgumentError
 from .model import NX, FalconModel, wrap_angle
+from .reference import _MIN_SPEED2 as MIN_SPEED2
 from .reference import AugmentedReference, Trajectory, augmented_reference, inertia_force
 from .vehicles.model import VehicleModel
 
@@ -116,6 +117,11 @@ class Backstepping(Controller):
         self._Kd = _kernels.as_tuple_matrix(self.Kd)
         self._Kp_arr = np.ascontiguousarray(self.Kp, dtype=float)
         self._Kd_arr = np.ascontiguousarray(self.Kd, dtype=float)
+        #: the compiled single-state route (any vehicle with ``kernel_arrays``, the Falcon included)
+        self._compiled = compiled.AVAILABLE and hasattr(self.model, "kernel_arrays")
+        self._t1 = np.empty(1)
+        self._D1 = np.empty((4, 1, 2))
+        self._ref1 = (np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 3)), np.empty((1, NX)))
 
     # --- reference --------------------------------------------------------------------------
     def reference(self, t: ArrayLike) -> AugmentedReference:
@@ -397,15 +403,15 @@ class Backstepping(Controller):
         x = as_array("x", x, NX)
         ref = self._ref(t, ref)
         if x.ndim == 1 and np.ndim(ref.t) == 0:
-            if self.kernel_constants is not None:  # the Falcon: its scalar kernels
-                h, g = self.auxiliary_single(x.tolist(), ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist())
-                return np.array(h), np.array(g)
-            if compiled.AVAILABLE and isinstance(self.model, VehicleModel):  # any other vehicle: compiled
+            if self._compiled:  # any vehicle, the Falcon included: the compiled law
                 M, _, Dl, Dq, cor, B, Bp = self.model.kernel_arrays
                 eta, eta1, eta2 = (np.ascontiguousarray(a, dtype=float) for a in (ref.eta, ref.eta_dot, ref.eta_ddot))
                 return compiled.law(
                     np.ascontiguousarray(x), eta, eta1, eta2, self._Kp_arr, self._Kd_arr, M, Dl, Dq, cor, B, Bp
                 )
+            if self.kernel_constants is not None:  # the Falcon without Numba: its scalar kernels
+                h, g = self.auxiliary_single(x.tolist(), ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist())
+                return np.array(h), np.array(g)
         k = self.terms(x, t, ref)
         return self._tau(x, k) @ self.model.B_pinv.T, _rot_t(x[..., 2], k.s) @ self.model.B
 
@@ -465,12 +471,18 @@ class Backstepping(Controller):
         t = as_time("t", t)
         x = self.model.check_state(x, "x")
         start = time.perf_counter()
-        ref = self.reference(t)
-        h, _ = self.auxiliary(x, t, ref)
+        if self._compiled:
+            h = self._compiled_law(t, x)
+            ref = None
+        else:
+            ref = self.reference(t)
+            h, _ = self.auxiliary(x, t, ref)
         if not all_finite(h):
             raise InvalidArgumentError(out_of_range(x, h))
         thrust = np.clip(h, self.model.thrust_lower, self.model.thrust_upper) if self.saturate else h
         elapsed = time.perf_counter() - start
+        if ref is None:  # the record's V2 and its rate take the NumPy route, outside the timed part
+            ref = self.reference(t)
         record = StepRecord(
             t=float(t),
             time_s=elapsed,
@@ -478,6 +490,22 @@ class Backstepping(Controller):
             info={"V2": float(self.V2(x, t, ref)), "V2_dot": float(self.V2_dot_along(x, t, thrust, ref=ref))},
         )
         return thrust, record
+
+    def _compiled_law(self, t: float, x: FloatArray) -> FloatArray:
+        """``h(x)`` at one time on the compiled kernels: the reference (7)-(10) and the law (23)."""
+        self._t1[0] = t
+        kernel = self.trajectory._kernel
+        if kernel is not None:  # a built-in trajectory: compiled too
+            D = self._D1
+            kernel[0](self._t1, kernel[1], D)
+        else:
+            D = np.ascontiguousarray(self.trajectory.derivatives(self._t1), dtype=float)
+        eta, eta1, eta2, state = self._ref1
+        if not compiled_qp.augment(D, eta, eta1, eta2, state) >= MIN_SPEED2:
+            self.reference(t)  # raises, naming the time and the speed
+        M, _, Dl, Dq, cor, B, Bp = self.model.kernel_arrays
+        h, _ = compiled.law(x, eta[0], eta1[0], eta2[0], self._Kp_arr, self._Kd_arr, M, Dl, Dq, cor, B, Bp)
+        return h
 
 
 def out_of_range(x: FloatArray, h: FloatArray) -> str:

@@ -422,3 +422,46 @@ def vehicle_arrays(model: Any) -> tuple[Any, ...]:
         arr(model.B),
         arr(model.B_pinv),
     )
+
+
+# --- the built-in trajectories' derivatives (the per-step reference) ----------------------------
+@njit(cache=True)
+def sine_derivatives(t: Any, params: Any, D: Any) -> None:
+    """``p_d`` and its first three derivatives of :meth:`~lmpc_cvx.Trajectory.sine` at the times ``t``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (K,)
+        Times [s].
+    params : ndarray, shape (3,)
+        ``(amplitude, omega, speed)``.
+    D : ndarray, shape (4, K, 2)
+        Out: the derivatives, as the trajectory's ``derivatives``.
+    """
+    a, w, c = params[0], params[1], params[2]
+    for k in range(t.shape[0]):
+        sn, cs = a * math.sin(w * t[k]), a * math.cos(w * t[k])
+        D[0, k, 0], D[1, k, 0], D[2, k, 0], D[3, k, 0] = c * t[k], c, 0.0, 0.0
+        D[0, k, 1], D[1, k, 1], D[2, k, 1], D[3, k, 1] = sn, w * cs, -(w**2) * sn, -(w**3) * cs
+
+
+@njit(cache=True)
+def figure_eight_derivatives(t: Any, params: Any, D: Any) -> None:
+    """``p_d`` and its first three derivatives of :meth:`~lmpc_cvx.Trajectory.figure_eight` at the times ``t``.
+
+    Parameters
+    ----------
+    t : ndarray, shape (K,)
+        Times [s].
+    params : ndarray, shape (2,)
+        ``(amplitude, omega)``.
+    D : ndarray, shape (4, K, 2)
+        Out: the derivatives, as the trajectory's ``derivatives``.
+    """
+    a, w = params[0], params[1]
+    h = 0.5 * w
+    for k in range(t.shape[0]):
+        s1, c1 = math.sin(w * t[k]), math.cos(w * t[k])
+        s2, c2 = math.sin(h * t[k]), math.cos(h * t[k])
+        D[0, k, 0], D[1, k, 0], D[2, k, 0], D[3, k, 0] = -a * s1, -a * w * c1, a * w**2 * s1, a * w**3 * c1
+        D[0, k, 1], D[1, k, 1], D[2, k, 1], D[3, k, 1] = a * s2, a * h * c2, -a * h**2 * s2, -a * h**3 * c2

@@ -128,7 +128,7 @@ def predict(
     Returns
     -------
     fastest : float
-        The largest speed ``|nu|`` along the warm start (NaN if it is not finite).
+        The largest speed ``|nu|`` along the warm start, ``x`` included (NaN if it is not finite).
     finite : bool
         Whether ``h(x)`` and ``g(x)`` are finite (else nothing else was computed).
     """
@@ -146,6 +146,10 @@ def predict(
     xk = x.copy()
     u = np.empty(n)
     fastest = 0.0
+    for i in range(3, 6):  # the measured state counts, as in the NumPy route
+        a = abs(x[i])
+        if not a <= fastest:
+            fastest = a
     for j in range(N):
         if plan.shape[0] > 0:
             for i in range(n):

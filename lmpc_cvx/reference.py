@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike
 from scipy.interpolate import make_interp_spline
 from scipy.optimize import minimize_scalar
 
+from . import compiled
 from ._validation import (
     FloatArray,
     all_finite,
@@ -119,6 +120,8 @@ class Trajectory:
             raise InvalidArgumentError(f"fused must be callable or None, got {fused!r}")
         self._fns = (p, dp, ddp, dddp)
         self._fused = fused
+        #: a compiled ``(t, params, out)`` writer of :meth:`derivatives` and its parameters (built-ins only)
+        self._kernel: tuple[Callable[..., None], FloatArray] | None = None
         self.name = name
         #: ``(t0, t1)`` for a trajectory defined on an interval only, else ``None``
         self.span: tuple[float, float] | None = None if span is None else as_span("span", span)
@@ -293,7 +296,7 @@ class Trajectory:
             out[3, ..., 1] = -(w**3) * cs
             return out
 
-        return cls(
+        out = cls(
             _pair(lambda t: c * t, lambda t: a * np.sin(w * t)),
             _pair(lambda t: np.full_like(t, c), lambda t: a * w * np.cos(w * t)),
             _pair(np.zeros_like, lambda t: -a * w**2 * np.sin(w * t)),
@@ -301,6 +304,9 @@ class Trajectory:
             name="sine",
             fused=fused,
         )
+        if compiled.AVAILABLE:
+            out._kernel = (compiled.sine_derivatives, np.array([a, w, c]))
+        return out
 
     @classmethod
     def figure_eight(cls, amplitude: float = 1.0, omega: float = 0.5) -> Trajectory:
@@ -344,7 +350,10 @@ class Trajectory:
             out[3, ..., 1] = -a * h**3 * c2
             return out
 
-        return cls(fn(0), fn(1), fn(2), fn(3), name="figure-eight", fused=fused)
+        out = cls(fn(0), fn(1), fn(2), fn(3), name="figure-eight", fused=fused)
+        if compiled.AVAILABLE:
+            out._kernel = (compiled.figure_eight_derivatives, np.array([a, w]))
+        return out
 
     @classmethod
     def from_callables(

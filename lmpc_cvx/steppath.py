@@ -111,6 +111,7 @@ class StepPath:
         self.t = np.empty(N + 1)
         self.eta, self.eta_dot, self.eta_ddot = np.empty((N + 1, 3)), np.empty((N + 1, 3)), np.empty((N + 1, 3))
         self.state = np.empty((N + 1, NX))
+        self._D = np.empty((4, N + 1, 2))
         self.h, self.g, self.h_sat = np.empty(n), np.empty(n), np.empty(n)
         self.x_bar, self.u_bar = np.empty((N + 1, NX)), np.empty((N, n))
         self.A, self.B = np.empty((N, NX, NX)), np.empty((N, NX, n))
@@ -156,7 +157,12 @@ class StepPath:
             error of :func:`~lmpc_cvx.reference.augmented_reference`).
         """
         np.add(t, self._offsets, out=self.t)
-        D = np.ascontiguousarray(self.trajectory.derivatives(self.t), dtype=float)
+        kernel = self.trajectory._kernel
+        if kernel is not None:  # a built-in trajectory: compiled too
+            D = self._D
+            kernel[0](self.t, kernel[1], D)
+        else:
+            D = np.ascontiguousarray(self.trajectory.derivatives(self.t), dtype=float)
         slowest = compiled_qp.augment(D, self.eta, self.eta_dot, self.eta_ddot, self.state)
         if not slowest >= MIN_SPEED2:
             augmented_reference(self.model, self.trajectory, self.t.copy())  # raises, naming the time

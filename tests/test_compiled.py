@@ -102,3 +102,102 @@ def test_rollout_is_the_numpy_rollout_on_random_vehicles_and_horizons(integrator
             assert ctrl.box.contains(us)
             compared += 1
     assert compared >= 16, compared  # of 24 cases, most predictions stay bounded
+
+
+def _falcon_and_models(seed: int) -> list:
+    from lmpc_cvx import FalconModel
+
+    return [FalconModel(), FalconModel(hydro_error=0.3), *_models(seed)]
+
+
+@pytest.mark.parametrize("form", ["condensed", "sparse"])
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_step_path_is_the_numpy_route(form: str, integrator: str) -> None:
+    """The compiled step (StepPath) builds the QP the NumPy route builds, on random vehicles, states and horizons.
+
+    Each quantity on the way is compared: the reference, ``h``, ``g``, ``h_sat``, the warm start,
+    the Jacobians and errors (against the NumPy formulas, not the compiled batch), and every array
+    of the QP, each relative to its own size.
+    """
+    from lmpc_cvx.formulation import CondensedQP, Linearization, SparseQP, tracking_error
+    from lmpc_cvx.reference import augmented_reference
+
+    rng = np.random.default_rng(11)
+    trajectories = [Trajectory.sine(speed=0.5, amplitude=1.0, omega=0.5), Trajectory.figure_eight(1.5, 0.4)]
+    compared = 0
+    for i, model in enumerate(_falcon_and_models(12)):
+        trajectory = trajectories[i % 2]
+        R = 1e-4 if i < 2 else falcon_equivalent_R(model)
+        horizon = int(rng.integers(1, 15))
+        ctrl = LMPC(model, trajectory, "daqp", R=R, horizon=horizon, integrator=integrator, form=form)
+        path = ctrl.path
+        assert path is not None
+        for case in ("law", "plan", "no-contraction"):
+            t = float(rng.uniform(0, 20))
+            x = _state(rng, t, trajectory)
+            path.reference(t)
+            ref = augmented_reference(model, trajectory, t + np.arange(horizon + 1) * ctrl.dt)
+            for a, b in ((path.eta, ref.eta), (path.eta_dot, ref.eta_dot), (path.eta_ddot, ref.eta_ddot)):
+                _close(a, b)
+            _close(path.state, ref.state)
+            plan = rng.uniform(-2, 2, (horizon, path.box.n)) * path.box.radius if case == "plan" else None
+            fastest, finite = path.predict(x, plan)
+            assert finite
+            h, g = ctrl.law.h(x, t, ref.at(0)), ctrl.law.contraction_row(x, t, ref.at(0))  # the NumPy formulas
+            _close(path.h, h)
+            _close(path.g, g)
+            _close(path.h_sat, ctrl.box.clip(h))
+            with np.errstate(all="ignore"):
+                xs_ref, us_ref = _rollout_numpy(ctrl.law, x, ref, ctrl.dt, ctrl.box, integrator, plan, ctrl.box.clip(h))
+            speed = float(np.max(np.abs(xs_ref[:, 3:])))
+            if not speed <= PREDICTION_SPEED_LIMIT:  # diverging: both routes reject it
+                assert not fastest <= PREDICTION_SPEED_LIMIT
+                continue
+            np.testing.assert_allclose(fastest, speed, rtol=RTOL)
+            _close(path.u_bar, us_ref)
+            for k in range(6):
+                _close(path.x_bar[:, k], xs_ref[:, k])
+            path.linearize()
+            _, A_ref, B_ref = integrate_with_jacobians(model, path.x_bar[:-1], path.u_bar, ctrl.dt, None, integrator)
+            _close(path.A, A_ref)
+            _close(path.B, B_ref)
+            _close(path.error, tracking_error(path.x_bar[1:], ref.state[1:]))
+            from lmpc_cvx.formulation import Contraction
+
+            contraction = None if case == "no-contraction" else Contraction(g=g, h_aux=ctrl.box.clip(h))
+            builder = (CondensedQP if form == "condensed" else SparseQP)(horizon, ctrl.weights, ctrl.box)
+            lin = Linearization(path.x_bar.copy(), path.u_bar.copy(), A_ref, B_ref, path.error.copy())
+            expected = builder.build(lin, contraction)
+            ctrl.builder.reset_scale()
+            got = path.build(contraction)
+            assert ctrl.builder.scale == builder.scale
+            dense = (lambda m: m.toarray()) if form == "sparse" else (lambda m: m)
+            _close(dense(got.P), dense(expected.P))
+            _close(got.q, expected.q)
+            _close(dense(got.A), dense(expected.A))
+            for a, b in ((got.l, expected.l), (got.u, expected.u)):
+                finite_b = np.isfinite(b)
+                assert np.array_equal(np.isfinite(a), finite_b)
+                if finite_b.any():
+                    _close(a[finite_b], b[finite_b])
+            np.testing.assert_array_equal(got.lb, expected.lb)
+            np.testing.assert_array_equal(got.ub, expected.ub)
+            _close(path.initial_point(), builder.initial_point(lin))
+            z = rng.uniform(-1, 1, got.n)
+            _close(path.states(z), builder.states(lin, z))
+            compared += 1
+    assert compared >= 20, compared  # of 30 cases, most predictions stay bounded
+
+
+def test_built_in_trajectories_compiled_derivatives_are_the_numpy_ones() -> None:
+    """The kernels of the sine and the figure-eight (the per-step reference) evaluate ``derivatives``."""
+    rng = np.random.default_rng(13)
+    for trajectory in (
+        Trajectory.sine(speed=float(rng.uniform(0.1, 2)), amplitude=float(rng.uniform(0.1, 5)), omega=0.7),
+        Trajectory.figure_eight(amplitude=float(rng.uniform(0.1, 5)), omega=float(rng.uniform(0.05, 2))),
+    ):
+        assert trajectory._kernel is not None
+        t = np.sort(rng.uniform(0, 200, 57))
+        D = np.empty((4, t.size, 2))
+        trajectory._kernel[0](t, trajectory._kernel[1], D)
+        _close(D, trajectory.derivatives(t))
