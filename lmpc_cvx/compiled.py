@@ -157,6 +157,47 @@ def step(x: Any, u: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: A
 
 
 @njit(cache=True)
+def step_disturbed(
+    x: Any, u: Any, d: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, B: Any
+) -> Any:
+    """One Euler or RK4 step with the thrust ``u`` and the disturbance ``d`` held (the plant of ``simulate``).
+
+    Parameters
+    ----------
+    x : ndarray, shape (6,)
+        The state.
+    u : ndarray, shape (n,)
+        The thrust [N].
+    d : ndarray, shape (3,)
+        The body-frame generalized disturbance force [N, N, N m].
+    dt : float
+        The step [s].
+    rk4 : bool
+        RK4 (else explicit Euler).
+    M, Minv, Dl, Dq, cor, B : arrays and bool
+        The model's numbers (:func:`vehicle_arrays`).
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        The next state.
+    """
+    tau = np.empty(3)
+    _tau_of(B, u, tau)
+    for i in range(3):
+        tau[i] += d[i]
+    k1 = np.empty(6)
+    _xdot(x, tau, M, Minv, Dl, Dq, cor, k1)
+    if not rk4:
+        return x + dt * k1
+    k2, k3, k4 = np.empty(6), np.empty(6), np.empty(6)
+    _xdot(x + 0.5 * dt * k1, tau, M, Minv, Dl, Dq, cor, k2)
+    _xdot(x + 0.5 * dt * k2, tau, M, Minv, Dl, Dq, cor, k3)
+    _xdot(x + dt * k3, tau, M, Minv, Dl, Dq, cor, k4)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+@njit(cache=True)
 def law(
     x: Any, eta: Any, eta1: Any, eta2: Any, Kp: Any, Kd: Any, M: Any, Dl: Any, Dq: Any, cor: bool, B: Any, Bp: Any
 ) -> Any:

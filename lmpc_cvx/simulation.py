@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import compiled
 from ._validation import (
     FloatArray,
     all_finite,
@@ -550,6 +551,9 @@ def simulate(
     if reference is None:
         reference = np.full((steps + 1, 3), np.nan)
     xs[0] = x
+    arrays = getattr(plant, "kernel_arrays", None) if compiled.AVAILABLE else None
+    kernel = None if arrays is None else arrays[:6]  # (M, Minv, D_linear, D_quadratic, coriolis, B)
+    no_force = np.zeros(3)
     records: list[StepRecord] = []
     iterator: Iterable[int] = range(steps)
     if progress is not None:
@@ -595,7 +599,12 @@ def simulate(
                 break
         try:
             with np.errstate(over="ignore", invalid="ignore"):  # a diverging plant is reported below
-                x_next = plant.step(xs[k], thrust, dt, disturbance=d, integrator=integrator)
+                if kernel is not None:  # the compiled step of the same model
+                    x_next = compiled.step_disturbed(
+                        xs[k], thrust, no_force if d is None else d, dt, integrator == "rk4", *kernel
+                    )
+                else:
+                    x_next = plant.step(xs[k], thrust, dt, disturbance=d, integrator=integrator)
         except Exception as exc:
             failure = f"the plant step failed at t = {t:g} s: {type(exc).__name__}: {exc}"
             cause = exc

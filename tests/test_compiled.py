@@ -201,3 +201,21 @@ def test_built_in_trajectories_compiled_derivatives_are_the_numpy_ones() -> None
         D = np.empty((4, t.size, 2))
         trajectory._kernel[0](t, trajectory._kernel[1], D)
         _close(D, trajectory.derivatives(t))
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_plant_step_with_disturbance_is_the_numpy_step(integrator: str) -> None:
+    """The compiled plant step of ``simulate`` (thrust and disturbance held) is the model's ``step``."""
+    from lmpc_cvx import FalconModel
+
+    rng = np.random.default_rng(17)
+    for model in [FalconModel(hydro_error=0.3), *_models(18)]:
+        M, Minv, Dl, Dq, cor, B, _ = model.kernel_arrays
+        r = (model.thrust_upper - model.thrust_lower) / 2
+        for _ in range(5):
+            x, u, d = rng.normal(0, 1, 6), rng.uniform(-1, 1, model.n_thrusters) * r, rng.normal(0, 50, 3)
+            dt = float(rng.uniform(0.01, 0.5))
+            _close(
+                compiled.step_disturbed(x, u, d, dt, integrator == "rk4", M, Minv, Dl, Dq, cor, B),
+                model.step(x, u, dt, disturbance=d, integrator=integrator),
+            )
