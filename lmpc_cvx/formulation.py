@@ -180,7 +180,9 @@ def rollout(
     given thrusts (clipped): ``x_bar_0 = x0``, ``x_bar_{k+1} = F(x_bar_k, u_bar_k)`` (no
     disturbance) with ``u_bar_k = h_sat(x_bar_k) = clip(h(x_bar_k), lower, upper)``, ``h``
     evaluated with the reference at ``t_k``, or ``u_bar_k = clip(guess_k, lower, upper)``.
-    The Falcon runs on the scalar kernels, any other vehicle on its NumPy model.
+    Runs on the compiled kernels (:mod:`lmpc_cvx.compiled`); without Numba, the Falcon on its
+    scalar kernels and any other vehicle on its NumPy model (:func:`_rollout_numpy`, the readable
+    reference).
 
     Parameters
     ----------
@@ -212,10 +214,10 @@ def rollout(
     """
     box = as_box(bounds)
     horizon = ref.t.shape[0] - 1
+    if compiled.AVAILABLE and hasattr(law.model, "kernel_arrays"):  # any vehicle, the Falcon included
+        return _rollout_compiled(law, x0, ref, dt, box, integrator, guess, first)
     k = law.kernel_constants
     if k is None:
-        if compiled.AVAILABLE and isinstance(law.model, VehicleModel):
-            return _rollout_compiled(law, x0, ref, dt, box, integrator, guess, first)
         return _rollout_numpy(law, x0, ref, dt, box, integrator, guess, first)
     lo, hi = box.lower.tolist(), box.upper.tolist()
     eta, eta1, eta2 = ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist()
