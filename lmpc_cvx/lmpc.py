@@ -23,6 +23,7 @@ otherwise a box vertex that violates (12e), recorded as
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -514,6 +515,25 @@ def checked_answer(answer: object, n: int) -> Outcome:
         With ``thrust`` holding the full solution vector ``z`` (shape ``(n,)``) when usable,
         else ``reason`` set.
     """
+    if type(answer) is QPSolution:  # the common case: a well-formed usable answer of the right size
+        z, status = answer.x, answer.status
+        if (
+            (status is Status.OPTIMAL or status is Status.OPTIMAL_INACCURATE)
+            and type(z) is np.ndarray
+            and z.dtype == np.float64
+            and z.shape == (n,)
+            and type(answer.iterations) is int
+            and type(answer.message) is str
+            and (answer.objective is None or type(answer.objective) is float)
+            and math.isfinite(float(z.sum()))  # finite entries (an overflowing sum takes the full check below)
+        ):
+            return Outcome(
+                thrust=z.copy(),
+                status=status.value,
+                message=answer.message,
+                iterations=answer.iterations,
+                objective=answer.objective,
+            )
     if not isinstance(answer, QPSolution):
         return Outcome(
             reason=FallbackReason.MALFORMED,
