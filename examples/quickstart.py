@@ -1,21 +1,36 @@
-"""lmpc_cvx end to end by import: backstepping vs the LMPC on the paper's disturbed Case I.
+"""
+Quick start
+===========
 
-Run: python examples/quickstart.py
+Backstepping against the LMPC on the paper's disturbed Case I, by import.
+
+The controllers use the nominal Falcon; the plant has 30 % hydrodynamic error and a
+constant body-frame force of [100 N, 100 N, 0] (the paper's Section V-C, Table I).
+
+Run: ``python examples/quickstart.py``
 """
 
 from __future__ import annotations
 
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
 import numpy as np
 
 import solvers
 from lmpc_cvx import LMPC, Backstepping, FalconModel, Trajectory, simulate
+from lmpc_cvx.plots import errors_over_time
 
-# The vehicle: the controllers use the nominal Falcon; the plant has 30 % hydrodynamic
-# error and a constant body-frame force of [100 N, 100 N, 0] (paper, Section V-C).
+# %%
+# The vehicle, the reference and the two controllers
+# ---------------------------------------------------
+# ``Trajectory.sine()`` is Case I, ``x_d = 0.5 t``, ``y_d = sin(0.5 t)``; the heading and the
+# body-frame velocities of the reference follow from eq. (7).
 model = FalconModel()
 plant = FalconModel(hydro_error=0.3)
 disturbance = np.array([100.0, 100.0, 0.0])
-trajectory = Trajectory.sine()  # Case I: x_d = 0.5 t, y_d = sin(0.5 t)
+trajectory = Trajectory.sine()
 x0 = np.array([0.5, 0.0, 0.0, 0.0, 0.0, 0.0])
 
 backend = solvers.available_backends()[0]  # the fastest installed QP backend
@@ -24,14 +39,38 @@ controllers = {
     f"LMPC [{backend}]": LMPC(model, trajectory, backend=backend, horizon=5, dt=0.1),
 }
 
+# %%
+# The closed loop
+# ---------------
+# :func:`~lmpc_cvx.simulate` runs 195 steps of 0.1 s (t = 0 .. 19.4 s) and returns a
+# :class:`~lmpc_cvx.SimulationResult` with the states, the thrusts and a record per step.
+results = {}
 print(f"{'controller':22s} {'MSE x':>8s} {'MSE y':>8s} {'MSE psi':>8s} {'max|u| [N]':>10s} {'ms/step':>8s}")
 for label, controller in controllers.items():
     result = simulate(plant, controller, trajectory, x0, steps=195, dt=0.1, disturbance=disturbance)
+    results[label] = result
     m = result.mse
     ms = 1e3 * float(np.median(result.step_times()))
     print(f"{label:22s} {m['x']:8.4f} {m['y']:8.4f} {m['psi']:8.4f} {result.max_abs_thrust:10.1f} {ms:8.2f}")
 
-# Each step's record tells what happened: solver status, phases, contraction margin.
+# %%
+# What one step did
+# -----------------
+# Each step's :class:`~lmpc_cvx.StepRecord` tells the solver's status, the time of each
+# phase of Algorithm 1 and the margin of the contraction constraint (12e).
 record = result.records[10]
-print("\nstep 10 of the LMPC:", record.status, {k: f"{v * 1e6:.0f} us" for k, v in record.phases_s.items()})
+print("step 10 of the LMPC:", record.status, {k: f"{v * 1e6:.0f} us" for k, v in record.phases_s.items()})
 print("contraction margin g(u - h_sat) / scale =", f"{record.solver.contraction_margin:.3g}", "(<= 0 is certified)")
+print("fallbacks by reason:", result.fallbacks or "none")
+
+# %%
+# The position error over time
+# ----------------------------
+fig, ax = plt.subplots(figsize=(7.0, 3.2))
+for label, res in results.items():
+    err = errors_over_time(res)
+    ax.plot(res.t, np.hypot(err[:, 0], err[:, 1]), label=label)
+ax.set(xlabel="t [s]", ylabel="position error [m]", yscale="log", title="Disturbed Case I")
+ax.grid(True, alpha=0.3)
+ax.legend()
+fig.tight_layout()

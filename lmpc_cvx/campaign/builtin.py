@@ -4,7 +4,7 @@
   error from 0 to 60 %, a body-frame disturbance of 0-200 N in a random direction, backstepping
   vs the LMPC vs the NMPC. Its size is ``samples`` per level (default 24: 5 levels x 24 samples x
   2 cases x 3 controllers = 720 runs, about 8 minutes on 2 cores; ``--samples`` sets it).
-* ``demo`` is the small example of the README (12 runs, seconds).
+* ``demo`` is the small example of the campaigns guide (docs/campaigns.md; 12 runs, seconds).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ def robustness() -> dict[str, Any]:
 
 
 def demo() -> dict[str, Any]:
-    """The spec of the ``demo`` campaign (the README's example).
+    """The spec of the ``demo`` campaign (the example of docs/campaigns.md).
 
     Returns
     -------

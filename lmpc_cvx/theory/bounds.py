@@ -26,6 +26,7 @@ from ..model import FalconModel
 from ..reference import MIN_REFERENCE_SPEED, Trajectory, augmented_reference
 from ..vehicles import VehicleModel
 
+#: ``sqrt(2)``: in the plane ``||a||_inf <= ||a||_2 <= sqrt(2) ||a||_inf``, the factor of the paper's bounds
 SQRT2 = math.sqrt(2.0)
 
 #: relative threshold below which ``min ||p'(t)||_inf`` counts as zero (Assumption 1)

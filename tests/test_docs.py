@@ -1,0 +1,100 @@
+"""The documentation's sources are complete, without building them (the build is CI's last step).
+
+* every name of the packages' ``__all__`` (``lmpc_cvx``, its public subpackages, ``solvers``) is
+  documented by the API reference that ``docs/_ext/apigen.py`` writes, under one name only;
+* every guide is in the table of contents, and every example in the gallery's order;
+* the README keeps what the documentation and CI rely on.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+
+
+@pytest.fixture(scope="module")
+def apigen() -> Iterator[ModuleType]:
+    sys.path.insert(0, str(DOCS / "_ext"))
+    try:
+        yield importlib.import_module("apigen")
+    finally:
+        sys.path.remove(str(DOCS / "_ext"))
+
+
+def test_every_exported_name_is_in_the_api_reference(apigen: ModuleType, tmp_path: Path) -> None:
+    modules = apigen.write(tmp_path)
+    sources = "\n".join(p.read_text() for p in tmp_path.glob("*.rst"))
+    documented = apigen.documented_names(modules)
+    missing = []
+    for package in apigen.PACKAGES:
+        module = importlib.import_module(package)
+        for name in module.__all__:
+            if name == "__version__":
+                ok = f".. py:data:: {name}" in sources
+            else:
+                obj = getattr(module, name)
+                entries = [
+                    e
+                    for info in modules.values()
+                    for e in info.entries
+                    if e.name == name and getattr(info.module, e.name, None) is obj
+                ]
+                # documented once, and listed (by its last component) on the package's page
+                ok = len(entries) == 1 and entries[0].documented_as in documented
+                page = (tmp_path / f"{package}.rst").read_text()
+                ok = ok and re.search(rf"^\s+~?[\w.]*\b{re.escape(name)}$", page, re.MULTILINE) is not None
+            if not ok:
+                missing.append(f"{package}.{name}")
+    assert not missing, f"not in the API reference: {missing}"
+    assert "lmpc_cvx.LMPC" in documented and "lmpc_cvx.lmpc.LMPC" not in documented  # under its public name
+
+
+def test_every_public_module_has_a_page(apigen: ModuleType, tmp_path: Path) -> None:
+    modules = apigen.write(tmp_path)
+    for name in ("lmpc_cvx.formulation", "lmpc_cvx.certify", "lmpc_cvx.nmpc", "lmpc_cvx.theory", "solvers.qp"):
+        assert name in modules
+    for name in modules:
+        assert f".. automodule:: {name}" in (tmp_path / f"{name}.rst").read_text()
+    listing = (tmp_path / "modules.rst").read_text()
+    assert all(f"   {m}\n" in listing for m in modules if m not in apigen.PACKAGES)
+
+
+def test_every_guide_is_in_the_table_of_contents() -> None:
+    index = (DOCS / "index.md").read_text()
+    for page in DOCS.glob("*.md"):
+        if page.stem != "index":
+            assert re.search(rf"^{page.stem}$", index, re.MULTILINE), f"{page.name} is not in docs/index.md's toctree"
+
+
+def test_every_example_is_in_the_gallery_order() -> None:
+    sys.path.insert(0, str(DOCS / "_ext"))
+    try:
+        order = importlib.import_module("gallery_order").ORDER
+    finally:
+        sys.path.remove(str(DOCS / "_ext"))
+    assert sorted(order) == sorted(p.name for p in (ROOT / "examples").glob("*.py"))
+    for script in order:
+        text = (ROOT / "examples" / script).read_text()
+        title = text.split('"""')[1].strip().splitlines()
+        assert len(title) >= 2 and set(title[1]) == {"="} and len(title[1]) >= len(title[0]), script
+
+
+def test_readme_keeps_the_commands_and_the_speed_block() -> None:
+    readme = (ROOT / "README.md").read_text()
+    assert 'pip install ".[all]" && lmpc-cvx reproduce --out results' in readme
+    assert 'pip install ".[test]" && python -m pytest -q' in readme
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert 'pip install ".[test]" && python -m pytest -q' in ci  # CI runs the README's test command
+    assert readme.count("<!-- speed-table:start -->") == 1 and readme.count("<!-- speed-table:end -->") == 1
+    start, end = readme.index("<!-- speed-table:start -->"), readme.index("<!-- speed-table:end -->")
+    assert start < end and "## Speed" in readme[:start] and "lmpc-cvx bench" in readme[start:end]
+    assert "<!-- speed-table:start -->" in (DOCS / "performance.md").read_text()  # included there
