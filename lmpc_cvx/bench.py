@@ -1,12 +1,19 @@
 """Side-by-side benchmark: backstepping, the LMPC on every backend, the nonlinear reference.
 
-All contenders run the same closed loop in one process, one after the other; each
-step's controller time comes from its :class:`~lmpc_cvx.controller.StepRecord`. The
-report gives per-step time in the steady state (median, p95, max over every step after the
+All contenders run the same closed loop in one process, one after the other, on one or more
+scenarios; each step's controller time comes from its :class:`~lmpc_cvx.controller.StepRecord`.
+The report gives per-step time in the steady state (median, p95, max over every step after the
 first) and the first step's time apart (it includes JIT compilation or the loading of the
 compiled cache, and the solvers' first setup), the median of each phase, solver iterations,
 fallbacks and the MSE, with ratios to the IPOPT reference and to the backstepping step, and the
-peak resident memory of the process. The JSON layout is :data:`BENCH_SCHEMA`.
+peak resident memory of the process.
+
+For every LMPC backend the QPs of a sample of the run's steps are rebuilt afterwards and solved
+again, outside the closed loop: by the backend (``backend.solve``), by the bare native solver
+(:meth:`solvers.BackendBase.bare_call`: the native update and solve alone) and, for a cvxpy
+backend, by the smallest cvxpy problem of the same size (:func:`solvers.cvxpy_.floor_call`, the
+cost of cvxpy's own parameter handling). The targets compare the closed-loop step and solve
+phase with these. The JSON layout is :data:`BENCH_SCHEMA`; :mod:`lmpc_cvx.benchtable` prints it.
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ from __future__ import annotations
 import os
 import platform
 import sys
+import time
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
@@ -21,17 +29,27 @@ import numpy as np
 
 from ._validation import as_count
 from .errors import BackendUnavailableError, InvalidArgumentError, UnknownBackendError
-from .factory import run_scenario
+from .factory import _with_scenario_options, make_controller, run_scenario
+from .lmpc import LMPC
 from .scenarios import scenario
 from .simulation import MAX_STEPS, SimulationResult
 
-BENCH_SCHEMA = "lmpc-cvx/bench/2"
+BENCH_SCHEMA = "lmpc-cvx/bench/3"
 
 #: the speed and accuracy targets, as ratios measured in one run
 TARGET_NATIVE_VS_IPOPT = 30.0
 TARGET_NATIVE_VS_BACKSTEPPING = 10.0
+TARGET_STEP_VS_BARE = 3.0
+TARGET_SOLVE_VS_BARE = 2.0
+TARGET_CVXPY_VS_FLOOR = 1.3
 TARGET_CVXPY_VS_IPOPT = 2.0
 TARGET_MSE_VS_NMPC = 1.05
+#: the scenarios of ``lmpc-cvx bench --scenario all``: both paper cases and the presets' vehicles
+SUITE = ("paper-case1-disturbed", "paper-case2-disturbed", "bluerov2-sine-disturbed", "supply-vessel-sine-disturbed")
+#: how many of a run's steps have their QP solved again for the solver-call timings
+SOLVER_SAMPLES = 20
+#: how many times each sampled QP is solved for them
+SOLVER_REPEATS = 25
 
 
 def check_backends(names: Sequence[str]) -> list[str]:
@@ -196,18 +214,111 @@ def _is_cvxpy(name: str | None) -> bool:
     return bool(name) and str(name).startswith("cvxpy-")
 
 
-def evaluate_targets(entries: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The speed and accuracy targets, evaluated on the measured ratios.
+def _median_time(fn: Callable[[], Any], repeats: int) -> float:
+    """The median wall time of ``fn()`` over ``repeats`` calls, after one untimed call."""
+    fn()
+    times = np.empty(repeats)
+    for i in range(repeats):
+        tic = time.perf_counter()
+        fn()
+        times[i] = time.perf_counter() - tic
+    return float(np.median(times))
+
+
+def solver_calls(
+    ctrl: LMPC, result: SimulationResult, *, samples: int = SOLVER_SAMPLES, repeats: int = SOLVER_REPEATS
+) -> dict[str, Any]:
+    """The solver-call timings of one LMPC run: its backend, the bare native solver, the cvxpy floor.
+
+    The QPs of ``samples`` steps spread over the run are rebuilt at the recorded states (on the
+    readable route, with the run's cost scale) and each is solved ``repeats`` times in a row: by a
+    new instance of the run's backend (``solve``, its in-place update path), by the bare native
+    solver (:meth:`solvers.BackendBase.bare_call`, native backends) and by the smallest cvxpy
+    problem of the same size (:func:`solvers.cvxpy_.floor_call`, cvxpy backends). The medians
+    over the repeats are then taken over the QPs.
+
+    Parameters
+    ----------
+    ctrl : LMPC
+        The controller of the run (its backend's name and options are reused).
+    result : SimulationResult
+        The run.
+    samples : int
+        How many steps' QPs are solved again.
+    repeats : int
+        How many times each is solved.
+
+    Returns
+    -------
+    dict
+        ``{"samples", "form", "n", "m", "backend_solve", "bare", "cvxpy_floor"}``: the medians of
+        one call in seconds (``None`` where it does not apply).
+    """
+    import solvers
+    import solvers.cvxpy_
+
+    from .lmpc import make_backend
+
+    steps = result.steps
+    picks = np.unique(np.linspace(0, max(steps - 1, 0), min(samples, steps)).astype(int))
+    problems = []
+    for k in picks:
+        t, x = float(result.t[k]), result.x[k]
+        ref = ctrl.reference(t)
+        contraction, h_sat = ctrl.contraction_at(x, t, ref)
+        lin = ctrl.linearize(*ctrl.warm_start_trajectory(x, ref, None, h_sat), ref)
+        problems.append((ctrl.build(x, lin, contraction), ctrl.builder.initial_point(lin)))
+    out: dict[str, Any] = {
+        "samples": len(problems),
+        "form": ctrl.form,
+        "n": problems[0][0].n if problems else 0,
+        "m": problems[0][0].m if problems else 0,
+        "backend_solve": None,
+        "bare": None,
+        "cvxpy_floor": None,
+    }
+    if not problems:
+        return out
+    fresh = make_backend(str(ctrl.backend), None)  # the bench builds its controllers with the backends' defaults
+
+    def each(calls: list[Callable[[], Any]]) -> float:
+        return float(np.median([_median_time(c, repeats) for c in calls]))
+
+    # each QP solved again and again, by the backend (its update path) and by the bare solver alike
+    def solving(qp: Any, ws: Any) -> Callable[[], Any]:
+        return lambda: fresh.solve(qp, warm_start=ws)
+
+    out["backend_solve"] = each([solving(qp, ws) for qp, ws in problems])
+    if _is_cvxpy(ctrl.backend):
+        out["cvxpy_floor"] = each([solvers.cvxpy_.floor_call(fresh, qp, ws) for qp, ws in problems])  # type: ignore[arg-type]
+    else:
+        bare = make_backend(str(ctrl.backend), None)
+        try:
+            out["bare"] = each([bare.bare_call(qp, ws) for qp, ws in problems])  # type: ignore[attr-defined]
+        except (AttributeError, NotImplementedError):  # a backend without a bare native call
+            out["bare"] = None
+    return out
+
+
+def _target(scenario_name: str, target: str, ratio: float, op: str, bound: float) -> dict[str, Any]:
+    met = ratio >= bound if op == ">=" else ratio <= bound
+    return {"scenario": scenario_name, "target": target, "ratio": ratio, "required": f"{op} {bound:g}", "met": met}
+
+
+def evaluate_targets(entries: list[dict[str, Any]], scenario_name: str = "") -> list[dict[str, Any]]:
+    """The speed and accuracy targets, evaluated on the measured ratios of one scenario.
 
     Parameters
     ----------
     entries : list of dict
-        The entries of :func:`summarize`.
+        The entries of :func:`summarize` (with ``solver_calls`` for the LMPC entries).
+    scenario_name : str
+        The scenario, recorded with each target.
 
     Returns
     -------
     list of dict
-        One ``{"target", "ratio", "required", "met"}`` per target.
+        One ``{"scenario", "target", "ratio", "required", "met"}`` per target.
     """
     by_key = {(e["controller"], e["backend"]): e for e in entries}
     ipopt = by_key.get(("nmpc", None))
@@ -215,74 +326,134 @@ def evaluate_targets(entries: list[dict[str, Any]]) -> list[dict[str, Any]]:
     lmpcs = [e for e in entries if e["controller"] == "lmpc"]
     natives = [e for e in lmpcs if not _is_cvxpy(e["backend"])]
     targets: list[dict[str, Any]] = []
+    sc = scenario_name
 
     def median(e: dict[str, Any]) -> float:
         return float(e["step_time_s"]["median"])
 
+    def solve_phase(e: dict[str, Any]) -> float:
+        return float(e["phases_s"].get("solve", 0.0))
+
     if natives:
         fastest = min(natives, key=median)
+        name = fastest["backend"]
         if ipopt is not None:
-            ratio = median(ipopt) / median(fastest)
             targets.append(
-                {
-                    "target": f"fastest native LMPC ({fastest['backend']}) vs IPOPT step",
-                    "ratio": ratio,
-                    "required": f">= {TARGET_NATIVE_VS_IPOPT:g}",
-                    "met": ratio >= TARGET_NATIVE_VS_IPOPT,
-                }
+                _target(
+                    sc,
+                    f"fastest native LMPC ({name}) vs IPOPT step",
+                    median(ipopt) / median(fastest),
+                    ">=",
+                    TARGET_NATIVE_VS_IPOPT,
+                )
             )
         if bs is not None:
             ratio = median(fastest) / median(bs)
             targets.append(
-                {
-                    "target": f"fastest native LMPC ({fastest['backend']}) vs backstepping step",
-                    "ratio": ratio,
-                    "required": f"<= {TARGET_NATIVE_VS_BACKSTEPPING:g}",
-                    "met": ratio <= TARGET_NATIVE_VS_BACKSTEPPING,
-                }
+                _target(
+                    sc, f"fastest native LMPC ({name}) vs backstepping step", ratio, "<=", TARGET_NATIVE_VS_BACKSTEPPING
+                )
+            )
+    for e in natives:
+        bare = (e.get("solver_calls") or {}).get("bare")
+        if bare:
+            targets.append(
+                _target(
+                    sc, f"LMPC {e['backend']} step vs bare solver call", median(e) / bare, "<=", TARGET_STEP_VS_BARE
+                )
+            )
+            targets.append(
+                _target(
+                    sc,
+                    f"LMPC {e['backend']} solve phase vs bare solver call",
+                    solve_phase(e) / bare,
+                    "<=",
+                    TARGET_SOLVE_VS_BARE,
+                )
+            )
+    for e in lmpcs:
+        if not _is_cvxpy(e["backend"]):
+            continue
+        floor = (e.get("solver_calls") or {}).get("cvxpy_floor")
+        native = by_key.get(("lmpc", str(e["backend"]).removeprefix("cvxpy-")))
+        if native is None and natives:
+            native = min(natives, key=median)
+        if floor and native is not None:
+            rest = median(native) - solve_phase(native)
+            ratio = median(e) / (floor + rest)
+            targets.append(
+                _target(
+                    sc,
+                    f"LMPC {e['backend']} step vs cvxpy floor + native non-solve",
+                    ratio,
+                    "<=",
+                    TARGET_CVXPY_VS_FLOOR,
+                )
+            )
+        if ipopt is not None:
+            targets.append(
+                _target(
+                    sc, f"LMPC {e['backend']} vs IPOPT step", median(ipopt) / median(e), ">=", TARGET_CVXPY_VS_IPOPT
+                )
             )
     if ipopt is not None:
         for e in lmpcs:
-            if _is_cvxpy(e["backend"]):
-                ratio = median(ipopt) / median(e)
-                targets.append(
-                    {
-                        "target": f"LMPC {e['backend']} vs IPOPT step",
-                        "ratio": ratio,
-                        "required": f">= {TARGET_CVXPY_VS_IPOPT:g}",
-                        "met": ratio >= TARGET_CVXPY_VS_IPOPT,
-                    }
-                )
-        for e in lmpcs:
             worst = max(e["mse"][a] / ipopt["mse"][a] for a in ("x", "y", "psi"))
             targets.append(
-                {
-                    "target": f"LMPC {e['backend']} MSE vs nonlinear reference (worst axis)",
-                    "ratio": worst,
-                    "required": f"<= {TARGET_MSE_VS_NMPC:g}",
-                    "met": worst <= TARGET_MSE_VS_NMPC,
-                }
+                _target(
+                    sc, f"LMPC {e['backend']} MSE vs nonlinear reference (worst axis)", worst, "<=", TARGET_MSE_VS_NMPC
+                )
             )
     return targets
 
 
+def check_scenarios(names: str | Sequence[str]) -> list[str]:
+    """The scenarios of a benchmark: a name, ``"all"`` (:data:`SUITE`) or a sequence of names.
+
+    Parameters
+    ----------
+    names : str or sequence of str
+        A scenario name, ``"all"``, or names.
+
+    Returns
+    -------
+    list of str
+        The names, each a known scenario.
+
+    Raises
+    ------
+    UnknownNameError
+        For an unknown scenario.
+    InvalidArgumentError
+        For an empty list.
+    """
+    out = list(SUITE) if names == "all" else [names] if isinstance(names, str) else list(names)
+    if not out:
+        raise InvalidArgumentError("the benchmark needs at least one scenario, got none")
+    for name in out:
+        scenario(name)  # raises for an unknown one
+    return out
+
+
 def bench(
-    scenario_name: str = "paper-case1-disturbed",
+    scenario_name: str | Sequence[str] = "paper-case1-disturbed",
     *,
     backends: Sequence[str] | None = None,
     nmpc: bool = True,
     sqp: bool = True,
     steps: int | None = None,
+    solver_samples: int = SOLVER_SAMPLES,
     progress: Callable[[str, int], Callable[[Iterable[int]], Iterable[int]] | None] | None = None,
 ) -> dict[str, Any]:
-    """Run the contenders on one scenario and return the benchmark object.
+    """Run the contenders on one or more scenarios and return the benchmark object.
 
     Every argument is checked before the first run.
 
     Parameters
     ----------
-    scenario_name : str
-        A scenario (see :func:`~lmpc_cvx.scenarios.scenario_names`).
+    scenario_name : str or sequence of str
+        A scenario (see :func:`~lmpc_cvx.scenarios.scenario_names`), ``"all"`` for :data:`SUITE`,
+        or a sequence of names.
     backends : sequence of str or None
         The LMPC's QP backends (default: every installed one); see :func:`check_backends`.
     nmpc : bool
@@ -290,7 +461,9 @@ def bench(
     sqp : bool
         With ``nmpc``, include CasADi's sqpmethod too.
     steps : int or None
-        Number of steps (default: the scenario's).
+        Number of steps (default: each scenario's).
+    solver_samples : int
+        How many steps' QPs :func:`solver_calls` solves again per LMPC run (0: none).
     progress : callable or None
         ``(description, total) -> iterator wrapper or None``, for progress bars.
 
@@ -301,85 +474,64 @@ def bench(
     """
     import solvers
 
-    sc = scenario(scenario_name)
+    names_sc = check_scenarios(scenario_name)
     steps = check_steps(steps)
-    n = sc.steps if steps is None else steps
+    samples = as_count("solver_samples", solver_samples, minimum=0)
     names = list(solvers.available_backends()) if backends is None else check_backends(backends)
     if nmpc:
         check_nmpc_available()
+    runs = [_bench_scenario(name, names, nmpc, sqp, steps, samples, progress) for name in names_sc]
+    return {
+        "schema": BENCH_SCHEMA,
+        "machine": {
+            "python": sys.version.split()[0],
+            "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count(),
+            "versions": {k: v for k, v in solvers.backend_versions().items() if v},
+        },
+        "scenarios": runs,
+        "targets": [t for run in runs for t in run["targets"]],
+        "peak_rss_mb": peak_rss_mb(),
+    }
+
+
+def _bench_scenario(
+    name: str,
+    backends: list[str],
+    nmpc: bool,
+    sqp: bool,
+    steps: int | None,
+    samples: int,
+    progress: Callable[[str, int], Callable[[Iterable[int]], Iterable[int]] | None] | None,
+) -> dict[str, Any]:
+    """One scenario's entries and targets."""
+    sc = scenario(name)
+    n = sc.steps if steps is None else steps
     contenders: list[tuple[str, str | None, dict[str, Any]]] = [("backstepping", None, {})]
-    contenders += [("lmpc", name, {"backend": name}) for name in names]
+    contenders += [("lmpc", b, {"backend": b}) for b in backends]
     if nmpc:
         contenders.append(("nmpc", "ipopt", {"method": "ipopt"}))
         if sqp:
             contenders.append(("nmpc", "sqpmethod", {"method": "sqpmethod"}))
     entries: list[dict[str, Any]] = []
     for controller, tag, options in contenders:
-        desc = controller + (f" [{tag}]" if tag else "")
+        desc = f"{sc.name}: {controller}" + (f" [{tag}]" if tag else "")
         bar = progress(desc, n) if progress is not None else None
-        result = run_scenario(sc, controller, steps=n, progress=bar, **options)
+        ctrl = make_controller(controller, sc.model, sc.trajectory, **_with_scenario_options(sc, controller, options))
+        result = run_scenario(sc, ctrl, steps=n, progress=bar)
         label = "nmpc-sqp" if controller == "nmpc" and tag == "sqpmethod" else controller
-        entries.append(summarize(result, label=label, method=tag if controller == "nmpc" else None))
+        entry = summarize(result, label=label, method=tag if controller == "nmpc" else None)
+        if isinstance(ctrl, LMPC) and samples:
+            entry["solver_calls"] = solver_calls(ctrl, result, samples=samples)
+        close = getattr(ctrl, "close", None)
+        if callable(close):
+            close()
+        entries.append(entry)
     ipopt = next((e for e in entries if e["controller"] == "nmpc"), None)
     bs = entries[0]
     for e in entries:
         med = e["step_time_s"]["median"]
         e["speedup_vs_nmpc"] = ipopt["step_time_s"]["median"] / med if ipopt else None
         e["ratio_to_backstepping"] = med / bs["step_time_s"]["median"]
-    return {
-        "schema": BENCH_SCHEMA,
-        "scenario": sc.name,
-        "steps": n,
-        "machine": {
-            "python": sys.version.split()[0],
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-            "versions": {k: v for k, v in solvers.backend_versions().items() if v},
-        },
-        "controllers": entries,
-        "targets": evaluate_targets(entries),
-        "peak_rss_mb": peak_rss_mb(),
-    }
-
-
-def format_bench(data: dict[str, Any]) -> str:
-    """The benchmark as a table for the screen.
-
-    Parameters
-    ----------
-    data : dict
-        The object of :func:`bench`.
-
-    Returns
-    -------
-    str
-        The table.
-    """
-    head = (
-        f"{'controller':13s} {'backend':15s} {'median':>9s} {'p95':>9s} {'max':>9s} {'first':>9s} {'x NMPC':>8s} "
-        f"{'x BSC':>7s} {'warm+lin':>9s} {'build':>8s} {'solve':>8s} {'iters':>6s} {'fallb':>5s} "
-        f"{'MSE x':>8s} {'MSE y':>8s} {'MSE psi':>8s}"
-    )
-    lines = [f"benchmark on {data['scenario']} ({data['steps']} steps); times per step in microseconds", head]
-    for e in data["controllers"]:
-        st, ph = e["step_time_s"], e["phases_s"]
-        warm = ph.get("warm_start", 0.0) + ph.get("linearize", 0.0) + ph.get("law", 0.0)
-        it = e["iterations"]["median"] if e["iterations"] else float("nan")
-        speed = e["speedup_vs_nmpc"]
-        lines.append(
-            f"{e['controller']:13s} {e['backend'] or e['method'] or '-'!s:15s} {st['median'] * 1e6:9.0f} "
-            f"{st['p95'] * 1e6:9.0f} {st['max'] * 1e6:9.0f} {st['first'] * 1e6:9.0f} "
-            f"{speed if speed else float('nan'):8.1f} "
-            f"{e['ratio_to_backstepping']:7.1f} {warm * 1e6:9.0f} {ph.get('build', 0.0) * 1e6:8.0f} "
-            f"{ph.get('solve', 0.0) * 1e6:8.0f} {it:6.1f} {e['fallbacks']:5d} "
-            f"{e['mse']['x']:8.4f} {e['mse']['y']:8.4f} {e['mse']['psi']:8.4f}"
-        )
-    lines.append(
-        "median, p95, max: steps after the first; 'first': the first step (compilation, cache load, solver setup); "
-        "'x NMPC': speed-up over the IPOPT reference; 'x BSC': step time over the backstepping step"
-    )
-    lines.append(f"peak resident memory of the process: {data.get('peak_rss_mb', float('nan')):.0f} MB")
-    for t in data["targets"]:
-        mark = "met" if t["met"] else "MISSED"
-        lines.append(f"  [{mark}] {t['target']}: {t['ratio']:.2f} (required {t['required']})")
-    return "\n".join(lines)
+    return {"scenario": sc.name, "steps": n, "controllers": entries, "targets": evaluate_targets(entries, sc.name)}

@@ -5,6 +5,7 @@
 ``lmpc-cvx backends``   list the QP backends with their versions
 ``lmpc-cvx reproduce``  the paper's scenarios, backstepping vs LMPC, Tables I-II
 ``lmpc-cvx bench``      backstepping, the LMPC on every backend and the NMPC side by side
+``lmpc-cvx bench-table`` the README's speed table from a ``bench --json`` file
 ``lmpc-cvx compare``    every backend on the QPs of a paper run, and the QP-vs-NLP gap
 ``lmpc-cvx campaign``   Monte Carlo campaigns: ``run SPEC --out DIR``, ``status DIR``, ``report DIR``
 
@@ -184,13 +185,15 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import bench, format_bench
+    from .bench import bench
+    from .benchtable import format_bench
     from .reproduce import progress_factory
 
     if args.json is not None:
         _check_file("--json", args.json)
+    names = args.scenario if args.scenario == "all" else [n.strip() for n in args.scenario.split(",")]
     data = bench(
-        args.scenario,
+        names,
         backends=args.backends,
         nmpc=not args.no_nmpc,
         steps=args.steps,
@@ -199,6 +202,20 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     print(format_bench(data))
     if args.json is not None:
         print(f"wrote {_write_json('--json', args.json, data)}")
+    return 0
+
+
+def _cmd_bench_table(args: argparse.Namespace) -> int:
+    from .benchtable import speed_table, update_readme
+    from .io import read_json
+
+    data = read_json(args.file)
+    if not isinstance(data, dict) or data.get("schema") != "lmpc-cvx/bench/3":
+        raise _usage(f"{args.file}: not a benchmark file of schema lmpc-cvx/bench/3")
+    if args.readme is None:
+        print(speed_table(data))
+    else:
+        print(f"wrote {update_readme(args.readme, data)}")
     return 0
 
 
@@ -270,7 +287,10 @@ def build_parser() -> argparse.ArgumentParser:
         ("compare", "compare the backends on the QPs of a paper run", "paper-case2-disturbed"),
     ):
         p = sub.add_parser(cmd, help=text)
-        p.add_argument("--scenario", default=default, help=f"scenario (default: {default})")
+        more = "; for bench also comma-separated names or 'all' (both paper cases and the presets)"
+        p.add_argument(
+            "--scenario", default=default, help=f"scenario (default: {default}){more if cmd == 'bench' else ''}"
+        )
         p.add_argument(
             "--backends", type=_backends_arg, default=None, help="comma-separated backends (default: all installed)"
         )
@@ -282,6 +302,9 @@ def build_parser() -> argparse.ArgumentParser:
                 "--stride", type=_positive_int_arg, default=3, help="use every STRIDE-th step's QP (default: 3)"
             )
         p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p = sub.add_parser("bench-table", help="the README's speed table from a `bench --json` file")
+    p.add_argument("file", help="a JSON file written by `lmpc-cvx bench --json`")
+    p.add_argument("--readme", default=None, metavar="PATH", help="replace the speed table of this README")
     p = sub.add_parser("roa", help="the guaranteed region of attraction (42) of Theorem 1 for a scenario")
     p.add_argument("--scenario", required=True, help="a scenario name (see `lmpc-cvx scenarios`)")
     p.add_argument("--kp", type=float, default=1.0, help="Kp = kp I (default: 1, the paper's)")
@@ -304,6 +327,7 @@ _COMMANDS = {
     "backends": _cmd_backends,
     "reproduce": _cmd_reproduce,
     "bench": _cmd_bench,
+    "bench-table": _cmd_bench_table,
     "compare": _cmd_compare,
     "roa": _cmd_roa,
     "campaign": _cmd_campaign,

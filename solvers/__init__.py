@@ -37,6 +37,7 @@ from .errors import (
     NativeSolverError,
     SolverError,
     UnknownBackendError,
+    UnsupportedError,
 )
 from .qp import QP, QPSolution, QPStructure, Status
 from .registry import (
@@ -63,6 +64,7 @@ __all__ = [
     "SolverError",
     "Status",
     "UnknownBackendError",
+    "UnsupportedError",
     "all_backends",
     "available_backends",
     "backend_versions",

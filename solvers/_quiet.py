@@ -1,11 +1,14 @@
 """Silence a native library's unconditional prints to the process's stdout.
 
 OSQP 1.x prints "Polishing not needed - no active set detected at optimal point"
-from C on every solve without an active set, even with ``verbose=False``
+on every solve without an active set, even with ``verbose=False``
 (osqp/osqp#785). :func:`quiet_c_stdout` flushes C's stdout buffer and points file
 descriptor 1 at ``/dev/null`` for the duration of the call, then restores it.
 Python-level output in other threads during that window is lost too, so it is
-used only around the native solve call.
+used only around the native solve call. When the library prints through
+Python's ``sys.stdout`` instead (osqp 1.1's extension does), the much cheaper
+:data:`quiet_python_stdout` does: it swaps ``sys.stdout`` for a sink for the
+duration of the call.
 
 :func:`captured_c_output` does the same for descriptors 1 and 2 but keeps the
 text, so that a native library's error message (printed, not raised) can be
@@ -70,6 +73,37 @@ def quiet_c_stdout() -> Iterator[None]:
             _flush_c()
             os.dup2(saved, fd)
             os.close(saved)
+
+
+class _Sink:
+    """A text stream that discards what is written to it."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+
+class _QuietPythonStdout:
+    """Context manager: ``sys.stdout`` is a sink inside the block (re-entrant, one lock)."""
+
+    def __init__(self) -> None:
+        self._sink = _Sink()
+        self._saved: list[Any] = []
+
+    def __enter__(self) -> None:
+        _LOCK.acquire()
+        self._saved.append(sys.stdout)
+        sys.stdout = self._sink
+
+    def __exit__(self, *exc: object) -> None:
+        sys.stdout = self._saved.pop()
+        _LOCK.release()
+
+
+#: Discard what is written to ``sys.stdout`` inside the block (cheap: no file descriptor is touched).
+quiet_python_stdout = _QuietPythonStdout()
 
 
 @contextmanager

@@ -5,7 +5,8 @@ for the bounded variables, Clarabel wants ``[A_eq; A_upper; -A_lower; ...]``,
 PIQP splits equalities from inequalities. :class:`RowStack` builds such a
 matrix once per structure, together with an index map, so that refreshing
 its numbers for a QP of the same structure is a single gather
-(``O(nnz)``), with no sparse algebra per solve.
+(``O(nnz)``), with no sparse algebra per solve: :meth:`RowStack.load` then
+:meth:`RowStack.values_into` write them into an array the backend keeps.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 
+from ._buffers import csc_values_into
 from .errors import InvalidArgumentError
 
 __all__ = ["Block", "RowStack"]
@@ -73,11 +75,23 @@ class RowStack:
         labels = stacked.data
         self._map = np.abs(labels).astype(np.int64) - 1
         self._sign = np.sign(labels)
+        self._negative = bool((self._sign < 0).any())
         self._source = np.ones(nnz + n)
         self._nnz_A = nnz
         self.shape: tuple[int, int] = (k, n)
         self.indptr: np.ndarray = stacked.indptr
         self.indices: np.ndarray = stacked.indices
+
+    def load(self, A: np.ndarray | sp.csc_matrix) -> None:
+        """Take the values of ``A`` (dense, or CSC with the pattern given at construction)."""
+        csc_values_into(A, self._source[: self._nnz_A])
+
+    def values_into(self, out: np.ndarray) -> np.ndarray:
+        """Data array of the stacked matrix for the values last loaded, written into ``out``."""
+        self._source.take(self._map, out=out, mode="clip")
+        if self._negative:
+            np.multiply(out, self._sign, out=out)
+        return out
 
     def values(self, A_data: np.ndarray) -> np.ndarray:
         """Data array of the stacked matrix for ``A`` data in the same pattern."""

@@ -20,8 +20,23 @@ names the generic options map to), ``_probe_settings`` and
 ``_check_native_settings`` (apply the settings to a one-variable QP at
 construction), ``_apply_time_limit`` (load the ``time_limit`` of one
 :meth:`BackendBase.solve` call; set ``supports_time_limit = False`` when the
-solver has none) and ``_reset``. ``_solve`` may return the native details in
-``RawResult.extras``.
+solver has none), ``_bare`` (the native per-step calls behind
+:meth:`BackendBase.bare_call`) and ``_reset``. ``_solve`` may return the
+native details in ``RawResult.extras``; a backend whose ``RawResult`` holds
+only new arrays and a new extras dict sets ``fresh_results = True`` so that
+they are not copied again.
+
+Per-step cost
+-------------
+:meth:`BackendBase.solve` runs once per control step on QPs of one
+structure, so its own work is kept small. The built-in backends allocate the
+arrays in their solver's layout at setup and refresh them in place from
+each QP (:mod:`solvers._buffers`), then call the solver's update with these
+values only; they keep no reference to a QP's arrays, which a producer may
+reuse and mutate between calls. A well-formed answer (exact float64 arrays
+of the right shapes, a known status code, plain scalars) is converted
+without the checks of the general path, which still handles, and explains,
+anything unusual.
 """
 
 from __future__ import annotations
@@ -32,6 +47,7 @@ import importlib
 import importlib.metadata
 import importlib.util
 import math
+import operator
 import time
 import warnings
 from abc import ABC, abstractmethod
@@ -42,7 +58,7 @@ from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 
 from ._convert import point_arg
-from .errors import BackendNotInstalledError, InvalidArgumentError, InvalidOptionError
+from .errors import BackendNotInstalledError, InvalidArgumentError, InvalidOptionError, UnsupportedError
 from .qp import QP, QPSolution, QPStructure, Status
 
 __all__ = ["Backend", "BackendBase", "RawResult", "is_integer", "is_real", "scalar_fields"]
@@ -162,6 +178,11 @@ class BackendBase(ABC):
     #: Lists the native names that ``eps_abs``, ``eps_rel``, ``max_iter`` and
     #: ``time_limit`` map to, so that ``settings`` cannot bypass their checks.
     option_checks: ClassVar[Mapping[str, str]] = MappingProxyType({})
+    #: Whether the arrays and the extras of the ``RawResult`` that ``_solve``
+    #: returns are new objects that nothing else refers to (not views of
+    #: native memory that the next solve overwrites), so that the solution
+    #: can take them without copying.
+    fresh_results: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -207,6 +228,9 @@ class BackendBase(ABC):
         #: Number of in-place data updates (calls with an unchanged structure).
         self.updates = 0
         self._structure: QPStructure | None = None
+        self._has_bounds: bool | None = None
+        # The status table and the types of its keys (see _key_types).
+        self._status_keys: tuple[Mapping[Any, Status], frozenset[type]] = (self.status_map, _key_types(self.status_map))
         # Time limit of the current solve (None: as configured) and the one loaded in the solver.
         self._call_time_limit: float | None = None
         self._loaded_time_limit: float | None = None
@@ -376,6 +400,7 @@ class BackendBase(ABC):
     def reset(self) -> None:
         """Forget the cached solver; the next :meth:`solve` sets up anew."""
         self._structure = None
+        self._has_bounds = None
         self._loaded_time_limit = None
         self._reset()
 
@@ -417,27 +442,38 @@ class BackendBase(ABC):
             is not a positive number (a :class:`TypeError` and a
             :class:`ValueError`).
         """
-        if not isinstance(qp, QP):
+        if type(qp) is not QP and not isinstance(qp, QP):
             raise InvalidArgumentError(f"qp must be a solvers.QP, got {type(qp).__name__}")
-        x0 = _warm_start(qp, warm_start)
-        if not _valid_seconds(time_limit):
+        if warm_start is None:
+            x0 = None
+        elif (
+            type(warm_start) is np.ndarray
+            and warm_start.shape == (qp.q.shape[0],)
+            and (warm_start.dtype is _FLOAT or warm_start.dtype == _FLOAT)
+            and math.isfinite(warm_start.dot(warm_start))
+        ):
+            x0 = warm_start  # the usual case of _warm_start, inline (see there)
+        else:
+            x0 = _warm_start(qp, warm_start)
+        if time_limit is None:
+            limit = None
+        elif _valid_seconds(time_limit):
+            limit = float(time_limit)
+        else:
             raise InvalidArgumentError(f"time_limit must be a positive number of seconds or None, got {time_limit!r}")
-        limit = None if time_limit is None else float(time_limit)
         t0 = time.perf_counter()
         t1 = t0
         try:
             structure = qp.structure
-            if structure == self._structure:
+            if (structure is self._structure or structure == self._structure) and (
+                qp.lb is not None or qp.ub is not None
+            ) is self._has_bounds:
                 self._update(qp)
                 self.updates += 1
             else:
-                self._structure = None
-                self._loaded_time_limit = None
-                self._setup(qp, x0)
-                self._structure = structure
-                self.setups += 1
+                self._new_setup(qp, structure, x0)
             self._call_time_limit = limit
-            if self.supports_time_limit and (limit is not None or self._loaded_time_limit is not None):
+            if (limit is not None or self._loaded_time_limit is not None) and self.supports_time_limit:
                 self._apply_time_limit(limit)
                 self._loaded_time_limit = limit
             t1 = time.perf_counter()
@@ -455,7 +491,85 @@ class BackendBase(ABC):
                 qp=qp,
             )
         t2 = time.perf_counter()
+        if type(raw) is RawResult:
+            try:
+                sol = self._convert_usual(qp, raw, t1 - t0, t2 - t1, t0)
+            except Exception:  # e.g. a producer's odd matrix type: the checked path explains
+                sol = None
+            if sol is not None:
+                return sol
         return self._finish(qp, raw, t1 - t0, t2 - t1, t0)
+
+    def _new_setup(self, qp: QP, structure: QPStructure, x0: np.ndarray | None) -> None:
+        """Set the solver up anew for ``qp`` and remember its structure."""
+        self._structure = None
+        self._loaded_time_limit = None
+        self._setup(qp, x0)
+        self._structure = structure
+        self._has_bounds = qp.has_bounds
+        self.setups += 1
+
+    def bare_call(self, qp: QP, warm_start: np.ndarray | None = None) -> Callable[[], Any]:
+        """The native solver's own per-step work for ``qp``, as a function without arguments.
+
+        Sets the native solver up for ``qp`` as a first :meth:`solve` would
+        (counted in :attr:`setups`; the data are converted to the native
+        layout once, here) and returns a function that does exactly what a
+        hand-written loop on the solver's own API does per step for a QP of
+        this structure: the native in-place update with these pre-converted
+        arrays (and the warm start, where :meth:`solve` passes one on the
+        update path), then the native solve call. It converts, checks and
+        builds nothing, so timing it against :meth:`solve` on the same QP
+        measures this package's overhead.
+
+        The function owns copies of the data: later changes to the arrays of
+        ``qp`` do not reach it. It drives the backend's native solver, so it
+        shares that solver's state with later calls of :meth:`solve` on QPs
+        of the same structure; a structure change sets :meth:`solve` up on a
+        new native solver and leaves the function with the old one.
+
+        Parameters
+        ----------
+        qp : QP
+            The problem whose numbers every call loads.
+        warm_start : ndarray, shape (n,), optional
+            Primal guess, used as :meth:`solve` uses it.
+
+        Returns
+        -------
+        callable
+            Takes no argument and returns what the native solve call returns
+            (see each backend's docstring).
+
+        Raises
+        ------
+        InvalidArgumentError
+            If ``qp`` is not a :class:`~solvers.qp.QP` or ``warm_start`` is
+            not a finite real vector of shape ``(n,)``.
+        UnsupportedError
+            If the backend has no native per-step call (a backend that does
+            not implement ``_bare``; the cvxpy backends, see
+            :mod:`solvers.cvxpy_`).
+        NativeSolverError
+            If the native setup fails.
+        """
+        if not isinstance(qp, QP):
+            raise InvalidArgumentError(f"qp must be a solvers.QP, got {type(qp).__name__}")
+        x0 = None if warm_start is None else _warm_start(qp, warm_start)
+        if type(self)._bare is BackendBase._bare:
+            raise UnsupportedError(f"backend {self.name!r} has no bare native call")
+        self.reset()
+        try:
+            self._new_setup(qp, qp.structure, x0)
+            self._call_time_limit = None
+            return self._bare(qp, x0)
+        except Exception:
+            self.reset()
+            raise
+
+    def _bare(self, qp: QP, warm_start: np.ndarray | None) -> Callable[[], Any]:
+        """The per-step native calls for ``qp``, just set up (see :meth:`bare_call`; override)."""
+        raise UnsupportedError(f"backend {self.name!r} has no bare native call")
 
     def _finish(self, qp: QP, raw: Any, setup: float, solve: float, t0: float) -> QPSolution:
         """Turn a :class:`RawResult` into a :class:`QPSolution`; never raises."""
@@ -473,6 +587,100 @@ class BackendBase(ABC):
             )
 
     def _convert(self, qp: QP, raw: Any, setup: float, solve: float, t0: float) -> QPSolution:
+        if type(raw) is RawResult:
+            try:
+                sol = self._convert_usual(qp, raw, setup, solve, t0)
+            except Exception:
+                sol = None
+            if sol is not None:
+                return sol
+        return self._convert_checked(qp, raw, setup, solve, t0)
+
+    def _convert_usual(self, qp: QP, raw: RawResult, setup: float, solve: float, t0: float) -> QPSolution | None:
+        """The usual well-formed answer as a solution, or ``None`` when anything is unusual.
+
+        A usable status and exact types only (float64 vectors of the right
+        shapes, a code of the type of the status table's keys, an ``int``
+        count, a ``str`` message, a ``dict`` of extras, a finite ``x`` and
+        objective); anything else, failures included, goes to
+        :meth:`_convert_checked`, which also explains what is wrong.
+        """
+        x, y, y_bounds, code, message, iterations, setup_time, solve_time, extras = raw
+        table = self.status_map
+        keys = self._status_keys
+        if keys[0] is not table:
+            keys = self._status_keys = (table, _key_types(table))
+        if type(code) not in keys[1]:
+            return None
+        status = table.get(code)
+        q = qp.q
+        n = q.shape[0]
+        f64 = _FLOAT
+        if (
+            (status is not Status.OPTIMAL and status is not Status.OPTIMAL_INACCURATE)  # failures: the checked path
+            or type(x) is not np.ndarray
+            or x.shape != (n,)
+            or not (x.dtype is f64 or x.dtype == f64)
+        ):
+            return None
+        # x'x is finite exactly when x is (short of an overflow beyond 1e154) and, unlike
+        # products with other numbers, raises no floating-point warning for inf or NaN.
+        if not math.isfinite(x.dot(x)):
+            return None
+        P = qp.P
+        objective = 0.5 * float(x.dot(P.dot(x) if type(P) is np.ndarray else P @ x)) + float(q.dot(x))
+        if not math.isfinite(objective):
+            return None
+        fresh = self.fresh_results
+        if y is not None:
+            if type(y) is not np.ndarray or y.shape != (qp.A.shape[0],) or not (y.dtype is f64 or y.dtype == f64):
+                return None
+            if not fresh:
+                y = y.copy()
+        if qp.lb is None and qp.ub is None:
+            y_bounds = None
+        elif y_bounds is not None:
+            if (
+                type(y_bounds) is not np.ndarray
+                or y_bounds.shape != (n,)
+                or not (y_bounds.dtype is f64 or y_bounds.dtype == f64)
+            ):
+                return None
+            if not fresh:
+                y_bounds = y_bounds.copy()
+        if not (
+            (iterations is None or (type(iterations) is int and iterations >= 0))
+            and type(message) is str
+            and (setup_time is None or _is_duration(setup_time))
+            and (solve_time is None or _is_duration(solve_time))
+        ):
+            return None
+        if extras is None:
+            extras = {}
+        elif type(extras) is not dict:
+            return None
+        elif not fresh:
+            extras = extras.copy()
+        # Positional (half the cost of keywords here): x, y, y_bounds, status, iterations,
+        # setup_time, solve_time, objective, backend, message, wall_time, extras, qp.
+        return QPSolution(
+            x if fresh else x.copy(),
+            y,
+            y_bounds,
+            status,
+            iterations,
+            setup if setup_time is None else setup_time,
+            solve if solve_time is None else solve_time,
+            objective,
+            self.name,
+            message,
+            time.perf_counter() - t0,
+            extras,
+            qp,
+        )
+
+    def _convert_checked(self, qp: QP, raw: Any, setup: float, solve: float, t0: float) -> QPSolution:
+        """Any answer, every field checked; what is malformed is explained in the message."""
         if not isinstance(raw, RawResult):
             return QPSolution(
                 status=Status.SOLVER_ERROR,
@@ -643,9 +851,25 @@ def _valid_seconds(value: Any) -> bool:
     return value is None or (is_real(value) and value > 0)
 
 
+def _is_float64(dtype: np.dtype) -> bool:
+    # Built-in dtypes are singletons, but an unpickled array may carry an equal copy.
+    return dtype is _FLOAT or dtype == _FLOAT
+
+
+def _is_duration(value: Any) -> bool:
+    """A reported duration that :func:`_duration` accepts as it is (a plain ``float``)."""
+    return type(value) is float and value >= 0 and math.isfinite(value)
+
+
 def _warm_start(qp: QP, warm_start: Any) -> np.ndarray | None:
     if warm_start is None:
         return None
+    if type(warm_start) is np.ndarray and warm_start.shape == (qp.q.shape[0],) and _is_float64(warm_start.dtype):
+        # ws'ws is finite exactly when ws is, without a warning for inf or NaN (an
+        # overflow, beyond 1e154, only sends the point the long way). The point is
+        # only read during the call (the native solvers copy it): it is not copied.
+        if math.isfinite(warm_start.dot(warm_start)):
+            return warm_start
     x0 = point_arg("warm_start", warm_start, qp.n)
     if not np.all(np.isfinite(x0)):
         raise InvalidArgumentError("warm_start must be finite")
@@ -770,32 +994,88 @@ def scalar_fields(obj: Any, names: Iterable[str] | None = None) -> dict[str, Any
     dict
         Field -> bool, int, float or str. Enumerations become their name;
         arrays, methods and other objects are left out.
+
+    Notes
+    -----
+    Called on every solve, so it is kept cheap: the public fields of an
+    object's type are listed (with :func:`dir`) once and then read with one
+    :func:`operator.attrgetter`, and values of the plain scalar types are
+    taken as they are.
     """
-    if isinstance(obj, Mapping):
-        keys = list(obj) if names is None else [k for k in names if k in obj]
-        values = [obj[k] for k in keys]
+    if type(obj) is dict and names is None:  # the usual case, in one pass
+        items: Iterable[tuple[str, Any]] = obj.items()
     else:
-        if names is None:
-            names = _FIELDS.get(type(obj))
-            if names is None:
-                names = [k for k in dir(obj) if not k.startswith("_") and _scalar(getattr(obj, k, None)) is not None]
-                if not isinstance(obj, SimpleNamespace):
-                    _FIELDS[type(obj)] = list(names)
-        keys = list(names)
-        values = [getattr(obj, k, None) for k in keys]
+        items = zip(*_keys_and_values(obj, names), strict=True)
     out: dict[str, Any] = {}
-    for key, value in zip(keys, values, strict=True):
-        scalar = _scalar(value)
-        if scalar is not None:
-            out[key] = scalar
+    for key, value in items:
+        if type(value) in _PLAIN_SCALARS:
+            out[key] = value
+        else:
+            scalar = _scalar(value)
+            if scalar is not None:
+                out[key] = scalar
     return out
 
 
-#: Scalar field names per native info type (read with dir() once).
-_FIELDS: dict[type, list[str]] = {}
+def _keys_and_values(obj: Any, names: Iterable[str] | None) -> tuple[list[str], list[Any]]:
+    """The fields of ``obj`` that :func:`scalar_fields` reads, and their values."""
+    if type(obj) is dict or isinstance(obj, Mapping):
+        if names is None:
+            keys = list(obj)
+            values = [obj[k] for k in keys]
+        else:
+            keys = [k for k in names if k in obj]
+            values = [obj[k] for k in keys]
+    elif type(obj) is SimpleNamespace and names is None:
+        fields = vars(obj)
+        keys = _namespace_keys(tuple(fields))
+        values = [fields[k] for k in keys]
+    else:
+        keys, values = _read_fields(obj, names)
+    return keys, values
+
+
+#: Values taken as they are by :func:`scalar_fields`.
+_PLAIN_SCALARS = frozenset({bool, int, float, str})
+#: (type, names or None) -> (field names, their attrgetter), for :func:`_read_fields`.
+_READERS: dict[tuple[type, tuple[str, ...] | None], tuple[list[str], Callable[[Any], Any]]] = {}
+#: Keys of a SimpleNamespace (in insertion order) -> its public keys, sorted as dir() sorts them.
+_NAMESPACE_KEYS: dict[tuple[str, ...], list[str]] = {}
+
+
+def _namespace_keys(fields: tuple[str, ...]) -> list[str]:
+    keys = _NAMESPACE_KEYS.get(fields)
+    if keys is None:
+        keys = sorted(k for k in fields if not k.startswith("_"))
+        if len(_NAMESPACE_KEYS) < _PROBED_MAX:
+            _NAMESPACE_KEYS[fields] = keys
+    return keys
+
+
+def _read_fields(obj: Any, names: Iterable[str] | None) -> tuple[list[str], list[Any]]:
+    """Field names and values of ``obj``: ``names``, or its scalar public attributes (listed once per type)."""
+    wanted = None if names is None else (names if type(names) is tuple else tuple(names))
+    entry = _READERS.get((type(obj), wanted))
+    if entry is None:
+        if wanted is None:
+            keys = [k for k in dir(obj) if not k.startswith("_") and _scalar(getattr(obj, k, None)) is not None]
+        else:
+            keys = list(wanted)
+        entry = (keys, operator.attrgetter(*keys) if keys else lambda _: ())
+        _READERS[(type(obj), wanted)] = entry
+    keys, getter = entry
+    try:
+        got = getter(obj)
+    except AttributeError:  # e.g. a field that this instance lacks
+        return keys, [getattr(obj, k, None) for k in keys]
+    return keys, [got] if len(keys) == 1 else list(got)
 
 
 def _scalar(value: Any) -> bool | int | float | str | None:
+    if type(value) in _PLAIN_SCALARS:
+        return value
+    if type(value) is np.ndarray:
+        return None
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
     if isinstance(value, enum.Enum):

@@ -12,8 +12,11 @@ triangle.
 
 Update path: ``DefaultSolver.update(P=, q=, A=, b=)`` with the new nonzero
 values (presolve is disabled so that Clarabel allows data updates; it would
-only remove rows with infinite bounds, which are never built). Interior-point
+only remove rows with infinite bounds, which are never built), in arrays
+that the backend allocates at setup and refreshes in place. Interior-point
 methods gain nothing from a primal warm start: it is ignored.
+:meth:`~solvers.base.BackendBase.bare_call`: ``update`` with the same
+arrays and ``solve()``, whose ``DefaultSolution`` it returns.
 
 Settings: the attributes of ``clarabel.DefaultSettings``, checked at
 construction by assigning them and creating a solver for a one-variable QP
@@ -30,16 +33,19 @@ from __future__ import annotations
 import functools
 import importlib
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
+from ._buffers import EntryGather, SideGather
 from ._options import TINY, assign, native_text, rejected
 from ._quiet import captured_c_output
 from ._stack import RowStack
 from .base import BackendBase, RawResult, scalar_fields
+from .errors import UnsupportedError
 from .qp import QP, Status
 
 __all__ = ["ClarabelBackend"]
@@ -54,6 +60,7 @@ class ClarabelBackend(BackendBase):
     """
 
     name = "clarabel"
+    fresh_results = True  # every array is built here from Clarabel's lists
     package = "clarabel"
     extra = "clarabel"
     # 1e-10, not Clarabel's 1e-8: near-degenerate constraints make x converge
@@ -149,26 +156,34 @@ class ClarabelBackend(BackendBase):
     def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
         clarabel = self.module()
         lb, ub = qp.bounds()
+        n, m = qp.n, qp.m
         eq, fixed = qp.eq_rows, qp.fixed_vars
-        # (block, which rhs) in stacking order; the signs of the rhs match the blocks.
-        self._rows_eq = np.flatnonzero(eq)
-        self._fixed = np.flatnonzero(fixed)
-        self._rows_u = np.flatnonzero(np.isfinite(qp.u) & ~eq)
-        self._rows_l = np.flatnonzero(np.isfinite(qp.l) & ~eq)
-        self._vars_u = np.flatnonzero(np.isfinite(ub) & ~fixed)
-        self._vars_l = np.flatnonzero(np.isfinite(lb) & ~fixed)
-        self._stack = RowStack(
-            qp.A_csc(),
-            [
-                ("A", self._rows_eq, 1.0),
-                ("I", self._fixed, 1.0),
-                ("A", self._rows_u, 1.0),
-                ("A", self._rows_l, -1.0),
-                ("I", self._vars_u, 1.0),
-                ("I", self._vars_l, -1.0),
-            ],
+        # The blocks of rows in stacking order: (rows of A or variables, side of the
+        # right-hand side, sign); zero cone first, then the nonnegative cone.
+        blocks = (
+            ("A", np.flatnonzero(eq), "l", 1.0),
+            ("I", np.flatnonzero(fixed), "lb", 1.0),
+            ("A", np.flatnonzero(np.isfinite(qp.u) & ~eq), "u", 1.0),
+            ("A", np.flatnonzero(np.isfinite(qp.l) & ~eq), "l", -1.0),
+            ("I", np.flatnonzero(np.isfinite(ub) & ~fixed), "ub", 1.0),
+            ("I", np.flatnonzero(np.isfinite(lb) & ~fixed), "lb", -1.0),
         )
-        n_zero = self._rows_eq.size + self._fixed.size
+        self._stack = RowStack(qp.A_csc(), [(kind, idx, sign) for kind, idx, _, sign in blocks])
+        # The numbers in Clarabel's layout, in arrays of this object refreshed in place.
+        self._sides = SideGather(n, m)
+        self._b = self._sides.vector(*[(side, idx, sign) for _, idx, side, sign in blocks])
+        self._sides.load(qp.l, qp.u, qp.lb, qp.ub)
+        self._q = np.array(qp.q, dtype=float)
+        upper = qp.P_csc_upper()
+        self._P = EntryGather.upper(qp.P, upper)
+        self._stack.load(qp.A)
+        self._A = self._stack.values_into(np.empty(self._stack.indices.size))
+        # Each entry of z is the multiplier of one row or bound, with the sign of its block:
+        # [y; y_bounds] = bincount(target, sign * z).
+        self._target = np.concatenate([idx if kind == "A" else m + idx for kind, idx, _, _ in blocks])
+        self._z_sign = np.concatenate([np.full(idx.size, sign) for _, idx, _, sign in blocks])
+        self._m = m
+        n_zero = blocks[0][1].size + blocks[1][1].size
         n_nonneg = self._stack.shape[0] - n_zero
         cones = []
         if n_zero:
@@ -176,68 +191,62 @@ class ClarabelBackend(BackendBase):
         if n_nonneg:
             cones.append(clarabel.NonnegativeConeT(n_nonneg))
         self._solver = clarabel.DefaultSolver(
-            qp.P_csc_upper(),
-            qp.q,
-            self._stack.matrix(qp.A_data()),
-            self._rhs(qp),
+            sp.csc_matrix((self._P.out.copy(), upper.indices.copy(), upper.indptr.copy()), upper.shape),
+            self._q.copy(),
+            sp.csc_matrix((self._A.copy(), self._stack.indices.copy(), self._stack.indptr.copy()), self._stack.shape),
+            self._b.copy(),
             cones,
             self._native_settings(),
         )
         self._updatable = bool(self._solver.is_data_update_allowed())
 
-    def _rhs(self, qp: QP) -> np.ndarray:
-        lb, ub = qp.bounds()
-        return np.concatenate(
-            (
-                qp.l[self._rows_eq],
-                lb[self._fixed],
-                qp.u[self._rows_u],
-                -qp.l[self._rows_l],
-                ub[self._vars_u],
-                -lb[self._vars_l],
-            )
-        )
-
     def _update(self, qp: QP) -> None:
         if not self._updatable:
             self._setup(qp, None)
             return
-        self._solver.update(
-            P=qp.P_upper_data(),
-            q=qp.q,
-            A=self._stack.values(qp.A_data()),
-            b=self._rhs(qp),
-        )
+        self._P.load(qp.P)
+        self._q[...] = qp.q
+        self._stack.load(qp.A)
+        self._stack.values_into(self._A)
+        self._sides.load(qp.l, qp.u, qp.lb, qp.ub)
+        self._solver.update(P=self._P.out, q=self._q, A=self._A, b=self._b)
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         sol = self._solver.solve()
-        z = np.asarray(sol.z, dtype=float)
-        parts = np.split(
-            z,
-            np.cumsum([self._rows_eq.size, self._fixed.size, self._rows_u.size, self._rows_l.size, self._vars_u.size]),
-        )
-        z_eq, z_fixed, z_u, z_l, z_vu, z_vl = parts
-        y = np.zeros(qp.m)
-        y[self._rows_eq] = z_eq
-        y[self._rows_u] += z_u
-        y[self._rows_l] -= z_l
-        y_bounds = np.zeros(qp.n)
-        y_bounds[self._fixed] = z_fixed
-        y_bounds[self._vars_u] += z_vu
-        y_bounds[self._vars_l] -= z_vl
+        z = np.array(sol.z, dtype=float)
+        both = np.bincount(self._target, weights=z * self._z_sign, minlength=self._m + qp.n)
         status = str(sol.status)
         extras = scalar_fields(self._solver.get_info())
         extras.update(scalar_fields(sol, _SOLUTION_FIELDS))
         extras["status"] = status
-        return RawResult(
-            x=sol.x,
-            y=y,
-            y_bounds=y_bounds,
-            code=status,
-            message=status,
-            iterations=sol.iterations,
-            extras=extras,
+        # Fields in order (_make is cheaper than keywords): x, y, y_bounds, code, message,
+        # iterations, setup_time, solve_time, extras.
+        return RawResult._make(
+            (
+                np.array(sol.x, dtype=float),
+                both[: self._m],
+                both[self._m :],
+                status,
+                status,
+                extras["iterations"] if type(extras.get("iterations")) is int else sol.iterations,
+                None,
+                None,
+                extras,
+            )
         )
+
+    def _bare(self, qp: QP, warm_start: np.ndarray | None) -> Callable[[], Any]:
+        """``DefaultSolver.update(P=, q=, A=, b=)`` and ``DefaultSolver.solve()``; returns the ``DefaultSolution``."""
+        if not self._updatable:
+            raise UnsupportedError("this Clarabel solver does not allow data updates")
+        data = {"P": self._P.out.copy(), "q": self._q.copy(), "A": self._A.copy(), "b": self._b.copy()}
+        update, solve = self._solver.update, self._solver.solve
+
+        def bare() -> Any:
+            update(**data)
+            return solve()
+
+        return bare
 
     def _reset(self) -> None:
         self._solver = None

@@ -40,6 +40,18 @@ Extras: CVXPY's ``solver_stats`` (``solver_name``, ``solve_time``,
 ``setup_time``, ``num_iters``, ``extra_stats``, the native solver's result
 object when CVXPY keeps it) and ``compilation_time``.
 
+Per-step floor: :func:`floor_call` (also :meth:`CvxpyBackend.floor_call`)
+builds the smallest DPP problem of a QP's size and returns a function that
+loads its parameters and calls ``problem.solve`` as the backend does: what
+CVXPY itself costs per step, against which the backend's overhead (the
+factor of ``P``, the parameters of this formulation, the conversion of the
+answer) can be measured. The cvxpy backends have no
+:meth:`~solvers.base.BackendBase.bare_call` (it raises
+:class:`~solvers.errors.UnsupportedError`): CVXPY owns the native solver and
+rebuilds its data from the parameters on every solve, so there is no native
+in-place update to isolate; the native backend of the same solver measures
+that floor.
+
 Not offered: ``cvxpy-highs`` (on the reformulated problem HiGHS 1.16's QP
 solver ended about 1 solve in 200 with "QP solver claims optimality, but
 with ... primal infeasibilities" on QPs that the native ``highs`` backend
@@ -55,15 +67,16 @@ import importlib
 import math
 import time
 from abc import abstractmethod
+from collections.abc import Callable
 from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
 
-from .base import BackendBase, RawResult
+from .base import BackendBase, RawResult, _warm_start
 from .clarabel_ import ClarabelBackend
 from .daqp_ import DAQPBackend
-from .errors import NativeSolverError
+from .errors import InvalidArgumentError, NativeSolverError
 from .osqp_ import OSQPBackend
 from .piqp_ import PIQPBackend
 from .qp import QP, Status
@@ -74,6 +87,7 @@ __all__ = [
     "CvxpyDAQPBackend",
     "CvxpyOSQPBackend",
     "CvxpyPIQPBackend",
+    "floor_call",
 ]
 
 _STATUS = MappingProxyType(
@@ -93,6 +107,98 @@ _STATUS = MappingProxyType(
 )
 #: CVXPY status that hides which limit stopped the solver -> the code used when it was the time limit.
 _TIME_LIMIT_CODES = MappingProxyType({"user_limit": "user_limit (time limit)"})
+
+
+def floor_call(backend: CvxpyBackend, qp: QP, warm_start: np.ndarray | None = None) -> Callable[[], Any]:
+    """CVXPY's own per-step cost for a QP of the size of ``qp``, as a function without arguments.
+
+    Builds the smallest DPP problem of that size that CVXPY solves like the
+    backend does: ``n`` variables, the cost ``0.5 |F x|^2 + q'x`` with
+    parameters ``F`` (``P = F'F``) and ``q``, one parameter matrix for the
+    ``m`` rows of ``A`` constrained on their finite sides, and the finite
+    variable bounds as parameters (one constraint per kind of side). It is
+    canonicalized and solved once here; the returned function assigns every
+    parameter its value (converted here, once) and calls
+    ``problem.solve`` with the backend's solver, options and
+    ``warm_start=True`` (after setting the variable's value to
+    ``warm_start``, as the backend does). Timing it against
+    ``backend.solve(qp)`` shows how much the backend adds to what CVXPY
+    itself costs per step (parameter handling, solver interface).
+
+    Parameters
+    ----------
+    backend : CvxpyBackend
+        A ``cvxpy-<solver>`` backend: its solver and options are used.
+    qp : QP
+        The problem whose numbers every call loads.
+    warm_start : ndarray, shape (n,), optional
+        Primal guess, set as the variable's value before every solve.
+
+    Returns
+    -------
+    callable
+        Takes no argument and returns what ``problem.solve`` returns (the
+        optimal value).
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``backend`` is not a cvxpy backend, ``qp`` not a
+        :class:`~solvers.qp.QP`, or ``warm_start`` not a finite real vector
+        of shape ``(n,)``.
+    """
+    if not isinstance(backend, CvxpyBackend):
+        raise InvalidArgumentError(f"backend must be a cvxpy backend, got {type(backend).__name__}")
+    if not isinstance(qp, QP):
+        raise InvalidArgumentError(f"qp must be a solvers.QP, got {type(qp).__name__}")
+    x0 = _warm_start(qp, warm_start)
+    x0 = None if x0 is None else np.array(x0, dtype=float)
+    cp = backend.module()
+    n = qp.n
+    lb, ub = qp.bounds()
+    eq, fixed = qp.eq_rows, qp.fixed_vars
+    x = cp.Variable(n, name="x")
+    values: list[tuple[Any, np.ndarray]] = []
+
+    def parameter(value: np.ndarray, name: str) -> Any:
+        par = cp.Parameter(value.shape, name=name)
+        values.append((par, np.array(value, dtype=float)))
+        return par
+
+    F, q = parameter(cost_factor(qp.P_dense()), "F"), parameter(qp.q, "q")
+    constraints = []
+    if qp.m:
+        Ax = parameter(qp.A_dense(), "A") @ x
+        for name, rows, side, make in (
+            ("b", np.flatnonzero(eq), qp.l, lambda e, r: e == r),
+            ("u", np.flatnonzero(np.isfinite(qp.u) & ~eq), qp.u, lambda e, r: e <= r),
+            ("l", np.flatnonzero(np.isfinite(qp.l) & ~eq), qp.l, lambda e, r: e >= r),
+        ):
+            if rows.size:
+                constraints.append(make(Ax[rows], parameter(side[rows], name)))
+    for name, idx, side, make in (
+        ("x_eq", np.flatnonzero(fixed), lb, lambda e, r: e == r),
+        ("x_u", np.flatnonzero(np.isfinite(ub) & ~fixed), ub, lambda e, r: e <= r),
+        ("x_l", np.flatnonzero(np.isfinite(lb) & ~fixed), lb, lambda e, r: e >= r),
+    ):
+        if idx.size:
+            constraints.append(make(x[idx], parameter(side[idx], name)))
+    problem = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(F @ x) + q @ x), constraints)
+    if not problem.is_dpp():  # pragma: no cover - guards the formulation above
+        raise NativeSolverError("internal error: the cvxpy formulation is not DPP")
+    opts = backend._call_options()
+    verbose = opts.pop("verbose", backend.verbose)
+    solver = backend.solver
+
+    def floor() -> Any:
+        for par, value in values:
+            par.value = value
+        if x0 is not None:
+            x.value = x0
+        return problem.solve(solver=solver, warm_start=True, verbose=verbose, **opts)
+
+    floor()  # canonicalize once, as the backend's first solve does
+    return floor
 
 
 def cost_factor(P: np.ndarray) -> np.ndarray:
@@ -252,6 +358,23 @@ class CvxpyBackend(BackendBase):
             target = y if key.startswith("A") else y_bounds
             target[self._sel[key]] += -dual if key.endswith("_l") else dual
         return y, y_bounds
+
+    def floor_call(self, qp: QP, warm_start: np.ndarray | None = None) -> Callable[[], Any]:
+        """:func:`floor_call` for this backend: CVXPY's own per-step cost for a QP of this size.
+
+        Parameters
+        ----------
+        qp : QP
+            The problem whose numbers every call loads.
+        warm_start : ndarray, shape (n,), optional
+            Primal guess, set as the variable's value before every solve.
+
+        Returns
+        -------
+        callable
+            Takes no argument and returns what ``problem.solve`` returns.
+        """
+        return floor_call(self, qp, warm_start)
 
     def _reset(self) -> None:
         self._problem = None

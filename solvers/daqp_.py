@@ -9,7 +9,13 @@ Update path: ``daqp.Model.update(H=, f=, A=, bupper=, blower=)`` on the
 existing workspace; DAQP keeps the working set of the previous solve, which
 is the warm start that matters for an active-set method. A caller's
 ``warm_start`` is used as ``primal_start`` when the workspace is (re)built
-and ignored on the update path (the previous working set is better).
+and ignored on the update path (the previous working set is better). DAQP
+keeps views of the arrays it is given, so they belong to the backend:
+allocated at setup (dense ``H`` and ``A``, the stacked bound vectors) and
+refreshed in place from each QP.
+:meth:`~solvers.base.BackendBase.bare_call`: ``Model.update`` with the same
+five arrays and ``Model.solve()``, whose ``(x, fval, exitflag, info)`` it
+returns.
 
 Settings: the keys of ``daqp.Model().settings``. DAQP checks neither types
 nor ranges (it truncates a float iteration limit, for instance), so each
@@ -28,15 +34,17 @@ from __future__ import annotations
 import functools
 import importlib
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from types import MappingProxyType
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
+import scipy.sparse as sp
 
+from ._buffers import DenseRows
 from ._options import TINY, native_text, rejected
 from ._quiet import captured_c_output
-from .base import BackendBase, RawResult, is_integer, is_real, scalar_fields
+from .base import _PLAIN_SCALARS, BackendBase, RawResult, _scalar, is_integer, is_real, scalar_fields
 from .errors import NativeSolverError
 from .qp import QP, Status
 
@@ -57,6 +65,7 @@ class DAQPBackend(BackendBase):
     """
 
     name = "daqp"
+    fresh_results = True  # DAQP returns copies of x and of its multipliers
     package = "daqp"
     extra = "daqp"
     default_eps_abs = 1e-9
@@ -80,20 +89,19 @@ class DAQPBackend(BackendBase):
             -8: Status.SOLVER_ERROR,  # DAQP_EXIT_UNSUPPORTED
         }
     )
-    _messages = MappingProxyType(
-        {
-            1: "optimal",
-            2: "soft optimal",
-            -1: "infeasible",
-            -2: "cycling",
-            -3: "unbounded",
-            -4: "iteration limit",
-            -5: "nonconvex",
-            -6: "overdetermined initial working set",
-            -7: "time limit",
-            -8: "unsupported",
-        }
-    )
+    # A plain dict (read on every solve; dict.get is the cheapest lookup).
+    _messages: ClassVar[dict[int, str]] = {
+        1: "optimal",
+        2: "soft optimal",
+        -1: "infeasible",
+        -2: "cycling",
+        -3: "unbounded",
+        -4: "iteration limit",
+        -5: "nonconvex",
+        -6: "overdetermined initial working set",
+        -7: "time limit",
+        -8: "unsupported",
+    }
 
     @classmethod
     def _native_option_names(cls) -> frozenset[str]:
@@ -140,34 +148,33 @@ class DAQPBackend(BackendBase):
         values.update(self.settings)
         return values
 
-    def _data(self, qp: QP) -> dict[str, np.ndarray]:
-        # Arrays are kept on self: the workspace may refer to their memory.
-        if qp.has_bounds:
-            lb, ub = qp.bounds()
-            bupper = np.concatenate((ub, qp.u))
-            blower = np.concatenate((lb, qp.l))
-        else:
-            bupper, blower = qp.u.copy(), qp.l.copy()
-        self._arrays = {
-            "H": np.ascontiguousarray(qp.P_dense(), dtype=float).copy(),
-            "f": qp.q.copy(),
-            "A": np.ascontiguousarray(qp.A_dense(), dtype=float).copy(),
-            "bupper": bupper,
-            "blower": blower,
-        }
-        return self._arrays
-
     def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
         daqp = self.module()
         model = daqp.Model()
         equal = qp.eq_rows
-        if qp.has_bounds:
+        self._n_bounds = qp.n if qp.has_bounds else 0
+        if self._n_bounds:
             equal = np.concatenate((qp.fixed_vars, equal))
         self._sense = np.where(equal, _EQUALITY, 0).astype(np.int32)
+        # DAQP keeps views of the arrays given to setup and update, so they
+        # are this object's: allocated here, refreshed in place by _update.
+        self._H = DenseRows(qp.P, checked=True)
+        self._A = DenseRows(qp.A)
+        self._dense = not (sp.issparse(qp.P) or sp.issparse(qp.A))  # fixed by the structure
+        self._f = np.array(qp.q, dtype=float)
+        n_bounds = self._n_bounds
+        bupper, blower = np.empty(n_bounds + qp.m), np.empty(n_bounds + qp.m)
+        # [ub; u] and [lb; l]: views of the parts, refreshed by _load_sides.
+        self._sides = (bupper[:n_bounds], blower[:n_bounds], bupper[n_bounds:], blower[n_bounds:])
+        self._load_sides(qp)
+        self._arrays = {"H": self._H.out, "f": self._f, "A": self._A.out, "bupper": bupper, "blower": blower}
+        # What update is given: not an A without rows (DAQP's update indexes its first entry).
+        self._updated = {key: value for key, value in self._arrays.items() if value.size or key != "A"}
+        self._plain_info: bool | None = None  # whether DAQP's info holds Python numbers only (besides lam)
         current = model.settings
         current.update(self._native_settings())
         model.settings = current
-        flag, _ = model.setup(sense=self._sense, primal_start=warm_start, **self._data(qp))
+        flag, _ = model.setup(sense=self._sense, primal_start=warm_start, **self._arrays)
         if flag < 0:
             raise NativeSolverError(f"DAQP setup failed with exit flag {flag}")
         self._model = model
@@ -182,28 +189,82 @@ class DAQPBackend(BackendBase):
         current["time_limit"] = seconds
         self._model.settings = current
 
+    def _load_sides(self, qp: QP) -> None:
+        ub_part, lb_part, u_part, l_part = self._sides
+        if self._n_bounds:
+            ub, lb = qp.ub, qp.lb
+            if ub is None:
+                ub_part.fill(np.inf)
+            else:
+                ub_part[...] = ub
+            if lb is None:
+                lb_part.fill(-np.inf)
+            else:
+                lb_part[...] = lb
+        u_part[...] = qp.u
+        l_part[...] = qp.l
+
     def _update(self, qp: QP) -> None:
-        self._model.update(**self._data(qp))
+        if self._dense:  # the condensed form: plain copies
+            self._H.out[...] = qp.P
+            self._A.out[...] = qp.A
+        else:
+            self._H.load(qp.P)
+            self._A.load(qp.A)
+        self._f[...] = qp.q
+        self._load_sides(qp)
+        flag = self._model.update(**self._updated)
+        if flag is not None and flag < 0:
+            raise NativeSolverError(f"DAQP update failed with exit flag {flag}")
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         x, fval, flag, info = self._model.solve()
-        lam = np.asarray(info["lam"], dtype=float)
-        n_bounds = qp.n if qp.has_bounds else 0
-        extras = scalar_fields(info)
-        extras.update(scalar_fields({"fval": fval}))
-        return RawResult(
-            x=x,
-            y=lam[n_bounds:],
-            y_bounds=lam[:n_bounds] if n_bounds else None,
-            code=flag,
-            message=self._messages.get(flag, f"exit flag {flag}"),
-            iterations=info.get("iterations"),
-            extras=extras,
+        n_bounds = self._n_bounds
+        # info is DAQP's new dict: its entries but "lam" are the extras. They are
+        # C numbers made Python numbers by DAQP's binding (the same types on
+        # every solve: checked once); anything else goes through scalar_fields.
+        lam = info.pop("lam")
+        plain = self._plain_info
+        if plain is None:
+            plain = self._plain_info = _PLAIN_SCALARS.issuperset(map(type, info.values()))
+        extras = info if plain else scalar_fields(info)
+        value = fval if type(fval) is float else _scalar(fval)
+        if value is not None:
+            extras["fval"] = value
+        message = self._messages.get(flag)
+        # Fields in order (_make is cheaper than keywords): x, y, y_bounds, code, message,
+        # iterations, setup_time, solve_time, extras.
+        return RawResult._make(
+            (
+                x,
+                lam[n_bounds:],
+                lam[:n_bounds] if n_bounds else None,
+                flag,
+                f"exit flag {flag}" if message is None else message,
+                info.get("iterations"),
+                None,
+                None,
+                extras,
+            )
         )
+
+    def _bare(self, qp: QP, warm_start: np.ndarray | None) -> Callable[[], Any]:
+        """``Model.update(H=, f=, A=, bupper=, blower=)`` and ``Model.solve()``.
+
+        The function returns what ``Model.solve()`` returns: ``(x, fval, exitflag, info)``.
+        """
+        arrays = {key: value.copy() for key, value in self._updated.items()}
+        update, solve = self._model.update, self._model.solve
+
+        def bare() -> Any:
+            update(**arrays)
+            return solve()
+
+        return bare
 
     def _reset(self) -> None:
         self._model = None
-        self._arrays = {}
+        self._arrays = self._updated = {}
 
 
 @functools.cache

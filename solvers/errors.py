@@ -25,6 +25,7 @@ __all__ = [
     "NativeSolverError",
     "SolverError",
     "UnknownBackendError",
+    "UnsupportedError",
 ]
 
 #: Name of the distribution whose extras install the optional solvers.
@@ -95,6 +96,15 @@ class NativeSolverError(SolverError, RuntimeError):
     Raised inside :meth:`solvers.base.BackendBase.solve` and turned there into
     a :class:`solvers.qp.QPSolution` with status ``SOLVER_ERROR``: it does not
     reach the caller of ``solve``.
+    """
+
+
+class UnsupportedError(SolverError, NotImplementedError):
+    """The backend does not offer the operation asked for.
+
+    Raised by :meth:`solvers.base.BackendBase.bare_call` of a backend without
+    a native per-step call (the cvxpy backends and user backends that do not
+    implement it).
     """
 
 

@@ -7,9 +7,13 @@ Hessian is passed as its lower triangle, column-wise
 
 Update path: the model stays in the ``highspy.Highs`` object;
 ``changeColsCost``, ``changeColsBounds`` and ``changeRowsBounds`` load the
-new vectors, ``changeCoeff`` the entries of ``A`` that changed and
-``passHessian`` a changed ``P``. HiGHS then re-solves starting from its
-previous solution. A caller's ``warm_start`` is ignored.
+new vectors (arrays of the backend refreshed in place), ``changeCoeff`` the
+entries of ``A`` that changed and ``passHessian`` a changed ``P``. HiGHS
+then re-solves starting from its previous solution. A caller's
+``warm_start`` is ignored. :meth:`~solvers.base.BackendBase.bare_call`: the
+three vector calls and ``run()``, whose status it returns, with the same
+comparison of the matrices (nothing to change while one QP is solved over
+and over).
 
 Settings: HiGHS options. HiGHS has no call that lists all of them:
 :meth:`HiGHSBackend.option_names` gives those that ``Highs.writeOptions``
@@ -41,13 +45,14 @@ import math
 import os
 import re
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
+from ._buffers import EntryGather, SideGather, csc_values_into
 from ._options import rejected
 from ._quiet import captured_c_output, quiet_c_stdout
 from .base import BackendBase, RawResult, scalar_fields
@@ -67,6 +72,7 @@ class HiGHSBackend(BackendBase):
     """
 
     name = "highs"
+    fresh_results = True  # every array is built here from HiGHS's lists
     package = "highspy"
     extra = "highs"
     default_eps_abs = 1e-9
@@ -182,72 +188,138 @@ class HiGHSBackend(BackendBase):
             raise NativeSolverError("HiGHS rejected the model (passModel returned kError)")
         self._solver = solver
         self._configured_time_limit = float(self._options().get("time_limit", math.inf))
-        self._cols = np.arange(n, dtype=np.int32)
-        self._rows = np.arange(m, dtype=np.int32)
-        self._A_data = A.data.copy()
-        self._P_data = lower.data.copy()
-        self._P_indptr, self._P_indices = lower.indptr.copy(), lower.indices.copy()
-        # Row index of each entry of A.data, and its column.
-        self._A_rows = A.indices.astype(np.int32)
-        self._A_cols = np.repeat(np.arange(n, dtype=np.int32), np.diff(A.indptr))
+        # The numbers in HiGHS's layout, in arrays of this object refreshed in place.
+        self._q = np.array(qp.q, dtype=float)
+        self._sides = SideGather(n, m)
+        every_col, every_row = np.arange(n), np.arange(m)
+        self._lb = self._sides.vector(("lb", every_col, 1.0))
+        self._ub = self._sides.vector(("ub", every_col, 1.0))
+        self._l = self._sides.vector(("l", every_row, 1.0))
+        self._u = self._sides.vector(("u", every_row, 1.0))
+        self._sides.load(qp.l, qp.u, qp.lb, qp.ub)
+        self._A_next = np.empty(A.nnz)
+        self._P = EntryGather.lower(qp.P, lower)
+        self._loaded: Any = _Loaded(highspy, solver, A, lower)
 
     def _apply_time_limit(self, seconds: float | None) -> None:
         value = self._configured_time_limit if seconds is None else seconds
         self._check(self._solver.setOptionValue("time_limit", value), "setOptionValue('time_limit')")
 
     def _check(self, status: Any, what: str) -> None:
-        if status == self._highspy.HighsStatus.kError:
-            raise NativeSolverError(f"HiGHS {what} returned kError")
+        _check(self._highspy, status, what)
 
     def _update(self, qp: QP) -> None:
-        solver, n, m = self._solver, qp.n, qp.m
-        check = self._check
-        lb, ub = qp.bounds()
-        check(solver.changeColsCost(n, self._cols, qp.q), "changeColsCost")
-        check(solver.changeColsBounds(n, self._cols, lb, ub), "changeColsBounds")
-        if m:
-            check(solver.changeRowsBounds(m, self._rows, qp.l, qp.u), "changeRowsBounds")
-        A_data = qp.A_data()
-        for k in np.flatnonzero(A_data != self._A_data):
-            check(solver.changeCoeff(int(self._A_rows[k]), int(self._A_cols[k]), float(A_data[k])), "changeCoeff")
-        self._A_data = A_data.copy()
-        values = _lower_values(qp)
-        if not np.array_equal(values, self._P_data):
-            kind = self._highspy.HessianFormat.kTriangular
-            check(
-                solver.passHessian(n, values.size, kind, self._P_indptr, self._P_indices, values),
-                "passHessian",
-            )
-            self._P_data = values.copy()
+        self._q[...] = qp.q
+        self._sides.load(qp.l, qp.u, qp.lb, qp.ub)
+        loaded = self._loaded
+        loaded.vectors(self._q, self._lb, self._ub, self._l, self._u)
+        loaded.matrices(csc_values_into(qp.A, self._A_next), self._P.load(qp.P))
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         solver = self._solver
         solver.run()
         status = solver.getModelStatus()
         sol = solver.getSolution()
-        have_x = bool(sol.value_valid)
-        x = np.asarray(sol.col_value, dtype=float) if have_x else None
+        x: np.ndarray | None = np.array(sol.col_value, dtype=float) if sol.value_valid else None
         y: np.ndarray | None = None
         y_bounds: np.ndarray | None = None
-        if bool(sol.dual_valid):
+        if sol.dual_valid:
             # HiGHS: Qx + c - A'row_dual - col_dual = 0; the convention here is +.
-            y = -np.asarray(sol.row_dual, dtype=float)
-            y_bounds = -np.asarray(sol.col_dual, dtype=float)
+            y = -np.array(sol.row_dual, dtype=float)
+            y_bounds = -np.array(sol.col_dual, dtype=float)
         info = solver.getInfo()
         extras = scalar_fields(info)
         extras["run_time"] = float(solver.getRunTime())
-        return RawResult(
-            x=x,
-            y=y,
-            y_bounds=y_bounds,
-            code=status.name,
-            message=solver.modelStatusToString(status),
-            iterations=info.qp_iteration_count,
-            extras=extras,
+        iterations = extras.get("qp_iteration_count")
+        # Fields in order (_make is cheaper than keywords): x, y, y_bounds, code, message,
+        # iterations, setup_time, solve_time, extras.
+        return RawResult._make(
+            (
+                x,
+                y,
+                y_bounds,
+                status.name,
+                solver.modelStatusToString(status),
+                iterations if type(iterations) is int else info.qp_iteration_count,
+                None,
+                None,
+                extras,
+            )
         )
+
+    def _bare(self, qp: QP, warm_start: np.ndarray | None) -> Callable[[], Any]:
+        """``changeColsCost``, ``changeColsBounds``, ``changeRowsBounds`` and ``run()``; returns ``run()``'s status.
+
+        ``A`` and the Hessian are brought to the values of ``qp`` as
+        :meth:`solve` does (``changeCoeff`` for the entries that differ from
+        those loaded, ``passHessian`` if ``P`` differs): nothing to do while
+        only this QP is solved.
+        """
+        q, lb, ub, l, u = (a.copy() for a in (self._q, self._lb, self._ub, self._l, self._u))
+        loaded = self._loaded
+        A_values, P_values = loaded.A.copy(), loaded.P.copy()
+        vectors, matrices, run = loaded.vectors, loaded.matrices, loaded.solver.run
+
+        def bare() -> Any:
+            vectors(q, lb, ub, l, u)
+            matrices(A_values, P_values)
+            return run()
+
+        return bare
 
     def _reset(self) -> None:
         self._solver = None
+        self._loaded = None
+
+
+class _Loaded:
+    """A ``highspy.Highs`` set up for one structure, and the matrix values loaded in it.
+
+    HiGHS has no call that replaces the values of ``A``: :meth:`matrices`
+    changes the entries that differ from those loaded (``changeCoeff``) and
+    passes the Hessian again if it differs.
+    """
+
+    def __init__(self, highspy: Any, solver: Any, A: sp.csc_matrix, lower: sp.csc_matrix) -> None:
+        self.highspy, self.solver = highspy, solver
+        self.n, self.m = A.shape[1], A.shape[0]
+        self.cols = np.arange(self.n, dtype=np.int32)
+        self.rows = np.arange(self.m, dtype=np.int32)
+        #: The values of A (in CSC order) and of the Hessian's lower triangle that HiGHS holds.
+        self.A = np.array(A.data, dtype=float)
+        self.P = np.array(lower.data, dtype=float)
+        # Row and column of each entry of A.data; the pattern of the Hessian.
+        self.A_rows = A.indices.astype(np.int32)
+        self.A_cols = np.repeat(np.arange(self.n, dtype=np.int32), np.diff(A.indptr))
+        self.P_indptr, self.P_indices = lower.indptr.copy(), lower.indices.copy()
+
+    def vectors(self, q: np.ndarray, lb: np.ndarray, ub: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
+        """Load the costs and the bounds of the columns and rows."""
+        solver, highspy = self.solver, self.highspy
+        _check(highspy, solver.changeColsCost(self.n, self.cols, q), "changeColsCost")
+        _check(highspy, solver.changeColsBounds(self.n, self.cols, lb, ub), "changeColsBounds")
+        if self.m:
+            _check(highspy, solver.changeRowsBounds(self.m, self.rows, l, u), "changeRowsBounds")
+
+    def matrices(self, A_values: np.ndarray, P_values: np.ndarray) -> None:
+        """Bring HiGHS's ``A`` and Hessian to these values (CSC order, lower triangle)."""
+        solver, highspy = self.solver, self.highspy
+        changed = np.flatnonzero(A_values != self.A)
+        if changed.size:
+            rows, cols = self.A_rows, self.A_cols
+            for k in changed.tolist():
+                _check(highspy, solver.changeCoeff(int(rows[k]), int(cols[k]), float(A_values[k])), "changeCoeff")
+            self.A[changed] = A_values[changed]
+        if (P_values != self.P).any():
+            kind = highspy.HessianFormat.kTriangular
+            status = solver.passHessian(self.n, P_values.size, kind, self.P_indptr, self.P_indices, P_values)
+            _check(highspy, status, "passHessian")
+            self.P[...] = P_values
+
+
+def _check(highspy: Any, status: Any, what: str) -> None:
+    if status == highspy.HighsStatus.kError:
+        raise NativeSolverError(f"HiGHS {what} returned kError")
 
 
 def _lower(qp: QP) -> sp.csc_matrix:
@@ -255,17 +327,6 @@ def _lower(qp: QP) -> sp.csc_matrix:
     lower = qp.P_csc_upper().T.tocsc()
     lower.sort_indices()
     return lower
-
-
-def _lower_values(qp: QP) -> np.ndarray:
-    """Values of :func:`_lower` in its storage order, without building it for dense ``P``.
-
-    For a symmetric ``P`` column ``j`` of the lower triangle is row ``j`` of
-    the upper one, so the values are ``P[triu_indices(n)]`` (row-major).
-    """
-    if sp.issparse(qp.P):
-        return np.asarray(_lower(qp).data)
-    return np.asarray(qp.P[np.triu_indices(qp.n)])
 
 
 def _new_highs(highspy: Any) -> Any:

@@ -4,10 +4,21 @@ OSQP solves ``min 0.5 x'Px + q'x  s.t.  l <= Ax <= u``; the variable bounds
 of the QP become identity rows appended below ``A`` (only for the variables
 with a finite bound). ``P`` is passed as its upper triangle.
 
-Update path: ``OSQP.update(Px=, Ax=, q=, l=, u=)`` on the existing solver
-(OSQP refactors the KKT matrix only when ``Px``/``Ax`` change).
+Update path: the native solver object that ``osqp.OSQP`` wraps is called
+directly, ``update_data_vec(q, l, u)`` and ``update_data_mat(Px, None, Ax,
+None)`` (the values only; OSQP refactors the KKT matrix when they change),
+with arrays that the backend allocates at setup and refreshes in place (``l``
+and ``u`` clipped to ``OSQP_INFTY`` as the wrapper does); this skips the
+wrapper's per-call work, which costs about as much as a small solve. OSQP's
+polishing note is silenced around the solve at the Python level when the
+extension prints through ``sys.stdout`` (osqp 1.1), at the file-descriptor
+level otherwise.
 Warm start: OSQP starts each solve from its previous primal-dual iterate
 (``warm_starting=True``); a caller's ``warm_start`` replaces the primal part.
+:meth:`~solvers.base.BackendBase.bare_call`: the same native calls
+(``update_data_vec``, ``update_data_mat``, ``warm_start``, ``solve``); it
+returns the exit code of ``solve`` (the results are in the native solver's
+``info`` and ``solution``) and does not silence the polishing note.
 
 Settings: the attributes of OSQP's native settings object
 (``OSQPSettings``) plus the two keywords that ``osqp.OSQP`` translates
@@ -25,19 +36,24 @@ Extras: the fields of OSQP's ``info`` (``prim_res``, ``dual_res``,
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib
+import io
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
+from ._buffers import EntryGather, SideGather
 from ._options import TINY, assign, native_text, rejected
-from ._quiet import captured_c_output, quiet_c_stdout
+from ._quiet import captured_c_output, quiet_c_stdout, quiet_python_stdout
 from ._stack import RowStack
 from .base import BackendBase, RawResult, scalar_fields
+from .errors import NativeSolverError
 from .qp import QP, Status
 
 __all__ = ["OSQPBackend"]
@@ -54,6 +70,7 @@ class OSQPBackend(BackendBase):
     """
 
     name = "osqp"
+    fresh_results = True  # OSQP hands out copies of its iterates
     package = "osqp"
     extra = "osqp"
     default_eps_abs = 1e-7
@@ -125,32 +142,50 @@ class OSQPBackend(BackendBase):
         settings.update(self.settings)
         return settings
 
-    def _rows(self, qp: QP) -> tuple[np.ndarray, np.ndarray]:
-        lb, ub = qp.bounds()
-        l = np.concatenate((qp.l, lb[self._bounded]))
-        u = np.concatenate((qp.u, ub[self._bounded]))
-        return l, u
-
     def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
         osqp = self.module()
         lb, ub = qp.bounds()
+        n, m = qp.n, qp.m
+        self._m = m
         self._bounded = np.flatnonzero(np.isfinite(lb) | np.isfinite(ub))
-        self._stack = RowStack(qp.A_csc(), [("A", np.arange(qp.m), 1.0), ("I", self._bounded, 1.0)])
-        l, u = self._rows(qp)
+        self._stack = RowStack(qp.A_csc(), [("A", np.arange(m), 1.0), ("I", self._bounded, 1.0)])
+        # The numbers in OSQP's layout, in arrays of this object refreshed in place.
+        self._sides = SideGather(n, m)
+        rows = np.arange(m)
+        self._l = self._sides.vector(("l", rows, 1.0), ("lb", self._bounded, 1.0))
+        self._u = self._sides.vector(("u", rows, 1.0), ("ub", self._bounded, 1.0))
+        self._q = np.array(qp.q, dtype=float)
+        upper = qp.P_csc_upper()
+        self._P = EntryGather.upper(qp.P, upper)
+        self._stack.load(qp.A)
+        self._Ax = self._stack.values_into(np.empty(self._stack.indices.size))
+        self._load_sides(qp)
         solver = osqp.OSQP()
-        # OSQP keeps the matrix objects given to setup and later assigns their
-        # .data on update: hand it a copy, never the QP's cached matrix.
-        solver.setup(
-            qp.P_csc_upper().copy(),
-            qp.q,
-            self._stack.matrix(qp.A_data()),
-            l,
-            u,
-            **self._native_settings(),
-        )
+        # OSQP keeps the matrix objects given to setup (and the wrapper's
+        # update assigns their .data): hand it new ones, never the QP's.
+        A = sp.csc_matrix((self._Ax.copy(), self._stack.indices.copy(), self._stack.indptr.copy()), self._stack.shape)
+        P = sp.csc_matrix((self._P.out.copy(), upper.indices.copy(), upper.indptr.copy()), upper.shape)
+        solver.setup(P, self._q.copy(), A, self._l.copy(), self._u.copy(), **self._native_settings())
         self._solver = solver
+        self._native = self._extension(solver)
         self._status_names = {int(s): s.name for s in osqp.SolverStatus}
+        self._non_convex = int(osqp.SolverStatus.OSQP_NON_CVX)
+        self._quiet = (lambda: quiet_python_stdout) if _prints_through_python() else quiet_c_stdout
         self._configured_time_limit = float(solver.settings.time_limit)
+
+    @staticmethod
+    def _extension(solver: Any) -> Any:
+        """The native solver object behind ``osqp.OSQP`` (its wrapper when there is none)."""
+        native = getattr(solver, "_solver", None)
+        if all(hasattr(native, k) for k in ("update_data_vec", "update_data_mat", "warm_start", "solve", "info")):
+            return native
+        return _PublicAPI(solver)
+
+    def _load_sides(self, qp: QP) -> None:
+        """``l``, ``u`` of ``qp`` with the bounds appended, clipped to OSQP's infinity (as its wrapper does)."""
+        self._sides.load(qp.l, qp.u, qp.lb, qp.ub)
+        np.maximum(self._l, -_INFINITY, out=self._l)
+        np.minimum(self._u, _INFINITY, out=self._u)
 
     def _apply_time_limit(self, seconds: float | None) -> None:
         if seconds is None:
@@ -160,40 +195,116 @@ class OSQPBackend(BackendBase):
         self._solver.update_settings(time_limit=seconds)
 
     def _update(self, qp: QP) -> None:
-        l, u = self._rows(qp)
-        self._solver.update(
-            q=qp.q,
-            l=l,
-            u=u,
-            Px=qp.P_upper_data(),
-            Ax=self._stack.values(qp.A_data()),
-        )
+        self._q[...] = qp.q
+        self._load_sides(qp)
+        self._P.load(qp.P)
+        self._stack.load(qp.A)
+        self._stack.values_into(self._Ax)
+        native = self._native
+        if native.update_data_vec(self._q, self._l, self._u) or native.update_data_mat(
+            self._P.out, None, self._Ax, None
+        ):
+            raise NativeSolverError("OSQP rejected the updated data")
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
+        native = self._native
         if warm_start is not None:
-            self._solver.warm_start(x=warm_start)
+            native.warm_start(warm_start, None)
         if self.verbose:
-            res = self._solver.solve(raise_error=False)
+            native.solve()
         else:
-            with quiet_c_stdout():
-                res = self._solver.solve(raise_error=False)
-        info = res.info
-        y = np.asarray(res.y, dtype=float)
+            with self._quiet():
+                native.solve()
+        info = native.info
+        extras = scalar_fields(info)  # each field of info is read once (they are not cheap)
+        status_val = extras.get("status_val")
+        if type(status_val) is not int:
+            status_val = int(info.status_val)
+        if status_val == self._non_convex:  # as osqp.OSQP.solve reports it
+            extras["obj_val"] = math.nan
+        solution = native.solution
+        y = solution.y
         y_bounds = np.zeros(qp.n)
-        y_bounds[self._bounded] = y[qp.m :]
-        status_val = int(info.status_val)
-        return RawResult(
-            x=res.x,
-            y=y[: qp.m],
-            y_bounds=y_bounds,
-            code=self._status_names.get(status_val, f"status_val {status_val}"),
-            message=str(info.status),
-            iterations=info.iter,
-            extras=scalar_fields(info),
+        y_bounds[self._bounded] = y[self._m :]
+        # Fields in order (_make is cheaper than keywords): x, y, y_bounds, code, message,
+        # iterations, setup_time, solve_time, extras.
+        return RawResult._make(
+            (
+                solution.x,
+                y[: self._m],
+                y_bounds,
+                self._status_names.get(status_val) or f"status_val {status_val}",
+                extras["status"] if type(extras.get("status")) is str else str(info.status),
+                extras["iter"] if "iter" in extras else info.iter,
+                None,
+                None,
+                extras,
+            )
         )
+
+    def _bare(self, qp: QP, warm_start: np.ndarray | None) -> Callable[[], Any]:
+        """``update_data_vec``, ``update_data_mat``, ``warm_start`` (if given) and ``solve`` of OSQP's solver.
+
+        The calls of the native solver object that ``osqp.OSQP`` wraps; the
+        function returns its exit code (the results are in its ``info`` and
+        ``solution``). Unlike :meth:`solve` it does not silence OSQP's
+        unconditional polishing note.
+        """
+        native = self._native
+        q, l, u, Px, Ax = (a.copy() for a in (self._q, self._l, self._u, self._P.out, self._Ax))
+        x0 = None if warm_start is None else np.array(warm_start)
+        update_vec, update_mat, warm, solve = (
+            native.update_data_vec,
+            native.update_data_mat,
+            native.warm_start,
+            native.solve,
+        )
+
+        def bare() -> Any:
+            update_vec(q, l, u)
+            update_mat(Px, None, Ax, None)
+            if x0 is not None:
+                warm(x0, None)
+            return solve()
+
+        return bare
 
     def _reset(self) -> None:
         self._solver = None
+        self._native = None
+
+
+#: OSQP's infinity (``OSQP_INFTY``); its wrapper clips ``l`` and ``u`` to it.
+_INFINITY = 1e30
+
+
+class _PublicAPI:
+    """The native calls used by :class:`OSQPBackend`, through ``osqp.OSQP``'s public methods.
+
+    For an osqp whose wrapper does not expose its native solver object.
+    """
+
+    def __init__(self, solver: Any) -> None:
+        self._solver = solver
+        self.info: Any = None
+        self.solution: Any = None
+
+    def update_data_vec(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> int:
+        self._solver.update(q=q, l=l, u=u)
+        return 0
+
+    def update_data_mat(self, P_x: np.ndarray, P_i: None, A_x: np.ndarray, A_i: None) -> int:
+        self._solver.update(Px=P_x, Ax=A_x)
+        return 0
+
+    def warm_start(self, x: np.ndarray, y: None) -> int:
+        self._solver.warm_start(x=x, y=y)
+        return 0
+
+    def solve(self) -> int:
+        results = self._solver.solve(raise_error=False)
+        self.info, self.solution = results.info, results
+        return 0
 
 
 #: Keywords that osqp.OSQP.update_settings translates itself (osqp 1.x), with
@@ -205,6 +316,22 @@ _CHOICES: Mapping[str, tuple[Any, ...]] = MappingProxyType(
 
 def _is_choice(value: Any, choice: Any) -> bool:
     return value is choice or (isinstance(value, str) and isinstance(choice, str) and value == choice)
+
+
+@functools.cache
+def _prints_through_python() -> bool:
+    """Whether OSQP's polishing note goes to Python's ``sys.stdout`` (osqp 1.1), not to C's stdout.
+
+    Solves the probe QP, which has no active constraint, so that OSQP prints
+    the note, and looks where it went.
+    """
+    solver = importlib.import_module("osqp").OSQP()
+    python_out = io.StringIO()
+    with captured_c_output() as printed:
+        solver.setup(TINY.P_csc, TINY.q, TINY.A_csc, TINY.l, TINY.u, verbose=False, polishing=True)
+        with contextlib.redirect_stdout(python_out):
+            solver.solve(raise_error=False)
+    return not native_text(printed)
 
 
 @functools.cache

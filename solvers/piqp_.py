@@ -7,9 +7,14 @@ remaining bounds go to ``x_l``/``x_u``.
 
 The dense solver (``piqp.DenseSolver``) is used when ``P`` and ``A`` are both
 dense, the sparse one otherwise (``P`` then passed as its upper triangle).
-Update path: ``solver.update(P=, c=, A=, b=, G=, h_l=, h_u=, x_l=, x_u=)``.
-Interior-point methods gain nothing from a primal warm start: it is ignored.
-PIQP has no time limit (its settings have none).
+Update path: ``solver.update(P=, c=, A=, b=, G=, h_l=, h_u=, x_l=, x_u=)``
+with arrays (Fortran-ordered for the dense solver) and CSC matrices of fixed
+pattern (for the sparse one) that the backend allocates at setup and
+refreshes in place. Interior-point methods gain nothing from a primal warm
+start: it is ignored. PIQP has no time limit (its settings have none).
+:meth:`~solvers.base.BackendBase.bare_call`: ``update`` with the same
+arguments and ``solve()``, whose status it returns (the results are in the
+solver's ``result``).
 
 Settings: the attributes of PIQP's settings object (the same for the dense
 and the sparse solver), checked at construction by assigning them and
@@ -23,13 +28,14 @@ from __future__ import annotations
 
 import functools
 import importlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
+from ._buffers import DenseRows, EntryGather, SideGather
 from ._options import TINY, assign, native_text, rejected
 from ._quiet import captured_c_output
 from ._stack import RowStack
@@ -48,6 +54,7 @@ class PIQPBackend(BackendBase):
     """
 
     name = "piqp"
+    fresh_results = True  # x is copied out of PIQP's memory, the rest is computed here
     package = "piqp"
     extra = "piqp"
     # 1e-10 rather than PIQP's 1e-8/1e-9, for the same reason as Clarabel:
@@ -122,71 +129,119 @@ class PIQPBackend(BackendBase):
 
     def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
         piqp = self.module()
+        n, m = qp.n, qp.m
+        self._m = m
         self._dense = not (sp.issparse(qp.P) or sp.issparse(qp.A))
         self._rows_eq = np.flatnonzero(qp.eq_rows)
         self._fixed = np.flatnonzero(qp.fixed_vars)
         self._rows_in = np.flatnonzero(~qp.eq_rows)
         self._has_eq = self._rows_eq.size + self._fixed.size > 0
         self._has_in = self._rows_in.size > 0
-        if not self._dense:
-            self._eq_stack = RowStack(qp.A_csc(), [("A", self._rows_eq, 1.0), ("I", self._fixed, 1.0)])
-            self._in_stack = RowStack(qp.A_csc(), [("A", self._rows_in, 1.0)])
+        # The numbers in PIQP's layout, in arrays (and CSC matrices) of this
+        # object refreshed in place; self._data holds them under PIQP's names.
+        self._q = np.array(qp.q, dtype=float)
+        self._sides = SideGather(n, m)
+        every = np.arange(n)
+        self._x_l = self._sides.vector(("lb", every, 1.0))
+        self._x_u = self._sides.vector(("ub", every, 1.0))
+        data: dict[str, Any] = {"c": self._q, "x_l": self._x_l, "x_u": self._x_u}
+        if self._has_eq:
+            data["b"] = self._sides.vector(("l", self._rows_eq, 1.0), ("lb", self._fixed, 1.0))
+        if self._has_in:
+            data["h_l"] = self._sides.vector(("l", self._rows_in, 1.0))
+            data["h_u"] = self._sides.vector(("u", self._rows_in, 1.0))
+        if self._dense:
+            self._P: Any = DenseRows(qp.P, order="F")
+            data["P"] = self._P.out
+            if self._has_eq:
+                self._eq: Any = DenseRows(qp.A, [("A", self._rows_eq), ("I", self._fixed)], order="F")
+                data["A"] = self._eq.out
+            if self._has_in:
+                self._in: Any = DenseRows(qp.A, [("A", self._rows_in)], order="F")
+                data["G"] = self._in.out
+        else:
+            upper = qp.P_csc_upper()
+            data["P"] = sp.csc_matrix((np.array(upper.data), upper.indices.copy(), upper.indptr.copy()), upper.shape)
+            self._P = EntryGather.upper(qp.P, upper, out=data["P"].data)
+            if self._has_eq:
+                self._eq = RowStack(qp.A_csc(), [("A", self._rows_eq, 1.0), ("I", self._fixed, 1.0)])
+                data["A"] = self._eq.matrix(qp.A_data())
+            if self._has_in:
+                self._in = RowStack(qp.A_csc(), [("A", self._rows_in, 1.0)])
+                data["G"] = self._in.matrix(qp.A_data())
+        self._data = data
+        self._load_sides(qp)
         solver = piqp.DenseSolver() if self._dense else piqp.SparseSolver()
         self._apply_settings(solver)
-        solver.setup(**self._data(qp))
+        solver.setup(**data)
         self._solver = solver
 
-    def _data(self, qp: QP) -> dict[str, Any]:
-        lb, ub = qp.bounds()
-        x_l, x_u = lb.copy(), ub.copy()
-        x_l[self._fixed], x_u[self._fixed] = -np.inf, np.inf
-        data: dict[str, Any] = {"c": qp.q, "x_l": x_l, "x_u": x_u}
-        if self._dense:
-            data["P"] = np.asfortranarray(qp.P_dense())
-        else:
-            data["P"] = qp.P_csc_upper()
-        if self._has_eq:
-            data["A"] = self._rows(qp, self._rows_eq, self._fixed, "_eq_stack")
-            data["b"] = np.concatenate((qp.l[self._rows_eq], lb[self._fixed]))
-        if self._has_in:
-            data["G"] = self._rows(qp, self._rows_in, self._fixed[:0], "_in_stack")
-            data["h_l"] = qp.l[self._rows_in]
-            data["h_u"] = qp.u[self._rows_in]
-        return data
-
-    def _rows(self, qp: QP, rows: np.ndarray, unit_rows: np.ndarray, stack: str) -> Any:
-        """``[A[rows]; I[unit_rows]]``, Fortran-ordered dense or CSC."""
-        if not self._dense:
-            matrix: Any = getattr(self, stack).matrix(qp.A_data())
-            return matrix
-        M = np.zeros((rows.size + unit_rows.size, qp.n), order="F")
-        M[: rows.size] = qp.A_dense()[rows]
-        M[np.arange(rows.size, M.shape[0]), unit_rows] = 1.0
-        return M
+    def _load_sides(self, qp: QP) -> None:
+        self._sides.load(qp.l, qp.u, qp.lb, qp.ub)
+        if self._fixed.size:  # fixed variables are equality rows, not bounds
+            self._x_l[self._fixed] = -np.inf
+            self._x_u[self._fixed] = np.inf
 
     def _update(self, qp: QP) -> None:
-        self._solver.update(**self._data(qp))
+        self._q[...] = qp.q
+        self._load_sides(qp)
+        self._P.load(qp.P)
+        data = self._data
+        if self._dense:
+            if self._has_eq:
+                self._eq.load(qp.A)
+            if self._has_in:
+                self._in.load(qp.A)
+        else:
+            if self._has_eq:
+                self._eq.load(qp.A)
+                self._eq.values_into(data["A"].data)
+            if self._has_in:
+                self._in.load(qp.A)
+                self._in.values_into(data["G"].data)
+        self._solver.update(**data)
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         status = self._solver.solve()
         res = self._solver.result
-        y = np.zeros(qp.m)
-        y_bounds = np.asarray(res.z_bu, dtype=float) - np.asarray(res.z_bl, dtype=float)
+        y = np.zeros(self._m)
+        y_bounds = res.z_bu - res.z_bl
         if self._has_eq:
-            y_eq = np.asarray(res.y, dtype=float)
+            y_eq = res.y
             y[self._rows_eq] = y_eq[: self._rows_eq.size]
             y_bounds[self._fixed] = y_eq[self._rows_eq.size :]
         if self._has_in:
-            y[self._rows_in] = np.asarray(res.z_u, dtype=float) - np.asarray(res.z_l, dtype=float)
-        return RawResult(
-            x=res.x,
-            y=y,
-            y_bounds=y_bounds,
-            code=status.name,
-            message=status.name,
-            iterations=res.info.iter,
-            extras=scalar_fields(res.info),
+            y[self._rows_in] = res.z_u - res.z_l
+        name = status.name
+        # Fields in order (_make is cheaper than keywords): x, y, y_bounds, code, message,
+        # iterations, setup_time, solve_time, extras.
+        return RawResult._make(
+            (
+                np.array(res.x, dtype=float),  # a copy: res.x is a view of PIQP's memory
+                y,
+                np.asarray(y_bounds, dtype=float),
+                name,
+                name,
+                res.info.iter,
+                None,
+                None,
+                scalar_fields(res.info),
+            )
         )
+
+    def _bare(self, qp: QP, warm_start: np.ndarray | None) -> Callable[[], Any]:
+        """``solver.update(P=, c=, A=, b=, G=, h_l=, h_u=, x_l=, x_u=)`` and ``solver.solve()``; returns the status.
+
+        The results are in the solver's ``result``.
+        """
+        data = {key: value.copy() for key, value in self._data.items()}
+        update, solve = self._solver.update, self._solver.solve
+
+        def bare() -> Any:
+            update(**data)
+            return solve()
+
+        return bare
 
     def _reset(self) -> None:
         self._solver = None

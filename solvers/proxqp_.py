@@ -7,7 +7,11 @@ the remaining bounds are ProxQP's box constraints. Sparse inputs are
 densified: this backend targets small QPs.
 
 Update path: ``proxqp.dense.QP.update(H=, g=, A=, b=, C=, l=, u=, l_box=,
-u_box=)``, keeping the preconditioner (ProxQP's default). Each solve
+u_box=)``, keeping the preconditioner (ProxQP's default), with dense arrays
+that the backend allocates at setup and refreshes in place (a sparse matrix
+is scattered into them). :meth:`~solvers.base.BackendBase.bare_call`: the
+same ``update`` and ``solve`` (the results are in the solver's
+``results``). Each solve
 starts from ProxQP's default initial guess
 (``EQUALITY_CONSTRAINED_INITIAL_GUESS``): starting from the previous result
 (``WARM_START_WITH_PREVIOUS_RESULT``) made ProxQP 0.8 report
@@ -32,12 +36,13 @@ from __future__ import annotations
 
 import functools
 import importlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 
+from ._buffers import DenseRows, SideGather
 from ._options import TINY, assign, native_text, rejected
 from ._quiet import captured_c_output
 from .base import BackendBase, RawResult, scalar_fields
@@ -55,6 +60,7 @@ class ProxQPBackend(BackendBase):
     """
 
     name = "proxqp"
+    fresh_results = True  # x is copied out of ProxQP's memory, the rest is computed here
     package = "proxsuite"
     extra = "proxqp"
     default_eps_abs = 1e-9
@@ -130,39 +136,58 @@ class ProxQPBackend(BackendBase):
     def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
         proxqp = self.module().proxqp
         self._proxqp = proxqp
+        n, m = qp.n, qp.m
+        self._m, self._has_bounds = m, qp.has_bounds
         self._rows_eq = np.flatnonzero(qp.eq_rows)
         self._fixed = np.flatnonzero(qp.fixed_vars)
         self._rows_in = np.flatnonzero(~qp.eq_rows)
         n_eq = self._rows_eq.size + self._fixed.size
-        solver = proxqp.dense.QP(qp.n, n_eq, self._rows_in.size, qp.has_bounds)
+        # The numbers in ProxQP's layout (dense), in arrays of this object
+        # refreshed in place; self._data holds them under ProxQP's names.
+        self._H = DenseRows(qp.P, checked=True)
+        self._q = np.array(qp.q, dtype=float)
+        self._sides = SideGather(n, m)
+        data: dict[str, Any] = {"H": self._H.out, "g": self._q}
+        self._eq = self._in = None
+        if n_eq:
+            self._eq = DenseRows(qp.A, [("A", self._rows_eq), ("I", self._fixed)])
+            data["A"] = self._eq.out
+            data["b"] = self._sides.vector(("l", self._rows_eq, 1.0), ("lb", self._fixed, 1.0))
+        if self._rows_in.size:
+            self._in = DenseRows(qp.A, [("A", self._rows_in)])
+            data["C"] = self._in.out
+            data["l"] = self._sides.vector(("l", self._rows_in, 1.0))
+            data["u"] = self._sides.vector(("u", self._rows_in, 1.0))
+        if qp.has_bounds:
+            every = np.arange(n)
+            data["l_box"] = self._sides.vector(("lb", every, 1.0))
+            data["u_box"] = self._sides.vector(("ub", every, 1.0))
+        self._data = data
+        self._load_sides(qp)
+        solver = proxqp.dense.QP(n, n_eq, self._rows_in.size, qp.has_bounds)
         self._apply_settings(solver, proxqp)
-        solver.init(**self._data(qp))
+        solver.init(**data)
         self._solver = solver
 
-    def _data(self, qp: QP) -> dict[str, Any]:
-        n = qp.n
-        A = qp.A_dense()
-        data: dict[str, Any] = {"H": qp.P_dense(), "g": qp.q}
-        lb, ub = qp.bounds()
-        if self._rows_eq.size or self._fixed.size:
-            data["A"] = np.vstack((A[self._rows_eq], np.eye(n)[self._fixed]))
-            data["b"] = np.concatenate((qp.l[self._rows_eq], lb[self._fixed]))
-        if self._rows_in.size:
-            data["C"] = A[self._rows_in]
-            data["l"] = qp.l[self._rows_in]
-            data["u"] = qp.u[self._rows_in]
-        if qp.has_bounds:
-            l_box, u_box = lb.copy(), ub.copy()
-            l_box[self._fixed], u_box[self._fixed] = -np.inf, np.inf
-            data["l_box"], data["u_box"] = l_box, u_box
-        return data
+    def _load_sides(self, qp: QP) -> None:
+        self._sides.load(qp.l, qp.u, qp.lb, qp.ub)
+        if self._has_bounds and self._fixed.size:  # fixed variables are equality rows, not box constraints
+            self._data["l_box"][self._fixed] = -np.inf
+            self._data["u_box"][self._fixed] = np.inf
 
     def _update(self, qp: QP) -> None:
-        self._solver.update(**self._data(qp))
+        self._H.load(qp.P)
+        self._q[...] = qp.q
+        if self._eq is not None:
+            self._eq.load(qp.A)
+        if self._in is not None:
+            self._in.load(qp.A)
+        self._load_sides(qp)
+        self._solver.update(**self._data)
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         solver, proxqp = self._solver, self._proxqp
-        if warm_start is None or qp.has_bounds:
+        if warm_start is None or self._has_bounds:
             solver.solve()
         else:
             initial_guess = solver.settings.initial_guess
@@ -173,24 +198,62 @@ class ProxQPBackend(BackendBase):
                 solver.settings.initial_guess = initial_guess
         res = solver.results
         k = self._rows_eq.size
-        y_eq = np.asarray(res.y, dtype=float)
-        z = np.asarray(res.z, dtype=float)
+        y_eq = res.y
+        z = res.z
         n_in = self._rows_in.size
-        y = np.zeros(qp.m)
+        y = np.zeros(self._m)
         y[self._rows_eq] = y_eq[:k]
         y[self._rows_in] = z[:n_in]
-        y_bounds = z[n_in:].copy() if qp.has_bounds else np.zeros(qp.n)
+        y_bounds = np.array(z[n_in:], dtype=float) if self._has_bounds else np.zeros(qp.n)
         y_bounds[self._fixed] += y_eq[k:]
-        status = res.info.status.name
-        return RawResult(
-            x=res.x,
-            y=y,
-            y_bounds=y_bounds,
-            code=status,
-            message=status,
-            iterations=res.info.iter,
-            extras=scalar_fields(res.info),
+        info = res.info
+        status = info.status.name
+        # Fields in order (_make is cheaper than keywords): x, y, y_bounds, code, message,
+        # iterations, setup_time, solve_time, extras.
+        return RawResult._make(
+            (
+                np.array(res.x, dtype=float),  # a copy: res.x is a view of ProxQP's memory
+                y,
+                y_bounds,
+                status,
+                status,
+                info.iter,
+                None,
+                None,
+                scalar_fields(info),
+            )
         )
+
+    def _bare(self, qp: QP, warm_start: np.ndarray | None) -> Callable[[], Any]:
+        """``QP.update(H=, g=, A=, b=, C=, l=, u=, l_box=, u_box=)`` and ``QP.solve()`` (returns ``None``).
+
+        The results are in the solver's ``results``. With a ``warm_start`` and
+        no bounds, the solve starts from it as in :meth:`solve`.
+        """
+        data = {key: value.copy() for key, value in self._data.items()}
+        solver, proxqp = self._solver, self._proxqp
+        update, solve = solver.update, solver.solve
+        if warm_start is None or self._has_bounds:
+
+            def bare() -> Any:
+                update(**data)
+                return solve()
+
+            return bare
+        x0 = np.array(warm_start, dtype=float)
+        warm = proxqp.InitialGuess.WARM_START
+
+        def bare_warm() -> Any:
+            update(**data)
+            settings = solver.settings
+            initial_guess = settings.initial_guess
+            settings.initial_guess = warm
+            try:
+                return solve(x0, None, None)
+            finally:
+                settings.initial_guess = initial_guess
+
+        return bare_warm
 
     def _reset(self) -> None:
         self._solver = None

@@ -251,8 +251,9 @@ class QP:
     @cached_property
     def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
         n = self.n
-        lb = np.full(n, -np.inf) if self.lb is None else self.lb
-        ub = np.full(n, np.inf) if self.ub is None else self.ub
+        # Read-only views: the arrays of a trusted QP are its producer's, who may refill them.
+        lb = np.full(n, -np.inf) if self.lb is None else self.lb.view()
+        ub = np.full(n, np.inf) if self.ub is None else self.ub.view()
         lb.setflags(write=False)
         ub.setflags(write=False)
         return lb, ub

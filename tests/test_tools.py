@@ -38,8 +38,10 @@ def test_bench_json(tmp_path, capsys) -> None:
     out = capsys.readouterr().out
     assert "benchmark on paper-case1-disturbed" in out
     data = json.loads(path.read_text())
-    assert data["scenario"] == "paper-case1-disturbed" and data["steps"] == 12
-    entries = data["controllers"]
+    assert len(data["scenarios"]) == 1
+    run = data["scenarios"][0]
+    assert run["scenario"] == "paper-case1-disturbed" and run["steps"] == 12
+    entries = run["controllers"]
     assert [(e["controller"], e["backend"]) for e in entries] == [
         ("backstepping", None),
         ("lmpc", "clarabel"),
@@ -52,10 +54,29 @@ def test_bench_json(tmp_path, capsys) -> None:
         assert set(e["step_time_s"]) == {"median", "p95", "max", "first"}
         assert set(e["mse"]) == {"x", "y", "psi"}
         assert e["step_time_s"]["median"] > 0
-    lmpc = entries[1]
-    assert {"warm_start", "linearize", "build", "solve", "certify"} <= set(lmpc["phases_s"])
-    assert all({"target", "ratio", "required", "met"} <= set(t) for t in data["targets"])
-    assert data["schema"] == "lmpc-cvx/bench/2" and data["peak_rss_mb"] > 10.0
+    for lmpc in entries[1:3]:
+        assert {"warm_start", "linearize", "build", "solve", "certify"} <= set(lmpc["phases_s"])
+        calls = lmpc["solver_calls"]
+        assert set(calls) == {"samples", "form", "n", "m", "backend_solve", "bare", "cvxpy_floor"}
+        assert calls["samples"] >= 10 and calls["form"] == "condensed" and (calls["n"], calls["m"]) == (20, 1)
+        assert calls["backend_solve"] > 0 and calls["bare"] > 0 and calls["cvxpy_floor"] is None
+    assert all({"scenario", "target", "ratio", "required", "met"} <= set(t) for t in data["targets"])
+    assert data["targets"] == run["targets"]
+    names = {t["target"] for t in data["targets"]}
+    for backend in ("clarabel", "osqp"):
+        assert f"LMPC {backend} step vs bare solver call" in names
+        assert f"LMPC {backend} solve phase vs bare solver call" in names
+    assert data["schema"] == "lmpc-cvx/bench/3" and data["peak_rss_mb"] > 10.0
+    assert {"python", "platform", "processor", "cpus", "versions"} <= set(data["machine"])
+    # the README's speed table, regenerated from the file between its markers
+    readme = tmp_path / "README.md"
+    readme.write_text("# x\n\n## Speed\n\n<!-- speed-table:start -->\nold\n<!-- speed-table:end -->\n\nrest\n")
+    assert main(["bench-table", str(path), "--readme", str(readme)]) == 0
+    text = readme.read_text()
+    assert "old" not in text and text.endswith("<!-- speed-table:end -->\n\nrest\n")
+    assert "| lmpc | clarabel |" in text and "**paper-case1-disturbed** (12 steps)" in text
+    assert main(["bench-table", str(path)]) == 0
+    assert "| lmpc | osqp |" in capsys.readouterr().out
 
 
 def test_compare_json(tmp_path, capsys) -> None:

@@ -1,0 +1,166 @@
+"""The benchmark object of :func:`lmpc_cvx.bench.bench` as text: the screen table and the README's speed table.
+
+The README's speed table is regenerated from a ``bench --json`` file (``lmpc-cvx bench-table
+FILE --readme README.md``): :func:`speed_table` writes it, :func:`update_readme` puts it between
+the markers :data:`START` and :data:`END`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+from .errors import InvalidArgumentError
+
+START = "<!-- speed-table:start -->"
+END = "<!-- speed-table:end -->"
+
+
+def _us(value: float | None) -> str:
+    return "-" if value is None or not math.isfinite(value) else f"{value * 1e6:.0f}"
+
+
+def _label(e: dict[str, Any]) -> str:
+    return str(e["backend"] or e["method"] or "-")
+
+
+def format_bench(data: dict[str, Any]) -> str:
+    """The benchmark as tables for the screen, one per scenario, each with its targets.
+
+    Parameters
+    ----------
+    data : dict
+        The object of :func:`lmpc_cvx.bench.bench`.
+
+    Returns
+    -------
+    str
+        The tables.
+    """
+    head = (
+        f"{'controller':13s} {'backend':15s} {'median':>8s} {'p95':>8s} {'max':>8s} {'first':>9s} {'x NMPC':>7s} "
+        f"{'x BSC':>6s} {'warm+lin':>8s} {'build':>6s} {'solve':>6s} {'b.solve':>7s} {'bare':>6s} "
+        f"{'iters':>6s} {'fallb':>5s} {'MSE x':>8s} {'MSE y':>8s} {'MSE psi':>8s}"
+    )
+    lines: list[str] = []
+    for run in data["scenarios"]:
+        lines.append(f"benchmark on {run['scenario']} ({run['steps']} steps); times per step in microseconds")
+        lines.append(head)
+        for e in run["controllers"]:
+            st, ph = e["step_time_s"], e["phases_s"]
+            warm = ph.get("warm_start", 0.0) + ph.get("linearize", 0.0) + ph.get("law", 0.0)
+            it = e["iterations"]["median"] if e["iterations"] else float("nan")
+            speed = e["speedup_vs_nmpc"]
+            calls = e.get("solver_calls") or {}
+            bare = calls.get("bare") if calls.get("bare") is not None else calls.get("cvxpy_floor")
+            lines.append(
+                f"{e['controller']:13s} {_label(e):15s} {st['median'] * 1e6:8.0f} "
+                f"{st['p95'] * 1e6:8.0f} {st['max'] * 1e6:8.0f} {st['first'] * 1e6:9.0f} "
+                f"{speed if speed else float('nan'):7.1f} "
+                f"{e['ratio_to_backstepping']:6.1f} {warm * 1e6:8.0f} {ph.get('build', 0.0) * 1e6:6.0f} "
+                f"{ph.get('solve', 0.0) * 1e6:6.0f} {_us(calls.get('backend_solve')):>7s} {_us(bare):>6s} "
+                f"{it:6.1f} {e['fallbacks']:5d} "
+                f"{e['mse']['x']:8.4f} {e['mse']['y']:8.4f} {e['mse']['psi']:8.4f}"
+            )
+        for t in run["targets"]:
+            mark = "met" if t["met"] else "MISSED"
+            lines.append(f"  [{mark}] {t['target']}: {t['ratio']:.2f} (required {t['required']})")
+        lines.append("")
+    lines.append(
+        "median, p95, max: steps after the first; 'first': the first step (compilation, cache load, solver setup); "
+        "'x NMPC': speed-up over the IPOPT reference; 'x BSC': step time over the backstepping step; "
+        "'b.solve': the backend's solve on the run's QPs again, outside the loop; 'bare': the native solver's "
+        "update and solve alone on them (for a cvxpy backend: the cvxpy floor, its smallest problem of that size)"
+    )
+    lines.append(f"peak resident memory of the process: {data.get('peak_rss_mb', float('nan')):.0f} MB")
+    met = sum(bool(t["met"]) for t in data["targets"])
+    lines.append(f"targets met: {met} of {len(data['targets'])}")
+    return "\n".join(lines)
+
+
+def speed_table(data: dict[str, Any]) -> str:
+    """The README's speed section body (markdown), computed from a benchmark object.
+
+    Parameters
+    ----------
+    data : dict
+        The object of :func:`lmpc_cvx.bench.bench` (or its JSON file, read back).
+
+    Returns
+    -------
+    str
+        A paragraph naming the machine, one table per scenario (step time, the bare solver call,
+        the ratios) and the list of targets missed.
+    """
+    m = data["machine"]
+    out = [
+        f"Measured by `lmpc-cvx bench --scenario all --json bench.json` on {m.get('cpus')} CPUs "
+        f"({m.get('processor') or 'unknown processor'}, {m.get('platform')}, Python {m.get('python')}); "
+        "median per step after the first, in microseconds. 'bare' is the native solver's own update and "
+        "solve on the same QPs (for a cvxpy backend: cvxpy's floor, its smallest problem of that size).",
+        "",
+    ]
+    for run in data["scenarios"]:
+        out.append(f"**{run['scenario']}** ({run['steps']} steps)")
+        out.append("")
+        out.append(
+            "| controller | backend | step [us] | solve [us] | bare [us] | step / bare | vs IPOPT | vs backstepping |"
+        )
+        out.append("|---|---|---|---|---|---|---|---|")
+        for e in run["controllers"]:
+            calls = e.get("solver_calls") or {}
+            bare = calls.get("bare") if calls.get("bare") is not None else calls.get("cvxpy_floor")
+            step = e["step_time_s"]["median"]
+            speed = e["speedup_vs_nmpc"]
+            solve = e["phases_s"].get("solve") if e["controller"].startswith(("lmpc", "nmpc")) else None
+            cells = [
+                e["controller"],
+                _label(e),
+                _us(step),
+                _us(solve),
+                _us(bare),
+                f"{step / bare:.1f}" if bare else "-",
+                f"{speed:.1f}x" if speed else "-",
+                f"{e['ratio_to_backstepping']:.1f}",
+            ]
+            out.append("| " + " | ".join(cells) + " |")
+        out.append("")
+    missed = [t for t in data["targets"] if not t["met"]]
+    met = len(data["targets"]) - len(missed)
+    out.append(f"Targets met: {met} of {len(data['targets'])}." + (" Missed:" if missed else ""))
+    for t in missed:
+        out.append(f"- {t['scenario']}: {t['target']} = {t['ratio']:.2f} (required {t['required']})")
+    return "\n".join(out)
+
+
+def update_readme(path: str | Path, data: dict[str, Any]) -> Path:
+    """Replace the speed table between :data:`START` and :data:`END` in a README by :func:`speed_table`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The README.
+    data : dict
+        The benchmark object.
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If the file does not hold the two markers, in order.
+    """
+    p = Path(path)
+    text = p.read_text()
+    pattern = re.compile(re.escape(START) + r".*?" + re.escape(END), re.DOTALL)
+    if not pattern.search(text):
+        raise InvalidArgumentError(f"{p} has no speed table between {START!r} and {END!r}")
+    new = pattern.sub(lambda _: f"{START}\n{speed_table(data)}\n{END}", text, count=1)
+    from .io import write_atomic
+
+    return write_atomic(p, new)
