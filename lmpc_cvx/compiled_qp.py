@@ -536,3 +536,196 @@ def certify_first(
     if check_contraction and not violation <= rtol * scale:
         return 2, violation, scale
     return (1 if clipped else 0), violation, scale
+
+
+# --- the fused phases of a step (one call each, as StepPath makes them) -------------------------
+@njit(cache=True)
+def warm_start(
+    D: Any,
+    eta: Any,
+    eta1: Any,
+    eta2: Any,
+    state: Any,
+    x: Any,
+    dt: float,
+    rk4: bool,
+    Kp: Any,
+    Kd: Any,
+    M: Any,
+    Minv: Any,
+    Dl: Any,
+    Dq: Any,
+    cor: bool,
+    B: Any,
+    Bp: Any,
+    lower: Any,
+    upper: Any,
+    plan: Any,
+    h: Any,
+    g: Any,
+    h_sat: Any,
+    xs: Any,
+    us: Any,
+) -> Any:
+    """:func:`augment` then :func:`predict`: the reference, the law at ``x`` and the warm start.
+
+    Parameters
+    ----------
+    D : ndarray, shape (4, N + 1, 2)
+        The trajectory's derivatives at ``t_0 .. t_N``.
+    eta, eta1, eta2, state : ndarray
+        Out: the reference (see :func:`augment`).
+    x : ndarray, shape (6,)
+        The measured state.
+    dt : float
+        The step [s].
+    rk4 : bool
+        RK4 (else explicit Euler).
+    Kp, Kd : ndarray, shape (3, 3)
+        The gains.
+    M, Minv, Dl, Dq, cor, B, Bp : arrays and bool
+        The model's numbers.
+    lower, upper : ndarray, shape (n,)
+        The thrust box.
+    plan : ndarray, shape (N, n) or (0, n)
+        Thrusts to roll out; empty: under ``h_sat``.
+    h, g, h_sat, xs, us : ndarray
+        Out: as :func:`predict`.
+
+    Returns
+    -------
+    slowest : float
+        The smallest squared reference speed (see :func:`augment`).
+    fastest : float
+        The largest speed along the warm start (see :func:`predict`).
+    finite : bool
+        Whether the law is finite at ``x``.
+    """
+    slowest = augment(D, eta, eta1, eta2, state)
+    fastest, finite = predict(
+        x, eta, eta1, eta2, dt, rk4, Kp, Kd, M, Minv, Dl, Dq, cor, B, Bp, lower, upper, plan, h, g, h_sat, xs, us
+    )
+    return slowest, fastest, finite
+
+
+@njit(cache=True)
+def linearize_condensed(
+    xs: Any,
+    us: Any,
+    state: Any,
+    dt: float,
+    rk4: bool,
+    M: Any,
+    Minv: Any,
+    Dl: Any,
+    Dq: Any,
+    cor: bool,
+    B: Any,
+    A_out: Any,
+    B_out: Any,
+    error: Any,
+    W: Any,
+    center: Any,
+    radius: Any,
+    symmetric: bool,
+    Rbar2: Any,
+    q_u: Any,
+    G: Any,
+    w_bar: Any,
+    H: Any,
+    f: Any,
+    g: Any,
+    h_aux: Any,
+    contraction: bool,
+    row: Any,
+) -> Any:
+    """:func:`linearize`, :func:`condense` and :func:`contraction_row`: the condensed QP's numbers.
+
+    Parameters
+    ----------
+    xs, us, state, dt, rk4, M, Minv, Dl, Dq, cor, B, A_out, B_out, error : arrays and scalars
+        As :func:`linearize`.
+    W, center, radius, symmetric, Rbar2, q_u, G, w_bar, H, f : arrays and scalars
+        As :func:`condense`.
+    g, h_aux : ndarray, shape (n,)
+        (12e) at the measured state.
+    contraction : bool
+        Whether (12e) is imposed (else the row is zero and its bound infinite).
+    row : ndarray, shape (n,)
+        Out: the normalized row of (12e) in ``w_0``.
+
+    Returns
+    -------
+    finite : bool
+        Whether ``H`` and ``f`` are finite.
+    rhs : float
+        The row's bound.
+    """
+    linearize(xs, us, state, dt, rk4, M, Minv, Dl, Dq, cor, B, A_out, B_out, error)
+    finite = condense(A_out, B_out, error, us, W, center, radius, symmetric, Rbar2, q_u, G, w_bar, H, f)
+    if not contraction:
+        row[:] = 0.0
+        return finite, math.inf
+    return finite, contraction_row(g, h_aux, center, radius, symmetric, row)
+
+
+@njit(cache=True)
+def linearize_sparse(
+    xs: Any,
+    us: Any,
+    state: Any,
+    dt: float,
+    rk4: bool,
+    M: Any,
+    Minv: Any,
+    Dl: Any,
+    Dq: Any,
+    cor: bool,
+    B: Any,
+    A_out: Any,
+    B_out: Any,
+    error: Any,
+    W: Any,
+    center: Any,
+    radius: Any,
+    symmetric: bool,
+    vals: Any,
+    beq: Any,
+    q: Any,
+    g: Any,
+    h_aux: Any,
+    contraction: bool,
+    row: Any,
+) -> float:
+    """:func:`linearize`, :func:`sparse_values` and :func:`contraction_row`: the sparse QP's numbers.
+
+    Parameters
+    ----------
+    xs, us, state, dt, rk4, M, Minv, Dl, Dq, cor, B, A_out, B_out, error : arrays and scalars
+        As :func:`linearize`.
+    W, center, radius, symmetric, vals, beq, q : arrays and scalars
+        As :func:`sparse_values`; the row of (12e) is written at the end of ``vals``.
+    g, h_aux : ndarray, shape (n,)
+        (12e) at the measured state.
+    contraction : bool
+        Whether (12e) is imposed.
+    row : ndarray, shape (n,)
+        Out: the normalized row of (12e) in ``w_0``.
+
+    Returns
+    -------
+    float
+        The row's bound.
+    """
+    linearize(xs, us, state, dt, rk4, M, Minv, Dl, Dq, cor, B, A_out, B_out, error)
+    sparse_values(A_out, B_out, error, us, W, center, radius, symmetric, vals, beq, q)
+    if not contraction:
+        row[:] = 0.0
+        rhs = math.inf
+    else:
+        rhs = contraction_row(g, h_aux, center, radius, symmetric, row)
+    n = row.shape[0]
+    m = vals.shape[0]
+    for i in range(n):
+        vals[m - n + i] = row[i]
+    return rhs

@@ -341,8 +341,7 @@ class LMPC(RecedingHorizonController):
             times = ref.t
             subproblem = self._numpy_subproblem(x, ref, h_sat)
         else:  # the compiled route: the law at x and the first warm start in one kernel call
-            path.reference(t)
-            fastest, finite = path.predict(x, guess)
+            fastest, finite = path.warm_start(t, x, guess)
             if not finite:  # no admissible thrust can be computed: never apply one unchecked
                 raise InvalidArgumentError(out_of_range(x, path.h))
             h_sat = path.h_sat.copy()
@@ -392,10 +391,10 @@ class LMPC(RecedingHorizonController):
                 )
             clock.lap("warm_start")
             clock.check("warm start")
-            path.linearize()
+            path.linearize(contraction if self.contraction else None)
             clock.lap("linearize")
             clock.check("linearize")
-            qp = path.build(contraction if self.contraction else None)
+            qp = path.build()
             clock.lap("build")
             clock.check("build")
             return qp, path.initial_point(), path.states  # the buffers change next step: states now

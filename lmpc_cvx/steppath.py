@@ -5,10 +5,14 @@ through its readable NumPy route (:meth:`~lmpc_cvx.LMPC.reference`,
 :meth:`~lmpc_cvx.LMPC.contraction_at`, :meth:`~lmpc_cvx.LMPC.warm_start_trajectory`,
 :meth:`~lmpc_cvx.LMPC.linearize`, :meth:`~lmpc_cvx.LMPC.build`), into arrays it owns:
 
-1. :meth:`StepPath.reference` - the reference (7)-(10) at ``t_0 .. t_N``;
-2. :meth:`StepPath.predict` - ``h(x)``, ``g(x)``, ``h_sat(x)`` and the warm start;
-3. :meth:`StepPath.linearize` - ``A_k``, ``B_k`` and the errors ``e_k``;
-4. :meth:`StepPath.build` - the QP of the controller's form.
+1. :meth:`StepPath.warm_start` - the reference (7)-(10) at ``t_0 .. t_N``, ``h(x)``, ``g(x)``,
+   ``h_sat(x)`` and the warm start (:meth:`StepPath.reference` and :meth:`StepPath.predict`
+   apart);
+2. :meth:`StepPath.linearize` - ``A_k``, ``B_k``, the errors ``e_k`` and the numbers of the QP
+   of the controller's form with the row of (12e);
+3. :meth:`StepPath.build` - the QP object of those numbers (cost scale, checks).
+
+Each phase is one call of a compiled kernel.
 
 The QP returned by :meth:`StepPath.build` refers to these buffers: it is valid until the next
 step (the controller hands it to its backend and reads the answer before that).
@@ -118,6 +122,8 @@ class StepPath:
         self.error = np.empty((N, NX))
         self._no_plan = np.empty((0, n))
         self._row = np.empty(n)
+        self._zero = np.zeros(n)
+        self._finite, self._rhs, self._key = True, math.inf, False
         self._W = np.ascontiguousarray(stage_weights(weights, N))
         Rw, q_u = thrust_cost(weights, box, N)
         self._q_u = np.empty(0) if q_u is None else np.ascontiguousarray(q_u)
@@ -142,6 +148,19 @@ class StepPath:
             self._l[nx] = -np.inf
 
     # --- the phases of a step -----------------------------------------------------------------
+    def _derivatives(self, t: float) -> FloatArray:
+        """The trajectory's derivatives at ``t, t + dt, .., t + N dt`` (compiled for the built-ins)."""
+        np.add(t, self._offsets, out=self.t)
+        kernel = self.trajectory._kernel
+        if kernel is not None:
+            kernel[0](self.t, kernel[1], self._D)
+            return self._D
+        return np.ascontiguousarray(self.trajectory.derivatives(self.t), dtype=float)
+
+    def _slow_reference(self, t: float) -> None:
+        augmented_reference(self.model, self.trajectory, self.t.copy())  # raises, naming the time
+        raise InvalidArgumentError(f"the reference is not finite on the horizon at t = {t:g} s")
+
     def reference(self, t: float) -> None:
         """The reference (7)-(10) at ``t, t + dt, .., t + N dt`` into :attr:`eta`, ... :attr:`state`.
 
@@ -156,20 +175,71 @@ class StepPath:
             If the reference speed falls below ``MIN_REFERENCE_SPEED`` on the horizon (the
             error of :func:`~lmpc_cvx.reference.augmented_reference`).
         """
-        np.add(t, self._offsets, out=self.t)
-        kernel = self.trajectory._kernel
-        if kernel is not None:  # a built-in trajectory: compiled too
-            D = self._D
-            kernel[0](self.t, kernel[1], D)
-        else:
-            D = np.ascontiguousarray(self.trajectory.derivatives(self.t), dtype=float)
-        slowest = compiled_qp.augment(D, self.eta, self.eta_dot, self.eta_ddot, self.state)
+        D = self._derivatives(t)
+        if not compiled_qp.augment(D, self.eta, self.eta_dot, self.eta_ddot, self.state) >= MIN_SPEED2:
+            self._slow_reference(t)
+
+    def warm_start(self, t: float, x: FloatArray, plan: FloatArray | None = None) -> tuple[float, bool]:
+        """:meth:`reference` and :meth:`predict` in one kernel call: the first phase of a step.
+
+        Parameters
+        ----------
+        t : float
+            The current time [s].
+        x : ndarray, shape (6,)
+            The measured state (finite).
+        plan : ndarray, shape (N, n), optional
+            Thrusts to roll out (clipped to the box); ``None``: under ``h_sat``.
+
+        Returns
+        -------
+        fastest : float
+            The largest speed along the warm start (NaN when it diverged to non-finite values).
+        finite : bool
+            Whether the law is finite at ``x``; if not, the warm start was not computed.
+
+        Raises
+        ------
+        AssumptionViolationError
+            If the reference speed falls below ``MIN_REFERENCE_SPEED`` on the horizon.
+        """
+        D = self._derivatives(t)
+        M, Minv, Dl, Dq, cor, B, Bp = self._arrays
+        slowest, fastest, finite = compiled_qp.warm_start(
+            D,
+            self.eta,
+            self.eta_dot,
+            self.eta_ddot,
+            self.state,
+            x,
+            self.dt,
+            self._rk4,
+            self._Kp,
+            self._Kd,
+            M,
+            Minv,
+            Dl,
+            Dq,
+            cor,
+            B,
+            Bp,
+            self._lower,
+            self._upper,
+            self._no_plan if plan is None else np.ascontiguousarray(plan, dtype=float),
+            self.h,
+            self.g,
+            self.h_sat,
+            self.x_bar,
+            self.u_bar,
+        )
         if not slowest >= MIN_SPEED2:
-            augmented_reference(self.model, self.trajectory, self.t.copy())  # raises, naming the time
-            raise InvalidArgumentError(f"the reference is not finite on the horizon at t = {t:g} s")
+            self._slow_reference(t)
+        return fastest, finite
 
     def predict(self, x: FloatArray, plan: FloatArray | None = None) -> tuple[float, bool]:
         """The law at ``x`` into :attr:`h`, :attr:`g`, :attr:`h_sat`; the warm start into :attr:`x_bar`, :attr:`u_bar`.
+
+        Uses the last :meth:`reference`.
 
         Parameters
         ----------
@@ -212,20 +282,89 @@ class StepPath:
             self.u_bar,
         )
 
-    def linearize(self) -> None:
-        """The Jacobians along the warm start into :attr:`A`, :attr:`B` and its errors into :attr:`error`."""
-        M, Minv, Dl, Dq, cor, B, _ = self._arrays
-        compiled_qp.linearize(
-            self.x_bar, self.u_bar, self.state, self.dt, self._rk4, M, Minv, Dl, Dq, cor, B, self.A, self.B, self.error
-        )
+    def linearize(self, contraction: Contraction | None) -> None:
+        """The linearized problem's numbers along the last warm start, in one kernel call.
 
-    def build(self, contraction: Contraction | None) -> QP:
-        """The QP of the builder's form along the last linearization, with (12e) unless ``None``.
+        The Jacobians into :attr:`A`, :attr:`B`, the errors into :attr:`error`, and the numbers of
+        the QP of the builder's form: the condensed Hessian and gradient, or the sparse
+        constraint entries, right-hand sides and gradient; and the normalized row of (12e)
+        unless ``contraction`` is None. :meth:`build` makes the QP of them.
 
         Parameters
         ----------
         contraction : Contraction or None
-            (12e) at the measured state.
+            (12e) at the measured state; ``None`` leaves it out (the plain MPC).
+        """
+        M, Minv, Dl, Dq, cor, B, _ = self._arrays
+        on = contraction is not None
+        g = self._zero if contraction is None else contraction.g
+        h_aux = self._zero if contraction is None else contraction.h_aux
+        self._key = not on
+        if self.form == "condensed":
+            self._finite, self._rhs = compiled_qp.linearize_condensed(
+                self.x_bar,
+                self.u_bar,
+                self.state,
+                self.dt,
+                self._rk4,
+                M,
+                Minv,
+                Dl,
+                Dq,
+                cor,
+                B,
+                self.A,
+                self.B,
+                self.error,
+                self._W,
+                self._center,
+                self._radius,
+                self.box.symmetric,
+                self._Rbar2,
+                self._q_u,
+                self.G,
+                self.w_bar,
+                self._H,
+                self._f,
+                g,
+                h_aux,
+                on,
+                self._row,
+            )
+        else:
+            self._finite = True  # checked by build, on the scaled numbers
+            self._rhs = compiled_qp.linearize_sparse(
+                self.x_bar,
+                self.u_bar,
+                self.state,
+                self.dt,
+                self._rk4,
+                M,
+                Minv,
+                Dl,
+                Dq,
+                cor,
+                B,
+                self.A,
+                self.B,
+                self.error,
+                self._W,
+                self._center,
+                self._radius,
+                self.box.symmetric,
+                self._vals,
+                self._beq,
+                self._q,
+                g,
+                h_aux,
+                on,
+                self._row,
+            )
+
+    def build(self) -> QP:
+        """The QP of the builder's form from the numbers of the last :meth:`linearize`.
+
+        The cost scale is the builder's (chosen at the first QP of a run, then fixed).
 
         Returns
         -------
@@ -238,71 +377,31 @@ class StepPath:
         InvalidArgumentError
             If the linearization produced a non-finite QP.
         """
-        row = self._row
-        if contraction is None:
-            row[:] = 0.0
-            rhs = math.inf
-        else:
-            rhs = compiled_qp.contraction_row(
-                contraction.g, contraction.h_aux, self._center, self._radius, self.box.symmetric, row
-            )
-        if self.form == "condensed":
-            return self._condensed(row, rhs, contraction is None)
-        return self._sparse(row, rhs, contraction is None)
+        return self._condensed() if self.form == "condensed" else self._sparse()
 
-    def _condensed(self, row: FloatArray, rhs: float, key: bool) -> QP:
+    def _condensed(self) -> QP:
         b = self.builder
         H, f = self._H, self._f
-        finite = compiled_qp.condense(
-            self.A,
-            self.B,
-            self.error,
-            self.u_bar,
-            self._W,
-            self._center,
-            self._radius,
-            self.box.symmetric,
-            self._Rbar2,
-            self._q_u,
-            self.G,
-            self.w_bar,
-            H,
-            f,
-        )
         if b._fixed_scale is None:
             b._fixed_scale = cost_scale(float(np.max(np.diagonal(H))), float(np.max(np.abs(f)))) if H.size else 1.0
         b.scale = b._fixed_scale
         if b.scale != 1.0:
             H *= b.scale
             f *= b.scale
-        self._Arow[0, : self.box.n] = row
-        self._u[0] = rhs
-        if not finite:
+        self._Arow[0, : self.box.n] = self._row
+        self._u[0] = self._rhs
+        if not self._finite:
             raise InvalidArgumentError("the linearization produced a non-finite QP (state or reference out of range)")
+        key = self._key
         qp = QP.trusted(H, f, self._Arow, self._l, self._u, self._lb, self._ub, structure=self._structures.get(key))
         self._structures.setdefault(key, qp.structure)
         return qp
 
-    def _sparse(self, row: FloatArray, rhs: float, key: bool) -> QP:
+    def _sparse(self) -> QP:
         b = self.builder
         assert isinstance(b, SparseQP)
-        vals, nx = self._vals, self._nx
-        compiled_qp.sparse_values(
-            self.A,
-            self.B,
-            self.error,
-            self.u_bar,
-            self._W,
-            self._center,
-            self._radius,
-            self.box.symmetric,
-            vals,
-            self._beq,
-            self._q,
-        )
-        n = self.box.n
-        vals[-n:] = row
-        data = vals[b._perm]
+        nx = self._nx
+        data = self._vals[b._perm]
         A = sp.csc_matrix((data, b._indices, b._indptr), shape=(nx + 1, b.n))
         q = self._q
         if b._fixed_scale is None:
@@ -314,9 +413,10 @@ class StepPath:
         q_out = q * b.scale if b.scale != 1.0 else q
         self._l[:nx] = self._beq
         self._u[:nx] = self._beq
-        self._u[nx] = rhs
+        self._u[nx] = self._rhs
         if not all_finite(data, q_out, self._beq):
             raise InvalidArgumentError("the linearization produced a non-finite QP (state or reference out of range)")
+        key = self._key
         qp = QP.trusted(H, q_out, A, self._l, self._u, b._lb, b._ub, structure=self._structures.get(key))
         self._structures.setdefault(key, qp.structure)
         return qp

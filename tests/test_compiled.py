@@ -143,6 +143,11 @@ def test_step_path_is_the_numpy_route(form: str, integrator: str) -> None:
             plan = rng.uniform(-2, 2, (horizon, path.box.n)) * path.box.radius if case == "plan" else None
             fastest, finite = path.predict(x, plan)
             assert finite
+            x_bar, u_bar = path.x_bar.copy(), path.u_bar.copy()
+            fused = path.warm_start(t, x, plan)  # the fused phase: the same numbers
+            np.testing.assert_array_equal(fused, (fastest, finite))  # NaN (a diverging prediction) included
+            np.testing.assert_array_equal(path.x_bar, x_bar)
+            np.testing.assert_array_equal(path.u_bar, u_bar)
             h, g = ctrl.law.h(x, t, ref.at(0)), ctrl.law.contraction_row(x, t, ref.at(0))  # the NumPy formulas
             _close(path.h, h)
             _close(path.g, g)
@@ -157,19 +162,19 @@ def test_step_path_is_the_numpy_route(form: str, integrator: str) -> None:
             _close(path.u_bar, us_ref)
             for k in range(6):
                 _close(path.x_bar[:, k], xs_ref[:, k])
-            path.linearize()
+            from lmpc_cvx.formulation import Contraction
+
+            contraction = None if case == "no-contraction" else Contraction(g=g, h_aux=ctrl.box.clip(h))
+            path.linearize(contraction)
             _, A_ref, B_ref = integrate_with_jacobians(model, path.x_bar[:-1], path.u_bar, ctrl.dt, None, integrator)
             _close(path.A, A_ref)
             _close(path.B, B_ref)
             _close(path.error, tracking_error(path.x_bar[1:], ref.state[1:]))
-            from lmpc_cvx.formulation import Contraction
-
-            contraction = None if case == "no-contraction" else Contraction(g=g, h_aux=ctrl.box.clip(h))
             builder = (CondensedQP if form == "condensed" else SparseQP)(horizon, ctrl.weights, ctrl.box)
             lin = Linearization(path.x_bar.copy(), path.u_bar.copy(), A_ref, B_ref, path.error.copy())
             expected = builder.build(lin, contraction)
             ctrl.builder.reset_scale()
-            got = path.build(contraction)
+            got = path.build()
             assert ctrl.builder.scale == builder.scale
             dense = (lambda m: m.toarray()) if form == "sparse" else (lambda m: m)
             _close(dense(got.P), dense(expected.P))

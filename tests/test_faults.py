@@ -248,24 +248,27 @@ def test_budget_spent_in_the_build_skips_the_solve(registered, route: str) -> No
     counting = Counting("fault-counting")
     name = registered(counting)
     sc = scenario("paper-case1-disturbed")
-    ctrl = LMPC(sc.model, sc.trajectory, backend=name, time_budget=0.01)
+    ctrl = LMPC(sc.model, sc.trajectory, backend=name, time_budget=0.05)
     if route == "numpy":
         ctrl.path = None
+    ctrl.control(0.0, sc.x0)  # compiled kernels loaded and the solver set up, outside the test
+    calls_before = counting.calls
     owner = ctrl if ctrl.path is None else ctrl.path
     build = owner.build
 
     def slow_build(*args):
         qp = build(*args)
-        time.sleep(0.02)  # a build longer than the whole budget
+        time.sleep(0.1)  # a build longer than the whole budget (the phases before it take ~1 ms)
         return qp
 
     owner.build = slow_build  # type: ignore[method-assign]
     result = run_scenario(sc, ctrl, steps=STEPS)
     _check(result, sc)
     assert result.fallbacks == {"time-budget": STEPS}
-    assert counting.calls == 0
+    assert counting.calls == calls_before
     assert all("spent after the" in r.solver.message for r in result.records)
-    assert all(r.phases_s["build"] >= 0.02 for r in result.records)
+    assert all(r.phases_s["build"] >= 0.1 for r in result.records)
+    ctrl.close()  # its solve worker thread, so that later tests count threads from zero
 
 
 def test_native_time_limit_gets_the_remaining_budget(registered) -> None:
