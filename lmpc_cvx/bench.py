@@ -18,6 +18,8 @@ phase with these. The JSON layout is :data:`BENCH_SCHEMA`; :mod:`lmpc_cvx.bencht
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import platform
 import sys
@@ -282,7 +284,9 @@ def solver_calls(
     fresh = make_backend(str(ctrl.backend), None)  # the bench builds its controllers with the backends' defaults
 
     def each(calls: list[Callable[[], Any]]) -> float:
-        return float(np.median([_median_time(c, repeats) for c in calls]))
+        # a bare native call may print (OSQP's polishing note goes through sys.stdout): not to the screen
+        with contextlib.redirect_stdout(io.StringIO()):
+            return float(np.median([_median_time(c, repeats) for c in calls]))
 
     # each QP solved again and again, by the backend (its update path) and by the bare solver alike
     def solving(qp: Any, ws: Any) -> Callable[[], Any]:
@@ -298,6 +302,18 @@ def solver_calls(
         except (AttributeError, NotImplementedError):  # a backend without a bare native call
             out["bare"] = None
     return out
+
+
+def _cpu_model() -> str:
+    """The processor's name (``model name`` of /proc/cpuinfo on Linux), else what ``platform`` knows."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def _target(scenario_name: str, target: str, ratio: float, op: str, bound: float) -> dict[str, Any]:
@@ -486,7 +502,7 @@ def bench(
         "machine": {
             "python": sys.version.split()[0],
             "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
+            "processor": _cpu_model(),
             "cpus": os.cpu_count(),
             "versions": {k: v for k, v in solvers.backend_versions().items() if v},
         },

@@ -80,6 +80,31 @@ def format_bench(data: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _row(e: dict[str, Any]) -> str:
+    calls = e.get("solver_calls") or {}
+    bare = calls.get("bare") if calls.get("bare") is not None else calls.get("cvxpy_floor")
+    step = e["step_time_s"]["median"]
+    speed = e["speedup_vs_nmpc"]
+    solve = e["phases_s"].get("solve") if e["controller"].startswith(("lmpc", "nmpc")) else None
+    cells = [
+        e["controller"],
+        _label(e),
+        _us(step),
+        _us(solve),
+        _us(bare),
+        f"{step / bare:.1f}" if bare else "-",
+        f"{speed:.1f}x" if speed else "-",
+        f"{e['ratio_to_backstepping']:.1f}",
+    ]
+    return "| " + " | ".join(cells) + " |"
+
+
+def _kind(target: dict[str, Any], backends: set[str]) -> str:
+    """A target's text with its backend replaced by ``<backend>``: the targets of one kind alike."""
+    words = str(target["target"]).replace("(", "( ").replace(")", " )").split(" ")
+    return " ".join("<backend>" if w in backends else w for w in words).replace("( ", "(").replace(" )", ")")
+
+
 def speed_table(data: dict[str, Any]) -> str:
     """The README's speed section body (markdown), computed from a benchmark object.
 
@@ -91,48 +116,80 @@ def speed_table(data: dict[str, Any]) -> str:
     Returns
     -------
     str
-        A paragraph naming the machine, one table per scenario (step time, the bare solver call,
-        the ratios) and the list of targets missed.
+        A paragraph naming the machine; the first scenario's table (every contender: step time,
+        solve phase, the bare solver call, the ratios); one line per scenario for the others
+        (backstepping, the fastest native LMPC, IPOPT); the targets, one line per kind with how
+        many scenarios and backends meet it and the worst ratio.
     """
     m = data["machine"]
+    runs = data["scenarios"]
     out = [
         f"Measured by `lmpc-cvx bench --scenario all --json bench.json` on {m.get('cpus')} CPUs "
         f"({m.get('processor') or 'unknown processor'}, {m.get('platform')}, Python {m.get('python')}); "
-        "median per step after the first, in microseconds. 'bare' is the native solver's own update and "
-        "solve on the same QPs (for a cvxpy backend: cvxpy's floor, its smallest problem of that size).",
+        "medians per step after the first, in microseconds. 'solve' is the solve phase of the closed loop "
+        "(the backend's call and the check of its answer); 'bare' the native solver's own update and solve "
+        "on the run's QPs (for a cvxpy backend: cvxpy's floor, its smallest problem of that size).",
         "",
     ]
-    for run in data["scenarios"]:
-        out.append(f"**{run['scenario']}** ({run['steps']} steps)")
-        out.append("")
+    if not runs:
+        return "\n".join(out)
+    first = runs[0]
+    out.append(f"**{first['scenario']}** ({first['steps']} steps)")
+    out.append("")
+    out.append(
+        "| controller | backend | step [us] | solve [us] | bare [us] | step / bare | vs IPOPT | vs backstepping |"
+    )
+    out.append("|---|---|---|---|---|---|---|---|")
+    out.extend(_row(e) for e in first["controllers"])
+    out.append("")
+    if len(runs) > 1:
         out.append(
-            "| controller | backend | step [us] | solve [us] | bare [us] | step / bare | vs IPOPT | vs backstepping |"
+            "| scenario | backstepping [us] | fastest native LMPC [us] | its bare call [us] | IPOPT [us] | vs IPOPT |"
         )
-        out.append("|---|---|---|---|---|---|---|---|")
-        for e in run["controllers"]:
-            calls = e.get("solver_calls") or {}
-            bare = calls.get("bare") if calls.get("bare") is not None else calls.get("cvxpy_floor")
-            step = e["step_time_s"]["median"]
-            speed = e["speedup_vs_nmpc"]
-            solve = e["phases_s"].get("solve") if e["controller"].startswith(("lmpc", "nmpc")) else None
+        out.append("|---|---|---|---|---|---|")
+        for run in runs:
+            entries = run["controllers"]
+            bs = next((e for e in entries if e["controller"] == "backstepping"), None)
+            natives = [e for e in entries if e["controller"] == "lmpc" and not str(e["backend"]).startswith("cvxpy-")]
+            ipopt = next((e for e in entries if e["controller"] == "nmpc"), None)
+            best = min(natives, key=lambda e: e["step_time_s"]["median"]) if natives else None
+            bare = ((best or {}).get("solver_calls") or {}).get("bare")
             cells = [
-                e["controller"],
-                _label(e),
-                _us(step),
-                _us(solve),
+                run["scenario"],
+                _us(bs["step_time_s"]["median"]) if bs else "-",
+                f"{_us(best['step_time_s']['median'])} ({best['backend']})" if best else "-",
                 _us(bare),
-                f"{step / bare:.1f}" if bare else "-",
-                f"{speed:.1f}x" if speed else "-",
-                f"{e['ratio_to_backstepping']:.1f}",
+                _us(ipopt["step_time_s"]["median"]) if ipopt else "-",
+                f"{best['speedup_vs_nmpc']:.1f}x" if best and best.get("speedup_vs_nmpc") else "-",
             ]
             out.append("| " + " | ".join(cells) + " |")
         out.append("")
-    missed = [t for t in data["targets"] if not t["met"]]
-    met = len(data["targets"]) - len(missed)
-    out.append(f"Targets met: {met} of {len(data['targets'])}." + (" Missed:" if missed else ""))
-    for t in missed:
-        out.append(f"- {t['scenario']}: {t['target']} = {t['ratio']:.2f} (required {t['required']})")
+    backends = {str(e["backend"]) for run in runs for e in run["controllers"] if e["backend"]}
+    kinds: dict[str, list[dict[str, Any]]] = {}
+    for t in data["targets"]:
+        kinds.setdefault(_kind(t, backends), []).append(t)
+    met = sum(bool(t["met"]) for t in data["targets"])
+    out.append(f"Targets met: {met} of {len(data['targets'])} (over {len(runs)} scenarios).")
+    out.append("")
+    out.append("| target | required | met | worst ratio |")
+    out.append("|---|---|---|---|")
+    for kind, ts in kinds.items():
+        worst = (
+            min(ts, key=lambda t: t["ratio"])
+            if ts[0]["required"].startswith(">=")
+            else max(ts, key=lambda t: t["ratio"])
+        )
+        where = f" ({worst['scenario']}" + (f", {b})" if (b := _backend_of(worst, backends)) else ")")
+        out.append(
+            f"| {kind} | {ts[0]['required']} | {sum(bool(t['met']) for t in ts)} of {len(ts)} | "
+            f"{worst['ratio']:.2f}{where} |"
+        )
     return "\n".join(out)
+
+
+def _backend_of(target: dict[str, Any], backends: set[str]) -> str | None:
+    words = str(target["target"]).replace("(", " ").replace(")", " ").split()
+    return next((w for w in words if w in backends), None)
 
 
 def update_readme(path: str | Path, data: dict[str, Any]) -> Path:
