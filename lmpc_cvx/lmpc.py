@@ -122,6 +122,10 @@ class LMPC(RecedingHorizonController):
         The QP builder of the configured form.
     plan : Plan or None
         The last accepted plan: the linearized prediction along the QP's solution.
+    path : StepPath or None
+        The compiled per-step route (:class:`~lmpc_cvx.steppath.StepPath`) that :meth:`control`
+        takes; ``None`` when Numba is not installed, and then :meth:`control` takes the readable
+        NumPy route (:meth:`linearization`, :meth:`build`), which computes the same QPs.
 
     Raises
     ------
