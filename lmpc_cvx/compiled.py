@@ -145,6 +145,12 @@ def step(x: Any, u: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: A
     """
     tau = np.empty(3)
     _tau_of(B, u, tau)
+    return _integrate(x, tau, dt, rk4, M, Minv, Dl, Dq, cor)
+
+
+@njit(cache=True)
+def _integrate(x: Any, tau: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool) -> Any:
+    """One Euler or RK4 step with the generalized force ``tau`` held."""
     k1 = np.empty(6)
     _xdot(x, tau, M, Minv, Dl, Dq, cor, k1)
     if not rk4:
@@ -186,15 +192,7 @@ def step_disturbed(
     _tau_of(B, u, tau)
     for i in range(3):
         tau[i] += d[i]
-    k1 = np.empty(6)
-    _xdot(x, tau, M, Minv, Dl, Dq, cor, k1)
-    if not rk4:
-        return x + dt * k1
-    k2, k3, k4 = np.empty(6), np.empty(6), np.empty(6)
-    _xdot(x + 0.5 * dt * k1, tau, M, Minv, Dl, Dq, cor, k2)
-    _xdot(x + 0.5 * dt * k2, tau, M, Minv, Dl, Dq, cor, k3)
-    _xdot(x + dt * k3, tau, M, Minv, Dl, Dq, cor, k4)
-    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return _integrate(x, tau, dt, rk4, M, Minv, Dl, Dq, cor)
 
 
 @njit(cache=True)
@@ -321,25 +319,79 @@ def rollout(
         The thrusts.
     """
     N = eta.shape[0] - 1
-    n = B.shape[1]
     xs = np.empty((N + 1, 6))
-    us = np.empty((N, n))
+    us = np.empty((N, B.shape[1]))
+    rollout_into(x0, eta, eta1, eta2, dt, rk4, Kp, Kd, M, Minv, Dl, Dq, cor, B, Bp, lower, upper, plan, first, xs, us)
+    return xs, us
+
+
+@njit(cache=True)
+def rollout_into(
+    x0: Any,
+    eta: Any,
+    eta1: Any,
+    eta2: Any,
+    dt: float,
+    rk4: bool,
+    Kp: Any,
+    Kd: Any,
+    M: Any,
+    Minv: Any,
+    Dl: Any,
+    Dq: Any,
+    cor: bool,
+    B: Any,
+    Bp: Any,
+    lower: Any,
+    upper: Any,
+    plan: Any,
+    first: Any,
+    xs: Any,
+    us: Any,
+) -> float:
+    """:func:`rollout` written into ``xs`` ``(N + 1, 6)`` and ``us`` ``(N, n)`` (``N = us.shape[0]``).
+
+    Parameters
+    ----------
+    x0, eta, eta1, eta2, dt, rk4, Kp, Kd, M, Minv, Dl, Dq, cor, B, Bp, lower, upper, plan, first
+        As :func:`rollout`.
+    xs : ndarray, shape (N + 1, 6)
+        Out: the states.
+    us : ndarray, shape (N, n)
+        Out: the thrusts.
+
+    Returns
+    -------
+    float
+        The largest speed ``|nu|`` along the rollout, ``x0`` included (NaN if it is not finite).
+    """
+    N, n = us.shape
     xs[0] = x0
     x = x0.copy()
+    u = np.empty(n)
+    fastest = 0.0
+    for i in range(3, 6):
+        a = abs(x0[i])
+        if not a <= fastest:  # NaN propagates
+            fastest = a
     for j in range(N):
         if plan.shape[0] > 0:
-            u = plan[j].copy()
-        elif j == 0 and first.shape[0] > 0:
-            u = first.copy()  # h_sat(x0) as given
-        else:
-            u, _ = law(x, eta[j], eta1[j], eta2[j], Kp, Kd, M, Dl, Dq, cor, B, Bp)
-        if not (j == 0 and plan.shape[0] == 0 and first.shape[0] > 0):
             for i in range(n):
-                u[i] = min(max(u[i], lower[i]), upper[i])
+                u[i] = min(max(plan[j, i], lower[i]), upper[i])
+        elif j == 0 and first.shape[0] > 0:
+            u[:] = first  # h_sat(x0) as given
+        else:
+            h, _ = law(x, eta[j], eta1[j], eta2[j], Kp, Kd, M, Dl, Dq, cor, B, Bp)
+            for i in range(n):
+                u[i] = min(max(h[i], lower[i]), upper[i])
         x = step(x, u, dt, rk4, M, Minv, Dl, Dq, cor, B)
         xs[j + 1] = x
         us[j] = u
-    return xs, us
+        for i in range(3, 6):
+            a = abs(x[i])
+            if not a <= fastest:
+                fastest = a
+    return fastest
 
 
 @njit(cache=True)
@@ -437,13 +489,15 @@ def jacobians_into(
         Bd[k] = (dt / 6.0) * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
 
 
-def vehicle_arrays(model: Any) -> tuple[Any, ...]:
-    """The numbers of a :class:`~lmpc_cvx.VehicleModel` as the kernels take them.
+def vehicle_arrays(model: Any, coriolis: bool | None = None) -> tuple[Any, ...]:
+    """The numbers of a :class:`~lmpc_cvx.VehicleModel` (or a :class:`~lmpc_cvx.FalconModel`) as the kernels take them.
 
     Parameters
     ----------
-    model : VehicleModel
-        The vehicle.
+    model : VehicleModel or FalconModel
+        The vehicle: its ``M``, ``M_inv``, ``D_linear``, ``D_quadratic``, ``B`` and ``B_pinv``.
+    coriolis : bool, optional
+        Whether the model has the Coriolis terms; ``None`` reads ``model.params.coriolis``.
 
     Returns
     -------
@@ -459,7 +513,7 @@ def vehicle_arrays(model: Any) -> tuple[Any, ...]:
         arr(model.M_inv),
         arr(model.D_linear),
         arr(model.D_quadratic),
-        bool(model.params.coriolis),
+        bool(model.params.coriolis if coriolis is None else coriolis),
         arr(model.B),
         arr(model.B_pinv),
     )

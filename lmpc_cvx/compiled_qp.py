@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .compiled import _wrap, jacobians_into, law, step
+from .compiled import _wrap, jacobians_into, law, rollout_into
 from .compiled import njit as njit
 
 
@@ -141,32 +141,9 @@ def predict(
         finite = finite and math.isfinite(h0[i]) and math.isfinite(g0[i])
     if not finite:
         return math.nan, False
-    N = us.shape[0]
-    xs[0] = x
-    xk = x.copy()
-    u = np.empty(n)
-    fastest = 0.0
-    for i in range(3, 6):  # the measured state counts, as in the NumPy route
-        a = abs(x[i])
-        if not a <= fastest:
-            fastest = a
-    for j in range(N):
-        if plan.shape[0] > 0:
-            for i in range(n):
-                u[i] = min(max(plan[j, i], lower[i]), upper[i])
-        elif j == 0:
-            u[:] = h_sat
-        else:
-            hj, _ = law(xk, eta[j], eta1[j], eta2[j], Kp, Kd, M, Dl, Dq, cor, B, Bp)
-            for i in range(n):
-                u[i] = min(max(hj[i], lower[i]), upper[i])
-        xk = step(xk, u, dt, rk4, M, Minv, Dl, Dq, cor, B)
-        xs[j + 1] = xk
-        us[j] = u
-        for i in range(3, 6):
-            a = abs(xk[i])
-            if not a <= fastest:  # NaN propagates
-                fastest = a
+    fastest = rollout_into(
+        x, eta, eta1, eta2, dt, rk4, Kp, Kd, M, Minv, Dl, Dq, cor, B, Bp, lower, upper, plan, h_sat, xs, us
+    )
     return fastest, True
 
 

@@ -279,19 +279,9 @@ class FalconModel:
         The Falcon is the general model with a diagonal ``M`` and ``D`` and the Coriolis terms
         of eq. (3), so the kernels of any vehicle serve it too.
         """
+        from .compiled import vehicle_arrays
 
-        def arr(a: Any) -> Any:
-            return np.ascontiguousarray(a, dtype=float)
-
-        return (
-            arr(self.M),
-            arr(self.M_inv),
-            arr(self.D_linear),
-            arr(self.D_quadratic),
-            True,
-            arr(self.B),
-            arr(self.B_pinv),
-        )
+        return vehicle_arrays(self, coriolis=True)
 
     @property
     def nominal(self) -> FalconModel:

@@ -121,6 +121,10 @@ class StepPath:
         self.A, self.B = np.empty((N, NX, NX)), np.empty((N, NX, n))
         self.error = np.empty((N, NX))
         self._no_plan = np.empty((0, n))
+        M, Minv, Dl, Dq, cor, B, Bp = self._arrays
+        #: the law's and the model's arguments of the warm-start kernels, and their outputs
+        self._law = (self.dt, self._rk4, self._Kp, self._Kd, M, Minv, Dl, Dq, cor, B, Bp, self._lower, self._upper)
+        self._predicted = (self.h, self.g, self.h_sat, self.x_bar, self.u_bar)
         self._row = np.empty(n)
         self._zero = np.zeros(n)
         self._finite, self._rhs, self._key = True, math.inf, False
@@ -146,6 +150,17 @@ class StepPath:
             self._q[nx:] = sb._q_w
             self._l, self._u = np.empty(nx + 1), np.empty(nx + 1)
             self._l[nx] = -np.inf
+        #: the arguments of the linearization kernels before the form's own (all buffers, fixed)
+        self._linearize_args = (
+            *(self.x_bar, self.u_bar, self.state, self.dt, self._rk4, M, Minv, Dl, Dq, cor, B),
+            self.A,
+            self.B,
+            self.error,
+            self._W,
+            self._center,
+            self._radius,
+            box.symmetric,
+        )
 
     # --- the phases of a step -----------------------------------------------------------------
     def _derivatives(self, t: float) -> FloatArray:
@@ -204,33 +219,8 @@ class StepPath:
             If the reference speed falls below ``MIN_REFERENCE_SPEED`` on the horizon.
         """
         D = self._derivatives(t)
-        M, Minv, Dl, Dq, cor, B, Bp = self._arrays
         slowest, fastest, finite = compiled_qp.warm_start(
-            D,
-            self.eta,
-            self.eta_dot,
-            self.eta_ddot,
-            self.state,
-            x,
-            self.dt,
-            self._rk4,
-            self._Kp,
-            self._Kd,
-            M,
-            Minv,
-            Dl,
-            Dq,
-            cor,
-            B,
-            Bp,
-            self._lower,
-            self._upper,
-            self._no_plan if plan is None else np.ascontiguousarray(plan, dtype=float),
-            self.h,
-            self.g,
-            self.h_sat,
-            self.x_bar,
-            self.u_bar,
+            D, self.eta, self.eta_dot, self.eta_ddot, self.state, x, *self._law, self._plan(plan), *self._predicted
         )
         if not slowest >= MIN_SPEED2:
             self._slow_reference(t)
@@ -255,32 +245,12 @@ class StepPath:
         finite : bool
             Whether the law is finite at ``x``; if not, nothing else was computed.
         """
-        M, Minv, Dl, Dq, cor, B, Bp = self._arrays
         return compiled_qp.predict(
-            x,
-            self.eta,
-            self.eta_dot,
-            self.eta_ddot,
-            self.dt,
-            self._rk4,
-            self._Kp,
-            self._Kd,
-            M,
-            Minv,
-            Dl,
-            Dq,
-            cor,
-            B,
-            Bp,
-            self._lower,
-            self._upper,
-            self._no_plan if plan is None else np.ascontiguousarray(plan, dtype=float),
-            self.h,
-            self.g,
-            self.h_sat,
-            self.x_bar,
-            self.u_bar,
+            x, self.eta, self.eta_dot, self.eta_ddot, *self._law, self._plan(plan), *self._predicted
         )
+
+    def _plan(self, plan: FloatArray | None) -> FloatArray:
+        return self._no_plan if plan is None else np.ascontiguousarray(plan, dtype=float)
 
     def linearize(self, contraction: Contraction | None) -> None:
         """The linearized problem's numbers along the last warm start, in one kernel call.
@@ -295,71 +265,18 @@ class StepPath:
         contraction : Contraction or None
             (12e) at the measured state; ``None`` leaves it out (the plain MPC).
         """
-        M, Minv, Dl, Dq, cor, B, _ = self._arrays
         on = contraction is not None
         g = self._zero if contraction is None else contraction.g
         h_aux = self._zero if contraction is None else contraction.h_aux
         self._key = not on
+        jac = self._linearize_args
         if self.form == "condensed":
             self._finite, self._rhs = compiled_qp.linearize_condensed(
-                self.x_bar,
-                self.u_bar,
-                self.state,
-                self.dt,
-                self._rk4,
-                M,
-                Minv,
-                Dl,
-                Dq,
-                cor,
-                B,
-                self.A,
-                self.B,
-                self.error,
-                self._W,
-                self._center,
-                self._radius,
-                self.box.symmetric,
-                self._Rbar2,
-                self._q_u,
-                self.G,
-                self.w_bar,
-                self._H,
-                self._f,
-                g,
-                h_aux,
-                on,
-                self._row,
+                *jac, self._Rbar2, self._q_u, self.G, self.w_bar, self._H, self._f, g, h_aux, on, self._row
             )
         else:
             self._finite = True  # checked by build, on the scaled numbers
-            self._rhs = compiled_qp.linearize_sparse(
-                self.x_bar,
-                self.u_bar,
-                self.state,
-                self.dt,
-                self._rk4,
-                M,
-                Minv,
-                Dl,
-                Dq,
-                cor,
-                B,
-                self.A,
-                self.B,
-                self.error,
-                self._W,
-                self._center,
-                self._radius,
-                self.box.symmetric,
-                self._vals,
-                self._beq,
-                self._q,
-                g,
-                h_aux,
-                on,
-                self._row,
-            )
+            self._rhs = compiled_qp.linearize_sparse(*jac, self._vals, self._beq, self._q, g, h_aux, on, self._row)
 
     def build(self) -> QP:
         """The QP of the builder's form from the numbers of the last :meth:`linearize`.
