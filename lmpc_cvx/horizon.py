@@ -10,6 +10,7 @@ measure the contraction margin, record the step.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
@@ -273,8 +274,6 @@ class RecedingHorizonController(Controller):
         record : StepRecord
             The step's record, with a :class:`~lmpc_cvx.controller.SolverInfo`.
         """
-        import time
-
         tic = time.perf_counter()
         active = contraction if self.contraction else None
         reason, repaired = outcome.reason, False
@@ -305,6 +304,45 @@ class RecedingHorizonController(Controller):
             else:
                 thrust = fallback_thrust(active, h_sat, self.box)
             margin = contraction.violation(thrust) / max(contraction.scale(self.box), 1e-300)
+        return thrust, self.record(t, outcome, reason, repaired, margin, phases, elapsed, tic)
+
+    def record(
+        self,
+        t: float,
+        outcome: Outcome,
+        reason: str | None,
+        repaired: bool,
+        margin: float,
+        phases: dict[str, float],
+        elapsed: float,
+        tic: float,
+    ) -> StepRecord:
+        """The record of a certified step (the end of :meth:`conclude`); keeps the plan of an accepted one.
+
+        Parameters
+        ----------
+        t : float
+            Time of the step [s].
+        outcome : Outcome
+            What the optimizer produced.
+        reason : str or None
+            The fallback reason, ``None`` for an accepted step.
+        repaired : bool
+            Whether the applied thrust was repaired.
+        margin : float
+            The contraction margin of the applied thrust.
+        phases : dict of str to float
+            Time per phase [s]; the certification's time (since ``tic``) is added.
+        elapsed : float
+            Controller time of the step before the certification [s].
+        tic : float
+            ``time.perf_counter()`` when the certification started.
+
+        Returns
+        -------
+        StepRecord
+            With a :class:`~lmpc_cvx.controller.SolverInfo`.
+        """
         self.plan = outcome.plan if reason is None else None
         phases["certify"] = phases.get("certify", 0.0) + time.perf_counter() - tic
         info = SolverInfo(
@@ -319,7 +357,7 @@ class RecedingHorizonController(Controller):
             repaired=repaired,
             warm_started=outcome.warm_started,
         )
-        record = StepRecord(
+        return StepRecord(
             t=float(t),
             status=STATUS_OK if reason is None else STATUS_FALLBACK,
             fallback_reason=reason,
@@ -327,7 +365,6 @@ class RecedingHorizonController(Controller):
             phases_s=phases,
             solver=info,
         )
-        return thrust, record
 
     @property
     def solver_name(self) -> str:

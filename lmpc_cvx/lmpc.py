@@ -41,6 +41,7 @@ from .controller import StepRecord
 from .errors import BackendUnavailableError, InvalidArgumentError, UnknownBackendError
 from .formulation import CondensedQP, Contraction, Linearization, SparseQP, linearize, rollout
 from .horizon import PHASES, Outcome, Plan, RecedingHorizonController
+from .leanstep import LeanStep
 from .model import FalconModel
 from .reference import AugmentedReference, Trajectory
 from .settings import HorizonSettings, check_name, resolve_settings
@@ -126,6 +127,10 @@ class LMPC(RecedingHorizonController):
         The compiled per-step route (:class:`~lmpc_cvx.steppath.StepPath`) that :meth:`control`
         takes; ``None`` when Numba is not installed, and then :meth:`control` takes the readable
         NumPy route (:meth:`linearization`, :meth:`build`), which computes the same QPs.
+    lean : LeanStep or None
+        The usual step on the compiled path (:class:`~lmpc_cvx.leanstep.LeanStep`), which
+        :meth:`control` takes unless the step needs the general route's machinery (the first
+        step of a run, SQP iterations, a time budget, a failure); ``None`` without a path.
 
     Raises
     ------
@@ -188,6 +193,8 @@ class LMPC(RecedingHorizonController):
                 self.integrator,
                 self.builder,
             )
+        #: the usual step on the compiled path (None: every step takes the general route)
+        self.lean: LeanStep | None = None if self.path is None else LeanStep(self, PREDICTION_SPEED_LIMIT)
 
     def __repr__(self) -> str:
         return f"LMPC(backend={self.backend!r}, horizon={self.horizon}, form={self.form!r})"
@@ -335,6 +342,11 @@ class LMPC(RecedingHorizonController):
         """
         t = as_time("t", t)
         x = self.model.check_state(x, "x")
+        lean = self.lean
+        if lean is not None and lean.applies():
+            done = lean(t, x)
+            if done is not None:
+                return done
         clock = StepClock(self.time_budget, PHASES)
         # 1. predict
         guess = self._shifted_guess() if self.warm_start == "shifted" else None
@@ -473,6 +485,10 @@ class LMPC(RecedingHorizonController):
             return Outcome(reason=FallbackReason.TIME_BUDGET, message=str(exc))
         except Exception as exc:  # a solver failure never stops the closed loop (Remark 1)
             return Outcome(reason=FallbackReason.SOLVER_ERROR, message=f"{type(exc).__name__}: {exc}")
+        return self._outcome(answer, qp, states, times)
+
+    def _outcome(self, answer: object, qp: QP, states: Callable[[FloatArray], Any], times: FloatArray) -> Outcome:
+        """A backend's answer to ``qp`` checked (:func:`checked_answer`), with its plan when usable."""
         outcome = checked_answer(answer, qp.n)
         if outcome.objective is not None and self.builder.scale != 1.0:
             outcome.objective /= self.builder.scale  # in the units of (12a)

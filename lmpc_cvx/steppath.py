@@ -28,7 +28,7 @@ import scipy.sparse as sp
 
 from solvers.qp import QP, QPStructure
 
-from . import compiled_qp
+from . import compiled_answer, compiled_qp
 from ._validation import FloatArray, all_finite
 from .errors import InvalidArgumentError
 from .formulation import (
@@ -110,6 +110,7 @@ class StepPath:
         self.box = box
         self._lower, self._upper = np.ascontiguousarray(box.lower), np.ascontiguousarray(box.upper)
         self._center, self._radius = np.ascontiguousarray(box.center), np.ascontiguousarray(box.radius)
+        self._reach = np.ascontiguousarray(box.reach, dtype=float)
         self.horizon, self.dt, self._rk4 = N, float(dt), integrator == "rk4"
         self._offsets = np.arange(N + 1) * dt
         self.t = np.empty(N + 1)
@@ -150,6 +151,15 @@ class StepPath:
             self._q[nx:] = sb._q_w
             self._l, self._u = np.empty(nx + 1), np.empty(nx + 1)
             self._l[nx] = -np.inf
+            #: the constraint matrix, its entries refilled in place each step, and the scaled gradient
+            self._A = sp.csc_matrix((np.zeros(sb._perm.shape[0]), sb._indices, sb._indptr), shape=(nx + 1, sb.n))
+            self._q_scaled = np.empty(nx + N * n)
+            self._start = np.zeros(nx + N * n)
+        #: the fixed arguments of the kernels of a solution (compiled_answer)
+        answer = (self.g, self._lower, self._upper, self._reach, self.x_bar, self._radius, self._center, box.symmetric)
+        self._answer_args: tuple[Any, ...] = answer + (
+            (self.G, self.w_bar, self._H, self._f) if self.form == "condensed" else ()
+        )
         #: the arguments of the linearization kernels before the form's own (all buffers, fixed)
         self._linearize_args = (
             *(self.x_bar, self.u_bar, self.state, self.dt, self._rk4, M, Minv, Dl, Dq, cor, B),
@@ -265,9 +275,21 @@ class StepPath:
         contraction : Contraction or None
             (12e) at the measured state; ``None`` leaves it out (the plain MPC).
         """
-        on = contraction is not None
-        g = self._zero if contraction is None else contraction.g
-        h_aux = self._zero if contraction is None else contraction.h_aux
+        if contraction is None:
+            self.linearize_at(False, self._zero, self._zero)
+        else:
+            self.linearize_at(True, contraction.g, contraction.h_aux)
+
+    def linearize_at(self, on: bool, g: FloatArray, h_aux: FloatArray) -> None:
+        """:meth:`linearize` with (12e) given by its arrays (no :class:`Contraction` object).
+
+        Parameters
+        ----------
+        on : bool
+            Whether (12e) is imposed.
+        g, h_aux : ndarray, shape (n,)
+            Its row and auxiliary thrust (ignored when ``on`` is False).
+        """
         self._key = not on
         jac = self._linearize_args
         if self.form == "condensed":
@@ -318,8 +340,9 @@ class StepPath:
         b = self.builder
         assert isinstance(b, SparseQP)
         nx = self._nx
-        data = self._vals[b._perm]
-        A = sp.csc_matrix((data, b._indices, b._indptr), shape=(nx + 1, b.n))
+        A = self._A
+        data = A.data
+        np.take(self._vals, b._perm, out=data)
         q = self._q
         if b._fixed_scale is None:
             b._fixed_scale = cost_scale(b._h_max, float(np.max(np.abs(q))))
@@ -327,7 +350,8 @@ class StepPath:
         H = b._scaled_H.get(b.scale)
         if H is None:
             H = b._scaled_H.setdefault(b.scale, (b._H * b.scale).tocsc())
-        q_out = q * b.scale if b.scale != 1.0 else q
+        self._P = H
+        q_out = np.multiply(q, b.scale, out=self._q_scaled)
         self._l[:nx] = self._beq
         self._u[:nx] = self._beq
         self._u[nx] = self._rhs
@@ -350,6 +374,49 @@ class StepPath:
         if self.form == "condensed":
             return self.w_bar.copy()  # computed by the build
         return np.concatenate((np.zeros(self._nx), self.box.normalize(self.u_bar).reshape(-1)))
+
+    def finish(
+        self, z: FloatArray, check: bool, h_aux: FloatArray, bound_rtol: float, rtol: float
+    ) -> tuple[int, float, float, float, FloatArray, FloatArray, FloatArray]:
+        """A solution of the last QP in one kernel call: the plan, the objective, the certified first thrust.
+
+        Parameters
+        ----------
+        z : ndarray
+            A finite point of the last QP (as :meth:`build` returned it).
+        check : bool
+            Whether (12e) is imposed.
+        h_aux : ndarray, shape (n,)
+            The auxiliary thrust of (12e) (its row is :attr:`g`).
+        bound_rtol, rtol : float
+            ``BOUND_PROJECTION_RTOL`` and ``CONTRACTION_RTOL``.
+
+        Returns
+        -------
+        code : int
+            0 or 1: the first thrust is accepted (1 after clipping a rounding excess); 2: it
+            is left to :func:`~lmpc_cvx.certify.certify`.
+        violation, scale : float
+            ``g (u_0 - h_aux)`` of the clipped first thrust and ``sum |g_i| reach_i``.
+        objective : float
+            The QP's objective at ``z`` (cost-scaled, as solved).
+        thrusts : ndarray, shape (N, n)
+            The planned thrusts [N].
+        states : ndarray, shape (N + 1, 6)
+            Their linearized prediction (as :meth:`states`).
+        thrust : ndarray, shape (n,)
+            The first thrust clipped to the box [N] (meaningful when accepted).
+        """
+        N, n = self.horizon, self.box.n
+        thrusts, states, thrust = np.empty((N, n)), np.empty((N + 1, NX)), np.empty(n)
+        args: tuple[Any, ...] = (z, h_aux, check, bound_rtol, rtol, thrusts, states, thrust, *self._answer_args)
+        if self.form == "condensed":
+            code, violation, scale, objective = compiled_answer.finish_condensed(*args)
+        else:
+            P = self._P
+            args += (P.data, P.indices, P.indptr, self._q_scaled)
+            code, violation, scale, objective = compiled_answer.finish_sparse(*args)
+        return code, violation, scale, objective, thrusts, states, thrust
 
     def states(self, z: FloatArray) -> FloatArray:
         """The linearized prediction of a solution of the last QP, ``x_0 .. x_N`` ``(N + 1, 6)``.

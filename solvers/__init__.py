@@ -27,7 +27,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .base import Backend, BackendBase
+from .base import Backend, BackendBase, LeanAnswer
 from .errors import (
     BackendExistsError,
     BackendNotInstalledError,
@@ -58,6 +58,7 @@ __all__ = [
     "InvalidArgumentError",
     "InvalidOptionError",
     "InvalidQPError",
+    "LeanAnswer",
     "NativeSolverError",
     "QPSolution",
     "QPStructure",

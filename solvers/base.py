@@ -61,7 +61,7 @@ from ._convert import point_arg
 from .errors import BackendNotInstalledError, InvalidArgumentError, InvalidOptionError, UnsupportedError
 from .qp import QP, QPSolution, QPStructure, Status
 
-__all__ = ["Backend", "BackendBase", "RawResult", "is_integer", "is_real", "scalar_fields"]
+__all__ = ["Backend", "BackendBase", "LeanAnswer", "RawResult", "is_integer", "is_real", "scalar_fields"]
 
 
 @runtime_checkable
@@ -110,6 +110,20 @@ class RawResult(NamedTuple):
     setup_time: float | None = None
     solve_time: float | None = None
     extras: Mapping[str, Any] | None = None
+
+
+class LeanAnswer(NamedTuple):
+    """The usual answer of :meth:`BackendBase.resolve`: a usable, finite primal solution.
+
+    ``x`` is a float64 vector of the QP's size with finite entries, owned by the
+    caller; ``status`` is :attr:`Status.OPTIMAL` or :attr:`Status.OPTIMAL_INACCURATE`;
+    ``iterations`` is the solver's count (``None`` when it reports none).
+    """
+
+    x: np.ndarray
+    status: Status
+    iterations: int | None
+    message: str
 
 
 class BackendBase(ABC):
@@ -498,6 +512,84 @@ class BackendBase(ABC):
                 sol = None
             if sol is not None:
                 return sol
+        return self._finish(qp, raw, t1 - t0, t2 - t1, t0)
+
+    def resolve(self, qp: QP, warm_start: np.ndarray | None = None) -> LeanAnswer | QPSolution:
+        """:meth:`solve` for a hot loop: the usual answer as a :class:`LeanAnswer`.
+
+        For a producer that builds one QP after another of one structure
+        (:meth:`QP.trusted`) and needs only the primal solution: a QP of the
+        structure the solver is set up for is loaded in place and solved
+        exactly as :meth:`solve` does it (the same native calls with the same
+        numbers, so the same answer), and a usable, well-formed, finite ``x``
+        comes back as ``(x, status, iterations, message)``, without the
+        objective, the duals, the timings or a :class:`QPSolution`. Anything
+        else returns what :meth:`solve` would have returned: the first QP of
+        a structure (it sets the solver up), a call after a solve with a
+        ``time_limit``, a failure, a malformed answer (explained in the
+        message). Never raises for a solver failure.
+
+        Nothing is validated: ``qp`` must be a :class:`QP` and ``warm_start``
+        ``None`` or a finite float64 vector of shape ``(n,)`` that the caller
+        does not modify afterwards (a solver may keep it).
+
+        Parameters
+        ----------
+        qp : QP
+            The problem.
+        warm_start : ndarray, shape (n,), optional
+            Primal guess, used as :meth:`solve` uses it.
+
+        Returns
+        -------
+        LeanAnswer or QPSolution
+            The lean answer when usable, else the full solution.
+        """
+        structure = qp.structure
+        if (
+            (structure is not self._structure and structure != self._structure)
+            or self._loaded_time_limit is not None
+            or (qp.lb is not None or qp.ub is not None) is not self._has_bounds
+        ):
+            return self.solve(qp, warm_start)  # set-up, a time limit to unload: the general path
+        t0 = time.perf_counter()
+        try:
+            self._update(qp)
+            self.updates += 1
+            self._call_time_limit = None
+            t1 = time.perf_counter()
+            raw = self._solve(qp, warm_start)
+        except Exception as exc:  # a solver crash must not propagate (as in solve)
+            self.reset()
+            t2 = time.perf_counter()
+            return QPSolution(
+                status=Status.SOLVER_ERROR,
+                setup_time=0.0,
+                solve_time=t2 - t0,
+                backend=self.name,
+                message=f"{type(exc).__name__}: {exc}",
+                wall_time=t2 - t0,
+                qp=qp,
+            )
+        if type(raw) is RawResult:
+            x, code, message, iterations = raw.x, raw.code, raw.message, raw.iterations
+            table = self.status_map
+            keys = self._status_keys
+            if keys[0] is not table:
+                keys = self._status_keys = (table, _key_types(table))
+            if type(code) in keys[1]:
+                status = table.get(code)
+                if (
+                    (status is Status.OPTIMAL or status is Status.OPTIMAL_INACCURATE)
+                    and type(x) is np.ndarray
+                    and x.shape == qp.q.shape
+                    and (x.dtype is _FLOAT or x.dtype == _FLOAT)
+                    and math.isfinite(x.dot(x))  # finite (see _convert_usual)
+                    and (iterations is None or (type(iterations) is int and iterations >= 0))
+                    and type(message) is str
+                ):
+                    return LeanAnswer(x if self.fresh_results else x.copy(), status, iterations, message)
+        t2 = time.perf_counter()
         return self._finish(qp, raw, t1 - t0, t2 - t1, t0)
 
     def _new_setup(self, qp: QP, structure: QPStructure, x0: np.ndarray | None) -> None:

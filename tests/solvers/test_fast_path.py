@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from solvers import QP, InvalidArgumentError, Status, UnsupportedError, get_backend, registry
+from solvers import QP, InvalidArgumentError, LeanAnswer, QPSolution, Status, UnsupportedError, get_backend, registry
 from solvers._buffers import DenseRows, EntryGather, SideGather, csc_values_into
 from solvers._stack import RowStack
 from solvers.base import BackendBase, RawResult, scalar_fields
@@ -589,3 +589,114 @@ def test_quiet_python_stdout_nests_and_restores(capsys: pytest.CaptureFixture[st
     print("shown")
     assert sys.stdout is before
     assert capsys.readouterr().out == "shown\n"
+
+
+# ------------------------------------------------------------- resolve
+def _same_answer(lean: Any, sol: Any, tol: float) -> None:
+    """``resolve`` answered as ``solve``: a LeanAnswer of x within ``tol`` for a usable finite x, else the same solution."""
+    if sol.status.is_usable and sol.x is not None and np.all(np.isfinite(sol.x)):
+        assert type(lean) is LeanAnswer
+        assert x_error(lean.x, sol.x) <= tol
+        assert (lean.status, lean.iterations, lean.message) == (sol.status, sol.iterations, sol.message)
+    else:
+        assert type(lean) is QPSolution
+        assert (lean.status, lean.message) == (sol.status, sol.message)
+
+
+@pytest.mark.parametrize("family", list(FAMILIES))
+@pytest.mark.parametrize("name", NATIVE + CVXPY)
+def test_resolve_gives_what_solve_gives(name: str, family: str) -> None:
+    """Backends fed the same sequence of QPs, solving or resolving: the same answers.
+
+    ``resolve`` makes the same native calls with the same numbers as ``solve``, so its answers
+    are bitwise those of ``solve``. ProxQP is the exception: two of its instances given the same
+    numbers may differ in the last bits (observed 1.5e-16, from where its buffers lie in memory),
+    so its answers must agree within the agreement of in-place updates.
+    """
+    qps = [random_qp(seed, **FAMILIES[family]) for seed in SEEDS]
+    mine, theirs = Buffers(qps[0]), Buffers(qps[0])
+    solving, resolving = get_backend(name), get_backend(name)
+    tol = AGREE[name] if name == "proxqp" else 0.0
+    for i, qp in enumerate(qps):
+        start = np.linspace(-0.1, 0.1, qp.n)
+        sol = solving.solve(theirs.fill(qp), warm_start=start)
+        lean = resolving.resolve(mine.fill(qp), start.copy())
+        if i == 0:  # the first QP of a structure sets the solver up: a full solution
+            assert type(lean) is QPSolution
+            assert (lean.status, lean.message) == (sol.status, sol.message)
+        else:
+            _same_answer(lean, sol, tol)
+    assert (resolving.setups, resolving.updates) == (solving.setups, solving.updates) == (1, len(qps) - 1)
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_resolve_after_a_time_limit_unloads_it_through_solve(name: str) -> None:
+    qps = [random_qp(seed) for seed in SEEDS]
+    backend = get_backend(name)
+    backend.solve(qps[0], time_limit=30.0)
+    again = backend.resolve(qps[1])
+    if backend.supports_time_limit:  # the limit is still loaded: solve unloads it
+        assert type(again) is QPSolution and again.status is Status.OPTIMAL
+    assert type(backend.resolve(qps[2])) is LeanAnswer
+    assert backend.setups == 1
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_a_native_crash_in_resolve_is_a_solver_error(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    qps = [random_qp(seed) for seed in SEEDS]
+    backend = get_backend(name)
+    backend.solve(qps[0])
+
+    def crash(qp: QP, warm_start: Any) -> None:
+        raise RuntimeError("native crash")
+
+    monkeypatch.setattr(backend, "_solve", crash)
+    answer = backend.resolve(qps[1])
+    assert type(answer) is QPSolution and answer.status is Status.SOLVER_ERROR
+    assert answer.message == "RuntimeError: native crash" and answer.x is None
+    monkeypatch.undo()
+    assert type(backend.resolve(qps[2])) is QPSolution  # reset: set up again, through solve
+    assert backend.setups == 2
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"x": np.array([1.0, np.inf])},
+        {"x": np.array([1.0, np.nan])},
+        {"x": np.array([1, 2])},
+        {"x": [1.0, 2.0]},
+        {"x": np.zeros(3)},
+        {"x": None},
+        {"code": "weird"},
+        {"code": ["unhashable"]},
+        {"iterations": np.int64(3)},
+        {"iterations": -1},
+        {"message": 3},
+    ],
+)
+def test_anything_unusual_in_resolve_is_the_checked_solution(change: dict[str, Any]) -> None:
+    class Odd(_Plain):
+        def _solve(self, qp: QP, warm_start: Any) -> RawResult:
+            return super()._solve(qp, warm_start)._replace(**change)
+
+    solving, resolving = Odd(), Odd()
+    solving.solve(QP2), resolving.solve(QP2)
+    sol, lean = solving.solve(QP2), resolving.resolve(QP2)
+    assert type(lean) is QPSolution
+    for field in dataclasses.fields(sol):
+        if field.name not in ("wall_time", "setup_time", "solve_time"):
+            a, b = getattr(lean, field.name), getattr(sol, field.name)
+            assert np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b, field.name
+
+
+@pytest.mark.parametrize("fresh", [False, True])
+def test_resolve_hands_over_x_as_solve_does(fresh: bool) -> None:
+    backend = type("Fresh" if fresh else "Copied", (_Plain,), {"fresh_results": fresh})()
+    backend.solve(QP2)
+    raws = []
+    native = backend._solve
+    backend._solve = lambda qp, ws: raws.append(native(qp, ws)) or raws[-1]  # type: ignore[method-assign]
+    lean = backend.resolve(QP2)
+    assert type(lean) is LeanAnswer and lean.iterations == 1 and lean.message == "ok"
+    assert (lean.x is raws[-1].x) == fresh

@@ -1,0 +1,202 @@
+"""The lean step (lmpc_cvx.leanstep) against the general route of LMPC.control it shortcuts.
+
+The lean step makes the same computations as the general route up to the applied thrust (the
+same kernels, the same native solver calls through ``resolve``, the thrusts and the
+certification with the same floating-point operations), so the closed loops must be equal
+bitwise: states, thrusts, fallbacks, iterations and contraction margins. Only the recorded
+objective and the plan's states are sums in another order; they agree to 1e-12 relative (a
+sum of ``n`` terms in two orders differs by at most about ``n`` roundings of its largest term,
+``n <= 4000`` here: 1e-12 of the largest term, the objective's terms being of the size of the
+objective itself since the cost is scaled to order one).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from lmpc_cvx import LMPC, compiled, run_scenario, scenario
+from lmpc_cvx.factory import _with_scenario_options, make_controller
+from solvers import registry
+from solvers.base import RawResult
+
+pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="the lean step runs on the compiled path (numba)")
+
+STEPS = 30
+NATIVE = [
+    name
+    for name in ("daqp", "osqp", "clarabel", "piqp", "proxqp", "highs")
+    if registry.backend_class(name).is_installed()
+]
+
+
+class Counting:
+    """Wraps a controller's lean step and counts the steps it took."""
+
+    def __init__(self, lean: Any) -> None:
+        self.lean, self.taken, self.left = lean, 0, 0
+
+    def applies(self) -> bool:
+        return bool(self.lean.applies())
+
+    def __call__(self, t: float, x: np.ndarray) -> Any:
+        done = self.lean(t, x)
+        if done is None:
+            self.left += 1
+        else:
+            self.taken += 1
+        return done
+
+
+def _controller(name: str, lean: bool, **options: Any) -> tuple[Any, LMPC]:
+    sc = scenario(name)
+    ctrl = make_controller("lmpc", sc.model, sc.trajectory, **_with_scenario_options(sc, "lmpc", options))
+    assert isinstance(ctrl, LMPC) and ctrl.lean is not None
+    ctrl.lean = Counting(ctrl.lean) if lean else None  # type: ignore[assignment]
+    return sc, ctrl
+
+
+def _runs(name: str, steps: int = STEPS, **options: Any) -> tuple[Any, Any, LMPC]:
+    sc, general = _controller(name, False, **options)
+    _, lean = _controller(name, True, **options)
+    return run_scenario(sc, general, steps=steps), run_scenario(sc, lean, steps=steps), lean
+
+
+def _assert_same_loop(general: Any, lean: Any) -> None:
+    if general.backend == "proxqp":
+        # ProxQP alone is not bitwise reproducible between two instances given the same numbers
+        # (1e-16, tests/solvers/test_fast_path.py): its loops agree to the growth of that over 30 steps.
+        _assert_close_loop(general, lean)
+        return
+    np.testing.assert_array_equal(lean.x, general.x)
+    np.testing.assert_array_equal(lean.thrust, general.thrust)
+    assert lean.fallbacks == general.fallbacks
+    for a, b in zip(lean.records, general.records):
+        assert (a.status, a.fallback_reason) == (b.status, b.fallback_reason)
+        sa, sb = a.solver, b.solver
+        for field in ("solver", "status", "message", "iterations", "subproblems", "repaired", "warm_started"):
+            assert getattr(sa, field) == getattr(sb, field), field
+        assert sa.contraction_margin == sb.contraction_margin
+        assert sa.contraction_satisfied == sb.contraction_satisfied
+        if sb.objective is None:
+            assert sa.objective is None
+        else:
+            assert sa.objective == pytest.approx(sb.objective, rel=1e-12, abs=1e-12)
+        assert set(a.phases_s) == set(b.phases_s)
+
+
+def _assert_close_loop(general: Any, lean: Any) -> None:
+    np.testing.assert_allclose(lean.x, general.x, rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(lean.thrust, general.thrust, rtol=0.0, atol=1e-9 * float(np.max(np.abs(general.thrust))))
+    assert lean.fallbacks == general.fallbacks
+    for a, b in zip(lean.records, general.records):
+        assert (a.status, a.fallback_reason, a.solver.subproblems) == (
+            b.status,
+            b.fallback_reason,
+            b.solver.subproblems,
+        )
+
+
+CASES = {
+    "falcon": ("paper-case1-disturbed", {}),
+    "shifted": ("paper-case2-disturbed", {"warm_start": "shifted"}),
+    "unsaturated": ("paper-case1", {"auxiliary": "unsaturated"}),
+    "no-contraction": ("paper-case1", {"contraction": False}),
+    "asymmetric-box": ("bluerov2-sine-disturbed", {}),
+    "six-thrusters": ("supply-vessel-sine-disturbed", {}),
+}
+
+
+@pytest.mark.parametrize("form", ["condensed", "sparse"])
+@pytest.mark.parametrize("backend", NATIVE)
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_lean_step_is_the_general_route_bitwise(case: str, backend: str, form: str) -> None:
+    name, options = CASES[case]
+    general, lean, ctrl = _runs(name, backend=backend, form=form, **options)
+    _assert_same_loop(general, lean)
+    counter = ctrl.lean
+    assert isinstance(counter, Counting)
+    assert counter.left == 1 and counter.taken == STEPS - 1  # the first step of a run chooses the cost scale
+    plan_a, plan_b = lean.records, general.records
+    assert plan_a[-1].status == plan_b[-1].status
+
+
+@pytest.mark.parametrize("form", ["condensed", "sparse"])
+def test_the_lean_plan_is_the_general_plan(form: str) -> None:
+    sc, general = _controller("paper-case1-disturbed", False, backend="daqp", form=form)
+    _, lean = _controller("paper-case1-disturbed", True, backend="daqp", form=form)
+    for ctrl in (general, lean):
+        ctrl.control(0.0, sc.x0)
+    x = sc.x0 + np.array([0.1, -0.05, 0.02, 0.1, 0.0, -0.01])
+    for ctrl in (general, lean):
+        ctrl.control(0.1, x)
+    a, b = lean.plan, general.plan
+    assert a is not None and b is not None
+    np.testing.assert_array_equal(a.t, b.t)
+    np.testing.assert_array_equal(a.thrusts, b.thrusts)
+    np.testing.assert_allclose(a.states, b.states, rtol=0.0, atol=1e-12 * max(1.0, float(np.max(np.abs(b.states)))))
+
+
+def test_a_new_run_takes_its_first_step_on_the_general_route() -> None:
+    sc, ctrl = _controller("paper-case1-disturbed", True, backend="daqp")
+    run_scenario(sc, ctrl, steps=5)
+    run_scenario(sc, ctrl, steps=5)  # resets the controller: a new cost scale
+    counter = ctrl.lean
+    assert isinstance(counter, Counting) and (counter.left, counter.taken) == (2, 8)
+
+
+@pytest.mark.parametrize("options", [{"max_iterations": 2}, {"time_budget": 10.0}])
+def test_sqp_iterations_and_a_time_budget_take_the_general_route(options: dict[str, Any]) -> None:
+    sc, ctrl = _controller("paper-case1-disturbed", True, backend="daqp", **options)
+    run_scenario(sc, ctrl, steps=5)
+    counter = ctrl.lean
+    assert isinstance(counter, Counting) and (counter.left, counter.taken) == (0, 0)
+
+
+def _flaky(kind: str) -> Any:
+    """A DAQP backend whose every third native answer is spoiled as ``kind`` says."""
+    base = registry.backend_class("daqp")
+
+    class Flaky(base):  # type: ignore[misc, valid-type]
+        name = f"flaky-{kind}"
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.calls = 0
+
+        def _solve(self, qp: Any, warm_start: Any) -> RawResult:
+            self.calls += 1
+            if self.calls % 3 == 0 and kind == "raises":
+                raise RuntimeError("native crash")
+            raw = super()._solve(qp, warm_start)
+            if self.calls % 3:
+                return raw
+            if kind == "nan":
+                return raw._replace(x=np.full(qp.n, np.nan))
+            if kind == "infeasible":
+                return raw._replace(code=-1)
+            if kind == "outside":  # out of the box: repaired or rejected by the certification
+                return raw._replace(x=raw.x * 1.5)
+            if kind == "rounding":  # a bound excess within the projection tolerance: clipped
+                return raw._replace(x=np.clip(raw.x * (1 + 1e-12), -1 - 1e-12, 1 + 1e-12))
+            raise AssertionError(kind)
+
+    return Flaky()
+
+
+@pytest.mark.skipif("daqp" not in NATIVE, reason="daqp not installed")
+@pytest.mark.parametrize("kind", ["raises", "nan", "infeasible", "outside", "rounding"])
+def test_a_spoiled_answer_ends_the_step_as_the_general_route_ends_it(kind: str) -> None:
+    sc = scenario("paper-case1-disturbed")
+    runs = []
+    for lean in (False, True):
+        ctrl = LMPC(sc.model, sc.trajectory, backend=_flaky(kind))
+        if not lean:
+            ctrl.lean = None
+        runs.append(run_scenario(sc, ctrl, steps=STEPS))
+    general, lean_run = runs
+    _assert_same_loop(general, lean_run)
+    if kind in ("raises", "nan", "infeasible"):
+        assert sum(general.fallbacks.values()) == STEPS // 3
