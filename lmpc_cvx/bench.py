@@ -36,7 +36,9 @@ from .lmpc import LMPC
 from .scenarios import scenario
 from .simulation import MAX_STEPS, SimulationResult
 
-BENCH_SCHEMA = "lmpc-cvx/bench/3"
+BENCH_SCHEMA = "lmpc-cvx/bench/4"
+#: the schemas whose files ``lmpc-cvx bench-table`` reads (bench/4 added the rounds)
+READABLE_SCHEMAS = ("lmpc-cvx/bench/3", BENCH_SCHEMA)
 
 #: the speed and accuracy targets, as ratios measured in one run
 TARGET_NATIVE_VS_IPOPT = 30.0
@@ -52,6 +54,9 @@ SUITE = ("paper-case1-disturbed", "paper-case2-disturbed", "bluerov2-sine-distur
 SOLVER_SAMPLES = 20
 #: how many times each sampled QP is solved for them
 SOLVER_REPEATS = 25
+#: how many rounds of every contender's run a scenario gets: the rounds alternate the contenders,
+#: so that a slow spell of a shared machine falls on all of them rather than on one
+ROUNDS = 3
 
 
 def check_backends(names: Sequence[str]) -> list[str]:
@@ -171,7 +176,13 @@ def peak_rss_mb() -> float:
     return peak * (1.0 if sys.platform == "darwin" else 1024.0) / 1e6
 
 
-def summarize(result: SimulationResult, *, label: str | None = None, method: str | None = None) -> dict[str, Any]:
+def summarize(
+    result: SimulationResult,
+    *,
+    label: str | None = None,
+    method: str | None = None,
+    repeats: Sequence[SimulationResult] = (),
+) -> dict[str, Any]:
     """One contender's entry of the benchmark JSON.
 
     Parameters
@@ -182,6 +193,9 @@ def summarize(result: SimulationResult, *, label: str | None = None, method: str
         The entry's controller name (default: the result's).
     method : str or None
         The NLP method of the nonlinear reference.
+    repeats : sequence of SimulationResult
+        Further runs of the same contender (the later rounds): their steps after the first
+        join the step-time and phase statistics; the rest is the first run's.
 
     Returns
     -------
@@ -189,9 +203,11 @@ def summarize(result: SimulationResult, *, label: str | None = None, method: str
         Step times, phases, iterations, fallbacks, MSE.
     """
     records = result.records
+    timed = list(records) + [r for run in repeats for r in run.records[1:]]
     phases: dict[str, float] = {}
     for key in records[0].phases_s if records else ():
-        phases[key] = float(np.median([r.phases_s.get(key, 0.0) for r in records]))
+        phases[key] = float(np.median([r.phases_s.get(key, 0.0) for r in timed]))
+    times = np.array([r.time_s for r in timed])
     iterations: list[float] = []
     for r in records:
         value = None if r.solver is None else r.solver.iterations
@@ -202,7 +218,8 @@ def summarize(result: SimulationResult, *, label: str | None = None, method: str
         "backend": result.backend,
         "method": method,
         "steps": result.steps,
-        "step_time_s": _percentiles(result.step_times()),
+        "step_time_s": _percentiles(times),
+        "rounds": 1 + len(repeats),
         "phases_s": phases,
         "iterations": {"median": float(np.median(iterations)), "max": int(np.max(iterations))} if iterations else None,
         "fallbacks": int(sum(result.fallbacks.values())),
@@ -459,6 +476,7 @@ def bench(
     sqp: bool = True,
     steps: int | None = None,
     solver_samples: int = SOLVER_SAMPLES,
+    rounds: int = ROUNDS,
     progress: Callable[[str, int], Callable[[Iterable[int]], Iterable[int]] | None] | None = None,
 ) -> dict[str, Any]:
     """Run the contenders on one or more scenarios and return the benchmark object.
@@ -480,6 +498,10 @@ def bench(
         Number of steps (default: each scenario's).
     solver_samples : int
         How many steps' QPs :func:`solver_calls` solves again per LMPC run (0: none).
+    rounds : int
+        How many times every contender runs each scenario, the contenders taking turns (round
+        ``r`` runs all of them before round ``r + 1``); the step times of all rounds are
+        pooled (each run's first step apart), the rest comes from the first round.
     progress : callable or None
         ``(description, total) -> iterator wrapper or None``, for progress bars.
 
@@ -493,10 +515,11 @@ def bench(
     names_sc = check_scenarios(scenario_name)
     steps = check_steps(steps)
     samples = as_count("solver_samples", solver_samples, minimum=0)
+    rounds = as_count("rounds", rounds, minimum=1)
     names = list(solvers.available_backends()) if backends is None else check_backends(backends)
     if nmpc:
         check_nmpc_available()
-    runs = [_bench_scenario(name, names, nmpc, sqp, steps, samples, progress) for name in names_sc]
+    runs = [_bench_scenario(name, names, nmpc, sqp, steps, samples, rounds, progress) for name in names_sc]
     return {
         "schema": BENCH_SCHEMA,
         "machine": {
@@ -506,6 +529,7 @@ def bench(
             "cpus": os.cpu_count(),
             "versions": {k: v for k, v in solvers.backend_versions().items() if v},
         },
+        "rounds": rounds,
         "scenarios": runs,
         "targets": [t for run in runs for t in run["targets"]],
         "peak_rss_mb": peak_rss_mb(),
@@ -519,9 +543,10 @@ def _bench_scenario(
     sqp: bool,
     steps: int | None,
     samples: int,
+    rounds: int,
     progress: Callable[[str, int], Callable[[Iterable[int]], Iterable[int]] | None] | None,
 ) -> dict[str, Any]:
-    """One scenario's entries and targets."""
+    """One scenario's entries and targets (``rounds`` runs of every contender, in turns)."""
     sc = scenario(name)
     n = sc.steps if steps is None else steps
     contenders: list[tuple[str, str | None, dict[str, Any]]] = [("backstepping", None, {})]
@@ -530,19 +555,27 @@ def _bench_scenario(
         contenders.append(("nmpc", "ipopt", {"method": "ipopt"}))
         if sqp:
             contenders.append(("nmpc", "sqpmethod", {"method": "sqpmethod"}))
+    results: list[list[SimulationResult]] = [[] for _ in contenders]
+    first_controllers: list[Any] = []
+    for r in range(rounds):
+        for i, (controller, tag, options) in enumerate(contenders):
+            desc = f"{sc.name}: {controller}" + (f" [{tag}]" if tag else "") + (f" (round {r + 1})" if r else "")
+            bar = progress(desc, n) if progress is not None else None
+            ctrl = make_controller(
+                controller, sc.model, sc.trajectory, **_with_scenario_options(sc, controller, options)
+            )
+            results[i].append(run_scenario(sc, ctrl, steps=n, progress=bar))
+            if r == 0:
+                first_controllers.append(ctrl)
+            else:
+                _close(ctrl)
     entries: list[dict[str, Any]] = []
-    for controller, tag, options in contenders:
-        desc = f"{sc.name}: {controller}" + (f" [{tag}]" if tag else "")
-        bar = progress(desc, n) if progress is not None else None
-        ctrl = make_controller(controller, sc.model, sc.trajectory, **_with_scenario_options(sc, controller, options))
-        result = run_scenario(sc, ctrl, steps=n, progress=bar)
+    for (controller, tag, _), runs, ctrl in zip(contenders, results, first_controllers):
         label = "nmpc-sqp" if controller == "nmpc" and tag == "sqpmethod" else controller
-        entry = summarize(result, label=label, method=tag if controller == "nmpc" else None)
+        entry = summarize(runs[0], label=label, method=tag if controller == "nmpc" else None, repeats=runs[1:])
         if isinstance(ctrl, LMPC) and samples:
-            entry["solver_calls"] = solver_calls(ctrl, result, samples=samples)
-        close = getattr(ctrl, "close", None)
-        if callable(close):
-            close()
+            entry["solver_calls"] = solver_calls(ctrl, runs[0], samples=samples)
+        _close(ctrl)
         entries.append(entry)
     ipopt = next((e for e in entries if e["controller"] == "nmpc"), None)
     bs = entries[0]
@@ -551,3 +584,9 @@ def _bench_scenario(
         e["speedup_vs_nmpc"] = ipopt["step_time_s"]["median"] / med if ipopt else None
         e["ratio_to_backstepping"] = med / bs["step_time_s"]["median"]
     return {"scenario": sc.name, "steps": n, "controllers": entries, "targets": evaluate_targets(entries, sc.name)}
+
+
+def _close(ctrl: Any) -> None:
+    close = getattr(ctrl, "close", None)
+    if callable(close):
+        close()

@@ -197,6 +197,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         backends=args.backends,
         nmpc=not args.no_nmpc,
         steps=args.steps,
+        rounds=args.rounds,
         progress=progress_factory(not args.quiet),
     )
     print(format_bench(data))
@@ -206,12 +207,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench_table(args: argparse.Namespace) -> int:
+    from .bench import BENCH_SCHEMA, READABLE_SCHEMAS
     from .benchtable import speed_table, update_readme
     from .io import read_json
 
     data = read_json(args.file)
-    if not isinstance(data, dict) or data.get("schema") != "lmpc-cvx/bench/3":
-        raise _usage(f"{args.file}: not a benchmark file of schema lmpc-cvx/bench/3")
+    if not isinstance(data, dict) or data.get("schema") not in READABLE_SCHEMAS:
+        raise _usage(f"{args.file}: not a benchmark file of schema {BENCH_SCHEMA} (or an earlier one it reads)")
     if args.readme is None:
         print(speed_table(data))
     else:
@@ -300,6 +302,13 @@ def build_parser() -> argparse.ArgumentParser:
         if cmd == "compare":
             p.add_argument(
                 "--stride", type=_positive_int_arg, default=3, help="use every STRIDE-th step's QP (default: 3)"
+            )
+        else:
+            p.add_argument(
+                "--rounds",
+                type=_positive_int_arg,
+                default=3,
+                help="runs of every contender per scenario, taking turns; their step times pooled (default: 3)",
             )
         p.add_argument("--quiet", action="store_true", help="no progress bar")
     p = sub.add_parser("bench-table", help="the README's speed table from a `bench --json` file")

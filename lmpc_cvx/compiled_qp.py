@@ -615,6 +615,7 @@ def linearize_condensed(
     h_aux: Any,
     contraction: bool,
     row: Any,
+    scale: float,
 ) -> Any:
     """:func:`linearize`, :func:`condense` and :func:`contraction_row`: the condensed QP's numbers.
 
@@ -630,16 +631,25 @@ def linearize_condensed(
         Whether (12e) is imposed (else the row is zero and its bound infinite).
     row : ndarray, shape (n,)
         Out: the normalized row of (12e) in ``w_0``.
+    scale : float
+        The cost scale: ``H`` and ``f`` are multiplied by it (after the check of their
+        finiteness) unless it is 1.
 
     Returns
     -------
     finite : bool
-        Whether ``H`` and ``f`` are finite.
+        Whether ``H`` and ``f`` are finite (before the scaling).
     rhs : float
         The row's bound.
     """
     linearize(xs, us, state, dt, rk4, M, Minv, Dl, Dq, cor, B, A_out, B_out, error)
     finite = condense(A_out, B_out, error, us, W, center, radius, symmetric, Rbar2, q_u, G, w_bar, H, f)
+    if scale != 1.0:
+        m = f.shape[0]
+        for i in range(m):
+            f[i] *= scale
+            for j in range(m):
+                H[i, j] *= scale
     if not contraction:
         row[:] = 0.0
         return finite, math.inf

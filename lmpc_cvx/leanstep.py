@@ -70,10 +70,16 @@ class LeanStep:
         Returns
         -------
         bool
-            False with SQP iterations, a time budget or a backend without ``resolve``.
+            False with SQP iterations, a time budget, a backend without ``resolve``, or when the
+            controller's path is no longer this one's (set to ``None``: the NumPy route).
         """
         c = self.controller
-        return c.max_iterations == 1 and c.time_budget is None and isinstance(c.solver, BackendBase)
+        return (
+            c.path is self.path
+            and c.max_iterations == 1
+            and c.time_budget is None
+            and isinstance(c.solver, BackendBase)
+        )
 
     def __call__(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord] | None:
         """One step at ``x(t)`` (already validated), or ``None`` to leave it to the general route.

@@ -126,7 +126,7 @@ class StepPath:
         #: the law's and the model's arguments of the warm-start kernels, and their outputs
         self._law = (self.dt, self._rk4, self._Kp, self._Kd, M, Minv, Dl, Dq, cor, B, Bp, self._lower, self._upper)
         self._predicted = (self.h, self.g, self.h_sat, self.x_bar, self.u_bar)
-        self._row = np.empty(n)
+        self._row = np.empty(n)  # the condensed form's is the first entries of its constraint row (below)
         self._zero = np.zeros(n)
         self._finite, self._rhs, self._key = True, math.inf, False
         self._W = np.ascontiguousarray(stage_weights(weights, N))
@@ -139,6 +139,8 @@ class StepPath:
             self.G = np.zeros((N, NX, m))
             self.w_bar, self._H, self._f = np.empty(m), np.empty((m, m)), np.empty(m)
             self._Arow = np.zeros((1, m))
+            self._row = self._Arow[0, :n]  # the kernel writes the row of (12e) into the QP's constraint
+            self._scaled_by: float | None = None  # the scale the last linearization applied to H and f
             self._l, self._u = np.array([-np.inf]), np.empty(1)
             self._lb, self._ub = -np.ones(m), np.ones(m)
         else:
@@ -293,8 +295,20 @@ class StepPath:
         self._key = not on
         jac = self._linearize_args
         if self.form == "condensed":
+            scale = self._scaled_by = self.builder._fixed_scale
             self._finite, self._rhs = compiled_qp.linearize_condensed(
-                *jac, self._Rbar2, self._q_u, self.G, self.w_bar, self._H, self._f, g, h_aux, on, self._row
+                *jac,
+                self._Rbar2,
+                self._q_u,
+                self.G,
+                self.w_bar,
+                self._H,
+                self._f,
+                g,
+                h_aux,
+                on,
+                self._row,
+                1.0 if scale is None else scale,
             )
         else:
             self._finite = True  # checked by build, on the scaled numbers
@@ -321,13 +335,14 @@ class StepPath:
     def _condensed(self) -> QP:
         b = self.builder
         H, f = self._H, self._f
-        if b._fixed_scale is None:
+        if self._scaled_by is not None:  # scaled by the linearization (the run's scale was fixed)
+            b._fixed_scale = self._scaled_by
+        elif b._fixed_scale is None:  # the first QP of a run chooses the scale
             b._fixed_scale = cost_scale(float(np.max(np.diagonal(H))), float(np.max(np.abs(f)))) if H.size else 1.0
         b.scale = b._fixed_scale
-        if b.scale != 1.0:
+        if b.scale != 1.0 and self._scaled_by is None:
             H *= b.scale
             f *= b.scale
-        self._Arow[0, : self.box.n] = self._row
         self._u[0] = self._rhs
         if not self._finite:
             raise InvalidArgumentError("the linearization produced a non-finite QP (state or reference out of range)")

@@ -165,6 +165,7 @@ def test_step_path_is_the_numpy_route(form: str, integrator: str) -> None:
             from lmpc_cvx.formulation import Contraction
 
             contraction = None if case == "no-contraction" else Contraction(g=g, h_aux=ctrl.box.clip(h))
+            ctrl.builder.reset_scale()  # the build below chooses the scale, as a builder's first QP does
             path.linearize(contraction)
             _, A_ref, B_ref = integrate_with_jacobians(model, path.x_bar[:-1], path.u_bar, ctrl.dt, None, integrator)
             _close(path.A, A_ref)
@@ -173,7 +174,6 @@ def test_step_path_is_the_numpy_route(form: str, integrator: str) -> None:
             builder = (CondensedQP if form == "condensed" else SparseQP)(horizon, ctrl.weights, ctrl.box)
             lin = Linearization(path.x_bar.copy(), path.u_bar.copy(), A_ref, B_ref, path.error.copy())
             expected = builder.build(lin, contraction)
-            ctrl.builder.reset_scale()
             got = path.build()
             assert ctrl.builder.scale == builder.scale
             dense = (lambda m: m.toarray()) if form == "sparse" else (lambda m: m)

@@ -32,6 +32,9 @@ NATIVE = [
 ]
 
 
+needs_daqp = pytest.mark.skipif("daqp" not in NATIVE, reason="daqp not installed (pip install lmpc-cvx[daqp])")
+
+
 class Counting:
     """Wraps a controller's lean step and counts the steps it took."""
 
@@ -123,6 +126,7 @@ def test_the_lean_step_is_the_general_route_bitwise(case: str, backend: str, for
     assert plan_a[-1].status == plan_b[-1].status
 
 
+@needs_daqp
 @pytest.mark.parametrize("form", ["condensed", "sparse"])
 def test_the_lean_plan_is_the_general_plan(form: str) -> None:
     sc, general = _controller("paper-case1-disturbed", False, backend="daqp", form=form)
@@ -139,6 +143,7 @@ def test_the_lean_plan_is_the_general_plan(form: str) -> None:
     np.testing.assert_allclose(a.states, b.states, rtol=0.0, atol=1e-12 * max(1.0, float(np.max(np.abs(b.states)))))
 
 
+@needs_daqp
 def test_a_new_run_takes_its_first_step_on_the_general_route() -> None:
     sc, ctrl = _controller("paper-case1-disturbed", True, backend="daqp")
     run_scenario(sc, ctrl, steps=5)
@@ -147,6 +152,7 @@ def test_a_new_run_takes_its_first_step_on_the_general_route() -> None:
     assert isinstance(counter, Counting) and (counter.left, counter.taken) == (2, 8)
 
 
+@needs_daqp
 @pytest.mark.parametrize("options", [{"max_iterations": 2}, {"time_budget": 10.0}])
 def test_sqp_iterations_and_a_time_budget_take_the_general_route(options: dict[str, Any]) -> None:
     sc, ctrl = _controller("paper-case1-disturbed", True, backend="daqp", **options)
@@ -186,7 +192,7 @@ def _flaky(kind: str) -> Any:
     return Flaky()
 
 
-@pytest.mark.skipif("daqp" not in NATIVE, reason="daqp not installed")
+@needs_daqp
 @pytest.mark.parametrize("kind", ["raises", "nan", "infeasible", "outside", "rounding"])
 def test_a_spoiled_answer_ends_the_step_as_the_general_route_ends_it(kind: str) -> None:
     sc = scenario("paper-case1-disturbed")
@@ -200,3 +206,31 @@ def test_a_spoiled_answer_ends_the_step_as_the_general_route_ends_it(kind: str) 
     _assert_same_loop(general, lean_run)
     if kind in ("raises", "nan", "infeasible"):
         assert sum(general.fallbacks.values()) == STEPS // 3
+
+
+@needs_daqp
+@pytest.mark.parametrize("form", ["condensed", "sparse"])
+@pytest.mark.parametrize("case", ["falcon", "asymmetric-box", "six-thrusters"])
+def test_the_compiled_closed_loop_is_the_numpy_routes(case: str, form: str) -> None:
+    """The compiled route (lean steps included) against the readable NumPy route, over a closed loop.
+
+    The kernels differ from NumPy by rounding (1e-14, tests/test_compiled.py); DAQP ends with the
+    KKT solve of the same active set, so the loops stay within rounding of each other: 1e-9 of
+    each state's scale leaves five orders of magnitude for its growth over the run.
+    """
+    name, options = CASES[case]
+    sc = scenario(name)
+    runs = []
+    for readable in (False, True):
+        ctrl = make_controller(
+            "lmpc", sc.model, sc.trajectory, **_with_scenario_options(sc, "lmpc", {"backend": "daqp", "form": form})
+        )
+        if readable:
+            ctrl.path = None  # type: ignore[attr-defined]
+        runs.append(run_scenario(sc, ctrl, steps=STEPS))
+    compiled_run, numpy_run = runs
+    scale = np.maximum(1.0, np.max(np.abs(numpy_run.x), axis=0))
+    assert np.all(np.abs(compiled_run.x - numpy_run.x) <= 1e-9 * scale)
+    thrust_scale = max(1.0, float(np.max(np.abs(numpy_run.thrust))))
+    np.testing.assert_allclose(compiled_run.thrust, numpy_run.thrust, rtol=0.0, atol=1e-9 * thrust_scale)
+    assert compiled_run.fallbacks == numpy_run.fallbacks

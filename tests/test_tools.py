@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from lmpc_cvx.cli import main
@@ -14,6 +15,22 @@ from lmpc_cvx.cli import main
 pytest.importorskip("casadi", reason="bench and compare include the nonlinear reference: pip install 'lmpc-cvx[nmpc]'")
 
 ENTRY_KEYS = {"controller", "backend", "step_time_s", "phases_s", "mse", "fallbacks", "iterations"}
+
+
+def test_bench_pools_the_rounds_step_times() -> None:
+    """Every round's steps after its first join the statistics; the first step is the first round's."""
+    from lmpc_cvx import Backstepping, run_scenario, scenario
+    from lmpc_cvx.bench import summarize
+
+    sc = scenario("paper-case1")
+    runs = [run_scenario(sc, Backstepping(sc.model, sc.trajectory), steps=6) for _ in range(3)]
+    entry = summarize(runs[0], repeats=runs[1:])
+    times = np.concatenate([runs[0].step_times()[1:]] + [r.step_times()[1:] for r in runs[1:]])
+    assert entry["rounds"] == 3
+    assert entry["step_time_s"]["median"] == float(np.median(times))
+    assert entry["step_time_s"]["max"] == float(np.max(times))
+    assert entry["step_time_s"]["first"] == float(runs[0].step_times()[0])
+    assert entry["mse"] == dict(runs[0].mse)
 
 
 def test_bench_json(tmp_path, capsys) -> None:
@@ -30,6 +47,8 @@ def test_bench_json(tmp_path, capsys) -> None:
                 "clarabel,osqp",
                 "--json",
                 str(path),
+                "--rounds",
+                "2",
                 "--quiet",
             ]
         )
@@ -54,6 +73,7 @@ def test_bench_json(tmp_path, capsys) -> None:
         assert set(e["step_time_s"]) == {"median", "p95", "max", "first"}
         assert set(e["mse"]) == {"x", "y", "psi"}
         assert e["step_time_s"]["median"] > 0
+        assert e["rounds"] == 2
     for lmpc in entries[1:3]:
         assert {"warm_start", "linearize", "build", "solve", "certify"} <= set(lmpc["phases_s"])
         calls = lmpc["solver_calls"]
@@ -66,7 +86,7 @@ def test_bench_json(tmp_path, capsys) -> None:
     for backend in ("clarabel", "osqp"):
         assert f"LMPC {backend} step vs bare solver call" in names
         assert f"LMPC {backend} solve phase vs bare solver call" in names
-    assert data["schema"] == "lmpc-cvx/bench/3" and data["peak_rss_mb"] > 10.0
+    assert data["schema"] == "lmpc-cvx/bench/4" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
     assert {"python", "platform", "processor", "cpus", "versions"} <= set(data["machine"])
     # the README's speed table, regenerated from the file between its markers
     readme = tmp_path / "README.md"
