@@ -248,7 +248,11 @@ def condense(
     bool
         Whether ``H`` and ``f`` are finite.
     """
+    # Every sum below adds its terms in the order of its index, one product at a time (as the
+    # readable formulas read); the loops run over the independent entries innermost, so that
+    # they vectorize instead of waiting on one accumulator after another.
     N, n = us.shape
+    m = N * n
     for k in range(N):
         for i in range(n):
             w_bar[k * n + i] = us[k, i] / radius[i] if symmetric else (us[k, i] - center[i]) / radius[i]
@@ -258,12 +262,16 @@ def condense(
             for i in range(n):
                 G[k, a, k * n + i] = Bd[k, a, i] * radius[i]
         if k > 0:
+            width = k * n
             for a in range(6):
-                for c in range(k * n):
-                    acc = 0.0
-                    for b in range(6):
-                        acc += A[k, a, b] * G[k - 1, b, c]
-                    G[k, a, c] = acc
+                row = G[k, a]
+                for c in range(width):
+                    row[c] = 0.0
+                for b in range(6):
+                    coef = A[k, a, b]
+                    prev = G[k - 1, b]
+                    for c in range(width):
+                        row[c] += coef * prev[c]
     # the linear prediction of w_bar and the linearized errors e_k - G_k w_bar
     e = np.empty((N, 6))
     for k in range(N):
@@ -275,6 +283,7 @@ def condense(
     # backward: Z_j, v_j
     Z = W[N - 1].copy()
     v = np.empty(6)
+    vn = np.empty(6)
     for a in range(6):
         acc = 0.0
         for b in range(6):
@@ -282,50 +291,57 @@ def condense(
         v[a] = acc
     ZB = np.empty((6, n))
     T = np.empty((6, 6))
+    col = np.empty(m)
     for j in range(N - 1, -1, -1):
         if j < N - 1:
             Aj = A[j + 1]
             # T = Z A, Z = W_j + A^T T
             for a in range(6):
                 for b in range(6):
-                    acc = 0.0
-                    for c in range(6):
-                        acc += Z[a, c] * Aj[c, b]
-                    T[a, b] = acc
+                    T[a, b] = 0.0
+                for c in range(6):
+                    coef = Z[a, c]
+                    for b in range(6):
+                        T[a, b] += coef * Aj[c, b]
             for a in range(6):
                 for b in range(6):
-                    acc = W[j, a, b]
-                    for c in range(6):
-                        acc += Aj[c, a] * T[c, b]
-                    Z[a, b] = acc
-            vn = np.empty(6)
+                    Z[a, b] = W[j, a, b]
+                for c in range(6):
+                    coef = Aj[c, a]
+                    for b in range(6):
+                        Z[a, b] += coef * T[c, b]
             for a in range(6):
                 acc = 0.0
                 for b in range(6):
                     acc += W[j, a, b] * e[j, b] + Aj[b, a] * v[b]
                 vn[a] = acc
-            v = vn
+            v, vn = vn, v
         # ZB = Z_j G_jj
         for a in range(6):
             for i in range(n):
-                acc = 0.0
-                for b in range(6):
-                    acc += Z[a, b] * G[j, b, j * n + i]
-                ZB[a, i] = acc
+                ZB[a, i] = 0.0
+            for b in range(6):
+                coef = Z[a, b]
+                for i in range(n):
+                    ZB[a, i] += coef * G[j, b, j * n + i]
         # H_ij = 2 G_ji^T Z_j G_jj for the blocks i <= j (columns c of block i)
-        for c in range((j + 1) * n):
-            for i in range(n):
-                acc = 0.0
-                for a in range(6):
-                    acc += G[j, a, c] * ZB[a, i]
-                H[c, j * n + i] = 2.0 * acc
+        width = (j + 1) * n
+        for i in range(n):
+            for c in range(width):
+                col[c] = 0.0
+            for a in range(6):
+                coef = ZB[a, i]
+                Gja = G[j, a]
+                for c in range(width):
+                    col[c] += Gja[c] * coef
+            for c in range(width):
+                H[c, j * n + i] = 2.0 * col[c]
         # f_j = 2 G_jj^T v_j
         for i in range(n):
             acc = 0.0
             for a in range(6):
                 acc += G[j, a, j * n + i] * v[a]
             f[j * n + i] = 2.0 * acc + (q_u[j * n + i] if q_u.shape[0] > 0 else 0.0)
-    m = N * n
     for j in range(N):  # the diagonal blocks symmetrized, the lower triangle mirrored, R added
         for i in range(n):
             for i2 in range(i + 1, n):
@@ -333,16 +349,16 @@ def condense(
                 H[j * n + i, j * n + i2] = s
                 H[j * n + i2, j * n + i] = s
     for c in range(m):
-        for d in range(c + 1, m):
-            if d // n > c // n:
-                H[d, c] = H[c, d]
-    total = 0.0
+        for d in range((c // n + 1) * n, m):
+            H[d, c] = H[c, d]
+    finite = True
     for c in range(m):
         for d in range(m):
-            H[c, d] += Rbar2[c, d]
-            total += abs(H[c, d])
-        total += abs(f[c])
-    return math.isfinite(total)  # NaN and inf propagate into the sum (an overflow of it fails too)
+            h = H[c, d] + Rbar2[c, d]
+            H[c, d] = h
+            finite &= h - h == 0.0  # False for NaN and inf
+        finite &= f[c] - f[c] == 0.0
+    return finite
 
 
 @njit(cache=True)
