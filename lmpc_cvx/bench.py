@@ -299,25 +299,31 @@ def solver_calls(
     if not problems:
         return out
     fresh = make_backend(str(ctrl.backend), None)  # the bench builds its controllers with the backends' defaults
+    other = make_backend(str(ctrl.backend), None)  # the bare solver (or the cvxpy floor's backend)
+    key = "cvxpy_floor" if _is_cvxpy(ctrl.backend) else "bare"
 
-    def each(calls: list[Callable[[], Any]]) -> float:
-        # a bare native call may print (OSQP's polishing note goes through sys.stdout): not to the screen
-        with contextlib.redirect_stdout(io.StringIO()):
-            return float(np.median([_median_time(c, repeats) for c in calls]))
-
-    # each QP solved again and again, by the backend (its update path) and by the bare solver alike
     def solving(qp: Any, ws: Any) -> Callable[[], Any]:
         return lambda: fresh.solve(qp, warm_start=ws)
 
-    out["backend_solve"] = each([solving(qp, ws) for qp, ws in problems])
-    if _is_cvxpy(ctrl.backend):
-        out["cvxpy_floor"] = each([solvers.cvxpy_.floor_call(fresh, qp, ws) for qp, ws in problems])  # type: ignore[arg-type]
-    else:
-        bare = make_backend(str(ctrl.backend), None)
+    def floor(qp: Any, ws: Any) -> Callable[[], Any] | None:
+        if key == "cvxpy_floor":
+            return solvers.cvxpy_.floor_call(fresh, qp, ws)  # type: ignore[arg-type]
         try:
-            out["bare"] = each([bare.bare_call(qp, ws) for qp, ws in problems])  # type: ignore[attr-defined]
+            return other.bare_call(qp, ws)  # type: ignore[attr-defined]
         except (AttributeError, NotImplementedError):  # a backend without a bare native call
-            out["bare"] = None
+            return None
+
+    # each QP solved again and again by the backend (its update path), then by the bare solver
+    # (or the cvxpy floor): the two alternate QP by QP, so that a slow spell hits both
+    timed: dict[str, list[float]] = {"backend_solve": [], key: []}
+    with contextlib.redirect_stdout(io.StringIO()):  # a bare call may print (OSQP's polishing note)
+        for qp, ws in problems:
+            timed["backend_solve"].append(_median_time(solving(qp, ws), repeats))
+            call = floor(qp, ws)
+            if call is not None:
+                timed[key].append(_median_time(call, repeats))
+    for name, values in timed.items():
+        out[name] = float(np.median(values)) if values else None
     return out
 
 
