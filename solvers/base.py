@@ -552,27 +552,21 @@ class BackendBase(ABC):
             or (qp.lb is not None or qp.ub is not None) is not self._has_bounds
         ):
             return self.solve(qp, warm_start)  # set-up, a time limit to unload: the general path
-        t0 = time.perf_counter()
+        t0 = t1 = time.perf_counter()
         try:
             self._update(qp)
             self.updates += 1
             self._call_time_limit = None
             t1 = time.perf_counter()
-            raw = self._solve(qp, warm_start)
-        except Exception as exc:  # a solver crash must not propagate (as in solve)
-            self.reset()
-            t2 = time.perf_counter()
-            return QPSolution(
-                status=Status.SOLVER_ERROR,
-                setup_time=0.0,
-                solve_time=t2 - t0,
-                backend=self.name,
-                message=f"{type(exc).__name__}: {exc}",
-                wall_time=t2 - t0,
-                qp=qp,
-            )
-        if type(raw) is RawResult:
-            x, code, message, iterations = raw.x, raw.code, raw.message, raw.iterations
+            split = _SPLIT.get(type(self))
+            if split is None:
+                split = _SPLIT[type(self)] = _splits_solve(type(self))
+            if split:
+                handle = self._run(qp, warm_start)
+                x, code, message, iterations = self._primal(qp, handle)
+            else:  # _solve overridden below the class that split it: _solve it is
+                handle = self._solve(qp, warm_start)
+                x, code, message, iterations = BackendBase._primal(self, qp, handle)
             table = self.status_map
             keys = self._status_keys
             if keys[0] is not table:
@@ -589,6 +583,19 @@ class BackendBase(ABC):
                     and type(message) is str
                 ):
                     return LeanAnswer(x if self.fresh_results else x.copy(), status, iterations, message)
+            raw = self._complete(qp, handle) if split else handle  # anything unusual: the whole answer, checked
+        except Exception as exc:  # a solver crash must not propagate (as in solve)
+            self.reset()
+            t2 = time.perf_counter()
+            return QPSolution(
+                status=Status.SOLVER_ERROR,
+                setup_time=t1 - t0,
+                solve_time=t2 - t1,
+                backend=self.name,
+                message=f"{type(exc).__name__}: {exc}",
+                wall_time=t2 - t0,
+                qp=qp,
+            )
         t2 = time.perf_counter()
         return self._finish(qp, raw, t1 - t0, t2 - t1, t0)
 
@@ -877,6 +884,27 @@ class BackendBase(ABC):
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         """Run the solver on the loaded data."""
 
+    # The three parts of ``_solve`` that :meth:`resolve` uses: the native solve, its primal
+    # answer, the rest. A backend that splits its ``_solve`` so (``_solve`` then being
+    # ``_complete(qp, _run(qp, warm_start))``) lets resolve skip reading duals and extras.
+    def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
+        """The native solve of :meth:`_solve`; returns what :meth:`_primal` and :meth:`_complete` read."""
+        return self._solve(qp, warm_start)
+
+    def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
+        """``(x, code, message, iterations)`` of the native answer, as :meth:`_complete` would give them.
+
+        ``x`` under the contract of :attr:`fresh_results`; read without changing what
+        :meth:`_complete` reads afterwards.
+        """
+        if type(handle) is RawResult:
+            return handle.x, handle.code, handle.message, handle.iterations
+        return None, None, None, None
+
+    def _complete(self, qp: QP, handle: Any) -> RawResult:
+        """The whole :class:`RawResult` of the native answer (what :meth:`_solve` returns)."""
+        return handle
+
     def _apply_time_limit(self, seconds: float | None) -> None:  # noqa: B027 - optional hook
         """Load the time limit of the current solve into the set-up solver.
 
@@ -991,6 +1019,23 @@ def _probe_key(owner: type, values: Mapping[str, Any]) -> tuple[Any, ...] | None
 
 #: id(status table) -> (table, types of its keys); the table is kept so that its id stays unique.
 _KEY_TYPES: dict[int, tuple[Mapping[Any, Status], frozenset[type]]] = {}
+
+
+#: backend class -> whether resolve may call its _run, _primal and _complete (see _splits_solve)
+_SPLIT: dict[type, bool] = {}
+
+
+def _splits_solve(cls: type) -> bool:
+    """Whether ``cls`` solves through its own split ``_run``/``_primal``/``_complete``.
+
+    True when the class that defines the ``_solve`` in use also defines ``_run`` (a built-in
+    whose ``_solve`` is ``_complete(_run())``); False when ``_solve`` is overridden below it
+    (a subclass changing the answer) or no class splits it: then :meth:`BackendBase.resolve`
+    calls ``_solve``.
+    """
+    solve_owner = next(k for k in cls.__mro__ if "_solve" in k.__dict__)
+    run_owner = next(k for k in cls.__mro__ if "_run" in k.__dict__)
+    return run_owner is not BackendBase and solve_owner is run_owner
 
 
 def _key_types(table: Mapping[Any, Status]) -> frozenset[type]:

@@ -212,7 +212,17 @@ class ClarabelBackend(BackendBase):
         self._solver.update(P=self._P.out, q=self._q, A=self._A, b=self._b)
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
-        sol = self._solver.solve()
+        return self._complete(qp, self._run(qp, warm_start))
+
+    def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
+        return self._solver.solve()  # the DefaultSolution
+
+    def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
+        status = str(handle.status)
+        return np.array(handle.x, dtype=float), status, status, handle.iterations
+
+    def _complete(self, qp: QP, handle: Any) -> RawResult:
+        sol = handle
         z = np.array(sol.z, dtype=float)
         both = np.bincount(self._target, weights=z * self._z_sign, minlength=self._m + qp.n)
         status = str(sol.status)

@@ -218,7 +218,18 @@ class DAQPBackend(BackendBase):
             raise NativeSolverError(f"DAQP update failed with exit flag {flag}")
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
-        x, fval, flag, info = self._model.solve()
+        return self._complete(qp, self._run(qp, warm_start))
+
+    def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
+        return self._model.solve()  # (x, fval, exitflag, info)
+
+    def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
+        x, _, flag, info = handle
+        message = self._messages.get(flag)
+        return x, flag, f"exit flag {flag}" if message is None else message, info.get("iterations")
+
+    def _complete(self, qp: QP, handle: Any) -> RawResult:
+        x, fval, flag, info = handle
         n_bounds = self._n_bounds
         # info is DAQP's new dict: its entries but "lam" are the extras. They are
         # C numbers made Python numbers by DAQP's binding (the same types on

@@ -216,8 +216,21 @@ class HiGHSBackend(BackendBase):
         loaded.matrices(csc_values_into(qp.A, self._A_next), self._P.load(qp.P))
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
+        return self._complete(qp, self._run(qp, warm_start))
+
+    def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
+        self._solver.run()
+        return None  # the answer is in the solver
+
+    def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
         solver = self._solver
-        solver.run()
+        status = solver.getModelStatus()
+        sol = solver.getSolution()
+        x = np.array(sol.col_value, dtype=float) if sol.value_valid else None
+        return x, status.name, solver.modelStatusToString(status), solver.getInfo().qp_iteration_count
+
+    def _complete(self, qp: QP, handle: Any) -> RawResult:
+        solver = self._solver
         status = solver.getModelStatus()
         sol = solver.getSolution()
         x: np.ndarray | None = np.array(sol.col_value, dtype=float) if sol.value_valid else None

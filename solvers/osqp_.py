@@ -207,6 +207,9 @@ class OSQPBackend(BackendBase):
             raise NativeSolverError("OSQP rejected the updated data")
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
+        return self._complete(qp, self._run(qp, warm_start))
+
+    def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
         native = self._native
         if warm_start is not None:
             native.warm_start(warm_start, None)
@@ -215,6 +218,17 @@ class OSQPBackend(BackendBase):
         else:
             with self._quiet():
                 native.solve()
+        return native
+
+    def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
+        info = handle.info
+        status_val = info.status_val
+        if type(status_val) is not int or status_val == self._non_convex:
+            return None, None, None, None  # the whole answer decides
+        return handle.solution.x, self._status_names.get(status_val), info.status, info.iter
+
+    def _complete(self, qp: QP, handle: Any) -> RawResult:
+        native = handle
         info = native.info
         extras = scalar_fields(info)  # each field of info is read once (they are not cheap)
         status_val = extras.get("status_val")

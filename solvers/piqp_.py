@@ -202,7 +202,18 @@ class PIQPBackend(BackendBase):
         self._solver.update(**data)
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
-        status = self._solver.solve()
+        return self._complete(qp, self._run(qp, warm_start))
+
+    def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
+        return self._solver.solve()  # the status
+
+    def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
+        res = self._solver.result
+        name = handle.name
+        return np.array(res.x, dtype=float), name, name, res.info.iter
+
+    def _complete(self, qp: QP, handle: Any) -> RawResult:
+        status = handle
         res = self._solver.result
         y = np.zeros(self._m)
         y_bounds = res.z_bu - res.z_bl

@@ -186,6 +186,15 @@ class ProxQPBackend(BackendBase):
         self._solver.update(**self._data)
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
+        return self._complete(qp, self._run(qp, warm_start))
+
+    def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
+        res = self._solver.results
+        info = res.info
+        status = info.status.name
+        return np.array(res.x, dtype=float), status, status, info.iter
+
+    def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
         solver, proxqp = self._solver, self._proxqp
         if warm_start is None or self._has_bounds:
             solver.solve()
@@ -196,7 +205,10 @@ class ProxQPBackend(BackendBase):
                 solver.solve(warm_start, None, None)
             finally:
                 solver.settings.initial_guess = initial_guess
-        res = solver.results
+        return None  # the answer is in the solver's results
+
+    def _complete(self, qp: QP, handle: Any) -> RawResult:
+        res = self._solver.results
         k = self._rows_eq.size
         y_eq = res.y
         z = res.z

@@ -650,7 +650,7 @@ def test_a_native_crash_in_resolve_is_a_solver_error(name: str, monkeypatch: pyt
     def crash(qp: QP, warm_start: Any) -> None:
         raise RuntimeError("native crash")
 
-    monkeypatch.setattr(backend, "_solve", crash)
+    monkeypatch.setattr(backend, "_run", crash)  # the native solve of resolve (and of _solve)
     answer = backend.resolve(qps[1])
     assert type(answer) is QPSolution and answer.status is Status.SOLVER_ERROR
     assert answer.message == "RuntimeError: native crash" and answer.x is None
@@ -700,3 +700,20 @@ def test_resolve_hands_over_x_as_solve_does(fresh: bool) -> None:
     lean = backend.resolve(QP2)
     assert type(lean) is LeanAnswer and lean.iterations == 1 and lean.message == "ok"
     assert (lean.x is raws[-1].x) == fresh
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_resolve_honours_a_subclass_that_overrides_solve(name: str) -> None:
+    """A subclass changing ``_solve`` changes what resolve answers too (resolve then calls ``_solve``)."""
+
+    class Shifted(registry.backend_class(name)):  # type: ignore[misc, valid-type]
+        def _solve(self, qp: QP, warm_start: Any) -> RawResult:
+            raw = super()._solve(qp, warm_start)
+            return raw._replace(x=raw.x + 1.0)
+
+    qps = [random_qp(seed) for seed in SEEDS]
+    shifted, plain = Shifted(), get_backend(name)
+    for qp in qps:
+        a, b = shifted.resolve(qp), plain.resolve(qp)
+        if b.status.is_usable:  # ProxQP's instances may differ in the last bits (see above)
+            np.testing.assert_allclose(a.x, b.x + 1.0, rtol=0.0, atol=AGREE[name] if name == "proxqp" else 0.0)
