@@ -35,6 +35,7 @@ from .factory import _with_scenario_options, make_controller, run_scenario
 from .lmpc import LMPC
 from .scenarios import scenario
 from .simulation import MAX_STEPS, SimulationResult
+from .turns import run_in_turns
 
 BENCH_SCHEMA = "lmpc-cvx/bench/4"
 #: the schemas whose files ``lmpc-cvx bench-table`` reads (bench/4 added the rounds)
@@ -54,9 +55,11 @@ SUITE = ("paper-case1-disturbed", "paper-case2-disturbed", "bluerov2-sine-distur
 SOLVER_SAMPLES = 20
 #: how many times each sampled QP is solved for them
 SOLVER_REPEATS = 25
-#: how many rounds of every contender's run a scenario gets: the rounds alternate the contenders,
-#: so that a slow spell of a shared machine falls on all of them rather than on one
+#: how many runs of every contender a scenario gets (their step times pooled)
 ROUNDS = 3
+#: the contenders of a round advance together, this many steps each in turn (lmpc_cvx.turns),
+#: so that a slow spell of a shared machine falls on all of them rather than on one
+TURN_STEPS = 50
 
 
 def check_backends(names: Sequence[str]) -> list[str]:
@@ -564,16 +567,27 @@ def _bench_scenario(
     results: list[list[SimulationResult]] = [[] for _ in contenders]
     first_controllers: list[Any] = []
     for r in range(rounds):
-        for i, (controller, tag, options) in enumerate(contenders):
-            desc = f"{sc.name}: {controller}" + (f" [{tag}]" if tag else "") + (f" (round {r + 1})" if r else "")
-            bar = progress(desc, n) if progress is not None else None
-            ctrl = make_controller(
-                controller, sc.model, sc.trajectory, **_with_scenario_options(sc, controller, options)
-            )
-            results[i].append(run_scenario(sc, ctrl, steps=n, progress=bar))
-            if r == 0:
-                first_controllers.append(ctrl)
-            else:
+        controllers = [
+            make_controller(controller, sc.model, sc.trajectory, **_with_scenario_options(sc, controller, options))
+            for controller, _, options in contenders
+        ]
+        bar = progress(f"{sc.name} (round {r + 1} of {rounds})", n * len(contenders)) if progress else None
+        ticks = iter(bar(range(n * len(contenders)))) if bar is not None else None
+
+        def loop(ctrl: Any) -> Callable[[Callable[[Iterable[int]], Iterable[int]]], SimulationResult]:
+            return lambda wrap: run_scenario(sc, ctrl, steps=n, progress=wrap)
+
+        # the contenders advance together, TURN_STEPS steps each in turn (lmpc_cvx.turns)
+        tick = None if ticks is None else (lambda: next(ticks, None))  # noqa: B023 - used within the round
+        for i, run in enumerate(run_in_turns([loop(c) for c in controllers], TURN_STEPS, tick)):
+            results[i].append(run)
+        if ticks is not None:
+            for _ in ticks:  # close the bar
+                pass
+        if r == 0:
+            first_controllers = controllers
+        else:
+            for ctrl in controllers:
                 _close(ctrl)
     entries: list[dict[str, Any]] = []
     for (controller, tag, _), runs, ctrl in zip(contenders, results, first_controllers):
