@@ -91,8 +91,9 @@ def run_in_turns(loops: Sequence[Loop[R]], chunk: int = 10, on_step: Callable[[]
     for thread in threads:
         thread.start()
     for thread in threads:
-        while thread.is_alive():  # joined in slices, so that Ctrl-C reaches the main thread
-            thread.join(0.1)
+        # a plain join (interruptible by Ctrl-C on POSIX): a join polled with a timeout wakes
+        # the main thread for the GIL again and again, which slowed the running loop by 20 %
+        thread.join()
     for exc in errors:
         if exc is not None:
             raise exc
