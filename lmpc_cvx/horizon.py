@@ -304,9 +304,9 @@ class RecedingHorizonController(Controller):
             else:
                 thrust = fallback_thrust(active, h_sat, self.box)
             margin = contraction.violation(thrust) / max(contraction.scale(self.box), 1e-300)
-        return thrust, self.record(t, outcome, reason, repaired, margin, phases, elapsed, tic)
+        return thrust, self._record(t, outcome, reason, repaired, margin, phases, elapsed, tic)
 
-    def record(
+    def _record(
         self,
         t: float,
         outcome: Outcome,

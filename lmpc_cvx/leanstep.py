@@ -140,7 +140,7 @@ class LeanStep:
                 plan=Plan(times, thrusts, states),
             )
             if code < 2:  # accepted as the general certification accepts it
-                record = c.record(t, outcome, None, code == 1, violation / max(scale, 1e-300), phases, t4 - start, t4)
+                record = c._record(t, outcome, None, code == 1, violation / max(scale, 1e-300), phases, t4 - start, t4)
                 c._previous = thrusts
                 return thrust, record
         else:  # a failure or an unusual answer: checked as the general route checks it

@@ -10,7 +10,10 @@ through its readable NumPy route (:meth:`~lmpc_cvx.LMPC.reference`,
    apart);
 2. :meth:`StepPath.linearize` - ``A_k``, ``B_k``, the errors ``e_k`` and the numbers of the QP
    of the controller's form with the row of (12e);
-3. :meth:`StepPath.build` - the QP object of those numbers (cost scale, checks).
+3. :meth:`StepPath.build` - the QP object of those numbers (cost scale, checks);
+
+and, for a solution of that QP, :meth:`StepPath.finish` - the plan, the objective and the
+certification of the first thrust (:mod:`lmpc_cvx.compiled_answer`).
 
 Each phase is one call of a compiled kernel.
 
@@ -156,7 +159,7 @@ class StepPath:
             #: the constraint matrix, its entries refilled in place each step, and the scaled gradient
             self._A = sp.csc_matrix((np.zeros(sb._perm.shape[0]), sb._indices, sb._indptr), shape=(nx + 1, sb.n))
             self._q_scaled = np.empty(nx + N * n)
-            self._start = np.zeros(nx + N * n)
+            self._P: Any = None  # the scaled Hessian of the last build
         #: the fixed arguments of the kernels of a solution (compiled_answer)
         answer = (self.g, self._lower, self._upper, self._reach, self.x_bar, self._radius, self._center, box.symmetric)
         self._answer_args: tuple[Any, ...] = answer + (
