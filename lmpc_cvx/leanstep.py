@@ -148,6 +148,7 @@ class LeanStep:
             outcome.subproblems = 1
             outcome.warm_started = guess is not None
         contraction = Contraction(g=path.g.copy(), h_aux=h_aux.copy())
-        thrust, record = c.conclude(t, outcome, contraction, path.h_sat.copy(), phases, t4 - start)
+        h_sat = path.h_sat.copy()
+        thrust, record = c.conclude(t, outcome, contraction, h_sat, phases, time.perf_counter() - start)
         c._previous = c.plan.thrusts if c.plan is not None else None
         return thrust, record
