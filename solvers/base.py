@@ -493,17 +493,7 @@ class BackendBase(ABC):
             t1 = time.perf_counter()
             raw = self._solve(qp, x0)
         except Exception as exc:  # a solver crash must not propagate
-            self.reset()
-            t2 = time.perf_counter()
-            return QPSolution(
-                status=Status.SOLVER_ERROR,
-                setup_time=t1 - t0,
-                solve_time=t2 - t1,
-                backend=self.name,
-                message=f"{type(exc).__name__}: {exc}",
-                wall_time=t2 - t0,
-                qp=qp,
-            )
+            return self._crashed(qp, exc, t0, t1)
         t2 = time.perf_counter()
         if type(raw) is RawResult:
             try:
@@ -585,19 +575,23 @@ class BackendBase(ABC):
                     return LeanAnswer(x if self.fresh_results else x.copy(), status, iterations, message)
             raw = self._complete(qp, handle) if split else handle  # anything unusual: the whole answer, checked
         except Exception as exc:  # a solver crash must not propagate (as in solve)
-            self.reset()
-            t2 = time.perf_counter()
-            return QPSolution(
-                status=Status.SOLVER_ERROR,
-                setup_time=t1 - t0,
-                solve_time=t2 - t1,
-                backend=self.name,
-                message=f"{type(exc).__name__}: {exc}",
-                wall_time=t2 - t0,
-                qp=qp,
-            )
+            return self._crashed(qp, exc, t0, t1)
         t2 = time.perf_counter()
         return self._finish(qp, raw, t1 - t0, t2 - t1, t0)
+
+    def _crashed(self, qp: QP, exc: Exception, t0: float, t1: float) -> QPSolution:
+        """The answer to an exception inside the solver: reset, and a SOLVER_ERROR naming it."""
+        self.reset()
+        t2 = time.perf_counter()
+        return QPSolution(
+            status=Status.SOLVER_ERROR,
+            setup_time=t1 - t0,
+            solve_time=t2 - t1,
+            backend=self.name,
+            message=f"{type(exc).__name__}: {exc}",
+            wall_time=t2 - t0,
+            qp=qp,
+        )
 
     def _new_setup(self, qp: QP, structure: QPStructure, x0: np.ndarray | None) -> None:
         """Set the solver up anew for ``qp`` and remember its structure."""
