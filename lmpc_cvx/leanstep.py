@@ -31,16 +31,23 @@ with that same answer.
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from solvers.base import BackendBase, LeanAnswer
+from solvers.errors import NativeSolverError
+from solvers.native import clock
 
 from ._validation import FloatArray
 from .certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
+from .compiled_step import DONE, GENERAL, UPDATE_FAILED, condensed_daqp_step
 from .controller import StepRecord
 from .errors import InvalidArgumentError
 from .formulation import Contraction
 from .horizon import Outcome, Plan
+from .model import NX
+from .reference import _MIN_SPEED2 as MIN_SPEED2
 
 if TYPE_CHECKING:
     from .lmpc import LMPC
@@ -63,6 +70,10 @@ class LeanStep:
         self.controller = controller
         self.path = controller.path
         self.speed_limit = speed_limit
+        self._clock = clock()
+        self._timespec = np.zeros(2, dtype=np.int64)
+        self._stamps = np.zeros(5)
+        self._args: tuple[Any, ...] | None = None
 
     def applies(self) -> bool:
         """Whether the controller's configuration lets a step take this route.
@@ -104,6 +115,9 @@ class LeanStep:
             return None
         start = time.perf_counter()
         guess = c._shifted_guess() if c.warm_start == "shifted" else None
+        native = self._native()
+        if native is not None:
+            return self._compiled(t, x, start, guess, native)
         fastest, finite = path.warm_start(t, x, guess)
         if not (finite and fastest <= self.speed_limit):  # NaN fails too
             return None
@@ -121,34 +135,216 @@ class LeanStep:
         answer = c.solver.resolve(qp, x0)  # type: ignore[attr-defined]
         t4 = time.perf_counter()
         phases = {"warm_start": t1 - start, "linearize": t2 - t1, "build": t3 - t2, "solve": t4 - t3, "certify": 0.0}
-        times = path.t.copy()
         if type(answer) is LeanAnswer:
             code, violation, scale, objective, thrusts, states, thrust = path.finish(
                 answer.x, on, h_aux, BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
             )
-            if builder.scale != 1.0:
-                objective /= builder.scale  # in the units of (12a)
             iterations = answer.iterations
-            outcome = Outcome(
-                thrust=thrusts[0],
-                status=answer.status.value,
-                message=answer.message,
-                iterations=0 if iterations is None else iterations,
-                subproblems=1,
-                objective=objective,
-                warm_started=guess is not None,
-                plan=Plan(times, thrusts, states),
+            outcome = self._outcome(
+                thrusts, states, answer.status.value, answer.message, iterations, objective, guess is not None
             )
             if code < 2:  # accepted as the general certification accepts it
                 record = c._record(t, outcome, None, code == 1, violation / max(scale, 1e-300), phases, t4 - start, t4)
                 c._previous = thrusts
                 return thrust, record
         else:  # a failure or an unusual answer: checked as the general route checks it
-            outcome = c._outcome(answer, qp, path.states, times)
+            outcome = c._outcome(answer, qp, path.states, path.t.copy())
             outcome.subproblems = 1
             outcome.warm_started = guess is not None
+        return self._conclude(t, outcome, h_aux, phases, start)
+
+    def _outcome(
+        self,
+        thrusts: FloatArray,
+        states: FloatArray,
+        status: str,
+        message: str,
+        iterations: int | None,
+        objective: float,
+        warm_started: bool,
+    ) -> Outcome:
+        """The outcome of a usable answer (the objective in the units of (12a))."""
+        scale = self.controller.builder.scale
+        if scale != 1.0:
+            objective /= scale
+        return Outcome(
+            thrust=thrusts[0],
+            status=status,
+            message=message,
+            iterations=0 if iterations is None else iterations,
+            subproblems=1,
+            objective=objective,
+            warm_started=warm_started,
+            plan=Plan(self.path.t.copy(), thrusts, states),
+        )
+
+    def _conclude(
+        self, t: float, outcome: Outcome, h_aux: FloatArray, phases: dict[str, float], start: float
+    ) -> tuple[FloatArray, StepRecord]:
+        """The general end of a step (certification, fallback) for an answer the lean end does not accept."""
+        c = self.controller
+        path = self.path
         contraction = Contraction(g=path.g.copy(), h_aux=h_aux.copy())
         h_sat = path.h_sat.copy()
         thrust, record = c.conclude(t, outcome, contraction, h_sat, phases, time.perf_counter() - start)
         c._previous = c.plan.thrusts if c.plan is not None else None
         return thrust, record
+
+    # --- the step in one compiled call (the condensed form with DAQP) ----------------------------
+    def _native(self) -> Any:
+        """The DAQP handles for :func:`~lmpc_cvx.compiled_step.condensed_daqp_step`, or None.
+
+        Only for the condensed form, a backend with ``native`` handles
+        (:meth:`solvers.daqp_.DAQPBackend.native_handles`) set up for this path's QP structure, no time
+        limit loaded, and the clock of :func:`time.perf_counter` readable from compiled code.
+        """
+        solver: Any = self.controller.solver
+        get = getattr(solver, "native_handles", None)
+        if (
+            not callable(get)
+            or self.path.form != "condensed"
+            or solver._loaded_time_limit is not None
+            or not self._clock
+        ):
+            return None
+        handles = get()
+        if handles is None:
+            return None
+        structure = self.path._structures.get(not self.controller.contraction)
+        if structure is None or structure is not solver._structure:
+            return None
+        return handles
+
+    def _compiled_args(self, native: Any) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+        """The fixed arguments of the compiled step around ``x`` and ``plan`` (built once per setting)."""
+        c = self.controller
+        path = self.path
+        key = (native, c.contraction, c.auxiliary, c.builder._fixed_scale)
+        cached = self._args
+        if cached is not None and cached[0] == key and cached[1][0] is native:
+            return cached[2]
+        head = (path.eta, path.eta_dot, path.eta_ddot, path.state)
+        box = path.box
+        scale = c.builder._fixed_scale
+        assert scale is not None  # set by the first step of the run
+        tail = (
+            *path._predicted,
+            MIN_SPEED2,
+            self.speed_limit,
+            c.auxiliary == "saturated",
+            path.A,
+            path.B,
+            path.error,
+            path._W,
+            path._center,
+            path._radius,
+            box.symmetric,
+            path._Rbar2,
+            path._q_u,
+            path.G,
+            path.w_bar,
+            path._H,
+            path._f,
+            c.contraction,
+            path._row,
+            float(scale),
+            path._Arow,
+            path._l,
+            path._u,
+            path._lb,
+            path._ub,
+            *native.arrays,
+            native.functions,
+            native.work,
+            native.qp,
+            native.mask,
+            native.pointers,
+            native.expected,
+            native.result,
+            native.x,
+            native.lam,
+            path._reach,
+            BOUND_PROJECTION_RTOL,
+            CONTRACTION_RTOL,
+        )
+        self._args = (key, (native,), (head, tail))
+        return head, tail
+
+    def _compiled(
+        self, t: float, x: FloatArray, start: float, guess: FloatArray | None, native: Any
+    ) -> tuple[FloatArray, StepRecord] | None:
+        """The step in one compiled call (:func:`~lmpc_cvx.compiled_step.condensed_daqp_step`)."""
+        c = self.controller
+        path = self.path
+        head, tail = self._compiled_args(native)
+        N, n = path.horizon, path.box.n
+        thrusts, states, thrust = np.empty((N, n)), np.empty((N + 1, NX)), np.empty(n)
+        stamps = self._stamps
+        kernel: Any = condensed_daqp_step
+        route, flag, iterations, code, violation, scale, objective = kernel(
+            path._derivatives(t),
+            *head,
+            x,
+            *path._law,
+            path._plan(guess),
+            *tail,
+            thrusts,
+            states,
+            thrust,
+            self._clock,
+            self._timespec,
+            stamps,
+        )
+        if route == GENERAL:
+            return None
+        solver: Any = c.solver
+        t1, t2, t3, t4 = float(stamps[0]), float(stamps[1]), float(stamps[2]), float(stamps[3])
+        phases = {"warm_start": t1 - start, "linearize": t2 - t1, "build": t3 - t2, "solve": t4 - t3, "certify": 0.0}
+        on = c.contraction
+        h_aux = path.h_sat if c.auxiliary == "saturated" else path.h
+        if route == DONE:
+            solver.updates += 1
+            solver._call_time_limit = None
+            message = solver._messages.get(flag)
+            outcome = self._outcome(
+                thrusts,
+                states,
+                solver.status_map[flag].value,
+                f"exit flag {flag}" if message is None else message,
+                iterations,
+                objective,
+                guess is not None,
+            )
+            if code < 2:  # accepted as the general certification accepts it
+                record = c._record(t, outcome, None, code == 1, violation / max(scale, 1e-300), phases, t4 - start, t4)
+                c._previous = thrusts
+                return thrust, record
+        else:  # what resolve answers for an update that failed or an unusual answer
+            # The path's state of a linearization as linearize_at leaves it, for build.
+            path._key, path._scaled_by, path._finite, path._rhs = (
+                not on,
+                c.builder._fixed_scale,
+                True,
+                float(path._u[0]),
+            )
+            qp = path.build()
+            if route == UPDATE_FAILED:
+                error = NativeSolverError(f"DAQP update failed with exit flag {flag}")
+                answer: Any = solver._crashed(qp, error, t3, t3)
+            else:
+                solver.updates += 1
+                solver._call_time_limit = None
+                result = native.result
+                info = {
+                    "solve_time": float(result[6]),
+                    "setup_time": 0.0,
+                    "iterations": int(iterations),
+                    "nodes": int(result.view(np.int32)[10]),
+                    "lam": native.lam.copy(),
+                }
+                handle = (native.x.copy(), float(result[2]), int(flag), info)
+                answer = solver._finish(qp, solver._complete(qp, handle), 0.0, t4 - t3, t3)
+            outcome = c._outcome(answer, qp, path.states, path.t.copy())
+            outcome.subproblems = 1
+            outcome.warm_started = guess is not None
+        return self._conclude(t, outcome, h_aux, phases, start)

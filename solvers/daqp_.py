@@ -45,6 +45,7 @@ from ._buffers import DenseRows
 from ._options import TINY, native_text, rejected
 from ._quiet import captured_c_output
 from .base import _PLAIN_SCALARS, BackendBase, RawResult, _scalar, is_integer, is_real, scalar_fields
+from .daqp_native import locate
 from .errors import NativeSolverError
 from .qp import QP, Status
 
@@ -89,6 +90,7 @@ class DAQPBackend(BackendBase):
             -8: Status.SOLVER_ERROR,  # DAQP_EXIT_UNSUPPORTED
         }
     )
+    _native_handles: tuple[Any, Any] | None = None  # (the model, its native handles or None)
     # A plain dict (read on every solve; dict.get is the cheapest lookup).
     _messages: ClassVar[dict[int, str]] = {
         1: "optimal",
@@ -179,6 +181,10 @@ class DAQPBackend(BackendBase):
             raise NativeSolverError(f"DAQP setup failed with exit flag {flag}")
         self._model = model
         self._configured_time_limit = float(model.settings["time_limit"])
+        # The C handles for compiled callers (see native_handles), found while the problem is known to
+        # point at this object's arrays.
+        arrays = self._arrays
+        self._native_handles = (model, locate(model, arrays, arrays["f"].shape[0], bupper.shape[0], n_bounds))
 
     def _apply_time_limit(self, seconds: float | None) -> None:
         if seconds is None:
@@ -276,6 +282,35 @@ class DAQPBackend(BackendBase):
     def _reset(self) -> None:
         self._model = None
         self._arrays = self._updated = {}
+
+    def native_handles(self) -> Any:
+        """The C handles of the set-up workspace for a compiled caller, or None.
+
+        For a caller that makes DAQP's update and solve itself, in compiled code
+        (:func:`solvers.daqp_native.update_and_solve`): the same calls on the same
+        workspace as :meth:`~solvers.BackendBase.solve` makes for a QP of the structure the
+        solver is set up for, after the QP's numbers are written into the returned
+        handles' ``arrays`` (the backend's own, as ``_update`` writes them). The caller
+        counts the update (:attr:`updates`) and must not use the handles while a time
+        limit is loaded or after another setup (they belong to the model of this setup).
+
+        Returns
+        -------
+        solvers.daqp_native.DAQPNative or None
+            ``None`` before a setup, for a subclass that changes how a QP is loaded or
+            solved (``_update``, ``_solve``, ``_run``, ``_primal``), or if the binding's
+            problem struct was not found after the setup (:func:`solvers.daqp_native.locate`).
+        """
+        model = getattr(self, "_model", None)
+        found = self._native_handles
+        if model is None or self._structure is None or found is None or found[0] is not model:
+            return None
+        cls = type(self)
+        if cls is not DAQPBackend and not all(
+            getattr(cls, name) is getattr(DAQPBackend, name) for name in ("_update", "_solve", "_run", "_primal")
+        ):
+            return None
+        return found[1]
 
 
 @functools.cache

@@ -234,3 +234,114 @@ def test_the_compiled_closed_loop_is_the_numpy_routes(case: str, form: str) -> N
     thrust_scale = max(1.0, float(np.max(np.abs(numpy_run.thrust))))
     np.testing.assert_allclose(compiled_run.thrust, numpy_run.thrust, rtol=0.0, atol=1e-9 * thrust_scale)
     assert compiled_run.fallbacks == numpy_run.fallbacks
+
+
+# --- the condensed DAQP step in one compiled call (lmpc_cvx.compiled_step) ---------------------
+class Routes:
+    """Records the routes of lmpc_cvx.compiled_step.condensed_daqp_step (a spy on the kernel)."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        from lmpc_cvx import leanstep
+
+        self.routes: list[int] = []
+        kernel = leanstep.condensed_daqp_step
+
+        def spy(*args: Any) -> Any:
+            answer = kernel(*args)
+            self.routes.append(int(answer[0]))
+            return answer
+
+        monkeypatch.setattr(leanstep, "condensed_daqp_step", spy)
+
+
+def _lean_loop(sc: Any, backend: Any, compiled_step: bool, steps: int = STEPS) -> Any:
+    ctrl = LMPC(sc.model, sc.trajectory, backend=backend)
+    assert ctrl.lean is not None
+    if not compiled_step:
+        ctrl.lean._native = lambda: None  # type: ignore[method-assign]
+    return run_scenario(sc, ctrl, steps=steps)
+
+
+@needs_daqp
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_condensed_daqp_step_is_one_compiled_call(case: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    from lmpc_cvx.compiled_step import DONE
+
+    name, options = CASES[case]
+    routes = Routes(monkeypatch)
+    general, lean, ctrl = _runs(name, backend="daqp", form="condensed", **options)
+    _assert_same_loop(general, lean)
+    assert routes.routes == [DONE] * (STEPS - 1)
+    assert ctrl.solver.updates == STEPS - 1  # type: ignore[attr-defined]  # counted as resolve counts them
+    for record in lean.records[1:]:
+        assert set(record.phases_s) == {"warm_start", "linearize", "build", "solve", "certify"}
+        assert all(value >= 0.0 for value in record.phases_s.values())
+        assert record.time_s >= sum(record.phases_s.values()) - 1e-9
+
+
+@needs_daqp
+def test_an_unusual_daqp_answer_leaves_the_compiled_step_as_the_lean_step_leaves_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """An iteration limit of 2: DAQP stops on the steps that need more (exit flag -4), both routes alike."""
+    from lmpc_cvx.compiled_step import DONE, UNUSUAL
+    from solvers import get_backend
+
+    sc = scenario("paper-case1-disturbed")
+    lean = _lean_loop(sc, get_backend("daqp", settings={"iter_limit": 2}), compiled_step=False)
+    routes = Routes(monkeypatch)
+    compiled_run = _lean_loop(sc, get_backend("daqp", settings={"iter_limit": 2}), compiled_step=True)
+    _assert_same_loop(lean, compiled_run)
+    assert UNUSUAL in routes.routes and DONE in routes.routes
+    limited = [r for r in compiled_run.records[1:] if r.solver.status == "max_iterations"]  # after the first step
+    assert len(limited) == routes.routes.count(UNUSUAL) and all(r.fallback_reason for r in limited)
+
+
+@needs_daqp
+def test_a_failed_daqp_update_in_the_compiled_step_is_a_solver_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    """DAQP's update replaced, at one step, by a C function that fails: the step falls back as ``resolve`` would.
+
+    The lean route is given the same failure where it meets it: a backend whose ``_update``
+    raises what the DAQP backend raises for a negative update flag.
+    """
+    numba = pytest.importorskip("numba")
+    from lmpc_cvx.compiled_step import UPDATE_FAILED
+    from solvers.errors import NativeSolverError
+
+    @numba.cfunc("int32(int32, voidptr, voidptr)")
+    def failing(mask: int, work: Any, qp: Any) -> int:
+        return -3
+
+    FAIL_AT = 7  # the update of this step fails (the first step sets DAQP up: no update)
+    base = registry.backend_class("daqp")
+
+    class FailingUpdate(base):  # type: ignore[misc, valid-type]
+        def __init__(self) -> None:
+            super().__init__()
+            self.calls = 0
+
+        def _update(self, qp: Any) -> None:
+            self.calls += 1
+            if self.calls == FAIL_AT - 1:
+                raise NativeSolverError("DAQP update failed with exit flag -3")
+            super()._update(qp)
+
+    class Sabotaged(base):  # type: ignore[misc, valid-type]
+        steps = 0
+
+        def native_handles(self) -> Any:
+            handles = super().native_handles()
+            Sabotaged.steps += 1
+            if handles is not None and Sabotaged.steps == FAIL_AT - 1:
+                handles.functions[0] = failing.address  # this step only: the next setup has new handles
+            return handles
+
+    sc = scenario("paper-case1-disturbed")
+    lean = _lean_loop(sc, FailingUpdate(), compiled_step=False)
+    routes = Routes(monkeypatch)
+    compiled_run = _lean_loop(sc, Sabotaged(), compiled_step=True)
+    _assert_same_loop(lean, compiled_run)
+    assert routes.routes.count(UPDATE_FAILED) == 1
+    failed = compiled_run.records[FAIL_AT - 1]
+    assert failed.solver.status == "solver_error" and failed.fallback_reason
+    assert "DAQP update failed with exit flag -3" in failed.solver.message

@@ -1,0 +1,66 @@
+"""DAQP's update and solve on a backend's workspace, from compiled code (Numba).
+
+See :mod:`solvers.daqp_native` for the handles and why the answer is bitwise the one of
+:meth:`~solvers.BackendBase.solve`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from .daqp_native import NOT_ATTEMPTED, SOLVED, UPDATE_FAILED
+from .native import call_int_int_ptr_ptr, call_void_ptr_ptr
+
+__all__ = ["update_and_solve"]
+
+
+@njit(cache=True)
+def update_and_solve(
+    functions: Any, work: int, qp: int, mask: int, pointers: Any, expected: Any, result: Any, x: Any, lam: Any
+) -> Any:
+    """``daqp_update_ldp(mask, work, qp)`` then ``daqp_solve(result, work)``, as ``Model.update`` and ``Model.solve``.
+
+    Parameters
+    ----------
+    functions : ndarray of int64, shape (2,)
+        The addresses of ``daqp_update_ldp`` and ``daqp_solve``.
+    work, qp : int
+        The workspace and the problem struct.
+    mask : int
+        The update mask.
+    pointers, expected : ndarray of uint64, shape (5,)
+        The problem's data pointers and the addresses they must hold.
+    result : ndarray of float64, shape (8,)
+        Scratch for the ``DAQPResult``.
+    x, lam : ndarray
+        Out: the primal and dual answers.
+
+    Returns
+    -------
+    code : int
+        :data:`SOLVED`; :data:`NOT_ATTEMPTED` (the problem points elsewhere: nothing was
+        called); :data:`UPDATE_FAILED` (the update's flag is negative: no solve).
+    flag : int
+        DAQP's exit flag (the update's when it failed).
+    iterations : int
+        DAQP's iterations.
+    fval : float
+        DAQP's objective.
+    """
+    for i in range(expected.shape[0]):
+        if pointers[i] != expected[i]:
+            return NOT_ATTEMPTED, 0, 0, 0.0
+    flag = call_int_int_ptr_ptr(functions[0], mask, work, qp)
+    if flag < 0:
+        return UPDATE_FAILED, flag, 0, 0.0
+    for i in range(result.shape[0]):
+        result[i] = 0.0
+    words = result.view(np.int64)
+    words[0] = x.ctypes.data
+    words[1] = lam.ctypes.data if lam.shape[0] > 0 else 0
+    call_void_ptr_ptr(functions[1], result.ctypes.data, work)
+    ints = result.view(np.int32)
+    return SOLVED, ints[8], ints[9], result[2]

@@ -1,0 +1,142 @@
+"""DAQP's C API from compiled code (solvers.daqp_native) against the backend's own update and solve.
+
+:func:`~solvers.daqp_native.update_and_solve` makes the two C calls that ``Model.update`` and
+``Model.solve`` make, on the same workspace, so a sequence of QPs solved alternately through
+it and through :meth:`~solvers.BackendBase.solve` must give bitwise the answers of a second
+backend that takes the same sequence through ``solve`` only (the working set carries over
+between the two routes). The handles must be refused where they would be wrong: before a
+setup, for a subclass that changes the loading or the solve, and when the problem no longer
+points at the backend's arrays (after the bare call).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import pytest
+
+from solvers import QP, get_backend, registry
+
+from .qp_cases import random_qp
+
+pytestmark = pytest.mark.skipif(
+    not registry.backend_class("daqp").is_installed(), reason="daqp not installed (pip install lmpc-cvx[daqp])"
+)
+
+DENSE_FAMILIES = {
+    "mpc-dense": {"n": 20, "m": 1, "n_eq": 0},
+    "fixed-vars": {"n_fixed": 2},
+    "rows-only": {"box": False},
+    "bounds-only": {"m": 0, "n_eq": 0},
+}
+
+
+def _load(backend: Any, qp: QP) -> None:
+    """Write ``qp`` into the backend's arrays as its ``_update`` does, without DAQP's update."""
+    backend._H.out[...] = qp.P
+    backend._A.out[...] = qp.A
+    backend._f[...] = qp.q
+    backend._load_sides(qp)
+
+
+def _native_solve(backend: Any, qp: QP) -> tuple[int, int, int, np.ndarray]:
+    from solvers.daqp_compiled import update_and_solve
+
+    handles = backend.native_handles()
+    assert handles is not None
+    _load(backend, qp)
+    code, flag, iterations, _ = update_and_solve(
+        handles.functions,
+        handles.work,
+        handles.qp,
+        handles.mask,
+        handles.pointers,
+        handles.expected,
+        handles.result,
+        handles.x,
+        handles.lam,
+    )
+    return int(code), int(flag), int(iterations), handles.x.copy()
+
+
+@pytest.mark.parametrize("family", list(DENSE_FAMILIES))
+def test_the_compiled_update_and_solve_is_the_backends_bitwise(family: str) -> None:
+    from solvers.daqp_native import SOLVED
+
+    options = DENSE_FAMILIES[family]
+    reference, mixed = get_backend("daqp"), get_backend("daqp")
+    first = random_qp(0, **options)
+    reference.solve(first)
+    mixed.solve(first)
+    for seed in range(1, 9):
+        qp = random_qp(seed, **options)
+        expected = reference.solve(qp)
+        if seed % 3 == 0:  # every third QP through solve: the working set passes both ways
+            got = mixed.solve(qp)
+            np.testing.assert_array_equal(got.x, expected.x)
+            continue
+        code, flag, iterations, x = _native_solve(mixed, qp)
+        assert code == SOLVED
+        assert flag == 1 and iterations == expected.iterations
+        np.testing.assert_array_equal(x, expected.x)
+
+
+def test_the_handles_are_refused_when_the_problem_points_elsewhere() -> None:
+    """The bare call updates DAQP with copies of the arrays: nothing is called until ``solve`` restores them."""
+    from solvers.daqp_native import NOT_ATTEMPTED, SOLVED
+
+    qp = random_qp(0, n=20, m=1, n_eq=0)
+    backend, reference = get_backend("daqp"), get_backend("daqp")  # reference: the same calls through solve
+    for b in (backend, reference):
+        b.solve(qp)
+        b.bare_call(qp)()
+    code, _, _, _ = _native_solve(backend, random_qp(1, n=20, m=1, n_eq=0))
+    assert code == NOT_ATTEMPTED  # nothing called: DAQP's state is the reference's
+    for b in (backend, reference):
+        b.solve(qp)  # Model.update with the backend's own arrays again
+    code, _, _, x = _native_solve(backend, qp)
+    assert code == SOLVED
+    np.testing.assert_array_equal(x, reference.solve(qp).x)
+
+
+def test_there_are_no_handles_before_a_setup_after_a_reset_or_for_a_subclass() -> None:
+    backend = get_backend("daqp")
+    assert backend.native_handles() is None
+    qp = random_qp(0, n=20, m=1, n_eq=0)
+    backend.solve(qp)
+    first = backend.native_handles()
+    assert first is not None and backend.native_handles() is first  # found once per setup
+    backend.reset()
+    assert backend.native_handles() is None
+    backend.solve(qp)
+    second = backend.native_handles()
+    assert second is not None and second is not first and second.model is not first.model
+    backend.solve(random_qp(0, n=12, m=8, n_eq=2))  # another structure: another setup
+    assert backend.native_handles() is not second
+
+    class Changed(registry.backend_class("daqp")):  # type: ignore[misc]
+        def _run(self, qp: Any, warm_start: Any) -> Any:
+            return super()._run(qp, warm_start)
+
+    changed = Changed()
+    changed.solve(qp)
+    assert changed.native_handles() is None
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the compiled clock reads CLOCK_MONOTONIC (Linux)")
+def test_the_compiled_clock_is_perf_counters() -> None:
+    from solvers.native import clock, monotonic
+
+    address = clock()
+    assert address != 0
+    scratch = np.zeros(2, dtype=np.int64)
+    for _ in range(100):
+        before = time.perf_counter()
+        now = monotonic(address, scratch)
+        after = time.perf_counter()
+        # perf_counter rounds to the nanosecond, as does the timespec: the order is exact up to that
+        assert before - 1e-9 <= now <= after + 1e-9
+    assert monotonic(0, scratch) == 0.0
