@@ -28,6 +28,7 @@ from solvers.daqp_compiled import update_and_solve
 from solvers.daqp_native import NOT_ATTEMPTED, SOLVED
 from solvers.native import monotonic
 
+from .compiled import figure_eight_derivatives, sine_derivatives
 from .compiled import njit as njit
 from .compiled_answer import finish_condensed
 from .compiled_qp import linearize_condensed, warm_start
@@ -35,58 +36,136 @@ from .compiled_qp import linearize_condensed, warm_start
 #: The routes of :func:`condensed_daqp_step`.
 DONE, GENERAL, UNUSUAL, UPDATE_FAILED = 0, 1, 2, 3
 
+#: The arrays of a step in the block of :class:`~lmpc_cvx.steppath.StepPath`, in order.
+BLOCK = (
+    "t",
+    "offsets",
+    "D",
+    "eta",
+    "eta_dot",
+    "eta_ddot",
+    "state",
+    "h",
+    "g",
+    "h_sat",
+    "x_bar",
+    "u_bar",
+    "A",
+    "B",
+    "error",
+    "Kp",
+    "Kd",
+    "M",
+    "Minv",
+    "Dl",
+    "Dq",
+    "Bm",
+    "Bp",
+    "lower",
+    "upper",
+    "center",
+    "radius",
+    "reach",
+    "W",
+    "Rbar2",
+    "q_u",
+    "G",
+    "w_bar",
+    "H",
+    "f",
+    "Arow",
+    "l",
+    "u",
+    "lb",
+    "ub",
+    "stamps",
+)
+(
+    _T,
+    _OFFSETS,
+    _D,
+    _ETA,
+    _ETA_DOT,
+    _ETA_DDOT,
+    _STATE,
+    _H_LAW,
+    _G_ROW,
+    _H_SAT,
+    _X_BAR,
+    _U_BAR,
+    _A,
+    _B,
+    _ERROR,
+    _KP,
+    _KD,
+    _M,
+    _MINV,
+    _DL,
+    _DQ,
+    _BM,
+    _BP,
+    _LOWER,
+    _UPPER,
+    _CENTER,
+    _RADIUS,
+    _REACH,
+    _W,
+    _RBAR2,
+    _Q_U,
+    _G,
+    _W_BAR,
+    _HESSIAN,
+    _GRADIENT,
+    _AROW,
+    _L,
+    _U,
+    _LB,
+    _UB,
+    _STAMPS,
+) = range(len(BLOCK))
+
+#: The trajectories whose derivatives the step computes itself (``kind`` of :func:`condensed_daqp_step`).
+DERIVATIVES_GIVEN, SINE, FIGURE_EIGHT = 0, 1, 2
+
+
+@njit(cache=True)
+def _v1(block: Any, layout: Any, i: int) -> Any:
+    o = layout[i, 0]
+    return block[o : o + layout[i, 1]]
+
+
+@njit(cache=True)
+def _v2(block: Any, layout: Any, i: int) -> Any:
+    o, a, b = layout[i, 0], layout[i, 1], layout[i, 2]
+    return block[o : o + a * b].reshape((a, b))
+
+
+@njit(cache=True)
+def _v3(block: Any, layout: Any, i: int) -> Any:
+    o, a, b, c = layout[i, 0], layout[i, 1], layout[i, 2], layout[i, 3]
+    return block[o : o + a * b * c].reshape((a, b, c))
+
 
 @njit(cache=True)
 def condensed_daqp_step(
-    D: Any,
-    eta: Any,
-    eta1: Any,
-    eta2: Any,
-    state: Any,
+    block: Any,
+    layout: Any,
     x: Any,
+    plan: Any,
+    t: float,
+    kind: int,
+    params: Any,
     dt: float,
     rk4: bool,
-    Kp: Any,
-    Kd: Any,
-    M: Any,
-    Minv: Any,
-    Dl: Any,
-    Dq: Any,
     cor: bool,
-    B: Any,
-    Bp: Any,
-    lower: Any,
-    upper: Any,
-    plan: Any,
-    h: Any,
-    g: Any,
-    h_sat: Any,
-    xs: Any,
-    us: Any,
+    symmetric: bool,
     min_speed2: float,
     speed_limit: float,
     saturated: bool,
-    A_out: Any,
-    B_out: Any,
-    error: Any,
-    W: Any,
-    center: Any,
-    radius: Any,
-    symmetric: bool,
-    Rbar2: Any,
-    q_u: Any,
-    G: Any,
-    w_bar: Any,
-    H: Any,
-    f: Any,
     on: bool,
-    row: Any,
     scale: float,
-    Arow: Any,
-    l: Any,
-    u: Any,
-    lb: Any,
-    ub: Any,
+    bound_rtol: float,
+    rtol: float,
     Hd: Any,
     fd: Any,
     Ad: Any,
@@ -101,51 +180,59 @@ def condensed_daqp_step(
     result: Any,
     z: Any,
     lam: Any,
-    reach: Any,
-    bound_rtol: float,
-    rtol: float,
     thrusts: Any,
     states: Any,
     thrust: Any,
     clock: int,
     timespec: Any,
-    times: Any,
 ) -> Any:
     """One usual step: warm start, linearization, DAQP's update and solve, certification.
 
     Parameters
     ----------
-    D, eta .. us
-        The arguments of :func:`~lmpc_cvx.compiled_qp.warm_start` (``plan`` empty: roll out
-        under ``h_sat``).
+    block : ndarray
+        The step's arrays (:class:`~lmpc_cvx.steppath.StepPath`'s), in the order of
+        :data:`BLOCK`; the phases read and write them there.
+    layout : ndarray of int64, shape (len(BLOCK), 4)
+        Each array's offset in ``block`` and its dimensions.
+    x : ndarray, shape (6,)
+        The measured state.
+    plan : ndarray, shape (N, n) or (0, n)
+        Thrusts to roll out for the warm start; empty: under ``h_sat``.
+    t : float
+        The time [s]: ``t + offsets`` are the horizon's times.
+    kind : int
+        :data:`SINE` or :data:`FIGURE_EIGHT` (the derivatives computed here, with ``params``),
+        :data:`DERIVATIVES_GIVEN` (already in the block).
+    params : ndarray
+        The trajectory's parameters (see :func:`~lmpc_cvx.compiled.sine_derivatives`).
+    dt, rk4, cor, symmetric : float and bool
+        The step, the integrator, the model's Coriolis terms, the box's symmetry.
     min_speed2 : float
         The smallest squared reference speed allowed (``MIN_REFERENCE_SPEED ** 2``).
     speed_limit : float
         The largest speed of a warm start that has not diverged.
     saturated : bool
         Whether (12e)'s auxiliary thrust is ``h_sat`` (else ``h``).
-    A_out .. row, scale
-        The arguments of :func:`~lmpc_cvx.compiled_qp.linearize_condensed` after ``xs, us,
-        state, dt, rk4, M, Minv, Dl, Dq, cor, B`` (the same arrays as above).
-    Arow, l, u, lb, ub : ndarray
-        The QP's constraint row (``row`` is its first entries), its sides (``u[0]`` is set
-        to the row's bound) and the normalized thrust bounds.
+    on : bool
+        Whether (12e) is imposed.
+    scale : float
+        The run's cost scale.
+    bound_rtol, rtol : float
+        ``BOUND_PROJECTION_RTOL`` and ``CONTRACTION_RTOL``.
     Hd, fd, Ad, bupper, blower : ndarray
         The backend's DAQP arrays (``bupper = [ub; u]``, ``blower = [lb; l]``).
     functions, work, qp, mask, pointers, expected, result
         :class:`solvers.daqp_native.DAQPNative`'s handles.
     z, lam : ndarray
         Out: DAQP's primal and dual answers.
-    reach, bound_rtol, rtol, thrusts, states, thrust
-        The arguments of :func:`~lmpc_cvx.compiled_answer.finish_condensed` that are not
-        above; ``thrusts``, ``states``, ``thrust`` are out.
+    thrusts, states, thrust : ndarray
+        Out: the plan and the certified first thrust
+        (:func:`~lmpc_cvx.compiled_answer.finish_condensed`).
     clock : int
         :func:`solvers.native.clock` (0: no phase times).
     timespec : ndarray of int64, shape (2,)
         Scratch of the clock.
-    times : ndarray, shape (5,)
-        Out: the clock after the warm start, the linearization, the copy into DAQP's arrays,
-        the solve and the certification [s, :func:`time.perf_counter`'s time base].
 
     Returns
     -------
@@ -157,72 +244,53 @@ def condensed_daqp_step(
         DAQP's exit flag (the update's when it failed) and iterations.
     code : int
         :func:`~lmpc_cvx.compiled_answer.finish_condensed`'s code (``DONE`` only).
-    violation, scale, objective : float
+    violation, cost_scale, objective : float
         Its numbers (``DONE`` only; the objective cost-scaled).
+
+    Notes
+    -----
+    The block's ``stamps`` receive the clock after the warm start, the linearization, the
+    copy into DAQP's arrays, the solve and the certification [s, :func:`time.perf_counter`'s
+    time base].
     """
-    slowest, fastest, finite = warm_start(
-        D,
-        eta,
-        eta1,
-        eta2,
-        state,
-        x,
-        dt,
-        rk4,
-        Kp,
-        Kd,
-        M,
-        Minv,
-        Dl,
-        Dq,
-        cor,
-        B,
-        Bp,
-        lower,
-        upper,
-        plan,
-        h,
-        g,
-        h_sat,
-        xs,
-        us,
-    )
+    times = _v1(block, layout, _STAMPS)
+    ts = _v1(block, layout, _T)
+    offsets = _v1(block, layout, _OFFSETS)
+    for k in range(ts.shape[0]):
+        ts[k] = t + offsets[k]
+    D = _v3(block, layout, _D)
+    if kind == SINE:
+        sine_derivatives(ts, params, D)
+    elif kind == FIGURE_EIGHT:
+        figure_eight_derivatives(ts, params, D)
+    eta, eta1, eta2 = _v2(block, layout, _ETA), _v2(block, layout, _ETA_DOT), _v2(block, layout, _ETA_DDOT)
+    state = _v2(block, layout, _STATE)
+    h, g, h_sat = _v1(block, layout, _H_LAW), _v1(block, layout, _G_ROW), _v1(block, layout, _H_SAT)
+    xs, us = _v2(block, layout, _X_BAR), _v2(block, layout, _U_BAR)
+    Kp, Kd = _v2(block, layout, _KP), _v2(block, layout, _KD)
+    M, Minv, Dl = _v2(block, layout, _M), _v2(block, layout, _MINV), _v2(block, layout, _DL)
+    Dq, B, Bp = _v1(block, layout, _DQ), _v2(block, layout, _BM), _v2(block, layout, _BP)
+    lower, upper = _v1(block, layout, _LOWER), _v1(block, layout, _UPPER)
+    law = (dt, rk4, Kp, Kd, M, Minv, Dl, Dq, cor, B, Bp, lower, upper)
+    slowest, fastest, finite = warm_start(D, eta, eta1, eta2, state, x, *law, plan, h, g, h_sat, xs, us)
     if not (slowest >= min_speed2 and finite and fastest <= speed_limit):  # NaN fails too
         return GENERAL, 0, 0, 2, 0.0, 0.0, 0.0
     times[0] = monotonic(clock, timespec)
     h_aux = h_sat if saturated else h
-    finite, rhs = linearize_condensed(
-        xs,
-        us,
-        state,
-        dt,
-        rk4,
-        M,
-        Minv,
-        Dl,
-        Dq,
-        cor,
-        B,
-        A_out,
-        B_out,
-        error,
-        W,
-        center,
-        radius,
-        symmetric,
-        Rbar2,
-        q_u,
-        G,
-        w_bar,
-        H,
-        f,
-        g,
-        h_aux,
-        on,
-        row,
-        scale,
-    )
+    A_out, B_out, error = _v3(block, layout, _A), _v3(block, layout, _B), _v2(block, layout, _ERROR)
+    W = _v3(block, layout, _W)
+    center, radius = _v1(block, layout, _CENTER), _v1(block, layout, _RADIUS)
+    Rbar2, q_u = _v2(block, layout, _RBAR2), _v1(block, layout, _Q_U)
+    G, w_bar = _v3(block, layout, _G), _v1(block, layout, _W_BAR)
+    H, f = _v2(block, layout, _HESSIAN), _v1(block, layout, _GRADIENT)
+    Arow = _v2(block, layout, _AROW)
+    n = h.shape[0]
+    row = Arow[0, :n]
+    linearized = (xs, us, state, dt, rk4, M, Minv, Dl, Dq, cor, B, A_out, B_out, error, W, center, radius, symmetric)
+    finite, rhs = linearize_condensed(*linearized, Rbar2, q_u, G, w_bar, H, f, g, h_aux, on, row, scale)
     times[1] = monotonic(clock, timespec)
+    l, u = _v1(block, layout, _L), _v1(block, layout, _U)
+    lb, ub = _v1(block, layout, _LB), _v1(block, layout, _UB)
     u[0] = rhs
     if not finite:
         return GENERAL, 0, 0, 2, 0.0, 0.0, 0.0
@@ -249,27 +317,10 @@ def condensed_daqp_step(
         square += z[i] * z[i]
     if not ((flag == 1 or flag == 2) and math.isfinite(square) and iterations >= 0):
         return UNUSUAL, flag, iterations, 2, 0.0, 0.0, 0.0
+    reach = _v1(block, layout, _REACH)
+    box = (lower, upper, reach, xs, radius, center, symmetric)
     code, violation, cost_scale, objective = finish_condensed(
-        z,
-        h_aux,
-        on,
-        bound_rtol,
-        rtol,
-        thrusts,
-        states,
-        thrust,
-        g,
-        lower,
-        upper,
-        reach,
-        xs,
-        radius,
-        center,
-        symmetric,
-        G,
-        w_bar,
-        H,
-        f,
+        z, h_aux, on, bound_rtol, rtol, thrusts, states, thrust, g, *box, G, w_bar, H, f
     )
     times[4] = monotonic(clock, timespec)
     return DONE, flag, iterations, code, violation, cost_scale, objective

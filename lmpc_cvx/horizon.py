@@ -343,19 +343,54 @@ class RecedingHorizonController(Controller):
         StepRecord
             With a :class:`~lmpc_cvx.controller.SolverInfo`.
         """
-        self.plan = outcome.plan if reason is None else None
+        return self._stepped(
+            t,
+            outcome.plan,
+            outcome.status,
+            outcome.message,
+            int(outcome.iterations),
+            int(outcome.subproblems),
+            outcome.objective,
+            outcome.warm_started,
+            reason,
+            repaired,
+            margin,
+            phases,
+            elapsed,
+            tic,
+        )
+
+    def _stepped(
+        self,
+        t: float,
+        plan: Plan | None,
+        status: str | None,
+        message: str | None,
+        iterations: int,
+        subproblems: int,
+        objective: float | None,
+        warm_started: bool,
+        reason: str | None,
+        repaired: bool,
+        margin: float,
+        phases: dict[str, float],
+        elapsed: float,
+        tic: float,
+    ) -> StepRecord:
+        """:meth:`_record` from the outcome's fields (a compiled step has no :class:`Outcome`)."""
+        self.plan = plan if reason is None else None
         phases["certify"] = phases.get("certify", 0.0) + time.perf_counter() - tic
         info = SolverInfo(
             solver=self.solver_name,
-            status=outcome.status,
-            message=outcome.message,
-            iterations=int(outcome.iterations),
-            subproblems=int(outcome.subproblems),
-            objective=outcome.objective,
+            status=status,
+            message=message,
+            iterations=iterations,
+            subproblems=subproblems,
+            objective=objective,
             contraction_margin=margin,
             contraction_satisfied=(not self.contraction) or margin <= CONTRACTION_RTOL,
             repaired=repaired,
-            warm_started=outcome.warm_started,
+            warm_started=warm_started,
         )
         return StepRecord(
             t=float(t),

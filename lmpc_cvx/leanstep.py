@@ -39,9 +39,10 @@ from solvers.base import BackendBase, LeanAnswer
 from solvers.errors import NativeSolverError
 from solvers.native import clock
 
+from . import compiled
 from ._validation import FloatArray
 from .certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
-from .compiled_step import DONE, GENERAL, UPDATE_FAILED, condensed_daqp_step
+from .compiled_step import DERIVATIVES_GIVEN, DONE, FIGURE_EIGHT, GENERAL, SINE, UPDATE_FAILED, condensed_daqp_step
 from .controller import StepRecord
 from .errors import InvalidArgumentError
 from .formulation import Contraction
@@ -51,6 +52,9 @@ from .reference import _MIN_SPEED2 as MIN_SPEED2
 
 if TYPE_CHECKING:
     from .lmpc import LMPC
+
+#: The trajectory kernels that the compiled step calls itself.
+_TRAJECTORIES: dict[Any, int] = {compiled.sine_derivatives: SINE, compiled.figure_eight_derivatives: FIGURE_EIGHT}
 
 
 class LeanStep:
@@ -72,7 +76,11 @@ class LeanStep:
         self.speed_limit = speed_limit
         self._clock = clock()
         self._timespec = np.zeros(2, dtype=np.int64)
-        self._stamps = np.zeros(5)
+        self._no_params = np.zeros(0)
+        #: the answer of _native for (solver, its model, its structure)
+        self._handles: tuple[Any, Any, Any, Any] = (None, None, None, None)
+        #: per backend: DAQP's exit flags as (status, message)
+        self._flags: tuple[Any, dict[int, tuple[str, str]]] = (None, {})
         self._args: tuple[Any, ...] | None = None
 
     def applies(self) -> bool:
@@ -191,6 +199,20 @@ class LeanStep:
         return thrust, record
 
     # --- the step in one compiled call (the condensed form with DAQP) ----------------------------
+    def _flag(self, solver: Any, flag: int) -> tuple[str, str]:
+        """The status and message of a DAQP exit flag, as ``resolve`` gives them (cached per backend)."""
+        table = self._flags
+        if table[0] is not solver:
+            table = self._flags = (solver, {})
+        known = table[1].get(flag)
+        if known is None:
+            message = solver._messages.get(flag)
+            known = table[1][flag] = (
+                solver.status_map[flag].value,
+                f"exit flag {flag}" if message is None else message,
+            )
+        return known
+
     def _native(self) -> Any:
         """The DAQP handles for :func:`~lmpc_cvx.compiled_step.condensed_daqp_step`, or None.
 
@@ -199,60 +221,47 @@ class LeanStep:
         limit loaded, and the clock of :func:`time.perf_counter` readable from compiled code.
         """
         solver: Any = self.controller.solver
+        model = getattr(solver, "_model", None)
+        cached = self._handles
+        if cached[0] is solver and cached[1] is model and cached[2] is solver._structure:
+            return cached[3] if solver._loaded_time_limit is None else None
+        handles = None
         get = getattr(solver, "native_handles", None)
-        if (
-            not callable(get)
-            or self.path.form != "condensed"
-            or solver._loaded_time_limit is not None
-            or not self._clock
-        ):
-            return None
-        handles = get()
-        if handles is None:
-            return None
-        structure = self.path._structures.get(not self.controller.contraction)
-        if structure is None or structure is not solver._structure:
-            return None
-        return handles
+        if callable(get) and self.path.form == "condensed" and self._clock:
+            handles = get()
+            structure = self.path._structures.get(not self.controller.contraction)
+            if structure is None or structure is not solver._structure:
+                handles = None
+        self._handles = (solver, model, solver._structure, handles)
+        return handles if solver._loaded_time_limit is None else None
 
-    def _compiled_args(self, native: Any) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
-        """The fixed arguments of the compiled step around ``x`` and ``plan`` (built once per setting)."""
+    def _compiled_args(self, native: Any) -> tuple[Any, ...]:
+        """The arguments of the compiled step after ``x``, ``plan`` and ``t`` (built once per setting)."""
         c = self.controller
         path = self.path
         key = (native, c.contraction, c.auxiliary, c.builder._fixed_scale)
         cached = self._args
-        if cached is not None and cached[0] == key and cached[1][0] is native:
-            return cached[2]
-        head = (path.eta, path.eta_dot, path.eta_ddot, path.state)
-        box = path.box
+        if cached is not None and cached[0] == key:
+            return cached[1]
         scale = c.builder._fixed_scale
         assert scale is not None  # set by the first step of the run
-        tail = (
-            *path._predicted,
+        trajectory: Any = path.trajectory._kernel
+        kind = DERIVATIVES_GIVEN if trajectory is None else _TRAJECTORIES.get(trajectory[0], DERIVATIVES_GIVEN)
+        params = self._no_params if kind == DERIVATIVES_GIVEN else np.ascontiguousarray(trajectory[1], dtype=float)
+        args = (
+            kind,
+            params,
+            path.dt,
+            path._rk4,
+            bool(path._arrays[4]),  # the model's Coriolis terms
+            path.box.symmetric,
             MIN_SPEED2,
             self.speed_limit,
             c.auxiliary == "saturated",
-            path.A,
-            path.B,
-            path.error,
-            path._W,
-            path._center,
-            path._radius,
-            box.symmetric,
-            path._Rbar2,
-            path._q_u,
-            path.G,
-            path.w_bar,
-            path._H,
-            path._f,
             c.contraction,
-            path._row,
             float(scale),
-            path._Arow,
-            path._l,
-            path._u,
-            path._lb,
-            path._ub,
+            BOUND_PROJECTION_RTOL,
+            CONTRACTION_RTOL,
             *native.arrays,
             native.functions,
             native.work,
@@ -263,12 +272,9 @@ class LeanStep:
             native.result,
             native.x,
             native.lam,
-            path._reach,
-            BOUND_PROJECTION_RTOL,
-            CONTRACTION_RTOL,
         )
-        self._args = (key, (native,), (head, tail))
-        return head, tail
+        self._args = (key, args)
+        return args
 
     def _compiled(
         self, t: float, x: FloatArray, start: float, guess: FloatArray | None, native: Any
@@ -276,49 +282,48 @@ class LeanStep:
         """The step in one compiled call (:func:`~lmpc_cvx.compiled_step.condensed_daqp_step`)."""
         c = self.controller
         path = self.path
-        head, tail = self._compiled_args(native)
+        args = self._compiled_args(native)
+        if args[0] == DERIVATIVES_GIVEN:
+            path._D[...] = path._derivatives(t)
         N, n = path.horizon, path.box.n
         thrusts, states, thrust = np.empty((N, n)), np.empty((N + 1, NX)), np.empty(n)
-        stamps = self._stamps
         kernel: Any = condensed_daqp_step
         route, flag, iterations, code, violation, scale, objective = kernel(
-            path._derivatives(t),
-            *head,
+            path._block,
+            path._layout,
             x,
-            *path._law,
             path._plan(guess),
-            *tail,
+            t,
+            *args,
             thrusts,
             states,
             thrust,
             self._clock,
             self._timespec,
-            stamps,
         )
         if route == GENERAL:
             return None
         solver: Any = c.solver
-        t1, t2, t3, t4 = float(stamps[0]), float(stamps[1]), float(stamps[2]), float(stamps[3])
+        t1, t2, t3, t4, _ = path._stamps.tolist()
         phases = {"warm_start": t1 - start, "linearize": t2 - t1, "build": t3 - t2, "solve": t4 - t3, "certify": 0.0}
         on = c.contraction
         h_aux = path.h_sat if c.auxiliary == "saturated" else path.h
         if route == DONE:
             solver.updates += 1
             solver._call_time_limit = None
-            message = solver._messages.get(flag)
-            outcome = self._outcome(
-                thrusts,
-                states,
-                solver.status_map[flag].value,
-                f"exit flag {flag}" if message is None else message,
-                iterations,
-                objective,
-                guess is not None,
-            )
+            status, message = self._flag(solver, flag)
             if code < 2:  # accepted as the general certification accepts it
-                record = c._record(t, outcome, None, code == 1, violation / max(scale, 1e-300), phases, t4 - start, t4)
+                if c.builder.scale != 1.0:
+                    objective /= c.builder.scale  # in the units of (12a)
                 c._previous = thrusts
+                margin = violation / max(scale, 1e-300)
+                plan = Plan(path.t.copy(), thrusts, states)
+                record = c._stepped(
+                    t, plan, status, message, iterations, 1, objective, guess is not None, None, code == 1, margin,
+                    phases, t4 - start, t4,
+                )  # fmt: skip
                 return thrust, record
+            outcome = self._outcome(thrusts, states, status, message, iterations, objective, guess is not None)
         else:  # what resolve answers for an update that failed or an unusual answer
             # The path's state of a linearization as linearize_at leaves it, for build.
             path._key, path._scaled_by, path._finite, path._rhs = (

@@ -33,6 +33,7 @@ from solvers.qp import QP, QPStructure
 
 from . import compiled_answer, compiled_qp
 from ._validation import FloatArray, all_finite
+from .compiled_step import BLOCK
 from .errors import InvalidArgumentError
 from .formulation import (
     CondensedQP,
@@ -47,6 +48,45 @@ from .model import NX
 from .reference import _MIN_SPEED2 as MIN_SPEED2
 from .reference import Trajectory, augmented_reference
 from .thrust import ThrustBox
+
+#: The names of the model's arrays in the block (``B`` is the thruster matrix).
+_MODEL = ("M", "Minv", "Dl", "Dq", "Bm", "Bp")
+
+
+def _block(shapes: dict[str, tuple[int, ...]]) -> tuple[FloatArray, np.ndarray, dict[str, FloatArray]]:
+    """One float64 block holding arrays of the given shapes, its layout and the arrays (views).
+
+    Parameters
+    ----------
+    shapes : dict of str to tuple of int
+        The arrays, in order, with their shapes (at most 3 dimensions).
+
+    Returns
+    -------
+    block : ndarray, shape (total,)
+        Zeros.
+    layout : ndarray of int64, shape (len(shapes), 4)
+        Per array: its offset in the block and its dimensions (unused ones 0).
+    views : dict of str to ndarray
+        The arrays, C-contiguous views of the block.
+    """
+    sizes = [math.prod(shape) for shape in shapes.values()]
+    block = np.zeros(sum(sizes))
+    layout = np.zeros((len(shapes), 4), dtype=np.int64)
+    views = {}
+    offset = 0
+    for i, ((name, shape), size) in enumerate(zip(shapes.items(), sizes)):
+        layout[i, 0] = offset
+        layout[i, 1 : 1 + len(shape)] = shape
+        views[name] = block[offset : offset + size].reshape(shape)
+        offset += size
+    return block, layout, views
+
+
+def _filled(view: FloatArray, values: Any) -> FloatArray:
+    """``view`` with ``values`` written into it."""
+    view[...] = values
+    return view
 
 
 class StepPath:
@@ -109,43 +149,97 @@ class StepPath:
         self.model, self.trajectory, self.builder = model, trajectory, builder
         self.form = builder.form
         self._arrays = model.kernel_arrays
-        self._Kp, self._Kd = np.ascontiguousarray(Kp, dtype=float), np.ascontiguousarray(Kd, dtype=float)
         self.box = box
-        self._lower, self._upper = np.ascontiguousarray(box.lower), np.ascontiguousarray(box.upper)
-        self._center, self._radius = np.ascontiguousarray(box.center), np.ascontiguousarray(box.radius)
-        self._reach = np.ascontiguousarray(box.reach, dtype=float)
         self.horizon, self.dt, self._rk4 = N, float(dt), integrator == "rk4"
-        self._offsets = np.arange(N + 1) * dt
-        self.t = np.empty(N + 1)
-        self.eta, self.eta_dot, self.eta_ddot = np.empty((N + 1, 3)), np.empty((N + 1, 3)), np.empty((N + 1, 3))
-        self.state = np.empty((N + 1, NX))
-        self._D = np.empty((4, N + 1, 2))
-        self.h, self.g, self.h_sat = np.empty(n), np.empty(n), np.empty(n)
-        self.x_bar, self.u_bar = np.empty((N + 1, NX)), np.empty((N, n))
-        self.A, self.B = np.empty((N, NX, NX)), np.empty((N, NX, n))
-        self.error = np.empty((N, NX))
-        self._no_plan = np.empty((0, n))
         M, Minv, Dl, Dq, cor, B, Bp = self._arrays
+        W = stage_weights(weights, N)
+        Rw, q_u = thrust_cost(weights, box, N)
+        condensed = self.form == "condensed"
+        m = N * n if condensed else 0  # the condensed QP's variables (its arrays are empty in the sparse form)
+        # Every array of a step in one block, whose views the attributes are (a compiled step
+        # takes the block as one argument: compiled_step.BLOCK lists them in this order).
+        shapes = {
+            "t": (N + 1,),
+            "offsets": (N + 1,),
+            "D": (4, N + 1, 2),
+            "eta": (N + 1, 3),
+            "eta_dot": (N + 1, 3),
+            "eta_ddot": (N + 1, 3),
+            "state": (N + 1, NX),
+            "h": (n,),
+            "g": (n,),
+            "h_sat": (n,),
+            "x_bar": (N + 1, NX),
+            "u_bar": (N, n),
+            "A": (N, NX, NX),
+            "B": (N, NX, n),
+            "error": (N, NX),
+            "Kp": (3, 3),
+            "Kd": (3, 3),
+            "M": M.shape,
+            "Minv": Minv.shape,
+            "Dl": Dl.shape,
+            "Dq": Dq.shape,
+            "Bm": B.shape,
+            "Bp": Bp.shape,
+            "lower": (n,),
+            "upper": (n,),
+            "center": (n,),
+            "radius": (n,),
+            "reach": (n,),
+            "W": W.shape,
+            "Rbar2": (m, m),
+            "q_u": (0,) if q_u is None else q_u.shape,
+            "G": (N if condensed else 0, NX, m),
+            "w_bar": (m,),
+            "H": (m, m),
+            "f": (m,),
+            "Arow": (1 if condensed else 0, m),
+            "l": (1 if condensed else 0,),
+            "u": (1 if condensed else 0,),
+            "lb": (m,),
+            "ub": (m,),
+            "stamps": (5,),
+        }
+        assert tuple(shapes) == BLOCK
+        self._block, self._layout, views = _block(shapes)
+        self.t, self._offsets, self._D = views["t"], views["offsets"], views["D"]
+        self._offsets[:] = np.arange(N + 1) * dt
+        self.eta, self.eta_dot, self.eta_ddot = views["eta"], views["eta_dot"], views["eta_ddot"]
+        self.state = views["state"]
+        self.h, self.g, self.h_sat = views["h"], views["g"], views["h_sat"]
+        self.x_bar, self.u_bar = views["x_bar"], views["u_bar"]
+        self.A, self.B = views["A"], views["B"]
+        self.error = views["error"]
+        self._Kp, self._Kd = views["Kp"], views["Kd"]
+        self._Kp[...], self._Kd[...] = Kp, Kd
+        M, Minv, Dl, Dq, B, Bp = (_filled(views[key], a) for key, a in zip(_MODEL, (M, Minv, Dl, Dq, B, Bp)))
+        self._lower, self._upper = _filled(views["lower"], box.lower), _filled(views["upper"], box.upper)
+        self._center, self._radius = _filled(views["center"], box.center), _filled(views["radius"], box.radius)
+        self._reach = _filled(views["reach"], box.reach)
+        self._W = _filled(views["W"], W)
+        self._q_u = views["q_u"] if q_u is None else _filled(views["q_u"], q_u)
+        self._stamps = views["stamps"]
+        self._no_plan = np.empty((0, n))
         #: the law's and the model's arguments of the warm-start kernels, and their outputs
         self._law = (self.dt, self._rk4, self._Kp, self._Kd, M, Minv, Dl, Dq, cor, B, Bp, self._lower, self._upper)
         self._predicted = (self.h, self.g, self.h_sat, self.x_bar, self.u_bar)
         self._row = np.empty(n)  # the condensed form's is the first entries of its constraint row (below)
         self._zero = np.zeros(n)
         self._finite, self._rhs, self._key = True, math.inf, False
-        self._W = np.ascontiguousarray(stage_weights(weights, N))
-        Rw, q_u = thrust_cost(weights, box, N)
-        self._q_u = np.empty(0) if q_u is None else np.ascontiguousarray(q_u)
         self._structures: dict[bool, QPStructure] = {}
-        if self.form == "condensed":
-            m = N * n
-            self._Rbar2 = np.ascontiguousarray(2.0 * np.kron(np.eye(N), Rw))
-            self.G = np.zeros((N, NX, m))
-            self.w_bar, self._H, self._f = np.empty(m), np.empty((m, m)), np.empty(m)
-            self._Arow = np.zeros((1, m))
+        if condensed:
+            self._Rbar2 = _filled(views["Rbar2"], 2.0 * np.kron(np.eye(N), Rw))
+            self.G = views["G"]
+            self.w_bar, self._H, self._f = views["w_bar"], views["H"], views["f"]
+            self._Arow = views["Arow"]
             self._row = self._Arow[0, :n]  # the kernel writes the row of (12e) into the QP's constraint
             self._scaled_by: float | None = None  # the scale the last linearization applied to H and f
-            self._l, self._u = np.array([-np.inf]), np.empty(1)
-            self._lb, self._ub = -np.ones(m), np.ones(m)
+            self._l, self._u = views["l"], views["u"]
+            self._l[0] = -np.inf
+            self._lb, self._ub = views["lb"], views["ub"]
+            self._lb[:] = -1.0
+            self._ub[:] = 1.0
         else:
             assert isinstance(builder, SparseQP)
             sb = builder

@@ -238,15 +238,20 @@ def test_the_compiled_closed_loop_is_the_numpy_routes(case: str, form: str) -> N
 
 # --- the condensed DAQP step in one compiled call (lmpc_cvx.compiled_step) ---------------------
 class Routes:
-    """Records the routes of lmpc_cvx.compiled_step.condensed_daqp_step (a spy on the kernel)."""
+    """Records the routes of lmpc_cvx.compiled_step.condensed_daqp_step (a spy on the kernel).
 
-    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+    ``before``, if given, is called with the number of the call (from 1) before each call.
+    """
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch, before: Any = None) -> None:
         from lmpc_cvx import leanstep
 
         self.routes: list[int] = []
         kernel = leanstep.condensed_daqp_step
 
         def spy(*args: Any) -> Any:
+            if before is not None:
+                before(len(self.routes) + 1)
             answer = kernel(*args)
             self.routes.append(int(answer[0]))
             return answer
@@ -326,22 +331,67 @@ def test_a_failed_daqp_update_in_the_compiled_step_is_a_solver_error(monkeypatch
                 raise NativeSolverError("DAQP update failed with exit flag -3")
             super()._update(qp)
 
-    class Sabotaged(base):  # type: ignore[misc, valid-type]
-        steps = 0
-
-        def native_handles(self) -> Any:
-            handles = super().native_handles()
-            Sabotaged.steps += 1
-            if handles is not None and Sabotaged.steps == FAIL_AT - 1:
-                handles.functions[0] = failing.address  # this step only: the next setup has new handles
-            return handles
-
     sc = scenario("paper-case1-disturbed")
     lean = _lean_loop(sc, FailingUpdate(), compiled_step=False)
-    routes = Routes(monkeypatch)
-    compiled_run = _lean_loop(sc, Sabotaged(), compiled_step=True)
+    backend = registry.backend_class("daqp")()
+
+    def sabotage(call: int) -> None:  # the compiled call of step k is the k-th (step 0 sets DAQP up)
+        if call == FAIL_AT - 1:
+            handles = backend.native_handles()
+            assert handles is not None
+            handles.functions[0] = failing.address  # these handles only: the failure resets the backend
+
+    routes = Routes(monkeypatch, sabotage)
+    compiled_run = _lean_loop(sc, backend, compiled_step=True)
     _assert_same_loop(lean, compiled_run)
     assert routes.routes.count(UPDATE_FAILED) == 1
     failed = compiled_run.records[FAIL_AT - 1]
     assert failed.solver.status == "solver_error" and failed.fallback_reason
     assert "DAQP update failed with exit flag -3" in failed.solver.message
+
+
+@needs_daqp
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_the_compiled_step_serves_any_vehicle_horizon_and_trajectory(
+    integrator: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Random vehicles (2-8 thrusters), horizons 1-14, both built-in trajectories and a trajectory of
+    the user's (derivatives from Python): the compiled step's closed loop is the lean step's, bitwise."""
+    from lmpc_cvx import Trajectory, simulate
+    from lmpc_cvx.compiled_step import BLOCK, DONE
+    from lmpc_cvx.scenarios import falcon_equivalent_R
+    from tests.test_compiled import _falcon_and_models
+
+    rng = np.random.default_rng(5)
+    sine = Trajectory.sine(speed=0.5, amplitude=1.0, omega=0.5)
+    own = Trajectory(  # a trajectory of the user's: no compiled derivatives
+        lambda t: np.stack((0.4 * t, 0.5 * np.sin(0.3 * t)), axis=-1),
+        lambda t: np.stack((0.4 + 0 * t, 0.15 * np.cos(0.3 * t)), axis=-1),
+        lambda t: np.stack((0 * t, -0.045 * np.sin(0.3 * t)), axis=-1),
+        lambda t: np.stack((0 * t, -0.0135 * np.cos(0.3 * t)), axis=-1),
+    )
+    trajectories = [sine, Trajectory.figure_eight(1.5, 0.4), own]
+    for i, model in enumerate(_falcon_and_models(3)):
+        trajectory = trajectories[i % 3]
+        R = 1e-4 if i < 2 else falcon_equivalent_R(model)
+        horizon = int(rng.integers(1, 15))
+        x0 = np.concatenate((trajectory.p(0.0), [0.0, 0.0, 0.0, 0.0]))
+        runs = []
+        for compiled_step in (False, True):
+            ctrl = LMPC(model, trajectory, "daqp", R=R, horizon=horizon, integrator=integrator)
+            assert ctrl.lean is not None and ctrl.path is not None
+            if not compiled_step:
+                ctrl.lean._native = lambda: None  # type: ignore[method-assign]
+            routes = Routes(monkeypatch)
+            runs.append(simulate(model, ctrl, trajectory, x0, steps=8))
+        lean, compiled_run = runs
+        _assert_same_loop(lean, compiled_run)
+        assert routes.routes == [DONE] * 7, (i, routes.routes)  # every step after the first
+        path = ctrl.path
+        layout = path._layout
+        views = {"t": path.t, "D": path._D, "h": path.h, "x_bar": path.x_bar, "A": path.A, "G": path.G, "H": path._H}
+        views.update({"Arow": path._Arow, "u": path._u, "lb": path._lb, "stamps": path._stamps})
+        for name, view in views.items():  # the attributes are the block's views the kernel reads
+            k = BLOCK.index(name)
+            assert view.ctypes.data == path._block.ctypes.data + 8 * int(layout[k, 0]), name
+            assert view.shape == tuple(int(d) for d in layout[k, 1 : 1 + view.ndim]), name
