@@ -14,6 +14,11 @@ objective and the certification of the first thrust in one kernel call
 (:func:`~lmpc_cvx.compiled_answer.finish_condensed`,
 :func:`~lmpc_cvx.compiled_answer.finish_sparse`).
 
+With DAQP on the condensed form, the whole step is one compiled call instead
+(:func:`~lmpc_cvx.compiled_step.condensed_daqp_step`, DAQP's own update and solve on the
+backend's workspace included): the same kernels in the same order, so again bitwise the
+same closed loop.
+
 The general route takes the whole step instead, before anything is solved, for
 
 * the first step of a run (it chooses the cost scale and sets the backend up);
@@ -216,9 +221,10 @@ class LeanStep:
     def _native(self) -> Any:
         """The DAQP handles for :func:`~lmpc_cvx.compiled_step.condensed_daqp_step`, or None.
 
-        Only for the condensed form, a backend with ``native`` handles
-        (:meth:`solvers.daqp_.DAQPBackend.native_handles`) set up for this path's QP structure, no time
-        limit loaded, and the clock of :func:`time.perf_counter` readable from compiled code.
+        Only for the condensed form, a backend that gives native handles
+        (:meth:`solvers.daqp_.DAQPBackend.native_handles`) and is set up for this path's QP
+        structure with no time limit loaded, and the clock of :func:`time.perf_counter`
+        readable from compiled code.
         """
         solver: Any = self.controller.solver
         model = getattr(solver, "_model", None)

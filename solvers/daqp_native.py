@@ -113,6 +113,8 @@ def locate(model: Any, arrays: dict[str, np.ndarray], n: int, m: int, ms: int) -
         ``None`` if the problem struct is not found in the object (or the library does not
         export the two functions).
     """
+    if ctypes.sizeof(ctypes.c_void_p) != 8:  # the struct is read as 64-bit words
+        return None
     try:
         functions = _functions()
     except (OSError, AttributeError, ImportError):

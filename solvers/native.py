@@ -122,8 +122,8 @@ def clock() -> int:
     Returns
     -------
     int
-        The address, or 0 (elsewhere, or if the check fails): compiled callers then report
-        no phase times of their own.
+        The address, or 0 (elsewhere, or if the check fails; the LMPC then keeps its
+        phase-by-phase route, whose phases Python times).
     """
     if not sys.platform.startswith("linux"):
         return 0
