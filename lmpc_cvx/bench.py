@@ -9,8 +9,9 @@ fallbacks and the MSE, with ratios to the IPOPT reference and to the backsteppin
 peak resident memory of the process.
 
 For every LMPC backend the QPs of a sample of the run's steps are rebuilt afterwards and solved
-again, outside the closed loop: by the backend (``backend.solve``), by the bare native solver
-(:meth:`solvers.BackendBase.bare_call`: the native update and solve alone) and, for a cvxpy
+again, outside the closed loop, each right after the QP of the step before it: by the backend
+(``backend.solve``), by the bare native solver (:meth:`solvers.BackendBase.bare_calls`: the
+native update and solve alone) and, for a cvxpy
 backend, by the smallest cvxpy problem of the same size (:func:`solvers.cvxpy_.floor_call`, the
 cost of cvxpy's own parameter handling). The targets compare the closed-loop step and solve
 phase with these. The JSON layout is :data:`BENCH_SCHEMA`; :mod:`lmpc_cvx.benchtable` prints it.
@@ -37,9 +38,10 @@ from .scenarios import scenario
 from .simulation import MAX_STEPS, SimulationResult
 from .turns import run_in_turns
 
-BENCH_SCHEMA = "lmpc-cvx/bench/4"
-#: the schemas whose files ``lmpc-cvx bench-table`` reads (bench/4 added the rounds)
-READABLE_SCHEMAS = ("lmpc-cvx/bench/3", BENCH_SCHEMA)
+BENCH_SCHEMA = "lmpc-cvx/bench/5"
+#: the schemas whose files ``lmpc-cvx bench-table`` reads (bench/4 added the rounds; bench/5 times
+#: each sampled QP right after its predecessor, the layout unchanged)
+READABLE_SCHEMAS = ("lmpc-cvx/bench/3", "lmpc-cvx/bench/4", BENCH_SCHEMA)
 
 #: the speed and accuracy targets, as ratios measured in one run
 TARGET_NATIVE_VS_IPOPT = 30.0
@@ -252,12 +254,15 @@ def solver_calls(
 ) -> dict[str, Any]:
     """The solver-call timings of one LMPC run: its backend, the bare native solver, the cvxpy floor.
 
-    The QPs of ``samples`` steps spread over the run are rebuilt at the recorded states (on the
-    readable route, with the run's cost scale) and each is solved ``repeats`` times in a row: by a
-    new instance of the run's backend (``solve``, its in-place update path), by the bare native
-    solver (:meth:`solvers.BackendBase.bare_call`, native backends) and by the smallest cvxpy
-    problem of the same size (:func:`solvers.cvxpy_.floor_call`, cvxpy backends). The medians
-    over the repeats are then taken over the QPs.
+    The QPs of ``samples`` steps spread over the run and of the steps before them are rebuilt
+    at the recorded states (on the readable route, with the run's cost scale). Each sampled QP
+    is solved ``repeats`` times, each time right after its predecessor (untimed), so that the
+    solver starts it from the state the closed loop started it from (the previous working
+    set, the previous iterate): by a new instance of the run's backend (``solve``, its
+    in-place update path), by the bare native solver (:meth:`solvers.BackendBase.bare_calls`,
+    native backends) and by the smallest cvxpy problem of the same size
+    (:func:`solvers.cvxpy_.floor_call`, cvxpy backends). The medians over the repeats are then
+    taken over the QPs.
 
     Parameters
     ----------
@@ -282,52 +287,74 @@ def solver_calls(
     from .lmpc import make_backend
 
     steps = result.steps
-    picks = np.unique(np.linspace(0, max(steps - 1, 0), min(samples, steps)).astype(int))
-    problems = []
-    for k in picks:
+    # each sampled step k >= 1 with its predecessor: QP k is timed right after QP k - 1 (untimed),
+    # so that every solver starts it from where the closed loop started it
+    picks = np.unique(np.linspace(1, max(steps - 1, 1), min(samples, max(steps - 1, 0))).astype(int))
+
+    def problem(k: int) -> tuple[Any, Any]:
         t, x = float(result.t[k]), result.x[k]
         ref = ctrl.reference(t)
         contraction, h_sat = ctrl.contraction_at(x, t, ref)
         lin = ctrl.linearize(*ctrl.warm_start_trajectory(x, ref, None, h_sat), ref)
-        problems.append((ctrl.build(x, lin, contraction), ctrl.builder.initial_point(lin)))
+        return ctrl.build(x, lin, contraction), ctrl.builder.initial_point(lin)
+
+    pairs = [(problem(int(k) - 1), problem(int(k))) for k in picks] if steps >= 2 else []
     out: dict[str, Any] = {
-        "samples": len(problems),
+        "samples": len(pairs),
         "form": ctrl.form,
-        "n": problems[0][0].n if problems else 0,
-        "m": problems[0][0].m if problems else 0,
+        "n": pairs[0][1][0].n if pairs else 0,
+        "m": pairs[0][1][0].m if pairs else 0,
         "backend_solve": None,
         "bare": None,
         "cvxpy_floor": None,
     }
-    if not problems:
+    if not pairs:
         return out
     fresh = make_backend(str(ctrl.backend), None)  # the bench builds its controllers with the backends' defaults
     other = make_backend(str(ctrl.backend), None)  # the bare solver (or the cvxpy floor's backend)
     key = "cvxpy_floor" if _is_cvxpy(ctrl.backend) else "bare"
 
-    def solving(qp: Any, ws: Any) -> Callable[[], Any]:
-        return lambda: fresh.solve(qp, warm_start=ws)
-
-    def floor(qp: Any, ws: Any) -> Callable[[], Any] | None:
+    def floor(before: Any, qp: Any, ws: Any) -> tuple[Callable[[], Any], Callable[[], Any]] | None:
         if key == "cvxpy_floor":
-            return solvers.cvxpy_.floor_call(fresh, qp, ws)  # type: ignore[arg-type]
+            call = solvers.cvxpy_.floor_call(fresh, qp, ws)  # type: ignore[arg-type]
+            return (lambda: None), call
         try:
-            return other.bare_call(qp, ws)  # type: ignore[attr-defined]
+            first, second = other.bare_calls([before[0], qp], [before[1], ws])  # type: ignore[attr-defined]
         except (AttributeError, NotImplementedError):  # a backend without a bare native call
             return None
+        return first, second
 
-    # each QP solved again and again by the backend (its update path), then by the bare solver
-    # (or the cvxpy floor): the two alternate QP by QP, so that a slow spell hits both
+    # each QP solved again and again, after its predecessor, by the backend (its update path) and
+    # by the bare solver (or the cvxpy floor): the two alternate QP by QP, so that a slow spell
+    # hits both
     timed: dict[str, list[float]] = {"backend_solve": [], key: []}
     with contextlib.redirect_stdout(io.StringIO()):  # a bare call may print (OSQP's polishing note)
-        for qp, ws in problems:
-            timed["backend_solve"].append(_median_time(solving(qp, ws), repeats))
-            call = floor(qp, ws)
-            if call is not None:
-                timed[key].append(_median_time(call, repeats))
+        for before, (qp, ws) in pairs:
+            solve_before = _solving(fresh, *before)
+            timed["backend_solve"].append(_median_time_after(solve_before, _solving(fresh, qp, ws), repeats))
+            calls = floor(before, qp, ws)
+            if calls is not None:
+                timed[key].append(_median_time_after(calls[0], calls[1], repeats))
     for name, values in timed.items():
         out[name] = float(np.median(values)) if values else None
     return out
+
+
+def _solving(backend: Any, qp: Any, ws: Any) -> Callable[[], Any]:
+    return lambda: backend.solve(qp, warm_start=ws)
+
+
+def _median_time_after(before: Callable[[], Any], fn: Callable[[], Any], repeats: int) -> float:
+    """The median wall time of ``fn()`` over ``repeats`` calls, each right after an untimed ``before()``."""
+    before()
+    fn()
+    times = np.empty(repeats)
+    for i in range(repeats):
+        before()
+        tic = time.perf_counter()
+        fn()
+        times[i] = time.perf_counter() - tic
+    return float(np.median(times))
 
 
 def _cpu_model() -> str:

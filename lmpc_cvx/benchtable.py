@@ -71,8 +71,9 @@ def format_bench(data: dict[str, Any]) -> str:
     lines.append(
         "median, p95, max: steps after the first; 'first': the first step (compilation, cache load, solver setup); "
         "'x NMPC': speed-up over the IPOPT reference; 'x BSC': step time over the backstepping step; "
-        "'b.solve': the backend's solve on the run's QPs again, outside the loop; 'bare': the native solver's "
-        "update and solve alone on them (for a cvxpy backend: the cvxpy floor, its smallest problem of that size)"
+        "'b.solve': the backend's solve on the run's QPs again, outside the loop, each after the QP of the "
+        "step before; 'bare': the native solver's update and solve alone on them "
+        "(for a cvxpy backend: the cvxpy floor, its smallest problem of that size)"
     )
     lines.append(f"peak resident memory of the process: {data.get('peak_rss_mb', float('nan')):.0f} MB")
     met = sum(bool(t["met"]) for t in data["targets"])
@@ -128,7 +129,8 @@ def speed_table(data: dict[str, Any]) -> str:
         f"({m.get('processor') or 'unknown processor'}, {m.get('platform')}, Python {m.get('python')}); "
         "medians per step after the first, in microseconds. 'solve' is the solve phase of the closed loop "
         "(the backend's call and the check of its answer); 'bare' the native solver's own update and solve "
-        "on the run's QPs (for a cvxpy backend: cvxpy's floor, its smallest problem of that size).",
+        "on the run's QPs, each right after the QP of the step before "
+        "(for a cvxpy backend: cvxpy's floor, its smallest problem of that size).",
         "",
     ]
     if not runs:

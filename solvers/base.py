@@ -51,7 +51,7 @@ import operator
 import time
 import warnings
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from types import MappingProxyType, ModuleType, SimpleNamespace
 from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 
@@ -659,6 +659,62 @@ class BackendBase(ABC):
         except Exception:
             self.reset()
             raise
+
+    def bare_calls(
+        self, qps: Sequence[QP], warm_starts: Sequence[np.ndarray | None] | None = None
+    ) -> list[Callable[[], Any]]:
+        """:meth:`bare_call` for QPs of one structure on one native solver: a function per QP.
+
+        The native solver is set up for the first QP (as :meth:`bare_call` sets it up) and
+        each function makes the native update with its own QP's numbers and the native solve,
+        all on that one solver. Called in order, they are a hand-written loop over the QPs:
+        each solve starts from what the one before left (the previous working set of an
+        active-set solver, the previous iterate of a warm-started one), as in a closed loop,
+        whereas a single :meth:`bare_call` called again and again re-solves a QP from its own
+        answer.
+
+        Parameters
+        ----------
+        qps : sequence of QP
+            The problems, of one structure.
+        warm_starts : sequence of ndarray or None, optional
+            A primal guess per QP (or ``None``), used as :meth:`bare_call` uses it.
+
+        Returns
+        -------
+        list of callable
+            One function per QP, as :meth:`bare_call` returns it.
+
+        Raises
+        ------
+        InvalidArgumentError
+            If ``qps`` is empty, if an entry is not a :class:`~solvers.qp.QP` or has another
+            structure than the first, or for a bad warm start (as :meth:`bare_call`).
+        UnsupportedError, NativeSolverError
+            As :meth:`bare_call`.
+        """
+        qps = list(qps)
+        starts = [None] * len(qps) if warm_starts is None else list(warm_starts)
+        if not qps or len(starts) != len(qps):
+            raise InvalidArgumentError(
+                f"qps must be a non-empty sequence with one warm start each, got {len(qps)} QPs "
+                f"and {len(starts)} warm starts"
+            )
+        for i, qp in enumerate(qps):
+            if not isinstance(qp, QP):
+                raise InvalidArgumentError(f"qps[{i}] must be a solvers.QP, got {type(qp).__name__}")
+            if qp.structure != qps[0].structure or qp.has_bounds != qps[0].has_bounds:
+                raise InvalidArgumentError(f"qps[{i}] has another structure than qps[0]")
+        calls = [self.bare_call(qps[0], starts[0])]
+        try:
+            for qp, start in zip(qps[1:], starts[1:]):
+                x0 = None if start is None else _warm_start(qp, start)
+                self._update(qp)  # the backend's arrays now hold this QP's numbers, which _bare copies
+                calls.append(self._bare(qp, x0))
+        except Exception:
+            self.reset()
+            raise
+        return calls
 
     def _bare(self, qp: QP, warm_start: np.ndarray | None) -> Callable[[], Any]:
         """The per-step native calls for ``qp``, just set up (see :meth:`bare_call`; override)."""

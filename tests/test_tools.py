@@ -86,7 +86,7 @@ def test_bench_json(tmp_path, capsys) -> None:
     for backend in ("clarabel", "osqp"):
         assert f"LMPC {backend} step vs bare solver call" in names
         assert f"LMPC {backend} solve phase vs bare solver call" in names
-    assert data["schema"] == "lmpc-cvx/bench/4" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
+    assert data["schema"] == "lmpc-cvx/bench/5" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
     assert {"python", "platform", "processor", "cpus", "versions"} <= set(data["machine"])
     # the README's speed table, regenerated from the file between its markers
     readme = tmp_path / "README.md"

@@ -323,6 +323,38 @@ def test_bare_call_runs_the_native_solver_on_the_qp(name: str, family: str) -> N
     assert x_error(native_x(name, backend, bare()), sol.x) <= AGREE[name]
 
 
+@pytest.mark.parametrize("family", ["mpc-dense", "mpc-sparse"])
+@pytest.mark.parametrize("name", NATIVE)
+def test_bare_calls_run_one_native_solver_over_a_sequence(name: str, family: str) -> None:
+    """Each function loads its own QP: called in order (and again), each answers its QP."""
+    qps = [random_qp(seed, **FAMILIES[family]) for seed in (80, 81, 82)]
+    backend = get_backend(name)
+    calls = backend.bare_calls(qps, [np.zeros(qp.n) for qp in qps])
+    assert len(calls) == 3 and backend.setups == 1  # one native solver for all
+    expected = [get_backend(name).solve(qp) for qp in qps]
+    for _ in range(2):
+        for call, sol in zip(calls, expected):
+            answer = native_x(name, backend, call())
+            if not usable(name, sol):
+                pytest.xfail(f"known {name} failure: {sol.status.name}")
+            assert x_error(answer, sol.x) <= AGREE[name]
+
+
+@pytest.mark.parametrize("name", NATIVE)
+def test_bare_calls_check_their_arguments(name: str) -> None:
+    backend = get_backend(name)
+    dense, sparse = random_qp(83, **FAMILIES["mpc-dense"]), random_qp(83, **FAMILIES["mpc-sparse"])
+    with pytest.raises(InvalidArgumentError, match="non-empty sequence with one warm start each, got 0 QPs"):
+        backend.bare_calls([])
+    with pytest.raises(InvalidArgumentError, match="got 2 QPs and 1 warm starts"):
+        backend.bare_calls([dense, dense], [None])
+    with pytest.raises(InvalidArgumentError, match=r"qps\[1\] has another structure than qps\[0\]"):
+        backend.bare_calls([dense, sparse])
+    with pytest.raises(InvalidArgumentError, match=r"qps\[1\] must be a solvers.QP"):
+        backend.bare_calls([dense, "qp"])  # type: ignore[list-item]
+    assert backend.setups == 0
+
+
 @pytest.mark.parametrize("name", NATIVE)
 def test_bare_call_checks_its_arguments(name: str) -> None:
     backend = get_backend(name)
