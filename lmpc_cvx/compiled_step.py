@@ -24,62 +24,69 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from solvers.daqp_compiled import update_and_solve
 from solvers.daqp_native import NOT_ATTEMPTED, SOLVED
-from solvers.native import monotonic
 
-from .compiled import figure_eight_derivatives, sine_derivatives
+from .compiled import AVAILABLE, figure_eight_derivatives, sine_derivatives
 from .compiled import njit as njit
+
+if AVAILABLE:  # without Numba the step is never compiled (LeanStep keeps its phases)
+    from solvers.daqp_compiled import solve, update
+    from solvers.native import monotonic
 from .compiled_answer import finish_condensed
 from .compiled_qp import linearize_condensed, warm_start
 
 #: The routes of :func:`condensed_daqp_step`.
 DONE, GENERAL, UNUSUAL, UPDATE_FAILED = 0, 1, 2, 3
 
-#: The arrays of a step in the block of :class:`~lmpc_cvx.steppath.StepPath`, in order.
-BLOCK = (
-    "t",
-    "offsets",
-    "D",
-    "eta",
-    "eta_dot",
-    "eta_ddot",
-    "state",
-    "h",
-    "g",
-    "h_sat",
-    "x_bar",
-    "u_bar",
-    "A",
-    "B",
-    "error",
-    "Kp",
-    "Kd",
-    "M",
-    "Minv",
-    "Dl",
-    "Dq",
-    "Bm",
-    "Bp",
-    "lower",
-    "upper",
-    "center",
-    "radius",
-    "reach",
-    "W",
-    "Rbar2",
-    "q_u",
-    "G",
-    "w_bar",
-    "H",
-    "f",
-    "Arow",
-    "l",
-    "u",
-    "lb",
-    "ub",
-    "stamps",
+#: The arrays of a step in the block of :class:`~lmpc_cvx.steppath.StepPath`, in order, with the
+#: number of dimensions the kernel views each with.
+_BLOCK = (
+    ("t", 1),
+    ("offsets", 1),
+    ("D", 3),
+    ("eta", 2),
+    ("eta_dot", 2),
+    ("eta_ddot", 2),
+    ("state", 2),
+    ("h", 1),
+    ("g", 1),
+    ("h_sat", 1),
+    ("x_bar", 2),
+    ("u_bar", 2),
+    ("A", 3),
+    ("B", 3),
+    ("error", 2),
+    ("Kp", 2),
+    ("Kd", 2),
+    ("M", 2),
+    ("Minv", 2),
+    ("Dl", 2),
+    ("Dq", 1),
+    ("Bm", 2),
+    ("Bp", 2),
+    ("lower", 1),
+    ("upper", 1),
+    ("center", 1),
+    ("radius", 1),
+    ("reach", 1),
+    ("W", 3),
+    ("Rbar2", 2),
+    ("q_u", 1),
+    ("G", 3),
+    ("w_bar", 1),
+    ("H", 2),
+    ("f", 1),
+    ("Arow", 2),
+    ("l", 1),
+    ("u", 1),
+    ("lb", 1),
+    ("ub", 1),
+    ("stamps", 1),
 )
+#: Their names.
+BLOCK = tuple(name for name, _ in _BLOCK)
+#: Their numbers of dimensions.
+BLOCK_NDIM = tuple(ndim for _, ndim in _BLOCK)
 (
     _T,
     _OFFSETS,
@@ -146,7 +153,7 @@ def _v3(block: Any, layout: Any, i: int) -> Any:
     return block[o : o + a * b * c].reshape((a, b, c))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def condensed_daqp_step(
     block: Any,
     layout: Any,
@@ -250,8 +257,8 @@ def condensed_daqp_step(
     Notes
     -----
     The block's ``stamps`` receive the clock after the warm start, the linearization, the
-    copy into DAQP's arrays, the solve and the certification [s, :func:`time.perf_counter`'s
-    time base].
+    copy into DAQP's arrays, the solve and the certification, and (last) after DAQP's update
+    [s, :func:`time.perf_counter`'s time base].
     """
     times = _v1(block, layout, _STAMPS)
     ts = _v1(block, layout, _T)
@@ -306,12 +313,15 @@ def condensed_daqp_step(
         bupper[nb + i] = u[i]
         blower[nb + i] = l[i]
     times[2] = monotonic(clock, timespec)
-    done, flag, iterations, _ = update_and_solve(functions, work, qp, mask, pointers, expected, result, z, lam)
-    times[3] = monotonic(clock, timespec)
+    done, flag = update(functions, work, qp, mask, pointers, expected)
+    times[5] = monotonic(clock, timespec)
     if done == NOT_ATTEMPTED:
         return GENERAL, 0, 0, 2, 0.0, 0.0, 0.0
     if done != SOLVED:
+        times[3] = times[5]
         return UPDATE_FAILED, flag, 0, 2, 0.0, 0.0, 0.0
+    flag, iterations, _ = solve(functions, work, result, z, lam)
+    times[3] = monotonic(clock, timespec)
     square = 0.0
     for i in range(z.shape[0]):
         square += z[i] * z[i]

@@ -42,7 +42,6 @@ import numpy as np
 
 from solvers.base import BackendBase, LeanAnswer
 from solvers.errors import NativeSolverError
-from solvers.native import clock
 
 from . import compiled
 from ._validation import FloatArray
@@ -57,6 +56,16 @@ from .reference import _MIN_SPEED2 as MIN_SPEED2
 
 if TYPE_CHECKING:
     from .lmpc import LMPC
+
+
+def _clock() -> int:
+    """:func:`solvers.native.clock` where Numba is installed, else 0 (no compiled step)."""
+    if not compiled.AVAILABLE:
+        return 0
+    from solvers.native import clock
+
+    return clock()
+
 
 #: The trajectory kernels that the compiled step calls itself.
 _TRAJECTORIES: dict[Any, int] = {compiled.sine_derivatives: SINE, compiled.figure_eight_derivatives: FIGURE_EIGHT}
@@ -79,11 +88,11 @@ class LeanStep:
         self.controller = controller
         self.path = controller.path
         self.speed_limit = speed_limit
-        self._clock = clock()
+        self._clock = _clock()
         self._timespec = np.zeros(2, dtype=np.int64)
         self._no_params = np.zeros(0)
-        #: the answer of _native for (solver, its model, its structure)
-        self._handles: tuple[Any, Any, Any, Any] = (None, None, None, None)
+        #: the native handles of (a solver, its model)
+        self._handles: tuple[Any, Any, Any] = (None, None, None)
         #: per backend: DAQP's exit flags as (status, message)
         self._flags: tuple[Any, dict[int, tuple[str, str]]] = (None, {})
         self._args: tuple[Any, ...] | None = None
@@ -229,17 +238,18 @@ class LeanStep:
         solver: Any = self.controller.solver
         model = getattr(solver, "_model", None)
         cached = self._handles
-        if cached[0] is solver and cached[1] is model and cached[2] is solver._structure:
-            return cached[3] if solver._loaded_time_limit is None else None
-        handles = None
-        get = getattr(solver, "native_handles", None)
-        if callable(get) and self.path.form == "condensed" and self._clock:
-            handles = get()
-            structure = self.path._structures.get(not self.controller.contraction)
-            if structure is None or structure is not solver._structure:
-                handles = None
-        self._handles = (solver, model, solver._structure, handles)
-        return handles if solver._loaded_time_limit is None else None
+        if cached[0] is solver and cached[1] is model:
+            handles = cached[2]
+        else:
+            get = getattr(solver, "native_handles", None)
+            handles = get() if callable(get) and self.path.form == "condensed" and self._clock else None
+            self._handles = (solver, model, handles)
+        if handles is None or solver._loaded_time_limit is not None:
+            return None
+        structure = self.path._structures.get(not self.controller.contraction)
+        if structure is None or (structure is not solver._structure and structure != solver._structure):
+            return None  # the backend is set up for another structure (resolve would set it up anew)
+        return handles
 
     def _compiled_args(self, native: Any) -> tuple[Any, ...]:
         """The arguments of the compiled step after ``x``, ``plan`` and ``t`` (built once per setting)."""
@@ -310,7 +320,7 @@ class LeanStep:
         if route == GENERAL:
             return None
         solver: Any = c.solver
-        t1, t2, t3, t4, _ = path._stamps.tolist()
+        t1, t2, t3, t4, _, updated = path._stamps.tolist()
         phases = {"warm_start": t1 - start, "linearize": t2 - t1, "build": t3 - t2, "solve": t4 - t3, "certify": 0.0}
         on = c.contraction
         h_aux = path.h_sat if c.auxiliary == "saturated" else path.h
@@ -341,12 +351,12 @@ class LeanStep:
             qp = path.build()
             if route == UPDATE_FAILED:
                 error = NativeSolverError(f"DAQP update failed with exit flag {flag}")
-                answer: Any = solver._crashed(qp, error, t3, t3)
+                answer: Any = solver._crashed(qp, error, t3, updated)
             else:
                 solver.updates += 1
                 solver._call_time_limit = None
                 result = native.result
-                info = {
+                info = {  # what Model.solve returns
                     "solve_time": float(result[6]),
                     "setup_time": 0.0,
                     "iterations": int(iterations),
@@ -354,7 +364,10 @@ class LeanStep:
                     "lam": native.lam.copy(),
                 }
                 handle = (native.x.copy(), float(result[2]), int(flag), info)
-                answer = solver._finish(qp, solver._complete(qp, handle), 0.0, t4 - t3, t3)
+                try:  # as resolve ends an unusual answer
+                    answer = solver._finish(qp, solver._complete(qp, handle), updated - t3, t4 - updated, t3)
+                except Exception as exc:
+                    answer = solver._crashed(qp, exc, t3, updated)
             outcome = c._outcome(answer, qp, path.states, path.t.copy())
             outcome.subproblems = 1
             outcome.warm_started = guess is not None

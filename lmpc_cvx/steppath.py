@@ -33,7 +33,7 @@ from solvers.qp import QP, QPStructure
 
 from . import compiled_answer, compiled_qp
 from ._validation import FloatArray, all_finite
-from .compiled_step import BLOCK
+from .compiled_step import BLOCK, BLOCK_NDIM
 from .errors import InvalidArgumentError
 from .formulation import (
     CondensedQP,
@@ -199,9 +199,9 @@ class StepPath:
             "u": (1 if condensed else 0,),
             "lb": (m,),
             "ub": (m,),
-            "stamps": (5,),
+            "stamps": (6,),
         }
-        assert tuple(shapes) == BLOCK
+        assert tuple(shapes) == BLOCK and tuple(len(shape) for shape in shapes.values()) == BLOCK_NDIM
         self._block, self._layout, views = _block(shapes)
         self.t, self._offsets, self._D = views["t"], views["offsets"], views["D"]
         self._offsets[:] = np.arange(N + 1) * dt

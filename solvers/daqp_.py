@@ -282,6 +282,7 @@ class DAQPBackend(BackendBase):
     def _reset(self) -> None:
         self._model = None
         self._arrays = self._updated = {}
+        self._native_handles = None
 
     def native_handles(self) -> Any:
         """The C handles of the set-up workspace for a compiled caller, or None.
@@ -297,20 +298,23 @@ class DAQPBackend(BackendBase):
         Returns
         -------
         solvers.daqp_native.DAQPNative or None
-            ``None`` before a setup, for a subclass that changes how a QP is loaded or
-            solved (``_update``, ``_solve``, ``_run``, ``_primal``), or if the binding's
+            ``None`` before a setup, for a subclass or an instance with a method of its own
+            (either may load a QP, solve it or read its answer otherwise), or if the binding's
             problem struct was not found after the setup (:func:`solvers.daqp_native.locate`).
         """
         model = getattr(self, "_model", None)
         found = self._native_handles
         if model is None or self._structure is None or found is None or found[0] is not model:
             return None
-        cls = type(self)
-        if cls is not DAQPBackend and not all(
-            getattr(cls, name) is getattr(DAQPBackend, name) for name in ("_update", "_solve", "_run", "_primal")
-        ):
-            return None
+        if type(self) is not DAQPBackend or not _OWN.isdisjoint(vars(self)):
+            return None  # a subclass or a patched instance may load, solve or read answers otherwise
         return found[1]
+
+
+#: The names whose instance attributes rule out native handles (a patched instance).
+_OWN = frozenset(
+    ("_update", "_solve", "_run", "_primal", "_complete", "_load_sides", "solve", "resolve", "status_map", "_messages")
+)
 
 
 @functools.cache

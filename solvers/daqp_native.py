@@ -12,7 +12,9 @@ The handles are found, not assumed. ``Model`` keeps the problem struct ``DAQPPro
 (``n, m, ms`` then the pointers ``H, f, A, bupper, blower``; DAQP's public ``types.h``)
 right after its workspace pointer; :func:`locate` looks in the ``Model`` object for the
 five pointers of the backend's own arrays (the ones it gave ``setup``) preceded by the
-problem's dimensions, and reads the workspace pointer before them. If they are not found
+problem's dimensions, reads the workspace pointer before them, and accepts it only if the
+workspace points back at that problem with the same dimensions (a ``DAQPWorkspace``
+begins with ``qp, n, m, ms``). If they are not found
 (another binding layout), there are no handles and the caller takes the Python route. The backend locates them
 right after its setup, while the problem is known to point at its arrays.
 :func:`~solvers.daqp_compiled.update_and_solve` checks, before each update, that the struct still points at the
@@ -23,6 +25,7 @@ them): if not, it does nothing and says so.
 from __future__ import annotations
 
 import ctypes
+import functools
 import importlib
 from typing import Any
 
@@ -89,9 +92,12 @@ class DAQPNative:
         self.x, self.lam = np.zeros(n), np.zeros(m)
 
 
+@functools.cache
 def _functions() -> np.ndarray:
     library = ctypes.CDLL(importlib.import_module("daqp").__file__)
-    return np.array([address(library, "daqp_update_ldp"), address(library, "daqp_solve")], dtype=np.int64)
+    functions = np.array([address(library, "daqp_update_ldp"), address(library, "daqp_solve")], dtype=np.int64)
+    functions.setflags(write=False)
+    return functions
 
 
 def locate(model: Any, arrays: dict[str, np.ndarray], n: int, m: int, ms: int) -> DAQPNative | None:
@@ -116,10 +122,9 @@ def locate(model: Any, arrays: dict[str, np.ndarray], n: int, m: int, ms: int) -
     if ctypes.sizeof(ctypes.c_void_p) != 8:  # the struct is read as 64-bit words
         return None
     try:
-        functions = _functions()
+        if not _functions().all():
+            return None
     except (OSError, AttributeError, ImportError):
-        return None
-    if not functions.all():
         return None
     A = arrays["A"]
     expected = np.array(
@@ -136,8 +141,9 @@ def locate(model: Any, arrays: dict[str, np.ndarray], n: int, m: int, ms: int) -
     size = type(model).__basicsize__ // 8 * 8
     words = np.frombuffer(ctypes.string_at(base, size), dtype=np.uint64)
     dims = np.array([n, m, ms], dtype=np.int32)
-    for i in range(3, words.size - 4):
-        if not np.array_equal(words[i : i + 5], expected):
+    for found in np.flatnonzero(words[: size // 8 - 4] == expected[0]):
+        i = int(found)
+        if i < 3 or not np.array_equal(words[i : i + 5], expected):
             continue
         start = (i - 2) * 8  # n, m, ms (3 ints and padding) before the pointers
         if not np.array_equal(np.frombuffer(words[i - 2 : i].tobytes()[:12], dtype=np.int32), dims):
@@ -145,7 +151,14 @@ def locate(model: Any, arrays: dict[str, np.ndarray], n: int, m: int, ms: int) -
         work = int(words[i - 3])
         if work == 0:
             continue
+        # The workspace begins with a pointer to its problem and the same dimensions
+        # (DAQPWorkspace: qp, n, m, ms): a word that is not the workspace fails this.
+        head = ctypes.string_at(work, 20)
+        if int(np.frombuffer(head[:8], dtype=np.uint64)[0]) != base + start:
+            continue
+        if not np.array_equal(np.frombuffer(head[8:20], dtype=np.int32), dims):
+            continue
         pointers = np.ctypeslib.as_array((ctypes.c_uint64 * 5).from_address(base + i * 8))
         ordered = tuple(arrays[key] for key in ("H", "f", "A", "bupper", "blower"))
-        return DAQPNative(model, functions, work, base + start, pointers, expected, ordered)
+        return DAQPNative(model, _functions().copy(), work, base + start, pointers, expected, ordered)
     return None

@@ -259,8 +259,14 @@ class Routes:
         monkeypatch.setattr(leanstep, "condensed_daqp_step", spy)
 
 
-def _lean_loop(sc: Any, backend: Any, compiled_step: bool, steps: int = STEPS) -> Any:
-    ctrl = LMPC(sc.model, sc.trajectory, backend=backend)
+def _assert_same_counters(a: Any, b: Any) -> None:
+    """The two backends' setups, updates and time-limit state are the same."""
+    for name in ("setups", "updates", "_call_time_limit", "_loaded_time_limit"):
+        assert getattr(a, name) == getattr(b, name), name
+
+
+def _lean_loop(sc: Any, backend: Any, compiled_step: bool, steps: int = STEPS, ctrl: Any = None) -> Any:
+    ctrl = LMPC(sc.model, sc.trajectory, backend=backend) if ctrl is None else ctrl
     assert ctrl.lean is not None
     if not compiled_step:
         ctrl.lean._native = lambda: None  # type: ignore[method-assign]
@@ -293,10 +299,12 @@ def test_an_unusual_daqp_answer_leaves_the_compiled_step_as_the_lean_step_leaves
     from solvers import get_backend
 
     sc = scenario("paper-case1-disturbed")
-    lean = _lean_loop(sc, get_backend("daqp", settings={"iter_limit": 2}), compiled_step=False)
+    backends = [get_backend("daqp", settings={"iter_limit": 2}) for _ in range(2)]
+    lean = _lean_loop(sc, backends[0], compiled_step=False)
     routes = Routes(monkeypatch)
-    compiled_run = _lean_loop(sc, get_backend("daqp", settings={"iter_limit": 2}), compiled_step=True)
+    compiled_run = _lean_loop(sc, backends[1], compiled_step=True)
     _assert_same_loop(lean, compiled_run)
+    _assert_same_counters(*backends)
     assert UNUSUAL in routes.routes and DONE in routes.routes
     limited = [r for r in compiled_run.records[1:] if r.solver.status == "max_iterations"]  # after the first step
     assert len(limited) == routes.routes.count(UNUSUAL) and all(r.fallback_reason for r in limited)
@@ -310,7 +318,7 @@ def test_a_failed_daqp_update_in_the_compiled_step_is_a_solver_error(monkeypatch
     raises what the DAQP backend raises for a negative update flag.
     """
     numba = pytest.importorskip("numba")
-    from lmpc_cvx.compiled_step import UPDATE_FAILED
+    from lmpc_cvx.compiled_step import DONE, UPDATE_FAILED
     from solvers.errors import NativeSolverError
 
     @numba.cfunc("int32(int32, voidptr, voidptr)")
@@ -332,7 +340,8 @@ def test_a_failed_daqp_update_in_the_compiled_step_is_a_solver_error(monkeypatch
             super()._update(qp)
 
     sc = scenario("paper-case1-disturbed")
-    lean = _lean_loop(sc, FailingUpdate(), compiled_step=False)
+    failing_update = FailingUpdate()
+    lean = _lean_loop(sc, failing_update, compiled_step=False)
     backend = registry.backend_class("daqp")()
 
     def sabotage(call: int) -> None:  # the compiled call of step k is the k-th (step 0 sets DAQP up)
@@ -344,6 +353,9 @@ def test_a_failed_daqp_update_in_the_compiled_step_is_a_solver_error(monkeypatch
     routes = Routes(monkeypatch, sabotage)
     compiled_run = _lean_loop(sc, backend, compiled_step=True)
     _assert_same_loop(lean, compiled_run)
+    _assert_same_counters(failing_update, backend)
+    # the step after the failure sets DAQP up again (the lean step), then the compiled step resumes
+    assert routes.routes[FAIL_AT - 1 :] == [DONE] * (STEPS - 1 - FAIL_AT)
     assert routes.routes.count(UPDATE_FAILED) == 1
     failed = compiled_run.records[FAIL_AT - 1]
     assert failed.solver.status == "solver_error" and failed.fallback_reason
@@ -371,6 +383,7 @@ def test_the_compiled_step_serves_any_vehicle_horizon_and_trajectory(
         lambda t: np.stack((0 * t, -0.0135 * np.cos(0.3 * t)), axis=-1),
     )
     trajectories = [sine, Trajectory.figure_eight(1.5, 0.4), own]
+    routes = Routes(monkeypatch)
     for i, model in enumerate(_falcon_and_models(3)):
         trajectory = trajectories[i % 3]
         R = 1e-4 if i < 2 else falcon_equivalent_R(model)
@@ -382,7 +395,7 @@ def test_the_compiled_step_serves_any_vehicle_horizon_and_trajectory(
             assert ctrl.lean is not None and ctrl.path is not None
             if not compiled_step:
                 ctrl.lean._native = lambda: None  # type: ignore[method-assign]
-            routes = Routes(monkeypatch)
+            routes.routes.clear()
             runs.append(simulate(model, ctrl, trajectory, x0, steps=8))
         lean, compiled_run = runs
         _assert_same_loop(lean, compiled_run)
@@ -395,3 +408,83 @@ def test_the_compiled_step_serves_any_vehicle_horizon_and_trajectory(
             k = BLOCK.index(name)
             assert view.ctypes.data == path._block.ctypes.data + 8 * int(layout[k, 0]), name
             assert view.shape == tuple(int(d) for d in layout[k, 1 : 1 + view.ndim]), name
+
+
+@needs_daqp
+def test_a_bare_call_and_a_time_limit_mid_run_leave_the_compiled_step_as_the_lean_step(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """At step 5 the controller's backend makes a bare call (a new setup whose problem points at
+    copies), at step 9 a solve with a time limit (loaded, then unloaded): the compiled step hands
+    those steps to the general route and takes the others, bitwise as the lean step."""
+    from lmpc_cvx.compiled_step import DONE, GENERAL
+
+    sc = scenario("paper-case1-disturbed")
+
+    def meddling(ctrl: LMPC) -> LMPC:
+        control, count = ctrl.control, [0]
+
+        def wrapped(t: float, x: np.ndarray) -> Any:
+            count[0] += 1
+            if count[0] in (5, 9):
+                ref = ctrl.reference(t)
+                contraction, h_sat = ctrl.contraction_at(x, t, ref)
+                lin = ctrl.linearize(*ctrl.warm_start_trajectory(x, ref, None, h_sat), ref)
+                qp = ctrl.build(x, lin, contraction)
+                if count[0] == 5:
+                    ctrl.solver.bare_call(qp)()  # type: ignore[attr-defined]
+                else:
+                    ctrl.solver.solve(qp, time_limit=10.0)
+            return control(t, x)
+
+        ctrl.control = wrapped  # type: ignore[method-assign]
+        return ctrl
+
+    backends = [registry.backend_class("daqp")() for _ in range(2)]
+    lean = _lean_loop(sc, None, False, ctrl=meddling(LMPC(sc.model, sc.trajectory, backend=backends[0])))
+    routes = Routes(monkeypatch)
+    compiled_run = _lean_loop(sc, None, True, ctrl=meddling(LMPC(sc.model, sc.trajectory, backend=backends[1])))
+    _assert_same_loop(lean, compiled_run)
+    _assert_same_counters(*backends)
+    assert GENERAL in routes.routes and routes.routes.count(DONE) >= STEPS - 4
+
+
+def test_the_library_runs_without_numba() -> None:
+    """With Numba unimportable the controllers run on the NumPy route (no compiled step is imported)."""
+    import subprocess
+    import sys
+
+    code = """
+import importlib.abc, sys
+class Blocked(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("numba", "llvmlite"):
+            raise ImportError("blocked " + name)
+        return None
+sys.meta_path.insert(0, Blocked())
+from lmpc_cvx import LMPC, compiled, run_scenario, scenario
+assert not compiled.AVAILABLE
+sc = scenario("paper-case1-disturbed")
+result = run_scenario(sc, LMPC(sc.model, sc.trajectory, backend="daqp"), steps=3)
+assert len(result.records) == 3 and not result.fallbacks.get("solver-failure")
+assert not any(name.split(".")[0] in ("numba", "llvmlite") for name in sys.modules)
+print("ok")
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]
+
+
+def test_the_kernel_views_each_block_array_with_its_number_of_dimensions() -> None:
+    """Every ``_vK(block, layout, _NAME)`` of the compiled step has K == BLOCK_NDIM of that array
+    (Numba does not check bounds: a view of the wrong rank would read a wrong-size slice)."""
+    import inspect
+    import re
+
+    from lmpc_cvx import compiled_step
+
+    source = inspect.getsource(compiled_step.condensed_daqp_step)
+    views = re.findall(r"_v([123])\(block, layout, (_[A-Z_]+)\)", source)
+    assert len(views) >= 35  # every array the kernel reads
+    for rank, name in views:
+        index = getattr(compiled_step, name)
+        assert compiled_step.BLOCK_NDIM[index] == int(rank), (name, compiled_step.BLOCK[index])

@@ -82,6 +82,13 @@ def test_the_compiled_update_and_solve_is_the_backends_bitwise(family: str) -> N
         assert code == SOLVED
         assert flag == 1 and iterations == expected.iterations
         np.testing.assert_array_equal(x, expected.x)
+        handles = mixed.native_handles()
+        lam = handles.lam  # DAQP's multipliers: those of the bounds first, then of the rows
+        np.testing.assert_array_equal(lam[mixed._n_bounds :], expected.y)
+        if mixed._n_bounds:
+            np.testing.assert_array_equal(lam[: mixed._n_bounds], expected.y_bounds)
+        assert handles.result[2] == expected.extras["fval"]  # DAQPResult's fval, nodes as Model.solve's
+        assert int(handles.result.view(np.int32)[10]) == expected.extras["nodes"]
 
 
 def test_the_handles_are_refused_when_the_problem_points_elsewhere() -> None:
@@ -114,8 +121,9 @@ def test_there_are_no_handles_before_a_setup_after_a_reset_or_for_a_subclass() -
     backend.solve(qp)
     second = backend.native_handles()
     assert second is not None and second is not first and second.model is not first.model
-    backend.solve(random_qp(0, n=12, m=8, n_eq=2))  # another structure: another setup
-    assert backend.native_handles() is not second
+    backend.solve(random_qp(0, n=12, m=8, n_eq=2))  # another structure (equality rows): another setup
+    third = backend.native_handles()
+    assert third is not None and third is not second
 
     class Changed(registry.backend_class("daqp")):  # type: ignore[misc]
         def _run(self, qp: Any, warm_start: Any) -> Any:
@@ -124,6 +132,56 @@ def test_there_are_no_handles_before_a_setup_after_a_reset_or_for_a_subclass() -
     changed = Changed()
     changed.solve(qp)
     assert changed.native_handles() is None
+    patched = get_backend("daqp")
+    patched.solve(qp)
+    patched._primal = patched._primal  # type: ignore[method-assign]  # an instance's own method
+    assert patched.native_handles() is None
+
+
+def test_the_handles_are_found_not_assumed() -> None:
+    """The workspace points back at the problem found; arrays the model does not point at are not found."""
+    import ctypes
+
+    from solvers.daqp_native import locate
+
+    backend = get_backend("daqp")
+    backend.solve(random_qp(0, n=20, m=1, n_eq=0))
+    handles = backend.native_handles()
+    assert handles is not None
+    assert ctypes.c_uint64.from_address(handles.work).value == handles.qp  # DAQPWorkspace.qp
+    n, m = handles.x.shape[0], handles.lam.shape[0]
+    copies = {key: value.copy() for key, value in backend._arrays.items()}
+    assert locate(backend._model, copies, n, m, backend._n_bounds) is None
+    assert locate(backend._model, backend._arrays, n, m + 1, backend._n_bounds) is None  # other dimensions
+
+
+def test_a_failed_update_is_the_models() -> None:
+    """Bounds that cross (lower > upper): DAQP's update fails, with the flag ``Model.update`` returns."""
+    from solvers.daqp_compiled import update_and_solve
+    from solvers.daqp_native import UPDATE_FAILED
+
+    qp = random_qp(0, n=20, m=1, n_eq=0)
+    backend = get_backend("daqp")
+    backend.solve(qp)
+    handles = backend.native_handles()
+    assert handles is not None
+    reference = get_backend("daqp")
+    reference.solve(qp)
+    for b in (backend, reference):
+        b._arrays["blower"][0] = b._arrays["bupper"][0] + 1.0
+    flag = reference._model.update(**reference._updated)
+    code, got, _, _ = update_and_solve(
+        handles.functions,
+        handles.work,
+        handles.qp,
+        handles.mask,
+        handles.pointers,
+        handles.expected,
+        handles.result,
+        handles.x,
+        handles.lam,
+    )
+    assert code == UPDATE_FAILED and got == flag and flag < 0
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the compiled clock reads CLOCK_MONOTONIC (Linux)")
