@@ -15,7 +15,10 @@ through its readable NumPy route (:meth:`~lmpc_cvx.LMPC.reference`,
 and, for a solution of that QP, :meth:`StepPath.finish` - the plan, the objective and the
 certification of the first thrust (:mod:`lmpc_cvx.compiled_answer`).
 
-Each phase is one call of a compiled kernel.
+Each phase is one call of a compiled kernel. The arrays are views of one float64 block
+(in the order of :data:`lmpc_cvx.compiled_step.BLOCK`), so that the whole step can also be
+one compiled call with the block as one argument
+(:func:`~lmpc_cvx.compiled_step.condensed_daqp_step`).
 
 The QP returned by :meth:`StepPath.build` refers to these buffers: it is valid until the next
 step (the controller hands it to its backend and reads the answer before that).
