@@ -42,23 +42,19 @@ def _load(backend: Any, qp: QP) -> None:
     backend._load_sides(qp)
 
 
-def _native_solve(backend: Any, qp: QP) -> tuple[int, int, int, np.ndarray]:
+def _update_and_solve(handles: Any) -> tuple[int, int, int, float]:
+    """:func:`solvers.daqp_compiled.update_and_solve` on the handles."""
     from solvers.daqp_compiled import update_and_solve
 
+    h = handles
+    return update_and_solve(h.functions, h.work, h.qp, h.mask, h.pointers, h.expected, h.result, h.x, h.lam)
+
+
+def _native_solve(backend: Any, qp: QP) -> tuple[int, int, int, np.ndarray]:
     handles = backend.native_handles()
     assert handles is not None
     _load(backend, qp)
-    code, flag, iterations, _ = update_and_solve(
-        handles.functions,
-        handles.work,
-        handles.qp,
-        handles.mask,
-        handles.pointers,
-        handles.expected,
-        handles.result,
-        handles.x,
-        handles.lam,
-    )
+    code, flag, iterations, _ = _update_and_solve(handles)
     return int(code), int(flag), int(iterations), handles.x.copy()
 
 
@@ -157,7 +153,6 @@ def test_the_handles_are_found_not_assumed() -> None:
 
 def test_a_failed_update_is_the_models() -> None:
     """Bounds that cross (lower > upper): DAQP's update fails, with the flag ``Model.update`` returns."""
-    from solvers.daqp_compiled import update_and_solve
     from solvers.daqp_native import UPDATE_FAILED
 
     qp = random_qp(0, n=20, m=1, n_eq=0)
@@ -170,17 +165,7 @@ def test_a_failed_update_is_the_models() -> None:
     for b in (backend, reference):
         b._arrays["blower"][0] = b._arrays["bupper"][0] + 1.0
     flag = reference._model.update(**reference._updated)
-    code, got, _, _ = update_and_solve(
-        handles.functions,
-        handles.work,
-        handles.qp,
-        handles.mask,
-        handles.pointers,
-        handles.expected,
-        handles.result,
-        handles.x,
-        handles.lam,
-    )
+    code, got, _, _ = _update_and_solve(handles)
     assert code == UPDATE_FAILED and got == flag and flag < 0
 
 
