@@ -8,13 +8,17 @@ compiled cache, and the solvers' first setup), the median of each phase, solver 
 fallbacks and the MSE, with ratios to the IPOPT reference and to the backstepping step, and the
 peak resident memory of the process.
 
-For every LMPC backend the QPs of a sample of the run's steps are rebuilt afterwards and solved
-again, outside the closed loop, each right after the QP of the step before it: by the backend
+For every LMPC backend the QPs of a sample of the first round's steps are rebuilt and solved
+again, each right after the QP of the step before it (:class:`SolverProbe`): by the backend
 (``backend.solve``), by the bare native solver (:meth:`solvers.BackendBase.bare_calls`: the
-native update and solve alone) and, for a cvxpy
-backend, by the smallest cvxpy problem of the same size (:func:`solvers.cvxpy_.floor_call`, the
-cost of cvxpy's own parameter handling). The targets compare the closed-loop step and solve
-phase with these. The JSON layout is :data:`BENCH_SCHEMA`; :mod:`lmpc_cvx.benchtable` prints it.
+native update and solve alone) and, for a cvxpy backend, by the smallest cvxpy problem of the
+same size (:func:`solvers.cvxpy_.floor_call`, the cost of cvxpy's own parameter handling). They
+are timed during the later rounds, a few QPs per turn in turns with the closed loops, so that a
+machine whose speed drifts by the second (the 2-core machines this was measured on alternate
+between spells about 1.8x apart) slows the bare calls and the closed-loop steps they are compared
+with alike; with a single round they are timed after it. The targets compare the closed-loop
+step and solve phase with these. The JSON layout is :data:`BENCH_SCHEMA`;
+:mod:`lmpc_cvx.benchtable` prints it.
 """
 
 from __future__ import annotations
@@ -38,10 +42,11 @@ from .scenarios import scenario
 from .simulation import MAX_STEPS, SimulationResult
 from .turns import run_in_turns
 
-BENCH_SCHEMA = "lmpc-cvx/bench/5"
+BENCH_SCHEMA = "lmpc-cvx/bench/6"
 #: the schemas whose files ``lmpc-cvx bench-table`` reads (bench/4 added the rounds; bench/5 times
-#: each sampled QP right after its predecessor, the layout unchanged)
-READABLE_SCHEMAS = ("lmpc-cvx/bench/3", "lmpc-cvx/bench/4", BENCH_SCHEMA)
+#: each sampled QP right after its predecessor, the layout unchanged; bench/6 times them during
+#: the later rounds and adds ``solver_calls.rounds``)
+READABLE_SCHEMAS = ("lmpc-cvx/bench/3", "lmpc-cvx/bench/4", "lmpc-cvx/bench/5", BENCH_SCHEMA)
 
 #: the speed and accuracy targets, as ratios measured in one run
 TARGET_NATIVE_VS_IPOPT = 30.0
@@ -249,20 +254,130 @@ def _median_time(fn: Callable[[], Any], repeats: int) -> float:
     return float(np.median(times))
 
 
+class SolverProbe:
+    """The solver-call timings of one LMPC run, QP by QP: its backend, the bare native solver, the cvxpy floor.
+
+    The QPs of ``samples`` steps spread over the run and of the steps before them are rebuilt
+    at the recorded states (on the readable route, with the run's cost scale), once, when the
+    probe is made. :meth:`measure` then times one of these pairs: the sampled QP is solved
+    ``repeats`` times, each time right after its predecessor (untimed), so that the solver
+    starts it from the state the closed loop started it from (the previous working set, the
+    previous iterate), by a new instance of the run's backend (``solve``, its in-place update
+    path) and, alternating with it, by the bare native solver
+    (:meth:`solvers.BackendBase.bare_calls`, native backends) or by the smallest cvxpy problem
+    of the same size (:func:`solvers.cvxpy_.floor_call`, cvxpy backends). :meth:`summary`
+    takes the medians over the repeats, then over the pairs measured.
+
+    :func:`_bench_scenario` measures the pairs while the later rounds run, a few at a time in
+    turns with the closed loops (:func:`~lmpc_cvx.turns.run_in_turns`), so that a bare call and
+    the closed-loop steps it is compared with are timed in the same spells of the machine.
+
+    Parameters
+    ----------
+    ctrl : LMPC
+        The controller of the run (its backend's name and options are reused).
+    result : SimulationResult
+        The run.
+    samples : int
+        How many steps' QPs are solved again.
+    repeats : int
+        How many times each is solved.
+    """
+
+    def __init__(
+        self, ctrl: LMPC, result: SimulationResult, *, samples: int = SOLVER_SAMPLES, repeats: int = SOLVER_REPEATS
+    ) -> None:
+        from .lmpc import make_backend
+
+        steps = result.steps
+        self.repeats = repeats
+        # each sampled step k >= 1 with its predecessor: QP k is timed right after QP k - 1
+        # (untimed), so that every solver starts it from where the closed loop started it
+        picks = np.unique(np.linspace(1, max(steps - 1, 1), min(samples, max(steps - 1, 0))).astype(int))
+
+        def problem(k: int) -> tuple[Any, Any]:
+            t, x = float(result.t[k]), result.x[k]
+            ref = ctrl.reference(t)
+            contraction, h_sat = ctrl.contraction_at(x, t, ref)
+            lin = ctrl.linearize(*ctrl.warm_start_trajectory(x, ref, None, h_sat), ref)
+            return ctrl.build(x, lin, contraction), ctrl.builder.initial_point(lin)
+
+        #: the (predecessor, sampled) pairs of (QP, warm start)
+        self.pairs = [(problem(int(k) - 1), problem(int(k))) for k in picks] if steps >= 2 else []
+        self.form = ctrl.form
+        self.key = "cvxpy_floor" if _is_cvxpy(ctrl.backend) else "bare"
+        self.timed: dict[str, list[float]] = {"backend_solve": [], self.key: []}
+        #: the rounds (1-based) in which pairs were measured; 0 for a measurement after the runs
+        self.rounds: list[int] = []
+        if self.pairs:
+            # the bench builds its controllers with the backends' defaults
+            self._fresh: Any = make_backend(str(ctrl.backend), None)
+            self._other: Any = make_backend(str(ctrl.backend), None)  # the bare solver (or the floor's backend)
+
+    def _floor(self, before: Any, qp: Any, ws: Any) -> tuple[Callable[[], Any], Callable[[], Any]] | None:
+        import solvers.cvxpy_
+
+        if self.key == "cvxpy_floor":
+            call = solvers.cvxpy_.floor_call(self._fresh, qp, ws)
+            return (lambda: None), call
+        try:
+            first, second = self._other.bare_calls([before[0], qp], [before[1], ws])
+        except (AttributeError, NotImplementedError):  # a backend without a bare native call
+            return None
+        return first, second
+
+    def measure(self, j: int, round_number: int = 0) -> None:
+        """Time pair ``j``: the backend's solve, then the bare solver's (or the floor's), alternately.
+
+        Parameters
+        ----------
+        j : int
+            The index of the pair in :attr:`pairs`.
+        round_number : int
+            The round (1-based) running while it is timed, 0 after the runs (recorded).
+        """
+        before, (qp, ws) = self.pairs[j]
+        # the two alternate QP by QP, so that a slow spell hits both
+        with contextlib.redirect_stdout(io.StringIO()):  # a bare call may print (OSQP's polishing note)
+            solve_before = _solving(self._fresh, *before)
+            self.timed["backend_solve"].append(
+                _median_time_after(solve_before, _solving(self._fresh, qp, ws), self.repeats)
+            )
+            calls = self._floor(before, qp, ws)
+            if calls is not None:
+                self.timed[self.key].append(_median_time_after(calls[0], calls[1], self.repeats))
+        if round_number not in self.rounds:
+            self.rounds.append(round_number)
+
+    def summary(self) -> dict[str, Any]:
+        """The timings measured so far.
+
+        Returns
+        -------
+        dict
+            ``{"samples", "form", "n", "m", "backend_solve", "bare", "cvxpy_floor", "rounds"}``:
+            the medians of one call in seconds (``None`` where it does not apply), over the
+            ``samples`` pairs measured, in the ``rounds`` listed (1-based; ``[0]``: after the runs).
+        """
+        out: dict[str, Any] = {
+            "samples": len(self.timed["backend_solve"]),
+            "form": self.form,
+            "n": self.pairs[0][1][0].n if self.pairs else 0,
+            "m": self.pairs[0][1][0].m if self.pairs else 0,
+            "backend_solve": None,
+            "bare": None,
+            "cvxpy_floor": None,
+            "rounds": sorted(self.rounds),
+        }
+        for name, values in self.timed.items():
+            out[name] = float(np.median(values)) if values else None
+        return out
+
+
 def solver_calls(
     ctrl: LMPC, result: SimulationResult, *, samples: int = SOLVER_SAMPLES, repeats: int = SOLVER_REPEATS
 ) -> dict[str, Any]:
-    """The solver-call timings of one LMPC run: its backend, the bare native solver, the cvxpy floor.
-
-    The QPs of ``samples`` steps spread over the run and of the steps before them are rebuilt
-    at the recorded states (on the readable route, with the run's cost scale). Each sampled QP
-    is solved ``repeats`` times, each time right after its predecessor (untimed), so that the
-    solver starts it from the state the closed loop started it from (the previous working
-    set, the previous iterate): by a new instance of the run's backend (``solve``, its
-    in-place update path), by the bare native solver (:meth:`solvers.BackendBase.bare_calls`,
-    native backends) and by the smallest cvxpy problem of the same size
-    (:func:`solvers.cvxpy_.floor_call`, cvxpy backends). The medians over the repeats are then
-    taken over the QPs.
+    """The solver-call timings of one LMPC run, measured after it (:class:`SolverProbe`, every pair).
 
     Parameters
     ----------
@@ -278,66 +393,12 @@ def solver_calls(
     Returns
     -------
     dict
-        ``{"samples", "form", "n", "m", "backend_solve", "bare", "cvxpy_floor"}``: the medians of
-        one call in seconds (``None`` where it does not apply).
+        :meth:`SolverProbe.summary`.
     """
-    import solvers
-    import solvers.cvxpy_
-
-    from .lmpc import make_backend
-
-    steps = result.steps
-    # each sampled step k >= 1 with its predecessor: QP k is timed right after QP k - 1 (untimed),
-    # so that every solver starts it from where the closed loop started it
-    picks = np.unique(np.linspace(1, max(steps - 1, 1), min(samples, max(steps - 1, 0))).astype(int))
-
-    def problem(k: int) -> tuple[Any, Any]:
-        t, x = float(result.t[k]), result.x[k]
-        ref = ctrl.reference(t)
-        contraction, h_sat = ctrl.contraction_at(x, t, ref)
-        lin = ctrl.linearize(*ctrl.warm_start_trajectory(x, ref, None, h_sat), ref)
-        return ctrl.build(x, lin, contraction), ctrl.builder.initial_point(lin)
-
-    pairs = [(problem(int(k) - 1), problem(int(k))) for k in picks] if steps >= 2 else []
-    out: dict[str, Any] = {
-        "samples": len(pairs),
-        "form": ctrl.form,
-        "n": pairs[0][1][0].n if pairs else 0,
-        "m": pairs[0][1][0].m if pairs else 0,
-        "backend_solve": None,
-        "bare": None,
-        "cvxpy_floor": None,
-    }
-    if not pairs:
-        return out
-    fresh = make_backend(str(ctrl.backend), None)  # the bench builds its controllers with the backends' defaults
-    other = make_backend(str(ctrl.backend), None)  # the bare solver (or the cvxpy floor's backend)
-    key = "cvxpy_floor" if _is_cvxpy(ctrl.backend) else "bare"
-
-    def floor(before: Any, qp: Any, ws: Any) -> tuple[Callable[[], Any], Callable[[], Any]] | None:
-        if key == "cvxpy_floor":
-            call = solvers.cvxpy_.floor_call(fresh, qp, ws)  # type: ignore[arg-type]
-            return (lambda: None), call
-        try:
-            first, second = other.bare_calls([before[0], qp], [before[1], ws])  # type: ignore[attr-defined]
-        except (AttributeError, NotImplementedError):  # a backend without a bare native call
-            return None
-        return first, second
-
-    # each QP solved again and again, after its predecessor, by the backend (its update path) and
-    # by the bare solver (or the cvxpy floor): the two alternate QP by QP, so that a slow spell
-    # hits both
-    timed: dict[str, list[float]] = {"backend_solve": [], key: []}
-    with contextlib.redirect_stdout(io.StringIO()):  # a bare call may print (OSQP's polishing note)
-        for before, (qp, ws) in pairs:
-            solve_before = _solving(fresh, *before)
-            timed["backend_solve"].append(_median_time_after(solve_before, _solving(fresh, qp, ws), repeats))
-            calls = floor(before, qp, ws)
-            if calls is not None:
-                timed[key].append(_median_time_after(calls[0], calls[1], repeats))
-    for name, values in timed.items():
-        out[name] = float(np.median(values)) if values else None
-    return out
+    probe = SolverProbe(ctrl, result, samples=samples, repeats=repeats)
+    for j in range(len(probe.pairs)):
+        probe.measure(j)
+    return probe.summary()
 
 
 def _solving(backend: Any, qp: Any, ws: Any) -> Callable[[], Any]:
@@ -537,7 +598,9 @@ def bench(
     rounds : int
         How many times every contender runs each scenario, the contenders taking turns (round
         ``r`` runs all of them before round ``r + 1``); the step times of all rounds are
-        pooled (each run's first step apart), the rest comes from the first round.
+        pooled (each run's first step apart), the rest comes from the first round; the solver
+        calls of the first round's QPs are timed during the later ones (after the run when
+        ``rounds`` is 1).
     progress : callable or None
         ``(description, total) -> iterator wrapper or None``, for progress bars.
 
@@ -593,34 +656,60 @@ def _bench_scenario(
             contenders.append(("nmpc", "sqpmethod", {"method": "sqpmethod"}))
     results: list[list[SimulationResult]] = [[] for _ in contenders]
     first_controllers: list[Any] = []
+    #: per LMPC contender (by index), the probe of its solver calls, made after the first round
+    probes: dict[int, SolverProbe] = {}
     for r in range(rounds):
         controllers = [
             make_controller(controller, sc.model, sc.trajectory, **_with_scenario_options(sc, controller, options))
             for controller, _, options in contenders
         ]
-        bar = progress(f"{sc.name} (round {r + 1} of {rounds})", n * len(contenders)) if progress else None
-        ticks = iter(bar(range(n * len(contenders)))) if bar is not None else None
+        # from the second round on, the probes time the first round's QPs in turns with the loops
+        shares = {i: _share(len(p.pairs), r, rounds) for i, p in probes.items()}
+        total = n * len(contenders) + sum(len(js) for js in shares.values())
+        bar = progress(f"{sc.name} (round {r + 1} of {rounds})", total) if progress else None
+        ticks = iter(bar(range(total))) if bar is not None else None
 
         def loop(ctrl: Any) -> Callable[[Callable[[Iterable[int]], Iterable[int]]], SimulationResult]:
             return lambda wrap: run_scenario(sc, ctrl, steps=n, progress=wrap)
 
+        def probing(
+            probe: SolverProbe, js: list[int], number: int
+        ) -> Callable[[Callable[[Iterable[int]], Iterable[int]]], None]:
+            def measured(wrap: Callable[[Iterable[int]], Iterable[int]]) -> None:
+                for j in wrap(js):
+                    probe.measure(j, number)
+
+            return measured
+
+        loops: list[Any] = [loop(c) for c in controllers]
+        chunks = [TURN_STEPS] * len(loops)
+        turns = -(-n // TURN_STEPS)  # the turns of a loop in this round
+        for i, js in shares.items():
+            loops.append(probing(probes[i], js, r + 1))
+            chunks.append(max(1, -(-len(js) // turns)))  # spread over the round's turns
         # the contenders advance together, TURN_STEPS steps each in turn (lmpc_cvx.turns)
         tick = None if ticks is None else (lambda: next(ticks, None))  # noqa: B023 - used within the round
-        for i, run in enumerate(run_in_turns([loop(c) for c in controllers], TURN_STEPS, tick)):
+        for i, run in enumerate(run_in_turns(loops, chunks, tick)[: len(contenders)]):
             results[i].append(run)
         if ticks is not None:
             for _ in ticks:  # close the bar
                 pass
         if r == 0:
             first_controllers = controllers
+            if samples and rounds > 1:
+                for i, ctrl in enumerate(controllers):
+                    if isinstance(ctrl, LMPC):
+                        probes[i] = SolverProbe(ctrl, results[i][0], samples=samples)
         else:
             for ctrl in controllers:
                 _close(ctrl)
     entries: list[dict[str, Any]] = []
-    for (controller, tag, _), runs, ctrl in zip(contenders, results, first_controllers):
+    for i, ((controller, tag, _), runs, ctrl) in enumerate(zip(contenders, results, first_controllers)):
         label = "nmpc-sqp" if controller == "nmpc" and tag == "sqpmethod" else controller
         entry = summarize(runs[0], label=label, method=tag if controller == "nmpc" else None, repeats=runs[1:])
-        if isinstance(ctrl, LMPC) and samples:
+        if i in probes:
+            entry["solver_calls"] = probes[i].summary()
+        elif isinstance(ctrl, LMPC) and samples:  # a single round: measured after it
             entry["solver_calls"] = solver_calls(ctrl, runs[0], samples=samples)
         _close(ctrl)
         entries.append(entry)
@@ -631,6 +720,13 @@ def _bench_scenario(
         e["speedup_vs_nmpc"] = ipopt["step_time_s"]["median"] / med if ipopt else None
         e["ratio_to_backstepping"] = med / bs["step_time_s"]["median"]
     return {"scenario": sc.name, "steps": n, "controllers": entries, "targets": evaluate_targets(entries, sc.name)}
+
+
+def _share(pairs: int, r: int, rounds: int) -> list[int]:
+    """The pairs a probe measures in round ``r`` (0-based): none in the first, then every ``rounds - 1``-th."""
+    if r == 0:
+        return []
+    return list(range(r - 1, pairs, rounds - 1))
 
 
 def _close(ctrl: Any) -> None:

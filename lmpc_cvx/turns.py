@@ -21,7 +21,9 @@ R = TypeVar("R")
 Loop = Callable[[Callable[[Iterable[int]], Iterable[int]]], R]
 
 
-def run_in_turns(loops: Sequence[Loop[R]], chunk: int = 10, on_step: Callable[[], Any] | None = None) -> list[R]:
+def run_in_turns(
+    loops: Sequence[Loop[R]], chunk: int | Sequence[int] = 10, on_step: Callable[[], Any] | None = None
+) -> list[R]:
     """Run ``loops`` in turns of ``chunk`` steps each, one at a time; their results in order.
 
     Parameters
@@ -29,8 +31,9 @@ def run_in_turns(loops: Sequence[Loop[R]], chunk: int = 10, on_step: Callable[[]
     loops : sequence of callable
         Each takes the wrapper of its step iterator (pass it as ``progress`` to
         :func:`~lmpc_cvx.simulate`) and returns its result.
-    chunk : int
-        Steps a loop takes before it hands the turn to the next unfinished one.
+    chunk : int or sequence of int
+        Steps a loop takes before it hands the turn to the next unfinished one (one number
+        for every loop, or one per loop).
     on_step : callable, optional
         Called (without arguments) before every step of every loop, e.g. to advance a
         progress bar.
@@ -46,8 +49,9 @@ def run_in_turns(loops: Sequence[Loop[R]], chunk: int = 10, on_step: Callable[[]
         The first exception a loop raised (the other loops run to their end first).
     """
     n = len(loops)
-    if chunk < 1:
-        raise ValueError(f"chunk must be at least 1, got {chunk!r}")
+    chunks = [chunk] * n if isinstance(chunk, int) else list(chunk)
+    if len(chunks) != n or any(not isinstance(c, int) or c < 1 for c in chunks):
+        raise ValueError(f"chunk must be at least 1 (one number, or one per loop), got {chunk!r}")
     cond = threading.Condition()
     state = {"turn": 0}
     done = [False] * n
@@ -64,8 +68,9 @@ def run_in_turns(loops: Sequence[Loop[R]], chunk: int = 10, on_step: Callable[[]
 
     def wrapper(i: int) -> Callable[[Iterable[int]], Iterable[int]]:
         def wrap(steps: Iterable[int]) -> Iterator[int]:
+            size = chunks[i]
             for count, k in enumerate(steps):
-                if count and count % chunk == 0:
+                if count and count % size == 0:
                     with cond:
                         hand_on(i)
                         cond.wait_for(lambda: state["turn"] == i)

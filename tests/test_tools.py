@@ -77,7 +77,8 @@ def test_bench_json(tmp_path, capsys) -> None:
     for lmpc in entries[1:3]:
         assert {"warm_start", "linearize", "build", "solve", "certify"} <= set(lmpc["phases_s"])
         calls = lmpc["solver_calls"]
-        assert set(calls) == {"samples", "form", "n", "m", "backend_solve", "bare", "cvxpy_floor"}
+        assert set(calls) == {"samples", "form", "n", "m", "backend_solve", "bare", "cvxpy_floor", "rounds"}
+        assert calls["rounds"] == [2]  # timed during the second round, in turns with the loops
         assert calls["samples"] >= 10 and calls["form"] == "condensed" and (calls["n"], calls["m"]) == (20, 1)
         assert calls["backend_solve"] > 0 and calls["bare"] > 0 and calls["cvxpy_floor"] is None
     assert all({"scenario", "target", "ratio", "required", "met"} <= set(t) for t in data["targets"])
@@ -86,7 +87,7 @@ def test_bench_json(tmp_path, capsys) -> None:
     for backend in ("clarabel", "osqp"):
         assert f"LMPC {backend} step vs bare solver call" in names
         assert f"LMPC {backend} solve phase vs bare solver call" in names
-    assert data["schema"] == "lmpc-cvx/bench/5" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
+    assert data["schema"] == "lmpc-cvx/bench/6" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
     assert {"python", "platform", "processor", "cpus", "versions"} <= set(data["machine"])
     # the README's speed table, regenerated from the file between its markers
     readme = tmp_path / "README.md"
@@ -230,3 +231,11 @@ def test_reproduce_writes_every_file_atomically_and_standard_json(tmp_path) -> N
     for name in names:
         if name.endswith(".json"):
             json.loads((tmp_path / name).read_text(), parse_constant=reject)
+
+
+def test_the_probes_share_the_pairs_among_the_later_rounds() -> None:
+    from lmpc_cvx.bench import _share
+
+    assert _share(5, 0, 3) == []  # the first round's QPs are not known before it ends
+    assert _share(5, 1, 3) + _share(5, 2, 3) == [0, 2, 4, 1, 3]
+    assert _share(4, 1, 2) == [0, 1, 2, 3]

@@ -29,6 +29,15 @@ def test_loops_take_turns_of_a_chunk_each_and_finish_in_order() -> None:
     assert len(ticks) == 15
 
 
+def test_each_loop_can_have_a_chunk_of_its_own() -> None:
+    events: list[tuple[str, int]] = []
+    loops = [_counting(name, steps, events) for name, steps in (("a", 6), ("p", 3))]
+    assert run_in_turns(loops, chunk=[3, 1]) == ["a", "p"]
+    assert "".join(name for name, _ in events) == "aaapaaapp"  # a probe's sample after each turn of a
+    with pytest.raises(ValueError, match="one per loop"):
+        run_in_turns(loops, chunk=[3])
+
+
 def test_one_loop_at_a_time() -> None:
     running = [0]
     peak = [0]
