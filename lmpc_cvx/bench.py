@@ -8,15 +8,16 @@ compiled cache, and the solvers' first setup), the median of each phase, solver 
 fallbacks and the MSE, with ratios to the IPOPT reference and to the backstepping step, and the
 peak resident memory of the process.
 
-For every LMPC backend the QPs of a sample of the first round's steps are rebuilt and solved
-again, each right after the QP of the step before it (:class:`SolverProbe`): by the backend
+For every LMPC backend the QPs of a sample of the steps of a preliminary run (the closed loop
+is deterministic: they are the QPs of every round) are rebuilt and solved again, each right
+after the QP of the step before it (:class:`SolverProbe`): by the backend
 (``backend.solve``), by the bare native solver (:meth:`solvers.BackendBase.bare_calls`: the
 native update and solve alone) and, for a cvxpy backend, by the smallest cvxpy problem of the
-same size (:func:`solvers.cvxpy_.floor_call`, the cost of cvxpy's own parameter handling). They
-are timed during the later rounds, a few QPs per turn in turns with the closed loops, so that a
+same size (:func:`solvers.cvxpy_.floor_calls`, the cost of cvxpy's own parameter handling). They
+are timed during the rounds, a few QPs per turn in turns with the closed loops, so that a
 machine whose speed drifts by the second (the 2-core machines this was measured on alternate
 between spells about 1.8x apart) slows the bare calls and the closed-loop steps they are compared
-with alike; with a single round they are timed after it. The targets compare the closed-loop
+with alike. The targets compare the closed-loop
 step and solve phase with these. The JSON layout is :data:`BENCH_SCHEMA`;
 :mod:`lmpc_cvx.benchtable` prints it.
 """
@@ -45,7 +46,7 @@ from .turns import run_in_turns
 BENCH_SCHEMA = "lmpc-cvx/bench/6"
 #: the schemas whose files ``lmpc-cvx bench-table`` reads (bench/4 added the rounds; bench/5 times
 #: each sampled QP right after its predecessor, the layout unchanged; bench/6 times them during
-#: the later rounds and adds ``solver_calls.rounds``)
+#: the rounds and adds ``solver_calls.rounds``)
 READABLE_SCHEMAS = ("lmpc-cvx/bench/3", "lmpc-cvx/bench/4", "lmpc-cvx/bench/5", BENCH_SCHEMA)
 
 #: the speed and accuracy targets, as ratios measured in one run
@@ -265,10 +266,11 @@ class SolverProbe:
     previous iterate), by a new instance of the run's backend (``solve``, its in-place update
     path) and, alternating with it, by the bare native solver
     (:meth:`solvers.BackendBase.bare_calls`, native backends) or by the smallest cvxpy problem
-    of the same size (:func:`solvers.cvxpy_.floor_call`, cvxpy backends). :meth:`summary`
+    of the same size (:func:`solvers.cvxpy_.floor_calls`, cvxpy backends; the predecessor on
+    the same problem first, as with the other two). :meth:`summary`
     takes the medians over the repeats, then over the pairs measured.
 
-    :func:`_bench_scenario` measures the pairs while the later rounds run, a few at a time in
+    :func:`bench` measures the pairs while the rounds run, a share in each, a few at a time in
     turns with the closed loops (:func:`~lmpc_cvx.turns.run_in_turns`), so that a bare call and
     the closed-loop steps it is compared with are timed in the same spells of the machine.
 
@@ -317,9 +319,9 @@ class SolverProbe:
     def _floor(self, before: Any, qp: Any, ws: Any) -> tuple[Callable[[], Any], Callable[[], Any]] | None:
         import solvers.cvxpy_
 
-        if self.key == "cvxpy_floor":
-            call = solvers.cvxpy_.floor_call(self._fresh, qp, ws)
-            return (lambda: None), call
+        if self.key == "cvxpy_floor":  # one floor problem, loaded with the predecessor first
+            first, second = solvers.cvxpy_.floor_calls(self._fresh, [before[0], qp], [before[1], ws])
+            return first, second
         try:
             first, second = self._other.bare_calls([before[0], qp], [before[1], ws])
         except (AttributeError, NotImplementedError):  # a backend without a bare native call
@@ -599,8 +601,7 @@ def bench(
         How many times every contender runs each scenario, the contenders taking turns (round
         ``r`` runs all of them before round ``r + 1``); the step times of all rounds are
         pooled (each run's first step apart), the rest comes from the first round; the solver
-        calls of the first round's QPs are timed during the later ones (after the run when
-        ``rounds`` is 1).
+        calls are timed during the rounds, a share in each.
     progress : callable or None
         ``(description, total) -> iterator wrapper or None``, for progress bars.
 
@@ -656,14 +657,36 @@ def _bench_scenario(
             contenders.append(("nmpc", "sqpmethod", {"method": "sqpmethod"}))
     results: list[list[SimulationResult]] = [[] for _ in contenders]
     first_controllers: list[Any] = []
-    #: per LMPC contender (by index), the probe of its solver calls, made after the first round
+    #: per LMPC contender (by index), the probe of its solver calls, on the QPs of a preliminary run
     probes: dict[int, SolverProbe] = {}
+    if samples:
+        lmpcs = [i for i, (controller, _, _) in enumerate(contenders) if controller == "lmpc"]
+        bar = progress(f"{sc.name} (the QPs of the solver calls)", n * len(lmpcs)) if progress and lmpcs else None
+        pending = iter(bar(range(n * len(lmpcs)))) if bar is not None else None
+
+        def ticking(steps: Iterable[int]) -> Iterable[int]:
+            for k in steps:
+                if pending is not None:
+                    next(pending, None)
+                yield k
+
+        for i in lmpcs:
+            controller, _, options = contenders[i]
+            first: Any = make_controller(
+                controller, sc.model, sc.trajectory, **_with_scenario_options(sc, controller, options)
+            )
+            # the closed loop is deterministic: this run's QPs are those of every round
+            probes[i] = SolverProbe(first, run_scenario(sc, first, steps=n, progress=ticking), samples=samples)
+            _close(first)
+        if pending is not None:
+            for _ in pending:  # close the bar
+                pass
     for r in range(rounds):
         controllers = [
             make_controller(controller, sc.model, sc.trajectory, **_with_scenario_options(sc, controller, options))
             for controller, _, options in contenders
         ]
-        # from the second round on, the probes time the first round's QPs in turns with the loops
+        # the probes time their QPs in turns with the loops, a share of them in every round
         shares = {i: _share(len(p.pairs), r, rounds) for i, p in probes.items()}
         total = n * len(contenders) + sum(len(js) for js in shares.values())
         bar = progress(f"{sc.name} (round {r + 1} of {rounds})", total) if progress else None
@@ -696,10 +719,6 @@ def _bench_scenario(
                 pass
         if r == 0:
             first_controllers = controllers
-            if samples and rounds > 1:
-                for i, ctrl in enumerate(controllers):
-                    if isinstance(ctrl, LMPC):
-                        probes[i] = SolverProbe(ctrl, results[i][0], samples=samples)
         else:
             for ctrl in controllers:
                 _close(ctrl)
@@ -709,8 +728,6 @@ def _bench_scenario(
         entry = summarize(runs[0], label=label, method=tag if controller == "nmpc" else None, repeats=runs[1:])
         if i in probes:
             entry["solver_calls"] = probes[i].summary()
-        elif isinstance(ctrl, LMPC) and samples:  # a single round: measured after it
-            entry["solver_calls"] = solver_calls(ctrl, runs[0], samples=samples)
         _close(ctrl)
         entries.append(entry)
     ipopt = next((e for e in entries if e["controller"] == "nmpc"), None)
@@ -723,10 +740,8 @@ def _bench_scenario(
 
 
 def _share(pairs: int, r: int, rounds: int) -> list[int]:
-    """The pairs a probe measures in round ``r`` (0-based): none in the first, then every ``rounds - 1``-th."""
-    if r == 0:
-        return []
-    return list(range(r - 1, pairs, rounds - 1))
+    """The pairs a probe measures in round ``r`` (0-based): every ``rounds``-th from the ``r``-th."""
+    return list(range(r, pairs, rounds))
 
 
 def _close(ctrl: Any) -> None:

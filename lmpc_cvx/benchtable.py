@@ -18,6 +18,11 @@ START = "<!-- speed-table:start -->"
 END = "<!-- speed-table:end -->"
 
 
+def _when(data: dict[str, Any]) -> str:
+    """When the solver calls were timed, as the schema of ``data`` says (bench/6: during the rounds)."""
+    return ", timed in turns with the closed loops" if data.get("schema") == "lmpc-cvx/bench/6" else ""
+
+
 def _us(value: float | None) -> str:
     return "-" if value is None or not math.isfinite(value) else f"{value * 1e6:.0f}"
 
@@ -72,7 +77,7 @@ def format_bench(data: dict[str, Any]) -> str:
         "median, p95, max: steps after the first; 'first': the first step (compilation, cache load, solver setup); "
         "'x NMPC': speed-up over the IPOPT reference; 'x BSC': step time over the backstepping step; "
         "'b.solve': the backend's solve on the run's QPs again, outside the loop, each after the QP of the "
-        "step before; 'bare': the native solver's update and solve alone on them "
+        f"step before{_when(data)}; 'bare': the native solver's update and solve alone on them "
         "(for a cvxpy backend: the cvxpy floor, its smallest problem of that size)"
     )
     lines.append(f"peak resident memory of the process: {data.get('peak_rss_mb', float('nan')):.0f} MB")
@@ -129,7 +134,7 @@ def speed_table(data: dict[str, Any]) -> str:
         f"({m.get('processor') or 'unknown processor'}, {m.get('platform')}, Python {m.get('python')}); "
         "medians per step after the first, in microseconds. 'solve' is the solve phase of the closed loop "
         "(the backend's call and the check of its answer); 'bare' the native solver's own update and solve "
-        "on the run's QPs, each right after the QP of the step before "
+        f"on the run's QPs, each right after the QP of the step before{_when(data)} "
         "(for a cvxpy backend: cvxpy's floor, its smallest problem of that size).",
         "",
     ]

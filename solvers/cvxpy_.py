@@ -67,7 +67,7 @@ import importlib
 import math
 import time
 from abc import abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from types import MappingProxyType
 from typing import Any, ClassVar
 
@@ -112,18 +112,7 @@ _TIME_LIMIT_CODES = MappingProxyType({"user_limit": "user_limit (time limit)"})
 def floor_call(backend: CvxpyBackend, qp: QP, warm_start: np.ndarray | None = None) -> Callable[[], Any]:
     """CVXPY's own per-step cost for a QP of the size of ``qp``, as a function without arguments.
 
-    Builds the smallest DPP problem of that size that CVXPY solves like the
-    backend does: ``n`` variables, the cost ``0.5 |F x|^2 + q'x`` with
-    parameters ``F`` (``P = F'F``) and ``q``, one parameter matrix for the
-    ``m`` rows of ``A`` constrained on their finite sides, and the finite
-    variable bounds as parameters (one constraint per kind of side). It is
-    canonicalized and solved once here; the returned function assigns every
-    parameter its value (converted here, once) and calls
-    ``problem.solve`` with the backend's solver, options and
-    ``warm_start=True`` (after setting the variable's value to
-    ``warm_start``, as the backend does). Timing it against
-    ``backend.solve(qp)`` shows how much the backend adds to what CVXPY
-    itself costs per step (parameter handling, solver interface).
+    ``floor_calls(backend, [qp], [warm_start])[0]`` (see :func:`floor_calls`).
 
     Parameters
     ----------
@@ -147,42 +136,123 @@ def floor_call(backend: CvxpyBackend, qp: QP, warm_start: np.ndarray | None = No
         :class:`~solvers.qp.QP`, or ``warm_start`` not a finite real vector
         of shape ``(n,)``.
     """
-    if not isinstance(backend, CvxpyBackend):
-        raise InvalidArgumentError(f"backend must be a cvxpy backend, got {type(backend).__name__}")
-    if not isinstance(qp, QP):
-        raise InvalidArgumentError(f"qp must be a solvers.QP, got {type(qp).__name__}")
-    x0 = _warm_start(qp, warm_start)
-    x0 = None if x0 is None else np.array(x0, dtype=float)
-    cp = backend.module()
-    n = qp.n
+    return floor_calls(backend, [qp], [warm_start])[0]
+
+
+def _floor_structure(qp: QP) -> tuple[Any, ...]:
+    """The rows and variables that :func:`floor_calls` constrains, by kind of side."""
     lb, ub = qp.bounds()
     eq, fixed = qp.eq_rows, qp.fixed_vars
-    x = cp.Variable(n, name="x")
-    values: list[tuple[Any, np.ndarray]] = []
+    return (
+        qp.n,
+        qp.m,
+        np.flatnonzero(eq),
+        np.flatnonzero(np.isfinite(qp.u) & ~eq),
+        np.flatnonzero(np.isfinite(qp.l) & ~eq),
+        np.flatnonzero(fixed),
+        np.flatnonzero(np.isfinite(ub) & ~fixed),
+        np.flatnonzero(np.isfinite(lb) & ~fixed),
+    )
 
-    def parameter(value: np.ndarray, name: str) -> Any:
-        par = cp.Parameter(value.shape, name=name)
-        values.append((par, np.array(value, dtype=float)))
+
+def _row_sides(qp: QP, side: str, rows: np.ndarray) -> np.ndarray:
+    return np.asarray(getattr(qp, side))[rows]
+
+
+def _variable_bounds(qp: QP, which: int, idx: np.ndarray) -> np.ndarray:
+    return qp.bounds()[which][idx]
+
+
+def floor_calls(
+    backend: CvxpyBackend, qps: Sequence[QP], warm_starts: Sequence[np.ndarray | None] | None = None
+) -> list[Callable[[], Any]]:
+    """CVXPY's own per-step cost for a sequence of QPs of one structure: a function per QP, on one problem.
+
+    Builds the smallest DPP problem of that size that CVXPY solves like the
+    backend does: ``n`` variables, the cost ``0.5 |F x|^2 + q'x`` with
+    parameters ``F`` (``P = F'F``) and ``q``, one parameter matrix for the
+    ``m`` rows of ``A`` constrained on their finite sides, and the finite
+    variable bounds as parameters (one constraint per kind of side). It is
+    canonicalized and solved once here (with the first QP); the function of
+    QP ``i`` assigns every parameter QP ``i``'s value (converted here, once)
+    and calls ``problem.solve`` with the backend's solver, options and
+    ``warm_start=True`` (after setting the variable's value to
+    ``warm_starts[i]``, as the backend does). Timing it against
+    ``backend.solve(qp)`` shows how much the backend adds to what CVXPY
+    itself costs per step (parameter handling, solver interface). As the
+    functions share one problem, calling QP ``i - 1``'s before QP ``i``'s
+    starts the solver where a closed loop starts it (CVXPY warm-starts a
+    solver from its previous solution).
+
+    Parameters
+    ----------
+    backend : CvxpyBackend
+        A ``cvxpy-<solver>`` backend: its solver and options are used.
+    qps : sequence of QP
+        The problems, with the same ``n``, ``m`` and the same finite sides.
+    warm_starts : sequence of (ndarray of shape (n,) or None), optional
+        A primal guess per QP, set as the variable's value before its solve.
+
+    Returns
+    -------
+    list of callable
+        One per QP: takes no argument and returns what ``problem.solve``
+        returns (the optimal value).
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``backend`` is not a cvxpy backend, ``qps`` is empty or holds
+        something else than a :class:`~solvers.qp.QP` or QPs of different
+        structures, or a warm start is not a finite real vector of shape ``(n,)``.
+    """
+    if not isinstance(backend, CvxpyBackend):
+        raise InvalidArgumentError(f"backend must be a cvxpy backend, got {type(backend).__name__}")
+    qps = list(qps)
+    if not qps:
+        raise InvalidArgumentError("qps must hold at least one QP, got none")
+    guesses = [None] * len(qps) if warm_starts is None else list(warm_starts)
+    if len(guesses) != len(qps):
+        raise InvalidArgumentError(f"warm_starts must have one entry per QP ({len(qps)}), got {len(guesses)}")
+    for i, qp in enumerate(qps):
+        if not isinstance(qp, QP):
+            raise InvalidArgumentError(f"qps[{i}] must be a solvers.QP, got {type(qp).__name__}")
+    structure = _floor_structure(qps[0])
+    for i, qp in enumerate(qps[1:], start=1):
+        other = _floor_structure(qp)
+        if other[:2] != structure[:2] or any(not np.array_equal(a, b) for a, b in zip(other[2:], structure[2:])):
+            raise InvalidArgumentError(f"qps[{i}] has another structure (sizes or finite sides) than qps[0]")
+    n, m, rows_eq, rows_u, rows_l, var_eq, var_u, var_l = structure
+    cp = backend.module()
+    x = cp.Variable(n, name="x")
+    params: list[tuple[Any, Callable[[QP], np.ndarray]]] = []
+
+    def parameter(shape: tuple[int, ...], name: str, value: Callable[[QP], np.ndarray]) -> Any:
+        par = cp.Parameter(shape, name=name)
+        params.append((par, value))
         return par
 
-    F, q = parameter(cost_factor(qp.P_dense()), "F"), parameter(qp.q, "q")
+    F = parameter((n, n), "F", lambda qp: cost_factor(qp.P_dense()))
+    q = parameter((n,), "q", lambda qp: qp.q)
     constraints = []
-    if qp.m:
-        Ax = parameter(qp.A_dense(), "A") @ x
+    if m:
+        Ax = parameter((m, n), "A", lambda qp: qp.A_dense()) @ x
         for name, rows, side, make in (
-            ("b", np.flatnonzero(eq), qp.l, lambda e, r: e == r),
-            ("u", np.flatnonzero(np.isfinite(qp.u) & ~eq), qp.u, lambda e, r: e <= r),
-            ("l", np.flatnonzero(np.isfinite(qp.l) & ~eq), qp.l, lambda e, r: e >= r),
+            ("b", rows_eq, "l", lambda e, r: e == r),
+            ("u", rows_u, "u", lambda e, r: e <= r),
+            ("l", rows_l, "l", lambda e, r: e >= r),
         ):
             if rows.size:
-                constraints.append(make(Ax[rows], parameter(side[rows], name)))
-    for name, idx, side, make in (
-        ("x_eq", np.flatnonzero(fixed), lb, lambda e, r: e == r),
-        ("x_u", np.flatnonzero(np.isfinite(ub) & ~fixed), ub, lambda e, r: e <= r),
-        ("x_l", np.flatnonzero(np.isfinite(lb) & ~fixed), lb, lambda e, r: e >= r),
+                value = functools.partial(_row_sides, side=side, rows=rows)
+                constraints.append(make(Ax[rows], parameter((rows.size,), name, value)))
+    for name, idx, bound, make in (
+        ("x_eq", var_eq, 0, lambda e, r: e == r),
+        ("x_u", var_u, 1, lambda e, r: e <= r),
+        ("x_l", var_l, 0, lambda e, r: e >= r),
     ):
         if idx.size:
-            constraints.append(make(x[idx], parameter(side[idx], name)))
+            value = functools.partial(_variable_bounds, which=bound, idx=idx)
+            constraints.append(make(x[idx], parameter((idx.size,), name, value)))
     problem = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(F @ x) + q @ x), constraints)
     if not problem.is_dpp():  # pragma: no cover - guards the formulation above
         raise NativeSolverError("internal error: the cvxpy formulation is not DPP")
@@ -190,15 +260,23 @@ def floor_call(backend: CvxpyBackend, qp: QP, warm_start: np.ndarray | None = No
     verbose = opts.pop("verbose", backend.verbose)
     solver = backend.solver
 
-    def floor() -> Any:
-        for par, value in values:
-            par.value = value
-        if x0 is not None:
-            x.value = x0
-        return problem.solve(solver=solver, warm_start=True, verbose=verbose, **opts)
+    def call(qp: QP, warm_start: Any) -> Callable[[], Any]:
+        x0 = _warm_start(qp, warm_start)
+        x0 = None if x0 is None else np.array(x0, dtype=float)
+        values = [(par, np.array(value(qp), dtype=float)) for par, value in params]
 
-    floor()  # canonicalize once, as the backend's first solve does
-    return floor
+        def floor() -> Any:
+            for par, v in values:
+                par.value = v
+            if x0 is not None:
+                x.value = x0
+            return problem.solve(solver=solver, warm_start=True, verbose=verbose, **opts)
+
+        return floor
+
+    calls = [call(qp, ws) for qp, ws in zip(qps, guesses)]
+    calls[0]()  # canonicalize once, as the backend's first solve does
+    return calls
 
 
 def cost_factor(P: np.ndarray) -> np.ndarray:

@@ -78,7 +78,7 @@ def test_bench_json(tmp_path, capsys) -> None:
         assert {"warm_start", "linearize", "build", "solve", "certify"} <= set(lmpc["phases_s"])
         calls = lmpc["solver_calls"]
         assert set(calls) == {"samples", "form", "n", "m", "backend_solve", "bare", "cvxpy_floor", "rounds"}
-        assert calls["rounds"] == [2]  # timed during the second round, in turns with the loops
+        assert calls["rounds"] == [1, 2]  # timed during both rounds, in turns with the loops
         assert calls["samples"] >= 10 and calls["form"] == "condensed" and (calls["n"], calls["m"]) == (20, 1)
         assert calls["backend_solve"] > 0 and calls["bare"] > 0 and calls["cvxpy_floor"] is None
     assert all({"scenario", "target", "ratio", "required", "met"} <= set(t) for t in data["targets"])
@@ -233,9 +233,8 @@ def test_reproduce_writes_every_file_atomically_and_standard_json(tmp_path) -> N
             json.loads((tmp_path / name).read_text(), parse_constant=reject)
 
 
-def test_the_probes_share_the_pairs_among_the_later_rounds() -> None:
+def test_the_probes_share_the_pairs_among_the_rounds() -> None:
     from lmpc_cvx.bench import _share
 
-    assert _share(5, 0, 3) == []  # the first round's QPs are not known before it ends
-    assert _share(5, 1, 3) + _share(5, 2, 3) == [0, 2, 4, 1, 3]
-    assert _share(4, 1, 2) == [0, 1, 2, 3]
+    assert _share(7, 0, 3) + _share(7, 1, 3) + _share(7, 2, 3) == [0, 3, 6, 1, 4, 2, 5]
+    assert _share(4, 0, 1) == [0, 1, 2, 3]

@@ -390,6 +390,33 @@ def test_cvxpy_backends_have_a_floor_call_instead(name: str) -> None:
         floor_call(object(), qp)  # type: ignore[arg-type]
 
 
+@pytest.mark.parametrize("name", CVXPY)
+def test_floor_calls_solve_a_sequence_of_qps_on_one_problem(name: str) -> None:
+    from solvers.cvxpy_ import floor_calls
+
+    first = random_qp(74, **FAMILIES["mpc-dense"])
+    rng = np.random.default_rng(75)
+    # a second QP of the same structure: other numbers, the same finite sides
+    second = QP(P=first.P_dense() + 0.5 * np.eye(first.n), q=first.q + rng.normal(size=first.n), A=first.A_dense(),
+                l=first.l, u=first.u, lb=first.lb, ub=first.ub)  # fmt: skip
+    backend = get_backend(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # cvxpy warns about inaccurate solutions
+        calls = floor_calls(backend, [first, second], [np.zeros(first.n), None])
+        values = [calls[1](), calls[0](), calls[1]()]  # in any order, each loads its own numbers
+        objectives = [backend.solve(qp).objective for qp in (second, first)]
+    for value, objective in zip(values, objectives + objectives[:1]):
+        assert value == pytest.approx(objective, abs=EXPECT[name].x_tol * max(1.0, abs(objective)))
+    assert abs(objectives[0] - objectives[1]) > 1e-3  # so the check above tells them apart
+    other = random_qp(76, **{**FAMILIES["mpc-dense"], "n": first.n + 1})
+    with pytest.raises(InvalidArgumentError, match=r"qps\[1\] has another structure"):
+        floor_calls(backend, [first, other])
+    with pytest.raises(InvalidArgumentError, match="one entry per QP"):
+        floor_calls(backend, [first, second], [None])
+    with pytest.raises(InvalidArgumentError, match="at least one QP"):
+        floor_calls(backend, [])
+
+
 class _Plain(BackendBase):
     """A backend without a native per-step call (no ``_bare``)."""
 
