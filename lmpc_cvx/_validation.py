@@ -21,6 +21,7 @@ if TYPE_CHECKING:  # imported lazily at run time: both modules import this one
     from .reference import Trajectory
 
 FloatArray = NDArray[np.float64]
+_FLOAT64 = np.dtype(np.float64)
 
 
 def float_array(value: Any) -> FloatArray:
@@ -144,6 +145,8 @@ def as_time(name: str, value: Any) -> float:
     -------
     float
     """
+    if type(value) is float and math.isfinite(value):  # the usual case, without the general checks
+        return value
     return as_real(name, value)
 
 
@@ -262,6 +265,9 @@ def as_vector(name: str, value: ArrayLike, size: int) -> FloatArray:
     numpy.ndarray
         Of shape ``(size,)``.
     """
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == (size,):
+        if all(map(math.isfinite, value.tolist())):  # the usual case, without the general checks
+            return value
     try:
         arr = float_array(value)
     except (TypeError, ValueError) as exc:
