@@ -95,6 +95,7 @@ class LeanStep:
         self._handles: tuple[Any, Any, Any] = (None, None, None)
         #: per backend: DAQP's exit flags as (status, message)
         self._flags: tuple[Any, dict[int, tuple[str, str]]] = (None, {})
+        #: the compiled step's arguments, as (native handles, settings, cost scale, arguments)
         self._args: tuple[Any, ...] | None = None
 
     def applies(self) -> bool:
@@ -255,11 +256,10 @@ class LeanStep:
         """The arguments of the compiled step after ``x``, ``plan`` and ``t`` (built once per setting)."""
         c = self.controller
         path = self.path
-        key = (native, c.contraction, c.auxiliary, c.builder._fixed_scale)
+        settings, scale = c.settings, c.builder._fixed_scale  # (12e) and its auxiliary law: the settings'
         cached = self._args
-        if cached is not None and cached[0] == key:
-            return cached[1]
-        scale = c.builder._fixed_scale
+        if cached is not None and cached[0] is native and cached[1] is settings and cached[2] == scale:
+            return cached[3]
         assert scale is not None  # set by the first step of the run
         trajectory: Any = path.trajectory._kernel
         kind = DERIVATIVES_GIVEN if trajectory is None else _TRAJECTORIES.get(trajectory[0], DERIVATIVES_GIVEN)
@@ -289,7 +289,7 @@ class LeanStep:
             native.x,
             native.lam,
         )
-        self._args = (key, args)
+        self._args = (native, settings, scale, args)
         return args
 
     def _compiled(
@@ -322,8 +322,6 @@ class LeanStep:
         solver: Any = c.solver
         t1, t2, t3, t4, _, updated = path._stamps.tolist()
         phases = {"warm_start": t1 - start, "linearize": t2 - t1, "build": t3 - t2, "solve": t4 - t3, "certify": 0.0}
-        on = c.contraction
-        h_aux = path.h_sat if c.auxiliary == "saturated" else path.h
         if route == DONE:
             solver.updates += 1
             solver._call_time_limit = None
@@ -341,6 +339,7 @@ class LeanStep:
                 return thrust, record
             outcome = self._outcome(thrusts, states, status, message, iterations, objective, guess is not None)
         else:  # what resolve answers for an update that failed or an unusual answer
+            on = c.contraction
             # The path's state of a linearization as linearize_at leaves it, for build.
             path._key, path._scaled_by, path._finite, path._rhs = (
                 not on,
@@ -371,4 +370,5 @@ class LeanStep:
             outcome = c._outcome(answer, qp, path.states, path.t.copy())
             outcome.subproblems = 1
             outcome.warm_started = guess is not None
+        h_aux = path.h_sat if c.auxiliary == "saturated" else path.h
         return self._conclude(t, outcome, h_aux, phases, start)
