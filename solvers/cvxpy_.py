@@ -136,6 +136,8 @@ def floor_call(backend: CvxpyBackend, qp: QP, warm_start: np.ndarray | None = No
         :class:`~solvers.qp.QP`, or ``warm_start`` not a finite real vector
         of shape ``(n,)``.
     """
+    if not isinstance(qp, QP):
+        raise InvalidArgumentError(f"qp must be a solvers.QP, got {type(qp).__name__}")
     return floor_calls(backend, [qp], [warm_start])[0]
 
 

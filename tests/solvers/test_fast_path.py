@@ -388,6 +388,8 @@ def test_cvxpy_backends_have_a_floor_call_instead(name: str) -> None:
     assert value == pytest.approx(sol.objective, abs=tol) and method_value == pytest.approx(value, abs=tol)
     with pytest.raises(InvalidArgumentError, match="backend must be a cvxpy backend"):
         floor_call(object(), qp)  # type: ignore[arg-type]
+    with pytest.raises(InvalidArgumentError, match="qp must be a solvers.QP, got str"):
+        floor_call(backend, "qp")  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("name", CVXPY)
