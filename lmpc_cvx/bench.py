@@ -315,18 +315,35 @@ class SolverProbe:
             # the bench builds its controllers with the backends' defaults
             self._fresh: Any = make_backend(str(ctrl.backend), None)
             self._other: Any = make_backend(str(ctrl.backend), None)  # the bare solver (or the floor's backend)
+        #: the bare calls of every pair's QPs on one native solver (made at the first measure)
+        self._bare: list[Callable[[], Any]] | None = None
+        self._per_pair = False
 
-    def _floor(self, before: Any, qp: Any, ws: Any) -> tuple[Callable[[], Any], Callable[[], Any]] | None:
+    def _floor(self, j: int) -> tuple[Callable[[], Any], Callable[[], Any]] | None:
+        """The calls that time pair ``j`` against the backend: the predecessor's, then the QP's."""
         import solvers.cvxpy_
+        import solvers.errors
 
+        before, (qp, ws) = self.pairs[j]
         if self.key == "cvxpy_floor":  # one floor problem, loaded with the predecessor first
             first, second = solvers.cvxpy_.floor_calls(self._fresh, [before[0], qp], [before[1], ws])
             return first, second
-        try:
+        if self._bare is None:
+            # every pair on one native solver, as the backend solves them on one: a solver whose
+            # state carries over (OSQP's step size) then starts each pair as the backend does
+            try:
+                flat = [item for pair in self.pairs for item in pair]
+                self._bare = self._other.bare_calls([q for q, _ in flat], [w for _, w in flat])
+            except (AttributeError, NotImplementedError):  # a backend without a bare native call
+                self._bare = []
+            except solvers.errors.InvalidArgumentError:  # QPs of several structures: a solver per pair
+                self._bare, self._per_pair = [], True
+        if self._per_pair:
             first, second = self._other.bare_calls([before[0], qp], [before[1], ws])
-        except (AttributeError, NotImplementedError):  # a backend without a bare native call
+            return first, second
+        if not self._bare:
             return None
-        return first, second
+        return self._bare[2 * j], self._bare[2 * j + 1]
 
     def measure(self, j: int, round_number: int = 0) -> None:
         """Time pair ``j``: the backend's solve, then the bare solver's (or the floor's), alternately.
@@ -345,7 +362,7 @@ class SolverProbe:
             self.timed["backend_solve"].append(
                 _median_time_after(solve_before, _solving(self._fresh, qp, ws), self.repeats)
             )
-            calls = self._floor(before, qp, ws)
+            calls = self._floor(j)
             if calls is not None:
                 self.timed[self.key].append(_median_time_after(calls[0], calls[1], self.repeats))
         if round_number not in self.rounds:
