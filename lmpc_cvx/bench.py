@@ -319,7 +319,7 @@ class SolverProbe:
         self._bare: list[Callable[[], Any]] | None = None
         self._per_pair = False
 
-    def _floor(self, j: int) -> tuple[Callable[[], Any], Callable[[], Any]] | None:
+    def _counterparts(self, j: int) -> tuple[Callable[[], Any], Callable[[], Any]] | None:
         """The calls that time pair ``j`` against the backend: the predecessor's, then the QP's."""
         import solvers.cvxpy_
         import solvers.errors
@@ -362,7 +362,7 @@ class SolverProbe:
             self.timed["backend_solve"].append(
                 _median_time_after(solve_before, _solving(self._fresh, qp, ws), self.repeats)
             )
-            calls = self._floor(j)
+            calls = self._counterparts(j)
             if calls is not None:
                 self.timed[self.key].append(_median_time_after(calls[0], calls[1], self.repeats))
         if round_number not in self.rounds:
