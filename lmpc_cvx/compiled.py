@@ -61,25 +61,27 @@ def _cd_force(nu: Any, w: Any, M: Any, Dl: Any, Dq: Any, cor: bool, out: Any) ->
 
 @njit(cache=True)
 def _xdot(x: Any, tau: Any, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, out: Any) -> None:
-    """``out = f(x)`` for the generalized force ``tau`` (``B u + d``)."""
+    """``out = f(x)`` for the generalized force ``tau`` (``B u + d``); ``out`` is not ``x``."""
     psi = x[2]
     c, s = math.cos(psi), math.sin(psi)
     out[0] = c * x[3] - s * x[4]
     out[1] = s * x[3] + c * x[4]
     out[2] = x[5]
     nu = x[3:6]
-    f = np.empty(3)
+    f = out[3:6]  # C(nu) nu + D(nu) nu, then M^-1 (tau - it) in its place
     _cd_force(nu, nu, M, Dl, Dq, cor, f)
+    f0, f1, f2 = f[0], f[1], f[2]
     for i in range(3):
         acc = 0.0
-        for j in range(3):
-            acc += Minv[i, j] * (tau[j] - f[j])
+        acc += Minv[i, 0] * (tau[0] - f0)
+        acc += Minv[i, 1] * (tau[1] - f1)
+        acc += Minv[i, 2] * (tau[2] - f2)
         out[3 + i] = acc
 
 
 @njit(cache=True)
-def _jac(x: Any, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, J: Any) -> None:
-    """``J = df/dx`` (6 x 6), as :meth:`VehicleModel.jacobian_state`."""
+def _jac(x: Any, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, J: Any, dF: Any) -> None:
+    """``J = df/dx`` (6 x 6), as :meth:`VehicleModel.jacobian_state` (``dF``: 3 x 3 scratch)."""
     J[:, :] = 0.0
     psi, su, sv, r = x[2], x[3], x[4], x[5]
     c, s = math.cos(psi), math.sin(psi)
@@ -88,7 +90,6 @@ def _jac(x: Any, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, J: Any) -> None
     J[0, 3], J[0, 4] = c, -s
     J[1, 3], J[1, 4] = s, c
     J[2, 5] = 1.0
-    dF = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
             dF[i, j] = Dl[i, j]
@@ -121,6 +122,10 @@ def _tau_of(B: Any, u: Any, out: Any) -> None:
         out[i] = acc
 
 
+#: The scratch that :func:`step_into` needs (``tau``, the stages of RK4 and a stage's state).
+STEP_WORK = 33
+
+
 @njit(cache=True)
 def step(x: Any, u: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, B: Any) -> Any:
     """One Euler or RK4 step of the general model with the thrust ``u`` held (no disturbance).
@@ -143,23 +148,46 @@ def step(x: Any, u: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: A
     ndarray, shape (6,)
         The next state.
     """
-    tau = np.empty(3)
-    _tau_of(B, u, tau)
-    return _integrate(x, tau, dt, rk4, M, Minv, Dl, Dq, cor)
+    out = np.empty(6)
+    step_into(x, u, dt, rk4, M, Minv, Dl, Dq, cor, B, out, np.empty(STEP_WORK))
+    return out
 
 
 @njit(cache=True)
-def _integrate(x: Any, tau: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool) -> Any:
-    """One Euler or RK4 step with the generalized force ``tau`` held."""
-    k1 = np.empty(6)
+def step_into(
+    x: Any, u: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, B: Any, out: Any, work: Any
+) -> None:
+    """:func:`step` written into ``out`` (shape (6,), not ``x``), with ``work`` (``STEP_WORK``) as scratch."""
+    tau = work[30:33]
+    _tau_of(B, u, tau)
+    _integrate(x, tau, dt, rk4, M, Minv, Dl, Dq, cor, out, work)
+
+
+@njit(cache=True)
+def _integrate(
+    x: Any, tau: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, out: Any, work: Any
+) -> None:
+    """One Euler or RK4 step with the generalized force ``tau`` held, into ``out`` (``work``: 30 scratch)."""
+    k1 = work[0:6]
     _xdot(x, tau, M, Minv, Dl, Dq, cor, k1)
     if not rk4:
-        return x + dt * k1
-    k2, k3, k4 = np.empty(6), np.empty(6), np.empty(6)
-    _xdot(x + 0.5 * dt * k1, tau, M, Minv, Dl, Dq, cor, k2)
-    _xdot(x + 0.5 * dt * k2, tau, M, Minv, Dl, Dq, cor, k3)
-    _xdot(x + dt * k3, tau, M, Minv, Dl, Dq, cor, k4)
-    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        for i in range(6):
+            out[i] = x[i] + dt * k1[i]
+        return
+    k2, k3, k4, y = work[6:12], work[12:18], work[18:24], work[24:30]
+    h = 0.5 * dt
+    for i in range(6):
+        y[i] = x[i] + h * k1[i]
+    _xdot(y, tau, M, Minv, Dl, Dq, cor, k2)
+    for i in range(6):
+        y[i] = x[i] + h * k2[i]
+    _xdot(y, tau, M, Minv, Dl, Dq, cor, k3)
+    for i in range(6):
+        y[i] = x[i] + dt * k3[i]
+    _xdot(y, tau, M, Minv, Dl, Dq, cor, k4)
+    c = dt / 6.0
+    for i in range(6):
+        out[i] = x[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
 @njit(cache=True)
@@ -188,11 +216,18 @@ def step_disturbed(
     ndarray, shape (6,)
         The next state.
     """
-    tau = np.empty(3)
+    work = np.empty(STEP_WORK)
+    tau = work[30:33]
     _tau_of(B, u, tau)
     for i in range(3):
         tau[i] += d[i]
-    return _integrate(x, tau, dt, rk4, M, Minv, Dl, Dq, cor)
+    out = np.empty(6)
+    _integrate(x, tau, dt, rk4, M, Minv, Dl, Dq, cor, out, work)
+    return out
+
+
+#: The scratch that :func:`law_into` needs (ten 3-vectors).
+LAW_WORK = 30
 
 
 @njit(cache=True)
@@ -219,35 +254,57 @@ def law(
     g : ndarray, shape (n,)
         ``s^T R(psi) B``, the row of (12e).
     """
+    n = B.shape[1]
+    h, g = np.empty(n), np.empty(n)
+    law_into(x, eta, eta1, eta2, Kp, Kd, M, Dl, Dq, cor, B, Bp, h, g, np.empty(LAW_WORK))
+    return h, g
+
+
+@njit(cache=True)
+def law_into(
+    x: Any,
+    eta: Any,
+    eta1: Any,
+    eta2: Any,
+    Kp: Any,
+    Kd: Any,
+    M: Any,
+    Dl: Any,
+    Dq: Any,
+    cor: bool,
+    B: Any,
+    Bp: Any,
+    h: Any,
+    g: Any,
+    work: Any,
+) -> None:
+    """:func:`law` written into ``h`` and ``g`` (shape (n,)), with ``work`` (``LAW_WORK``) as scratch."""
     psi, r = x[2], x[5]
     c, s_ = math.cos(psi), math.sin(psi)
-    et = np.empty(3)
+    et, etd, s = work[0:3], work[3:6], work[6:9]
+    er1, er2, nu_r, nu_r_dot = work[9:12], work[12:15], work[15:18], work[18:21]
+    fb, cd, tau = work[21:24], work[24:27], work[27:30]
     et[0], et[1], et[2] = x[0] - eta[0], x[1] - eta[1], _wrap(x[2] - eta[2])
-    etd = np.empty(3)
     etd[0] = c * x[3] - s_ * x[4] - eta1[0]
     etd[1] = s_ * x[3] + c * x[4] - eta1[1]
     etd[2] = x[5] - eta1[2]
-    s = etd + et
-    er1 = eta1 - et
-    er2 = eta2 - etd
+    for i in range(3):
+        s[i] = etd[i] + et[i]
+        er1[i] = eta1[i] - et[i]
+        er2[i] = eta2[i] - etd[i]
     # nu_r = R^T eta_r', nu_r' = R^T eta_r'' - r Omega eta_r'
-    nu_r = np.empty(3)
     nu_r[0] = c * er1[0] + s_ * er1[1]
     nu_r[1] = -s_ * er1[0] + c * er1[1]
     nu_r[2] = er1[2]
-    nu_r_dot = np.empty(3)
     nu_r_dot[0] = c * er2[0] + s_ * er2[1] - r * (s_ * er1[0] - c * er1[1])
     nu_r_dot[1] = -s_ * er2[0] + c * er2[1] - r * (c * er1[0] + s_ * er1[1])
     nu_r_dot[2] = er2[2]
-    fb = np.empty(3)
     for i in range(3):
         acc = 0.0
         for j in range(3):
             acc += Kp[i, j] * et[j] + Kd[i, j] * s[j]
         fb[i] = acc
-    cd = np.empty(3)
     _cd_force(x[3:6], nu_r, M, Dl, Dq, cor, cd)
-    tau = np.empty(3)
     for i in range(3):
         acc = 0.0
         for j in range(3):
@@ -256,14 +313,10 @@ def law(
     tau[0] -= c * fb[0] + s_ * fb[1]
     tau[1] -= -s_ * fb[0] + c * fb[1]
     tau[2] -= fb[2]
-    n = B.shape[1]
-    h = np.empty(n)
-    g = np.empty(n)
     sb0, sb1, sb2 = c * s[0] + s_ * s[1], -s_ * s[0] + c * s[1], s[2]
-    for i in range(n):
+    for i in range(B.shape[1]):
         h[i] = Bp[i, 0] * tau[0] + Bp[i, 1] * tau[1] + Bp[i, 2] * tau[2]
         g[i] = sb0 * B[0, i] + sb1 * B[1, i] + sb2 * B[2, i]
-    return h, g
 
 
 @njit(cache=True)
@@ -367,28 +420,28 @@ def rollout_into(
     """
     N, n = us.shape
     xs[0] = x0
-    x = x0.copy()
-    u = np.empty(n)
+    work = np.empty(3 * n + max(LAW_WORK, STEP_WORK))  # the law's and the step's scratch in turn
+    u, h, g, scratch = work[:n], work[n : 2 * n], work[2 * n : 3 * n], work[3 * n :]
     fastest = 0.0
     for i in range(3, 6):
         a = abs(x0[i])
         if not a <= fastest:  # NaN propagates
             fastest = a
     for j in range(N):
+        x = xs[j]
         if plan.shape[0] > 0:
             for i in range(n):
                 u[i] = min(max(plan[j, i], lower[i]), upper[i])
         elif j == 0 and first.shape[0] > 0:
             u[:] = first  # h_sat(x0) as given
         else:
-            h, _ = law(x, eta[j], eta1[j], eta2[j], Kp, Kd, M, Dl, Dq, cor, B, Bp)
+            law_into(x, eta[j], eta1[j], eta2[j], Kp, Kd, M, Dl, Dq, cor, B, Bp, h, g, scratch)
             for i in range(n):
                 u[i] = min(max(h[i], lower[i]), upper[i])
-        x = step(x, u, dt, rk4, M, Minv, Dl, Dq, cor, B)
-        xs[j + 1] = x
+        step_into(x, u, dt, rk4, M, Minv, Dl, Dq, cor, B, xs[j + 1], scratch)
         us[j] = u
         for i in range(3, 6):
-            a = abs(x[i])
+            a = abs(xs[j + 1, i])
             if not a <= fastest:
                 fastest = a
     return fastest
@@ -453,9 +506,10 @@ def jacobians_into(
     MB = Minv @ B
     Fu[3:, :] = MB
     J = np.empty((6, 6))
+    dF = np.empty((3, 3))
     if not rk4:
         for k in range(N):
-            _jac(xs[k], M, Minv, Dl, Dq, cor, J)
+            _jac(xs[k], M, Minv, Dl, Dq, cor, J, dF)
             for a in range(6):
                 for b in range(6):
                     A[k, a, b] = dt * J[a, b]
@@ -472,15 +526,15 @@ def jacobians_into(
         k1, k2, k3 = np.empty(6), np.empty(6), np.empty(6)
         J1, J2, J3, J4 = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
         _xdot(x, tau, M, Minv, Dl, Dq, cor, k1)
-        _jac(x, M, Minv, Dl, Dq, cor, J1)
+        _jac(x, M, Minv, Dl, Dq, cor, J1, dF)
         x2 = x + h * k1
         _xdot(x2, tau, M, Minv, Dl, Dq, cor, k2)
-        _jac(x2, M, Minv, Dl, Dq, cor, J2)
+        _jac(x2, M, Minv, Dl, Dq, cor, J2, dF)
         x3 = x + h * k2
         _xdot(x3, tau, M, Minv, Dl, Dq, cor, k3)
-        _jac(x3, M, Minv, Dl, Dq, cor, J3)
+        _jac(x3, M, Minv, Dl, Dq, cor, J3, dF)
         x4 = x + dt * k3
-        _jac(x4, M, Minv, Dl, Dq, cor, J4)
+        _jac(x4, M, Minv, Dl, Dq, cor, J4, dF)
         k1x, k1u = J1, Fu
         k2x, k2u = J2 @ (eye + h * k1x), J2 @ (h * k1u) + Fu
         k3x, k3u = J3 @ (eye + h * k2x), J3 @ (h * k2u) + Fu

@@ -81,7 +81,8 @@ def finish_condensed(
     symmetric : bool
         Whether the box is symmetric (``c = 0``).
     G : ndarray, shape (N, 6, nN)
-        The prediction matrix of the QP (``dx_{k+1} = G_k (w - w_bar)``).
+        The prediction matrix of the QP (``dx_{k+1} = G_k (w - w_bar)``; its blocks ``G_kj``
+        with ``j > k`` are zero and not read).
     w_bar : ndarray, shape (nN,)
         The warm start's normalized thrusts.
     H, f : ndarray
@@ -103,12 +104,28 @@ def finish_condensed(
     nx = x_bar.shape[1]
     for a in range(nx):
         states[0, a] = x_bar[0, a]
-    for k in range(N):
-        for a in range(nx):
-            acc = 0.0
-            for c in range(m):
-                acc += G[k, a, c] * (z[c] - w_bar[c])
-            states[k + 1, a] = x_bar[k + 1, a] + acc
+    n = m // N
+    for k in range(N):  # the six sums of a step side by side, each in the order of c
+        G0, G1, G2, G3, G4, G5 = G[k, 0], G[k, 1], G[k, 2], G[k, 3], G[k, 4], G[k, 5]
+        s0 = s1 = s2 = s3 = s4 = s5 = 0.0
+        for c in range((k + 1) * n):  # G_kj = 0 for j > k
+            dw = z[c] - w_bar[c]
+            s0 += G0[c] * dw
+            s1 += G1[c] * dw
+            s2 += G2[c] * dw
+            s3 += G3[c] * dw
+            s4 += G4[c] * dw
+            s5 += G5[c] * dw
+        states[k + 1, 0], states[k + 1, 1], states[k + 1, 2] = (
+            x_bar[k + 1, 0] + s0,
+            x_bar[k + 1, 1] + s1,
+            x_bar[k + 1, 2] + s2,
+        )
+        states[k + 1, 3], states[k + 1, 4], states[k + 1, 5] = (
+            x_bar[k + 1, 3] + s3,
+            x_bar[k + 1, 4] + s4,
+            x_bar[k + 1, 5] + s5,
+        )
     quad = 0.0
     lin = 0.0
     for i in range(m):

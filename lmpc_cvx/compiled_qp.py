@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .compiled import _wrap, jacobians_into, law, rollout_into
+from .compiled import LAW_WORK, _wrap, jacobians_into, law_into, rollout_into
 from .compiled import njit as njit
 
 
@@ -133,12 +133,11 @@ def predict(
         Whether ``h(x)`` and ``g(x)`` are finite (else nothing else was computed).
     """
     n = B.shape[1]
-    h0, g0 = law(x, eta[0], eta1[0], eta2[0], Kp, Kd, M, Dl, Dq, cor, B, Bp)
+    law_into(x, eta[0], eta1[0], eta2[0], Kp, Kd, M, Dl, Dq, cor, B, Bp, h, g, np.empty(LAW_WORK))
     finite = True
     for i in range(n):
-        h[i], g[i] = h0[i], g0[i]
-        h_sat[i] = min(max(h0[i], lower[i]), upper[i])
-        finite = finite and math.isfinite(h0[i]) and math.isfinite(g0[i])
+        h_sat[i] = min(max(h[i], lower[i]), upper[i])
+        finite = finite and math.isfinite(h[i]) and math.isfinite(g[i])
     if not finite:
         return math.nan, False
     fastest = rollout_into(
@@ -249,8 +248,9 @@ def condense(
         Whether ``H`` and ``f`` are finite.
     """
     # Every sum below adds its terms in the order of its index, one product at a time (as the
-    # readable formulas read); the loops run over the independent entries innermost, so that
-    # they vectorize instead of waiting on one accumulator after another.
+    # readable formulas read), starting from 0.0. The sums over the six state entries are
+    # written out, so that each loop over the thrust columns is one pass that vectorizes,
+    # reading the six rows of a block side by side.
     N, n = us.shape
     m = N * n
     for k in range(N):
@@ -263,23 +263,27 @@ def condense(
                 G[k, a, k * n + i] = Bd[k, a, i] * radius[i]
         if k > 0:
             width = k * n
+            P0, P1, P2, P3, P4, P5 = G[k - 1, 0], G[k - 1, 1], G[k - 1, 2], G[k - 1, 3], G[k - 1, 4], G[k - 1, 5]
             for a in range(6):
+                a0, a1, a2, a3, a4, a5 = A[k, a, 0], A[k, a, 1], A[k, a, 2], A[k, a, 3], A[k, a, 4], A[k, a, 5]
                 row = G[k, a]
                 for c in range(width):
-                    row[c] = 0.0
-                for b in range(6):
-                    coef = A[k, a, b]
-                    prev = G[k - 1, b]
-                    for c in range(width):
-                        row[c] += coef * prev[c]
+                    row[c] = 0.0 + a0 * P0[c] + a1 * P1[c] + a2 * P2[c] + a3 * P3[c] + a4 * P4[c] + a5 * P5[c]
     # the linear prediction of w_bar and the linearized errors e_k - G_k w_bar
     e = np.empty((N, 6))
     for k in range(N):
-        for a in range(6):
-            acc = 0.0
-            for c in range((k + 1) * n):
-                acc += G[k, a, c] * w_bar[c]
-            e[k, a] = error[k, a] - acc
+        G0, G1, G2, G3, G4, G5 = G[k, 0], G[k, 1], G[k, 2], G[k, 3], G[k, 4], G[k, 5]
+        s0 = s1 = s2 = s3 = s4 = s5 = 0.0
+        for c in range((k + 1) * n):
+            w = w_bar[c]
+            s0 += G0[c] * w
+            s1 += G1[c] * w
+            s2 += G2[c] * w
+            s3 += G3[c] * w
+            s4 += G4[c] * w
+            s5 += G5[c] * w
+        e[k, 0], e[k, 1], e[k, 2] = error[k, 0] - s0, error[k, 1] - s1, error[k, 2] - s2
+        e[k, 3], e[k, 4], e[k, 5] = error[k, 3] - s3, error[k, 4] - s4, error[k, 5] - s5
     # backward: Z_j, v_j
     Z = W[N - 1].copy()
     v = np.empty(6)
@@ -291,25 +295,22 @@ def condense(
         v[a] = acc
     ZB = np.empty((6, n))
     T = np.empty((6, 6))
-    col = np.empty(m)
     for j in range(N - 1, -1, -1):
         if j < N - 1:
             Aj = A[j + 1]
             # T = Z A, Z = W_j + A^T T
             for a in range(6):
                 for b in range(6):
-                    T[a, b] = 0.0
-                for c in range(6):
-                    coef = Z[a, c]
-                    for b in range(6):
-                        T[a, b] += coef * Aj[c, b]
+                    acc = 0.0
+                    for c in range(6):
+                        acc += Z[a, c] * Aj[c, b]
+                    T[a, b] = acc
             for a in range(6):
                 for b in range(6):
-                    Z[a, b] = W[j, a, b]
-                for c in range(6):
-                    coef = Aj[c, a]
-                    for b in range(6):
-                        Z[a, b] += coef * T[c, b]
+                    acc = W[j, a, b]
+                    for c in range(6):
+                        acc += Aj[c, a] * T[c, b]
+                    Z[a, b] = acc
             for a in range(6):
                 acc = 0.0
                 for b in range(6):
@@ -319,30 +320,25 @@ def condense(
         # ZB = Z_j G_jj
         for a in range(6):
             for i in range(n):
-                ZB[a, i] = 0.0
-            for b in range(6):
-                coef = Z[a, b]
-                for i in range(n):
-                    ZB[a, i] += coef * G[j, b, j * n + i]
-        # H_ij = 2 G_ji^T Z_j G_jj for the blocks i <= j (columns c of block i)
+                acc = 0.0
+                for b in range(6):
+                    acc += Z[a, b] * G[j, b, j * n + i]
+                ZB[a, i] = acc
+        # H_ji = 2 G_jj^T Z_j G_ji for the blocks i <= j: the rows of block j, left of its diagonal
         width = (j + 1) * n
+        G0, G1, G2, G3, G4, G5 = G[j, 0], G[j, 1], G[j, 2], G[j, 3], G[j, 4], G[j, 5]
         for i in range(n):
+            z0, z1, z2, z3, z4, z5 = ZB[0, i], ZB[1, i], ZB[2, i], ZB[3, i], ZB[4, i], ZB[5, i]
+            row = H[j * n + i]
             for c in range(width):
-                col[c] = 0.0
-            for a in range(6):
-                coef = ZB[a, i]
-                Gja = G[j, a]
-                for c in range(width):
-                    col[c] += Gja[c] * coef
-            for c in range(width):
-                H[c, j * n + i] = 2.0 * col[c]
+                row[c] = 2.0 * (0.0 + G0[c] * z0 + G1[c] * z1 + G2[c] * z2 + G3[c] * z3 + G4[c] * z4 + G5[c] * z5)
         # f_j = 2 G_jj^T v_j
         for i in range(n):
             acc = 0.0
             for a in range(6):
                 acc += G[j, a, j * n + i] * v[a]
             f[j * n + i] = 2.0 * acc + (q_u[j * n + i] if q_u.shape[0] > 0 else 0.0)
-    for j in range(N):  # the diagonal blocks symmetrized, the lower triangle mirrored, R added
+    for j in range(N):  # the diagonal blocks symmetrized, the upper triangle mirrored, R added
         for i in range(n):
             for i2 in range(i + 1, n):
                 s = 0.5 * (H[j * n + i, j * n + i2] + H[j * n + i2, j * n + i])
@@ -350,7 +346,7 @@ def condense(
                 H[j * n + i2, j * n + i] = s
     for c in range(m):
         for d in range((c // n + 1) * n, m):
-            H[d, c] = H[c, d]
+            H[c, d] = H[d, c]
     finite = True
     for c in range(m):
         for d in range(m):

@@ -20,6 +20,10 @@ STATUS_OK = "ok"
 STATUS_FALLBACK = "fallback"
 
 
+_new_object = object.__new__
+_set_attribute = object.__setattr__
+
+
 @dataclass(frozen=True)
 class SolverInfo:
     """What the optimizer of one receding-horizon step did (LMPC and NMPC alike).
@@ -85,6 +89,50 @@ class SolverInfo:
         for key in ("contraction_satisfied", "repaired", "warm_started"):
             data[key] = bool(data[key])
         return data
+
+    @classmethod
+    def of(
+        cls,
+        solver: str,
+        status: str | None,
+        message: str | None,
+        iterations: int,
+        subproblems: int,
+        objective: float | None,
+        contraction_margin: float,
+        contraction_satisfied: bool,
+        repaired: bool,
+        warm_started: bool,
+    ) -> SolverInfo:
+        """The record with every field given in order, as the constructor makes it, at less cost.
+
+        A control step makes one per step: this sets the fields in one go instead of the frozen
+        ``__init__``'s ten ``object.__setattr__`` calls (about a third of the time).
+        The result compares and hashes as ``SolverInfo(...)`` of the same values.
+
+        Returns
+        -------
+        SolverInfo
+            The record.
+        """
+        info = _new_object(cls)
+        _set_attribute(
+            info,
+            "__dict__",
+            {
+                "solver": solver,
+                "status": status,
+                "message": message,
+                "iterations": iterations,
+                "subproblems": subproblems,
+                "objective": objective,
+                "contraction_margin": contraction_margin,
+                "contraction_satisfied": contraction_satisfied,
+                "repaired": repaired,
+                "warm_started": warm_started,
+            },
+        )
+        return info
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, null_is_nan: bool = False) -> SolverInfo:
@@ -210,6 +258,35 @@ class StepRecord:
             "solver": None if self.solver is None else self.solver.to_dict(),
             "info": encode_value(dict(self.info)),
         }
+
+    @classmethod
+    def of(
+        cls,
+        t: float,
+        status: str,
+        fallback_reason: str | None,
+        time_s: float,
+        phases_s: dict[str, float],
+        solver: SolverInfo | None,
+    ) -> StepRecord:
+        """The record of a step with an empty ``info``, as the constructor makes it, at less cost.
+
+        Returns
+        -------
+        StepRecord
+            The record (equal to ``StepRecord(...)`` of the same values).
+        """
+        record = _new_object(cls)
+        record.__dict__ = {
+            "t": t,
+            "status": status,
+            "fallback_reason": fallback_reason,
+            "time_s": time_s,
+            "phases_s": phases_s,
+            "solver": solver,
+            "info": {},
+        }
+        return record
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, null_is_nan: bool = False) -> StepRecord:

@@ -636,3 +636,18 @@ def test_a_number_json_cannot_hold_is_a_result_file_error(tmp_path) -> None:
     path.write_text('{"schema": "lmpc-cvx/simulation-result/2", "t": [' + "9" * 5000 + "]}")
     with pytest.raises(ResultFileError, match="huge.json"):
         SimulationResult.from_json(path)
+
+
+def test_of_makes_the_records_the_constructors_make() -> None:
+    """``SolverInfo.of`` and ``StepRecord.of`` (the per-step route) give every field, in order."""
+    values = {f.name: object() for f in dataclasses.fields(SolverInfo)}
+    info = SolverInfo.of(*values.values())
+    assert info == SolverInfo(**values) and hash(info) == hash(SolverInfo(**values))
+    assert all(getattr(info, name) is value for name, value in values.items())
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        info.status = "changed"  # type: ignore[misc]
+    names = [f.name for f in dataclasses.fields(StepRecord)]
+    given = {name: object() for name in names if name != "info"}
+    record = StepRecord.of(*given.values())
+    assert list(given) == names[:-1] and record == StepRecord(**given)
+    assert record.info == {} and record.info is not StepRecord.of(*given.values()).info
