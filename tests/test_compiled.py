@@ -224,3 +224,32 @@ def test_plant_step_with_disturbance_is_the_numpy_step(integrator: str) -> None:
                 compiled.step_disturbed(x, u, d, dt, integrator == "rk4", M, Minv, Dl, Dq, cor, B),
                 model.step(x, u, dt, disturbance=d, integrator=integrator),
             )
+
+
+def _nrt_allocations(call) -> int:
+    """The allocations of Numba's runtime during ``call()`` (its statistics switched on for it)."""
+    from numba.core.runtime import _nrt_python, rtsys
+
+    _nrt_python.memsys_enable_stats()
+    try:
+        before = rtsys.get_allocation_stats().alloc
+        call()
+        return rtsys.get_allocation_stats().alloc - before
+    finally:
+        _nrt_python.memsys_disable_stats()
+
+
+@pytest.mark.parametrize(("form", "backend"), [("condensed", "daqp"), ("sparse", "osqp")])
+def test_compiled_step_allocates_nothing_per_horizon_step(form: str, backend: str) -> None:
+    """The kernels of a step use scratch allocated once per call: their allocations do not grow with N."""
+    pytest.importorskip(backend)
+    model = VehicleModel(vehicle("supply-vessel"))
+    trajectory = Trajectory.sine(speed=0.5, amplitude=1.0, omega=0.5)
+    counts = []
+    for horizon in (4, 16):
+        ctrl = LMPC(model, trajectory, backend, R=falcon_equivalent_R(model), horizon=horizon, form=form)
+        x = np.concatenate((trajectory.p(0.0), [0.1], [0.4, 0.0, 0.0]))
+        for k in range(3):  # the first step sets the run up; the next ones take the compiled route
+            ctrl.control(0.1 * k, x)
+        counts.append(_nrt_allocations(lambda: ctrl.control(0.3, x)))
+    assert counts[1] == counts[0], counts
