@@ -110,6 +110,16 @@ class SolverInfo:
         ``__init__``'s ten ``object.__setattr__`` calls (about a third of the time).
         The result compares and hashes as ``SolverInfo(...)`` of the same values.
 
+        Parameters
+        ----------
+        solver : str
+        status, message : str or None
+        iterations, subproblems : int
+        objective : float or None
+        contraction_margin : float
+        contraction_satisfied, repaired, warm_started : bool
+            The fields, as the class documents them.
+
         Returns
         -------
         SolverInfo
@@ -270,6 +280,16 @@ class StepRecord:
         solver: SolverInfo | None,
     ) -> StepRecord:
         """The record of a step with an empty ``info``, as the constructor makes it, at less cost.
+
+        Parameters
+        ----------
+        t : float
+        status : str
+        fallback_reason : str or None
+        time_s : float
+        phases_s : dict of str to float
+        solver : SolverInfo or None
+            The fields, as the class documents them.
 
         Returns
         -------
