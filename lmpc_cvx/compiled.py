@@ -44,39 +44,43 @@ def _wrap(a: float) -> float:
 
 
 @njit(cache=True)
-def _cd_force(nu: Any, w: Any, M: Any, Dl: Any, Dq: Any, cor: bool, out: Any) -> None:
-    """``out = C(nu) w + D(nu) w`` with ``C`` the planar skew form of ``a = M nu``."""
-    for i in range(3):
-        acc = Dq[i] * abs(nu[i]) * w[i]
-        for j in range(3):
-            acc += Dl[i, j] * w[j]
-        out[i] = acc
+def _cd(v0: float, v1: float, v2: float, w0: float, w1: float, w2: float, M: Any, Dl: Any, Dq: Any, cor: bool) -> Any:
+    """``C(nu) w + D(nu) w`` for ``nu = (v0, v1, v2)``, with ``C`` the planar skew form of ``a = M nu``."""
+    o0 = Dq[0] * abs(v0) * w0 + Dl[0, 0] * w0 + Dl[0, 1] * w1 + Dl[0, 2] * w2
+    o1 = Dq[1] * abs(v1) * w1 + Dl[1, 0] * w0 + Dl[1, 1] * w1 + Dl[1, 2] * w2
+    o2 = Dq[2] * abs(v2) * w2 + Dl[2, 0] * w0 + Dl[2, 1] * w1 + Dl[2, 2] * w2
     if cor:
-        a0 = M[0, 0] * nu[0] + M[0, 1] * nu[1] + M[0, 2] * nu[2]
-        a1 = M[1, 0] * nu[0] + M[1, 1] * nu[1] + M[1, 2] * nu[2]
-        out[0] += -a1 * w[2]
-        out[1] += a0 * w[2]
-        out[2] += a1 * w[0] - a0 * w[1]
+        a0 = M[0, 0] * v0 + M[0, 1] * v1 + M[0, 2] * v2
+        a1 = M[1, 0] * v0 + M[1, 1] * v1 + M[1, 2] * v2
+        o0 += -a1 * w2
+        o1 += a0 * w2
+        o2 += a1 * w0 - a0 * w1
+    return o0, o1, o2
 
 
 @njit(cache=True)
-def _xdot(x: Any, tau: Any, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, out: Any) -> None:
-    """``out = f(x)`` for the generalized force ``tau`` (``B u + d``); ``out`` is not ``x``."""
-    psi = x[2]
-    c, s = math.cos(psi), math.sin(psi)
-    out[0] = c * x[3] - s * x[4]
-    out[1] = s * x[3] + c * x[4]
-    out[2] = x[5]
-    nu = x[3:6]
-    f = out[3:6]  # C(nu) nu + D(nu) nu, then M^-1 (tau - it) in its place
-    _cd_force(nu, nu, M, Dl, Dq, cor, f)
-    f0, f1, f2 = f[0], f[1], f[2]
-    for i in range(3):
-        acc = 0.0
-        acc += Minv[i, 0] * (tau[0] - f0)
-        acc += Minv[i, 1] * (tau[1] - f1)
-        acc += Minv[i, 2] * (tau[2] - f2)
-        out[3 + i] = acc
+def _xdot(x: Any, t0: float, t1: float, t2: float, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool) -> Any:
+    """``f(x)`` (a 6-tuple) for the generalized force ``tau = (t0, t1, t2)`` (``B u + d``); ``x`` indexable."""
+    c, s = math.cos(x[2]), math.sin(x[2])
+    u, v, r = x[3], x[4], x[5]
+    f0, f1, f2 = _cd(u, v, r, u, v, r, M, Dl, Dq, cor)
+    d0, d1, d2 = t0 - f0, t1 - f1, t2 - f2
+    return (
+        c * u - s * v,
+        s * u + c * v,
+        r,
+        0.0 + Minv[0, 0] * d0 + Minv[0, 1] * d1 + Minv[0, 2] * d2,
+        0.0 + Minv[1, 0] * d0 + Minv[1, 1] * d1 + Minv[1, 2] * d2,
+        0.0 + Minv[2, 0] * d0 + Minv[2, 1] * d1 + Minv[2, 2] * d2,
+    )
+
+
+@njit(cache=True)
+def _xdot_into(x: Any, tau: Any, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, out: Any) -> None:
+    """:func:`_xdot` written into ``out`` (shape (6,)) for ``tau`` given as an array."""
+    k = _xdot(x, tau[0], tau[1], tau[2], M, Minv, Dl, Dq, cor)
+    for i in range(6):
+        out[i] = k[i]
 
 
 @njit(cache=True)
@@ -114,16 +118,19 @@ def _jac(x: Any, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, J: Any, dF: Any
 
 
 @njit(cache=True)
+def _tau(B: Any, u: Any) -> Any:
+    """``B u``, the generalized force of the thrusts ``u`` (a 3-tuple)."""
+    t0 = t1 = t2 = 0.0
+    for j in range(B.shape[1]):
+        t0 += B[0, j] * u[j]
+        t1 += B[1, j] * u[j]
+        t2 += B[2, j] * u[j]
+    return t0, t1, t2
+
+
+@njit(cache=True)
 def _tau_of(B: Any, u: Any, out: Any) -> None:
-    for i in range(3):
-        acc = 0.0
-        for j in range(B.shape[1]):
-            acc += B[i, j] * u[j]
-        out[i] = acc
-
-
-#: The scratch that :func:`step_into` needs (``tau``, the stages of RK4 and a stage's state).
-STEP_WORK = 33
+    out[0], out[1], out[2] = _tau(B, u)
 
 
 @njit(cache=True)
@@ -149,45 +156,53 @@ def step(x: Any, u: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: A
         The next state.
     """
     out = np.empty(6)
-    step_into(x, u, dt, rk4, M, Minv, Dl, Dq, cor, B, out, np.empty(STEP_WORK))
+    step_into(x, u, dt, rk4, M, Minv, Dl, Dq, cor, B, out)
     return out
 
 
 @njit(cache=True)
 def step_into(
-    x: Any, u: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, B: Any, out: Any, work: Any
+    x: Any, u: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, B: Any, out: Any
 ) -> None:
-    """:func:`step` written into ``out`` (shape (6,), not ``x``), with ``work`` (``STEP_WORK``) as scratch."""
-    tau = work[30:33]
-    _tau_of(B, u, tau)
-    _integrate(x, tau, dt, rk4, M, Minv, Dl, Dq, cor, out, work)
+    """:func:`step` written into ``out`` (shape (6,); it may be ``x``)."""
+    t0, t1, t2 = _tau(B, u)
+    _integrate(x, t0, t1, t2, dt, rk4, M, Minv, Dl, Dq, cor, out)
 
 
 @njit(cache=True)
 def _integrate(
-    x: Any, tau: Any, dt: float, rk4: bool, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, out: Any, work: Any
+    x: Any,
+    t0: float,
+    t1: float,
+    t2: float,
+    dt: float,
+    rk4: bool,
+    M: Any,
+    Minv: Any,
+    Dl: Any,
+    Dq: Any,
+    cor: bool,
+    out: Any,
 ) -> None:
-    """One Euler or RK4 step with the generalized force ``tau`` held, into ``out`` (``work``: 30 scratch)."""
-    k1 = work[0:6]
-    _xdot(x, tau, M, Minv, Dl, Dq, cor, k1)
+    """One Euler or RK4 step with the generalized force ``(t0, t1, t2)`` held, into ``out`` (it may be ``x``)."""
+    k1 = _xdot(x, t0, t1, t2, M, Minv, Dl, Dq, cor)
     if not rk4:
         for i in range(6):
             out[i] = x[i] + dt * k1[i]
         return
-    k2, k3, k4, y = work[6:12], work[12:18], work[18:24], work[24:30]
     h = 0.5 * dt
-    for i in range(6):
-        y[i] = x[i] + h * k1[i]
-    _xdot(y, tau, M, Minv, Dl, Dq, cor, k2)
-    for i in range(6):
-        y[i] = x[i] + h * k2[i]
-    _xdot(y, tau, M, Minv, Dl, Dq, cor, k3)
-    for i in range(6):
-        y[i] = x[i] + dt * k3[i]
-    _xdot(y, tau, M, Minv, Dl, Dq, cor, k4)
+    k2 = _xdot(_ahead(x, h, k1), t0, t1, t2, M, Minv, Dl, Dq, cor)
+    k3 = _xdot(_ahead(x, h, k2), t0, t1, t2, M, Minv, Dl, Dq, cor)
+    k4 = _xdot(_ahead(x, dt, k3), t0, t1, t2, M, Minv, Dl, Dq, cor)
     c = dt / 6.0
     for i in range(6):
         out[i] = x[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True)
+def _ahead(x: Any, h: float, k: Any) -> Any:
+    """``x + h k`` (a 6-tuple)."""
+    return (x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3], x[4] + h * k[4], x[5] + h * k[5])
 
 
 @njit(cache=True)
@@ -216,18 +231,10 @@ def step_disturbed(
     ndarray, shape (6,)
         The next state.
     """
-    work = np.empty(STEP_WORK)
-    tau = work[30:33]
-    _tau_of(B, u, tau)
-    for i in range(3):
-        tau[i] += d[i]
+    t0, t1, t2 = _tau(B, u)
     out = np.empty(6)
-    _integrate(x, tau, dt, rk4, M, Minv, Dl, Dq, cor, out, work)
+    _integrate(x, t0 + d[0], t1 + d[1], t2 + d[2], dt, rk4, M, Minv, Dl, Dq, cor, out)
     return out
-
-
-#: The scratch that :func:`law_into` needs (ten 3-vectors).
-LAW_WORK = 30
 
 
 @njit(cache=True)
@@ -256,7 +263,7 @@ def law(
     """
     n = B.shape[1]
     h, g = np.empty(n), np.empty(n)
-    law_into(x, eta, eta1, eta2, Kp, Kd, M, Dl, Dq, cor, B, Bp, h, g, np.empty(LAW_WORK))
+    law_into(x, eta, eta1, eta2, Kp, Kd, M, Dl, Dq, cor, B, Bp, h, g)
     return h, g
 
 
@@ -276,46 +283,36 @@ def law_into(
     Bp: Any,
     h: Any,
     g: Any,
-    work: Any,
 ) -> None:
-    """:func:`law` written into ``h`` and ``g`` (shape (n,)), with ``work`` (``LAW_WORK``) as scratch."""
+    """:func:`law` written into ``h`` and ``g`` (shape (n,)); its 3-vectors are kept as scalars."""
     psi, r = x[2], x[5]
     c, s_ = math.cos(psi), math.sin(psi)
-    et, etd, s = work[0:3], work[3:6], work[6:9]
-    er1, er2, nu_r, nu_r_dot = work[9:12], work[12:15], work[15:18], work[18:21]
-    fb, cd, tau = work[21:24], work[24:27], work[27:30]
-    et[0], et[1], et[2] = x[0] - eta[0], x[1] - eta[1], _wrap(x[2] - eta[2])
-    etd[0] = c * x[3] - s_ * x[4] - eta1[0]
-    etd[1] = s_ * x[3] + c * x[4] - eta1[1]
-    etd[2] = x[5] - eta1[2]
-    for i in range(3):
-        s[i] = etd[i] + et[i]
-        er1[i] = eta1[i] - et[i]
-        er2[i] = eta2[i] - etd[i]
+    # the errors eta - eta_d, eta' - eta_d' and s = eta~' + eta~
+    e0, e1, e2 = x[0] - eta[0], x[1] - eta[1], _wrap(x[2] - eta[2])
+    ed0 = c * x[3] - s_ * x[4] - eta1[0]
+    ed1 = s_ * x[3] + c * x[4] - eta1[1]
+    ed2 = x[5] - eta1[2]
+    s0, s1, s2 = ed0 + e0, ed1 + e1, ed2 + e2
+    # eta_r' = eta_d' - eta~ and eta_r'' = eta_d'' - eta~'
+    q0, q1, q2 = eta1[0] - e0, eta1[1] - e1, eta1[2] - e2
+    p0, p1, p2 = eta2[0] - ed0, eta2[1] - ed1, eta2[2] - ed2
     # nu_r = R^T eta_r', nu_r' = R^T eta_r'' - r Omega eta_r'
-    nu_r[0] = c * er1[0] + s_ * er1[1]
-    nu_r[1] = -s_ * er1[0] + c * er1[1]
-    nu_r[2] = er1[2]
-    nu_r_dot[0] = c * er2[0] + s_ * er2[1] - r * (s_ * er1[0] - c * er1[1])
-    nu_r_dot[1] = -s_ * er2[0] + c * er2[1] - r * (c * er1[0] + s_ * er1[1])
-    nu_r_dot[2] = er2[2]
-    for i in range(3):
-        acc = 0.0
-        for j in range(3):
-            acc += Kp[i, j] * et[j] + Kd[i, j] * s[j]
-        fb[i] = acc
-    _cd_force(x[3:6], nu_r, M, Dl, Dq, cor, cd)
-    for i in range(3):
-        acc = 0.0
-        for j in range(3):
-            acc += M[i, j] * nu_r_dot[j]
-        tau[i] = acc + cd[i]
-    tau[0] -= c * fb[0] + s_ * fb[1]
-    tau[1] -= -s_ * fb[0] + c * fb[1]
-    tau[2] -= fb[2]
-    sb0, sb1, sb2 = c * s[0] + s_ * s[1], -s_ * s[0] + c * s[1], s[2]
+    n0, n1, n2 = c * q0 + s_ * q1, -s_ * q0 + c * q1, q2
+    m0 = c * p0 + s_ * p1 - r * (s_ * q0 - c * q1)
+    m1 = -s_ * p0 + c * p1 - r * (c * q0 + s_ * q1)
+    m2 = p2
+    # the feedback Kp eta~ + Kd s (in the earth frame)
+    fb0 = 0.0 + (Kp[0, 0] * e0 + Kd[0, 0] * s0) + (Kp[0, 1] * e1 + Kd[0, 1] * s1) + (Kp[0, 2] * e2 + Kd[0, 2] * s2)
+    fb1 = 0.0 + (Kp[1, 0] * e0 + Kd[1, 0] * s0) + (Kp[1, 1] * e1 + Kd[1, 1] * s1) + (Kp[1, 2] * e2 + Kd[1, 2] * s2)
+    fb2 = 0.0 + (Kp[2, 0] * e0 + Kd[2, 0] * s0) + (Kp[2, 1] * e1 + Kd[2, 1] * s1) + (Kp[2, 2] * e2 + Kd[2, 2] * s2)
+    # tau = M nu_r' + C(nu) nu_r + D(nu) nu_r - R^T (Kp eta~ + Kd s)
+    cd0, cd1, cd2 = _cd(x[3], x[4], x[5], n0, n1, n2, M, Dl, Dq, cor)
+    t0 = (0.0 + M[0, 0] * m0 + M[0, 1] * m1 + M[0, 2] * m2 + cd0) - (c * fb0 + s_ * fb1)
+    t1 = (0.0 + M[1, 0] * m0 + M[1, 1] * m1 + M[1, 2] * m2 + cd1) - (-s_ * fb0 + c * fb1)
+    t2 = (0.0 + M[2, 0] * m0 + M[2, 1] * m1 + M[2, 2] * m2 + cd2) - fb2
+    sb0, sb1, sb2 = c * s0 + s_ * s1, -s_ * s0 + c * s1, s2
     for i in range(B.shape[1]):
-        h[i] = Bp[i, 0] * tau[0] + Bp[i, 1] * tau[1] + Bp[i, 2] * tau[2]
+        h[i] = Bp[i, 0] * t0 + Bp[i, 1] * t1 + Bp[i, 2] * t2
         g[i] = sb0 * B[0, i] + sb1 * B[1, i] + sb2 * B[2, i]
 
 
@@ -420,8 +417,8 @@ def rollout_into(
     """
     N, n = us.shape
     xs[0] = x0
-    work = np.empty(3 * n + max(LAW_WORK, STEP_WORK))  # the law's and the step's scratch in turn
-    u, h, g, scratch = work[:n], work[n : 2 * n], work[2 * n : 3 * n], work[3 * n :]
+    work = np.empty(3 * n)
+    u, h, g = work[:n], work[n : 2 * n], work[2 * n :]
     fastest = 0.0
     for i in range(3, 6):
         a = abs(x0[i])
@@ -435,10 +432,10 @@ def rollout_into(
         elif j == 0 and first.shape[0] > 0:
             u[:] = first  # h_sat(x0) as given
         else:
-            law_into(x, eta[j], eta1[j], eta2[j], Kp, Kd, M, Dl, Dq, cor, B, Bp, h, g, scratch)
+            law_into(x, eta[j], eta1[j], eta2[j], Kp, Kd, M, Dl, Dq, cor, B, Bp, h, g)
             for i in range(n):
                 u[i] = min(max(h[i], lower[i]), upper[i])
-        step_into(x, u, dt, rk4, M, Minv, Dl, Dq, cor, B, xs[j + 1], scratch)
+        step_into(x, u, dt, rk4, M, Minv, Dl, Dq, cor, B, xs[j + 1])
         us[j] = u
         for i in range(3, 6):
             a = abs(xs[j + 1, i])
@@ -525,13 +522,13 @@ def jacobians_into(
         _tau_of(B, us[k], tau)
         k1, k2, k3 = np.empty(6), np.empty(6), np.empty(6)
         J1, J2, J3, J4 = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
-        _xdot(x, tau, M, Minv, Dl, Dq, cor, k1)
+        _xdot_into(x, tau, M, Minv, Dl, Dq, cor, k1)
         _jac(x, M, Minv, Dl, Dq, cor, J1, dF)
         x2 = x + h * k1
-        _xdot(x2, tau, M, Minv, Dl, Dq, cor, k2)
+        _xdot_into(x2, tau, M, Minv, Dl, Dq, cor, k2)
         _jac(x2, M, Minv, Dl, Dq, cor, J2, dF)
         x3 = x + h * k2
-        _xdot(x3, tau, M, Minv, Dl, Dq, cor, k3)
+        _xdot_into(x3, tau, M, Minv, Dl, Dq, cor, k3)
         _jac(x3, M, Minv, Dl, Dq, cor, J3, dF)
         x4 = x + dt * k3
         _jac(x4, M, Minv, Dl, Dq, cor, J4, dF)

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .compiled import LAW_WORK, _wrap, jacobians_into, law_into, rollout_into
+from .compiled import _wrap, jacobians_into, law_into, rollout_into
 from .compiled import njit as njit
 
 
@@ -133,7 +133,7 @@ def predict(
         Whether ``h(x)`` and ``g(x)`` are finite (else nothing else was computed).
     """
     n = B.shape[1]
-    law_into(x, eta[0], eta1[0], eta2[0], Kp, Kd, M, Dl, Dq, cor, B, Bp, h, g, np.empty(LAW_WORK))
+    law_into(x, eta[0], eta1[0], eta2[0], Kp, Kd, M, Dl, Dq, cor, B, Bp, h, g)
     finite = True
     for i in range(n):
         h_sat[i] = min(max(h[i], lower[i]), upper[i])
