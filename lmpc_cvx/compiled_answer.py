@@ -128,12 +128,26 @@ def finish_condensed(
         )
     quad = 0.0
     lin = 0.0
-    for i in range(m):
+    i = 0
+    while i + 4 <= m:  # four rows of H z side by side, each summed in the order of j
+        H0, H1, H2, H3 = H[i], H[i + 1], H[i + 2], H[i + 3]
+        a0 = a1 = a2 = a3 = 0.0
+        for j in range(m):
+            zj = z[j]
+            a0 += H0[j] * zj
+            a1 += H1[j] * zj
+            a2 += H2[j] * zj
+            a3 += H3[j] * zj
+        for k, acc in ((0, a0), (1, a1), (2, a2), (3, a3)):
+            quad += z[i + k] * acc
+            lin += f[i + k] * z[i + k]
+        i += 4
+    for r in range(i, m):
         acc = 0.0
         for j in range(m):
-            acc += H[i, j] * z[j]
-        quad += z[i] * acc
-        lin += f[i] * z[i]
+            acc += H[r, j] * z[j]
+        quad += z[r] * acc
+        lin += f[r] * z[r]
     code, violation, scale = certify_first(
         thrusts[0], g, h_aux, lower, upper, radius, reach, bound_rtol, rtol, check, thrust
     )

@@ -210,8 +210,9 @@ def condense(
     w_bar: Any,
     H: Any,
     f: Any,
+    scale: float = 1.0,
 ) -> bool:
-    """The condensed QP's Hessian and gradient, as :meth:`~lmpc_cvx.formulation.CondensedQP.build` (unscaled).
+    """The condensed QP's Hessian and gradient, as :meth:`~lmpc_cvx.formulation.CondensedQP.build`.
 
     Parameters
     ----------
@@ -241,11 +242,13 @@ def condense(
         Out: ``2 (G^T Qbar G + Rbar)``, symmetric.
     f : ndarray, shape (nN,)
         Out: ``2 G^T Qbar (e - G w_bar) + q_u``.
+    scale : float
+        The cost scale: ``H`` and ``f`` are multiplied by it after the check of their finiteness.
 
     Returns
     -------
     bool
-        Whether ``H`` and ``f`` are finite.
+        Whether ``H`` and ``f`` are finite (before the scaling).
     """
     # Every sum below adds its terms in the order of its index, one product at a time (as the
     # readable formulas read), starting from 0.0. The sums over the six state entries are
@@ -344,16 +347,23 @@ def condense(
                 s = 0.5 * (H[j * n + i, j * n + i2] + H[j * n + i2, j * n + i])
                 H[j * n + i, j * n + i2] = s
                 H[j * n + i2, j * n + i] = s
-    for c in range(m):
-        for d in range((c // n + 1) * n, m):
-            H[c, d] = H[d, c]
+    # one pass over the rows: H_cd from the row itself left of its block's end, from row d (not
+    # yet passed) right of it; R added, the finiteness checked, then the cost scale applied
+    # (a product by 1.0 changes no bit)
     finite = True
     for c in range(m):
-        for d in range(m):
-            h = H[c, d] + Rbar2[c, d]
-            H[c, d] = h
+        end = (c // n + 1) * n
+        row, R_row = H[c], Rbar2[c]
+        for d in range(end):
+            h = row[d] + R_row[d]
             finite &= h - h == 0.0  # False for NaN and inf
+            row[d] = h * scale
+        for d in range(end, m):
+            h = H[d, c] + R_row[d]
+            finite &= h - h == 0.0
+            row[d] = h * scale
         finite &= f[c] - f[c] == 0.0
+        f[c] *= scale
     return finite
 
 
@@ -655,13 +665,7 @@ def linearize_condensed(
         The row's bound.
     """
     linearize(xs, us, state, dt, rk4, M, Minv, Dl, Dq, cor, B, A_out, B_out, error)
-    finite = condense(A_out, B_out, error, us, W, center, radius, symmetric, Rbar2, q_u, G, w_bar, H, f)
-    if scale != 1.0:
-        m = f.shape[0]
-        for i in range(m):
-            f[i] *= scale
-            for j in range(m):
-                H[i, j] *= scale
+    finite = condense(A_out, B_out, error, us, W, center, radius, symmetric, Rbar2, q_u, G, w_bar, H, f, scale)
     if not contraction:
         row[:] = 0.0
         return finite, math.inf
