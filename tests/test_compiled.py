@@ -230,6 +230,8 @@ def _nrt_allocations(call) -> int:
     """The allocations of Numba's runtime during ``call()`` (its statistics switched on for it)."""
     from numba.core.runtime import _nrt_python, rtsys
 
+    if not hasattr(_nrt_python, "memsys_enable_stats"):
+        pytest.skip("this Numba cannot switch its runtime's allocation statistics on")
     _nrt_python.memsys_enable_stats()
     try:
         before = rtsys.get_allocation_stats().alloc
