@@ -225,10 +225,10 @@ class QP:
         saves recomputing it. Use the normal constructor for anything else.
         """
         self = object.__new__(cls)
-        for name, value in (("P", P), ("q", q), ("A", A), ("l", l), ("u", u), ("lb", lb), ("ub", ub)):
-            object.__setattr__(self, name, value)
+        fields = {"P": P, "q": q, "A": A, "l": l, "u": u, "lb": lb, "ub": ub}
         if structure is not None:
-            self.__dict__["structure"] = structure
+            fields["structure"] = structure
+        object.__setattr__(self, "__dict__", fields)  # the fields at once (frozen: no setattr per field)
         return self
 
     # ------------------------------------------------------------ sizes
