@@ -76,14 +76,6 @@ def _xdot(x: Any, t0: float, t1: float, t2: float, M: Any, Minv: Any, Dl: Any, D
 
 
 @njit(cache=True)
-def _xdot_into(x: Any, tau: Any, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, out: Any) -> None:
-    """:func:`_xdot` written into ``out`` (shape (6,)) for ``tau`` given as an array."""
-    k = _xdot(x, tau[0], tau[1], tau[2], M, Minv, Dl, Dq, cor)
-    for i in range(6):
-        out[i] = k[i]
-
-
-@njit(cache=True)
 def _jac(x: Any, M: Any, Minv: Any, Dl: Any, Dq: Any, cor: bool, J: Any, dF: Any) -> None:
     """``J = df/dx`` (6 x 6), as :meth:`VehicleModel.jacobian_state` (``dF``: 3 x 3 scratch)."""
     J[:, :] = 0.0
@@ -126,11 +118,6 @@ def _tau(B: Any, u: Any) -> Any:
         t1 += B[1, j] * u[j]
         t2 += B[2, j] * u[j]
     return t0, t1, t2
-
-
-@njit(cache=True)
-def _tau_of(B: Any, u: Any, out: Any) -> None:
-    out[0], out[1], out[2] = _tau(B, u)
 
 
 @njit(cache=True)
@@ -514,30 +501,55 @@ def jacobians_into(
                 for i in range(n):
                     Bd[k, a, i] = dt * Fu[a, i]
         return
-    eye = np.eye(6)
+    # RK4: the stages' sensitivities k_i x = J_i (I + c_i k_(i-1) x), k_i u = J_i (c_i k_(i-1) u) + Fu,
+    # in buffers made once per call (the products summed in the order of their index)
+    h = 0.5 * dt
+    K, T, S = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
+    Ku, Tu, Su = np.empty((6, n)), np.empty((6, n)), np.empty((6, n))
+    y = np.empty(6)
     for k in range(N):
         x = xs[k]
-        h = 0.5 * dt
-        tau = np.empty(3)
-        _tau_of(B, us[k], tau)
-        k1, k2, k3 = np.empty(6), np.empty(6), np.empty(6)
-        J1, J2, J3, J4 = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
-        _xdot_into(x, tau, M, Minv, Dl, Dq, cor, k1)
-        _jac(x, M, Minv, Dl, Dq, cor, J1, dF)
-        x2 = x + h * k1
-        _xdot_into(x2, tau, M, Minv, Dl, Dq, cor, k2)
-        _jac(x2, M, Minv, Dl, Dq, cor, J2, dF)
-        x3 = x + h * k2
-        _xdot_into(x3, tau, M, Minv, Dl, Dq, cor, k3)
-        _jac(x3, M, Minv, Dl, Dq, cor, J3, dF)
-        x4 = x + dt * k3
-        _jac(x4, M, Minv, Dl, Dq, cor, J4, dF)
-        k1x, k1u = J1, Fu
-        k2x, k2u = J2 @ (eye + h * k1x), J2 @ (h * k1u) + Fu
-        k3x, k3u = J3 @ (eye + h * k2x), J3 @ (h * k2u) + Fu
-        k4x, k4u = J4 @ (eye + dt * k3x), J4 @ (dt * k3u) + Fu
-        A[k] = eye + (dt / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
-        Bd[k] = (dt / 6.0) * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
+        t0, t1, t2 = _tau(B, us[k])
+        kv = _xdot(x, t0, t1, t2, M, Minv, Dl, Dq, cor)
+        _jac(x, M, Minv, Dl, Dq, cor, K, dF)  # k1x = J1, k1u = Fu
+        S[:, :] = K
+        Su[:, :] = Fu
+        Ku[:, :] = Fu
+        for stage in range(3):  # k2, k3, k4: the state c k ahead (c = dt/2, dt/2, dt)
+            c = dt if stage == 2 else h
+            for i in range(6):
+                y[i] = x[i] + c * kv[i]
+            if stage < 2:
+                kv = _xdot(y, t0, t1, t2, M, Minv, Dl, Dq, cor)
+            _jac(y, M, Minv, Dl, Dq, cor, J, dF)
+            for a in range(6):
+                for b in range(6):
+                    T[a, b] = (1.0 if a == b else 0.0) + c * K[a, b]
+                for i in range(n):
+                    Tu[a, i] = c * Ku[a, i]
+            for a in range(6):
+                for b in range(6):
+                    acc = 0.0
+                    for j in range(6):
+                        acc += J[a, j] * T[j, b]
+                    K[a, b] = acc
+                for i in range(n):
+                    acc = 0.0
+                    for j in range(6):
+                        acc += J[a, j] * Tu[j, i]
+                    Ku[a, i] = acc + Fu[a, i]
+            w = 1.0 if stage == 2 else 2.0  # k1 + 2 k2 + 2 k3 + k4, in that order
+            for a in range(6):
+                for b in range(6):
+                    S[a, b] += w * K[a, b]
+                for i in range(n):
+                    Su[a, i] += w * Ku[a, i]
+        c6 = dt / 6.0
+        for a in range(6):
+            for b in range(6):
+                A[k, a, b] = (1.0 if a == b else 0.0) + c6 * S[a, b]
+            for i in range(n):
+                Bd[k, a, i] = c6 * Su[a, i]
 
 
 def vehicle_arrays(model: Any, coriolis: bool | None = None) -> tuple[Any, ...]:

@@ -241,15 +241,18 @@ def _nrt_allocations(call) -> int:
         _nrt_python.memsys_disable_stats()
 
 
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
 @pytest.mark.parametrize(("form", "backend"), [("condensed", "daqp"), ("sparse", "osqp")])
-def test_compiled_step_allocates_nothing_per_horizon_step(form: str, backend: str) -> None:
+def test_compiled_step_allocates_nothing_per_horizon_step(form: str, backend: str, integrator: str) -> None:
     """The kernels of a step use scratch allocated once per call: their allocations do not grow with N."""
     pytest.importorskip(backend)
     model = VehicleModel(vehicle("supply-vessel"))
     trajectory = Trajectory.sine(speed=0.5, amplitude=1.0, omega=0.5)
     counts = []
     for horizon in (4, 16):
-        ctrl = LMPC(model, trajectory, backend, R=falcon_equivalent_R(model), horizon=horizon, form=form)
+        ctrl = LMPC(
+            model, trajectory, backend, R=falcon_equivalent_R(model), horizon=horizon, form=form, integrator=integrator
+        )
         x = np.concatenate((trajectory.p(0.0), [0.1], [0.4, 0.0, 0.0]))
         for k in range(3):  # the first step sets the run up; the next ones take the compiled route
             ctrl.control(0.1 * k, x)
