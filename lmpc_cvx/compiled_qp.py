@@ -239,9 +239,9 @@ def condense(
     w_bar : ndarray, shape (nN,)
         Out: the warm start's normalized thrusts.
     H : ndarray, shape (nN, nN)
-        Out: ``2 (G^T Qbar G + Rbar)``, symmetric.
+        Out: ``2 (G^T Qbar G + Rbar)``, symmetric, times ``scale``.
     f : ndarray, shape (nN,)
-        Out: ``2 G^T Qbar (e - G w_bar) + q_u``.
+        Out: ``2 G^T Qbar (e - G w_bar) + q_u``, times ``scale``.
     scale : float
         The cost scale: ``H`` and ``f`` are multiplied by it after the check of their finiteness.
 
@@ -251,7 +251,7 @@ def condense(
         Whether ``H`` and ``f`` are finite (before the scaling).
     """
     # Every sum below adds its terms in the order of its index, one product at a time (as the
-    # readable formulas read), starting from 0.0. The sums over the six state entries are
+    # readable formulas read), starting from 0.0 (Z_j's from W_j). The sums over the six state entries are
     # written out, so that each loop over the thrust columns is one pass that vectorizes,
     # reading the six rows of a block side by side.
     N, n = us.shape
@@ -341,7 +341,7 @@ def condense(
             for a in range(6):
                 acc += G[j, a, j * n + i] * v[a]
             f[j * n + i] = 2.0 * acc + (q_u[j * n + i] if q_u.shape[0] > 0 else 0.0)
-    for j in range(N):  # the diagonal blocks symmetrized, the upper triangle mirrored, R added
+    for j in range(N):  # the diagonal blocks symmetrized (the next pass mirrors the rest and adds R)
         for i in range(n):
             for i2 in range(i + 1, n):
                 s = 0.5 * (H[j * n + i, j * n + i2] + H[j * n + i2, j * n + i])

@@ -93,6 +93,7 @@ class SolverInfo:
     @classmethod
     def of(
         cls,
+        *,
         solver: str,
         status: str | None,
         message: str | None,
@@ -104,7 +105,7 @@ class SolverInfo:
         repaired: bool,
         warm_started: bool,
     ) -> SolverInfo:
-        """The record with every field given in order, as the constructor makes it, at less cost.
+        """The record with every field given (by keyword), as the constructor makes it, at less cost.
 
         A control step makes one per step: this sets the fields in one go instead of the frozen
         ``__init__``'s ten ``object.__setattr__`` calls (about a third of the time).
@@ -272,6 +273,7 @@ class StepRecord:
     @classmethod
     def of(
         cls,
+        *,
         t: float,
         status: str,
         fallback_reason: str | None,

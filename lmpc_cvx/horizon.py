@@ -381,24 +381,24 @@ class RecedingHorizonController(Controller):
         self.plan = plan if reason is None else None
         phases["certify"] = phases.get("certify", 0.0) + time.perf_counter() - tic
         info = SolverInfo.of(
-            self.solver_name,
-            status,
-            message,
-            iterations,
-            subproblems,
-            objective,
-            margin,
-            (not self.contraction) or margin <= CONTRACTION_RTOL,
-            repaired,
-            warm_started,
+            solver=self.solver_name,
+            status=status,
+            message=message,
+            iterations=iterations,
+            subproblems=subproblems,
+            objective=objective,
+            contraction_margin=margin,
+            contraction_satisfied=(not self.contraction) or margin <= CONTRACTION_RTOL,
+            repaired=repaired,
+            warm_started=warm_started,
         )
         return StepRecord.of(
-            float(t),
-            STATUS_OK if reason is None else STATUS_FALLBACK,
-            reason,
-            elapsed + time.perf_counter() - tic,
-            phases,
-            info,
+            t=float(t),
+            status=STATUS_OK if reason is None else STATUS_FALLBACK,
+            fallback_reason=reason,
+            time_s=elapsed + time.perf_counter() - tic,
+            phases_s=phases,
+            solver=info,
         )
 
     @property

@@ -256,5 +256,8 @@ def test_compiled_step_allocates_nothing_per_horizon_step(form: str, backend: st
         x = np.concatenate((trajectory.p(0.0), [0.1], [0.4, 0.0, 0.0]))
         for k in range(3):  # the first step sets the run up; the next ones take the compiled route
             ctrl.control(0.1 * k, x)
-        counts.append(_nrt_allocations(lambda: ctrl.control(0.3, x)))
-    assert counts[1] == counts[0], counts
+        assert ctrl.lean is not None and ctrl.lean.applies()  # the compiled path's route
+        records = []
+        counts.append(_nrt_allocations(lambda: records.append(ctrl.control(0.3, x)[1])))
+        assert records[0].status == "ok", records[0]
+    assert counts[0] > 0 and counts[1] == counts[0], counts  # (none at all: the kernels did not run)

@@ -639,15 +639,15 @@ def test_a_number_json_cannot_hold_is_a_result_file_error(tmp_path) -> None:
 
 
 def test_of_makes_the_records_the_constructors_make() -> None:
-    """``SolverInfo.of`` and ``StepRecord.of`` (the per-step route) give every field, in order."""
+    """``SolverInfo.of`` and ``StepRecord.of`` (the per-step route) set every field as the constructors do."""
     values = {f.name: object() for f in dataclasses.fields(SolverInfo)}
-    info = SolverInfo.of(*values.values())
+    info = SolverInfo.of(**values)
     assert info == SolverInfo(**values) and hash(info) == hash(SolverInfo(**values))
     assert all(getattr(info, name) is value for name, value in values.items())
     with pytest.raises(dataclasses.FrozenInstanceError):
         info.status = "changed"  # type: ignore[misc]
     names = [f.name for f in dataclasses.fields(StepRecord)]
     given = {name: object() for name in names if name != "info"}
-    record = StepRecord.of(*given.values())
+    record = StepRecord.of(**given)
     assert list(given) == names[:-1] and record == StepRecord(**given)
-    assert record.info == {} and record.info is not StepRecord.of(*given.values()).info
+    assert record.info == {} and record.info is not StepRecord.of(**given).info
