@@ -15,8 +15,10 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from .compiled import njit as njit
-from .compiled_qp import certify_first
+from .compiled_qp import _predicted, certify_first
 
 
 @njit(cache=True)
@@ -105,27 +107,13 @@ def finish_condensed(
     for a in range(nx):
         states[0, a] = x_bar[0, a]
     n = m // N
-    for k in range(N):  # the six sums of a step side by side, each in the order of c
-        G0, G1, G2, G3, G4, G5 = G[k, 0], G[k, 1], G[k, 2], G[k, 3], G[k, 4], G[k, 5]
-        s0 = s1 = s2 = s3 = s4 = s5 = 0.0
-        for c in range((k + 1) * n):  # G_kj = 0 for j > k
-            dw = z[c] - w_bar[c]
-            s0 += G0[c] * dw
-            s1 += G1[c] * dw
-            s2 += G2[c] * dw
-            s3 += G3[c] * dw
-            s4 += G4[c] * dw
-            s5 += G5[c] * dw
-        states[k + 1, 0], states[k + 1, 1], states[k + 1, 2] = (
-            x_bar[k + 1, 0] + s0,
-            x_bar[k + 1, 1] + s1,
-            x_bar[k + 1, 2] + s2,
-        )
-        states[k + 1, 3], states[k + 1, 4], states[k + 1, 5] = (
-            x_bar[k + 1, 3] + s3,
-            x_bar[k + 1, 4] + s4,
-            x_bar[k + 1, 5] + s5,
-        )
+    dw = np.empty(m)
+    for c in range(m):
+        dw[c] = z[c] - w_bar[c]
+    for k in range(N):
+        s = _predicted(G, k, (k + 1) * n, dw)  # G_kj = 0 for j > k
+        for a in range(nx):
+            states[k + 1, a] = x_bar[k + 1, a] + s[a]
     quad = 0.0
     lin = 0.0
     i = 0

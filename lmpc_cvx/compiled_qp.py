@@ -195,6 +195,25 @@ def linearize(
 
 
 @njit(cache=True)
+def _predicted(G: Any, k: int, width: int, v: Any) -> Any:
+    """``G_k v`` over the first ``width`` columns (the blocks ``G_kj``, ``j <= k``): a 6-tuple.
+
+    The six sums run side by side, each adding its terms in the order of the column.
+    """
+    G0, G1, G2, G3, G4, G5 = G[k, 0], G[k, 1], G[k, 2], G[k, 3], G[k, 4], G[k, 5]
+    s0 = s1 = s2 = s3 = s4 = s5 = 0.0
+    for c in range(width):
+        w = v[c]
+        s0 += G0[c] * w
+        s1 += G1[c] * w
+        s2 += G2[c] * w
+        s3 += G3[c] * w
+        s4 += G4[c] * w
+        s5 += G5[c] * w
+    return s0, s1, s2, s3, s4, s5
+
+
+@njit(cache=True)
 def condense(
     A: Any,
     Bd: Any,
@@ -275,16 +294,7 @@ def condense(
     # the linear prediction of w_bar and the linearized errors e_k - G_k w_bar
     e = np.empty((N, 6))
     for k in range(N):
-        G0, G1, G2, G3, G4, G5 = G[k, 0], G[k, 1], G[k, 2], G[k, 3], G[k, 4], G[k, 5]
-        s0 = s1 = s2 = s3 = s4 = s5 = 0.0
-        for c in range((k + 1) * n):
-            w = w_bar[c]
-            s0 += G0[c] * w
-            s1 += G1[c] * w
-            s2 += G2[c] * w
-            s3 += G3[c] * w
-            s4 += G4[c] * w
-            s5 += G5[c] * w
+        s0, s1, s2, s3, s4, s5 = _predicted(G, k, (k + 1) * n, w_bar)
         e[k, 0], e[k, 1], e[k, 2] = error[k, 0] - s0, error[k, 1] - s1, error[k, 2] - s2
         e[k, 3], e[k, 4], e[k, 5] = error[k, 3] - s3, error[k, 4] - s4, error[k, 5] - s5
     # backward: Z_j, v_j
