@@ -8,12 +8,14 @@ compiled cache, and the solvers' first setup), the median of each phase, solver 
 fallbacks and the MSE, with ratios to the IPOPT reference and to the backstepping step, and the
 peak resident memory of the process.
 
-For every LMPC backend the QPs of a sample of the steps of a preliminary run (the closed loop
-is deterministic: they are the QPs of every round) are rebuilt and solved again, each right
-after the QP of the step before it (:class:`SolverProbe`): by the backend
-(``backend.solve``), by the bare native solver (:meth:`solvers.BackendBase.bare_calls`: the
-native update and solve alone) and, for a cvxpy backend, by the smallest cvxpy problem of the
-same size (:func:`solvers.cvxpy_.floor_calls`, the cost of cvxpy's own parameter handling). They
+For every LMPC backend the QPs of a preliminary run (the closed loop is deterministic: they are
+the QPs of every round) are rebuilt and solved again (:class:`SolverProbe`): for a native
+backend the whole sequence in order, by the backend (``backend.solve``) and by the bare native
+solver (:meth:`solvers.BackendBase.bare_calls`: the native update and solve alone), so that
+each starts every QP from the state the closed loop started it from; for a cvxpy backend a
+sample of the steps, each right after the QP of the step before it, by the backend and by the
+smallest cvxpy problem of the same size (:func:`solvers.cvxpy_.floor_calls`, the cost of
+cvxpy's own parameter handling). They
 are timed during the rounds, a few QPs per turn in turns with the closed loops, so that a
 machine whose speed drifts by the second (the 2-core machines this was measured on alternate
 between spells about 1.8x apart) slows the bare calls and the closed-loop steps they are compared
@@ -43,11 +45,12 @@ from .scenarios import scenario
 from .simulation import MAX_STEPS, SimulationResult
 from .turns import run_in_turns
 
-BENCH_SCHEMA = "lmpc-cvx/bench/6"
+BENCH_SCHEMA = "lmpc-cvx/bench/7"
 #: the schemas whose files ``lmpc-cvx bench-table`` reads (bench/4 added the rounds; bench/5 times
 #: each sampled QP right after its predecessor, the layout unchanged; bench/6 times them during
-#: the rounds and adds ``solver_calls.rounds``)
-READABLE_SCHEMAS = ("lmpc-cvx/bench/3", "lmpc-cvx/bench/4", "lmpc-cvx/bench/5", BENCH_SCHEMA)
+#: the rounds and adds ``solver_calls.rounds``; bench/7 replays a native backend's whole QP
+#: sequence and adds ``solver_calls.replayed``)
+READABLE_SCHEMAS = ("lmpc-cvx/bench/3", "lmpc-cvx/bench/4", "lmpc-cvx/bench/5", "lmpc-cvx/bench/6", BENCH_SCHEMA)
 
 #: the speed and accuracy targets, as ratios measured in one run
 TARGET_NATIVE_VS_IPOPT = 30.0
@@ -59,9 +62,10 @@ TARGET_CVXPY_VS_IPOPT = 2.0
 TARGET_MSE_VS_NMPC = 1.05
 #: the scenarios of ``lmpc-cvx bench --scenario all``: both paper cases and the presets' vehicles
 SUITE = ("paper-case1-disturbed", "paper-case2-disturbed", "bluerov2-sine-disturbed", "supply-vessel-sine-disturbed")
-#: how many of a run's steps have their QP solved again for the solver-call timings
+#: how many of a run's steps have their QP solved again for a cvxpy backend's solver-call timings
+#: (a native backend's are a replay of every step)
 SOLVER_SAMPLES = 20
-#: how many times each sampled QP is solved for them
+#: how many times each of those QPs is solved for them
 SOLVER_REPEATS = 25
 #: how many runs of every contender a scenario gets (their step times pooled)
 ROUNDS = 3
@@ -258,21 +262,30 @@ def _median_time(fn: Callable[[], Any], repeats: int) -> float:
 class SolverProbe:
     """The solver-call timings of one LMPC run, QP by QP: its backend, the bare native solver, the cvxpy floor.
 
-    The QPs of ``samples`` steps spread over the run and of the steps before them are rebuilt
-    at the recorded states (on the readable route, with the run's cost scale), once, when the
-    probe is made. :meth:`measure` then times one of these pairs: the sampled QP is solved
-    ``repeats`` times, each time right after its predecessor (untimed), so that the solver
-    starts it from the state the closed loop started it from (the previous working set, the
-    previous iterate), by a new instance of the run's backend (``solve``, its in-place update
-    path) and, alternating with it, by the bare native solver
-    (:meth:`solvers.BackendBase.bare_calls`, native backends) or by the smallest cvxpy problem
-    of the same size (:func:`solvers.cvxpy_.floor_calls`, cvxpy backends; the predecessor on
-    the same problem first, as with the other two). :meth:`summary`
-    takes the medians over the repeats, then over the pairs measured.
+    The QPs of the run are rebuilt at the recorded states (on the readable route, with the
+    run's cost scale), once, when the probe is made, and solved again so that every solver
+    starts each timed QP from the state the closed loop started it from (the previous working
+    set of an active-set solver, the previous iterate and step size of a warm-started one):
 
-    :func:`bench` measures the pairs while the rounds run, a share in each, a few at a time in
-    turns with the closed loops (:func:`~lmpc_cvx.turns.run_in_turns`), so that a bare call and
-    the closed-loop steps it is compared with are timed in the same spells of the machine.
+    * native backends (:attr:`replayed`): the whole sequence, every step's QP in order, by a
+      new instance of the run's backend (``solve``, its in-place update path) and, alternating
+      with it QP by QP, by the bare native solver (:meth:`solvers.BackendBase.bare_calls`:
+      the native update and solve alone, the data converted beforehand), each step after the
+      first timed once. Only a replay of the whole sequence reproduces a solver whose state
+      carries over from solve to solve (OSQP's step size adapts over many solves: set up on a
+      sampled pair instead, it took 1600 iterations on a supply-vessel QP that the closed
+      loop's solver took 200 on);
+    * cvxpy backends: ``samples`` steps spread over the run, each solved ``repeats`` times
+      right after its predecessor (untimed), by the backend and by the smallest cvxpy problem
+      of the same size (:func:`solvers.cvxpy_.floor_calls`, the predecessor on the same
+      problem first), which stands for cvxpy's own parameter handling, not for the run's
+      solver state.
+
+    :meth:`measure` does one item of this work (a step of the replay, or a pair) and
+    :meth:`summary` takes the medians. :func:`bench` measures the items while the rounds run
+    (the whole replay in every round, or a share of the pairs), a few at a time in turns with
+    the closed loops (:func:`~lmpc_cvx.turns.run_in_turns`), so that a bare call and the
+    closed-loop steps it is compared with are timed in the same spells of the machine.
 
     Parameters
     ----------
@@ -281,9 +294,9 @@ class SolverProbe:
     result : SimulationResult
         The run.
     samples : int
-        How many steps' QPs are solved again.
+        How many steps' QPs a cvxpy backend's probe solves again (a native one replays them all).
     repeats : int
-        How many times each is solved.
+        How many times each of those is solved.
     """
 
     def __init__(
@@ -293,9 +306,8 @@ class SolverProbe:
 
         steps = result.steps
         self.repeats = repeats
-        # each sampled step k >= 1 with its predecessor: QP k is timed right after QP k - 1
-        # (untimed), so that every solver starts it from where the closed loop started it
-        picks = np.unique(np.linspace(1, max(steps - 1, 1), min(samples, max(steps - 1, 0))).astype(int))
+        #: whether the whole QP sequence is replayed (native backends) rather than sampled pairs
+        self.replayed = not _is_cvxpy(ctrl.backend)
 
         def problem(k: int) -> tuple[Any, Any]:
             t, x = float(result.t[k]), result.x[k]
@@ -304,69 +316,106 @@ class SolverProbe:
             lin = ctrl.linearize(*ctrl.warm_start_trajectory(x, ref, None, h_sat), ref)
             return ctrl.build(x, lin, contraction), ctrl.builder.initial_point(lin)
 
-        #: the (predecessor, sampled) pairs of (QP, warm start)
-        self.pairs = [(problem(int(k) - 1), problem(int(k))) for k in picks] if steps >= 2 else []
+        #: the replay's (QP, warm start) of every step (native backends), else none
+        self.sequence = [problem(k) for k in range(steps)] if self.replayed and steps >= 2 else []
+        #: the cvxpy backends' (predecessor, sampled) pairs of (QP, warm start): each sampled
+        #: step k >= 1 with its predecessor, QP k timed right after QP k - 1 (untimed)
+        self.pairs = []
+        if not self.replayed:
+            picks = np.unique(np.linspace(1, max(steps - 1, 1), min(samples, max(steps - 1, 0))).astype(int))
+            self.pairs = [(problem(int(k) - 1), problem(int(k))) for k in picks] if steps >= 2 else []
         self.form = ctrl.form
         self.key = "cvxpy_floor" if _is_cvxpy(ctrl.backend) else "bare"
         self.timed: dict[str, list[float]] = {"backend_solve": [], self.key: []}
-        #: the rounds (1-based) in which pairs were measured; 0 for a measurement after the runs
+        #: the rounds (1-based) in which items were measured; 0 for a measurement after the runs
         self.rounds: list[int] = []
-        if self.pairs:
+        shape = self.sequence[0][0] if self.sequence else self.pairs[0][1][0] if self.pairs else None
+        self._size = (0, 0) if shape is None else (shape.n, shape.m)
+        if self.sequence or self.pairs:
             # the bench builds its controllers with the backends' defaults
             self._fresh: Any = make_backend(str(ctrl.backend), None)
             self._other: Any = make_backend(str(ctrl.backend), None)  # the bare solver (or the floor's backend)
-        #: the bare calls of every pair's QPs on one native solver (made at the first measure)
-        self._bare: list[Callable[[], Any]] | None = None
-        self._per_pair = False
+        #: the replay's bare calls of the current run of QPs of one structure (None: no bare call), from its first step
+        self._bare: list[Callable[[], Any] | None] = []
+        self._bare_from = 0
 
-    def _counterparts(self, j: int) -> tuple[Callable[[], Any], Callable[[], Any]] | None:
-        """The calls that time pair ``j`` against the backend: the predecessor's, then the QP's."""
-        import solvers.cvxpy_
-        import solvers.errors
-
-        before, (qp, ws) = self.pairs[j]
-        if self.key == "cvxpy_floor":  # one floor problem, loaded with the predecessor first
-            first, second = solvers.cvxpy_.floor_calls(self._fresh, [before[0], qp], [before[1], ws])
-            return first, second
-        if self._bare is None:
-            # every pair on one native solver, as the backend solves them on one: a solver whose
-            # state carries over (OSQP's step size) then starts each pair as the backend does
-            try:
-                flat = [item for pair in self.pairs for item in pair]
-                self._bare = self._other.bare_calls([q for q, _ in flat], [w for _, w in flat])
-            except (AttributeError, NotImplementedError):  # a backend without a bare native call
-                self._bare = []
-            except solvers.errors.InvalidArgumentError:  # QPs of several structures: a solver per pair
-                self._bare, self._per_pair = [], True
-        if self._per_pair:
-            first, second = self._other.bare_calls([before[0], qp], [before[1], ws])
-            return first, second
-        if not self._bare:
-            return None
-        return self._bare[2 * j], self._bare[2 * j + 1]
+    @property
+    def items(self) -> int:
+        """int: The items :meth:`measure` takes: the replay's steps, or the pairs."""
+        return len(self.sequence) if self.replayed else len(self.pairs)
 
     def measure(self, j: int, round_number: int = 0) -> None:
-        """Time pair ``j``: the backend's solve, then the bare solver's (or the floor's), alternately.
+        """Item ``j``: step ``j`` of the replay (steps in order from 0 in each round), or pair ``j``.
 
         Parameters
         ----------
         j : int
-            The index of the pair in :attr:`pairs`.
+            The step of the replay (native backends; step 0 starts a new replay and is not
+            timed), or the index of the pair in :attr:`pairs` (cvxpy backends).
         round_number : int
             The round (1-based) running while it is timed, 0 after the runs (recorded).
         """
-        before, (qp, ws) = self.pairs[j]
-        # the two alternate QP by QP, so that a slow spell hits both
         with contextlib.redirect_stdout(io.StringIO()):  # a bare call may print (OSQP's polishing note)
-            solve_before = _solving(self._fresh, *before)
-            self.timed["backend_solve"].append(
-                _median_time_after(solve_before, _solving(self._fresh, qp, ws), self.repeats)
-            )
-            calls = self._counterparts(j)
-            if calls is not None:
-                self.timed[self.key].append(_median_time_after(calls[0], calls[1], self.repeats))
-        if round_number not in self.rounds:
+            timed = self._replay(j) if self.replayed else self._pair(j)
+        if timed and round_number not in self.rounds:
             self.rounds.append(round_number)
+
+    def _replay(self, k: int) -> bool:
+        """Step ``k`` of the replay on the backend and the bare solver, alternately; whether it was timed."""
+        import solvers.errors
+
+        qp, ws = self.sequence[k]
+        if k == 0:  # a new replay: both solvers start as the closed loop's did
+            self._fresh.reset()
+            self._bare, self._bare_from = [], 0
+        i = k - self._bare_from
+        if not 0 <= i < len(self._bare):
+            # the bare calls of the QPs from k on that share k's structure, on a native solver set
+            # up for QP k (as the backend sets a new one up when the structure changes)
+            run = [qp]
+            for later, _ in self.sequence[k + 1 :]:
+                if later.structure != qp.structure or later.has_bounds != qp.has_bounds:
+                    break
+                run.append(later)
+            calls: list[Callable[[], Any] | None]
+            try:
+                calls = list(self._other.bare_calls(run, [w for _, w in self.sequence[k : k + len(run)]]))
+            except (AttributeError, NotImplementedError, solvers.errors.SolverError):
+                calls = [None] * len(run)  # a backend without a bare native call, or a setup that failed
+            self._bare, self._bare_from, i = calls, k, 0
+            if k > 0:  # a structure change: both set a new solver up, untimed
+                if calls[0] is not None:
+                    calls[0]()
+                self._fresh.solve(qp, warm_start=ws)
+                return False
+        backend, bare = _solving(self._fresh, qp, ws), self._bare[i]
+        if k == 0:  # the first step sets the backend up (the bare solver was, by bare_calls)
+            backend()
+            if bare is not None:
+                bare()
+            return False
+        if bare is None:
+            self.timed["backend_solve"].append(_timed(backend))
+        elif k % 2:  # neither always runs first
+            self.timed["backend_solve"].append(_timed(backend))
+            self.timed[self.key].append(_timed(bare))
+        else:
+            self.timed[self.key].append(_timed(bare))
+            self.timed["backend_solve"].append(_timed(backend))
+        if k == len(self.sequence) - 1:
+            self._bare = []  # the replay is over: free its copies of the data
+        return True
+
+    def _pair(self, j: int) -> bool:
+        """Pair ``j`` on the backend and on the cvxpy floor, alternately; True (it was timed)."""
+        import solvers.cvxpy_
+
+        before, (qp, ws) = self.pairs[j]
+        solve_before, solve = _solving(self._fresh, *before), _solving(self._fresh, qp, ws)
+        self.timed["backend_solve"].append(_median_time_after(solve_before, solve, self.repeats))
+        first, second = solvers.cvxpy_.floor_calls(self._other, [before[0], qp], [before[1], ws])
+        self.timed[self.key].append(_median_time_after(first, second, self.repeats))
+        return True
 
     def summary(self) -> dict[str, Any]:
         """The timings measured so far.
@@ -374,15 +423,17 @@ class SolverProbe:
         Returns
         -------
         dict
-            ``{"samples", "form", "n", "m", "backend_solve", "bare", "cvxpy_floor", "rounds"}``:
-            the medians of one call in seconds (``None`` where it does not apply), over the
-            ``samples`` pairs measured, in the ``rounds`` listed (1-based; ``[0]``: after the runs).
+            ``{"samples", "replayed", "form", "n", "m", "backend_solve", "bare", "cvxpy_floor",
+            "rounds"}``: the medians of one call in seconds (``None`` where it does not apply)
+            over the ``samples`` QPs timed (steps of the replays, or pairs), in the ``rounds``
+            listed (1-based; ``[0]``: after the runs).
         """
         out: dict[str, Any] = {
             "samples": len(self.timed["backend_solve"]),
+            "replayed": self.replayed,
             "form": self.form,
-            "n": self.pairs[0][1][0].n if self.pairs else 0,
-            "m": self.pairs[0][1][0].m if self.pairs else 0,
+            "n": self._size[0],
+            "m": self._size[1],
             "backend_solve": None,
             "bare": None,
             "cvxpy_floor": None,
@@ -396,7 +447,7 @@ class SolverProbe:
 def solver_calls(
     ctrl: LMPC, result: SimulationResult, *, samples: int = SOLVER_SAMPLES, repeats: int = SOLVER_REPEATS
 ) -> dict[str, Any]:
-    """The solver-call timings of one LMPC run, measured after it (:class:`SolverProbe`, every pair).
+    """The solver-call timings of one LMPC run, measured after it (:class:`SolverProbe`: one replay, or every pair).
 
     Parameters
     ----------
@@ -404,10 +455,8 @@ def solver_calls(
         The controller of the run (its backend's name and options are reused).
     result : SimulationResult
         The run.
-    samples : int
-        How many steps' QPs are solved again.
-    repeats : int
-        How many times each is solved.
+    samples, repeats : int
+        As :class:`SolverProbe`.
 
     Returns
     -------
@@ -415,13 +464,20 @@ def solver_calls(
         :meth:`SolverProbe.summary`.
     """
     probe = SolverProbe(ctrl, result, samples=samples, repeats=repeats)
-    for j in range(len(probe.pairs)):
+    for j in range(probe.items):
         probe.measure(j)
     return probe.summary()
 
 
 def _solving(backend: Any, qp: Any, ws: Any) -> Callable[[], Any]:
     return lambda: backend.solve(qp, warm_start=ws)
+
+
+def _timed(fn: Callable[[], Any]) -> float:
+    """The wall time of one call of ``fn``."""
+    tic = time.perf_counter()
+    fn()
+    return time.perf_counter() - tic
 
 
 def _median_time_after(before: Callable[[], Any], fn: Callable[[], Any], repeats: int) -> float:
@@ -613,7 +669,8 @@ def bench(
     steps : int or None
         Number of steps (default: each scenario's).
     solver_samples : int
-        How many steps' QPs :func:`solver_calls` solves again per LMPC run (0: none).
+        How many steps' QPs the probe of a cvxpy backend solves again per LMPC run (a native
+        backend's replays every step); 0: no solver calls timed.
     rounds : int
         How many times every contender runs each scenario, the contenders taking turns (round
         ``r`` runs all of them before round ``r + 1``); the step times of all rounds are
@@ -703,8 +760,8 @@ def _bench_scenario(
             make_controller(controller, sc.model, sc.trajectory, **_with_scenario_options(sc, controller, options))
             for controller, _, options in contenders
         ]
-        # the probes time their QPs in turns with the loops, a share of them in every round
-        shares = {i: _share(len(p.pairs), r, rounds) for i, p in probes.items()}
+        # the probes time their QPs in turns with the loops: the whole replay, or a share of the pairs, every round
+        shares = {i: list(range(p.items)) if p.replayed else _share(p.items, r, rounds) for i, p in probes.items()}
         total = n * len(contenders) + sum(len(js) for js in shares.values())
         bar = progress(f"{sc.name} (round {r + 1} of {rounds})", total) if progress else None
         ticks = iter(bar(range(total))) if bar is not None else None

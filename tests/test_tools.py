@@ -77,9 +77,11 @@ def test_bench_json(tmp_path, capsys) -> None:
     for lmpc in entries[1:3]:
         assert {"warm_start", "linearize", "build", "solve", "certify"} <= set(lmpc["phases_s"])
         calls = lmpc["solver_calls"]
-        assert set(calls) == {"samples", "form", "n", "m", "backend_solve", "bare", "cvxpy_floor", "rounds"}
+        assert set(calls) == {"samples", "replayed", "form", "n", "m", "backend_solve", "bare", "cvxpy_floor", "rounds"}
         assert calls["rounds"] == [1, 2]  # timed during both rounds, in turns with the loops
-        assert calls["samples"] >= 10 and calls["form"] == "condensed" and (calls["n"], calls["m"]) == (20, 1)
+        # a native backend's whole QP sequence replayed in each round: every step after the first timed
+        assert calls["replayed"] is True and calls["samples"] == 2 * 11
+        assert calls["form"] == "condensed" and (calls["n"], calls["m"]) == (20, 1)
         assert calls["backend_solve"] > 0 and calls["bare"] > 0 and calls["cvxpy_floor"] is None
     assert all({"scenario", "target", "ratio", "required", "met"} <= set(t) for t in data["targets"])
     assert data["targets"] == run["targets"]
@@ -87,7 +89,7 @@ def test_bench_json(tmp_path, capsys) -> None:
     for backend in ("clarabel", "osqp"):
         assert f"LMPC {backend} step vs bare solver call" in names
         assert f"LMPC {backend} solve phase vs bare solver call" in names
-    assert data["schema"] == "lmpc-cvx/bench/6" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
+    assert data["schema"] == "lmpc-cvx/bench/7" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
     assert {"python", "platform", "processor", "cpus", "versions"} <= set(data["machine"])
     # the README's speed table, regenerated from the file between its markers
     readme = tmp_path / "README.md"
@@ -238,3 +240,45 @@ def test_the_probes_share_the_pairs_among_the_rounds() -> None:
 
     assert _share(7, 0, 3) + _share(7, 1, 3) + _share(7, 2, 3) == [0, 3, 6, 1, 4, 2, 5]
     assert _share(4, 0, 1) == [0, 1, 2, 3]
+
+
+def test_the_probe_replays_the_run_so_that_every_solver_starts_where_the_loop_did() -> None:
+    """A native backend's probe solves the run's whole QP sequence in order, on the backend and on the bare solver.
+
+    OSQP's step size carries over from solve to solve, so its iterations on a QP depend on every
+    QP before it: a replay that starts each QP where the closed loop started it takes, step by
+    step, the closed loop's iterations (exactly: the same QPs on the readable route, the same
+    deterministic solver), on a new backend and on the bare native solver alike.
+    """
+    pytest.importorskip("osqp", reason="pip install 'lmpc-cvx[osqp]'")
+    from lmpc_cvx import LMPC, run_scenario, scenario
+    from lmpc_cvx.bench import SolverProbe
+
+    sc = scenario("paper-case1-disturbed")
+    ctrl = LMPC(sc.model, sc.trajectory, backend="osqp")
+    ctrl.path = None  # the readable route: the QPs the probe rebuilds
+    result = run_scenario(sc, ctrl, steps=12)
+    loop = [r.solver.iterations for r in result.records]
+    assert len(set(loop)) > 1  # the iterations vary along the run
+
+    probe = SolverProbe(ctrl, result)
+    assert probe.replayed and probe.items == 12 and not probe.pairs
+    fresh, bare = [], []
+    solve = probe._fresh.solve
+
+    def counted(qp, warm_start=None):
+        answer = solve(qp, warm_start=warm_start)
+        fresh.append(answer.iterations)
+        return answer
+
+    probe._fresh.solve = counted
+    for rnd in (1, 2):  # every round replays the sequence from its start
+        fresh.clear()
+        bare.clear()
+        for k in range(probe.items):
+            probe.measure(k, rnd)
+            bare.append(probe._other._native.info.iter)
+        assert fresh == loop and bare == loop
+    summary = probe.summary()
+    assert summary["replayed"] and summary["samples"] == 2 * 11 and summary["rounds"] == [1, 2]
+    assert summary["backend_solve"] > 0 and summary["bare"] > 0
