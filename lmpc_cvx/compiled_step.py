@@ -1,22 +1,26 @@
-"""The usual condensed LMPC step with DAQP in one compiled call, from the measured state to the certified thrust.
+"""The usual condensed LMPC step in one or few compiled calls, from the measured state to the certified thrust.
 
-:func:`condensed_daqp_step` makes, in one call, what the lean step
-(:class:`~lmpc_cvx.leanstep.LeanStep`) makes in one call per phase with the
-:class:`~solvers.daqp_.DAQPBackend`: the warm start (:func:`~lmpc_cvx.compiled_qp.warm_start`),
-the linearization and condensing with the row of (12e)
-(:func:`~lmpc_cvx.compiled_qp.linearize_condensed`), the QP's numbers copied into DAQP's
-arrays as the backend's update copies them, DAQP's update and solve on the backend's own
-workspace (:func:`solvers.daqp_native.update_and_solve`), and the plan, the objective and the
+:func:`condensed_prepare` makes the step up to its condensed QP in one call: the reference, the
+warm start (:func:`~lmpc_cvx.compiled_qp.warm_start`), the linearization and condensing with
+the row of (12e) (:func:`~lmpc_cvx.compiled_qp.linearize_condensed`). The lean step
+(:class:`~lmpc_cvx.leanstep.LeanStep`) calls it for every backend on the condensed form, then
+builds the QP of its arrays and solves it with the backend.
+
+:func:`condensed_daqp_step` makes the whole step with the :class:`~solvers.daqp_.DAQPBackend`
+in one call: :func:`condensed_prepare`, the QP's numbers copied into DAQP's arrays as the
+backend's update copies them, DAQP's update and solve on the backend's own workspace
+(:func:`solvers.daqp_native.update_and_solve`), and the plan, the objective and the
 certification of the first thrust (:func:`~lmpc_cvx.compiled_answer.finish_condensed`). The
-same kernels in the same order on the same numbers: the applied thrust and the record are
-bitwise the lean step's, and so is DAQP's working set carried to the next step.
+same kernels in the same order on the same numbers as the lean step with the backend's
+``resolve``: the applied thrust and the record are bitwise the same, and so is DAQP's working
+set carried to the next step.
 
-Whatever the lean step hands to the general route, this call hands back before DAQP is
-touched (:data:`GENERAL`): a law not finite at the state, a diverged warm start, a reference
-too slow on the horizon (the general route raises its error), a non-finite QP, a DAQP problem
-that no longer points at the backend's arrays. A solve whose answer is not a usable finite
-one (:data:`UNUSUAL`) and an update that fails (:data:`UPDATE_FAILED`) come back with DAQP's
-flag, for the general end of a step.
+Whatever the lean step hands to the general route, these calls hand back before a solver is
+touched (:data:`GENERAL`, or ``ready`` False): a law not finite at the state, a diverged warm
+start, a reference too slow on the horizon (the general route raises its error), a non-finite
+QP, a DAQP problem that no longer points at the backend's arrays. A solve whose answer is not a
+usable finite one (:data:`UNUSUAL`) and an update that fails (:data:`UPDATE_FAILED`) come back
+with DAQP's flag, for the general end of a step.
 """
 
 from __future__ import annotations
@@ -154,6 +158,98 @@ def _v3(block: Any, layout: Any, i: int) -> Any:
 
 
 @njit(cache=True, nogil=True)
+def condensed_prepare(
+    block: Any,
+    layout: Any,
+    x: Any,
+    plan: Any,
+    t: float,
+    kind: int,
+    params: Any,
+    dt: float,
+    rk4: bool,
+    cor: bool,
+    symmetric: bool,
+    min_speed2: float,
+    speed_limit: float,
+    saturated: bool,
+    on: bool,
+    scale: float,
+    clock: int,
+    timespec: Any,
+) -> Any:
+    """The step up to its condensed QP: the reference, the warm start, the linearization and condensing.
+
+    What :func:`condensed_daqp_step` computes before DAQP is touched (the same calls on the
+    block's arrays); the lean step (:class:`~lmpc_cvx.leanstep.LeanStep`) makes it in this one
+    call for every backend on the condensed form, then builds the QP of the block's arrays
+    (:meth:`~lmpc_cvx.steppath.StepPath.build`).
+
+    Parameters
+    ----------
+    block, layout, x, plan, t, kind, params, dt, rk4, cor, symmetric, min_speed2, speed_limit, saturated, on, scale
+        As :func:`condensed_daqp_step`.
+    clock : int
+        :func:`solvers.native.clock` (0: no phase times).
+    timespec : ndarray of int64, shape (2,)
+        Scratch of the clock.
+
+    Returns
+    -------
+    ready : bool
+        False (nothing to solve: the general route takes the step) for a law not finite at the
+        state, a diverged warm start, a reference too slow on the horizon or a non-finite QP.
+    rhs : float
+        The right-hand side of (12e)'s row (in the block's ``u[0]`` too).
+
+    Notes
+    -----
+    The block's ``stamps`` receive the clock after the warm start and after the linearization
+    [s, :func:`time.perf_counter`'s time base].
+    """
+    times = _v1(block, layout, _STAMPS)
+    ts = _v1(block, layout, _T)
+    offsets = _v1(block, layout, _OFFSETS)
+    for k in range(ts.shape[0]):
+        ts[k] = t + offsets[k]
+    D = _v3(block, layout, _D)
+    if kind == SINE:
+        sine_derivatives(ts, params, D)
+    elif kind == FIGURE_EIGHT:
+        figure_eight_derivatives(ts, params, D)
+    eta, eta1, eta2 = _v2(block, layout, _ETA), _v2(block, layout, _ETA_DOT), _v2(block, layout, _ETA_DDOT)
+    state = _v2(block, layout, _STATE)
+    h, g, h_sat = _v1(block, layout, _H_LAW), _v1(block, layout, _G_ROW), _v1(block, layout, _H_SAT)
+    xs, us = _v2(block, layout, _X_BAR), _v2(block, layout, _U_BAR)
+    Kp, Kd = _v2(block, layout, _KP), _v2(block, layout, _KD)
+    M, Minv, Dl = _v2(block, layout, _M), _v2(block, layout, _MINV), _v2(block, layout, _DL)
+    Dq, B, Bp = _v1(block, layout, _DQ), _v2(block, layout, _BM), _v2(block, layout, _BP)
+    lower, upper = _v1(block, layout, _LOWER), _v1(block, layout, _UPPER)
+    law = (dt, rk4, Kp, Kd, M, Minv, Dl, Dq, cor, B, Bp, lower, upper)
+    slowest, fastest, finite = warm_start(D, eta, eta1, eta2, state, x, *law, plan, h, g, h_sat, xs, us)
+    if not (slowest >= min_speed2 and finite and fastest <= speed_limit):  # NaN fails too
+        return False, 0.0
+    times[0] = monotonic(clock, timespec)
+    h_aux = h_sat if saturated else h
+    A_out, B_out, error = _v3(block, layout, _A), _v3(block, layout, _B), _v2(block, layout, _ERROR)
+    W = _v3(block, layout, _W)
+    center, radius = _v1(block, layout, _CENTER), _v1(block, layout, _RADIUS)
+    Rbar2, q_u = _v2(block, layout, _RBAR2), _v1(block, layout, _Q_U)
+    G, w_bar = _v3(block, layout, _G), _v1(block, layout, _W_BAR)
+    H, f = _v2(block, layout, _HESSIAN), _v1(block, layout, _GRADIENT)
+    Arow = _v2(block, layout, _AROW)
+    n = h.shape[0]
+    row = Arow[0, :n]
+    linearized = (xs, us, state, dt, rk4, M, Minv, Dl, Dq, cor, B, A_out, B_out, error, W, center, radius, symmetric)
+    finite, rhs = linearize_condensed(*linearized, Rbar2, q_u, G, w_bar, H, f, g, h_aux, on, row, scale)
+    times[1] = monotonic(clock, timespec)
+    _v1(block, layout, _U)[0] = rhs
+    if not finite:
+        return False, 0.0
+    return True, rhs
+
+
+@njit(cache=True, nogil=True)
 def condensed_daqp_step(
     block: Any,
     layout: Any,
@@ -260,47 +356,21 @@ def condensed_daqp_step(
     copy into DAQP's arrays, the solve and the certification, and (last) after DAQP's update
     [s, :func:`time.perf_counter`'s time base].
     """
-    times = _v1(block, layout, _STAMPS)
-    ts = _v1(block, layout, _T)
-    offsets = _v1(block, layout, _OFFSETS)
-    for k in range(ts.shape[0]):
-        ts[k] = t + offsets[k]
-    D = _v3(block, layout, _D)
-    if kind == SINE:
-        sine_derivatives(ts, params, D)
-    elif kind == FIGURE_EIGHT:
-        figure_eight_derivatives(ts, params, D)
-    eta, eta1, eta2 = _v2(block, layout, _ETA), _v2(block, layout, _ETA_DOT), _v2(block, layout, _ETA_DDOT)
-    state = _v2(block, layout, _STATE)
-    h, g, h_sat = _v1(block, layout, _H_LAW), _v1(block, layout, _G_ROW), _v1(block, layout, _H_SAT)
-    xs, us = _v2(block, layout, _X_BAR), _v2(block, layout, _U_BAR)
-    Kp, Kd = _v2(block, layout, _KP), _v2(block, layout, _KD)
-    M, Minv, Dl = _v2(block, layout, _M), _v2(block, layout, _MINV), _v2(block, layout, _DL)
-    Dq, B, Bp = _v1(block, layout, _DQ), _v2(block, layout, _BM), _v2(block, layout, _BP)
-    lower, upper = _v1(block, layout, _LOWER), _v1(block, layout, _UPPER)
-    law = (dt, rk4, Kp, Kd, M, Minv, Dl, Dq, cor, B, Bp, lower, upper)
-    slowest, fastest, finite = warm_start(D, eta, eta1, eta2, state, x, *law, plan, h, g, h_sat, xs, us)
-    if not (slowest >= min_speed2 and finite and fastest <= speed_limit):  # NaN fails too
+    args = (kind, params, dt, rk4, cor, symmetric, min_speed2, speed_limit, saturated, on, scale)
+    ready, _ = condensed_prepare(block, layout, x, plan, t, *args, clock, timespec)  # (12e)'s rhs is in u[0]
+    if not ready:
         return GENERAL, 0, 0, 2, 0.0, 0.0, 0.0
-    times[0] = monotonic(clock, timespec)
+    times = _v1(block, layout, _STAMPS)
+    h, g, h_sat = _v1(block, layout, _H_LAW), _v1(block, layout, _G_ROW), _v1(block, layout, _H_SAT)
     h_aux = h_sat if saturated else h
-    A_out, B_out, error = _v3(block, layout, _A), _v3(block, layout, _B), _v2(block, layout, _ERROR)
-    W = _v3(block, layout, _W)
+    xs = _v2(block, layout, _X_BAR)
+    lower, upper = _v1(block, layout, _LOWER), _v1(block, layout, _UPPER)
     center, radius = _v1(block, layout, _CENTER), _v1(block, layout, _RADIUS)
-    Rbar2, q_u = _v2(block, layout, _RBAR2), _v1(block, layout, _Q_U)
     G, w_bar = _v3(block, layout, _G), _v1(block, layout, _W_BAR)
     H, f = _v2(block, layout, _HESSIAN), _v1(block, layout, _GRADIENT)
     Arow = _v2(block, layout, _AROW)
-    n = h.shape[0]
-    row = Arow[0, :n]
-    linearized = (xs, us, state, dt, rk4, M, Minv, Dl, Dq, cor, B, A_out, B_out, error, W, center, radius, symmetric)
-    finite, rhs = linearize_condensed(*linearized, Rbar2, q_u, G, w_bar, H, f, g, h_aux, on, row, scale)
-    times[1] = monotonic(clock, timespec)
     l, u = _v1(block, layout, _L), _v1(block, layout, _U)
     lb, ub = _v1(block, layout, _LB), _v1(block, layout, _UB)
-    u[0] = rhs
-    if not finite:
-        return GENERAL, 0, 0, 2, 0.0, 0.0, 0.0
     # The backend's update: plain copies of the condensed QP, then [ub; u] and [lb; l].
     Hd[:, :] = H
     Ad[:, :] = Arow

@@ -1,4 +1,4 @@
-"""The usual LMPC step in few calls: a kernel per phase, the backend's lean solve, a kernel to certify.
+"""The usual LMPC step in few calls: a kernel up to the QP, the backend's lean solve, a kernel to certify.
 
 :meth:`lmpc_cvx.LMPC.control` takes this route on the compiled path
 (:class:`~lmpc_cvx.steppath.StepPath`) for every step that has nothing unusual to handle.
@@ -8,10 +8,12 @@ and the build; the same native update and solve, through
 :meth:`solvers.BackendBase.resolve`; the thrusts and the certification with the same
 floating-point operations), so the applied thrust is bitwise the same and so is the
 closed loop; only the objective and the plan's states are sums in another order. What it
-leaves out is the general route's per-step machinery: no :class:`~solvers.QPSolution`,
-no checks of an answer that is already known to be well formed, and the plan, the
-objective and the certification of the first thrust in one kernel call
-(:func:`~lmpc_cvx.compiled_answer.finish_condensed`,
+leaves out is the general route's per-step machinery: on the condensed form the warm start,
+the linearization and condensing in one kernel call
+(:func:`~lmpc_cvx.compiled_step.condensed_prepare`; one call per phase on the sparse form),
+no :class:`~solvers.QPSolution`, no checks of an answer that is already known to be well
+formed, and the plan, the objective and the certification of the first thrust in one kernel
+call (:func:`~lmpc_cvx.compiled_answer.finish_condensed`,
 :func:`~lmpc_cvx.compiled_answer.finish_sparse`).
 
 With DAQP on the condensed form, the whole step is one compiled call instead
@@ -46,7 +48,16 @@ from solvers.errors import NativeSolverError
 from . import compiled
 from ._validation import FloatArray
 from .certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
-from .compiled_step import DERIVATIVES_GIVEN, DONE, FIGURE_EIGHT, GENERAL, SINE, UPDATE_FAILED, condensed_daqp_step
+from .compiled_step import (
+    DERIVATIVES_GIVEN,
+    DONE,
+    FIGURE_EIGHT,
+    GENERAL,
+    SINE,
+    UPDATE_FAILED,
+    condensed_daqp_step,
+    condensed_prepare,
+)
 from .controller import StepRecord
 from .errors import InvalidArgumentError
 from .formulation import Contraction
@@ -91,11 +102,14 @@ class LeanStep:
         self._clock = _clock()
         self._timespec = np.zeros(2, dtype=np.int64)
         self._no_params = np.zeros(0)
-        #: the native handles of (a solver, its model)
-        self._handles: tuple[Any, Any, Any] = (None, None, None)
+        #: the native handles of (a solver, its model, whether (12e) is on), the model set up for
+        #: the path's QP structure (a new setup makes a new model)
+        self._handles: tuple[Any, Any, Any, Any] = (None, None, None, None)
         #: per backend: DAQP's exit flags as (status, message)
         self._flags: tuple[Any, dict[int, tuple[str, str]]] = (None, {})
-        #: the compiled step's arguments, as (native handles, settings, cost scale, arguments)
+        #: condensed_prepare's arguments, as (settings, cost scale, arguments)
+        self._prepared: tuple[Any, ...] | None = None
+        #: the compiled step's arguments, as (native handles, condensed_prepare's, arguments)
         self._args: tuple[Any, ...] | None = None
 
     def applies(self) -> bool:
@@ -141,14 +155,27 @@ class LeanStep:
         native = self._native()
         if native is not None:
             return self._compiled(t, x, start, guess, native)
-        fastest, finite = path.warm_start(t, x, guess)
-        if not (finite and fastest <= self.speed_limit):  # NaN fails too
-            return None
-        t1 = time.perf_counter()
         on = c.contraction
         h_aux = path.h_sat if c.auxiliary == "saturated" else path.h
-        path.linearize_at(on, path.g, h_aux)
-        t2 = time.perf_counter()
+        if self._clock and path.form == "condensed":  # the warm start and the linearization in one call
+            args = self._prepare_args()
+            if args[0] == DERIVATIVES_GIVEN:
+                path._D[...] = path._derivatives(t)
+            stamps = path._stamps
+            prepare: Any = condensed_prepare
+            ready, rhs = prepare(path._block, path._layout, x, path._plan(guess), t, *args, self._clock, self._timespec)
+            if not ready:
+                return None
+            t1, t2 = stamps.item(0), stamps.item(1)
+            # The path's state of a linearization as linearize_at leaves it, for build.
+            path._key, path._scaled_by, path._finite, path._rhs = not on, builder._fixed_scale, True, rhs
+        else:
+            fastest, finite = path.warm_start(t, x, guess)
+            if not (finite and fastest <= self.speed_limit):  # NaN fails too
+                return None
+            t1 = time.perf_counter()
+            path.linearize_at(on, path.g, h_aux)
+            t2 = time.perf_counter()
         try:
             qp = path.build()
         except InvalidArgumentError:  # a non-finite QP: the general route's fallback
@@ -162,14 +189,20 @@ class LeanStep:
             code, violation, scale, objective, thrusts, states, thrust = path.finish(
                 answer.x, on, h_aux, BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
             )
-            iterations = answer.iterations
-            outcome = self._outcome(
-                thrusts, states, answer.status.value, answer.message, iterations, objective, guess is not None
-            )
-            if code < 2:  # accepted as the general certification accepts it
-                record = c._record(t, outcome, None, code == 1, violation / max(scale, 1e-300), phases, t4 - start, t4)
+            iterations = 0 if answer.iterations is None else answer.iterations
+            status, message = answer.status.value, answer.message
+            if code < 2:  # accepted as the general certification accepts it (the record of _outcome's Outcome)
+                if c.builder.scale != 1.0:
+                    objective /= c.builder.scale  # in the units of (12a)
                 c._previous = thrusts
+                plan = Plan(path.t.copy(), thrusts, states)
+                margin = violation / max(scale, 1e-300)
+                record = c._stepped(
+                    t, plan, status, message, iterations, 1, objective, guess is not None, None, code == 1, margin,
+                    phases, t4 - start, t4,
+                )  # fmt: skip
                 return thrust, record
+            outcome = self._outcome(thrusts, states, status, message, iterations, objective, guess is not None)
         else:  # a failure or an unusual answer: checked as the general route checks it
             outcome = c._outcome(answer, qp, path.states, path.t.copy())
             outcome.subproblems = 1
@@ -236,30 +269,37 @@ class LeanStep:
         structure with no time limit loaded, and the clock of :func:`time.perf_counter`
         readable from compiled code.
         """
-        solver: Any = self.controller.solver
+        c = self.controller
+        solver: Any = c.solver
         model = getattr(solver, "_model", None)
+        on = c.contraction
         cached = self._handles
-        if cached[0] is solver and cached[1] is model:
-            handles = cached[2]
+        if cached[0] is solver and cached[1] is model and cached[2] is on:
+            handles = cached[3]  # checked against the structure of this setup when cached
         else:
             get = getattr(solver, "native_handles", None)
             handles = get() if callable(get) and self.path.form == "condensed" and self._clock else None
-            self._handles = (solver, model, handles)
+            structure = self.path._structures.get(not on)
+            if handles is not None and (
+                structure is None or (structure is not solver._structure and structure != solver._structure)
+            ):
+                return None  # the backend is set up for another structure (resolve would set it up anew)
+            self._handles = (solver, model, on, handles)
         if handles is None or solver._loaded_time_limit is not None:
             return None
-        structure = self.path._structures.get(not self.controller.contraction)
-        if structure is None or (structure is not solver._structure and structure != solver._structure):
-            return None  # the backend is set up for another structure (resolve would set it up anew)
         return handles
 
-    def _compiled_args(self, native: Any) -> tuple[Any, ...]:
-        """The arguments of the compiled step after ``x``, ``plan`` and ``t`` (built once per setting)."""
+    def _prepare_args(self) -> tuple[Any, ...]:
+        """The arguments of :func:`~lmpc_cvx.compiled_step.condensed_prepare` after ``x``, ``plan`` and ``t``.
+
+        Built once per setting and cost scale.
+        """
         c = self.controller
         path = self.path
         settings, scale = c.settings, c.builder._fixed_scale  # (12e) and its auxiliary law: the settings'
-        cached = self._args
-        if cached is not None and cached[0] is native and cached[1] is settings and cached[2] == scale:
-            return cached[3]
+        cached = self._prepared
+        if cached is not None and cached[0] is settings and cached[1] == scale:
+            return cached[2]
         assert scale is not None  # set by the first step of the run
         trajectory: Any = path.trajectory._kernel
         kind = DERIVATIVES_GIVEN if trajectory is None else _TRAJECTORIES.get(trajectory[0], DERIVATIVES_GIVEN)
@@ -276,6 +316,18 @@ class LeanStep:
             c.auxiliary == "saturated",
             c.contraction,
             float(scale),
+        )
+        self._prepared = (settings, scale, args)
+        return args
+
+    def _compiled_args(self, native: Any) -> tuple[Any, ...]:
+        """The arguments of the compiled step after ``x``, ``plan`` and ``t`` (built once per setting)."""
+        prepared = self._prepare_args()
+        cached = self._args
+        if cached is not None and cached[0] is native and cached[1] is prepared:
+            return cached[2]
+        args = (
+            *prepared,
             BOUND_PROJECTION_RTOL,
             CONTRACTION_RTOL,
             *native.arrays,
@@ -289,7 +341,7 @@ class LeanStep:
             native.x,
             native.lam,
         )
-        self._args = (native, settings, scale, args)
+        self._args = (native, prepared, args)
         return args
 
     def _compiled(

@@ -482,9 +482,9 @@ def test_the_kernel_views_each_block_array_with_its_number_of_dimensions() -> No
 
     from lmpc_cvx import compiled_step
 
-    source = inspect.getsource(compiled_step.condensed_daqp_step)
+    source = inspect.getsource(compiled_step.condensed_prepare) + inspect.getsource(compiled_step.condensed_daqp_step)
     views = re.findall(r"_v([123])\(block, layout, (_[A-Z_]+)\)", source)
-    assert len(views) >= 35  # every array the kernel reads
+    assert len(views) >= 50  # every array the kernels read
     for rank, name in views:
         index = getattr(compiled_step, name)
         assert compiled_step.BLOCK_NDIM[index] == int(rank), (name, compiled_step.BLOCK[index])
