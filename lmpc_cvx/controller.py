@@ -126,6 +126,34 @@ class SolverInfo:
         SolverInfo
             The record.
         """
+        return cls._in_order(
+            solver,
+            status,
+            message,
+            iterations,
+            subproblems,
+            objective,
+            contraction_margin,
+            contraction_satisfied,
+            repaired,
+            warm_started,
+        )
+
+    @classmethod
+    def _in_order(
+        cls,
+        solver: str,
+        status: str | None,
+        message: str | None,
+        iterations: int,
+        subproblems: int,
+        objective: float | None,
+        contraction_margin: float,
+        contraction_satisfied: bool,
+        repaired: bool,
+        warm_started: bool,
+    ) -> SolverInfo:
+        """:meth:`of` with the fields in the order of the class (for the per-step caller, whose call is checked)."""
         info = _new_object(cls)
         _set_attribute(
             info,
@@ -298,6 +326,19 @@ class StepRecord:
         StepRecord
             The record (equal to ``StepRecord(...)`` of the same values).
         """
+        return cls._in_order(t, status, fallback_reason, time_s, phases_s, solver)
+
+    @classmethod
+    def _in_order(
+        cls,
+        t: float,
+        status: str,
+        fallback_reason: str | None,
+        time_s: float,
+        phases_s: dict[str, float],
+        solver: SolverInfo | None,
+    ) -> StepRecord:
+        """:meth:`of` with the fields in the order of the class (for the per-step caller, whose call is checked)."""
         record = _new_object(cls)
         record.__dict__ = {
             "t": t,

@@ -379,27 +379,23 @@ class RecedingHorizonController(Controller):
     ) -> StepRecord:
         """:meth:`_record` from the outcome's fields (a compiled step has no :class:`Outcome`)."""
         self.plan = plan if reason is None else None
-        phases["certify"] = phases.get("certify", 0.0) + time.perf_counter() - tic
-        info = SolverInfo.of(
-            solver=self.solver_name,
-            status=status,
-            message=message,
-            iterations=iterations,
-            subproblems=subproblems,
-            objective=objective,
-            contraction_margin=margin,
-            contraction_satisfied=(not self.contraction) or margin <= CONTRACTION_RTOL,
-            repaired=repaired,
-            warm_started=warm_started,
+        now = time.perf_counter()
+        phases["certify"] = phases.get("certify", 0.0) + now - tic
+        # The fields in the order of the classes (SolverInfo.of and StepRecord.of name them).
+        info = SolverInfo._in_order(
+            self.solver_name,
+            status,
+            message,
+            iterations,
+            subproblems,
+            objective,
+            margin,
+            (not self.contraction) or margin <= CONTRACTION_RTOL,
+            repaired,
+            warm_started,
         )
-        return StepRecord.of(
-            t=float(t),
-            status=STATUS_OK if reason is None else STATUS_FALLBACK,
-            fallback_reason=reason,
-            time_s=elapsed + time.perf_counter() - tic,
-            phases_s=phases,
-            solver=info,
-        )
+        status = STATUS_OK if reason is None else STATUS_FALLBACK
+        return StepRecord._in_order(float(t), status, reason, elapsed + now - tic, phases, info)
 
     @property
     def solver_name(self) -> str:

@@ -377,7 +377,9 @@ class LeanStep:
         if route == DONE:
             solver.updates += 1
             solver._call_time_limit = None
-            status, message = self._flag(solver, flag)
+            flags = self._flags
+            known = flags[1].get(flag) if flags[0] is solver else None
+            status, message = self._flag(solver, flag) if known is None else known
             if code < 2:  # accepted as the general certification accepts it
                 if c.builder.scale != 1.0:
                     objective /= c.builder.scale  # in the units of (12a)

@@ -644,10 +644,12 @@ def test_of_makes_the_records_the_constructors_make() -> None:
     info = SolverInfo.of(**values)
     assert info == SolverInfo(**values) and hash(info) == hash(SolverInfo(**values))
     assert all(getattr(info, name) is value for name, value in values.items())
+    assert SolverInfo._in_order(*values.values()) == info  # the per-step caller's order: the fields'
     with pytest.raises(dataclasses.FrozenInstanceError):
         info.status = "changed"  # type: ignore[misc]
     names = [f.name for f in dataclasses.fields(StepRecord)]
     given = {name: object() for name in names if name != "info"}
     record = StepRecord.of(**given)
     assert list(given) == names[:-1] and record == StepRecord(**given)
+    assert StepRecord._in_order(*given.values()) == record
     assert record.info == {} and record.info is not StepRecord.of(**given).info
