@@ -778,16 +778,23 @@ def _bench_scenario(
 
             return measured
 
-        loops: list[Any] = [loop(c) for c in controllers]
-        chunks = [TURN_STEPS] * len(loops)
         turns = -(-n // TURN_STEPS)  # the turns of a loop in this round
-        for i, js in shares.items():
-            loops.append(probing(probes[i], js, r + 1))
-            chunks.append(max(1, -(-len(js) // turns)))  # spread over the round's turns
+        loops: list[Any] = []
+        chunks: list[int] = []
+        places: list[int] = []  # the contender of each loop (-1: a probe)
+        for i in _turn_order(contenders):
+            loops.append(loop(controllers[i]))
+            chunks.append(TURN_STEPS)
+            places.append(i)
+            if i in shares:  # its solver calls right after it, in every turn
+                loops.append(probing(probes[i], shares[i], r + 1))
+                chunks.append(max(1, -(-len(shares[i]) // turns)))  # spread over the round's turns
+                places.append(-1)
         # the contenders advance together, TURN_STEPS steps each in turn (lmpc_cvx.turns)
         tick = None if ticks is None else (lambda: next(ticks, None))  # noqa: B023 - used within the round
-        for i, run in enumerate(run_in_turns(loops, chunks, tick)[: len(contenders)]):
-            results[i].append(run)
+        for i, run in zip(places, run_in_turns(loops, chunks, tick)):
+            if i >= 0:
+                results[i].append(run)
         if ticks is not None:
             for _ in ticks:  # close the bar
                 pass
@@ -811,6 +818,17 @@ def _bench_scenario(
         e["speedup_vs_nmpc"] = ipopt["step_time_s"]["median"] / med if ipopt else None
         e["ratio_to_backstepping"] = med / bs["step_time_s"]["median"]
     return {"scenario": sc.name, "steps": n, "controllers": entries, "targets": evaluate_targets(entries, sc.name)}
+
+
+def _turn_order(contenders: Sequence[tuple[str, str | None, dict[str, Any]]]) -> list[int]:
+    """The order in which the contenders take their turns: the backstepping, the NMPC, then the LMPCs.
+
+    Each turn's ratio compares loops that ran close in time: the backstepping, the IPOPT NMPC and
+    the LMPCs (the fastest first, as listed) are adjacent, and each LMPC's solver calls follow it
+    (:func:`bench`), so that a spell of the machine between them is short.
+    """
+    first = [i for i, (controller, _, _) in enumerate(contenders) if controller != "lmpc"]
+    return first + [i for i, (controller, _, _) in enumerate(contenders) if controller == "lmpc"]
 
 
 def _share(pairs: int, r: int, rounds: int) -> list[int]:

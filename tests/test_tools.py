@@ -282,3 +282,10 @@ def test_the_probe_replays_the_run_so_that_every_solver_starts_where_the_loop_di
     summary = probe.summary()
     assert summary["replayed"] and summary["samples"] == 2 * 11 and summary["rounds"] == [1, 2]
     assert summary["backend_solve"] > 0 and summary["bare"] > 0
+
+
+def test_the_turns_put_the_loops_a_ratio_compares_side_by_side() -> None:
+    from lmpc_cvx.bench import _turn_order
+
+    contenders = [("backstepping", None, {}), ("lmpc", "daqp", {}), ("lmpc", "osqp", {}), ("nmpc", "ipopt", {})]
+    assert _turn_order(contenders) == [0, 3, 1, 2]  # the NMPC next to the backstepping and the fastest LMPC
