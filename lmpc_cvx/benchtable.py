@@ -22,12 +22,17 @@ def _how(data: dict[str, Any]) -> str:
     """How the run's QPs were solved again, by the schema of ``data`` (bench/6: in the rounds; bench/7: replays)."""
     schema = data.get("schema")
     if schema == "lmpc-cvx/bench/7":
-        return (
-            "the whole sequence in order (a cvxpy backend's: a sample, each right after the QP of the step before), "
-            "timed in turns with the closed loops"
-        )
+        return "in order, the whole sequence, timed in turns with the closed loops"
     when = ", timed in turns with the closed loops" if schema == "lmpc-cvx/bench/6" else ""
     return f"each right after the QP of the step before{when}"
+
+
+def _floor(data: dict[str, Any]) -> str:
+    """What stands for the bare call of a cvxpy backend, by the schema of ``data``."""
+    sample = ", on a sample of the QPs, each right after the QP of the step before"
+    return "cvxpy's floor, its smallest problem of that size" + (
+        sample if data.get("schema") == "lmpc-cvx/bench/7" else ""
+    )
 
 
 def _us(value: float | None) -> str:
@@ -84,8 +89,7 @@ def format_bench(data: dict[str, Any]) -> str:
         "median, p95, max: steps after the first; 'first': the first step (compilation, cache load, solver setup); "
         "'x NMPC': speed-up over the IPOPT reference; 'x BSC': step time over the backstepping step; "
         f"'b.solve': the backend's solve on the run's QPs again, outside the loop, {_how(data)}; "
-        "'bare': the native solver's update and solve alone on them "
-        "(for a cvxpy backend: the cvxpy floor, its smallest problem of that size)"
+        f"'bare': the native solver's update and solve alone on them (for a cvxpy backend: {_floor(data)})"
     )
     lines.append(f"peak resident memory of the process: {data.get('peak_rss_mb', float('nan')):.0f} MB")
     met = sum(bool(t["met"]) for t in data["targets"])
@@ -141,8 +145,7 @@ def speed_table(data: dict[str, Any]) -> str:
         f"({m.get('processor') or 'unknown processor'}, {m.get('platform')}, Python {m.get('python')}); "
         "medians per step after the first, in microseconds. 'solve' is the solve phase of the closed loop "
         "(the backend's call and the check of its answer); 'bare' the native solver's own update and solve "
-        f"on the run's QPs, solved again {_how(data)} "
-        "(for a cvxpy backend: cvxpy's floor, its smallest problem of that size).",
+        f"on the run's QPs, solved again {_how(data)} (for a cvxpy backend: {_floor(data)}).",
         "",
     ]
     if not runs:
