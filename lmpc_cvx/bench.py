@@ -267,7 +267,9 @@ class SolverProbe:
     starts each timed QP from the state the closed loop started it from (the previous working
     set of an active-set solver, the previous iterate and step size of a warm-started one):
 
-    * native backends (:attr:`replayed`): the whole sequence, every step's QP in order, by a
+    * native backends (:attr:`replayed`): the whole sequence, every step's QP in order (a step
+      that fell back before solving, its warm start diverged or its QP not finite, solved
+      none in the closed loop and none here either), by a
       new instance of the run's backend (``solve``, its in-place update path) and, alternating
       with it QP by QP, by the bare native solver (:meth:`solvers.BackendBase.bare_calls`:
       the native update and solve alone, the data converted beforehand), each step after the
@@ -309,21 +311,30 @@ class SolverProbe:
         #: whether the whole QP sequence is replayed (native backends) rather than sampled pairs
         self.replayed = not _is_cvxpy(ctrl.backend)
 
-        def problem(k: int) -> tuple[Any, Any]:
+        def problem(k: int) -> tuple[Any, Any] | None:
+            """Step k's (QP, warm start); None for a step that solved none (a diverged warm start, a non-finite QP)."""
             t, x = float(result.t[k]), result.x[k]
             ref = ctrl.reference(t)
             contraction, h_sat = ctrl.contraction_at(x, t, ref)
-            lin = ctrl.linearize(*ctrl.warm_start_trajectory(x, ref, None, h_sat), ref)
-            return ctrl.build(x, lin, contraction), ctrl.builder.initial_point(lin)
+            try:
+                lin = ctrl.linearize(*ctrl.warm_start_trajectory(x, ref, None, h_sat), ref)
+                return ctrl.build(x, lin, contraction), ctrl.builder.initial_point(lin)
+            except (ArithmeticError, InvalidArgumentError):  # the closed loop fell back before solving
+                return None
 
-        #: the replay's (QP, warm start) of every step (native backends), else none
-        self.sequence = [problem(k) for k in range(steps)] if self.replayed and steps >= 2 else []
+        #: the replay's (QP, warm start) of every step that solved one, in order (native backends)
+        self.sequence: list[tuple[Any, Any]] = []
         #: the cvxpy backends' (predecessor, sampled) pairs of (QP, warm start): each sampled
         #: step k >= 1 with its predecessor, QP k timed right after QP k - 1 (untimed)
-        self.pairs = []
-        if not self.replayed:
+        self.pairs: list[tuple[tuple[Any, Any], tuple[Any, Any]]] = []
+        if steps >= 2 and self.replayed:
+            self.sequence = [item for item in map(problem, range(steps)) if item is not None]
+        elif steps >= 2:
             picks = np.unique(np.linspace(1, max(steps - 1, 1), min(samples, max(steps - 1, 0))).astype(int))
-            self.pairs = [(problem(int(k) - 1), problem(int(k))) for k in picks] if steps >= 2 else []
+            for k in picks:
+                before, sampled = problem(int(k) - 1), problem(int(k))
+                if before is not None and sampled is not None:
+                    self.pairs.append((before, sampled))
         self.form = ctrl.form
         self.key = "cvxpy_floor" if _is_cvxpy(ctrl.backend) else "bare"
         self.timed: dict[str, list[float]] = {"backend_solve": [], self.key: []}
@@ -362,6 +373,13 @@ class SolverProbe:
 
     def _replay(self, k: int) -> bool:
         """Step ``k`` of the replay on the backend and the bare solver, alternately; whether it was timed."""
+        try:
+            return self._replay_step(k)
+        finally:
+            if k == len(self.sequence) - 1:
+                self._bare = []  # the replay is over: free its copies of the data
+
+    def _replay_step(self, k: int) -> bool:
         import solvers.errors
 
         qp, ws = self.sequence[k]
@@ -402,8 +420,6 @@ class SolverProbe:
         else:
             self.timed[self.key].append(_timed(bare))
             self.timed["backend_solve"].append(_timed(backend))
-        if k == len(self.sequence) - 1:
-            self._bare = []  # the replay is over: free its copies of the data
         return True
 
     def _pair(self, j: int) -> bool:

@@ -48,6 +48,7 @@ from solvers.errors import NativeSolverError
 from . import compiled
 from ._validation import FloatArray
 from .certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
+from .compiled_answer import finish_condensed
 from .compiled_step import (
     DERIVATIVES_GIVEN,
     DONE,
@@ -289,6 +290,37 @@ class LeanStep:
             return None
         return handles
 
+    def load_kernels(self, x: FloatArray) -> None:
+        """Load (or compile) the lean step's kernels for this path's arguments, on a run's first step.
+
+        The lean step calls them from a run's second step on; loading them on the first, which
+        the general route takes (it loads the other kernels and sets the solver up), keeps that
+        cost out of the steady state. :meth:`~lmpc_cvx.LMPC.control` calls this after the first
+        step's solve, when the backend's native handles exist.
+
+        Parameters
+        ----------
+        x : ndarray, shape (6,)
+            The measured state (its type is the steps').
+        """
+        path = self.path
+        if not (self._clock and path.form == "condensed" and self.controller.builder._fixed_scale is not None):
+            return
+        head = (path._block, path._layout, x, path._plan(None), 0.0)
+        tail = (self._clock, self._timespec)
+        _load(condensed_prepare, (*head, *self._prepare_args(), *tail))
+        N, n = path.horizon, path.box.n
+        outputs = (np.empty((N, n)), np.empty((N + 1, NX)), np.empty(n))
+        native = self._native()
+        if native is not None:
+            _load(condensed_daqp_step, (*head, *self._compiled_args(native), *outputs, *tail))
+        else:  # the end of a step on the other backends (StepPath.finish)
+            rtols = (BOUND_PROJECTION_RTOL, CONTRACTION_RTOL)
+            _load(
+                finish_condensed,
+                (path.w_bar.copy(), path.h, self.controller.contraction, *rtols, *outputs, *path._answer_args),
+            )
+
     def _prepare_args(self) -> tuple[Any, ...]:
         """The arguments of :func:`~lmpc_cvx.compiled_step.condensed_prepare` after ``x``, ``plan`` and ``t``.
 
@@ -426,3 +458,12 @@ class LeanStep:
             outcome.warm_started = guess is not None
         h_aux = path.h_sat if c.auxiliary == "saturated" else path.h
         return self._conclude(t, outcome, h_aux, phases, start)
+
+
+def _load(kernel: Any, arguments: tuple[Any, ...]) -> None:
+    """Load (or compile) a Numba kernel for the types of ``arguments``, without calling it."""
+    compile_ = getattr(kernel, "compile", None)  # a kernel replaced by a plain function (tests) has none
+    if compile_ is not None:
+        from numba import typeof
+
+        compile_(tuple(typeof(a) for a in arguments))

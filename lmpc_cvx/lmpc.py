@@ -343,6 +343,7 @@ class LMPC(RecedingHorizonController):
         t = as_time("t", t)
         x = self.model.check_state(x, "x")
         lean = self.lean
+        first = self.builder._fixed_scale is None  # a run's first step (it chooses the cost scale)
         if lean is not None and lean.applies():
             done = lean(t, x)
             if done is not None:
@@ -368,6 +369,8 @@ class LMPC(RecedingHorizonController):
         # 2. iterate
         outcome = self._iterate(subproblem, times, contraction, guess, clock)
         outcome.warm_started = guess is not None
+        if lean is not None and first and lean.applies():  # the lean step's kernels: loaded now, not next step
+            lean.load_kernels(x)
         # 3. certify
         thrust, record = self.conclude(t, outcome, contraction, h_sat, clock.phases, clock.elapsed())
         self._previous = self.plan.thrusts if self.plan is not None else None

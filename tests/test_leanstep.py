@@ -44,6 +44,9 @@ class Counting:
     def applies(self) -> bool:
         return bool(self.lean.applies())
 
+    def load_kernels(self, x: np.ndarray) -> None:
+        self.lean.load_kernels(x)
+
     def __call__(self, t: float, x: np.ndarray) -> Any:
         done = self.lean(t, x)
         if done is None:
@@ -488,3 +491,23 @@ def test_the_kernel_views_each_block_array_with_its_number_of_dimensions() -> No
     for rank, name in views:
         index = getattr(compiled_step, name)
         assert compiled_step.BLOCK_NDIM[index] == int(rank), (name, compiled_step.BLOCK[index])
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+def test_a_runs_first_step_loads_the_kernels_of_the_steps_after_it(
+    backend: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The general route's first step loads the lean step's kernels, so that the second step does not."""
+    pytest.importorskip(backend, reason=f"pip install 'lmpc-cvx[{backend}]'")
+    from lmpc_cvx import LMPC, leanstep, run_scenario, scenario
+
+    loaded: list[Any] = []
+    monkeypatch.setattr(leanstep, "_load", lambda kernel, arguments: loaded.append((kernel, len(arguments))))
+    sc = scenario("paper-case1-disturbed")
+    ctrl = LMPC(sc.model, sc.trajectory, backend=backend)
+    run_scenario(sc, ctrl, steps=1)
+    last = leanstep.condensed_daqp_step if backend == "daqp" else leanstep.finish_condensed
+    assert [kernel for kernel, _ in loaded] == [leanstep.condensed_prepare, last]
+    assert loaded[0][1] == 18 and loaded[1][1] == (37 if backend == "daqp" else 20)  # their arities
+    run_scenario(sc, ctrl, steps=3)  # a new run's first step loads them again (already loaded: no cost)
+    assert len(loaded) == 4

@@ -289,3 +289,29 @@ def test_the_turns_put_the_loops_a_ratio_compares_side_by_side() -> None:
 
     contenders = [("backstepping", None, {}), ("lmpc", "daqp", {}), ("lmpc", "osqp", {}), ("nmpc", "ipopt", {})]
     assert _turn_order(contenders) == [0, 3, 1, 2]  # the NMPC next to the backstepping and the fastest LMPC
+
+
+def test_the_replay_leaves_out_the_steps_that_solved_no_qp() -> None:
+    """A step whose warm start diverged (a fallback before any solve) has no QP to replay: it is left out."""
+    pytest.importorskip("osqp", reason="pip install 'lmpc-cvx[osqp]'")
+    from lmpc_cvx import LMPC, run_scenario, scenario
+    from lmpc_cvx.bench import SolverProbe
+
+    sc = scenario("paper-case1-disturbed")
+    ctrl = LMPC(sc.model, sc.trajectory, backend="osqp")
+    result = run_scenario(sc, ctrl, steps=8)
+    rollout = ctrl.warm_start_trajectory
+    calls = []
+
+    def diverging(x, ref, guess, h_sat):
+        calls.append(ref.t[0])
+        if len(calls) == 4:  # step 3's warm start
+            raise ArithmeticError("the warm start diverged")
+        return rollout(x, ref, guess, h_sat)
+
+    ctrl.warm_start_trajectory = diverging
+    probe = SolverProbe(ctrl, result)
+    assert len(calls) == 8 and probe.items == 7
+    for k in range(probe.items):
+        probe.measure(k, 1)
+    assert probe.summary()["samples"] == 6
