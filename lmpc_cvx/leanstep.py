@@ -168,8 +168,7 @@ class LeanStep:
             if not ready:
                 return None
             t1, t2 = stamps.item(0), stamps.item(1)
-            # The path's state of a linearization as linearize_at leaves it, for build.
-            path._key, path._scaled_by, path._finite, path._rhs = not on, builder._fixed_scale, True, rhs
+            path.linearized_in_kernel(on, rhs)
         else:
             fastest, finite = path.warm_start(t, x, guess)
             if not (finite and fastest <= self.speed_limit):  # NaN fails too
@@ -425,14 +424,7 @@ class LeanStep:
                 return thrust, record
             outcome = self._outcome(thrusts, states, status, message, iterations, objective, guess is not None)
         else:  # what resolve answers for an update that failed or an unusual answer
-            on = c.contraction
-            # The path's state of a linearization as linearize_at leaves it, for build.
-            path._key, path._scaled_by, path._finite, path._rhs = (
-                not on,
-                c.builder._fixed_scale,
-                True,
-                float(path._u[0]),
-            )
+            path.linearized_in_kernel(c.contraction, float(path._u[0]))
             qp = path.build()
             if route == UPDATE_FAILED:
                 error = NativeSolverError(f"DAQP update failed with exit flag {flag}")

@@ -414,6 +414,21 @@ class StepPath:
             self._finite = True  # checked by build, on the scaled numbers
             self._rhs = compiled_qp.linearize_sparse(*jac, self._vals, self._beq, self._q, g, h_aux, on, self._row)
 
+    def linearized_in_kernel(self, on: bool, rhs: float) -> None:
+        """Record a finite condensed linearization that a compiled step made, as :meth:`linearize_at` records its own.
+
+        For :meth:`build` after :func:`~lmpc_cvx.compiled_step.condensed_prepare` (or the DAQP
+        step), which wrote the block's numbers at the builder's fixed cost scale.
+
+        Parameters
+        ----------
+        on : bool
+            Whether (12e) is imposed.
+        rhs : float
+            The right-hand side of (12e)'s row.
+        """
+        self._key, self._scaled_by, self._finite, self._rhs = not on, self.builder._fixed_scale, True, rhs
+
     def build(self) -> QP:
         """The QP of the builder's form from the numbers of the last :meth:`linearize`.
 
