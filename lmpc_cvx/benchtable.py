@@ -12,6 +12,8 @@ import re
 from pathlib import Path
 from typing import Any
 
+from solvers.daqp_ import LDP_MIN_VARIABLES
+
 from .errors import InvalidArgumentError
 
 START = "<!-- speed-table:start -->"
@@ -89,7 +91,8 @@ def format_bench(data: dict[str, Any]) -> str:
         "median, p95, max: steps after the first; 'first': the first step (compilation, cache load, solver setup); "
         "'x NMPC': speed-up over the IPOPT reference; 'x BSC': step time over the backstepping step; "
         f"'b.solve': the backend's solve on the run's QPs again, outside the loop, {_how(data)}; "
-        f"'bare': the native solver's update and solve alone on them (for a cvxpy backend: {_floor(data)})"
+        f"'bare': the native solver's update and solve alone on them, the QP as it is (for a cvxpy backend: "
+        f"{_floor(data)})"
     )
     lines.append(f"peak resident memory of the process: {data.get('peak_rss_mb', float('nan')):.0f} MB")
     met = sum(bool(t["met"]) for t in data["targets"])
@@ -145,7 +148,9 @@ def speed_table(data: dict[str, Any]) -> str:
         f"({m.get('processor') or 'unknown processor'}, {m.get('platform')}, Python {m.get('python')}); "
         "medians per step after the first, in microseconds. 'solve' is the solve phase of the closed loop "
         "(the backend's call and the check of its answer); 'bare' the native solver's own update and solve "
-        f"on the run's QPs, solved again {_how(data)} (for a cvxpy backend: {_floor(data)}).",
+        f"on the run's QPs as they are, solved again {_how(data)} (for a cvxpy backend: {_floor(data)}; "
+        f"DAQP's backend gives DAQP a QP of {LDP_MIN_VARIABLES} variables or more in its least-distance form, "
+        "factored by compiled kernels, so that its solve phase can be below DAQP's own call).",
         "",
     ]
     if not runs:

@@ -35,6 +35,7 @@ from .compiled import njit as njit
 
 if AVAILABLE:  # without Numba the step is never compiled (LeanStep keeps its phases)
     from solvers.daqp_compiled import solve, update
+    from solvers.ldp import least_distance, primal
     from solvers.native import monotonic
 from .compiled_answer import finish_condensed
 from .compiled_qp import linearize_condensed, warm_start
@@ -283,6 +284,10 @@ def condensed_daqp_step(
     result: Any,
     z: Any,
     lam: Any,
+    ldp: bool,
+    L: Any,
+    U: Any,
+    y: Any,
     thrusts: Any,
     states: Any,
     thrust: Any,
@@ -328,7 +333,15 @@ def condensed_daqp_step(
     functions, work, qp, mask, pointers, expected, result
         :class:`solvers.daqp_native.DAQPNative`'s handles.
     z, lam : ndarray
-        Out: DAQP's primal and dual answers.
+        Out: the QP's primal answer and DAQP's dual one.
+    ldp : bool
+        Whether DAQP's problem is the QP's least-distance form (:mod:`solvers.ldp`): ``Hd`` is
+        the identity, ``fd`` and ``Ad`` receive :func:`solvers.ldp.least_distance`'s ``g`` and
+        ``M``, and DAQP's answer ``y`` gives ``z = U y``.
+    L, U : ndarray, shape (nN, nN)
+        The least-distance form's factors (``ldp`` only).
+    y : ndarray, shape (nN,)
+        Out: DAQP's answer in the least-distance form (``ldp`` only; else ``z`` itself).
     thrusts, states, thrust : ndarray
         Out: the plan and the certified first thrust
         (:func:`~lmpc_cvx.compiled_answer.finish_condensed`).
@@ -353,7 +366,8 @@ def condensed_daqp_step(
     Notes
     -----
     The block's ``stamps`` receive the clock after the warm start, the linearization, the
-    copy into DAQP's arrays, the solve and the certification, and (last) after DAQP's update
+    copy into DAQP's arrays, the solve (the least-distance form, DAQP's update and solve) and the
+    certification, and (last) after DAQP's update
     [s, :func:`time.perf_counter`'s time base].
     """
     args = (kind, params, dt, rk4, cor, symmetric, min_speed2, speed_limit, saturated, on, scale)
@@ -371,10 +385,8 @@ def condensed_daqp_step(
     Arow = _v2(block, layout, _AROW)
     l, u = _v1(block, layout, _L), _v1(block, layout, _U)
     lb, ub = _v1(block, layout, _LB), _v1(block, layout, _UB)
-    # The backend's update: plain copies of the condensed QP, then [ub; u] and [lb; l].
-    Hd[:, :] = H
-    Ad[:, :] = Arow
-    fd[:] = f
+    # The backend's update: [ub; u] and [lb; l], and plain copies of the condensed QP or (timed
+    # with the solve, as in the backend's update) its least-distance form.
     nb = lb.shape[0]
     for i in range(nb):
         bupper[i] = ub[i]
@@ -382,7 +394,13 @@ def condensed_daqp_step(
     for i in range(u.shape[0]):
         bupper[nb + i] = u[i]
         blower[nb + i] = l[i]
+    if not ldp:
+        Hd[:, :] = H
+        Ad[:, :] = Arow
+        fd[:] = f
     times[2] = monotonic(clock, timespec)
+    if ldp and not least_distance(H, f, Arow, True, L, U, Ad, fd):
+        return GENERAL, 0, 0, 2, 0.0, 0.0, 0.0  # the backend leaves this P to DAQP
     done, flag = update(functions, work, qp, mask, pointers, expected)
     times[5] = monotonic(clock, timespec)
     if done == NOT_ATTEMPTED:
@@ -390,7 +408,9 @@ def condensed_daqp_step(
     if done != SOLVED:
         times[3] = times[5]
         return UPDATE_FAILED, flag, 0, 2, 0.0, 0.0, 0.0
-    flag, iterations, _ = solve(functions, work, result, z, lam)
+    flag, iterations, _ = solve(functions, work, result, y, lam)
+    if ldp:
+        primal(U, y, z)
     times[3] = monotonic(clock, timespec)
     square = 0.0
     for i in range(z.shape[0]):

@@ -371,6 +371,10 @@ class LeanStep:
             native.result,
             native.x,
             native.lam,
+            native.ldp,
+            native.L,
+            native.U,
+            native.y,
         )
         self._args = (native, prepared, args)
         return args
@@ -440,7 +444,7 @@ class LeanStep:
                     "nodes": int(result.view(np.int32)[10]),
                     "lam": native.lam.copy(),
                 }
-                handle = (native.x.copy(), float(result[2]), int(flag), info)
+                handle = (native.y.copy(), float(result[2]), int(flag), info)  # DAQP's answer (y = x but in ldp)
                 try:  # as resolve ends an unusual answer
                     answer = solver._finish(qp, solver._complete(qp, handle), updated - t3, t4 - updated, t3)
                 except Exception as exc:

@@ -5,8 +5,21 @@ where the first ``n`` entries of the bound vectors are simple bounds on the
 variables (only when the QP has bounds). Equality rows and fixed variables
 are flagged with ``sense = 5`` (equality). Matrices are passed dense.
 
+Factorization (the ``factorization`` option): DAQP factors ``H = R'R`` and inverts ``R``
+on every update, with loops over packed storage. With ``"ldp"`` the backend forms that
+change of variables itself (:mod:`solvers.ldp`, compiled kernels that vectorize) and gives
+DAQP the problem in ``y = R x``, whose Hessian is the identity: ``min 0.5 y'y + (U'f)'y``
+s.t. ``blower <= [U; A U] y <= bupper`` (``U = R^{-1}``; the simple bounds become rows), so
+that DAQP's update has nothing to factor; the answer is ``x = U y`` and the multipliers are
+the QP's. ``"daqp"`` gives DAQP the QP as it is. ``"auto"`` (the default) takes ``"ldp"``
+for a QP of at least :data:`LDP_MIN_VARIABLES` variables (below that DAQP's own
+factorization is as fast) when Numba compiles the kernels. A ``P`` that is not positive definite, or whose condition
+estimate exceeds :data:`solvers.ldp.COND_LIMIT` (where DAQP regularizes or refines), is
+left to DAQP: the backend sets DAQP up with the QP as it is, for the rest of that structure.
+
 Update path: ``daqp.Model.update(H=, f=, A=, bupper=, blower=)`` on the
-existing workspace; DAQP keeps the working set of the previous solve, which
+existing workspace (with ``"ldp"``: ``f=, A=, bupper=, blower=``, the identity Hessian
+unchanged); DAQP keeps the working set of the previous solve, which
 is the warm start that matters for an active-set method. A caller's
 ``warm_start`` is used as ``primal_start`` when the workspace is (re)built
 and ignored on the update path (the previous working set is better). DAQP
@@ -46,13 +59,23 @@ from ._options import TINY, native_text, rejected
 from ._quiet import captured_c_output
 from .base import _PLAIN_SCALARS, BackendBase, RawResult, _scalar, is_integer, is_real, scalar_fields
 from .daqp_native import locate
-from .errors import NativeSolverError
+from .errors import InvalidOptionError, NativeSolverError
+from .ldp import AVAILABLE as _COMPILED
+from .ldp import least_distance, primal
 from .qp import QP, Status
 
-__all__ = ["DAQPBackend"]
+__all__ = ["FACTORIZATIONS", "LDP_MIN_VARIABLES", "DAQPBackend"]
 
 #: DAQP's ``sense`` flag for an equality constraint.
 _EQUALITY = 5
+
+#: The values of the ``factorization`` option.
+FACTORIZATIONS = ("auto", "daqp", "ldp")
+#: The fewest variables for which ``factorization="auto"`` forms the least-distance problem.
+#: Measured on a 2-core x86-64 machine (AMD EPYC, DAQP 0.11), update and solve of dense QPs with
+#: one row and a box: the least-distance form costs the same as DAQP's own factorization at 24
+#: variables, 8 % less at 32, 34 % less at 60 and 43 % less at 80 (``docs/performance.md``).
+LDP_MIN_VARIABLES = 32
 
 
 class DAQPBackend(BackendBase):
@@ -105,6 +128,42 @@ class DAQPBackend(BackendBase):
         -8: "unsupported",
     }
 
+    def __init__(
+        self,
+        *,
+        eps_abs: float | None = None,
+        eps_rel: float | None = None,
+        max_iter: int | None = None,
+        time_limit: float | None = None,
+        verbose: bool = False,
+        settings: Mapping[str, Any] | None = None,
+        factorization: str = "auto",
+    ) -> None:
+        """See :class:`~solvers.base.BackendBase`; ``factorization`` is one of :data:`FACTORIZATIONS`.
+
+        ``"daqp"``: DAQP factors ``P`` itself; ``"ldp"``: the backend gives DAQP the
+        least-distance problem (see the module); ``"auto"``: ``"ldp"`` from
+        :data:`LDP_MIN_VARIABLES` variables on.
+        """
+        super().__init__(
+            eps_abs=eps_abs,
+            eps_rel=eps_rel,
+            max_iter=max_iter,
+            time_limit=time_limit,
+            verbose=verbose,
+            settings=settings,
+        )
+        if not (isinstance(factorization, str) and factorization in FACTORIZATIONS):
+            raise InvalidOptionError(
+                f"factorization must be one of {', '.join(map(repr, FACTORIZATIONS))}, got {factorization!r}",
+                option="factorization",
+                backend=self.name,
+                valid=list(FACTORIZATIONS),
+            )
+        self.factorization = factorization
+        #: whether the current setup gives DAQP the least-distance problem (see the module)
+        self.least_distance = False
+
     @classmethod
     def _native_option_names(cls) -> frozenset[str]:
         return frozenset(_defaults())
@@ -150,7 +209,8 @@ class DAQPBackend(BackendBase):
         values.update(self.settings)
         return values
 
-    def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
+    def _setup(self, qp: QP, warm_start: np.ndarray | None, plain: bool = False) -> None:
+        """Set DAQP up for ``qp`` (``plain``: with the QP as it is, whatever the option says)."""
         daqp = self.module()
         model = daqp.Model()
         equal = qp.eq_rows
@@ -169,22 +229,59 @@ class DAQPBackend(BackendBase):
         # [ub; u] and [lb; l]: views of the parts, refreshed by _load_sides.
         self._sides = (bupper[:n_bounds], blower[:n_bounds], bupper[n_bounds:], blower[n_bounds:])
         self._load_sides(qp)
-        self._arrays = {"H": self._H.out, "f": self._f, "A": self._A.out, "bupper": bupper, "blower": blower}
-        # What update is given: not an A without rows (DAQP's update indexes its first entry).
-        self._updated = {key: value for key, value in self._arrays.items() if value.size or key != "A"}
+        #: the QP as it is, the arrays that the bare call gives DAQP (and the plain setup)
+        self._plain = {"H": self._H.out, "f": self._f, "A": self._A.out, "bupper": bupper, "blower": blower}
+        self._plain_model: Any = None  # the bare call's DAQP in the least-distance setup
+        self.least_distance = False
+        if not plain and self._wants_least_distance(qp.n):
+            n = qp.n
+            self._factors = (np.zeros((n, n)), np.zeros((n, n)))  # L and U (solvers.ldp.factor)
+            self._M, self._g = np.zeros((n_bounds + qp.m, n)), np.zeros(n)
+            self.least_distance = self._form_least_distance()
+        if self.least_distance:
+            L = self._factors[0]
+            self._arrays = {"H": np.eye(qp.n), "f": self._g, "A": self._M, "bupper": bupper, "blower": blower}
+            if warm_start is not None:
+                warm_start = L.T @ warm_start  # y = R x
+        else:
+            self._arrays = self._plain
+        # What update is given: not an A without rows (DAQP's update indexes its first entry), and
+        # not the least-distance problem's Hessian (the identity, never changed).
+        skip = "H" if self.least_distance else None
+        self._updated = {k: v for k, v in self._arrays.items() if (v.size or k != "A") and k != skip}
         self._plain_info: bool | None = None  # whether DAQP's info holds Python numbers only (besides lam)
+        self._model = self._new_model(model, self._arrays, warm_start)
+        self._configured_time_limit = float(model.settings["time_limit"])
+        # The C handles for compiled callers (see native_handles), found while the problem is known to
+        # point at this object's arrays (DAQP's simple bounds: none in the least-distance problem).
+        arrays = self._arrays
+        ms = 0 if self.least_distance else n_bounds
+        found = locate(model, arrays, arrays["f"].shape[0], bupper.shape[0], ms)
+        if found is not None and self.least_distance:
+            found.least_distance(*self._factors)
+        self._native_handles = (model, found)
+
+    def _new_model(self, model: Any, arrays: dict[str, np.ndarray], warm_start: np.ndarray | None) -> Any:
+        """``model`` with this backend's settings, set up with ``arrays``."""
         current = model.settings
         current.update(self._native_settings())
         model.settings = current
-        flag, _ = model.setup(sense=self._sense, primal_start=warm_start, **self._arrays)
+        flag, _ = model.setup(sense=self._sense, primal_start=warm_start, **arrays)
         if flag < 0:
             raise NativeSolverError(f"DAQP setup failed with exit flag {flag}")
-        self._model = model
-        self._configured_time_limit = float(model.settings["time_limit"])
-        # The C handles for compiled callers (see native_handles), found while the problem is known to
-        # point at this object's arrays.
-        arrays = self._arrays
-        self._native_handles = (model, locate(model, arrays, arrays["f"].shape[0], bupper.shape[0], n_bounds))
+        return model
+
+    def _wants_least_distance(self, n: int) -> bool:
+        """Whether the option asks for the least-distance problem for ``n`` variables."""
+        if self.factorization == "auto":
+            return _COMPILED and n >= LDP_MIN_VARIABLES
+        return self.factorization == "ldp"
+
+    def _form_least_distance(self) -> bool:
+        """The least-distance problem of the loaded QP (:func:`solvers.ldp.least_distance`); False if unusable."""
+        L, U = self._factors
+        plain = self._plain
+        return bool(least_distance(plain["H"], plain["f"], plain["A"], self._n_bounds > 0, L, U, self._M, self._g))
 
     def _apply_time_limit(self, seconds: float | None) -> None:
         if seconds is None:
@@ -219,6 +316,11 @@ class DAQPBackend(BackendBase):
             self._A.load(qp.A)
         self._f[...] = qp.q
         self._load_sides(qp)
+        if self.least_distance and not self._form_least_distance():
+            # P is no longer positive definite (or is ill-conditioned): DAQP takes the QP as it is
+            self._setup(qp, None, plain=True)
+            self.setups += 1
+            return
         flag = self._model.update(**self._updated)
         if flag is not None and flag < 0:
             raise NativeSolverError(f"DAQP update failed with exit flag {flag}")
@@ -229,13 +331,23 @@ class DAQPBackend(BackendBase):
     def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
         return self._model.solve()  # (x, fval, exitflag, info)
 
+    def _x(self, y: Any) -> Any:
+        """The QP's answer from DAQP's: ``x = U y`` in the least-distance setup, else ``y`` itself."""
+        if not self.least_distance:
+            return y
+        x = np.empty_like(y)
+        primal(self._factors[1], y, x)
+        return x
+
     def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
-        x, _, flag, info = handle
+        y, _, flag, info = handle
+        x = self._x(y)
         message = self._messages.get(flag)
         return x, flag, f"exit flag {flag}" if message is None else message, info.get("iterations")
 
     def _complete(self, qp: QP, handle: Any) -> RawResult:
-        x, fval, flag, info = handle
+        y, fval, flag, info = handle
+        x = self._x(y)
         n_bounds = self._n_bounds
         # info is DAQP's new dict: its entries but "lam" are the extras. They are
         # C numbers made Python numbers by DAQP's binding (the same types on
@@ -269,9 +381,18 @@ class DAQPBackend(BackendBase):
         """``Model.update(H=, f=, A=, bupper=, blower=)`` and ``Model.solve()``.
 
         The function returns what ``Model.solve()`` returns: ``(x, fval, exitflag, info)``.
+        It gives DAQP the QP as it is, also in the least-distance setup (on a DAQP of its own,
+        set up on the first call after a setup): DAQP's own call on the QP, factorization included.
         """
-        arrays = {key: value.copy() for key, value in self._updated.items()}
-        update, solve = self._model.update, self._model.solve
+        plain = self._plain
+        arrays = {key: value.copy() for key, value in plain.items() if value.size or key != "A"}
+        model = self._model
+        if self.least_distance:
+            model = self._plain_model
+            if model is None:
+                daqp = self.module()
+                model = self._plain_model = self._new_model(daqp.Model(), plain, warm_start)
+        update, solve = model.update, model.solve
 
         def bare() -> Any:
             update(**arrays)
@@ -280,9 +401,10 @@ class DAQPBackend(BackendBase):
         return bare
 
     def _reset(self) -> None:
-        self._model = None
-        self._arrays = self._updated = {}
+        self._model = self._plain_model = None
+        self._arrays = self._updated = self._plain = {}
         self._native_handles = None
+        self.least_distance = False
 
     def native_handles(self) -> Any:
         """The C handles of the set-up workspace for a compiled caller, or None.

@@ -33,13 +33,25 @@ import numpy as np
 
 from .native_address import address
 
-__all__ = ["NOT_ATTEMPTED", "SOLVED", "UPDATE_ALL", "UPDATE_FAILED", "UPDATE_NO_A", "DAQPNative", "locate"]
+__all__ = [
+    "NOT_ATTEMPTED",
+    "SOLVED",
+    "UPDATE_ALL",
+    "UPDATE_FAILED",
+    "UPDATE_NO_A",
+    "UPDATE_RINV",
+    "DAQPNative",
+    "locate",
+]
 
 #: ``DAQP_UPDATE_Rinv | DAQP_UPDATE_M | DAQP_UPDATE_v | DAQP_UPDATE_d`` (DAQP's constants.h): what
 #: ``Model.update`` updates when given ``H``, ``A``, ``f`` and the bounds.
 UPDATE_ALL = 1 | 2 | 4 | 8
 #: Without ``A`` (a QP without constraint rows: ``Model.update`` is not given it).
 UPDATE_NO_A = 1 | 4 | 8
+#: ``DAQP_UPDATE_Rinv``: the Hessian's bit, not set for a least-distance problem (its identity
+#: Hessian is never updated; :mod:`solvers.ldp`).
+UPDATE_RINV = 1
 
 #: Answers of :func:`solvers.daqp_compiled.update_and_solve`.
 SOLVED, NOT_ATTEMPTED, UPDATE_FAILED = 0, 1, 2
@@ -69,9 +81,33 @@ class DAQPNative:
         The primal and dual answers of the last solve.
     arrays : tuple of ndarray
         The backend's ``H, f, A, bupper, blower``: what the problem points at.
+    ldp : bool
+        Whether the problem is the least-distance form of the QP (:mod:`solvers.ldp`): ``H``
+        is the identity, ``f`` and ``A`` are formed from the QP by
+        :func:`solvers.ldp.least_distance` into these arrays, and DAQP's answer is ``y``.
+    L, U : ndarray, shape (n, n)
+        The factors of the least-distance form (empty otherwise).
+    y : ndarray
+        DAQP's answer in the least-distance form (``x`` itself otherwise); ``x = U y``.
     """
 
-    __slots__ = ("arrays", "expected", "functions", "lam", "mask", "model", "pointers", "qp", "result", "work", "x")
+    __slots__ = (
+        "L",
+        "U",
+        "arrays",
+        "expected",
+        "functions",
+        "lam",
+        "ldp",
+        "mask",
+        "model",
+        "pointers",
+        "qp",
+        "result",
+        "work",
+        "x",
+        "y",
+    )
 
     def __init__(
         self,
@@ -90,6 +126,20 @@ class DAQPNative:
         m = ctypes.c_int.from_address(qp + 4).value
         self.result = np.zeros(8)
         self.x, self.lam = np.zeros(n), np.zeros(m)
+        self.ldp = False
+        self.L = self.U = np.zeros((0, 0))
+        self.y = self.x
+
+    def least_distance(self, L: np.ndarray, U: np.ndarray) -> None:
+        """Mark the problem as the least-distance form with the factors ``L`` and ``U`` (the backend's).
+
+        The update then leaves the identity Hessian alone (no ``DAQP_UPDATE_Rinv``), and DAQP's
+        answer goes to :attr:`y`.
+        """
+        self.ldp = True
+        self.L, self.U = L, U
+        self.mask &= ~UPDATE_RINV
+        self.y = np.zeros_like(self.x)
 
 
 @functools.cache

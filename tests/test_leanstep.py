@@ -276,16 +276,24 @@ def _lean_loop(sc: Any, backend: Any, compiled_step: bool, steps: int = STEPS, c
     return run_scenario(sc, ctrl, steps=steps)
 
 
+#: CASES, and the Falcon's QP given to DAQP in its least-distance form (solvers.ldp; "auto" takes it
+#: for the six thrusters' 60 variables, not for the Falcon's 20)
+DAQP_CASES = {**CASES, "least-distance": ("paper-case1-disturbed", {"backend_options": {"factorization": "ldp"}})}
+
+
 @needs_daqp
-@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("case", list(DAQP_CASES))
 def test_the_condensed_daqp_step_is_one_compiled_call(case: str, monkeypatch: pytest.MonkeyPatch) -> None:
     from lmpc_cvx.compiled_step import DONE
+    from solvers.daqp_ import LDP_MIN_VARIABLES
 
-    name, options = CASES[case]
+    name, options = DAQP_CASES[case]
     routes = Routes(monkeypatch)
     general, lean, ctrl = _runs(name, backend="daqp", form="condensed", **options)
     _assert_same_loop(general, lean)
     assert routes.routes == [DONE] * (STEPS - 1)
+    solver: Any = ctrl.solver
+    assert solver.least_distance is (case == "least-distance" or solver._plain["f"].shape[0] >= LDP_MIN_VARIABLES)
     assert ctrl.solver.updates == STEPS - 1  # type: ignore[attr-defined]  # counted as resolve counts them
     for record in lean.records[1:]:
         assert set(record.phases_s) == {"warm_start", "linearize", "build", "solve", "certify"}
@@ -508,6 +516,6 @@ def test_a_runs_first_step_loads_the_kernels_of_the_steps_after_it(
     run_scenario(sc, ctrl, steps=1)
     last = leanstep.condensed_daqp_step if backend == "daqp" else leanstep.finish_condensed
     assert [kernel for kernel, _ in loaded] == [leanstep.condensed_prepare, last]
-    assert loaded[0][1] == 18 and loaded[1][1] == (37 if backend == "daqp" else 20)  # their arities
+    assert loaded[0][1] == 18 and loaded[1][1] == (41 if backend == "daqp" else 20)  # their arities
     run_scenario(sc, ctrl, steps=3)  # a new run's first step loads them again (already loaded: no cost)
     assert len(loaded) == 4

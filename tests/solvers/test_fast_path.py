@@ -56,7 +56,7 @@ AGREE = {name: 1e-9 if name in ("daqp", "highs") else 2 * EXPECT[name].x_tol for
 def native_data(name: str, backend: Any) -> dict[str, Any]:
     """The arrays the backend hands its native solver (white box: its private attributes)."""
     if name == "daqp":
-        return dict(backend._arrays)
+        return dict(backend._plain)  # the QP as loaded (its least-distance form: tests/solvers/test_ldp.py)
     if name == "osqp":
         return {"q": backend._q, "l": backend._l, "u": backend._u, "Px": backend._P.out, "Ax": backend._Ax}
     if name == "clarabel":
