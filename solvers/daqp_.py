@@ -435,7 +435,20 @@ class DAQPBackend(BackendBase):
 
 #: The names whose instance attributes rule out native handles (a patched instance).
 _OWN = frozenset(
-    ("_update", "_solve", "_run", "_primal", "_complete", "_load_sides", "solve", "resolve", "status_map", "_messages")
+    (
+        "_update",
+        "_solve",
+        "_run",
+        "_primal",
+        "_complete",
+        "_load_sides",
+        "_x",
+        "_form_least_distance",
+        "solve",
+        "resolve",
+        "status_map",
+        "_messages",
+    )
 )
 
 

@@ -177,23 +177,23 @@ def least_distance(P: Any, q: Any, A: Any, bounds: bool, L: Any, U: Any, M: Any,
             Mi, Ui = M[i], U[i]
             for k in range(n):
                 Mi[k] = Ui[k]
-    for r in range(A.shape[0]):  # (A U)[r, k] = sum_{i <= k} A[r, i] U[i, k]
-        Mr, Ar = M[top + r], A[r]
-        for k in range(n):
-            Mr[k] = 0.0
-        for i in range(n):
-            a = Ar[i]
-            Ui = U[i]
-            for k in range(i, n):
-                Mr[k] += a * Ui[k]
-    for k in range(n):  # g = U'q: g[k] = sum_{i <= k} U[i, k] q[i]
-        g[k] = 0.0
+    for r in range(A.shape[0]):
+        _times_upper(A[r], U, M[top + r])
+    _times_upper(q, U, g)  # g = U'q = (q'U)'
+    return True
+
+
+@njit(cache=True, fastmath=_FAST, boundscheck=False)
+def _times_upper(a: Any, U: Any, out: Any) -> None:
+    """``out = a'U`` for ``U`` upper triangular: ``out[k] = sum_{i <= k} a[i] U[i, k]``."""
+    n = U.shape[0]
+    for k in range(n):
+        out[k] = 0.0
     for i in range(n):
-        c = q[i]
+        c = a[i]
         Ui = U[i]
         for k in range(i, n):
-            g[k] += c * Ui[k]
-    return True
+            out[k] += c * Ui[k]
 
 
 @njit(cache=True, fastmath=_FAST, boundscheck=False)
