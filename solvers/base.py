@@ -245,6 +245,8 @@ class BackendBase(ABC):
         self._has_bounds: bool | None = None
         # The status table and the types of its keys (see _key_types).
         self._status_keys: tuple[Mapping[Any, Status], frozenset[type]] = (self.status_map, _key_types(self.status_map))
+        # The same table, its key types and its codes of a usable answer (resolve's lean end).
+        self._usable = _usable_codes(self.status_map)
         # Time limit of the current solve (None: as configured) and the one loaded in the solver.
         self._call_time_limit: float | None = None
         self._loaded_time_limit: float | None = None
@@ -557,15 +559,14 @@ class BackendBase(ABC):
             else:  # _solve overridden below the class that split it: _solve it is
                 handle = self._solve(qp, warm_start)
                 x, code, message, iterations = BackendBase._primal(self, qp, handle)
-            table = self.status_map
-            keys = self._status_keys
-            if keys[0] is not table:
-                keys = self._status_keys = (table, _key_types(table))
-            if type(code) in keys[1]:
-                status = table.get(code)
+            usable = self._usable
+            if usable[0] is not self.status_map:
+                usable = self._usable = _usable_codes(self.status_map)
+            if type(code) in usable[1]:
+                status = usable[2].get(code)  # OPTIMAL or OPTIMAL_INACCURATE, else None
                 if (
-                    (status is Status.OPTIMAL or status is Status.OPTIMAL_INACCURATE)
-                    and type(x) is np.ndarray
+                    status is not None
+                    and type(x) is _NDARRAY
                     and x.shape == qp.q.shape
                     and (x.dtype is _FLOAT or x.dtype == _FLOAT)
                     and math.isfinite(x.dot(x))  # finite (see _convert_usual)
@@ -979,6 +980,7 @@ class BackendBase(ABC):
 # ---------------------------------------------------------------- helpers
 _REALS = (int, float, np.integer, np.floating)
 _FLOAT = np.dtype(float)
+_NDARRAY = np.ndarray
 _INTEGERS = (int, np.integer)
 _BOOLS = (bool, np.bool_)
 
@@ -1086,6 +1088,12 @@ def _splits_solve(cls: type) -> bool:
     solve_owner = next(k for k in cls.__mro__ if "_solve" in k.__dict__)
     run_owner = next(k for k in cls.__mro__ if "_run" in k.__dict__)
     return run_owner is not BackendBase and solve_owner is run_owner
+
+
+def _usable_codes(table: Mapping[Any, Status]) -> tuple[Mapping[Any, Status], frozenset[type], dict[Any, Status]]:
+    """``table``, the types of its keys and its codes of a usable answer (OPTIMAL, OPTIMAL_INACCURATE)."""
+    usable = {code: status for code, status in table.items() if status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)}
+    return table, _key_types(table), usable
 
 
 def _key_types(table: Mapping[Any, Status]) -> frozenset[type]:

@@ -7,11 +7,13 @@ the remaining bounds are ProxQP's box constraints. Sparse inputs are
 densified: this backend targets small QPs.
 
 Update path: ``proxqp.dense.QP.update(H=, g=, A=, b=, C=, l=, u=, l_box=,
-u_box=)``, keeping the preconditioner (ProxQP's default), with dense arrays
-that the backend allocates at setup and refreshes in place (a sparse matrix
-is scattered into them). :meth:`~solvers.base.BackendBase.bare_call`: the
-same ``update`` and ``solve`` (the results are in the solver's
-``results``). Each solve
+u_box=)``, keeping the preconditioner (ProxQP's default). A dense QP
+without equality rows or fixed variables is in ProxQP's layout: its own
+arrays are given (ProxQP copies them into its storage). Any other QP goes
+through dense arrays that the backend allocates at setup and refreshes in
+place (a sparse matrix is scattered into them).
+:meth:`~solvers.base.BackendBase.bare_call`: the same ``update`` and
+``solve`` (the results are in the solver's ``results``). Each solve
 starts from ProxQP's default initial guess
 (``EQUALITY_CONSTRAINED_INITIAL_GUESS``): starting from the previous result
 (``WARM_START_WITH_PREVIOUS_RESULT``) made ProxQP 0.8 report
@@ -163,11 +165,17 @@ class ProxQPBackend(BackendBase):
             data["l_box"] = self._sides.vector(("lb", every, 1.0))
             data["u_box"] = self._sides.vector(("ub", every, 1.0))
         self._data = data
+        # A dense QP without equality rows or fixed variables is in ProxQP's layout already:
+        # its own arrays are given to update, which copies them into ProxQP's storage.
+        self._direct = n_eq == 0 and isinstance(qp.P, np.ndarray) and isinstance(qp.A, np.ndarray)
         self._load_sides(qp)
         solver = proxqp.dense.QP(n, n_eq, self._rows_in.size, qp.has_bounds)
         self._apply_settings(solver, proxqp)
         solver.init(**data)
         self._solver = solver
+        self._results = solver.results  # handles on ProxQP's memory, read after every solve
+        self._info = self._results.info
+        self._solved = proxqp.QPSolverOutput.PROXQP_SOLVED  # an enum member (a singleton)
 
     def _load_sides(self, qp: QP) -> None:
         self._sides.load(qp.l, qp.u, qp.lb, qp.ub)
@@ -175,7 +183,15 @@ class ProxQPBackend(BackendBase):
             self._data["l_box"][self._fixed] = -np.inf
             self._data["u_box"][self._fixed] = np.inf
 
-    def _update(self, qp: QP) -> None:
+    def _arguments(self, qp: QP) -> dict[str, np.ndarray]:
+        """The keyword arguments of ``update`` for ``qp`` (a QP of the structure set up)."""
+        if self._direct and (qp.lb is not None and qp.ub is not None) is self._has_bounds:
+            data = {"H": qp.P, "g": qp.q}
+            if self._m:
+                data["C"], data["l"], data["u"] = qp.A, qp.l, qp.u
+            if self._has_bounds:
+                data["l_box"], data["u_box"] = qp.lb, qp.ub
+            return data
         self._H.load(qp.P)
         self._q[...] = qp.q
         if self._eq is not None:
@@ -183,16 +199,27 @@ class ProxQPBackend(BackendBase):
         if self._in is not None:
             self._in.load(qp.A)
         self._load_sides(qp)
-        self._solver.update(**self._data)
+        return self._data
+
+    def _update(self, qp: QP) -> None:
+        lb = qp.lb
+        if self._direct and (lb is not None and qp.ub is not None) is self._has_bounds:
+            # update(H, g, A, b, C, l, u[, l_box, u_box]): the QP's own arrays (see _setup)
+            if self._m:
+                self._solver.update(qp.P, qp.q, None, None, qp.A, qp.l, qp.u, lb, qp.ub)
+            else:
+                self._solver.update(qp.P, qp.q, None, None, None, None, None, lb, qp.ub)
+        else:
+            self._solver.update(**self._arguments(qp))
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         return self._complete(qp, self._run(qp, warm_start))
 
     def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
-        res = self._solver.results
-        info = res.info
-        status = info.status.name
-        return np.array(res.x, dtype=float), status, status, info.iter
+        info = self._info
+        status = info.status
+        name = "PROXQP_SOLVED" if status is self._solved else status.name
+        return self._results.x.copy(), name, name, info.iter  # a copy: x is a view of ProxQP's memory
 
     def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
         solver, proxqp = self._solver, self._proxqp
@@ -208,7 +235,7 @@ class ProxQPBackend(BackendBase):
         return None  # the answer is in the solver's results
 
     def _complete(self, qp: QP, handle: Any) -> RawResult:
-        res = self._solver.results
+        res = self._results
         k = self._rows_eq.size
         y_eq = res.y
         z = res.z
@@ -242,7 +269,7 @@ class ProxQPBackend(BackendBase):
         The results are in the solver's ``results``. With a ``warm_start`` and
         no bounds, the solve starts from it as in :meth:`solve`.
         """
-        data = {key: value.copy() for key, value in self._data.items()}
+        data = {key: value.copy() for key, value in self._arguments(qp).items()}
         solver, proxqp = self._solver, self._proxqp
         update, solve = solver.update, solver.solve
         if warm_start is None or self._has_bounds:
@@ -268,7 +295,7 @@ class ProxQPBackend(BackendBase):
         return bare_warm
 
     def _reset(self) -> None:
-        self._solver = None
+        self._solver = self._results = self._info = None
 
 
 @functools.cache

@@ -53,16 +53,18 @@ SEEDS = range(40, 45)
 AGREE = {name: 1e-9 if name in ("daqp", "highs") else 2 * EXPECT[name].x_tol for name in NATIVE_NAMES}
 
 
-def native_data(name: str, backend: Any) -> dict[str, Any]:
-    """The arrays the backend hands its native solver (white box: its private attributes)."""
+def native_data(name: str, backend: Any, qp: QP) -> dict[str, Any]:
+    """The arrays the backend hands its native solver for ``qp`` (white box: its private attributes)."""
     if name == "daqp":
         return dict(backend._plain)  # the QP as loaded (its least-distance form: tests/solvers/test_ldp.py)
     if name == "osqp":
         return {"q": backend._q, "l": backend._l, "u": backend._u, "Px": backend._P.out, "Ax": backend._Ax}
     if name == "clarabel":
         return {"P": backend._P.out, "q": backend._q, "A": backend._A, "b": backend._b}
-    if name in ("piqp", "proxqp"):
+    if name == "piqp":
         return dict(backend._data)
+    if name == "proxqp":  # a dense QP in ProxQP's layout is given as it is (its own arrays)
+        return dict(backend._arguments(qp))
     if name == "highs":
         loaded = backend._loaded
         data = {"q": backend._q, "lb": backend._lb, "ub": backend._ub, "l": backend._l, "u": backend._u}
@@ -220,7 +222,7 @@ def test_updates_load_exactly_the_numbers_of_each_qp(name: str, family: str) -> 
     backend = get_backend(name)
     for qp in qps:
         sol = backend.solve(qp)
-        assert_same_data(native_data(name, backend), expected_native(name, qp, backend))
+        assert_same_data(native_data(name, backend, qp), expected_native(name, qp, backend))
         fresh = get_backend(name).solve(qp)
         if usable(name, sol, fresh):
             assert x_error(sol.x, fresh.x) <= AGREE[name]
