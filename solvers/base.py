@@ -1092,7 +1092,9 @@ def _splits_solve(cls: type) -> bool:
 
 def _usable_codes(table: Mapping[Any, Status]) -> tuple[Mapping[Any, Status], frozenset[type], dict[Any, Status]]:
     """``table``, the types of its keys and its codes of a usable answer (OPTIMAL, OPTIMAL_INACCURATE)."""
-    usable = {code: status for code, status in table.items() if status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)}
+    usable: dict[Any, Status] = {
+        code: status for code, status in table.items() if status in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)
+    }
     return table, _key_types(table), usable
 
 
