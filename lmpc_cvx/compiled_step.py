@@ -251,6 +251,66 @@ def condensed_prepare(
 
 
 @njit(cache=True, nogil=True)
+def condensed_finish(
+    block: Any,
+    layout: Any,
+    z: Any,
+    saturated: bool,
+    on: bool,
+    symmetric: bool,
+    bound_rtol: float,
+    rtol: float,
+    thrusts: Any,
+    states: Any,
+    thrust: Any,
+) -> Any:
+    """:func:`~lmpc_cvx.compiled_answer.finish_condensed` on the block's arrays, after a backend's solve.
+
+    The end of the lean step on the condensed form with a backend other than DAQP, after
+    :func:`condensed_prepare` and the backend's ``resolve``; the same call as the one that ends
+    :func:`condensed_daqp_step`.
+
+    Parameters
+    ----------
+    block, layout, saturated, on, symmetric, bound_rtol, rtol, thrusts, states, thrust
+        As :func:`condensed_daqp_step`.
+    z : ndarray, shape (nN,)
+        A finite solution of the block's QP.
+
+    Returns
+    -------
+    code, violation, scale, objective
+        As :func:`~lmpc_cvx.compiled_answer.finish_condensed`.
+    """
+    h_aux = _v1(block, layout, _H_SAT) if saturated else _v1(block, layout, _H_LAW)
+    box = (
+        _v1(block, layout, _LOWER),
+        _v1(block, layout, _UPPER),
+        _v1(block, layout, _REACH),
+        _v2(block, layout, _X_BAR),
+        _v1(block, layout, _RADIUS),
+        _v1(block, layout, _CENTER),
+        symmetric,
+    )
+    return finish_condensed(
+        z,
+        h_aux,
+        on,
+        bound_rtol,
+        rtol,
+        thrusts,
+        states,
+        thrust,
+        _v1(block, layout, _G_ROW),
+        *box,
+        _v3(block, layout, _G),
+        _v1(block, layout, _W_BAR),
+        _v2(block, layout, _HESSIAN),
+        _v1(block, layout, _GRADIENT),
+    )
+
+
+@njit(cache=True, nogil=True)
 def condensed_daqp_step(
     block: Any,
     layout: Any,

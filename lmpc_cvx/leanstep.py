@@ -13,7 +13,7 @@ the linearization and condensing in one kernel call
 (:func:`~lmpc_cvx.compiled_step.condensed_prepare`; one call per phase on the sparse form),
 no :class:`~solvers.QPSolution`, no checks of an answer that is already known to be well
 formed, and the plan, the objective and the certification of the first thrust in one kernel
-call (:func:`~lmpc_cvx.compiled_answer.finish_condensed`,
+call (:func:`~lmpc_cvx.compiled_step.condensed_finish` on the condensed form's block,
 :func:`~lmpc_cvx.compiled_answer.finish_sparse`).
 
 With DAQP on the condensed form, the whole step is one compiled call instead
@@ -48,7 +48,6 @@ from solvers.errors import NativeSolverError
 from . import compiled
 from ._validation import FloatArray
 from .certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
-from .compiled_answer import finish_condensed
 from .compiled_step import (
     DERIVATIVES_GIVEN,
     DONE,
@@ -57,6 +56,7 @@ from .compiled_step import (
     SINE,
     UPDATE_FAILED,
     condensed_daqp_step,
+    condensed_finish,
     condensed_prepare,
 )
 from .controller import StepRecord
@@ -157,8 +157,10 @@ class LeanStep:
         if native is not None:
             return self._compiled(t, x, start, guess, native)
         on = c.contraction
-        h_aux = path.h_sat if c.auxiliary == "saturated" else path.h
-        if self._clock and path.form == "condensed":  # the warm start and the linearization in one call
+        saturated = c.auxiliary == "saturated"
+        h_aux = path.h_sat if saturated else path.h
+        condensed = self._clock and path.form == "condensed"
+        if condensed:  # the warm start and the linearization in one call
             args = self._prepare_args()
             if args[0] == DERIVATIVES_GIVEN:
                 path._D[...] = path._derivatives(t)
@@ -168,7 +170,7 @@ class LeanStep:
             if not ready:
                 return None
             t1, t2 = stamps.item(0), stamps.item(1)
-            path.linearized_in_kernel(on, rhs)
+            qp, x0 = path.built_in_kernel(on, rhs)
         else:
             fastest, finite = path.warm_start(t, x, guess)
             if not (finite and fastest <= self.speed_limit):  # NaN fails too
@@ -176,19 +178,28 @@ class LeanStep:
             t1 = time.perf_counter()
             path.linearize_at(on, path.g, h_aux)
             t2 = time.perf_counter()
-        try:
-            qp = path.build()
-        except InvalidArgumentError:  # a non-finite QP: the general route's fallback
-            return None
-        x0 = path.initial_point()
+            try:
+                qp = path.build()
+            except InvalidArgumentError:  # a non-finite QP: the general route's fallback
+                return None
+            x0 = path.initial_point()
         t3 = time.perf_counter()
         answer = c.solver.resolve(qp, x0)  # type: ignore[attr-defined]
         t4 = time.perf_counter()
         phases = {"warm_start": t1 - start, "linearize": t2 - t1, "build": t3 - t2, "solve": t4 - t3, "certify": 0.0}
         if type(answer) is LeanAnswer:
-            code, violation, scale, objective, thrusts, states, thrust = path.finish(
-                answer.x, on, h_aux, BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
-            )
+            if condensed:  # the end of the step on the block's arrays
+                N, n = path.horizon, path.box.n
+                thrusts, states, thrust = np.empty((N, n)), np.empty((N + 1, NX)), np.empty(n)
+                finish: Any = condensed_finish
+                code, violation, scale, objective = finish(
+                    path._block, path._layout, answer.x, saturated, on, path.box.symmetric,
+                    BOUND_PROJECTION_RTOL, CONTRACTION_RTOL, thrusts, states, thrust,
+                )  # fmt: skip
+            else:
+                code, violation, scale, objective, thrusts, states, thrust = path.finish(
+                    answer.x, on, h_aux, BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
+                )
             iterations = 0 if answer.iterations is None else answer.iterations
             status, message = answer.status.value, answer.message
             if code < 2:  # accepted as the general certification accepts it (the record of _outcome's Outcome)
@@ -313,12 +324,11 @@ class LeanStep:
         native = self._native()
         if native is not None:
             _load(condensed_daqp_step, (*head, *self._compiled_args(native), *outputs, *tail))
-        else:  # the end of a step on the other backends (StepPath.finish)
+        else:  # the end of a step on the other backends
             rtols = (BOUND_PROJECTION_RTOL, CONTRACTION_RTOL)
-            _load(
-                finish_condensed,
-                (path.w_bar.copy(), path.h, self.controller.contraction, *rtols, *outputs, *path._answer_args),
-            )
+            c = self.controller
+            flags = (c.auxiliary == "saturated", c.contraction, path.box.symmetric)
+            _load(condensed_finish, (path._block, path._layout, path.w_bar.copy(), *flags, *rtols, *outputs))
 
     def _prepare_args(self) -> tuple[Any, ...]:
         """The arguments of :func:`~lmpc_cvx.compiled_step.condensed_prepare` after ``x``, ``plan`` and ``t``.

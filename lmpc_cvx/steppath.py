@@ -429,6 +429,39 @@ class StepPath:
         """
         self._key, self._scaled_by, self._finite, self._rhs = not on, self.builder._fixed_scale, True, rhs
 
+    def built_in_kernel(self, on: bool, rhs: float) -> tuple[QP, FloatArray]:
+        """:meth:`linearized_in_kernel`, :meth:`build` and :meth:`initial_point` of the condensed form in one call.
+
+        For the lean step after :func:`~lmpc_cvx.compiled_step.condensed_prepare`, which wrote
+        the block's numbers (``u[0]`` included) at the builder's fixed cost scale and checked
+        them finite: the same QP as ``build`` makes of them, and its initial point.
+
+        Parameters
+        ----------
+        on : bool
+            Whether (12e) is imposed.
+        rhs : float
+            The right-hand side of (12e)'s row.
+
+        Returns
+        -------
+        qp : QP
+            As :meth:`build`.
+        x0 : ndarray
+            As :meth:`initial_point` (``w_bar``, a copy).
+        """
+        b = self.builder
+        key = not on
+        scale = b._fixed_scale
+        assert scale is not None  # fixed by the run's first step, which the general route takes
+        self._key, self._scaled_by, self._finite, self._rhs = key, scale, True, rhs
+        b.scale = scale
+        structure = self._structures.get(key)
+        qp = QP.trusted(self._H, self._f, self._Arow, self._l, self._u, self._lb, self._ub, structure=structure)
+        if structure is None:
+            self._structures[key] = qp.structure
+        return qp, self.w_bar.copy()
+
     def build(self) -> QP:
         """The QP of the builder's form from the numbers of the last :meth:`linearize`.
 

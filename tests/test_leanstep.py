@@ -514,8 +514,8 @@ def test_a_runs_first_step_loads_the_kernels_of_the_steps_after_it(
     sc = scenario("paper-case1-disturbed")
     ctrl = LMPC(sc.model, sc.trajectory, backend=backend)
     run_scenario(sc, ctrl, steps=1)
-    last = leanstep.condensed_daqp_step if backend == "daqp" else leanstep.finish_condensed
+    last = leanstep.condensed_daqp_step if backend == "daqp" else leanstep.condensed_finish
     assert [kernel for kernel, _ in loaded] == [leanstep.condensed_prepare, last]
-    assert loaded[0][1] == 18 and loaded[1][1] == (41 if backend == "daqp" else 20)  # their arities
+    assert loaded[0][1] == 18 and loaded[1][1] == (41 if backend == "daqp" else 11)  # their arities
     run_scenario(sc, ctrl, steps=3)  # a new run's first step loads them again (already loaded: no cost)
     assert len(loaded) == 4
