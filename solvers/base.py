@@ -569,7 +569,7 @@ class BackendBase(ABC):
                     and type(x) is _NDARRAY
                     and x.shape == qp.q.shape
                     and (x.dtype is _FLOAT or x.dtype == _FLOAT)
-                    and math.isfinite(x.dot(x))  # finite (see _convert_usual)
+                    and all_finite(x)  # compiled: a NumPy reduction costs more in a closed loop
                     and (iterations is None or (type(iterations) is int and iterations >= 0))
                     and type(message) is str
                 ):
@@ -978,6 +978,19 @@ class BackendBase(ABC):
 
 
 # ---------------------------------------------------------------- helpers
+def _all_finite_first(x: np.ndarray) -> bool:
+    """:data:`all_finite`'s first call: it binds the compiled check (Numba's import stays out of ``import solvers``)."""
+    global all_finite
+    from ._compiled import all_finite as compiled
+
+    all_finite = compiled
+    return bool(compiled(x))
+
+
+#: ``all_finite(x)``: whether every entry of a float64 vector is finite
+#: (:func:`solvers._compiled.all_finite`, bound at the first call).
+all_finite: Callable[[np.ndarray], bool] = _all_finite_first
+
 _REALS = (int, float, np.integer, np.floating)
 _FLOAT = np.dtype(float)
 _NDARRAY = np.ndarray

@@ -26,20 +26,7 @@ from __future__ import annotations
 
 from typing import Any
 
-try:
-    from numba import njit
-
-    #: Whether the kernels are compiled (without Numba they run as Python, correct but slow).
-    AVAILABLE = True
-except ImportError:  # pragma: no cover - numba is a dependency; this keeps the backend usable without it
-    AVAILABLE = False
-
-    def njit(*args: Any, **kwargs: Any) -> Any:  # type: ignore[no-redef]
-        """Without Numba: the plain Python function."""
-        if args and callable(args[0]):
-            return args[0]
-        return lambda fn: fn
-
+from ._compiled import AVAILABLE, njit
 
 __all__ = ["AVAILABLE", "COND_LIMIT", "factor", "least_distance", "primal"]
 

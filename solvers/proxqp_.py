@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import time
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any
@@ -45,10 +46,11 @@ from typing import Any
 import numpy as np
 
 from ._buffers import DenseRows, SideGather
+from ._compiled import all_finite
 from ._options import TINY, assign, native_text, rejected
 from ._quiet import captured_c_output
-from .base import BackendBase, RawResult, scalar_fields
-from .qp import QP, Status
+from .base import BackendBase, LeanAnswer, RawResult, scalar_fields
+from .qp import QP, QPSolution, Status
 
 __all__ = ["ProxQPBackend"]
 
@@ -71,6 +73,8 @@ class ProxQPBackend(BackendBase):
     # detection rarely fires, so an infeasible QP runs to the limit.
     default_max_iter = 1000
     supports_time_limit = False
+    _solver: Any = None  # ProxQP's solver, made by the first setup
+    _direct = False  # whether the QP set up is in ProxQP's layout (see _setup)
     option_checks = MappingProxyType(
         {
             "eps_abs": "tolerance",
@@ -175,6 +179,10 @@ class ProxQPBackend(BackendBase):
         self._solver = solver
         self._results = solver.results  # handles on ProxQP's memory, read after every solve
         self._info = self._results.info
+        # A view of ProxQP's x, made once: ProxQP sizes results.x when the solver is made and
+        # only assigns it vectors of that size, and an Eigen vector assigned one of its own size
+        # keeps its memory (tests/solvers/test_proxqp_views.py). Making a view costs 4 us in a loop.
+        self._x = self._results.x
         self._solved = proxqp.QPSolverOutput.PROXQP_SOLVED  # an enum member (a singleton)
 
     def _load_sides(self, qp: QP) -> None:
@@ -202,15 +210,47 @@ class ProxQPBackend(BackendBase):
         return self._data
 
     def _update(self, qp: QP) -> None:
-        lb = qp.lb
-        if self._direct and (lb is not None and qp.ub is not None) is self._has_bounds:
-            # update(H, g, A, b, C, l, u[, l_box, u_box]): the QP's own arrays (see _setup)
-            if self._m:
-                self._solver.update(qp.P, qp.q, None, None, qp.A, qp.l, qp.u, lb, qp.ub)
+        self._solver.update(**self._arguments(qp))
+
+    def resolve(self, qp: QP, warm_start: np.ndarray | None = None) -> LeanAnswer | QPSolution:
+        """:meth:`BackendBase.resolve <solvers.base.BackendBase.resolve>`, with its usual case in one method.
+
+        A dense QP in ProxQP's layout (see :meth:`_update`) of the structure set up, solved
+        from ProxQP's default start: the same ``update`` and ``solve`` as :meth:`solve`, and
+        ``x`` read if ProxQP reports ``PROXQP_SOLVED`` and it is finite. Anything else is the
+        base class's ``resolve``.
+        """
+        solver = self._solver
+        structure = qp.structure
+        if (
+            solver is None
+            or not self._direct
+            or (structure is not self._structure and structure != self._structure)
+            or (qp.lb is not None and qp.ub is not None) is not self._has_bounds
+            or (warm_start is not None and not self._has_bounds)
+            or self._loaded_time_limit is not None
+        ):
+            return super().resolve(qp, warm_start)
+        t0 = t1 = time.perf_counter()
+        try:
+            if self._m:  # keywords: ProxQP's overloads take them faster than positions
+                solver.update(H=qp.P, g=qp.q, C=qp.A, l=qp.l, u=qp.u, l_box=qp.lb, u_box=qp.ub)
             else:
-                self._solver.update(qp.P, qp.q, None, None, None, None, None, lb, qp.ub)
-        else:
-            self._solver.update(**self._arguments(qp))
+                solver.update(H=qp.P, g=qp.q, l_box=qp.lb, u_box=qp.ub)
+            self.updates += 1
+            self._call_time_limit = None
+            t1 = time.perf_counter()
+            solver.solve()
+            info = self._info
+            if info.status is self._solved:
+                x = self._x.copy()  # a copy: the view is of ProxQP's memory
+                if all_finite(x):
+                    return LeanAnswer(x, Status.OPTIMAL, info.iter, "PROXQP_SOLVED")
+            raw = self._complete(qp, None)  # anything unusual: the whole answer, checked
+        except Exception as exc:  # a solver crash must not propagate (as in solve)
+            return self._crashed(qp, exc, t0, t1)
+        t2 = time.perf_counter()
+        return self._finish(qp, raw, t1 - t0, t2 - t1, t0)
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         return self._complete(qp, self._run(qp, warm_start))
@@ -219,7 +259,7 @@ class ProxQPBackend(BackendBase):
         info = self._info
         status = info.status
         name = "PROXQP_SOLVED" if status is self._solved else status.name
-        return self._results.x.copy(), name, name, info.iter  # a copy: x is a view of ProxQP's memory
+        return self._x.copy(), name, name, info.iter  # a copy: the view is of ProxQP's memory
 
     def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
         solver, proxqp = self._solver, self._proxqp
@@ -295,7 +335,7 @@ class ProxQPBackend(BackendBase):
         return bare_warm
 
     def _reset(self) -> None:
-        self._solver = self._results = self._info = None
+        self._solver = self._results = self._info = self._x = None
 
 
 @functools.cache
