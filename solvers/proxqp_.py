@@ -215,7 +215,8 @@ class ProxQPBackend(BackendBase):
     def resolve(self, qp: QP, warm_start: np.ndarray | None = None) -> LeanAnswer | QPSolution:
         """:meth:`BackendBase.resolve <solvers.base.BackendBase.resolve>`, with its usual case in one method.
 
-        A dense QP in ProxQP's layout (see :meth:`_update`) of the structure set up, solved
+        A dense QP in ProxQP's layout (no equality rows or fixed variables: its own arrays go to
+        ``update``, see the module's docstring) of the structure set up, solved
         from ProxQP's default start: the same ``update`` and ``solve`` as :meth:`solve`, and
         ``x`` read if ProxQP reports ``PROXQP_SOLVED`` and it is finite. Anything else is the
         base class's ``resolve``.
