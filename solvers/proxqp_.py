@@ -179,9 +179,11 @@ class ProxQPBackend(BackendBase):
         self._solver = solver
         self._results = solver.results  # handles on ProxQP's memory, read after every solve
         self._info = self._results.info
-        # A view of ProxQP's x, made once: ProxQP sizes results.x when the solver is made and
-        # only assigns it vectors of that size, and an Eigen vector assigned one of its own size
-        # keeps its memory (tests/solvers/test_proxqp_views.py). Making a view costs 4 us in a loop.
+        # A view of ProxQP's x, made once per setup (a view costs 4 us in a closed loop): ProxQP
+        # sizes results.x when the solver is made and a solve from its default start writes it
+        # in place, copying blocks of its workspace into it (an Eigen vector assigned a block of
+        # its own size keeps its memory). A warm-started solve views it again (_run).
+        # tests/solvers/test_proxqp_views.py holds the backend to this.
         self._x = self._results.x
         self._solved = proxqp.QPSolverOutput.PROXQP_SOLVED  # an enum member (a singleton)
 
@@ -273,6 +275,9 @@ class ProxQPBackend(BackendBase):
                 solver.solve(warm_start, None, None)
             finally:
                 solver.settings.initial_guess = initial_guess
+                # ProxQP assigns the warm start to results.x (a copy of an Eigen::Ref's value):
+                # an Eigen vector moved into it would bring its own memory, so view it again.
+                self._x = self._results.x
         return None  # the answer is in the solver's results
 
     def _complete(self, qp: QP, handle: Any) -> RawResult:

@@ -1,10 +1,11 @@
 """The ProxQP backend's handles on ProxQP's memory, kept from setup to setup.
 
-:class:`~solvers.proxqp_.ProxQPBackend` makes its view of ``results.x`` once per setup: ProxQP
-sizes ``results.x`` when the solver is made and assigns it only vectors of that size, and an
-Eigen vector assigned one of its own size keeps its memory. These tests hold the backend to
-that after every kind of solve it makes (solved, stopped at the iteration limit, warm-started,
-infeasible), comparing the kept view with a view made after the solve.
+:class:`~solvers.proxqp_.ProxQPBackend` makes its view of ``results.x`` once per setup:
+ProxQP sizes ``results.x`` when the solver is made, and a solve from its default start writes
+it in place (blocks of its workspace copied into it); after a warm-started solve, which
+assigns the warm start to it, the backend makes the view again. These tests hold the backend
+to that after every kind of solve it makes (solved, stopped at the iteration limit,
+warm-started, infeasible), comparing the kept view with a view made after the solve.
 """
 
 from __future__ import annotations
