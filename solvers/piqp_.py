@@ -175,6 +175,7 @@ class PIQPBackend(BackendBase):
         self._apply_settings(solver)
         solver.setup(**data)
         self._solver = solver
+        self._solved = piqp.PIQP_SOLVED
 
     def _load_sides(self, qp: QP) -> None:
         self._sides.load(qp.l, qp.u, qp.lb, qp.ub)
@@ -209,8 +210,9 @@ class PIQPBackend(BackendBase):
 
     def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
         res = self._solver.result
-        name = handle.name
-        return np.array(res.x, dtype=float), name, name, res.info.iter
+        # The usual status without its name property (2-3 us of a closed-loop step).
+        name = "PIQP_SOLVED" if handle == self._solved else handle.name
+        return res.x.copy(), name, name, res.info.iter  # a copy: res.x is a view of PIQP's memory
 
     def _complete(self, qp: QP, handle: Any) -> RawResult:
         status = handle
