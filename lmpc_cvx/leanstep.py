@@ -108,6 +108,8 @@ class LeanStep:
         self._handles: tuple[Any, Any, Any, Any] = (None, None, None, None)
         #: per backend: DAQP's exit flags as (status, message)
         self._flags: tuple[Any, dict[int, tuple[str, str]]] = (None, {})
+        #: the controller's solver and whether it is a solvers.BackendBase (it has resolve)
+        self._backend: tuple[Any, bool] = (None, False)
         #: condensed_prepare's arguments, as (settings, cost scale, arguments)
         self._prepared: tuple[Any, ...] | None = None
         #: the compiled step's arguments, as (native handles, condensed_prepare's, arguments)
@@ -123,12 +125,11 @@ class LeanStep:
             controller's path is no longer this one's (set to ``None``: the NumPy route).
         """
         c = self.controller
-        return (
-            c.path is self.path
-            and c.max_iterations == 1
-            and c.time_budget is None
-            and isinstance(c.solver, BackendBase)
-        )
+        solver = c.solver
+        backend = self._backend
+        if backend[0] is not solver:  # an ABC's isinstance costs about 1 us in a closed loop: once per solver
+            backend = self._backend = (solver, isinstance(solver, BackendBase))
+        return c.path is self.path and c.max_iterations == 1 and c.time_budget is None and backend[1]
 
     def __call__(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord] | None:
         """One step at ``x(t)`` (already validated), or ``None`` to leave it to the general route.
