@@ -20,19 +20,8 @@ from typing import Any
 
 import numpy as np
 
-try:
-    from numba import njit
-
-    AVAILABLE = True
-except ImportError:  # pragma: no cover - numba is a dependency; this keeps the library usable without it
-    AVAILABLE = False
-
-    def njit(*args: Any, **kwargs: Any) -> Any:  # type: ignore[no-redef]
-        """Without Numba: the plain Python function."""
-        if args and callable(args[0]):
-            return args[0]
-        return lambda fn: fn
-
+from solvers._compiled import AVAILABLE as AVAILABLE  # whether Numba is installed
+from solvers._compiled import njit as njit  # Numba's njit, or without Numba the plain function
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
