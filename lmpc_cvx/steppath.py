@@ -438,10 +438,8 @@ class StepPath:
 
         Parameters
         ----------
-        on : bool
-            Whether (12e) is imposed.
-        rhs : float
-            The right-hand side of (12e)'s row.
+        on, rhs
+            As :meth:`linearized_in_kernel`.
 
         Returns
         -------
