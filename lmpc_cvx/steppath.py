@@ -438,8 +438,10 @@ class StepPath:
 
         Parameters
         ----------
-        on, rhs
-            As :meth:`linearized_in_kernel`.
+        on : bool
+            Whether (12e) is imposed (the row the kernel wrote).
+        rhs : float
+            Its right-hand side, as the kernel returned it.
 
         Returns
         -------
