@@ -435,12 +435,6 @@ def condensed_daqp_step(
     if not ready:
         return GENERAL, 0, 0, 2, 0.0, 0.0, 0.0
     times = _v1(block, layout, _STAMPS)
-    h, g, h_sat = _v1(block, layout, _H_LAW), _v1(block, layout, _G_ROW), _v1(block, layout, _H_SAT)
-    h_aux = h_sat if saturated else h
-    xs = _v2(block, layout, _X_BAR)
-    lower, upper = _v1(block, layout, _LOWER), _v1(block, layout, _UPPER)
-    center, radius = _v1(block, layout, _CENTER), _v1(block, layout, _RADIUS)
-    G, w_bar = _v3(block, layout, _G), _v1(block, layout, _W_BAR)
     H, f = _v2(block, layout, _HESSIAN), _v1(block, layout, _GRADIENT)
     Arow = _v2(block, layout, _AROW)
     l, u = _v1(block, layout, _L), _v1(block, layout, _U)
@@ -477,10 +471,8 @@ def condensed_daqp_step(
         square += z[i] * z[i]
     if not ((flag == 1 or flag == 2) and math.isfinite(square) and iterations >= 0):
         return UNUSUAL, flag, iterations, 2, 0.0, 0.0, 0.0
-    reach = _v1(block, layout, _REACH)
-    box = (lower, upper, reach, xs, radius, center, symmetric)
-    code, violation, cost_scale, objective = finish_condensed(
-        z, h_aux, on, bound_rtol, rtol, thrusts, states, thrust, g, *box, G, w_bar, H, f
+    code, violation, cost_scale, objective = condensed_finish(
+        block, layout, z, saturated, on, symmetric, bound_rtol, rtol, thrusts, states, thrust
     )
     times[4] = monotonic(clock, timespec)
     return DONE, flag, iterations, code, violation, cost_scale, objective

@@ -493,7 +493,8 @@ def test_the_kernel_views_each_block_array_with_its_number_of_dimensions() -> No
 
     from lmpc_cvx import compiled_step
 
-    source = inspect.getsource(compiled_step.condensed_prepare) + inspect.getsource(compiled_step.condensed_daqp_step)
+    kernels = (compiled_step.condensed_prepare, compiled_step.condensed_daqp_step, compiled_step.condensed_finish)
+    source = "".join(inspect.getsource(kernel) for kernel in kernels)
     views = re.findall(r"_v([123])\(block, layout, (_[A-Z_]+)\)", source)
     assert len(views) >= 50  # every array the kernels read
     for rank, name in views:
