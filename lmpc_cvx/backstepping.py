@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _kernels, compiled, compiled_qp
+from . import _kernels
 from ._validation import (
     FloatArray,
     all_finite,
@@ -27,6 +27,9 @@ from ._validation import (
 )
 from .controller import Controller, StepRecord
 from .errors import InvalidArgumentError
+from .kernels import law as law_kernels
+from .kernels.records import Gains, Reference, Vehicle
+from .kernels.reference import augment
 from .model import NX, FalconModel, wrap_angle
 from .reference import _MIN_SPEED2 as MIN_SPEED2
 from .reference import AugmentedReference, Trajectory, augmented_reference, inertia_force
@@ -118,10 +121,12 @@ class Backstepping(Controller):
         self._Kp_arr = np.ascontiguousarray(self.Kp, dtype=float)
         self._Kd_arr = np.ascontiguousarray(self.Kd, dtype=float)
         #: the compiled single-state route (any vehicle with ``kernel_arrays``, the Falcon included)
-        self._compiled = compiled.AVAILABLE and hasattr(self.model, "kernel_arrays")
+        self._compiled = hasattr(self.model, "kernel_arrays")
+        self._gains = Gains(self._Kp_arr, self._Kd_arr)
         self._t1 = np.empty(1)
-        self._D1 = np.empty((4, 1, 2))
-        self._ref1 = (np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 3)), np.empty((1, NX)))
+        self._ref1 = Reference(
+            np.empty((4, 1, 2)), np.empty((1, 3)), np.empty((1, 3)), np.empty((1, 3)), np.empty((1, NX))
+        )
 
     # --- reference --------------------------------------------------------------------------
     def reference(self, t: ArrayLike) -> AugmentedReference:
@@ -404,11 +409,9 @@ class Backstepping(Controller):
         ref = self._ref(t, ref)
         if x.ndim == 1 and np.ndim(ref.t) == 0:
             if self._compiled:  # any vehicle, the Falcon included: the compiled law
-                M, _, Dl, Dq, cor, B, Bp = self.model.kernel_arrays
                 eta, eta1, eta2 = (np.ascontiguousarray(a, dtype=float) for a in (ref.eta, ref.eta_dot, ref.eta_ddot))
-                return compiled.law(
-                    np.ascontiguousarray(x), eta, eta1, eta2, self._Kp_arr, self._Kd_arr, M, Dl, Dq, cor, B, Bp
-                )
+                vehicle = Vehicle(*self.model.kernel_arrays)
+                return law_kernels.law(vehicle, self._gains, np.ascontiguousarray(x), eta, eta1, eta2)
             if self.kernel_constants is not None:  # the Falcon without Numba: its scalar kernels
                 h, g = self.auxiliary_single(x.tolist(), ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist())
                 return np.array(h), np.array(g)
@@ -495,16 +498,15 @@ class Backstepping(Controller):
         """``h(x)`` at one time on the compiled kernels: the reference (7)-(10) and the law (23)."""
         self._t1[0] = t
         kernel = self.trajectory._kernel
+        ref = self._ref1
         if kernel is not None:  # a built-in trajectory: compiled too
-            D = self._D1
-            kernel[0](self._t1, kernel[1], D)
+            kernel[0](self._t1, kernel[1], ref.D)
         else:
-            D = np.ascontiguousarray(self.trajectory.derivatives(self._t1), dtype=float)
-        eta, eta1, eta2, state = self._ref1
-        if not compiled_qp.augment(D, eta, eta1, eta2, state) >= MIN_SPEED2:
+            ref = ref._replace(D=np.ascontiguousarray(self.trajectory.derivatives(self._t1), dtype=float))
+        if not augment(ref) >= MIN_SPEED2:
             self.reference(t)  # raises, naming the time and the speed
-        M, _, Dl, Dq, cor, B, Bp = self.model.kernel_arrays
-        h, _ = compiled.law(x, eta[0], eta1[0], eta2[0], self._Kp_arr, self._Kd_arr, M, Dl, Dq, cor, B, Bp)
+        vehicle = Vehicle(*self.model.kernel_arrays)
+        h, _ = law_kernels.law(vehicle, self._gains, x, ref.eta[0], ref.eta_dot[0], ref.eta_ddot[0])
         return h
 
 

@@ -1,19 +1,20 @@
 """The usual condensed LMPC step in one or few compiled calls, from the measured state to the certified thrust.
 
+The step's arrays live in one float64 block (:class:`~lmpc_cvx.steppath.StepPath` makes it),
+so that a compiled call takes them as one argument; :func:`records` reads the block back as the
+kernels' typed records (:mod:`lmpc_cvx.kernels.records`), in the order of :data:`BLOCK`.
+
 :func:`condensed_prepare` makes the step up to its condensed QP in one call: the reference, the
-warm start (:func:`~lmpc_cvx.compiled_qp.warm_start`), the linearization and condensing with
-the row of (12e) (:func:`~lmpc_cvx.compiled_qp.linearize_condensed`). The lean step
+warm start, the linearization and condensing with the row of (12e). The lean step
 (:class:`~lmpc_cvx.leanstep.LeanStep`) calls it for every backend on the condensed form, then
-builds the QP of its arrays and solves it with the backend.
+builds the QP of its arrays and solves it with the backend; :func:`condensed_finish` ends it
+(the plan, the objective and the certification of the first thrust).
 
 :func:`condensed_daqp_step` makes the whole step with the :class:`~solvers.daqp_.DAQPBackend`
 in one call: :func:`condensed_prepare`, the QP's numbers copied into DAQP's arrays as the
-backend's update copies them, DAQP's update and solve on the backend's own workspace
-(:func:`solvers.daqp_native.update_and_solve`), and the plan, the objective and the
-certification of the first thrust (:func:`~lmpc_cvx.compiled_answer.finish_condensed`). The
-same kernels in the same order on the same numbers as the lean step with the backend's
-``resolve``: the applied thrust and the record are bitwise the same, and so is DAQP's working
-set carried to the next step.
+backend's update copies them, DAQP's update and solve on the backend's own workspace, and
+:func:`condensed_finish`: the same kernels in the same order on the same numbers as the lean
+step with the backend's ``resolve``, so the applied thrust and the record are bitwise the same.
 
 Whatever the lean step hands to the general route, these calls hand back before a solver is
 touched (:data:`GENERAL`, or ``ready`` False): a law not finite at the state, a diverged warm
@@ -26,118 +27,97 @@ with DAQP's flag, for the general end of a step.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
+from solvers.daqp_compiled import solve, update
 from solvers.daqp_native import NOT_ATTEMPTED, SOLVED
+from solvers.ldp import least_distance, primal
+from solvers.native import monotonic
 
-from .compiled import AVAILABLE, figure_eight_derivatives, sine_derivatives
-from .compiled import njit as njit
-
-if AVAILABLE:  # without Numba the step is never compiled (LeanStep keeps its phases)
-    from solvers.daqp_compiled import solve, update
-    from solvers.ldp import least_distance, primal
-    from solvers.native import monotonic
-from .compiled_answer import finish_condensed
-from .compiled_qp import linearize_condensed, warm_start
+from .kernels import njit
+from .kernels.finish import certify_first, condensed_plan, dense_objective
+from .kernels.horizon import linearize, predict
+from .kernels.qp import condense, contraction_row
+from .kernels.records import Answer, Box, Condensed, Costs, Gains, Linearization, Reference, Vehicle, WarmStart
+from .kernels.reference import augment, derivatives
 
 #: The routes of :func:`condensed_daqp_step`.
 DONE, GENERAL, UNUSUAL, UPDATE_FAILED = 0, 1, 2, 3
 
-#: The arrays of a step in the block of :class:`~lmpc_cvx.steppath.StepPath`, in order, with the
-#: number of dimensions the kernel views each with.
+#: The arrays of a step in the block, in the order :func:`records` reads them, with their numbers
+#: of dimensions: the horizon's times and offsets, then the records' fields in their own order.
 _BLOCK = (
     ("t", 1),
     ("offsets", 1),
-    ("D", 3),
-    ("eta", 2),
-    ("eta_dot", 2),
-    ("eta_ddot", 2),
-    ("state", 2),
-    ("h", 1),
-    ("g", 1),
-    ("h_sat", 1),
-    ("x_bar", 2),
-    ("u_bar", 2),
-    ("A", 3),
-    ("B", 3),
-    ("error", 2),
-    ("Kp", 2),
-    ("Kd", 2),
-    ("M", 2),
-    ("Minv", 2),
-    ("Dl", 2),
-    ("Dq", 1),
-    ("Bm", 2),
-    ("Bp", 2),
-    ("lower", 1),
-    ("upper", 1),
-    ("center", 1),
-    ("radius", 1),
-    ("reach", 1),
-    ("W", 3),
-    ("Rbar2", 2),
-    ("q_u", 1),
-    ("G", 3),
-    ("w_bar", 1),
-    ("H", 2),
-    ("f", 1),
-    ("Arow", 2),
-    ("l", 1),
-    ("u", 1),
-    ("lb", 1),
-    ("ub", 1),
+    *(("D", 3), ("eta", 2), ("eta_dot", 2), ("eta_ddot", 2), ("state", 2)),  # Reference
+    *(("h", 1), ("g", 1), ("h_sat", 1), ("x_bar", 2), ("u_bar", 2)),  # WarmStart
+    *(("A", 3), ("B", 3), ("error", 2)),  # Linearization
+    *(("Kp", 2), ("Kd", 2)),  # Gains
+    *(("M", 2), ("Minv", 2), ("Dl", 2), ("Dq", 1), ("Bm", 2), ("Bp", 2)),  # Vehicle (its coriolis flag apart)
+    *(("lower", 1), ("upper", 1), ("center", 1), ("radius", 1), ("reach", 1)),  # Box (its symmetry apart)
+    *(("W", 3), ("Rbar2", 2), ("q_u", 1)),  # Costs
+    *(("G", 3), ("w_bar", 1), ("H", 2), ("f", 1)),  # Condensed
+    *(("Arow", 2), ("l", 1), ("u", 1), ("lb", 1), ("ub", 1)),  # the QP's constraints
     ("stamps", 1),
 )
 #: Their names.
 BLOCK = tuple(name for name, _ in _BLOCK)
 #: Their numbers of dimensions.
 BLOCK_NDIM = tuple(ndim for _, ndim in _BLOCK)
-(
-    _T,
-    _OFFSETS,
-    _D,
-    _ETA,
-    _ETA_DOT,
-    _ETA_DDOT,
-    _STATE,
-    _H_LAW,
-    _G_ROW,
-    _H_SAT,
-    _X_BAR,
-    _U_BAR,
-    _A,
-    _B,
-    _ERROR,
-    _KP,
-    _KD,
-    _M,
-    _MINV,
-    _DL,
-    _DQ,
-    _BM,
-    _BP,
-    _LOWER,
-    _UPPER,
-    _CENTER,
-    _RADIUS,
-    _REACH,
-    _W,
-    _RBAR2,
-    _Q_U,
-    _G,
-    _W_BAR,
-    _HESSIAN,
-    _GRADIENT,
-    _AROW,
-    _L,
-    _U,
-    _LB,
-    _UB,
-    _STAMPS,
-) = range(len(BLOCK))
 
-#: The trajectories whose derivatives the step computes itself (``kind`` of :func:`condensed_daqp_step`).
-DERIVATIVES_GIVEN, SINE, FIGURE_EIGHT = 0, 1, 2
+
+class StepRecords(NamedTuple):
+    """The block read as records (:func:`records`)."""
+
+    t: Any
+    offsets: Any
+    ref: Reference
+    ws: WarmStart
+    lin: Linearization
+    gains: Gains
+    vehicle: Vehicle
+    box: Box
+    costs: Costs
+    qp: Condensed
+    constraints: Any  # (Arow, l, u, lb, ub)
+    stamps: Any
+
+
+class Settings(NamedTuple):
+    """The numbers of a run that the compiled step reads (:meth:`~lmpc_cvx.leanstep.LeanStep.settings`).
+
+    Attributes
+    ----------
+    kind : int
+        The trajectory whose derivatives the step computes (:data:`~lmpc_cvx.kernels.reference.SINE`,
+        :data:`~lmpc_cvx.kernels.reference.FIGURE_EIGHT`) or 0 (already in the block).
+    params : ndarray
+        The trajectory's parameters.
+    dt, rk4, coriolis, symmetric : float and bool
+        The step, the integrator, the model's Coriolis terms, the box's symmetry.
+    min_speed2, speed_limit : float
+        The smallest squared reference speed allowed; the largest speed of a warm start that
+        has not diverged.
+    saturated, contraction : bool
+        Whether (12e)'s auxiliary thrust is ``h_sat`` (else ``h``); whether (12e) is imposed.
+    scale : float
+        The run's cost scale.
+    tolerances : tuple of float
+        ``(BOUND_PROJECTION_RTOL, CONTRACTION_RTOL)``.
+    """
+
+    kind: int
+    params: Any
+    dt: float
+    rk4: bool
+    coriolis: bool
+    symmetric: bool
+    min_speed2: float
+    speed_limit: float
+    saturated: bool
+    contraction: bool
+    scale: float
+    tolerances: Any
 
 
 @njit(cache=True)
@@ -158,38 +138,96 @@ def _v3(block: Any, layout: Any, i: int) -> Any:
     return block[o : o + a * b * c].reshape((a, b, c))
 
 
-@njit(cache=True, nogil=True)
-def condensed_prepare(
-    block: Any,
-    layout: Any,
-    x: Any,
-    plan: Any,
-    t: float,
-    kind: int,
-    params: Any,
-    dt: float,
-    rk4: bool,
-    cor: bool,
-    symmetric: bool,
-    min_speed2: float,
-    speed_limit: float,
-    saturated: bool,
-    on: bool,
-    scale: float,
-    clock: int,
-    timespec: Any,
-) -> Any:
-    """The step up to its condensed QP: the reference, the warm start, the linearization and condensing.
-
-    What :func:`condensed_daqp_step` computes before DAQP is touched (the same calls on the
-    block's arrays); the lean step (:class:`~lmpc_cvx.leanstep.LeanStep`) makes it in this one
-    call for every backend on the condensed form, then builds the QP of the block's arrays
-    (:meth:`~lmpc_cvx.steppath.StepPath.build`).
+@njit(cache=True)
+def records(block: Any, layout: Any, coriolis: bool, symmetric: bool) -> StepRecords:
+    """The block's arrays as the kernels' records, read in the order of :data:`BLOCK`.
 
     Parameters
     ----------
-    block, layout, x, plan, t, kind, params, dt, rk4, cor, symmetric, min_speed2, speed_limit, saturated, on, scale
-        As :func:`condensed_daqp_step`.
+    block : ndarray
+        The step's arrays (:class:`~lmpc_cvx.steppath.StepPath`'s).
+    layout : ndarray of int64, shape (len(BLOCK), 4)
+        Each array's offset in ``block`` and its dimensions.
+    coriolis, symmetric : bool
+        The vehicle's Coriolis flag and the box's symmetry (not in the block).
+
+    Returns
+    -------
+    StepRecords
+    """
+    i = layout.shape[0] - layout.shape[0]  # a run-time 0: one compiled view per rank, not one per index
+    return StepRecords(
+        _v1(block, layout, i),
+        _v1(block, layout, i + 1),
+        Reference(
+            _v3(block, layout, i + 2),
+            _v2(block, layout, i + 3),
+            _v2(block, layout, i + 4),
+            _v2(block, layout, i + 5),
+            _v2(block, layout, i + 6),
+        ),
+        WarmStart(
+            _v1(block, layout, i + 7),
+            _v1(block, layout, i + 8),
+            _v1(block, layout, i + 9),
+            _v2(block, layout, i + 10),
+            _v2(block, layout, i + 11),
+        ),
+        Linearization(_v3(block, layout, i + 12), _v3(block, layout, i + 13), _v2(block, layout, i + 14)),
+        Gains(_v2(block, layout, i + 15), _v2(block, layout, i + 16)),
+        Vehicle(
+            _v2(block, layout, i + 17),
+            _v2(block, layout, i + 18),
+            _v2(block, layout, i + 19),
+            _v1(block, layout, i + 20),
+            coriolis,
+            _v2(block, layout, i + 21),
+            _v2(block, layout, i + 22),
+        ),
+        Box(
+            _v1(block, layout, i + 23),
+            _v1(block, layout, i + 24),
+            _v1(block, layout, i + 25),
+            _v1(block, layout, i + 26),
+            _v1(block, layout, i + 27),
+            symmetric,
+        ),
+        Costs(_v3(block, layout, i + 28), _v2(block, layout, i + 29), _v1(block, layout, i + 30)),
+        Condensed(
+            _v3(block, layout, i + 31),
+            _v1(block, layout, i + 32),
+            _v2(block, layout, i + 33),
+            _v1(block, layout, i + 34),
+        ),
+        (
+            _v2(block, layout, i + 35),
+            _v1(block, layout, i + 36),
+            _v1(block, layout, i + 37),
+            _v1(block, layout, i + 38),
+            _v1(block, layout, i + 39),
+        ),
+        _v1(block, layout, i + 40),
+    )
+
+
+@njit(cache=True, nogil=True)
+def condensed_prepare(
+    block: Any, layout: Any, x: Any, plan: Any, t: float, settings: Any, clock: int, timespec: Any
+) -> Any:
+    """The step up to its condensed QP: the reference, the warm start, the linearization and condensing.
+
+    Parameters
+    ----------
+    block, layout : ndarray
+        The step's arrays and their layout (:func:`records`).
+    x : ndarray, shape (6,)
+        The measured state.
+    plan : ndarray, shape (N, n) or (0, n)
+        Thrusts to roll out for the warm start; empty: under ``h_sat``.
+    t : float
+        The time [s]: ``t + offsets`` are the horizon's times.
+    settings : tuple
+        The fields of :class:`Settings`, in order.
     clock : int
         :func:`solvers.native.clock` (0: no phase times).
     timespec : ndarray of int64, shape (2,)
@@ -208,239 +246,79 @@ def condensed_prepare(
     The block's ``stamps`` receive the clock after the warm start and after the linearization
     [s, :func:`time.perf_counter`'s time base].
     """
-    times = _v1(block, layout, _STAMPS)
-    ts = _v1(block, layout, _T)
-    offsets = _v1(block, layout, _OFFSETS)
+    s = Settings(*settings)
+    r = records(block, layout, s.coriolis, s.symmetric)
+    ts = r.t
     for k in range(ts.shape[0]):
-        ts[k] = t + offsets[k]
-    D = _v3(block, layout, _D)
-    if kind == SINE:
-        sine_derivatives(ts, params, D)
-    elif kind == FIGURE_EIGHT:
-        figure_eight_derivatives(ts, params, D)
-    eta, eta1, eta2 = _v2(block, layout, _ETA), _v2(block, layout, _ETA_DOT), _v2(block, layout, _ETA_DDOT)
-    state = _v2(block, layout, _STATE)
-    h, g, h_sat = _v1(block, layout, _H_LAW), _v1(block, layout, _G_ROW), _v1(block, layout, _H_SAT)
-    xs, us = _v2(block, layout, _X_BAR), _v2(block, layout, _U_BAR)
-    Kp, Kd = _v2(block, layout, _KP), _v2(block, layout, _KD)
-    M, Minv, Dl = _v2(block, layout, _M), _v2(block, layout, _MINV), _v2(block, layout, _DL)
-    Dq, B, Bp = _v1(block, layout, _DQ), _v2(block, layout, _BM), _v2(block, layout, _BP)
-    lower, upper = _v1(block, layout, _LOWER), _v1(block, layout, _UPPER)
-    law = (dt, rk4, Kp, Kd, M, Minv, Dl, Dq, cor, B, Bp, lower, upper)
-    slowest, fastest, finite = warm_start(D, eta, eta1, eta2, state, x, *law, plan, h, g, h_sat, xs, us)
-    if not (slowest >= min_speed2 and finite and fastest <= speed_limit):  # NaN fails too
+        ts[k] = t + r.offsets[k]
+    derivatives(s.kind, ts, s.params, r.ref.D)
+    slowest = augment(r.ref)
+    fastest, finite = predict(r.vehicle, r.gains, r.box, r.ref, x, s.dt, s.rk4, plan, r.ws)
+    if not (slowest >= s.min_speed2 and finite and fastest <= s.speed_limit):  # NaN fails too
         return False, 0.0
-    times[0] = monotonic(clock, timespec)
-    h_aux = h_sat if saturated else h
-    A_out, B_out, error = _v3(block, layout, _A), _v3(block, layout, _B), _v2(block, layout, _ERROR)
-    W = _v3(block, layout, _W)
-    center, radius = _v1(block, layout, _CENTER), _v1(block, layout, _RADIUS)
-    Rbar2, q_u = _v2(block, layout, _RBAR2), _v1(block, layout, _Q_U)
-    G, w_bar = _v3(block, layout, _G), _v1(block, layout, _W_BAR)
-    H, f = _v2(block, layout, _HESSIAN), _v1(block, layout, _GRADIENT)
-    Arow = _v2(block, layout, _AROW)
-    n = h.shape[0]
-    row = Arow[0, :n]
-    linearized = (xs, us, state, dt, rk4, M, Minv, Dl, Dq, cor, B, A_out, B_out, error, W, center, radius, symmetric)
-    finite, rhs = linearize_condensed(*linearized, Rbar2, q_u, G, w_bar, H, f, g, h_aux, on, row, scale)
-    times[1] = monotonic(clock, timespec)
-    _v1(block, layout, _U)[0] = rhs
+    r.stamps[0] = monotonic(clock, timespec)
+    linearize(r.vehicle, r.ws, r.ref.state, s.dt, s.rk4, r.lin)
+    finite = condense(r.lin, r.ws.u_bar, r.costs, r.box, r.qp, s.scale)
+    Arow, _, u, _, _ = r.constraints
+    row = Arow[0, : r.ws.h.shape[0]]
+    if s.contraction:
+        rhs = contraction_row(r.ws.g, r.ws.h_sat if s.saturated else r.ws.h, r.box, row)
+    else:
+        row[:] = 0.0
+        rhs = math.inf
+    r.stamps[1] = monotonic(clock, timespec)
+    u[0] = rhs
     if not finite:
         return False, 0.0
     return True, rhs
 
 
 @njit(cache=True, nogil=True)
-def condensed_finish(
-    block: Any,
-    layout: Any,
-    z: Any,
-    saturated: bool,
-    on: bool,
-    symmetric: bool,
-    bound_rtol: float,
-    rtol: float,
-    thrusts: Any,
-    states: Any,
-    thrust: Any,
-) -> Any:
-    """:func:`~lmpc_cvx.compiled_answer.finish_condensed` on the block's arrays, after a backend's solve.
-
-    The end of the lean step on the condensed form with a backend other than DAQP, after
-    :func:`condensed_prepare` and the backend's ``resolve``; the same call as the one that ends
-    :func:`condensed_daqp_step`.
+def condensed_finish(block: Any, layout: Any, z: Any, settings: Any, out: Any) -> Any:
+    """The plan, the objective and the certified first thrust of a finite solution ``z`` of the block's QP.
 
     Parameters
     ----------
-    block, layout, saturated, on, symmetric, bound_rtol, rtol, thrusts, states, thrust
-        As :func:`condensed_daqp_step`.
+    block, layout : ndarray
+        The step's arrays and their layout.
     z : ndarray, shape (nN,)
-        A finite solution of the block's QP.
+        The solution ``w = (w_0, .., w_{N-1})``.
+    settings : tuple
+        The fields of :class:`Settings`, in order.
+    out : tuple of ndarray
+        The fields of :class:`~lmpc_cvx.kernels.records.Answer`: out, the plan and the first thrust.
 
     Returns
     -------
-    code, violation, scale, objective
-        As :func:`~lmpc_cvx.compiled_answer.finish_condensed`.
+    code : int
+        0 or 1: accepted (1 after clipping a rounding excess); 2: left to
+        :func:`~lmpc_cvx.certify.certify`.
+    violation, scale : float
+        ``g (u_0 - h_aux)`` and ``sum |g_i| reach_i``.
+    objective : float
+        ``0.5 z'Hz + f'z`` (cost-scaled, as solved).
     """
-    h_aux = _v1(block, layout, _H_SAT) if saturated else _v1(block, layout, _H_LAW)
-    box = (
-        _v1(block, layout, _LOWER),
-        _v1(block, layout, _UPPER),
-        _v1(block, layout, _REACH),
-        _v2(block, layout, _X_BAR),
-        _v1(block, layout, _RADIUS),
-        _v1(block, layout, _CENTER),
-        symmetric,
+    s = Settings(*settings)
+    r = records(block, layout, s.coriolis, s.symmetric)
+    answer = Answer(*out)
+    condensed_plan(z, r.box, r.ws.x_bar, r.qp, answer)
+    objective = dense_objective(r.qp.H, r.qp.f, z)
+    h_aux = r.ws.h_sat if s.saturated else r.ws.h
+    code, violation, scale = certify_first(
+        answer.thrusts[0], r.ws.g, h_aux, r.box, s.tolerances, s.contraction, answer.thrust
     )
-    return finish_condensed(
-        z,
-        h_aux,
-        on,
-        bound_rtol,
-        rtol,
-        thrusts,
-        states,
-        thrust,
-        _v1(block, layout, _G_ROW),
-        *box,
-        _v3(block, layout, _G),
-        _v1(block, layout, _W_BAR),
-        _v2(block, layout, _HESSIAN),
-        _v1(block, layout, _GRADIENT),
-    )
+    return code, violation, scale, objective
 
 
 @njit(cache=True, nogil=True)
-def condensed_daqp_step(
-    block: Any,
-    layout: Any,
-    x: Any,
-    plan: Any,
-    t: float,
-    kind: int,
-    params: Any,
-    dt: float,
-    rk4: bool,
-    cor: bool,
-    symmetric: bool,
-    min_speed2: float,
-    speed_limit: float,
-    saturated: bool,
-    on: bool,
-    scale: float,
-    bound_rtol: float,
-    rtol: float,
-    Hd: Any,
-    fd: Any,
-    Ad: Any,
-    bupper: Any,
-    blower: Any,
-    functions: Any,
-    work: int,
-    qp: int,
-    mask: int,
-    pointers: Any,
-    expected: Any,
-    result: Any,
-    z: Any,
-    lam: Any,
-    ldp: bool,
-    L: Any,
-    U: Any,
-    y: Any,
-    thrusts: Any,
-    states: Any,
-    thrust: Any,
-    clock: int,
-    timespec: Any,
-) -> Any:
-    """One usual step: warm start, linearization, DAQP's update and solve, certification.
+def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, stamps: Any, clock: int, timespec: Any) -> Any:
+    """The backend's update (``[ub; u]``, ``[lb; l]`` and the QP or its least-distance form) and DAQP's solve.
 
-    Parameters
-    ----------
-    block : ndarray
-        The step's arrays (:class:`~lmpc_cvx.steppath.StepPath`'s), in the order of
-        :data:`BLOCK`; the phases read and write them there.
-    layout : ndarray of int64, shape (len(BLOCK), 4)
-        Each array's offset in ``block`` and its dimensions.
-    x : ndarray, shape (6,)
-        The measured state.
-    plan : ndarray, shape (N, n) or (0, n)
-        Thrusts to roll out for the warm start; empty: under ``h_sat``.
-    t : float
-        The time [s]: ``t + offsets`` are the horizon's times.
-    kind : int
-        :data:`SINE` or :data:`FIGURE_EIGHT` (the derivatives computed here, with ``params``),
-        :data:`DERIVATIVES_GIVEN` (already in the block).
-    params : ndarray
-        The trajectory's parameters (see :func:`~lmpc_cvx.compiled.sine_derivatives`).
-    dt, rk4, cor, symmetric : float and bool
-        The step, the integrator, the model's Coriolis terms, the box's symmetry.
-    min_speed2 : float
-        The smallest squared reference speed allowed (``MIN_REFERENCE_SPEED ** 2``).
-    speed_limit : float
-        The largest speed of a warm start that has not diverged.
-    saturated : bool
-        Whether (12e)'s auxiliary thrust is ``h_sat`` (else ``h``).
-    on : bool
-        Whether (12e) is imposed.
-    scale : float
-        The run's cost scale.
-    bound_rtol, rtol : float
-        ``BOUND_PROJECTION_RTOL`` and ``CONTRACTION_RTOL``.
-    Hd, fd, Ad, bupper, blower : ndarray
-        The backend's DAQP arrays (``bupper = [ub; u]``, ``blower = [lb; l]``).
-    functions, work, qp, mask, pointers, expected, result
-        :class:`solvers.daqp_native.DAQPNative`'s handles.
-    z, lam : ndarray
-        Out: the QP's primal answer and DAQP's dual one.
-    ldp : bool
-        Whether DAQP's problem is the QP's least-distance form (:mod:`solvers.ldp`): ``Hd`` is
-        the identity, ``fd`` and ``Ad`` receive :func:`solvers.ldp.least_distance`'s ``g`` and
-        ``M``, and DAQP's answer ``y`` gives ``z = U y``.
-    L, U : ndarray, shape (nN, nN)
-        The least-distance form's factors (``ldp`` only).
-    y : ndarray, shape (nN,)
-        Out: DAQP's answer in the least-distance form (``ldp`` only; else ``z`` itself).
-    thrusts, states, thrust : ndarray
-        Out: the plan and the certified first thrust
-        (:func:`~lmpc_cvx.compiled_answer.finish_condensed`).
-    clock : int
-        :func:`solvers.native.clock` (0: no phase times).
-    timespec : ndarray of int64, shape (2,)
-        Scratch of the clock.
-
-    Returns
-    -------
-    route : int
-        :data:`DONE` (the step's answer is complete), :data:`GENERAL` (nothing solved: the
-        general route takes the step), :data:`UNUSUAL` (solved; the answer is not a usable
-        finite one), :data:`UPDATE_FAILED` (DAQP's update failed; nothing solved).
-    flag, iterations : int
-        DAQP's exit flag (the update's when it failed) and iterations.
-    code : int
-        :func:`~lmpc_cvx.compiled_answer.finish_condensed`'s code (``DONE`` only).
-    violation, cost_scale, objective : float
-        Its numbers (``DONE`` only; the objective cost-scaled).
-
-    Notes
-    -----
-    The block's ``stamps`` receive the clock after the warm start, the linearization, the
-    copy into DAQP's arrays, the solve (the least-distance form, DAQP's update and solve) and the
-    certification, and (last) after DAQP's update
-    [s, :func:`time.perf_counter`'s time base].
+    Returns ``(route, flag, iterations)`` with ``route`` :data:`DONE` for an answer to check,
+    :data:`GENERAL` or :data:`UPDATE_FAILED`.
     """
-    args = (kind, params, dt, rk4, cor, symmetric, min_speed2, speed_limit, saturated, on, scale)
-    ready, _ = condensed_prepare(block, layout, x, plan, t, *args, clock, timespec)  # (12e)'s rhs is in u[0]
-    if not ready:
-        return GENERAL, 0, 0, 2, 0.0, 0.0, 0.0
-    times = _v1(block, layout, _STAMPS)
-    H, f = _v2(block, layout, _HESSIAN), _v1(block, layout, _GRADIENT)
-    Arow = _v2(block, layout, _AROW)
-    l, u = _v1(block, layout, _L), _v1(block, layout, _U)
-    lb, ub = _v1(block, layout, _LB), _v1(block, layout, _UB)
-    # The backend's update: [ub; u] and [lb; l], and plain copies of the condensed QP or (timed
-    # with the solve, as in the backend's update) its least-distance form.
+    Arow, l, u, lb, ub = constraints
+    Hd, fd, Ad, bupper, blower, functions, work, qp, mask, pointers, expected, result, z, lam, ldp, L, U, y = daqp
     nb = lb.shape[0]
     for i in range(nb):
         bupper[i] = ub[i]
@@ -452,27 +330,78 @@ def condensed_daqp_step(
         Hd[:, :] = H
         Ad[:, :] = Arow
         fd[:] = f
-    times[2] = monotonic(clock, timespec)
+    stamps[2] = monotonic(clock, timespec)
     if ldp and not least_distance(H, f, Arow, True, L, U, Ad, fd):
-        return GENERAL, 0, 0, 2, 0.0, 0.0, 0.0  # the backend leaves this P to DAQP
+        return GENERAL, 0, 0  # the backend leaves this P to DAQP
     done, flag = update(functions, work, qp, mask, pointers, expected)
-    times[5] = monotonic(clock, timespec)
+    stamps[5] = monotonic(clock, timespec)
     if done == NOT_ATTEMPTED:
-        return GENERAL, 0, 0, 2, 0.0, 0.0, 0.0
+        return GENERAL, 0, 0
     if done != SOLVED:
-        times[3] = times[5]
-        return UPDATE_FAILED, flag, 0, 2, 0.0, 0.0, 0.0
+        stamps[3] = stamps[5]
+        return UPDATE_FAILED, flag, 0
     flag, iterations, _ = solve(functions, work, result, y, lam)
     if ldp:
         primal(U, y, z)
-    times[3] = monotonic(clock, timespec)
+    stamps[3] = monotonic(clock, timespec)
+    return DONE, flag, iterations
+
+
+@njit(cache=True, nogil=True)
+def condensed_daqp_step(
+    block: Any, layout: Any, x: Any, plan: Any, t: float, settings: Any, daqp: Any, out: Any, clock: int, timespec: Any
+) -> Any:
+    """One usual step: :func:`condensed_prepare`, DAQP's update and solve, :func:`condensed_finish`.
+
+    Parameters
+    ----------
+    block, layout, x, plan, t, settings
+        As :func:`condensed_prepare`.
+    daqp : tuple
+        The backend's DAQP arrays ``(Hd, fd, Ad, bupper, blower)`` (``bupper = [ub; u]``,
+        ``blower = [lb; l]``), :class:`solvers.daqp_native.DAQPNative`'s handles
+        ``(functions, work, qp, mask, pointers, expected, result)``, the answers ``(z, lam)``
+        (out: the QP's primal answer and DAQP's dual one) and the least-distance form
+        ``(ldp, L, U, y)``: with ``ldp`` DAQP's problem is the QP in ``y = R z``
+        (:mod:`solvers.ldp`), ``Hd`` the identity, and DAQP's answer ``y`` gives ``z = U y``.
+    out : tuple of ndarray
+        As :func:`condensed_finish`.
+    clock, timespec
+        As :func:`condensed_prepare`.
+
+    Returns
+    -------
+    route : int
+        :data:`DONE` (the step's answer is complete), :data:`GENERAL` (nothing solved: the
+        general route takes the step), :data:`UNUSUAL` (solved; the answer is not a usable
+        finite one), :data:`UPDATE_FAILED` (DAQP's update failed; nothing solved).
+    flag, iterations : int
+        DAQP's exit flag (the update's when it failed) and iterations.
+    code : int
+        :func:`condensed_finish`'s code (``DONE`` only).
+    violation, cost_scale, objective : float
+        Its numbers (``DONE`` only; the objective cost-scaled).
+
+    Notes
+    -----
+    The block's ``stamps`` receive the clock after the warm start, the linearization, the
+    copy into DAQP's arrays, the solve (the least-distance form, DAQP's update and solve) and the
+    certification, and (last) after DAQP's update [s, :func:`time.perf_counter`'s time base].
+    """
+    ready, _ = condensed_prepare(block, layout, x, plan, t, settings, clock, timespec)  # (12e)'s rhs is in u[0]
+    if not ready:
+        return GENERAL, 0, 0, 2, 0.0, 0.0, 0.0
+    s = Settings(*settings)
+    r = records(block, layout, s.coriolis, s.symmetric)
+    route, flag, iterations = _daqp_solve(r.qp.H, r.qp.f, r.constraints, daqp, r.stamps, clock, timespec)
+    if route != DONE:
+        return route, flag, 0, 2, 0.0, 0.0, 0.0
+    z = daqp[12]
     square = 0.0
     for i in range(z.shape[0]):
         square += z[i] * z[i]
     if not ((flag == 1 or flag == 2) and math.isfinite(square) and iterations >= 0):
         return UNUSUAL, flag, iterations, 2, 0.0, 0.0, 0.0
-    code, violation, cost_scale, objective = condensed_finish(
-        block, layout, z, saturated, on, symmetric, bound_rtol, rtol, thrusts, states, thrust
-    )
-    times[4] = monotonic(clock, timespec)
+    code, violation, cost_scale, objective = condensed_finish(block, layout, z, settings, out)
+    r.stamps[4] = monotonic(clock, timespec)
     return DONE, flag, iterations, code, violation, cost_scale, objective

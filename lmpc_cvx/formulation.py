@@ -38,10 +38,13 @@ import scipy.sparse as sp
 
 from solvers.qp import QP, QPStructure
 
-from . import _kernels, compiled
+from . import _kernels
 from ._validation import FloatArray, all_finite
 from .backstepping import Backstepping
 from .errors import InvalidArgumentError
+from .kernels import records
+from .kernels.horizon import rollout_into
+from .kernels.records import Reference, Vehicle, WarmStart
 from .model import NX, FalconModel, wrap_angle
 from .reference import AugmentedReference
 from .thrust import ThrustBox, as_box
@@ -214,7 +217,7 @@ def rollout(
     """
     box = as_box(bounds)
     horizon = ref.t.shape[0] - 1
-    if compiled.AVAILABLE and hasattr(law.model, "kernel_arrays"):  # any vehicle, the Falcon included
+    if hasattr(law.model, "kernel_arrays"):  # any vehicle, the Falcon included
         return _rollout_compiled(law, x0, ref, dt, box, integrator, guess, first)
     k = law.kernel_constants
     if k is None:
@@ -248,33 +251,31 @@ def _rollout_compiled(
     guess: FloatArray | None,
     first: FloatArray | None,
 ) -> tuple[FloatArray, FloatArray]:
-    """:func:`rollout` on the compiled kernels (:mod:`lmpc_cvx.compiled`), any vehicle."""
-    M, Minv, Dl, Dq, cor, B, Bp = law.model.kernel_arrays
-    n = box.n
+    """:func:`rollout` on the compiled kernels (:func:`lmpc_cvx.kernels.horizon.rollout_into`), any vehicle."""
+    N, n = ref.t.shape[0] - 1, box.n
     plan = np.empty((0, n)) if guess is None else np.ascontiguousarray(guess, dtype=float)
     given = np.empty(0) if (first is None or guess is not None) else np.ascontiguousarray(first, dtype=float)
-    xs, us = compiled.rollout(
+    reference = Reference(
+        np.empty((4, 0, 2)),
+        np.ascontiguousarray(ref.eta, dtype=float),
+        np.ascontiguousarray(ref.eta_dot, dtype=float),
+        np.ascontiguousarray(ref.eta_ddot, dtype=float),
+        np.empty((0, 6)),
+    )
+    ws = WarmStart(np.empty(n), np.empty(n), np.empty(n), np.empty((N + 1, 6)), np.empty((N, n)))
+    rollout_into(
+        Vehicle(*law.model.kernel_arrays),
+        law._gains,
+        records.box(box),
+        reference,
         np.ascontiguousarray(x0, dtype=float),
-        np.ascontiguousarray(ref.eta),
-        np.ascontiguousarray(ref.eta_dot),
-        np.ascontiguousarray(ref.eta_ddot),
         float(dt),
         integrator == "rk4",
-        law._Kp_arr,
-        law._Kd_arr,
-        M,
-        Minv,
-        Dl,
-        Dq,
-        cor,
-        B,
-        Bp,
-        np.ascontiguousarray(box.lower),
-        np.ascontiguousarray(box.upper),
         plan,
         given,
+        ws,
     )
-    return xs, us
+    return ws.x_bar, ws.u_bar
 
 
 def _rollout_numpy(

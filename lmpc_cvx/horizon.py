@@ -17,13 +17,14 @@ from functools import cached_property
 
 import numpy as np
 
-from . import compiled, compiled_qp
 from ._validation import all_finite, as_vehicle_model
 from .backstepping import Backstepping, out_of_range
 from .certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL, certify, fallback_thrust
 from .controller import STATUS_FALLBACK, STATUS_OK, Controller, SolverInfo, StepRecord
 from .errors import InvalidArgumentError
 from .formulation import Contraction, Weights
+from .kernels import records
+from .kernels.finish import certify_first
 from .model import FalconModel
 from .reference import AugmentedReference, Trajectory, augmented_reference
 from .settings import HorizonSettings
@@ -152,6 +153,15 @@ class RecedingHorizonController(Controller):
         self.weights = Weights(Q=settings.Q, R=settings.thrust_weight(self.box.n), P=settings.P)
         self._offsets = np.arange(settings.horizon + 1) * settings.dt
         self.plan: Plan | None = None
+        self._box_record: tuple[ThrustBox, records.Box] | None = None
+
+    @property
+    def _kernel_box(self) -> records.Box:
+        """The thrust box as the kernels' record (made again when :attr:`box` is replaced)."""
+        cached = self._box_record
+        if cached is None or cached[0] is not self.box:
+            cached = self._box_record = (self.box, records.box(self.box))
+        return cached[1]
 
     # the settings' fields, read-only, under the names the paper uses
     @property
@@ -279,19 +289,14 @@ class RecedingHorizonController(Controller):
         reason, repaired = outcome.reason, False
         candidate = outcome.thrust
         code = 2
-        if compiled.AVAILABLE and reason is None and type(candidate) is np.ndarray and candidate.shape == h_sat.shape:
-            box = self.box
-            thrust = np.empty(box.n)
-            code, violation, scale = compiled_qp.certify_first(
+        if reason is None and type(candidate) is np.ndarray and candidate.shape == h_sat.shape:
+            thrust = np.empty(self.box.n)
+            code, violation, scale = certify_first(
                 candidate.astype(float, copy=False),
                 contraction.g,
                 contraction.h_aux,
-                box.lower,
-                box.upper,
-                box.radius,
-                box.reach,
-                BOUND_PROJECTION_RTOL,
-                CONTRACTION_RTOL,
+                self._kernel_box,
+                (BOUND_PROJECTION_RTOL, CONTRACTION_RTOL),
                 active is not None,
                 thrust,
             )

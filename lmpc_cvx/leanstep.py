@@ -45,24 +45,14 @@ import numpy as np
 from solvers.base import BackendBase, LeanAnswer
 from solvers.errors import NativeSolverError
 
-from . import compiled
 from ._validation import FloatArray
 from .certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
-from .compiled_step import (
-    DERIVATIVES_GIVEN,
-    DONE,
-    FIGURE_EIGHT,
-    GENERAL,
-    SINE,
-    UPDATE_FAILED,
-    condensed_daqp_step,
-    condensed_finish,
-    condensed_prepare,
-)
+from .compiled_step import DONE, GENERAL, UPDATE_FAILED, condensed_daqp_step, condensed_finish, condensed_prepare
 from .controller import StepRecord
 from .errors import InvalidArgumentError
 from .formulation import Contraction
 from .horizon import Outcome, Plan
+from .kernels import reference as reference_kernels
 from .model import NX
 from .reference import _MIN_SPEED2 as MIN_SPEED2
 
@@ -71,16 +61,19 @@ if TYPE_CHECKING:
 
 
 def _clock() -> int:
-    """:func:`solvers.native.clock` where Numba is installed, else 0 (no compiled step)."""
-    if not compiled.AVAILABLE:
-        return 0
+    """:func:`solvers.native.clock` (0 where the platform's clock cannot be read: no phase times)."""
     from solvers.native import clock
 
     return clock()
 
 
-#: The trajectory kernels that the compiled step calls itself.
-_TRAJECTORIES: dict[Any, int] = {compiled.sine_derivatives: SINE, compiled.figure_eight_derivatives: FIGURE_EIGHT}
+#: The trajectory kernels that the compiled step calls itself, by their kind.
+_TRAJECTORIES: dict[Any, int] = {
+    reference_kernels.sine_derivatives: reference_kernels.SINE,
+    reference_kernels.figure_eight_derivatives: reference_kernels.FIGURE_EIGHT,
+}
+#: The kind of a trajectory whose derivatives are computed in Python.
+DERIVATIVES_GIVEN = 0
 
 
 class LeanStep:
@@ -167,7 +160,7 @@ class LeanStep:
                 path._D[...] = path._derivatives(t)
             stamps = path._stamps
             prepare: Any = condensed_prepare
-            ready, rhs = prepare(path._block, path._layout, x, path._plan(guess), t, *args, self._clock, self._timespec)
+            ready, rhs = prepare(path._block, path._layout, x, path._plan(guess), t, args, self._clock, self._timespec)
             if not ready:
                 return None
             t1, t2 = stamps.item(0), stamps.item(1)
@@ -194,9 +187,8 @@ class LeanStep:
                 thrusts, states, thrust = np.empty((N, n)), np.empty((N + 1, NX)), np.empty(n)
                 finish: Any = condensed_finish
                 code, violation, scale, objective = finish(
-                    path._block, path._layout, answer.x, saturated, on, path.box.symmetric,
-                    BOUND_PROJECTION_RTOL, CONTRACTION_RTOL, thrusts, states, thrust,
-                )  # fmt: skip
+                    path._block, path._layout, answer.x, self._prepare_args(), (thrusts, states, thrust)
+                )
             else:
                 code, violation, scale, objective, thrusts, states, thrust = path.finish(
                     answer.x, on, h_aux, BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
@@ -319,17 +311,14 @@ class LeanStep:
             return
         head = (path._block, path._layout, x, path._plan(None), 0.0)
         tail = (self._clock, self._timespec)
-        _load(condensed_prepare, (*head, *self._prepare_args(), *tail))
+        _load(condensed_prepare, (*head, self._prepare_args(), *tail))
         N, n = path.horizon, path.box.n
         outputs = (np.empty((N, n)), np.empty((N + 1, NX)), np.empty(n))
         native = self._native()
         if native is not None:
-            _load(condensed_daqp_step, (*head, *self._compiled_args(native), *outputs, *tail))
+            _load(condensed_daqp_step, (*head, *self._compiled_args(native), outputs, *tail))
         else:  # the end of a step on the other backends
-            rtols = (BOUND_PROJECTION_RTOL, CONTRACTION_RTOL)
-            c = self.controller
-            flags = (c.auxiliary == "saturated", c.contraction, path.box.symmetric)
-            _load(condensed_finish, (path._block, path._layout, path.w_bar.copy(), *flags, *rtols, *outputs))
+            _load(condensed_finish, (path._block, path._layout, path.w_bar.copy(), self._prepare_args(), outputs))
 
     def _prepare_args(self) -> tuple[Any, ...]:
         """The arguments of :func:`~lmpc_cvx.compiled_step.condensed_prepare` after ``x``, ``plan`` and ``t``.
@@ -352,12 +341,13 @@ class LeanStep:
             path.dt,
             path._rk4,
             bool(path._arrays[4]),  # the model's Coriolis terms
-            path.box.symmetric,
+            bool(path.box.symmetric),
             MIN_SPEED2,
             self.speed_limit,
             c.auxiliary == "saturated",
-            c.contraction,
+            bool(c.contraction),
             float(scale),
+            (BOUND_PROJECTION_RTOL, CONTRACTION_RTOL),
         )
         self._prepared = (settings, scale, args)
         return args
@@ -368,10 +358,7 @@ class LeanStep:
         cached = self._args
         if cached is not None and cached[0] is native and cached[1] is prepared:
             return cached[2]
-        args = (
-            *prepared,
-            BOUND_PROJECTION_RTOL,
-            CONTRACTION_RTOL,
+        daqp = (
             *native.arrays,
             native.functions,
             native.work,
@@ -387,6 +374,7 @@ class LeanStep:
             native.U,
             native.y,
         )
+        args = (prepared, daqp)
         self._args = (native, prepared, args)
         return args
 
@@ -397,7 +385,7 @@ class LeanStep:
         c = self.controller
         path = self.path
         args = self._compiled_args(native)
-        if args[0] == DERIVATIVES_GIVEN:
+        if args[0][0] == DERIVATIVES_GIVEN:
             path._D[...] = path._derivatives(t)
         N, n = path.horizon, path.box.n
         thrusts, states, thrust = np.empty((N, n)), np.empty((N + 1, NX)), np.empty(n)
@@ -409,9 +397,7 @@ class LeanStep:
             path._plan(guess),
             t,
             *args,
-            thrusts,
-            states,
-            thrust,
+            (thrusts, states, thrust),
             self._clock,
             self._timespec,
         )

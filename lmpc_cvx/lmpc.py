@@ -32,7 +32,6 @@ import numpy as np
 from solvers.base import Backend
 from solvers.qp import QP, QPSolution, Status
 
-from . import compiled
 from ._validation import FloatArray, all_finite, as_count, as_positive, as_time
 from .backstepping import out_of_range
 from .budget import BudgetExceeded, SolveWorker, StepClock
@@ -180,7 +179,7 @@ class LMPC(RecedingHorizonController):
         self._previous: FloatArray | None = None
         #: the compiled per-step route (None: the NumPy route, when Numba is not installed)
         self.path: StepPath | None = None
-        if compiled.AVAILABLE and hasattr(self.model, "kernel_arrays"):
+        if hasattr(self.model, "kernel_arrays"):
             self.path = StepPath(
                 self.model,
                 self.trajectory,

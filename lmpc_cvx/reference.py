@@ -23,7 +23,6 @@ from numpy.typing import ArrayLike
 from scipy.interpolate import make_interp_spline
 from scipy.optimize import minimize_scalar
 
-from . import compiled
 from ._validation import (
     FloatArray,
     all_finite,
@@ -38,6 +37,7 @@ from ._validation import (
     show,
 )
 from .errors import AssumptionViolationError, InvalidArgumentError, TrajectorySpanError
+from .kernels import reference as reference_kernels
 from .model import FalconModel
 
 if TYPE_CHECKING:
@@ -304,8 +304,7 @@ class Trajectory:
             name="sine",
             fused=fused,
         )
-        if compiled.AVAILABLE:
-            out._kernel = (compiled.sine_derivatives, np.array([a, w, c]))
+        out._kernel = (reference_kernels.sine_derivatives, np.array([a, w, c]))
         return out
 
     @classmethod
@@ -351,8 +350,7 @@ class Trajectory:
             return out
 
         out = cls(fn(0), fn(1), fn(2), fn(3), name="figure-eight", fused=fused)
-        if compiled.AVAILABLE:
-            out._kernel = (compiled.figure_eight_derivatives, np.array([a, w]))
+        out._kernel = (reference_kernels.figure_eight_derivatives, np.array([a, w]))
         return out
 
     @classmethod

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import compiled
 from ._validation import (
     FloatArray,
     all_finite,
@@ -48,6 +47,8 @@ from .io import (
     read_json,
     write_json_atomic,
 )
+from .kernels import dynamics
+from .kernels.records import Vehicle
 from .model import INTEGRATORS, NU, NX, FalconModel, wrap_angle
 from .reference import Trajectory, augmented_reference
 from .vehicles.model import VehicleModel
@@ -551,8 +552,8 @@ def simulate(
     if reference is None:
         reference = np.full((steps + 1, 3), np.nan)
     xs[0] = x
-    arrays = getattr(plant, "kernel_arrays", None) if compiled.AVAILABLE else None
-    kernel = None if arrays is None else arrays[:6]  # (M, Minv, D_linear, D_quadratic, coriolis, B)
+    arrays = getattr(plant, "kernel_arrays", None)
+    kernel = None if arrays is None else Vehicle(*arrays)
     no_force = np.zeros(3)
     records: list[StepRecord] = []
     iterator: Iterable[int] = range(steps)
@@ -600,9 +601,7 @@ def simulate(
         try:
             with np.errstate(over="ignore", invalid="ignore"):  # a diverging plant is reported below
                 if kernel is not None:  # the compiled step of the same model
-                    x_next = compiled.step_disturbed(
-                        xs[k], thrust, no_force if d is None else d, dt, integrator == "rk4", *kernel
-                    )
+                    x_next = dynamics.step(kernel, xs[k], thrust, no_force if d is None else d, dt, integrator == "rk4")
                 else:
                     x_next = plant.step(xs[k], thrust, dt, disturbance=d, integrator=integrator)
         except Exception as exc:

@@ -1,4 +1,4 @@
-"""The LMPC's compiled per-step path: buffers allocated once, the kernels of :mod:`lmpc_cvx.compiled_qp`.
+"""The LMPC's compiled per-step path: buffers allocated once, the kernels of :mod:`lmpc_cvx.kernels`.
 
 :class:`StepPath` computes, at each measured state, what :class:`~lmpc_cvx.LMPC` computes
 through its readable NumPy route (:meth:`~lmpc_cvx.LMPC.reference`,
@@ -13,7 +13,7 @@ through its readable NumPy route (:meth:`~lmpc_cvx.LMPC.reference`,
 3. :meth:`StepPath.build` - the QP object of those numbers (cost scale, checks);
 
 and, for a solution of that QP, :meth:`StepPath.finish` - the plan, the objective and the
-certification of the first thrust (:mod:`lmpc_cvx.compiled_answer`).
+certification of the first thrust (:mod:`lmpc_cvx.kernels.finish`).
 
 Each phase is one call of a compiled kernel. The arrays are views of one float64 block
 (in the order of :data:`lmpc_cvx.compiled_step.BLOCK`), so that the whole step can also be
@@ -34,7 +34,6 @@ import scipy.sparse as sp
 
 from solvers.qp import QP, QPStructure
 
-from . import compiled_answer, compiled_qp
 from ._validation import FloatArray, all_finite
 from .compiled_step import BLOCK, BLOCK_NDIM
 from .errors import InvalidArgumentError
@@ -47,6 +46,11 @@ from .formulation import (
     stage_weights,
     thrust_cost,
 )
+from .kernels import finish as finish_kernels
+from .kernels import horizon as horizon_kernels
+from .kernels import qp as qp_kernels
+from .kernels.records import Answer, Box, Condensed, Costs, Gains, Linearization, Reference, Sparse, Vehicle, WarmStart
+from .kernels.reference import augment
 from .model import NX
 from .reference import _MIN_SPEED2 as MIN_SPEED2
 from .reference import Trajectory, augmented_reference
@@ -224,9 +228,13 @@ class StepPath:
         self._q_u = views["q_u"] if q_u is None else _filled(views["q_u"], q_u)
         self._stamps = views["stamps"]
         self._no_plan = np.empty((0, n))
-        #: the law's and the model's arguments of the warm-start kernels, and their outputs
-        self._law = (self.dt, self._rk4, self._Kp, self._Kd, M, Minv, Dl, Dq, cor, B, Bp, self._lower, self._upper)
-        self._predicted = (self.h, self.g, self.h_sat, self.x_bar, self.u_bar)
+        #: the block's arrays as the kernels' records
+        self._vehicle = Vehicle(M, Minv, Dl, Dq, bool(cor), B, Bp)
+        self._gains = Gains(self._Kp, self._Kd)
+        self._box = Box(self._lower, self._upper, self._center, self._radius, self._reach, bool(box.symmetric))
+        self._ref = Reference(self._D, self.eta, self.eta_dot, self.eta_ddot, self.state)
+        self._ws = WarmStart(self.h, self.g, self.h_sat, self.x_bar, self.u_bar)
+        self._lin = Linearization(self.A, self.B, self.error)
         self._row = np.empty(n)  # the condensed form's is the first entries of its constraint row (below)
         self._zero = np.zeros(n)
         self._finite, self._rhs, self._key = True, math.inf, False
@@ -235,6 +243,8 @@ class StepPath:
             self._Rbar2 = _filled(views["Rbar2"], 2.0 * np.kron(np.eye(N), Rw))
             self.G = views["G"]
             self.w_bar, self._H, self._f = views["w_bar"], views["H"], views["f"]
+            self._costs = Costs(self._W, self._Rbar2, self._q_u)
+            self._cond = Condensed(self.G, self.w_bar, self._H, self._f)
             self._Arow = views["Arow"]
             self._row = self._Arow[0, :n]  # the kernel writes the row of (12e) into the QP's constraint
             self._scaled_by: float | None = None  # the scale the last linearization applied to H and f
@@ -250,6 +260,7 @@ class StepPath:
             self._nx = nx
             self._vals = np.empty(sb._perm.shape[0])
             self._beq, self._q = np.empty(nx), np.empty(nx + N * n)
+            self._sparse_numbers = Sparse(self._vals, self._beq, self._q)
             self._q[nx:] = sb._q_w
             self._l, self._u = np.empty(nx + 1), np.empty(nx + 1)
             self._l[nx] = -np.inf
@@ -257,22 +268,6 @@ class StepPath:
             self._A = sp.csc_matrix((np.zeros(sb._perm.shape[0]), sb._indices, sb._indptr), shape=(nx + 1, sb.n))
             self._q_scaled = np.empty(nx + N * n)
             self._P: Any = None  # the scaled Hessian of the last build
-        #: the fixed arguments of the kernels of a solution (compiled_answer)
-        answer = (self.g, self._lower, self._upper, self._reach, self.x_bar, self._radius, self._center, box.symmetric)
-        self._answer_args: tuple[Any, ...] = answer + (
-            (self.G, self.w_bar, self._H, self._f) if self.form == "condensed" else ()
-        )
-        #: the arguments of the linearization kernels before the form's own (all buffers, fixed)
-        self._linearize_args = (
-            *(self.x_bar, self.u_bar, self.state, self.dt, self._rk4, M, Minv, Dl, Dq, cor, B),
-            self.A,
-            self.B,
-            self.error,
-            self._W,
-            self._center,
-            self._radius,
-            box.symmetric,
-        )
 
     # --- the phases of a step -----------------------------------------------------------------
     def _derivatives(self, t: float) -> FloatArray:
@@ -303,7 +298,7 @@ class StepPath:
             error of :func:`~lmpc_cvx.reference.augmented_reference`).
         """
         D = self._derivatives(t)
-        if not compiled_qp.augment(D, self.eta, self.eta_dot, self.eta_ddot, self.state) >= MIN_SPEED2:
+        if not augment(self._ref._replace(D=D)) >= MIN_SPEED2:
             self._slow_reference(t)
 
     def warm_start(self, t: float, x: FloatArray, plan: FloatArray | None = None) -> tuple[float, bool]:
@@ -331,12 +326,9 @@ class StepPath:
             If the reference speed falls below ``MIN_REFERENCE_SPEED`` on the horizon.
         """
         D = self._derivatives(t)
-        slowest, fastest, finite = compiled_qp.warm_start(
-            D, self.eta, self.eta_dot, self.eta_ddot, self.state, x, *self._law, self._plan(plan), *self._predicted
-        )
-        if not slowest >= MIN_SPEED2:
+        if not augment(self._ref._replace(D=D)) >= MIN_SPEED2:
             self._slow_reference(t)
-        return fastest, finite
+        return self.predict(x, plan)
 
     def predict(self, x: FloatArray, plan: FloatArray | None = None) -> tuple[float, bool]:
         """The law at ``x`` into :attr:`h`, :attr:`g`, :attr:`h_sat`; the warm start into :attr:`x_bar`, :attr:`u_bar`.
@@ -357,9 +349,8 @@ class StepPath:
         finite : bool
             Whether the law is finite at ``x``; if not, nothing else was computed.
         """
-        return compiled_qp.predict(
-            x, self.eta, self.eta_dot, self.eta_ddot, *self._law, self._plan(plan), *self._predicted
-        )
+        args = (self._vehicle, self._gains, self._box, self._ref, x, self.dt, self._rk4, self._plan(plan), self._ws)
+        return horizon_kernels.predict(*args)
 
     def _plan(self, plan: FloatArray | None) -> FloatArray:
         return self._no_plan if plan is None else np.ascontiguousarray(plan, dtype=float)
@@ -393,26 +384,21 @@ class StepPath:
             Its row and auxiliary thrust (ignored when ``on`` is False).
         """
         self._key = not on
-        jac = self._linearize_args
+        horizon_kernels.linearize(self._vehicle, self._ws, self.state, self.dt, self._rk4, self._lin)
         if self.form == "condensed":
             scale = self._scaled_by = self.builder._fixed_scale
-            self._finite, self._rhs = compiled_qp.linearize_condensed(
-                *jac,
-                self._Rbar2,
-                self._q_u,
-                self.G,
-                self.w_bar,
-                self._H,
-                self._f,
-                g,
-                h_aux,
-                on,
-                self._row,
-                1.0 if scale is None else scale,
-            )
+            factor = 1.0 if scale is None else scale
+            self._finite = qp_kernels.condense(self._lin, self.u_bar, self._costs, self._box, self._cond, factor)
         else:
             self._finite = True  # checked by build, on the scaled numbers
-            self._rhs = compiled_qp.linearize_sparse(*jac, self._vals, self._beq, self._q, g, h_aux, on, self._row)
+            qp_kernels.sparse_values(self._lin, self.u_bar, self._W, self._box, self._vals, self._beq, self._q)
+        if on:
+            self._rhs = qp_kernels.contraction_row(g, h_aux, self._box, self._row)
+        else:
+            self._row[:] = 0.0
+            self._rhs = math.inf
+        if self.form != "condensed":
+            self._vals[-self.box.n :] = self._row
 
     def linearized_in_kernel(self, on: bool, rhs: float) -> None:
         """Record a finite condensed linearization that a compiled step made, as :meth:`linearize_at` records its own.
@@ -571,15 +557,20 @@ class StepPath:
             The first thrust clipped to the box [N] (meaningful when accepted).
         """
         N, n = self.horizon, self.box.n
-        thrusts, states, thrust = np.empty((N, n)), np.empty((N + 1, NX)), np.empty(n)
-        args: tuple[Any, ...] = (z, h_aux, check, bound_rtol, rtol, thrusts, states, thrust, *self._answer_args)
+        out = Answer(np.empty((N, n)), np.empty((N + 1, NX)), np.empty(n))
+        box = self._box
         if self.form == "condensed":
-            code, violation, scale, objective = compiled_answer.finish_condensed(*args)
+            finish_kernels.condensed_plan(z, box, self.x_bar, self._cond, out)
+            objective = finish_kernels.dense_objective(self._H, self._f, z)
         else:
             P = self._P
-            args += (P.data, P.indices, P.indptr, self._q_scaled)
-            code, violation, scale, objective = compiled_answer.finish_sparse(*args)
-        return code, violation, scale, objective, thrusts, states, thrust
+            finish_kernels.sparse_plan(z, box, self.x_bar, out)
+            objective = finish_kernels.sparse_objective(P.data, P.indices, P.indptr, self._q_scaled, z)
+        tolerances = (bound_rtol, rtol)
+        code, violation, scale = finish_kernels.certify_first(
+            out.thrusts[0], self.g, h_aux, box, tolerances, check, out.thrust
+        )
+        return code, violation, scale, objective, out.thrusts, out.states, out.thrust
 
     def states(self, z: FloatArray) -> FloatArray:
         """The linearized prediction of a solution of the last QP, ``x_0 .. x_N`` ``(N + 1, 6)``.

@@ -17,12 +17,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from lmpc_cvx import LMPC, compiled, run_scenario, scenario
+from lmpc_cvx import LMPC, run_scenario, scenario
 from lmpc_cvx.factory import _with_scenario_options, make_controller
 from solvers import registry
 from solvers.base import RawResult
-
-pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="the lean step runs on the compiled path (numba)")
 
 STEPS = 30
 NATIVE = [
@@ -217,7 +215,7 @@ def test_a_spoiled_answer_ends_the_step_as_the_general_route_ends_it(kind: str) 
 def test_the_compiled_closed_loop_is_the_numpy_routes(case: str, form: str) -> None:
     """The compiled route (lean steps included) against the readable NumPy route, over a closed loop.
 
-    The kernels differ from NumPy by rounding (1e-14, tests/test_compiled.py); DAQP ends with the
+    The kernels differ from NumPy by rounding (1e-14, tests/test_kernels.py); DAQP ends with the
     KKT solve of the same active set, so the loops stay within rounding of each other: 1e-9 of
     each state's scale leaves five orders of magnitude for its growth over the run.
     """
@@ -383,7 +381,7 @@ def test_the_compiled_step_serves_any_vehicle_horizon_and_trajectory(
     from lmpc_cvx import Trajectory, simulate
     from lmpc_cvx.compiled_step import BLOCK, DONE
     from lmpc_cvx.scenarios import falcon_equivalent_R
-    from tests.test_compiled import _falcon_and_models
+    from tests.test_kernels import _falcon_and_models
 
     rng = np.random.default_rng(5)
     sine = Trajectory.sine(speed=0.5, amplitude=1.0, omega=0.5)
@@ -460,46 +458,27 @@ def test_a_bare_call_and_a_time_limit_mid_run_leave_the_compiled_step_as_the_lea
     assert GENERAL in routes.routes and routes.routes.count(DONE) >= STEPS - 4
 
 
-def test_the_library_runs_without_numba() -> None:
-    """With Numba unimportable the controllers run on the NumPy route (no compiled step is imported)."""
-    import subprocess
-    import sys
-
-    code = """
-import importlib.abc, sys
-class Blocked(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path=None, target=None):
-        if name.split(".")[0] in ("numba", "llvmlite"):
-            raise ImportError("blocked " + name)
-        return None
-sys.meta_path.insert(0, Blocked())
-from lmpc_cvx import LMPC, compiled, run_scenario, scenario
-assert not compiled.AVAILABLE
-sc = scenario("paper-case1-disturbed")
-result = run_scenario(sc, LMPC(sc.model, sc.trajectory, backend="daqp"), steps=3)
-assert len(result.records) == 3 and not result.fallbacks.get("solver-failure")
-assert not any(name.split(".")[0] in ("numba", "llvmlite") for name in sys.modules)
-print("ok")
-"""
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr[-2000:]
-
-
-def test_the_kernel_views_each_block_array_with_its_number_of_dimensions() -> None:
-    """Every ``_vK(block, layout, _NAME)`` of the compiled step has K == BLOCK_NDIM of that array
-    (Numba does not check bounds: a view of the wrong rank would read a wrong-size slice)."""
-    import inspect
-    import re
-
+def test_the_kernels_records_are_the_block_arrays_of_the_step_path() -> None:
+    """``compiled_step.records`` reads every array of the block where StepPath made it, with its shape
+    (Numba does not check bounds: a view at a wrong offset or of a wrong shape would read other numbers)."""
     from lmpc_cvx import compiled_step
 
-    kernels = (compiled_step.condensed_prepare, compiled_step.condensed_daqp_step, compiled_step.condensed_finish)
-    source = "".join(inspect.getsource(kernel) for kernel in kernels)
-    views = re.findall(r"_v([123])\(block, layout, (_[A-Z_]+)\)", source)
-    assert len(views) >= 50  # every array the kernels read
-    for rank, name in views:
-        index = getattr(compiled_step, name)
-        assert compiled_step.BLOCK_NDIM[index] == int(rank), (name, compiled_step.BLOCK[index])
+    sc = scenario("bluerov2-sine-disturbed")
+    ctrl = LMPC(sc.model, sc.trajectory, "osqp", horizon=7)
+    path = ctrl.path
+    assert path is not None
+    r = compiled_step.records(path._block, path._layout, True, bool(path.box.symmetric))
+    read = [r.t, r.offsets, *r.ref, *r.ws, *r.lin, *r.gains]
+    read += [a for a in r.vehicle if isinstance(a, np.ndarray)] + [a for a in r.box if isinstance(a, np.ndarray)]
+    read += [*r.costs, *r.qp, *r.constraints, r.stamps]
+    assert len(read) == len(compiled_step.BLOCK)
+    for k, (name, array) in enumerate(zip(compiled_step.BLOCK, read)):
+        offset, shape = int(path._layout[k, 0]), tuple(int(d) for d in path._layout[k, 1 : 1 + array.ndim])
+        assert array.ndim == compiled_step.BLOCK_NDIM[k], name
+        assert array.ctypes.data == path._block.ctypes.data + 8 * offset or array.size == 0, name
+        assert array.shape == shape, name
+    assert np.array_equal(r.vehicle.M, sc.model.M) and np.array_equal(r.box.lower, ctrl.box.lower)
+    assert np.array_equal(r.gains.Kp, ctrl.law.Kp) and r.vehicle.coriolis
 
 
 @pytest.mark.parametrize("backend", ["daqp", "osqp"])
@@ -517,6 +496,6 @@ def test_a_runs_first_step_loads_the_kernels_of_the_steps_after_it(
     run_scenario(sc, ctrl, steps=1)
     last = leanstep.condensed_daqp_step if backend == "daqp" else leanstep.condensed_finish
     assert [kernel for kernel, _ in loaded] == [leanstep.condensed_prepare, last]
-    assert loaded[0][1] == 18 and loaded[1][1] == (41 if backend == "daqp" else 11)  # their arities
+    assert loaded[0][1] == 8 and loaded[1][1] == (10 if backend == "daqp" else 5)  # their arities
     run_scenario(sc, ctrl, steps=3)  # a new run's first step loads them again (already loaded: no cost)
     assert len(loaded) == 4

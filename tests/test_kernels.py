@@ -1,4 +1,4 @@
-"""The compiled kernels (lmpc_cvx.compiled) against the NumPy model and law they replace.
+"""The compiled kernels (lmpc_cvx.kernels) against the NumPy model, law and formulation they are tested against.
 
 Tolerance: 1e-12 relative to the size of each quantity. The kernels evaluate the same formulas
 in another order of summation, so they differ from NumPy by rounding only (measured: below
@@ -10,14 +10,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lmpc_cvx import LMPC, Backstepping, Trajectory, VehicleModel, compiled, vehicle
+from lmpc_cvx import LMPC, Backstepping, Trajectory, VehicleModel, vehicle
 from lmpc_cvx.formulation import _rollout_numpy, rollout
+from lmpc_cvx.kernels import dynamics
+from lmpc_cvx.kernels import law as law_kernels
+from lmpc_cvx.kernels.records import Gains, Vehicle
 from lmpc_cvx.lmpc import PREDICTION_SPEED_LIMIT
 from lmpc_cvx.model import integrate_with_jacobians
 from lmpc_cvx.scenarios import falcon_equivalent_R
 from tests.test_presets import wide_random_vehicle
-
-pytestmark = pytest.mark.skipif(not compiled.AVAILABLE, reason="the compiled kernels need numba (pip install numba)")
 
 RTOL = 1e-12
 
@@ -42,14 +43,14 @@ def _state(rng: np.random.Generator, t: float, trajectory: Trajectory) -> np.nda
 def test_step_and_jacobians_are_the_numpy_models(integrator: str) -> None:
     rng = np.random.default_rng(1)
     for model in _models(2):
-        M, Minv, Dl, Dq, cor, B, _ = model.kernel_arrays
+        v = Vehicle(*model.kernel_arrays)
         r = (model.thrust_upper - model.thrust_lower) / 2
         xs = rng.normal(0, 1, (7, 6))
         us = rng.uniform(-1, 1, (7, model.n_thrusters)) * r
         dt = float(rng.uniform(0.01, 0.5))
         for x, u in zip(xs, us):
             _close(
-                compiled.step(x, u, dt, integrator == "rk4", M, Minv, Dl, Dq, cor, B),
+                dynamics.step(v, x, u, np.zeros(3), dt, integrator == "rk4"),
                 model.step(x, u, dt, integrator=integrator),
             )
         A, Bd = model.discrete_jacobians(xs, us, dt, integrator=integrator)  # the compiled path (a batch)
@@ -64,13 +65,13 @@ def test_law_is_the_general_backstepping_law() -> None:
     for model in _models(4):
         Kp, Kd = np.diag(rng.uniform(0.5, 2, 3)), np.diag(rng.uniform(0.5, 2, 3))
         law = Backstepping(model, trajectory, Kp=Kp, Kd=Kd)
-        M, _, Dl, Dq, cor, B, Bp = model.kernel_arrays
+        v, gains = Vehicle(*model.kernel_arrays), Gains(np.array(law.Kp), np.array(law.Kd))
         for _ in range(10):
             t = float(rng.uniform(0, 20))
             x = _state(rng, t, trajectory)
             ref = law.reference(t)
             h_ref, g_ref = law.h(x, t, ref), law.contraction_row(x, t, ref)  # the NumPy formulas
-            h, g = compiled.law(x, ref.eta, ref.eta_dot, ref.eta_ddot, law.Kp, law.Kd, M, Dl, Dq, cor, B, Bp)
+            h, g = law_kernels.law(v, gains, x, ref.eta, ref.eta_dot, ref.eta_ddot)
             _close(h, h_ref)
             _close(g, g_ref)
 
@@ -215,13 +216,13 @@ def test_plant_step_with_disturbance_is_the_numpy_step(integrator: str) -> None:
 
     rng = np.random.default_rng(17)
     for model in [FalconModel(hydro_error=0.3), *_models(18)]:
-        M, Minv, Dl, Dq, cor, B, _ = model.kernel_arrays
+        v = Vehicle(*model.kernel_arrays)
         r = (model.thrust_upper - model.thrust_lower) / 2
         for _ in range(5):
             x, u, d = rng.normal(0, 1, 6), rng.uniform(-1, 1, model.n_thrusters) * r, rng.normal(0, 50, 3)
             dt = float(rng.uniform(0.01, 0.5))
             _close(
-                compiled.step_disturbed(x, u, d, dt, integrator == "rk4", M, Minv, Dl, Dq, cor, B),
+                dynamics.step(v, x, u, d, dt, integrator == "rk4"),
                 model.step(x, u, dt, disturbance=d, integrator=integrator),
             )
 

@@ -1,0 +1,25 @@
+"""The numeric source of every per-step formula: Numba kernels on typed records.
+
+One definition each, in the order of a step (the readable NumPy reference of the same formulas
+is :mod:`lmpc_cvx.vehicles`, :mod:`lmpc_cvx.reference`, :mod:`lmpc_cvx.backstepping` and
+:mod:`lmpc_cvx.formulation`; the tests compare the two to 1e-12):
+
+* :mod:`~lmpc_cvx.kernels.records` - the typed records the kernels take (the vehicle's arrays,
+  the thrust box, the gains, the reference, the warm start, the linearization, the QP's numbers);
+* :mod:`~lmpc_cvx.kernels.dynamics` - eq. (6) in Fossen's planar form, its Jacobian, one Euler or
+  RK4 step and its sensitivities;
+* :mod:`~lmpc_cvx.kernels.reference` - the augmented reference (7)-(10) and the built-in
+  trajectories' derivatives;
+* :mod:`~lmpc_cvx.kernels.law` - the backstepping law (23) and the row ``g`` of (12e);
+* :mod:`~lmpc_cvx.kernels.horizon` - the warm-start rollout under ``h_sat`` and the linearization
+  along it;
+* :mod:`~lmpc_cvx.kernels.qp` - the condensed QP, the sparse QP's changing numbers and the
+  normalized row of (12e);
+* :mod:`~lmpc_cvx.kernels.finish` - a solution's plan, its objective and the certification of the
+  first thrust.
+
+Every kernel is ``@njit(cache=True)``: a machine compiles each one once, on its first use, and
+later processes load it from Numba's cache.
+"""
+
+from numba import njit as njit

@@ -1,0 +1,294 @@
+"""Eq. (6) in Fossen's planar form, its Jacobian, and one Euler or RK4 step with its sensitivities.
+
+``eta' = R(psi) nu``, ``nu' = M^-1 (tau - C(nu) nu - D(nu) nu)`` with ``tau = B u + d``,
+``C(nu) = [[0, 0, -a_2], [0, 0, a_1], [a_2, -a_1, 0]]`` for ``a = M nu`` and
+``D(nu) = D_linear + diag(D_quadratic |nu|)`` (for the Falcon's diagonal ``M`` and ``D`` this is
+the paper's eq. (3)-(6)). The readable NumPy reference is :class:`lmpc_cvx.VehicleModel`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from . import njit
+from .records import Vehicle
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True)
+def wrap(a: float) -> float:
+    """An angle wrapped to ``(-pi, pi]``."""
+    return _PI - (_PI - a) % _TWO_PI
+
+
+@njit(cache=True)
+def coriolis_damping(v: Vehicle, nu: Any, w: Any) -> Any:
+    """``C(nu) w + D(nu) w`` (a 3-tuple) for the 3-tuples ``nu`` and ``w``."""
+    v0, v1, v2 = nu
+    w0, w1, w2 = w
+    Dl, Dq, M = v.Dl, v.Dq, v.M
+    o0 = Dq[0] * abs(v0) * w0 + Dl[0, 0] * w0 + Dl[0, 1] * w1 + Dl[0, 2] * w2
+    o1 = Dq[1] * abs(v1) * w1 + Dl[1, 0] * w0 + Dl[1, 1] * w1 + Dl[1, 2] * w2
+    o2 = Dq[2] * abs(v2) * w2 + Dl[2, 0] * w0 + Dl[2, 1] * w1 + Dl[2, 2] * w2
+    if v.coriolis:
+        a0 = M[0, 0] * v0 + M[0, 1] * v1 + M[0, 2] * v2
+        a1 = M[1, 0] * v0 + M[1, 1] * v1 + M[1, 2] * v2
+        o0 += -a1 * w2
+        o1 += a0 * w2
+        o2 += a1 * w0 - a0 * w1
+    return o0, o1, o2
+
+
+@njit(cache=True)
+def xdot(v: Vehicle, x: Any, tau: Any) -> Any:
+    """``f(x)`` of eq. (6) (a 6-tuple) for the generalized force ``tau = B u + d`` (a 3-tuple)."""
+    c, s = math.cos(x[2]), math.sin(x[2])
+    u, w, r = x[3], x[4], x[5]
+    f0, f1, f2 = coriolis_damping(v, (u, w, r), (u, w, r))
+    d0, d1, d2 = tau[0] - f0, tau[1] - f1, tau[2] - f2
+    Minv = v.Minv
+    return (
+        c * u - s * w,
+        s * u + c * w,
+        r,
+        0.0 + Minv[0, 0] * d0 + Minv[0, 1] * d1 + Minv[0, 2] * d2,
+        0.0 + Minv[1, 0] * d0 + Minv[1, 1] * d1 + Minv[1, 2] * d2,
+        0.0 + Minv[2, 0] * d0 + Minv[2, 1] * d1 + Minv[2, 2] * d2,
+    )
+
+
+@njit(cache=True)
+def jacobian(v: Vehicle, x: Any, J: Any, dF: Any) -> None:
+    """``J = df/dx`` (6 x 6) at ``x``; ``dF`` is 3 x 3 scratch for ``d(C(nu) nu + D(nu) nu)/dnu``."""
+    J[:, :] = 0.0
+    psi, su, sv, r = x[2], x[3], x[4], x[5]
+    c, s = math.cos(psi), math.sin(psi)
+    J[0, 2] = -s * su - c * sv
+    J[1, 2] = c * su - s * sv
+    J[0, 3], J[0, 4] = c, -s
+    J[1, 3], J[1, 4] = s, c
+    J[2, 5] = 1.0
+    M, Minv, Dl, Dq = v.M, v.Minv, v.Dl, v.Dq
+    for i in range(3):
+        for j in range(3):
+            dF[i, j] = Dl[i, j]
+        dF[i, i] += 2.0 * Dq[i] * abs(x[3 + i])
+    if v.coriolis:
+        a0 = M[0, 0] * su + M[0, 1] * sv + M[0, 2] * r
+        a1 = M[1, 0] * su + M[1, 1] * sv + M[1, 2] * r
+        for j in range(3):
+            dF[0, j] += -r * M[1, j]
+            dF[1, j] += r * M[0, j]
+            dF[2, j] += su * M[1, j] - sv * M[0, j]
+        dF[0, 2] += -a1
+        dF[1, 2] += a0
+        dF[2, 0] += a1
+        dF[2, 1] += -a0
+    for i in range(3):
+        for j in range(3):
+            acc = 0.0
+            for k in range(3):
+                acc += Minv[i, k] * dF[k, j]
+            J[3 + i, 3 + j] = -acc
+
+
+@njit(cache=True)
+def thrust_force(B: Any, u: Any) -> Any:
+    """``B u``, the generalized force of the thrusts ``u`` (a 3-tuple)."""
+    t0 = t1 = t2 = 0.0
+    for j in range(B.shape[1]):
+        t0 += B[0, j] * u[j]
+        t1 += B[1, j] * u[j]
+        t2 += B[2, j] * u[j]
+    return t0, t1, t2
+
+
+@njit(cache=True)
+def _ahead(x: Any, h: float, k: Any) -> Any:
+    """``x + h k`` (a 6-tuple)."""
+    return (x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3], x[4] + h * k[4], x[5] + h * k[5])
+
+
+@njit(cache=True)
+def integrate(v: Vehicle, x: Any, tau: Any, dt: float, rk4: bool, out: Any) -> None:
+    """One Euler or classical RK4 step with ``tau`` held, into ``out`` (shape (6,); it may be ``x``)."""
+    k1 = xdot(v, x, tau)
+    if not rk4:
+        for i in range(6):
+            out[i] = x[i] + dt * k1[i]
+        return
+    h = 0.5 * dt
+    k2 = xdot(v, _ahead(x, h, k1), tau)
+    k3 = xdot(v, _ahead(x, h, k2), tau)
+    k4 = xdot(v, _ahead(x, dt, k3), tau)
+    c = dt / 6.0
+    for i in range(6):
+        out[i] = x[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True)
+def step_into(v: Vehicle, x: Any, u: Any, dt: float, rk4: bool, out: Any) -> None:
+    """One Euler or RK4 step with the thrust ``u`` held and no disturbance, into ``out`` (it may be ``x``)."""
+    integrate(v, x, thrust_force(v.B, u), dt, rk4, out)
+
+
+@njit(cache=True)
+def step(v: Vehicle, x: Any, u: Any, d: Any, dt: float, rk4: bool) -> Any:
+    """One Euler or RK4 step ``x+ = F(x, u)`` with the thrust ``u`` and the disturbance ``d`` held.
+
+    Parameters
+    ----------
+    v : Vehicle
+        The vehicle.
+    x : ndarray, shape (6,)
+        The state.
+    u : ndarray, shape (n,)
+        The thrust [N].
+    d : ndarray, shape (3,)
+        The body-frame generalized disturbance force [N, N, N m].
+    dt : float
+        The step [s].
+    rk4 : bool
+        RK4 (else explicit Euler).
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        The next state.
+    """
+    t0, t1, t2 = thrust_force(v.B, u)
+    out = np.empty(6)
+    integrate(v, x, (t0 + d[0], t1 + d[1], t2 + d[2]), dt, rk4, out)
+    return out
+
+
+@njit(cache=True)
+def _rk4_stage(J: Any, c: float, K: Any, Ku: Any, Fu: Any, T: Any, Tu: Any) -> None:
+    """``K <- J (I + c K)``, ``Ku <- J (c Ku) + Fu``: one stage's sensitivities (``T``, ``Tu`` scratch)."""
+    n = Ku.shape[1]
+    for a in range(6):
+        for b in range(6):
+            T[a, b] = (1.0 if a == b else 0.0) + c * K[a, b]
+        for i in range(n):
+            Tu[a, i] = c * Ku[a, i]
+    for a in range(6):
+        for b in range(6):
+            acc = 0.0
+            for j in range(6):
+                acc += J[a, j] * T[j, b]
+            K[a, b] = acc
+        for i in range(n):
+            acc = 0.0
+            for j in range(6):
+                acc += J[a, j] * Tu[j, i]
+            Ku[a, i] = acc + Fu[a, i]
+
+
+@njit(cache=True)
+def _rk4_scratch(n: int) -> Any:
+    """The buffers of :func:`_rk4_jacobians`, made once per horizon."""
+    return (
+        np.empty((6, 6)),
+        np.empty((3, 3)),
+        np.empty((6, 6)),
+        np.empty((6, 6)),
+        np.empty((6, 6)),
+        np.empty((6, n)),
+        np.empty((6, n)),
+        np.empty((6, n)),
+        np.empty(6),
+    )
+
+
+@njit(cache=True)
+def _rk4_jacobians(v: Vehicle, x: Any, u: Any, dt: float, Fu: Any, A: Any, Bd: Any, scratch: Any) -> None:
+    """``(dx+/dx, dx+/du)`` of one RK4 step into ``A`` (6, 6) and ``Bd`` (6, n), by the chain rule.
+
+    The stages' sensitivities ``k_i x = J_i (I + c_i k_(i-1) x)``, ``k_i u = J_i (c_i k_(i-1) u) + Fu``,
+    summed as ``k1 + 2 k2 + 2 k3 + k4`` in that order; ``scratch`` from :func:`_rk4_scratch`.
+    """
+    n = Fu.shape[1]
+    h = 0.5 * dt
+    J, dF, K, T, S, Ku, Tu, Su, y = scratch
+    tau = thrust_force(v.B, u)
+    kv = xdot(v, x, tau)
+    jacobian(v, x, K, dF)  # k1x = J1, k1u = Fu
+    S[:, :] = K
+    Su[:, :] = Fu
+    Ku[:, :] = Fu
+    for stage in range(3):  # k2, k3, k4: the state c k ahead (c = dt/2, dt/2, dt)
+        c = dt if stage == 2 else h
+        for i in range(6):
+            y[i] = x[i] + c * kv[i]
+        if stage < 2:
+            kv = xdot(v, y, tau)
+        jacobian(v, y, J, dF)
+        _rk4_stage(J, c, K, Ku, Fu, T, Tu)
+        w = 1.0 if stage == 2 else 2.0
+        for a in range(6):
+            for b in range(6):
+                S[a, b] += w * K[a, b]
+            for i in range(n):
+                Su[a, i] += w * Ku[a, i]
+    c6 = dt / 6.0
+    for a in range(6):
+        for b in range(6):
+            A[a, b] = (1.0 if a == b else 0.0) + c6 * S[a, b]
+        for i in range(n):
+            Bd[a, i] = c6 * Su[a, i]
+
+
+@njit(cache=True)
+def jacobians_into(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool, A: Any, Bd: Any) -> None:
+    """``(A_k, B_k)`` of the discrete step along ``(xs, us)`` into ``A`` (N, 6, 6) and ``Bd`` (N, 6, n).
+
+    Parameters
+    ----------
+    v : Vehicle
+        The vehicle.
+    xs : ndarray, shape (N, 6) or longer
+        States ``x_0 .. x_{N-1}`` (the first ``N`` rows are read).
+    us : ndarray, shape (N, n)
+        Thrusts.
+    dt : float
+        The step [s].
+    rk4 : bool
+        RK4 (else explicit Euler: ``A_k = I + dt J(x_k)``, ``B_k = dt [0; M^-1 B]``).
+    A : ndarray, shape (N, 6, 6)
+        Out: ``dx+/dx``.
+    Bd : ndarray, shape (N, 6, n)
+        Out: ``dx+/du``.
+    """
+    N, n = us.shape[0], us.shape[1]
+    Fu = np.zeros((6, n))
+    Fu[3:, :] = v.Minv @ v.B
+    if rk4:
+        scratch = _rk4_scratch(n)
+        for k in range(N):
+            _rk4_jacobians(v, xs[k], us[k], dt, Fu, A[k], Bd[k], scratch)
+        return
+    J = np.empty((6, 6))
+    dF = np.empty((3, 3))
+    for k in range(N):
+        jacobian(v, xs[k], J, dF)
+        for a in range(6):
+            for b in range(6):
+                A[k, a, b] = dt * J[a, b]
+            A[k, a, a] += 1.0
+            for i in range(n):
+                Bd[k, a, i] = dt * Fu[a, i]
+
+
+@njit(cache=True)
+def jacobians(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool) -> Any:
+    """:func:`jacobians_into` into new arrays: ``A`` (N, 6, 6) and ``Bd`` (N, 6, n)."""
+    N, n = xs.shape[0], us.shape[1]
+    A = np.empty((N, 6, 6))
+    Bd = np.empty((N, 6, n))
+    jacobians_into(v, xs, us, dt, rk4, A, Bd)
+    return A, Bd

@@ -1,0 +1,143 @@
+"""The warm start of a step and the model linearized along it.
+
+The warm start rolls the nominal model out from the measured state under the saturated law
+``h_sat`` of (23) (or along a given plan, clipped to the box): ``x_bar_0 = x``,
+``x_bar_{k+1} = F(x_bar_k, u_bar_k)``. The linearization is ``dx_{k+1} = A_k dx_k + B_k du_k``
+along it, with the tracking errors ``e_k = x_bar_k - x_d,k``. The readable NumPy reference is
+:func:`lmpc_cvx.formulation.rollout` and :func:`lmpc_cvx.formulation.linearize`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from . import njit
+from .dynamics import jacobians_into, step_into, wrap
+from .law import law_into
+from .records import Box, Gains, Linearization, Reference, Vehicle, WarmStart
+
+
+@njit(cache=True)
+def _fastest(x: Any, fastest: float) -> float:
+    """The larger of ``fastest`` and the speeds ``|nu|`` of ``x`` (NaN propagates)."""
+    for i in range(3, 6):
+        a = abs(x[i])
+        if not a <= fastest:
+            fastest = a
+    return fastest
+
+
+@njit(cache=True)
+def rollout_into(
+    v: Vehicle, K: Gains, box: Box, ref: Reference, x0: Any, dt: float, rk4: bool, plan: Any, first: Any, ws: WarmStart
+) -> float:
+    """The warm start from ``x0`` into ``ws.x_bar`` ``(N + 1, 6)`` and ``ws.u_bar`` ``(N, n)``.
+
+    Parameters
+    ----------
+    v : Vehicle
+        The nominal vehicle.
+    K : Gains
+        The gains of the law.
+    box : Box
+        The thrust box.
+    ref : Reference
+        The reference at ``t_0 .. t_N``.
+    x0 : ndarray, shape (6,)
+        The measured state.
+    dt : float
+        The step [s].
+    rk4 : bool
+        RK4 (else explicit Euler).
+    plan : ndarray, shape (N, n) or (0, n)
+        Thrusts to roll out (clipped); empty: under ``h_sat``.
+    first : ndarray, shape (n,) or (0,)
+        ``h_sat(x0)`` when known (used as ``u_0`` under the law); empty otherwise.
+    ws : WarmStart
+        Out: ``x_bar`` and ``u_bar`` (``h`` and ``g`` are the law's scratch).
+
+    Returns
+    -------
+    float
+        The largest speed ``|nu|`` along the rollout, ``x0`` included (NaN if it is not finite).
+    """
+    xs, us = ws.x_bar, ws.u_bar
+    N, n = us.shape
+    xs[0] = x0
+    u = np.empty(n)
+    h, g = np.empty(n), np.empty(n)
+    lower, upper = box.lower, box.upper
+    fastest = _fastest(x0, 0.0)
+    for j in range(N):
+        x = xs[j]
+        if plan.shape[0] > 0:
+            for i in range(n):
+                u[i] = min(max(plan[j, i], lower[i]), upper[i])
+        elif j == 0 and first.shape[0] > 0:
+            u[:] = first  # h_sat(x0) as given
+        else:
+            law_into(v, K, x, ref.eta[j], ref.eta_dot[j], ref.eta_ddot[j], h, g)
+            for i in range(n):
+                u[i] = min(max(h[i], lower[i]), upper[i])
+        step_into(v, x, u, dt, rk4, xs[j + 1])
+        us[j] = u
+        fastest = _fastest(xs[j + 1], fastest)
+    return fastest
+
+
+@njit(cache=True)
+def predict(
+    v: Vehicle, K: Gains, box: Box, ref: Reference, x: Any, dt: float, rk4: bool, plan: Any, ws: WarmStart
+) -> Any:
+    """The law at the measured state into ``ws.h``, ``ws.g``, ``ws.h_sat``, then the warm start from it.
+
+    ``u_bar_0 = h_sat(x)`` and ``u_bar_k = h_sat(x_bar_k)`` (or the clipped ``plan`` when one is
+    given); the arguments are those of :func:`rollout_into`.
+
+    Returns
+    -------
+    fastest : float
+        The largest speed ``|nu|`` along the warm start, ``x`` included (NaN if it is not finite).
+    finite : bool
+        Whether ``h(x)`` and ``g(x)`` are finite (else nothing else was computed).
+    """
+    h, g, h_sat = ws.h, ws.g, ws.h_sat
+    law_into(v, K, x, ref.eta[0], ref.eta_dot[0], ref.eta_ddot[0], h, g)
+    finite = True
+    for i in range(h.shape[0]):
+        h_sat[i] = min(max(h[i], box.lower[i]), box.upper[i])
+        finite = finite and math.isfinite(h[i]) and math.isfinite(g[i])
+    if not finite:
+        return math.nan, False
+    return rollout_into(v, K, box, ref, x, dt, rk4, plan, h_sat, ws), True
+
+
+@njit(cache=True)
+def linearize(v: Vehicle, ws: WarmStart, state: Any, dt: float, rk4: bool, lin: Linearization) -> None:
+    """The Jacobians along the warm start into ``lin.A``, ``lin.B`` and its errors into ``lin.error``.
+
+    Parameters
+    ----------
+    v : Vehicle
+        The nominal vehicle.
+    ws : WarmStart
+        The warm start (``x_bar``, ``u_bar``).
+    state : ndarray, shape (N + 1, 6)
+        The reference state ``x_d`` at ``t_0 .. t_N``.
+    dt : float
+        The step [s].
+    rk4 : bool
+        RK4 (else explicit Euler).
+    lin : Linearization
+        Out: ``A_k``, ``B_k`` and ``e_k = x_bar_k - x_d,k`` (``k = 1 .. N``, heading wrapped).
+    """
+    xs, us, error = ws.x_bar, ws.u_bar, lin.error
+    N = us.shape[0]
+    jacobians_into(v, xs[:N], us, dt, rk4, lin.A, lin.B)
+    for k in range(N):
+        for i in range(6):
+            error[k, i] = xs[k + 1, i] - state[k + 1, i]
+        error[k, 2] = wrap(error[k, 2])
