@@ -27,7 +27,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from .base import Backend, BackendBase, LeanAnswer
+from .answers import RawResult
+from .backend import Backend, BackendBase, LeanAnswer
 from .errors import (
     BackendExistsError,
     BackendNotInstalledError,
@@ -39,6 +40,7 @@ from .errors import (
     UnknownBackendError,
     UnsupportedError,
 )
+from .extras import scalar_fields
 from .qp import QP, QPSolution, QPStructure, Status
 from .registry import (
     all_backends,
@@ -62,6 +64,7 @@ __all__ = [
     "NativeSolverError",
     "QPSolution",
     "QPStructure",
+    "RawResult",
     "SolverError",
     "Status",
     "UnknownBackendError",
@@ -71,6 +74,7 @@ __all__ = [
     "backend_versions",
     "get_backend",
     "register",
+    "scalar_fields",
     "solve_qp",
     "unregister",
 ]

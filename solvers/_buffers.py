@@ -31,7 +31,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 import scipy.sparse as sp
 
-from .qp import Matrix
+from .problem import Matrix
 
 __all__ = ["DenseRows", "EntryGather", "SideGather", "csc_values_into"]
 

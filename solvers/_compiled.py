@@ -5,7 +5,7 @@ a decorator that leaves the plain Python function (correct but slow: callers tha
 NumPy route take it then).
 
 :func:`all_finite` is the check of a primal answer in
-:meth:`~solvers.base.BackendBase.resolve`: in a closed loop whose steps run a solver
+:meth:`~solvers.BackendBase.resolve`: in a closed loop whose steps run a solver
 between short stretches of Python, a NumPy reduction on the answer (``x.dot(x)``) costs
 3-4 us (its code is no longer in the caches), a compiled loop about 1 us.
 """

@@ -1,4 +1,4 @@
-"""Input validation and dense-to-sparse conversions used by :mod:`solvers.qp`.
+"""Input validation (a QP's fields, a solve's warm start) and the dense-to-sparse conversions of :mod:`solvers.problem`.
 
 Dense matrices are converted to CSC with *every* entry stored explicitly,
 zeros included, so that the sparsity pattern handed to a solver depends only
@@ -8,13 +8,17 @@ when a number happens to become zero.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
 
 from .errors import InvalidArgumentError, InvalidQPError
+
+if TYPE_CHECKING:
+    from .problem import QP
 
 __all__ = [
     "dense_to_csc",
@@ -24,7 +28,10 @@ __all__ = [
     "matrix_arg",
     "point_arg",
     "vector_arg",
+    "warm_start_arg",
 ]
+
+_FLOAT = np.dtype(float)
 
 _HINTS = {
     "l": "one entry per row of A",
@@ -115,6 +122,33 @@ def point_arg(name: str, value: Any, size: int, *, copy: bool = True) -> np.ndar
     if arr.shape != (size,):
         raise InvalidArgumentError(f"{name} must have shape ({size},), got {arr.shape}")
     return np.array(arr, dtype=float) if copy else np.asarray(arr, dtype=float)
+
+
+def warm_start_arg(qp: QP, warm_start: Any) -> np.ndarray | None:
+    """A solve's ``warm_start`` for ``qp``: ``None``, the caller's float64 vector itself, or a checked copy.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``warm_start`` is not a finite real vector of shape ``(n,)``.
+    """
+    if warm_start is None:
+        return None
+    if type(warm_start) is np.ndarray and warm_start.shape == (qp.q.shape[0],) and _is_float64(warm_start.dtype):
+        # ws'ws is finite exactly when ws is, without a warning for inf or NaN (an
+        # overflow, beyond 1e154, only sends the point the long way). The point is
+        # only read during the call (the native solvers copy it): it is not copied.
+        if math.isfinite(warm_start.dot(warm_start)):
+            return warm_start
+    x0 = point_arg("warm_start", warm_start, qp.n)
+    if not np.all(np.isfinite(x0)):
+        raise InvalidArgumentError("warm_start must be finite")
+    return x0
+
+
+def _is_float64(dtype: np.dtype) -> bool:
+    # Built-in dtypes are singletons, but an unpickled array may carry an equal copy.
+    return dtype is _FLOAT or dtype == _FLOAT
 
 
 def matrix_arg(name: str, value: Any, shape: tuple[int | None, int], hint: str) -> np.ndarray | sp.csc_matrix:

@@ -15,7 +15,7 @@ values (presolve is disabled so that Clarabel allows data updates; it would
 only remove rows with infinite bounds, which are never built), in arrays
 that the backend allocates at setup and refreshes in place. Interior-point
 methods gain nothing from a primal warm start: it is ignored.
-:meth:`~solvers.base.BackendBase.bare_call`: ``update`` with the same
+:meth:`~solvers.timing.BareCalls.bare_call`: ``update`` with the same
 arrays and ``solve()``, whose ``DefaultSolution`` it returns.
 
 Settings: the attributes of ``clarabel.DefaultSettings``, checked at
@@ -41,11 +41,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._buffers import EntryGather, SideGather
-from ._options import TINY, assign, native_text, rejected
 from ._quiet import captured_c_output
 from ._stack import RowStack
-from .base import BackendBase, RawResult, scalar_fields
+from .answers import RawResult
+from .backend import BackendBase
 from .errors import UnsupportedError
+from .extras import scalar_fields
+from .options import TINY, assign, native_text, rejected
 from .qp import QP, Status
 
 __all__ = ["ClarabelBackend"]

@@ -24,7 +24,7 @@ solver does not report it), ``wall_time`` the whole call.
 Settings: keyword arguments of the solver, passed through
 ``problem.solve``. They are checked at construction against the same native
 solver as the corresponding native backend (names from
-:meth:`~solvers.base.BackendBase.option_names` of that backend, values by
+:meth:`~solvers.options.Options.option_names` of that backend, values by
 the same one-variable probe), restricted for DAQP to the options that
 CVXPY 1.9 forwards (``ALLOWED_SOLVER_OPTS`` of its DAQP interface; it drops
 the others silently). A ``verbose`` setting replaces the ``verbose`` option.
@@ -46,7 +46,7 @@ loads its parameters and calls ``problem.solve`` as the backend does: what
 CVXPY itself costs per step, against which the backend's overhead (the
 factor of ``P``, the parameters of this formulation, the conversion of the
 answer) can be measured. The cvxpy backends have no
-:meth:`~solvers.base.BackendBase.bare_call` (it raises
+:meth:`~solvers.timing.BareCalls.bare_call` (it raises
 :class:`~solvers.errors.UnsupportedError`): CVXPY owns the native solver and
 rebuilds its data from the parameters on every solve, so there is no native
 in-place update to isolate; the native backend of the same solver measures
@@ -73,10 +73,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .base import BackendBase, RawResult, _warm_start
+from ._convert import warm_start_arg
+from .answers import RawResult
+from .backend import BackendBase
 from .clarabel_ import ClarabelBackend
+from .cvxpy_problem import ParametrizedQP, floor_problem, floor_structure
 from .daqp_ import DAQPBackend
-from .errors import InvalidArgumentError, NativeSolverError
+from .errors import InvalidArgumentError
 from .osqp_ import OSQPBackend
 from .piqp_ import PIQPBackend
 from .qp import QP, Status
@@ -141,30 +144,6 @@ def floor_call(backend: CvxpyBackend, qp: QP, warm_start: np.ndarray | None = No
     return floor_calls(backend, [qp], [warm_start])[0]
 
 
-def _floor_structure(qp: QP) -> tuple[Any, ...]:
-    """The rows and variables that :func:`floor_calls` constrains, by kind of side."""
-    lb, ub = qp.bounds()
-    eq, fixed = qp.eq_rows, qp.fixed_vars
-    return (
-        qp.n,
-        qp.m,
-        np.flatnonzero(eq),
-        np.flatnonzero(np.isfinite(qp.u) & ~eq),
-        np.flatnonzero(np.isfinite(qp.l) & ~eq),
-        np.flatnonzero(fixed),
-        np.flatnonzero(np.isfinite(ub) & ~fixed),
-        np.flatnonzero(np.isfinite(lb) & ~fixed),
-    )
-
-
-def _row_sides(qp: QP, side: str, rows: np.ndarray) -> np.ndarray:
-    return np.asarray(getattr(qp, side))[rows]
-
-
-def _variable_bounds(qp: QP, which: int, idx: np.ndarray) -> np.ndarray:
-    return qp.bounds()[which][idx]
-
-
 def floor_calls(
     backend: CvxpyBackend, qps: Sequence[QP], warm_starts: Sequence[np.ndarray | None] | None = None
 ) -> list[Callable[[], Any]]:
@@ -219,51 +198,18 @@ def floor_calls(
     for i, qp in enumerate(qps):
         if not isinstance(qp, QP):
             raise InvalidArgumentError(f"qps[{i}] must be a solvers.QP, got {type(qp).__name__}")
-    structure = _floor_structure(qps[0])
+    structure = floor_structure(qps[0])
     for i, qp in enumerate(qps[1:], start=1):
-        other = _floor_structure(qp)
+        other = floor_structure(qp)
         if other[:2] != structure[:2] or any(not np.array_equal(a, b) for a, b in zip(other[2:], structure[2:])):
             raise InvalidArgumentError(f"qps[{i}] has another structure (sizes or finite sides) than qps[0]")
-    n, m, rows_eq, rows_u, rows_l, var_eq, var_u, var_l = structure
-    cp = backend.module()
-    x = cp.Variable(n, name="x")
-    params: list[tuple[Any, Callable[[QP], np.ndarray]]] = []
-
-    def parameter(shape: tuple[int, ...], name: str, value: Callable[[QP], np.ndarray]) -> Any:
-        par = cp.Parameter(shape, name=name)
-        params.append((par, value))
-        return par
-
-    F = parameter((n, n), "F", lambda qp: cost_factor(qp.P_dense()))
-    q = parameter((n,), "q", lambda qp: qp.q)
-    constraints = []
-    if m:
-        Ax = parameter((m, n), "A", lambda qp: qp.A_dense()) @ x
-        for name, rows, side, make in (
-            ("b", rows_eq, "l", lambda e, r: e == r),
-            ("u", rows_u, "u", lambda e, r: e <= r),
-            ("l", rows_l, "l", lambda e, r: e >= r),
-        ):
-            if rows.size:
-                value = functools.partial(_row_sides, side=side, rows=rows)
-                constraints.append(make(Ax[rows], parameter((rows.size,), name, value)))
-    for name, idx, bound, make in (
-        ("x_eq", var_eq, 0, lambda e, r: e == r),
-        ("x_u", var_u, 1, lambda e, r: e <= r),
-        ("x_l", var_l, 0, lambda e, r: e >= r),
-    ):
-        if idx.size:
-            value = functools.partial(_variable_bounds, which=bound, idx=idx)
-            constraints.append(make(x[idx], parameter((idx.size,), name, value)))
-    problem = cp.Problem(cp.Minimize(0.5 * cp.sum_squares(F @ x) + q @ x), constraints)
-    if not problem.is_dpp():  # pragma: no cover - guards the formulation above
-        raise NativeSolverError("internal error: the cvxpy formulation is not DPP")
+    x, problem, params = floor_problem(backend.module(), structure)
     opts = backend._call_options()
     verbose = opts.pop("verbose", backend.verbose)
     solver = backend.solver
 
     def call(qp: QP, warm_start: Any) -> Callable[[], Any]:
-        x0 = _warm_start(qp, warm_start)
+        x0 = warm_start_arg(qp, warm_start)
         x0 = None if x0 is None else np.array(x0, dtype=float)
         values = [(par, np.array(value(qp), dtype=float)) for par, value in params]
 
@@ -279,19 +225,6 @@ def floor_calls(
     calls = [call(qp, ws) for qp, ws in zip(qps, guesses)]
     calls[0]()  # canonicalize once, as the backend's first solve does
     return calls
-
-
-def cost_factor(P: np.ndarray) -> np.ndarray:
-    """A square ``F`` with ``F.T @ F == P`` for a symmetric PSD ``P``.
-
-    Cholesky when ``P`` is positive definite, otherwise an eigendecomposition
-    with negative eigenvalues (rounding errors of a PSD matrix) set to zero.
-    """
-    try:
-        return np.linalg.cholesky(P).T
-    except np.linalg.LinAlgError:
-        w, V = np.linalg.eigh(P)
-        return np.sqrt(np.clip(w, 0.0, None))[:, None] * V.T
 
 
 class CvxpyBackend(BackendBase):
@@ -331,57 +264,12 @@ class CvxpyBackend(BackendBase):
         return opts
 
     def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
-        cp = self.module()
-        n = qp.n
-        lb, ub = qp.bounds()
-        eq, fixed = qp.eq_rows, qp.fixed_vars
-        self._sel = {
-            "A_eq": np.flatnonzero(eq),
-            "A_u": np.flatnonzero(np.isfinite(qp.u) & ~eq),
-            "A_l": np.flatnonzero(np.isfinite(qp.l) & ~eq),
-            "x_eq": np.flatnonzero(fixed),
-            "x_u": np.flatnonzero(np.isfinite(ub) & ~fixed),
-            "x_l": np.flatnonzero(np.isfinite(lb) & ~fixed),
-        }
-        x = cp.Variable(n, name="x")
-        self._F = cp.Parameter((n, n), name="F")
-        self._q = cp.Parameter(n, name="q")
-        self._mats: dict[str, Any] = {}
-        self._rhs: dict[str, Any] = {}
-        self._cons: dict[str, Any] = {}
-        for key, idx in self._sel.items():
-            if idx.size == 0:
-                continue
-            rhs = self._rhs[key] = cp.Parameter(idx.size, name=f"{key}_rhs")
-            if key.startswith("A"):
-                mat = self._mats[key] = cp.Parameter((idx.size, n), name=key)
-                expr = mat @ x
-            else:
-                expr = x[idx]
-            if key.endswith("eq"):
-                self._cons[key] = expr == rhs
-            elif key.endswith("u"):
-                self._cons[key] = expr <= rhs
-            else:
-                self._cons[key] = expr >= rhs
-        objective = cp.Minimize(0.5 * cp.sum_squares(self._F @ x) + self._q @ x)
-        problem = cp.Problem(objective, list(self._cons.values()))
-        if not problem.is_dpp():  # pragma: no cover - guards the formulation above
-            raise NativeSolverError("internal error: the cvxpy formulation is not DPP")
-        self._x, self._problem = x, problem
+        model = self._model = ParametrizedQP(self.module(), qp)
+        self._x, self._problem = model.x, model.problem
         self._update(qp)
 
     def _update(self, qp: QP) -> None:
-        lb, ub = qp.bounds()
-        self._F.value = cost_factor(qp.P_dense())
-        self._q.value = qp.q
-        A = qp.A_dense()
-        sources = {"A_eq": qp.l, "A_u": qp.u, "A_l": qp.l, "x_eq": lb, "x_u": ub, "x_l": lb}
-        for key, rhs in self._rhs.items():
-            idx = self._sel[key]
-            rhs.value = sources[key][idx]
-            if key in self._mats:
-                self._mats[key].value = A[idx]
+        self._model.load(qp)
 
     def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
         problem = self._problem
@@ -409,7 +297,7 @@ class CvxpyBackend(BackendBase):
         if stats is not None:
             for key in ("solver_name", "solve_time", "setup_time", "num_iters", "extra_stats"):
                 extras[key] = getattr(stats, key, None)
-        y, y_bounds = self._duals(qp)
+        y, y_bounds = self._model.duals(qp)
         return RawResult(
             x=self._x.value,
             y=y,
@@ -421,23 +309,6 @@ class CvxpyBackend(BackendBase):
             solve_time=float(solve),
             extras=extras,
         )
-
-    def _duals(self, qp: QP) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """Row and bound multipliers in the sign convention of :mod:`solvers.qp`.
-
-        CVXPY's duals are >= 0 for ``<=`` and ``>=`` constraints and follow
-        ``+A'y`` for equalities, so lower sides flip sign.
-        """
-        y, y_bounds = np.zeros(qp.m), np.zeros(qp.n)
-        for key, con in self._cons.items():
-            if con.dual_value is None:
-                return None, None
-            dual = np.asarray(con.dual_value, dtype=float).reshape(-1)
-            if not np.all(np.isfinite(dual)):
-                return None, None
-            target = y if key.startswith("A") else y_bounds
-            target[self._sel[key]] += -dual if key.endswith("_l") else dual
-        return y, y_bounds
 
     def floor_call(self, qp: QP, warm_start: np.ndarray | None = None) -> Callable[[], Any]:
         """:func:`floor_call` for this backend: CVXPY's own per-step cost for a QP of this size.

@@ -26,7 +26,7 @@ and ignored on the update path (the previous working set is better). DAQP
 keeps views of the arrays it is given, so they belong to the backend:
 allocated at setup (dense ``H`` and ``A``, the stacked bound vectors) and
 refreshed in place from each QP.
-:meth:`~solvers.base.BackendBase.bare_call`: ``Model.update`` with the same
+:meth:`~solvers.timing.BareCalls.bare_call`: ``Model.update`` with the same
 five arrays and ``Model.solve()``, whose ``(x, fval, exitflag, info)`` it
 returns.
 
@@ -55,13 +55,15 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._buffers import DenseRows
-from ._options import TINY, native_text, rejected
 from ._quiet import captured_c_output
-from .base import _PLAIN_SCALARS, BackendBase, RawResult, _scalar, is_integer, is_real, scalar_fields
+from .answers import RawResult
+from .backend import BackendBase
 from .daqp_native import locate
 from .errors import InvalidOptionError, NativeSolverError
+from .extras import _PLAIN_SCALARS, _scalar, scalar_fields
 from .ldp import AVAILABLE as _COMPILED
 from .ldp import least_distance, primal
+from .options import TINY, is_integer, is_real, native_text, rejected
 from .qp import QP, Status
 
 __all__ = ["FACTORIZATIONS", "LDP_MIN_VARIABLES", "DAQPBackend"]
@@ -139,7 +141,7 @@ class DAQPBackend(BackendBase):
         settings: Mapping[str, Any] | None = None,
         factorization: str = "auto",
     ) -> None:
-        """See :class:`~solvers.base.BackendBase`; ``factorization`` is one of :data:`FACTORIZATIONS`.
+        """See :class:`~solvers.BackendBase`; ``factorization`` is one of :data:`FACTORIZATIONS`.
 
         ``"daqp"``: DAQP factors ``P`` itself; ``"ldp"``: the backend gives DAQP the
         least-distance problem (see the module); ``"auto"``: ``"ldp"`` from

@@ -93,7 +93,7 @@ class InvalidOptionError(SolverError, ValueError):
 class NativeSolverError(SolverError, RuntimeError):
     """A native solver call reported a failure inside a backend.
 
-    Raised inside :meth:`solvers.base.BackendBase.solve` and turned there into
+    Raised inside :meth:`solvers.BackendBase.solve` and turned there into
     a :class:`solvers.qp.QPSolution` with status ``SOLVER_ERROR``: it does not
     reach the caller of ``solve``.
     """
@@ -102,7 +102,7 @@ class NativeSolverError(SolverError, RuntimeError):
 class UnsupportedError(SolverError, NotImplementedError):
     """The backend does not offer the operation asked for.
 
-    Raised by :meth:`solvers.base.BackendBase.bare_call` of a backend without
+    Raised by :meth:`solvers.timing.BareCalls.bare_call` of a backend without
     a native per-step call (the cvxpy backends and user backends that do not
     implement it).
     """

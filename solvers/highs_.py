@@ -10,7 +10,7 @@ Update path: the model stays in the ``highspy.Highs`` object;
 new vectors (arrays of the backend refreshed in place), ``changeCoeff`` the
 entries of ``A`` that changed and ``passHessian`` a changed ``P``. HiGHS
 then re-solves starting from its previous solution. A caller's
-``warm_start`` is ignored. :meth:`~solvers.base.BackendBase.bare_call`: the
+``warm_start`` is ignored. :meth:`~solvers.timing.BareCalls.bare_call`: the
 three vector calls and ``run()``, whose status it returns, with the same
 comparison of the matrices (nothing to change while one QP is solved over
 and over).
@@ -53,10 +53,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._buffers import EntryGather, SideGather, csc_values_into
-from ._options import rejected
 from ._quiet import captured_c_output, quiet_c_stdout
-from .base import BackendBase, RawResult, scalar_fields
+from .answers import RawResult
+from .backend import BackendBase
 from .errors import NativeSolverError
+from .extras import scalar_fields
+from .options import rejected
 from .qp import QP, Status
 
 __all__ = ["HiGHSBackend"]

@@ -15,7 +15,7 @@ extension prints through ``sys.stdout`` (osqp 1.1), at the file-descriptor
 level otherwise.
 Warm start: OSQP starts each solve from its previous primal-dual iterate
 (``warm_starting=True``); a caller's ``warm_start`` replaces the primal part.
-:meth:`~solvers.base.BackendBase.bare_call`: the same native calls
+:meth:`~solvers.timing.BareCalls.bare_call`: the same native calls
 (``update_data_vec``, ``update_data_mat``, ``warm_start``, ``solve``); it
 returns the exit code of ``solve`` (the results are in the native solver's
 ``info`` and ``solution``) and does not silence the polishing note.
@@ -49,11 +49,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._buffers import EntryGather, SideGather
-from ._options import TINY, assign, native_text, rejected
 from ._quiet import captured_c_output, quiet_c_stdout, quiet_python_stdout
 from ._stack import RowStack
-from .base import BackendBase, RawResult, scalar_fields
+from .answers import RawResult
+from .backend import BackendBase
 from .errors import NativeSolverError
+from .extras import scalar_fields
+from .options import TINY, assign, native_text, rejected
 from .qp import QP, Status
 
 __all__ = ["OSQPBackend"]

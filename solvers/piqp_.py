@@ -12,7 +12,7 @@ with arrays (Fortran-ordered for the dense solver) and CSC matrices of fixed
 pattern (for the sparse one) that the backend allocates at setup and
 refreshes in place. Interior-point methods gain nothing from a primal warm
 start: it is ignored. PIQP has no time limit (its settings have none).
-:meth:`~solvers.base.BackendBase.bare_call`: ``update`` with the same
+:meth:`~solvers.timing.BareCalls.bare_call`: ``update`` with the same
 arguments and ``solve()``, whose status it returns (the results are in the
 solver's ``result``).
 
@@ -36,10 +36,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._buffers import DenseRows, EntryGather, SideGather
-from ._options import TINY, assign, native_text, rejected
 from ._quiet import captured_c_output
 from ._stack import RowStack
-from .base import BackendBase, RawResult, scalar_fields
+from .answers import RawResult
+from .backend import BackendBase
+from .extras import scalar_fields
+from .options import TINY, assign, native_text, rejected
 from .qp import QP, Status
 
 __all__ = ["PIQPBackend"]

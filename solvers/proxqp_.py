@@ -12,7 +12,7 @@ without equality rows or fixed variables is in ProxQP's layout: its own
 arrays are given (ProxQP copies them into its storage). Any other QP goes
 through dense arrays that the backend allocates at setup and refreshes in
 place (a sparse matrix is scattered into them).
-:meth:`~solvers.base.BackendBase.bare_call`: the same ``update`` and
+:meth:`~solvers.timing.BareCalls.bare_call`: the same ``update`` and
 ``solve`` (the results are in the solver's ``results``). Each solve
 starts from ProxQP's default initial guess
 (``EQUALITY_CONSTRAINED_INITIAL_GUESS``): starting from the previous result
@@ -47,9 +47,11 @@ import numpy as np
 
 from ._buffers import DenseRows, SideGather
 from ._compiled import all_finite
-from ._options import TINY, assign, native_text, rejected
 from ._quiet import captured_c_output
-from .base import BackendBase, LeanAnswer, RawResult, scalar_fields
+from .answers import RawResult
+from .backend import BackendBase, LeanAnswer
+from .extras import scalar_fields
+from .options import TINY, assign, native_text, rejected
 from .qp import QP, QPSolution, Status
 
 __all__ = ["ProxQPBackend"]
@@ -215,7 +217,7 @@ class ProxQPBackend(BackendBase):
         self._solver.update(**self._arguments(qp))
 
     def resolve(self, qp: QP, warm_start: np.ndarray | None = None) -> LeanAnswer | QPSolution:
-        """:meth:`BackendBase.resolve <solvers.base.BackendBase.resolve>`, with its usual case in one method.
+        """:meth:`BackendBase.resolve <solvers.BackendBase.resolve>`, with its usual case in one method.
 
         A dense QP in ProxQP's layout (no equality rows or fixed variables: its own arrays go to
         ``update``, see the module's docstring) of the structure set up, solved

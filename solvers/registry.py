@@ -18,7 +18,7 @@ import inspect
 from collections.abc import Callable
 from typing import Any
 
-from .base import Backend, BackendBase
+from .backend import Backend, BackendBase
 from .errors import BackendExistsError, InvalidArgumentError, InvalidOptionError, UnknownBackendError
 
 __all__ = [
@@ -113,7 +113,7 @@ def get_backend(name: str, **options: Any) -> Backend:
     **options
         Constructor options: ``eps_abs``, ``eps_rel``, ``max_iter``,
         ``time_limit``, ``verbose``, ``settings`` for the built-ins (see
-        :class:`~solvers.base.BackendBase`).
+        :class:`~solvers.BackendBase`).
 
     Returns
     -------
@@ -131,7 +131,7 @@ def get_backend(name: str, **options: Any) -> Backend:
         pip extra that installs it.
     InvalidOptionError
         If an option of a built-in is unknown or invalid, or a native
-        setting in ``settings`` is (see :class:`~solvers.base.BackendBase`).
+        setting in ``settings`` is (see :class:`~solvers.BackendBase`).
     InvalidArgumentError
         If ``name`` is not a string, if options are given for a registered
         backend object, or if a registered factory returns an object without

@@ -14,8 +14,7 @@ from typing import Any, ClassVar
 import numpy as np
 import pytest
 
-from solvers import QP, Status
-from solvers.base import BackendBase, RawResult
+from solvers import QP, BackendBase, RawResult, Status
 
 QP2 = QP(2 * np.eye(2), np.array([2.0, -4.0]), np.array([[1.0, 1.0]]), [-np.inf], [10.0], [-5.0, -5.0], [5.0, 5.0])
 X2 = np.array([-1.0, 2.0])

@@ -10,8 +10,17 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from solvers import QP, InvalidOptionError, QPSolution, Status, all_backends, get_backend, registry
-from solvers.base import BackendBase, RawResult
+from solvers import (
+    QP,
+    BackendBase,
+    InvalidOptionError,
+    QPSolution,
+    RawResult,
+    Status,
+    all_backends,
+    get_backend,
+    registry,
+)
 
 from .qp_cases import (
     EXPECT,

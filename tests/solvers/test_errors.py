@@ -16,6 +16,7 @@ import pytest
 import solvers
 from solvers import (
     QP,
+    BackendBase,
     InvalidArgumentError,
     InvalidOptionError,
     NativeSolverError,
@@ -26,7 +27,6 @@ from solvers import (
     solve_qp,
     unregister,
 )
-from solvers.base import BackendBase
 
 from .qp_cases import first_installed
 

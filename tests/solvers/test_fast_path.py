@@ -19,10 +19,21 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from solvers import QP, InvalidArgumentError, LeanAnswer, QPSolution, Status, UnsupportedError, get_backend, registry
+from solvers import (
+    QP,
+    BackendBase,
+    InvalidArgumentError,
+    LeanAnswer,
+    QPSolution,
+    RawResult,
+    Status,
+    UnsupportedError,
+    get_backend,
+    registry,
+    scalar_fields,
+)
 from solvers._buffers import DenseRows, EntryGather, SideGather, csc_values_into
 from solvers._stack import RowStack
-from solvers.base import BackendBase, RawResult, scalar_fields
 
 from .qp_cases import EXPECT, backend_params, random_qp, x_error
 from .test_optimality import EXTRA_FIELDS
