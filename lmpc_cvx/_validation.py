@@ -9,16 +9,12 @@ from __future__ import annotations
 
 import math
 from numbers import Real
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InvalidArgumentError
-
-if TYPE_CHECKING:  # imported lazily at run time: both modules import this one
-    from .model import FalconModel
-    from .reference import Trajectory
 
 FloatArray = NDArray[np.float64]
 _FLOAT64 = np.dtype(np.float64)
@@ -403,69 +399,3 @@ def as_weight(name: str, value: ArrayLike, size: int | None, *, definite: bool) 
     if not definite and eig_min < -1e-12 * scale:
         raise InvalidArgumentError(f"{name} must be positive semidefinite, got smallest eigenvalue {eig_min:.6g}")
     return arr
-
-
-def as_vehicle_model(name: str, value: Any) -> Any:
-    """Return ``value`` if it is a :class:`~lmpc_cvx.model.FalconModel` or a
-    :class:`~lmpc_cvx.vehicles.VehicleModel`, else raise.
-
-    Parameters
-    ----------
-    name : str
-        The argument's name, for the message.
-    value : Any
-        The candidate model.
-
-    Returns
-    -------
-    FalconModel or VehicleModel
-        ``value``.
-    """
-    from .model import FalconModel
-    from .vehicles import VehicleModel
-
-    if not isinstance(value, (FalconModel, VehicleModel)):
-        raise InvalidArgumentError(f"{name} must be a FalconModel or a VehicleModel, got {type(value).__name__}")
-    return value
-
-
-def as_model(name: str, value: Any) -> FalconModel:
-    """Return ``value`` if it is a :class:`~lmpc_cvx.model.FalconModel`, else raise.
-
-    Parameters
-    ----------
-    name : str
-        The argument's name, for the message.
-    value : Any
-        The candidate model.
-
-    Returns
-    -------
-    FalconModel
-    """
-    from .model import FalconModel
-
-    if not isinstance(value, FalconModel):
-        raise InvalidArgumentError(f"{name} must be a FalconModel, got {type(value).__name__}")
-    return value
-
-
-def as_trajectory(name: str, value: Any) -> Trajectory:
-    """Return ``value`` if it is a :class:`~lmpc_cvx.reference.Trajectory`, else raise.
-
-    Parameters
-    ----------
-    name : str
-        The argument's name, for the message.
-    value : Any
-        The candidate trajectory (``None`` is rejected too).
-
-    Returns
-    -------
-    Trajectory
-    """
-    from .reference import Trajectory
-
-    if not isinstance(value, Trajectory):
-        raise InvalidArgumentError(f"{name} must be a Trajectory, got {type(value).__name__}")
-    return value

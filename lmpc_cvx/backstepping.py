@@ -14,23 +14,21 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import _kernels, compiled, compiled_qp
+from . import compiled, compiled_qp
 from ._validation import (
     FloatArray,
     all_finite,
     as_array,
     as_flag,
     as_time,
-    as_trajectory,
-    as_vehicle_model,
     as_weight,
 )
 from .controller import Controller, StepRecord
 from .errors import InvalidArgumentError
 from .model import NX, FalconModel, wrap_angle
 from .reference import _MIN_SPEED2 as MIN_SPEED2
-from .reference import AugmentedReference, Trajectory, augmented_reference, inertia_force
-from .vehicles.model import VehicleModel
+from .reference import AugmentedReference, Trajectory, as_trajectory, augmented_reference, inertia_force
+from .vehicles.model import VehicleModel, as_vehicle_model
 
 
 def _rot(psi: FloatArray, w: FloatArray) -> FloatArray:
@@ -111,10 +109,6 @@ class Backstepping(Controller):
         self.Kd = as_weight("Kd", Kd, 3, definite=True)
         self.saturate = as_flag("saturate", saturate)
         self.name = "backstepping-sat" if self.saturate else "backstepping"
-        #: the scalar fast path's constants (the Falcon only; other vehicles take the NumPy path)
-        self.kernel_constants: _kernels.ModelConstants | None = getattr(model, "kernel_constants", None)
-        self._Kp = _kernels.as_tuple_matrix(self.Kp)
-        self._Kd = _kernels.as_tuple_matrix(self.Kd)
         self._Kp_arr = np.ascontiguousarray(self.Kp, dtype=float)
         self._Kd_arr = np.ascontiguousarray(self.Kd, dtype=float)
         #: the compiled single-state route (any vehicle with ``kernel_arrays``, the Falcon included)
@@ -383,8 +377,8 @@ class Backstepping(Controller):
     ) -> tuple[FloatArray, FloatArray]:
         """``(h(x), g(x))`` from one evaluation of eq. (13): the LMPC's per-step need.
 
-        A single state takes a fast path: the Falcon's scalar kernels (:mod:`lmpc_cvx._kernels`),
-        any other vehicle the compiled ones (:mod:`lmpc_cvx.compiled`); batches take NumPy.
+        A single state takes a fast path: the compiled kernels (:mod:`lmpc_cvx.compiled`);
+        batches take NumPy.
 
         Parameters
         ----------
@@ -409,38 +403,8 @@ class Backstepping(Controller):
                 return compiled.law(
                     np.ascontiguousarray(x), eta, eta1, eta2, self._Kp_arr, self._Kd_arr, M, Dl, Dq, cor, B, Bp
                 )
-            if self.kernel_constants is not None:  # the Falcon without Numba: its scalar kernels
-                h, g = self.auxiliary_single(x.tolist(), ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist())
-                return np.array(h), np.array(g)
         k = self.terms(x, t, ref)
         return self._tau(x, k) @ self.model.B_pinv.T, _rot_t(x[..., 2], k.s) @ self.model.B
-
-    def auxiliary_single(
-        self, x: list[float], eta_d: list[float], eta_d1: list[float], eta_d2: list[float]
-    ) -> tuple[list[float], list[float]]:
-        """``(h(x), g(x))`` at one state in plain floats, given ``eta_d`` and its two derivatives.
-
-        The per-step fast path: the lists are used as they are, without checks.
-
-        Parameters
-        ----------
-        x : list of float
-            The state, 6 finite floats.
-        eta_d : list of float
-            ``[x_d, y_d, psi_d]``.
-        eta_d1 : list of float
-            Its first derivative.
-        eta_d2 : list of float
-            Its second derivative.
-
-        Returns
-        -------
-        tuple of list of float
-            ``h(x)`` (4 floats) and ``g(x)`` (4 floats).
-        """
-        if self.kernel_constants is None:
-            raise InvalidArgumentError(f"the scalar fast path exists for the Falcon only, not for {self.model!r}")
-        return _kernels.law(self.kernel_constants, self._Kp, self._Kd, x, eta_d, eta_d1, eta_d2)
 
     # --- controller interface -----------------------------------------------------------------
     def control(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord]:
@@ -530,9 +494,6 @@ def out_of_range(x: FloatArray, h: FloatArray) -> str:
 
 
 def _damping_form(model: object, nu: FloatArray, w: FloatArray) -> FloatArray:
-    """``w^T D(nu) w`` for batches: entry by entry for the Falcon's diagonal ``D`` (eq. 3)."""
-    if isinstance(model, FalconModel):
-        d = model.linear_damping + model.quadratic_damping * np.abs(nu)
-        return np.sum(d * w * w, axis=-1)
+    """``w^T D(nu) w`` for batches (``D(nu)`` of eq. 3 for the Falcon)."""
     Dw = np.matmul(model.damping(nu), w[..., None])[..., 0]  # type: ignore[attr-defined]
     return np.sum(w * Dw, axis=-1)

@@ -8,9 +8,8 @@ general law (23) of :class:`~lmpc_cvx.Backstepping`, in loops that Numba compile
 (``@njit(cache=True)``: a process compiles once per machine, later processes load the cache).
 The NumPy implementation stays the readable reference; the tests compare the two to 1e-12.
 
-The Falcon keeps its own scalar kernels (:mod:`lmpc_cvx._kernels`), so that the paper's
-numbers do not change; any other vehicle takes these. Without Numba installed, everything runs
-on the NumPy model (:data:`AVAILABLE` is False).
+Every vehicle takes these, the Falcon included (the ``falcon`` preset of the one model). Without
+Numba installed, everything runs on the NumPy model (:data:`AVAILABLE` is False).
 """
 
 from __future__ import annotations

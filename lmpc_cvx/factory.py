@@ -8,28 +8,27 @@ from typing import Any
 from .backstepping import Backstepping
 from .controller import Controller
 from .errors import InvalidArgumentError, UnknownNameError
-from .model import FalconModel
 from .reference import Trajectory
 from .scenarios import Scenario, scenario
 from .simulation import SimulationResult, simulate
 from .vehicles.model import VehicleModel
 
 
-def _backstepping(model: FalconModel | VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
+def _backstepping(model: VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
     return Backstepping(model, trajectory, **options)
 
 
-def _backstepping_sat(model: FalconModel | VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
+def _backstepping_sat(model: VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
     return Backstepping(model, trajectory, saturate=True, **options)
 
 
-def _lmpc(model: FalconModel | VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
+def _lmpc(model: VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
     from .lmpc import LMPC
 
     return LMPC(model, trajectory, **options)
 
 
-def _nmpc(model: FalconModel | VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
+def _nmpc(model: VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
     from .nmpc import NMPC
 
     return NMPC(model, trajectory, **options)
@@ -54,7 +53,7 @@ def controller_names() -> list[str]:
     return list(_FACTORIES)
 
 
-def make_controller(name: str, model: FalconModel | VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
+def make_controller(name: str, model: VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
     """Build the controller ``name`` (``backstepping``, ``backstepping-sat``, ``lmpc``, ``nmpc``).
 
     Parameters
@@ -62,7 +61,7 @@ def make_controller(name: str, model: FalconModel | VehicleModel, trajectory: Tr
     name : str
         One of :func:`controller_names`: the backstepping law ``h(x)`` of eq. (23),
         ``h_sat(x)`` (``backstepping-sat``), the LMPC or the nonlinear MPC reference.
-    model : FalconModel or VehicleModel
+    model : VehicleModel
         The controller's (nominal) model, any vehicle.
     trajectory : Trajectory
         The planar reference ``p(t)``.

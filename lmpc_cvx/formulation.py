@@ -38,7 +38,7 @@ import scipy.sparse as sp
 
 from solvers.qp import QP, QPStructure
 
-from . import _kernels, compiled
+from . import compiled
 from ._validation import FloatArray, all_finite
 from .backstepping import Backstepping
 from .errors import InvalidArgumentError
@@ -213,29 +213,9 @@ def rollout(
         The thrusts ``u_bar_0 .. u_bar_{N-1}`` [N].
     """
     box = as_box(bounds)
-    horizon = ref.t.shape[0] - 1
     if compiled.AVAILABLE and hasattr(law.model, "kernel_arrays"):  # any vehicle, the Falcon included
         return _rollout_compiled(law, x0, ref, dt, box, integrator, guess, first)
-    k = law.kernel_constants
-    if k is None:
-        return _rollout_numpy(law, x0, ref, dt, box, integrator, guess, first)
-    lo, hi = box.lower.tolist(), box.upper.tolist()
-    eta, eta1, eta2 = ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist()
-    plan = None if guess is None else box.clip(guess).tolist()
-    x = np.asarray(x0, dtype=float).tolist()
-    xs, us = [x], []
-    for j in range(horizon):
-        if plan is None and j == 0 and first is not None:
-            u = first.tolist()
-        elif plan is None:
-            h, _ = law.auxiliary_single(x, eta[j], eta1[j], eta2[j])
-            u = [min(max(v, a), b) for v, a, b in zip(h, lo, hi)]
-        else:
-            u = plan[j]
-        x = _kernels.step(k, x, _kernels.allocate(k, u), dt, integrator)
-        xs.append(x)
-        us.append(u)
-    return np.array(xs), np.array(us)
+    return _rollout_numpy(law, x0, ref, dt, box, integrator, guess, first)
 
 
 def _rollout_compiled(

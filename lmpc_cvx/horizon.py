@@ -18,7 +18,7 @@ from functools import cached_property
 import numpy as np
 
 from . import compiled, compiled_qp
-from ._validation import all_finite, as_vehicle_model
+from ._validation import all_finite
 from .backstepping import Backstepping, out_of_range
 from .certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL, certify, fallback_thrust
 from .controller import STATUS_FALLBACK, STATUS_OK, Controller, SolverInfo, StepRecord
@@ -28,7 +28,7 @@ from .model import FalconModel
 from .reference import AugmentedReference, Trajectory, augmented_reference
 from .settings import HorizonSettings
 from .thrust import ThrustBox
-from .vehicles.model import VehicleModel
+from .vehicles.model import VehicleModel, as_vehicle_model
 
 #: phases of a step, in the order of Algorithm 1, as keys of ``StepRecord.phases_s``
 PHASES = ("warm_start", "linearize", "build", "solve", "certify")

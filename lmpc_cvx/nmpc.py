@@ -2,8 +2,8 @@
 
 Where the LMPC (:mod:`lmpc_cvx.lmpc`) solves (12) as a QP linearized along the
 backstepping warm start, this controller keeps the nonlinear discrete model (the
-same Euler or RK4 step as the model's ``step``, :meth:`FalconModel.step` or
-:meth:`VehicleModel.step <lmpc_cvx.vehicles.VehicleModel.step>`) and solves the NLP
+same Euler or RK4 step as :meth:`VehicleModel.step <lmpc_cvx.vehicles.VehicleModel.step>`,
+on the CasADi form of the model, :func:`~lmpc_cvx.vehicles.symbolic.symbolic_dynamics`) and solves the NLP
 with IPOPT (the reference) or CasADi's ``sqpmethod`` (the cross-check). Any planar
 vehicle with ``n >= 3`` thrusters works. Cost, bounds and the contraction constraint
 are exactly the LMPC's:
@@ -56,10 +56,11 @@ from .controller import StepRecord
 from .errors import InvalidArgumentError
 from .formulation import Contraction, normalized_contraction_row, rollout, stage_weights, thrust_cost
 from .horizon import Outcome, Plan, RecedingHorizonController
-from .model import NX, FalconModel, wrap_angle
+from .model import NX, wrap_angle
 from .reference import AugmentedReference, Trajectory
 from .settings import HorizonSettings, check_name, resolve_settings
 from .vehicles.model import VehicleModel
+from .vehicles.symbolic import symbolic_dynamics
 
 #: NLP methods: IPOPT (interior point, the reference) and CasADi's SQP (the cross-check)
 METHODS: tuple[str, ...] = ("ipopt", "sqpmethod")
@@ -182,55 +183,12 @@ def _import_casadi() -> Any:
     return casadi
 
 
-def _falcon_rhs(ca: Any, m: FalconModel, tau: Any) -> Any:
-    """``s -> f(s, u)`` of :meth:`FalconModel.dynamics` (diagonal ``M`` and ``D``), symbolic."""
-    prm = m.params
-
-    def f(s: Any) -> Any:
-        psi, su, sv, r = s[2], s[3], s[4], s[5]
-        c, sn = ca.cos(psi), ca.sin(psi)
-        return ca.vertcat(
-            c * su - sn * sv,
-            sn * su + c * sv,
-            r,
-            (tau[0] + m.Mv * sv * r - (prm.Xu + prm.Du * ca.fabs(su)) * su) / m.Mu,
-            (tau[1] - m.Mu * su * r - (prm.Yv + prm.Dv * ca.fabs(sv)) * sv) / m.Mv,
-            (tau[2] - (m.Mv - m.Mu) * su * sv - (prm.Nr + prm.Dr * ca.fabs(r)) * r) / m.Mr,
-        )
-
-    return f
-
-
-def _vehicle_rhs(ca: Any, m: VehicleModel, tau: Any) -> Any:
-    """``s -> f(s, u)`` of :meth:`VehicleModel.dynamics`, symbolic.
-
-    ``nu_dot = M^-1 (tau - C(nu) nu - D(nu) nu)`` with the full ``M``, the skew
-    ``C(nu) nu = [-a_2 r, a_1 r, a_2 u - a_1 v]``, ``a = M nu`` (zero without Coriolis)
-    and ``D(nu) nu = D_linear nu + D_quadratic |nu| nu``.
-    """
-    M, M_inv, D_lin = ca.DM(m.M), ca.DM(m.M_inv), ca.DM(m.D_linear)
-    D_quad = ca.DM(m.D_quadratic)
-    coriolis = bool(m.params.coriolis)
-
-    def f(s: Any) -> Any:
-        psi, nu = s[2], s[3:6]
-        su, sv, r = nu[0], nu[1], nu[2]
-        c, sn = ca.cos(psi), ca.sin(psi)
-        force = ca.mtimes(D_lin, nu) + D_quad * ca.fabs(nu) * nu
-        if coriolis:
-            a = ca.mtimes(M, nu)
-            force = force + ca.vertcat(-a[1] * r, a[0] * r, a[1] * su - a[0] * sv)
-        return ca.vertcat(c * su - sn * sv, sn * su + c * sv, r, ca.mtimes(M_inv, tau - force))
-
-    return f
-
-
 class NMPC(RecedingHorizonController):
     """Problem (12) on the nonlinear discrete model, solved by IPOPT or CasADi's SQP.
 
     Parameters
     ----------
-    model : FalconModel or VehicleModel
+    model : VehicleModel
         The controller's (nominal) model, any planar vehicle with ``n >= 3`` thrusters.
     trajectory : Trajectory
         The planar reference.
@@ -280,7 +238,7 @@ class NMPC(RecedingHorizonController):
 
     def __init__(
         self,
-        model: FalconModel | VehicleModel,
+        model: VehicleModel,
         trajectory: Trajectory,
         *,
         settings: HorizonSettings | None = None,
@@ -378,7 +336,9 @@ class NMPC(RecedingHorizonController):
             thrust = ca.DM(box.center) + w * ca.DM(box.radius)
         tau = ca.mtimes(ca.DM(self.model.B), thrust)
         model = self.model
-        f = _falcon_rhs(ca, model, tau) if isinstance(model, FalconModel) else _vehicle_rhs(ca, model, tau)
+
+        def f(s: Any) -> Any:
+            return symbolic_dynamics(model, s, tau)
 
         dt = self.dt
         if self.integrator == "euler":

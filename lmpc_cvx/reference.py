@@ -16,7 +16,7 @@ import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -32,16 +32,11 @@ from ._validation import (
     as_real,
     as_span,
     as_times,
-    as_trajectory,
-    as_vehicle_model,
     float_array,
     show,
 )
 from .errors import AssumptionViolationError, InvalidArgumentError, TrajectorySpanError
-from .model import FalconModel
-
-if TYPE_CHECKING:
-    from .vehicles.model import VehicleModel
+from .vehicles.model import VehicleModel, as_vehicle_model
 
 PathFunction = Callable[[ArrayLike], ArrayLike]
 
@@ -535,7 +530,7 @@ class AugmentedReference:
         ``v_d = [u_d, 0, r_d]``.
     nu_dot : FloatArray
         ``d/dt v_d``.
-    model : FalconModel
+    model : VehicleModel
         The vehicle of ``tau_d`` and ``u_d``.
     """
 
@@ -545,7 +540,7 @@ class AugmentedReference:
     eta_ddot: FloatArray
     nu: FloatArray
     nu_dot: FloatArray
-    model: FalconModel | VehicleModel = field(repr=False, compare=False)
+    model: VehicleModel = field(repr=False, compare=False)
 
     @cached_property
     def tau(self) -> FloatArray:
@@ -579,7 +574,7 @@ class AugmentedReference:
         return np.concatenate((self.eta, self.nu), axis=-1)
 
 
-def augmented_reference(model: FalconModel | VehicleModel, trajectory: Trajectory, t: ArrayLike) -> AugmentedReference:
+def augmented_reference(model: VehicleModel, trajectory: Trajectory, t: ArrayLike) -> AugmentedReference:
     """Eq. (7)-(9): heading, body velocities, their derivatives, ``tau_d`` and ``u_d``.
 
     ``psi_d = atan2(y_d', x_d')``, ``u_d = ||p'||``, ``v_d = 0``,
@@ -588,7 +583,7 @@ def augmented_reference(model: FalconModel | VehicleModel, trajectory: Trajector
 
     Parameters
     ----------
-    model : FalconModel or VehicleModel
+    model : VehicleModel
         The vehicle whose ``M``, ``C``, ``D`` and ``B`` give ``tau_d`` and ``u_d``.
     trajectory : Trajectory
         The planar reference.
@@ -643,15 +638,15 @@ def augmented_reference(model: FalconModel | VehicleModel, trajectory: Trajector
     return AugmentedReference(t_arr, eta, eta_dot, eta_ddot, nu, nu_dot, model=model)
 
 
-def inertia_force(model: object, acceleration: FloatArray) -> FloatArray:
-    """``M a`` for a batch of accelerations ``a`` (``(..., 3)``).
+def inertia_force(model: VehicleModel, acceleration: FloatArray) -> FloatArray:
+    """``M a`` for a batch of accelerations ``a`` (``(..., 3)``), as ``a M^T``.
 
-    For the Falcon's diagonal ``M`` the product is taken entry by entry, as eq. (2) writes it
-    (so that the paper's numbers stay bit for bit); for a general vehicle as ``a M^T``.
+    For the Falcon's diagonal ``M`` of eq. (2) this is the product entry by entry, exactly
+    (the off-diagonal zeros add nothing).
 
     Parameters
     ----------
-    model : FalconModel or VehicleModel
+    model : VehicleModel
         The model whose ``M`` is used.
     acceleration : ndarray, shape (..., 3)
         Body accelerations.
@@ -661,7 +656,28 @@ def inertia_force(model: object, acceleration: FloatArray) -> FloatArray:
     ndarray, shape (..., 3)
         The inertial force [N, N, N m].
     """
-    M = model.M  # type: ignore[attr-defined]
-    if isinstance(model, FalconModel):
-        return M.diagonal() * acceleration
-    return acceleration @ M.T
+    return acceleration @ model.M.T
+
+
+def as_trajectory(name: str, value: Any) -> Trajectory:
+    """Return ``value`` if it is a :class:`Trajectory`, else raise.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the message.
+    value : Any
+        The candidate trajectory (``None`` is rejected too).
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``value`` is not a :class:`Trajectory`.
+    """
+    if not isinstance(value, Trajectory):
+        raise InvalidArgumentError(f"{name} must be a Trajectory, got {type(value).__name__}")
+    return value

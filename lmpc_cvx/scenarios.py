@@ -56,7 +56,7 @@ class Scenario:
         The scenario's name (one of :func:`scenario_names` for the paper's).
     description : str
         A one-line description (case, trajectory, plant).
-    plant : FalconModel or VehicleModel
+    plant : VehicleModel
         The simulated vehicle; its ``nominal`` model is the controllers' (:attr:`model`).
         The disturbed runs use ``hydro_error=0.3``.
     trajectory : Trajectory
@@ -85,7 +85,7 @@ class Scenario:
 
     name: str
     description: str
-    plant: FalconModel | VehicleModel
+    plant: VehicleModel
     trajectory: Trajectory
     x0: FloatArray
     steps: int
@@ -97,14 +97,14 @@ class Scenario:
     settings: dict[str, Any] = field(default_factory=dict)
 
     @property
-    def model(self) -> FalconModel | VehicleModel:
+    def model(self) -> VehicleModel:
         """The controllers' model: the nominal vehicle."""
         return self.plant.nominal
 
     @property
     def vehicle(self) -> str:
         """str: The vehicle's preset name (``"falcon"`` for the paper's scenarios)."""
-        return "falcon" if isinstance(self.plant, FalconModel) else self.plant.name
+        return self.plant.name
 
     def controller_options(self, controller: str) -> dict[str, Any]:
         """The options this scenario gives a controller built by name.
@@ -134,7 +134,7 @@ def falcon_equivalent_R(model: Any) -> FloatArray:
 
     Parameters
     ----------
-    model : FalconModel or VehicleModel
+    model : VehicleModel
         The vehicle (its thrust bounds).
 
     Returns

@@ -155,7 +155,7 @@ class HorizonSettings:
 
         Parameters
         ----------
-        model : FalconModel or VehicleModel
+        model : VehicleModel
             The vehicle (its ``n_thrusters``, ``thrust_lower`` and ``thrust_upper``).
 
         Returns

@@ -24,9 +24,7 @@ from ._validation import (
     all_finite,
     as_count,
     as_positive,
-    as_trajectory,
     as_vector,
-    as_vehicle_model,
     float_array,
 )
 from .controller import STATUS_FALLBACK, Controller, StepRecord
@@ -49,8 +47,8 @@ from .io import (
     write_json_atomic,
 )
 from .model import INTEGRATORS, NU, NX, FalconModel, wrap_angle
-from .reference import Trajectory, augmented_reference
-from .vehicles.model import VehicleModel
+from .reference import Trajectory, as_trajectory, augmented_reference
+from .vehicles.model import VehicleModel, as_vehicle_model
 
 #: version of the JSON layout written by :meth:`SimulationResult.to_json`
 RESULT_SCHEMA = "lmpc-cvx/simulation-result/3"

@@ -95,7 +95,7 @@ class ThrustBox:
 
         Parameters
         ----------
-        model : FalconModel or VehicleModel
+        model : VehicleModel
             The vehicle.
 
         Returns

@@ -202,21 +202,16 @@ def test_unknown_integrator_names_the_known_ones(model: FalconModel) -> None:
         model.step(np.zeros(6), np.zeros(4), 0.1, integrator="midpoint")
 
 
-def test_scalar_kernels_match_the_vectorized_model(
-    model: FalconModel, rng: np.random.Generator, random_state: Sampler
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_horizon_jacobians_match_the_vectorized_model(
+    model: FalconModel, rng: np.random.Generator, random_state: Sampler, integrator: str
 ) -> None:
-    """The hot path's float kernels compute the same numbers as the numpy implementation."""
-    from lmpc_cvx import _kernels
-
-    k = model.kernel_constants
-    xs = random_state(rng, 8)
-    for x in xs:
-        u = rng.uniform(-500, 500, 4)
-        for integrator in ("euler", "rk4"):
-            fast = _kernels.step(k, x.tolist(), _kernels.allocate(k, u.tolist()), 0.1, integrator)
-            np.testing.assert_allclose(fast, model.step(x, u, 0.1, integrator=integrator), rtol=1e-13, atol=1e-13)
-    A_fast, _ = model.discrete_jacobians(xs, np.zeros((8, 4)), 0.1)
-    _, A, _ = model.step_jacobians(xs, np.zeros((8, 4)), 0.1)
+    """``discrete_jacobians`` along a horizon (the compiled kernel) is ``step_jacobians`` (NumPy)."""
+    xs, us = random_state(rng, 8), rng.uniform(-500, 500, (8, 4))
+    A_fast, B_fast = model.discrete_jacobians(xs, us, 0.1, integrator=integrator)
+    _, A, B = model.step_jacobians(xs, us, 0.1, integrator=integrator)
     np.testing.assert_allclose(A_fast, A, rtol=1e-13, atol=1e-15)
-    A_one, _ = model.discrete_jacobians(xs[0], np.zeros(4), 0.1)
+    np.testing.assert_allclose(B_fast, B, rtol=1e-13, atol=1e-15)
+    A_one, B_one = model.discrete_jacobians(xs[0], us[0], 0.1, integrator=integrator)
     np.testing.assert_allclose(A_one, A[0], rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(B_one, B[0], rtol=1e-13, atol=1e-15)

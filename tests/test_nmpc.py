@@ -213,17 +213,27 @@ def test_prediction_model_is_the_general_models_discrete_step(
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * float(np.max(np.abs(expected))))
 
 
-def test_general_model_of_the_falcon_predicts_as_the_falcon() -> None:
-    """The general branch with the Falcon's numbers and the Falcon's own expression agree."""
-    falcon = NMPC(FalconModel(), Trajectory.sine(), integrator="rk4")
-    general = NMPC(VehicleModel(vehicle("falcon")), Trajectory.sine(), integrator="rk4")
-    rng = np.random.default_rng(3)
-    for _ in range(5):
-        x = rng.uniform(-1, 1, 6) * np.array([3.0, 3.0, np.pi, 1.0, 0.5, 0.5])
-        w = rng.uniform(-1, 1, 4)
-        np.testing.assert_allclose(
-            np.asarray(general.step_function(x, w)), np.asarray(falcon.step_function(x, w)), rtol=1e-13, atol=1e-13
-        )
+@pytest.mark.parametrize("name", ["falcon", "falcon-perturbed", "full", "full-no-coriolis", "supply-vessel"])
+def test_symbolic_dynamics_is_the_numpy_models(name: str, rng: np.random.Generator) -> None:
+    """The one CasADi model of eq. (6) is ``VehicleModel.dynamics`` at random states, thrusts and disturbances."""
+    from lmpc_cvx.vehicles.symbolic import symbolic_dynamics
+
+    if name.startswith("falcon"):
+        model: VehicleModel = FalconModel(hydro_error=0.3 if name == "falcon-perturbed" else 0.0)
+        scale = STATE_SCALES["falcon"][0]
+    else:
+        model = general_vehicle(name)
+        scale = STATE_SCALES[name][0]
+    x, u, d = casadi.SX.sym("x", 6), casadi.SX.sym("u", model.n_thrusters), casadi.SX.sym("d", 3)
+    f = casadi.Function("f", [x, u, d], [symbolic_dynamics(model, x, casadi.mtimes(casadi.DM(model.B), u) + d)])
+    box = ThrustBox.of_model(model)
+    for _ in range(20):
+        xk = rng.uniform(-1.0, 1.0, 6) * scale
+        uk = box.thrust(rng.uniform(-1.0, 1.0, box.n))
+        dk = rng.uniform(-1.0, 1.0, 3) * np.abs(model.B).sum(axis=1) * box.radius.max() * 0.1
+        expected = model.dynamics(xk, uk, dk)
+        got = np.asarray(f(xk, uk, dk)).ravel()
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * float(np.max(np.abs(expected))))
 
 
 def test_asymmetric_box_is_normalized_about_its_center() -> None:

@@ -626,7 +626,7 @@ def _bad_calls():
         (lambda: roa_versus_gains(model, traj, [], span=span), "gains"),
         (lambda: roa_versus_gains(model, traj, 1.0, span=span), "gains"),
         (lambda: transient_factor(model, -1.0), "Kp"),
-        (lambda: proof_assumptions(None), "model must be a FalconModel or a VehicleModel"),
+        (lambda: proof_assumptions(None), "model must be a VehicleModel"),
         (lambda: proof_assumptions(model, Kd=-1.0), "Kd"),
     ]
 

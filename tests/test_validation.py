@@ -21,7 +21,6 @@ from lmpc_cvx import (
     InvalidArgumentError,
     Trajectory,
     UnknownNameError,
-    _kernels,
     augmented_reference,
     rotation,
     wrap_angle,
@@ -31,15 +30,15 @@ from lmpc_cvx._validation import (
     as_array,
     as_flag,
     as_interval,
-    as_model,
     as_real,
     as_span,
     as_time,
     as_times,
-    as_trajectory,
     as_vector,
 )
+from lmpc_cvx.reference import as_trajectory
 from lmpc_cvx.theory import gamma0, region_of_attraction, trajectory_bounds
+from lmpc_cvx.vehicles.model import as_vehicle_model
 
 MODEL = FalconModel()
 SINE = Trajectory.sine()
@@ -136,7 +135,6 @@ CASES = [
     (lambda: MODEL.check_thrust([1.0, 2.0], "u0"), InvalidArgumentError, r"u0 must have shape \(4,\), got shape \(2,\)"),
     (lambda: rotation("north"), InvalidArgumentError, "psi must be a numeric array, got 'north'"),
     (lambda: wrap_angle([[1.0], ["x"]]), InvalidArgumentError, "angle must be a numeric array"),
-    (lambda: _kernels.step(MODEL.kernel_constants, list(X), [0.0] * 3, 0.1, "rk2"), UnknownNameError, "got 'rk2'"),
     # --- Trajectory -----------------------------------------------------------------------------------
     (lambda: _callables(p=lambda t: np.zeros(3)), InvalidArgumentError,
      r"custom\.p\(t\) must return shape \(2,\), got \(3,\)"),
@@ -172,12 +170,12 @@ CASES = [
     (lambda: SINE.check_speed(0.0, 1.0, samples_per_second=0), InvalidArgumentError,
      "samples_per_second must be finite and > 0, got 0"),
     (lambda: SINE.check_speed(0.0, 1.0, rtol=-1e-3), InvalidArgumentError, "rtol must be finite and >= 0, got -0.001"),
-    (lambda: augmented_reference(None, SINE, 0.0), InvalidArgumentError, "model must be a FalconModel or a VehicleModel, got NoneType"),
+    (lambda: augmented_reference(None, SINE, 0.0), InvalidArgumentError, "model must be a VehicleModel, got NoneType"),
     (lambda: augmented_reference(MODEL, None, 0.0), InvalidArgumentError, "trajectory must be a Trajectory, got NoneType"),
     (lambda: augmented_reference(MODEL, Trajectory.sine(speed=0.0, amplitude=0.0), 1.0), AssumptionViolationError,
      r"speed \|\|p'\(t\)\|\| = 0 m/s vanishes at t = 1 s"),
     # --- Backstepping ---------------------------------------------------------------------------------
-    (lambda: Backstepping("falcon", SINE), InvalidArgumentError, "model must be a FalconModel or a VehicleModel, got str"),
+    (lambda: Backstepping("falcon", SINE), InvalidArgumentError, "model must be a VehicleModel, got str"),
     (lambda: Backstepping(MODEL, None), InvalidArgumentError, "trajectory must be a Trajectory, got NoneType"),
     (lambda: Backstepping(MODEL, SINE, saturate="yes"), InvalidArgumentError, "saturate must be True or False, got 'yes'"),
     (lambda: Backstepping(MODEL, SINE, Kp="stiff"), InvalidArgumentError, "Kp must be a real numeric matrix, got 'stiff'"),
@@ -207,7 +205,7 @@ CASES = [
     (lambda: gamma0(LAW, X, "start"), InvalidArgumentError, "t0 must be a number, got 'start'"),
     # --- the shared helpers ----------------------------------------------------------------------------
     (lambda: as_trajectory("trajectory", None), InvalidArgumentError, "trajectory must be a Trajectory, got NoneType"),
-    (lambda: as_model("plant", SINE), InvalidArgumentError, "plant must be a FalconModel, got Trajectory"),
+    (lambda: as_vehicle_model("plant", SINE), InvalidArgumentError, "plant must be a VehicleModel, got Trajectory"),
     (lambda: as_time("t", [1.0]), InvalidArgumentError, r"t must be a number, got \[1\.\]"),
     (lambda: as_time("t", np.bool_(True)), InvalidArgumentError, "t must be a number, got True"),
     (lambda: as_real("gain", -INF), InvalidArgumentError, "gain must be finite, got -inf"),

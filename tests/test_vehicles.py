@@ -7,6 +7,7 @@ import pytest
 
 from lmpc_cvx import (
     FalconModel,
+    FalconParameters,
     InvalidArgumentError,
     UnknownNameError,
     VehicleModel,
@@ -14,6 +15,7 @@ from lmpc_cvx import (
     vehicle,
     vehicles,
 )
+from lmpc_cvx.vehicles import from_falcon
 
 
 def random_vehicle(rng: np.random.Generator, n: int, coriolis: bool = True) -> VehicleParameters:
@@ -46,23 +48,90 @@ def _states(rng: np.random.Generator, k: int) -> np.ndarray:
     return x
 
 
-# --- the Falcon, two ways -------------------------------------------------------------------------------
-@pytest.mark.parametrize("hydro_error", [0.0, 0.3])
-@pytest.mark.parametrize("integrator", ["euler", "rk4"])
-def test_falcon_preset_is_the_papers_model(rng: np.random.Generator, hydro_error: float, integrator: str) -> None:
-    """Same dynamics, Coriolis, damping and Jacobians as the hand-written eq. (1)-(6), to rounding."""
+# --- the Falcon: the paper's eq. (1)-(6), written out here ---------------------------------------------
+def papers_eq6(p: FalconParameters, x: np.ndarray, thrust: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """``xdot`` of eq. (6) from the named coefficients: eq. (2) ``M``, eq. (3) ``D(v)``, eq. (4) ``C(v)``."""
+    Mu, Mv, Mr = p.m - p.X_udot, p.m - p.Y_vdot, p.Iz - p.N_rdot
+    tau = thrust @ np.array(p.B).T + d
+    psi, u, v, r = x[:, 2], x[:, 3], x[:, 4], x[:, 5]
+    return np.stack(
+        (
+            np.cos(psi) * u - np.sin(psi) * v,
+            np.sin(psi) * u + np.cos(psi) * v,
+            r,
+            (tau[:, 0] + Mv * v * r - (p.Xu + p.Du * np.abs(u)) * u) / Mu,
+            (tau[:, 1] - Mu * u * r - (p.Yv + p.Dv * np.abs(v)) * v) / Mv,
+            (tau[:, 2] - (Mv - Mu) * u * v - (p.Nr + p.Dr * np.abs(r)) * r) / Mr,
+        ),
+        axis=-1,
+    )
+
+
+def papers_jacobian(p: FalconParameters, x: np.ndarray) -> np.ndarray:
+    """``d f / d x`` of eq. (6), differentiated by hand (away from the kinks of ``|.|``)."""
+    Mu, Mv, Mr = p.m - p.X_udot, p.m - p.Y_vdot, p.Iz - p.N_rdot
+    psi, u, v, r = x[:, 2], x[:, 3], x[:, 4], x[:, 5]
+    c, s = np.cos(psi), np.sin(psi)
+    J = np.zeros((len(x), 6, 6))
+    J[:, 0, 2], J[:, 0, 3], J[:, 0, 4] = -s * u - c * v, c, -s
+    J[:, 1, 2], J[:, 1, 3], J[:, 1, 4] = c * u - s * v, s, c
+    J[:, 2, 5] = 1.0
+    J[:, 3, 3], J[:, 3, 4], J[:, 3, 5] = -(p.Xu + 2 * p.Du * np.abs(u)) / Mu, Mv * r / Mu, Mv * v / Mu
+    J[:, 4, 3], J[:, 4, 4], J[:, 4, 5] = -Mu * r / Mv, -(p.Yv + 2 * p.Dv * np.abs(v)) / Mv, -Mu * u / Mv
+    J[:, 5, 3], J[:, 5, 4] = -(Mv - Mu) * v / Mr, -(Mv - Mu) * u / Mr
+    J[:, 5, 5] = -(p.Nr + 2 * p.Dr * np.abs(r)) / Mr
+    return J
+
+
+@pytest.mark.parametrize("hydro_error", [0.0, 0.3, -0.4])
+def test_falcon_preset_is_the_papers_model(rng: np.random.Generator, hydro_error: float) -> None:
+    """The one model with the Falcon's numbers is eq. (1)-(6) with the named coefficients, to rounding."""
     falcon = FalconModel(hydro_error=hydro_error)
-    general = VehicleModel(vehicle("falcon"), hydro_error=hydro_error)
-    x, u, d = _states(rng, 40), rng.uniform(-500, 500, (40, 4)), np.array([100.0, 100.0, 0.0])
+    p = FalconParameters().scaled(hydro_error)
+    x, u = _states(rng, 200), rng.uniform(-500, 500, (200, 4))
+    d = rng.uniform(-100, 100, (200, 3))
+    for model in (falcon, VehicleModel(vehicle("falcon"), hydro_error=hydro_error)):
+        f = model.dynamics(x, u, d)
+        np.testing.assert_allclose(f, papers_eq6(p, x, u, d), rtol=1e-12, atol=1e-12 * np.abs(f).max())
+        J = model.jacobian_state(x)
+        np.testing.assert_allclose(J, papers_jacobian(p, x), rtol=1e-12, atol=1e-12 * np.abs(J).max())
+    # eq. (2)-(4) as matrices: M = diag(Mu, Mv, Mr), C(v) of eq. (4), D(v) diagonal
+    Mu, Mv, Mr = p.m - p.X_udot, p.m - p.Y_vdot, p.Iz - p.N_rdot
+    np.testing.assert_array_equal(falcon.M, np.diag([Mu, Mv, Mr]))
     nu = x[:, 3:]
-    np.testing.assert_allclose(general.coriolis(nu), falcon.coriolis(nu), rtol=1e-13, atol=1e-10)
-    np.testing.assert_allclose(general.damping(nu), falcon.damping(nu), rtol=1e-13, atol=1e-10)
-    np.testing.assert_allclose(general.dynamics(x, u, d), falcon.dynamics(x, u, d), rtol=1e-12, atol=1e-12)
-    for a, b in zip(general.step_jacobians(x, u, 0.1, d, integrator), falcon.step_jacobians(x, u, 0.1, d, integrator)):
-        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
-    assert general.n_thrusters == 4
-    np.testing.assert_array_equal(general.thrust_upper, np.full(4, 500.0))
-    np.testing.assert_array_equal(general.thrust_lower, np.full(4, -500.0))
+    C = falcon.coriolis(nu)
+    np.testing.assert_array_equal(C[:, 0, 2], -Mv * nu[:, 1])
+    np.testing.assert_array_equal(C[:, 1, 2], Mu * nu[:, 0])
+    np.testing.assert_array_equal(C[:, 2, :2], np.stack((Mv * nu[:, 1], -Mu * nu[:, 0]), axis=-1))
+    D = falcon.damping(nu)
+    np.testing.assert_array_equal(
+        D, np.eye(3) * (falcon.linear_damping + falcon.quadratic_damping * np.abs(nu))[:, None]
+    )
+    assert falcon.n_thrusters == 4
+    np.testing.assert_array_equal(falcon.thrust_upper, np.full(4, 500.0))
+    np.testing.assert_array_equal(falcon.thrust_lower, np.full(4, -500.0))
+
+
+@pytest.mark.parametrize("hydro_error", [0.0, 0.3, -0.25, 1.7])
+def test_falcon_hydro_error_is_the_general_scaling(hydro_error: float) -> None:
+    """FalconParameters.scaled (X_udot etc. times 1 + e) and VehicleParameters.scaled (M_added, D_linear,
+    D_quadratic times 1 + e) give the same vehicle, bit for bit; so do the two ways of building the Falcon."""
+    falcon = FalconModel(hydro_error=hydro_error)
+    assert falcon.vehicle == from_falcon(FalconParameters().scaled(hydro_error))
+    assert falcon.vehicle == vehicle("falcon").scaled(hydro_error)
+    assert falcon.params == FalconParameters().scaled(hydro_error) and falcon.nominal_params == FalconParameters()
+    general = VehicleModel(vehicle("falcon"), hydro_error=hydro_error)
+    for name in ("M", "M_inv", "B", "B_pinv", "D_linear", "D_quadratic", "thrust_lower", "thrust_upper"):
+        np.testing.assert_array_equal(getattr(falcon, name), getattr(general, name), err_msg=name)
+    for a, b in zip(falcon.kernel_arrays, general.kernel_arrays):
+        np.testing.assert_array_equal(a, b)
+    assert isinstance(falcon.nominal, FalconModel) and falcon.nominal.hydro_error == 0.0
+    assert isinstance(falcon.with_hydro_error(0.3), FalconModel) and repr(falcon.with_hydro_error(0.3)) == (
+        "FalconModel(hydro_error=0.3)"
+    )
+    assert type(general.with_hydro_error(0.3)) is VehicleModel and general.nominal.name == "falcon"
+    assert (falcon.Mu, falcon.Mv, falcon.Mr) == tuple(np.diagonal(falcon.M))
+    assert falcon.u_max == 500.0 and falcon.name == "falcon"
 
 
 # --- any vehicle: the analytic derivatives are exact ---------------------------------------------------

@@ -53,19 +53,13 @@ def build(run: Any) -> tuple[Any, Any, dict[str, Any]]:
         The options the controller was built with.
     """
     from ..factory import make_controller
-    from ..model import FalconModel
     from ..scenarios import scenario
-    from ..vehicles import VehicleModel
 
     ident, p = run.identity, run.params
     sc = scenario(ident["scenario"])
     changes: dict[str, Any] = {}
     if "hydro_error" in p:
-        plant = sc.plant
-        if isinstance(plant, FalconModel):
-            changes["plant"] = FalconModel(plant.nominal_params, hydro_error=p["hydro_error"])
-        else:
-            changes["plant"] = VehicleModel(plant.nominal_params, hydro_error=p["hydro_error"])
+        changes["plant"] = sc.plant.with_hydro_error(p["hydro_error"])
     if "disturbance_magnitude" in p or "disturbance_direction" in p:
         d0 = np.zeros(3) if sc.disturbance is None else np.asarray(sc.disturbance, dtype=float)
         magnitude = p.get("disturbance_magnitude", float(np.hypot(d0[0], d0[1])))
@@ -177,7 +171,7 @@ def metrics(result: Any, plant: Any) -> dict[str, Any]:
     ----------
     result : SimulationResult
         The run (possibly partial).
-    plant : FalconModel or VehicleModel
+    plant : VehicleModel
         The simulated vehicle (its thrust bounds).
 
     Returns

@@ -2,8 +2,8 @@
 
 Section IV-B of the paper guarantees recursive feasibility of the LMPC (12) on the set (42) of
 initial states whose ``||gamma(0)||_2 = ||col(eta~(0), s(0))||_2`` satisfies condition (36). This
-package evaluates every bound of that chain for a given vehicle (a :class:`~lmpc_cvx.FalconModel`
-or any :class:`~lmpc_cvx.VehicleModel`), trajectory and pair of gains:
+package evaluates every bound of that chain for a given vehicle (any
+:class:`~lmpc_cvx.VehicleModel`, the :class:`~lmpc_cvx.FalconModel` included), trajectory and pair of gains:
 
 * :mod:`.bounds` -- Assumption 1's bounds of ``p`` and its derivatives
   (:func:`trajectory_bounds`), Proposition 1, eq. (11a)-(11c), next to the sampled maxima

@@ -3,7 +3,7 @@
 The paper proves its bounds for the Falcon: a diagonal ``M`` (eq. 2), the diagonal Coriolis
 matrix of eq. (4), a diagonal positive damping (P-4) and four thrusters of equal, symmetric
 capacity ``+-u_max`` (Assumption 2). :func:`proof_assumptions` checks, for any
-:class:`~lmpc_cvx.FalconModel` or :class:`~lmpc_cvx.VehicleModel`, which of these hold, which
+:class:`~lmpc_cvx.VehicleModel` (the :class:`~lmpc_cvx.FalconModel` included), which of these hold, which
 ones the generalized bounds of :mod:`lmpc_cvx.theory` replace (``notes``) and which needed
 property fails (``warnings``); :func:`~lmpc_cvx.theory.format_region` prints both. The list of
 assumptions is in :mod:`lmpc_cvx.theory`.
@@ -16,12 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._validation import as_vehicle_model, as_weight
-from ..model import FalconModel
+from .._validation import as_weight
 from ..vehicles import VehicleModel
+from ..vehicles.model import as_vehicle_model
 
-#: the vehicles the theory accepts (checked by :func:`~lmpc_cvx._validation.as_vehicle_model`)
-Vehicle = FalconModel | VehicleModel
+#: the vehicles the theory accepts (checked by :func:`~lmpc_cvx.vehicles.model.as_vehicle_model`)
+Vehicle = VehicleModel
 
 #: relative tolerance of the definiteness check of ``D_linear + D_linear^T`` (P-4)
 DEFINITE_RTOL = 1e-12
@@ -84,7 +84,7 @@ def _diagonal(a: np.ndarray) -> bool:
     return bool(np.array_equal(a, np.diag(np.diag(a))))
 
 
-def proof_assumptions(model: FalconModel | VehicleModel, Kd: ArrayLike | None = None) -> ProofAssumptions:
+def proof_assumptions(model: VehicleModel, Kd: ArrayLike | None = None) -> ProofAssumptions:
     """Check the assumptions of Lemma 1 and Theorem 1 for a vehicle (and optionally a gain ``Kd``).
 
     Never raises on a failed property: each becomes a line of ``warnings`` (a needed property
@@ -102,7 +102,7 @@ def proof_assumptions(model: FalconModel | VehicleModel, Kd: ArrayLike | None = 
 
     Parameters
     ----------
-    model : FalconModel or VehicleModel
+    model : VehicleModel
         The vehicle.
     Kd : ArrayLike or None
         The damping gain of eq. (23), if known (matrix, diagonal or scalar).
@@ -116,7 +116,7 @@ def proof_assumptions(model: FalconModel | VehicleModel, Kd: ArrayLike | None = 
     M, D = np.asarray(model.M, dtype=float), np.asarray(model.D_linear, dtype=float)
     lower, upper = np.asarray(model.thrust_lower, dtype=float), np.asarray(model.thrust_upper, dtype=float)
     symmetric = bool(np.all(upper == -lower) and np.all(upper == upper[0]))
-    coriolis = bool(getattr(model.params, "coriolis", True))
+    coriolis = model.vehicle.coriolis
     d_eig = float(np.linalg.eigvalsh(0.5 * (D + D.T)).min())
     scale = DEFINITE_RTOL * max(float(np.abs(D).max()), 1e-300)
     warnings: list[str] = []

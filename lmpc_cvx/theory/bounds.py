@@ -20,11 +20,11 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .._validation import FloatArray, as_count, as_interval, as_positive, as_trajectory, as_vehicle_model
+from .._validation import FloatArray, as_count, as_interval, as_positive
 from ..errors import AssumptionViolationError, InvalidArgumentError
-from ..model import FalconModel
-from ..reference import MIN_REFERENCE_SPEED, Trajectory, augmented_reference
-from ..vehicles import VehicleModel
+from ..reference import MIN_REFERENCE_SPEED, Trajectory, as_trajectory, augmented_reference
+from ..vehicles import FalconModel, VehicleModel
+from ..vehicles.model import as_vehicle_model
 
 #: ``sqrt(2)``: in the plane ``||a||_inf <= ||a||_2 <= sqrt(2) ||a||_inf``, the factor of the paper's bounds
 SQRT2 = math.sqrt(2.0)
@@ -271,7 +271,7 @@ def reference_bounds(
 
 
 # --- Proposition 2 --------------------------------------------------------------------------------
-def force_limit(model: FalconModel | VehicleModel) -> float:
+def force_limit(model: VehicleModel) -> float:
     """Proposition 2, eq. (26), per thruster: ``tau_max = min_i min(u_hi_i, -u_lo_i) / ||row_i(B^+)||_1``.
 
     Any generalized force with ``||tau||_inf <= tau_max`` is allocated by ``u = B^+ tau`` (eq.
@@ -283,7 +283,7 @@ def force_limit(model: FalconModel | VehicleModel) -> float:
 
     Parameters
     ----------
-    model : FalconModel or VehicleModel
+    model : VehicleModel
         The vehicle.
 
     Returns
@@ -336,9 +336,7 @@ class CoriolisDampingBounds:
     mc_bar: float
 
 
-def coriolis_damping_bounds(
-    model: FalconModel | VehicleModel, eta_d1_bar: float, gamma0_norm: float
-) -> CoriolisDampingBounds:
+def coriolis_damping_bounds(model: VehicleModel, eta_d1_bar: float, gamma0_norm: float) -> CoriolisDampingBounds:
     """Lemma 1, eq. (29)-(30), with the velocity bound (35), for any planar vehicle.
 
     ``c_bar = 2 mc_bar v_bar`` and ``d_bar = d1_bar + d2_bar v_bar`` with
@@ -358,7 +356,7 @@ def coriolis_damping_bounds(
 
     Parameters
     ----------
-    model : FalconModel or VehicleModel
+    model : VehicleModel
         The vehicle.
     eta_d1_bar : float
         Proposition 1's bound of ``||eta_d'||_inf`` (11b).
@@ -376,7 +374,7 @@ def coriolis_damping_bounds(
     g = as_positive("gamma0_norm", gamma0_norm, allow_zero=True)
     rows = np.abs(np.asarray(model.M, dtype=float)).sum(axis=1)  # ||M_i,:||_1
     m_bar = float(rows.max())  # ||M||_inf
-    mc = float(max(rows[0], rows[1])) if getattr(model.params, "coriolis", True) else 0.0
+    mc = float(max(rows[0], rows[1])) if model.vehicle.coriolis else 0.0
     d1 = float(np.abs(np.asarray(model.D_linear, dtype=float)).sum(axis=1).max())  # ||D_linear||_inf
     d2 = float(np.max(model.D_quadratic))
     v_bar = SQRT2 * eta1 + 2.0 * SQRT2 * g  # eq. (35)

@@ -9,11 +9,11 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from .._validation import as_positive, as_span, as_trajectory, as_vehicle_model
+from .._validation import as_positive, as_span
 from ..errors import InvalidArgumentError
-from ..model import FalconModel
-from ..reference import Trajectory
+from ..reference import Trajectory, as_trajectory
 from ..vehicles import VehicleModel
+from ..vehicles.model import as_vehicle_model
 from .bounds import reference_bounds
 from .region import region_of_attraction
 
@@ -52,7 +52,7 @@ class GainRow:
 
 
 def roa_versus_gains(
-    model: FalconModel | VehicleModel,
+    model: VehicleModel,
     trajectory: Trajectory,
     gains: Iterable[float] = DEFAULT_GAINS,
     *,
@@ -68,7 +68,7 @@ def roa_versus_gains(
 
     Parameters
     ----------
-    model : FalconModel or VehicleModel
+    model : VehicleModel
         The controller's nominal vehicle.
     trajectory : Trajectory
         The reference ``p(t)``.

@@ -17,12 +17,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
-from .._validation import FloatArray, as_positive, as_span, as_time, as_trajectory, as_vehicle_model, as_weight
+from .._validation import FloatArray, as_positive, as_span, as_time, as_weight
 from ..backstepping import Backstepping
 from ..errors import InvalidArgumentError
-from ..model import FalconModel
-from ..reference import Trajectory, augmented_reference
+from ..reference import Trajectory, as_trajectory, augmented_reference
 from ..vehicles import VehicleModel
+from ..vehicles.model import as_vehicle_model
 from .assumptions import ProofAssumptions, Vehicle, proof_assumptions
 from .bounds import SQRT2, ReferenceBounds, coriolis_damping_bounds, force_limit, reference_bounds
 
@@ -33,7 +33,7 @@ def _gain_bar(K: FloatArray) -> float:
 
 
 # --- Theorem 1 ------------------------------------------------------------------------------------
-def transient_factor(model: FalconModel | VehicleModel, Kp: ArrayLike = 1.0) -> float:
+def transient_factor(model: VehicleModel, Kp: ArrayLike = 1.0) -> float:
     """``kappa`` with ``||eta~(t)||_2, ||s(t)||_2 <= kappa ||gamma(0)||_2`` under the backstepping law.
 
     ``kappa = sqrt(max(lambda_max(Kp), m_max) / m_min)`` from ``V2(t) <= V2(0)`` (eq. 19, 24);
@@ -42,7 +42,7 @@ def transient_factor(model: FalconModel | VehicleModel, Kp: ArrayLike = 1.0) -> 
 
     Parameters
     ----------
-    model : FalconModel or VehicleModel
+    model : VehicleModel
         The vehicle.
     Kp : ArrayLike
         The gain of eq. (17) (matrix, diagonal or scalar).
@@ -147,7 +147,7 @@ def _condition(
 
 
 def condition_36(
-    model: FalconModel | VehicleModel,
+    model: VehicleModel,
     bounds: ReferenceBounds,
     Kp: ArrayLike,
     Kd: ArrayLike,
@@ -163,7 +163,7 @@ def condition_36(
 
     Parameters
     ----------
-    model : FalconModel or VehicleModel
+    model : VehicleModel
         The (nominal) vehicle.
     bounds : ReferenceBounds
         Proposition 1's bounds, from :func:`reference_bounds`.
@@ -294,7 +294,7 @@ def _radius(fun: Callable[[float], Condition36]) -> float:
 
 
 def region_of_attraction(
-    model: FalconModel | VehicleModel,
+    model: VehicleModel,
     trajectory: Trajectory,
     Kp: ArrayLike = 1.0,
     Kd: ArrayLike = 1.0,
@@ -316,7 +316,7 @@ def region_of_attraction(
 
     Parameters
     ----------
-    model : FalconModel or VehicleModel
+    model : VehicleModel
         The controller's nominal vehicle.
     trajectory : Trajectory
         The reference ``p(t)``.
@@ -341,7 +341,6 @@ def region_of_attraction(
         With the vehicle's :func:`~lmpc_cvx.theory.proof_assumptions` (warnings, not errors).
     """
     model = as_vehicle_model("model", model)
-    vehicle: Any = model  # Backstepping and augmented_reference accept any vehicle (annotated FalconModel)
     trajectory = as_trajectory("trajectory", trajectory)
     t0, t1 = as_span("span", span)
     Kp_m = as_weight("Kp", Kp, 3, definite=True)
@@ -363,10 +362,10 @@ def region_of_attraction(
     # continuous and non-increasing): keep rho = kappa ||gamma(0)|| below pi
     radius = min(_radius(fun), math.nextafter(math.pi / kappa, 0.0))
     grid = np.linspace(t0, t1, bounds.trajectory.samples)
-    ref = augmented_reference(vehicle, trajectory, grid)
+    ref = augmented_reference(model, trajectory, grid)
     result: dict[str, Any] = {}
     if x0 is not None:
-        law = Backstepping(vehicle, trajectory, Kp_m, Kd_m)
+        law = Backstepping(model, trajectory, Kp_m, Kd_m)
         x = model.check_state(x0, "x0")
         g0 = gamma0(law, x, t0)
         cond = fun(g0)

@@ -1,4 +1,4 @@
-"""The general planar vehicle model: dynamics, Euler/RK4 steps and their analytic Jacobians.
+"""The planar vehicle model: dynamics, Euler/RK4 steps and their analytic Jacobians.
 
 State ``x = [eta, nu] = [x, y, psi, surge, sway, r]`` (6), thrust ``u`` (``n`` entries)::
 
@@ -8,7 +8,10 @@ State ``x = [eta, nu] = [x, y, psi, surge, sway, r]`` (6), thrust ``u`` (``n`` e
 with ``C(nu) = [[0, 0, -a_2], [0, 0, a_1], [a_2, -a_1, 0]]``, ``a = M nu`` (the planar
 skew form for a symmetric ``M``, Fossen 2021, eq. 6.43 restricted to 3 DOF; for the
 Falcon's diagonal ``M`` it is the paper's eq. (4)), and
-``D(nu) = D_linear + diag(D_quadratic |nu|)``. With ``coriolis=False``, ``C = 0``.
+``D(nu) = D_linear + diag(D_quadratic |nu|)`` (for the Falcon's diagonal ``D_linear`` the
+paper's eq. (3)). With ``coriolis=False``, ``C = 0``. The paper's Falcon is the preset
+:class:`~lmpc_cvx.vehicles.falcon.FalconModel` of this one model: eq. (6) has no other
+implementation.
 """
 
 from __future__ import annotations
@@ -19,14 +22,41 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .. import compiled
 from .._validation import FloatArray, as_array, as_positive, as_vector
 from ..errors import InvalidArgumentError
-from ..model import NX, as_hydro_error, check_integrator, integrate, integrate_with_jacobians
-from .parameters import VehicleParameters
+from .frames import NX
+from .integrators import check_integrator, integrate, integrate_with_jacobians
+from .parameters import VehicleParameters, as_hydro_error
+
+
+def as_vehicle_model(name: str, value: Any) -> VehicleModel:
+    """Return ``value`` if it is a :class:`VehicleModel` (the Falcon's included), else raise.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the message.
+    value : Any
+        The candidate model.
+
+    Returns
+    -------
+    VehicleModel
+        ``value``.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``value`` is not a :class:`VehicleModel`.
+    """
+    if not isinstance(value, VehicleModel):
+        raise InvalidArgumentError(f"{name} must be a VehicleModel, got {type(value).__name__}")
+    return value
 
 
 class VehicleModel:
-    """The nonlinear model ``xdot = f(x, u)`` of a planar vehicle with ``n`` thrusters.
+    """The nonlinear model ``xdot = f(x, u)`` of eq. (6) for a planar vehicle with ``n`` thrusters.
 
     Parameters
     ----------
@@ -38,10 +68,14 @@ class VehicleModel:
 
     Attributes
     ----------
-    params : VehicleParameters
-        The parameters in use (scaled by the hydrodynamic error).
-    nominal_params : VehicleParameters
-        The parameters without the error.
+    vehicle : VehicleParameters
+        The parameters in use (scaled by the hydrodynamic error); also :attr:`params`.
+    nominal_vehicle : VehicleParameters
+        The parameters without the error; also :attr:`nominal_params`.
+    name : str
+        The vehicle's name (``"falcon"`` for the paper's vehicle).
+    hydro_error : float
+        The relative error of the hydrodynamic coefficients.
     M : ndarray, shape (3, 3)
         ``M_rigid + M_added``.
     M_inv : ndarray, shape (3, 3)
@@ -52,16 +86,20 @@ class VehicleModel:
         ``n``.
     thrust_lower, thrust_upper : ndarray, shape (n,)
         The thrust bounds [N].
+    D_linear : ndarray, shape (3, 3)
+        The linear damping.
+    D_quadratic : ndarray, shape (3,)
+        The quadratic damping coefficients.
     """
 
     def __init__(self, params: VehicleParameters, hydro_error: float = 0.0) -> None:
         if not isinstance(params, VehicleParameters):
             raise InvalidArgumentError(f"params must be a VehicleParameters, got {type(params).__name__}")
         hydro_error = as_hydro_error(hydro_error)
-        self.nominal_params = params
+        self.nominal_vehicle = params
         self.hydro_error = hydro_error
         p = params.scaled(hydro_error) if hydro_error else params
-        self.params = p
+        self.vehicle = p
         self.name = p.name
         self.M = p.M
         self.M_inv = np.linalg.inv(self.M)
@@ -74,13 +112,38 @@ class VehicleModel:
         self.D_quadratic = p.D_quadratic
         self._MinvB = self.M_inv @ self.B
 
+    @property
+    def params(self) -> VehicleParameters:
+        """VehicleParameters: The parameters in use, :attr:`vehicle`."""
+        return self.vehicle
+
+    @property
+    def nominal_params(self) -> VehicleParameters:
+        """VehicleParameters: The parameters without the hydrodynamic error, :attr:`nominal_vehicle`."""
+        return self.nominal_vehicle
+
     def __repr__(self) -> str:
         return f"VehicleModel({self.name!r}, n_thrusters={self.n_thrusters}, hydro_error={self.hydro_error!r})"
+
+    def with_hydro_error(self, hydro_error: float) -> VehicleModel:
+        """The same vehicle with another hydrodynamic error (of its nominal parameters).
+
+        Parameters
+        ----------
+        hydro_error : float
+            The relative error, finite and ``> -1``.
+
+        Returns
+        -------
+        VehicleModel
+            A new model of the same class.
+        """
+        return VehicleModel(self.nominal_vehicle, hydro_error)
 
     @property
     def nominal(self) -> VehicleModel:
         """VehicleModel: The same vehicle without hydrodynamic error."""
-        return self if self.hydro_error == 0.0 else VehicleModel(self.nominal_params)
+        return self if self.hydro_error == 0.0 else self.with_hydro_error(0.0)
 
     @property
     def tau_max(self) -> float:
@@ -96,7 +159,7 @@ class VehicleModel:
 
     # --- the matrices of the model ------------------------------------------------------
     def coriolis(self, v: ArrayLike) -> FloatArray:
-        """``C(nu)``, skew-symmetric (property P-2); zero with ``coriolis=False``.
+        """``C(nu)``, skew-symmetric (property P-2; eq. (4) for the Falcon); zero with ``coriolis=False``.
 
         Parameters
         ----------
@@ -110,7 +173,7 @@ class VehicleModel:
         """
         v = as_array("v", v, 3)
         out = np.zeros(v.shape[:-1] + (3, 3))
-        if not self.params.coriolis:
+        if not self.vehicle.coriolis:
             return out
         a = v @ self.M.T
         out[..., 0, 2] = -a[..., 1]
@@ -120,7 +183,7 @@ class VehicleModel:
         return out
 
     def damping(self, v: ArrayLike) -> FloatArray:
-        """``D(nu) = D_linear + diag(D_quadratic |nu|)``.
+        """``D(nu) = D_linear + diag(D_quadratic |nu|)`` (eq. (3) for the Falcon; P-4).
 
         Parameters
         ----------
@@ -155,7 +218,7 @@ class VehicleModel:
         v = as_array("v", v, 3)
         w = v if w is None else as_array("w", w, 3)
         out = w @ self.D_linear.T + self.D_quadratic * np.abs(v) * w
-        if self.params.coriolis:
+        if self.vehicle.coriolis:
             a = v @ self.M.T
             out = out + np.stack(
                 (-a[..., 1] * w[..., 2], a[..., 0] * w[..., 2], a[..., 1] * w[..., 0] - a[..., 0] * w[..., 1]), axis=-1
@@ -164,7 +227,7 @@ class VehicleModel:
 
     # --- continuous dynamics -------------------------------------------------------------
     def dynamics(self, x: ArrayLike, thrust: ArrayLike, disturbance: ArrayLike | None = None) -> FloatArray:
-        """``f(x, u)``: ``eta_dot = R(psi) nu``, ``nu_dot = M^-1 (B u + d - C(nu) nu - D(nu) nu)``.
+        """``f(x, u)`` of eq. (6): ``eta_dot = R(psi) nu``, ``nu_dot = M^-1 (B u + d - C(nu) nu - D(nu) nu)``.
 
         Parameters
         ----------
@@ -226,7 +289,7 @@ class VehicleModel:
         # d(C(nu) nu + D(nu) nu)/dnu
         dF = np.broadcast_to(self.D_linear, x.shape[:-1] + (3, 3)).copy()
         dF[..., range(3), range(3)] += 2.0 * self.D_quadratic * np.abs(nu)
-        if self.params.coriolis:
+        if self.vehicle.coriolis:
             M = self.M
             a = nu @ M.T
             # rows of C(nu) nu = [-a_2 r, a_1 r, a_2 u - a_1 v]
@@ -344,8 +407,6 @@ class VehicleModel:
         B : ndarray, shape (..., 6, n)
             ``dx+/du``.
         """
-        from .. import compiled
-
         xs = np.asarray(x)
         if compiled.AVAILABLE and disturbance is None and xs.ndim == 2 and xs.shape[1] == NX:
             check_integrator(integrator)
@@ -363,9 +424,7 @@ class VehicleModel:
     @cached_property
     def kernel_arrays(self) -> tuple[Any, ...]:
         """tuple: The model's numbers for the compiled kernels (:func:`lmpc_cvx.compiled.vehicle_arrays`)."""
-        from ..compiled import vehicle_arrays
-
-        return vehicle_arrays(self)
+        return compiled.vehicle_arrays(self, coriolis=self.vehicle.coriolis)
 
     def check_state(self, x: ArrayLike, name: str = "x") -> FloatArray:
         """Validate a single state vector (shape ``(6,)``, finite).

@@ -17,11 +17,32 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .._validation import FloatArray, float_array, show
+from .._validation import FloatArray, as_real, float_array, show
 from ..errors import InvalidArgumentError
 
 #: relative tolerance of the symmetry checks of the inertia matrices
 SYMMETRY_RTOL = 1e-9
+
+
+def as_hydro_error(value: object, name: str = "hydro_error") -> float:
+    """Return a relative hydrodynamic error as a float, finite and ``> -1``, or raise.
+
+    Parameters
+    ----------
+    value : object
+        The relative error (``0.3`` for coefficients 1.3 times the nominal ones, the paper's
+        perturbed plant of Section V-C).
+    name : str
+        The argument's name, for the message.
+
+    Returns
+    -------
+    float
+    """
+    v = as_real(name, value)
+    if v <= -1.0:
+        raise InvalidArgumentError(f"{name} must be finite and > -1, got {value!r}")
+    return v
 
 
 def _matrix(owner: str, name: str, value: Any, shape: tuple[int, ...]) -> FloatArray:
@@ -195,14 +216,15 @@ class VehicleParameters:
         Parameters
         ----------
         hydro_error : float
-            The relative error of the hydrodynamic coefficients (the paper's perturbed plant: 0.3).
+            The relative error of the hydrodynamic coefficients (the paper's perturbed plant: 0.3),
+            finite and ``> -1``.
 
         Returns
         -------
         VehicleParameters
             The scaled vehicle (same name, thrusters and bounds).
         """
-        k = 1.0 + float(hydro_error)
+        k = 1.0 + as_hydro_error(hydro_error)
         return VehicleParameters(
             name=self.name,
             M_rigid=self.M_rigid,

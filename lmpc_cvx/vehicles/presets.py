@@ -7,40 +7,8 @@ from collections.abc import Callable
 import numpy as np
 
 from ..errors import UnknownNameError
-from ..model import FalconParameters
+from .falcon import from_falcon
 from .parameters import VehicleParameters
-
-
-def from_falcon(params: FalconParameters | None = None) -> VehicleParameters:
-    """The Falcon of the paper (docs/protocol.md) as a general planar vehicle.
-
-    ``M_rigid = diag(m, m, Iz)``, ``M_added = -diag(X_udot, Y_vdot, N_rdot)``,
-    ``D_linear = diag(Xu, Yv, Nr)``, ``D_quadratic = (Du, Dv, Dr)``, the four thrusters of
-    eq. (5) with the symmetric bounds ``+-u_max``.
-
-    Parameters
-    ----------
-    params : FalconParameters, optional
-        The Falcon's numbers; the paper's by default.
-
-    Returns
-    -------
-    VehicleParameters
-        The same vehicle in the general form.
-    """
-    p = FalconParameters() if params is None else params
-    n = len(p.B[0])
-    return VehicleParameters(
-        name="falcon",
-        M_rigid=np.diag([p.m, p.m, p.Iz]),
-        M_added=-np.diag([p.X_udot, p.Y_vdot, p.N_rdot]),
-        D_linear=np.diag([p.Xu, p.Yv, p.Nr]),
-        D_quadratic=np.array([p.Du, p.Dv, p.Dr]),
-        B=np.array(p.B),
-        thrust_lower=np.full(n, -p.u_max),
-        thrust_upper=np.full(n, p.u_max),
-    )
-
 
 #: kilogram-force [N]
 KGF = 9.80665
