@@ -180,9 +180,8 @@ def rollout(
     given thrusts (clipped): ``x_bar_0 = x0``, ``x_bar_{k+1} = F(x_bar_k, u_bar_k)`` (no
     disturbance) with ``u_bar_k = h_sat(x_bar_k) = clip(h(x_bar_k), lower, upper)``, ``h``
     evaluated with the reference at ``t_k``, or ``u_bar_k = clip(guess_k, lower, upper)``.
-    Runs on the compiled kernels (:mod:`lmpc_cvx.compiled`); without Numba, the Falcon on its
-    scalar kernels and any other vehicle on its NumPy model (:func:`_rollout_numpy`, the readable
-    reference).
+    Runs on the compiled kernels (:mod:`lmpc_cvx.compiled`); without Numba, on the NumPy model
+    (:func:`_rollout_numpy`, the readable reference).
 
     Parameters
     ----------

@@ -454,5 +454,5 @@ def test_bad_options_name_the_argument(options: dict, error: type, match: str) -
 
 
 def test_bad_model_is_rejected() -> None:
-    with pytest.raises(InvalidArgumentError, match="model must be a FalconModel"):
+    with pytest.raises(InvalidArgumentError, match="model must be a VehicleModel"):
         NMPC("falcon", Trajectory.sine())  # type: ignore[arg-type]

@@ -250,7 +250,7 @@ def _bounded_warm_start(ctrl: LMPC, x: np.ndarray, t: float):
     """``(ref, contraction, lin)`` when the warm start stays bounded, else None.
 
     ``LMPC.control`` itself reports an overflowing prediction as the fallback
-    ``"prediction"``; the rollout's scalar kernels then raise (``math`` domain errors).
+    ``"prediction"``; the rollout may then raise (arithmetic or domain errors).
     """
     ref = ctrl.reference(t)
     contraction, _ = ctrl.contraction_at(x, t, ref)

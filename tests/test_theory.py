@@ -607,7 +607,7 @@ def _bad_calls():
         (lambda: trajectory_bounds(traj, 0.0, 1.0, samples=2), "samples"),
         (lambda: trajectory_bounds("sine", 0.0, 1.0), "trajectory must be a Trajectory"),
         (lambda: reference_bounds(traj, 0.0, float("nan")), "t1 must be finite"),
-        (lambda: force_limit("falcon"), "model must be a FalconModel"),
+        (lambda: force_limit("falcon"), "model must be a VehicleModel"),
         (lambda: coriolis_damping_bounds(model, -1.0, 0.0), "eta_d1_bar"),
         (lambda: coriolis_damping_bounds(model, 1.0, -0.1), "gamma0_norm"),
         (lambda: condition_36(model, bounds, 0.0, 1.0, 0.1), "Kp"),
