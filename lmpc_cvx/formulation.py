@@ -38,13 +38,12 @@ import scipy.sparse as sp
 
 from solvers.qp import QP, QPStructure
 
-from . import _kernels
 from ._validation import FloatArray, all_finite
 from .backstepping import Backstepping
 from .errors import InvalidArgumentError
 from .kernels import records
 from .kernels.horizon import rollout_into
-from .kernels.records import Reference, Vehicle, WarmStart
+from .kernels.records import Reference, WarmStart
 from .model import NX, FalconModel, wrap_angle
 from .reference import AugmentedReference
 from .thrust import ThrustBox, as_box
@@ -183,9 +182,8 @@ def rollout(
     given thrusts (clipped): ``x_bar_0 = x0``, ``x_bar_{k+1} = F(x_bar_k, u_bar_k)`` (no
     disturbance) with ``u_bar_k = h_sat(x_bar_k) = clip(h(x_bar_k), lower, upper)``, ``h``
     evaluated with the reference at ``t_k``, or ``u_bar_k = clip(guess_k, lower, upper)``.
-    Runs on the compiled kernels (:mod:`lmpc_cvx.compiled`); without Numba, the Falcon on its
-    scalar kernels and any other vehicle on its NumPy model (:func:`_rollout_numpy`, the readable
-    reference).
+    Runs on the compiled kernels (:func:`lmpc_cvx.kernels.horizon.rollout_into`); the NumPy model
+    (:func:`_rollout_numpy`, the readable reference).
 
     Parameters
     ----------
@@ -216,29 +214,7 @@ def rollout(
         The thrusts ``u_bar_0 .. u_bar_{N-1}`` [N].
     """
     box = as_box(bounds)
-    horizon = ref.t.shape[0] - 1
-    if hasattr(law.model, "kernel_arrays"):  # any vehicle, the Falcon included
-        return _rollout_compiled(law, x0, ref, dt, box, integrator, guess, first)
-    k = law.kernel_constants
-    if k is None:
-        return _rollout_numpy(law, x0, ref, dt, box, integrator, guess, first)
-    lo, hi = box.lower.tolist(), box.upper.tolist()
-    eta, eta1, eta2 = ref.eta.tolist(), ref.eta_dot.tolist(), ref.eta_ddot.tolist()
-    plan = None if guess is None else box.clip(guess).tolist()
-    x = np.asarray(x0, dtype=float).tolist()
-    xs, us = [x], []
-    for j in range(horizon):
-        if plan is None and j == 0 and first is not None:
-            u = first.tolist()
-        elif plan is None:
-            h, _ = law.auxiliary_single(x, eta[j], eta1[j], eta2[j])
-            u = [min(max(v, a), b) for v, a, b in zip(h, lo, hi)]
-        else:
-            u = plan[j]
-        x = _kernels.step(k, x, _kernels.allocate(k, u), dt, integrator)
-        xs.append(x)
-        us.append(u)
-    return np.array(xs), np.array(us)
+    return _rollout_compiled(law, x0, ref, dt, box, integrator, guess, first)
 
 
 def _rollout_compiled(
@@ -264,7 +240,7 @@ def _rollout_compiled(
     )
     ws = WarmStart(np.empty(n), np.empty(n), np.empty(n), np.empty((N + 1, 6)), np.empty((N, n)))
     rollout_into(
-        Vehicle(*law.model.kernel_arrays),
+        law._vehicle,
         law._gains,
         records.box(box),
         reference,

@@ -177,21 +177,19 @@ class LMPC(RecedingHorizonController):
                 f"horizon = {self.horizon} is too long: the {form} QP's matrices do not fit in memory"
             ) from None
         self._previous: FloatArray | None = None
-        #: the compiled per-step route (None: the NumPy route, when Numba is not installed)
-        self.path: StepPath | None = None
-        if hasattr(self.model, "kernel_arrays"):
-            self.path = StepPath(
-                self.model,
-                self.trajectory,
-                self.law.Kp,
-                self.law.Kd,
-                self.box,
-                self.weights,
-                self.horizon,
-                self.dt,
-                self.integrator,
-                self.builder,
-            )
+        #: the compiled per-step route (set to None, a test takes the readable NumPy route in closed loop)
+        self.path: StepPath | None = StepPath(
+            self.model,
+            self.trajectory,
+            self.law.Kp,
+            self.law.Kd,
+            self.box,
+            self.weights,
+            self.horizon,
+            self.dt,
+            self.integrator,
+            self.builder,
+        )
         #: the usual step on the compiled path (None: every step takes the general route)
         self.lean: LeanStep | None = None if self.path is None else LeanStep(self, PREDICTION_SPEED_LIMIT)
 

@@ -23,9 +23,7 @@ from ._validation import (
     all_finite,
     as_count,
     as_positive,
-    as_trajectory,
     as_vector,
-    as_vehicle_model,
     float_array,
 )
 from .controller import STATUS_FALLBACK, Controller, StepRecord
@@ -48,10 +46,10 @@ from .io import (
     write_json_atomic,
 )
 from .kernels import dynamics
-from .kernels.records import Vehicle
+from .kernels import records as kernel_records
 from .model import INTEGRATORS, NU, NX, FalconModel, wrap_angle
-from .reference import Trajectory, augmented_reference
-from .vehicles.model import VehicleModel
+from .reference import Trajectory, as_trajectory, augmented_reference
+from .vehicles.model import VehicleModel, as_vehicle_model
 
 #: version of the JSON layout written by :meth:`SimulationResult.to_json`
 RESULT_SCHEMA = "lmpc-cvx/simulation-result/3"
@@ -552,8 +550,7 @@ def simulate(
     if reference is None:
         reference = np.full((steps + 1, 3), np.nan)
     xs[0] = x
-    arrays = getattr(plant, "kernel_arrays", None)
-    kernel = None if arrays is None else Vehicle(*arrays)
+    kernel = kernel_records.vehicle(plant)
     no_force = np.zeros(3)
     records: list[StepRecord] = []
     iterator: Iterable[int] = range(steps)

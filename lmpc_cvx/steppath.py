@@ -49,6 +49,7 @@ from .formulation import (
 from .kernels import finish as finish_kernels
 from .kernels import horizon as horizon_kernels
 from .kernels import qp as qp_kernels
+from .kernels import records
 from .kernels.records import Answer, Box, Condensed, Costs, Gains, Linearization, Reference, Sparse, Vehicle, WarmStart
 from .kernels.reference import augment
 from .model import NX
@@ -102,7 +103,7 @@ class StepPath:
     Parameters
     ----------
     model : FalconModel or VehicleModel
-        The controller's nominal model (with ``kernel_arrays``).
+        The controller's nominal model.
     trajectory : Trajectory
         The reference path.
     Kp, Kd : ndarray, shape (3, 3)
@@ -155,7 +156,7 @@ class StepPath:
         N, n = horizon, box.n
         self.model, self.trajectory, self.builder = model, trajectory, builder
         self.form = builder.form
-        self._arrays = model.kernel_arrays
+        self._arrays = records.vehicle(model)
         self.box = box
         self.horizon, self.dt, self._rk4 = N, float(dt), integrator == "rk4"
         M, Minv, Dl, Dq, cor, B, Bp = self._arrays

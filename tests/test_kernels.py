@@ -12,9 +12,9 @@ import pytest
 
 from lmpc_cvx import LMPC, Backstepping, Trajectory, VehicleModel, vehicle
 from lmpc_cvx.formulation import _rollout_numpy, rollout
-from lmpc_cvx.kernels import dynamics
+from lmpc_cvx.kernels import dynamics, records
 from lmpc_cvx.kernels import law as law_kernels
-from lmpc_cvx.kernels.records import Gains, Vehicle
+from lmpc_cvx.kernels.records import Gains
 from lmpc_cvx.lmpc import PREDICTION_SPEED_LIMIT
 from lmpc_cvx.model import integrate_with_jacobians
 from lmpc_cvx.scenarios import falcon_equivalent_R
@@ -43,7 +43,7 @@ def _state(rng: np.random.Generator, t: float, trajectory: Trajectory) -> np.nda
 def test_step_and_jacobians_are_the_numpy_models(integrator: str) -> None:
     rng = np.random.default_rng(1)
     for model in _models(2):
-        v = Vehicle(*model.kernel_arrays)
+        v = records.vehicle(model)
         r = (model.thrust_upper - model.thrust_lower) / 2
         xs = rng.normal(0, 1, (7, 6))
         us = rng.uniform(-1, 1, (7, model.n_thrusters)) * r
@@ -65,7 +65,7 @@ def test_law_is_the_general_backstepping_law() -> None:
     for model in _models(4):
         Kp, Kd = np.diag(rng.uniform(0.5, 2, 3)), np.diag(rng.uniform(0.5, 2, 3))
         law = Backstepping(model, trajectory, Kp=Kp, Kd=Kd)
-        v, gains = Vehicle(*model.kernel_arrays), Gains(np.array(law.Kp), np.array(law.Kd))
+        v, gains = records.vehicle(model), Gains(np.array(law.Kp), np.array(law.Kd))
         for _ in range(10):
             t = float(rng.uniform(0, 20))
             x = _state(rng, t, trajectory)
@@ -216,7 +216,7 @@ def test_plant_step_with_disturbance_is_the_numpy_step(integrator: str) -> None:
 
     rng = np.random.default_rng(17)
     for model in [FalconModel(hydro_error=0.3), *_models(18)]:
-        v = Vehicle(*model.kernel_arrays)
+        v = records.vehicle(model)
         r = (model.thrust_upper - model.thrust_lower) / 2
         for _ in range(5):
             x, u, d = rng.normal(0, 1, 6), rng.uniform(-1, 1, model.n_thrusters) * r, rng.normal(0, 50, 3)

@@ -57,14 +57,14 @@ def vehicle(model: Any) -> Vehicle:
     Parameters
     ----------
     model : VehicleModel
-        The vehicle: its ``M``, ``M_inv``, ``D_linear``, ``D_quadratic``, ``params.coriolis``,
+        The vehicle: its ``M``, ``M_inv``, ``D_linear``, ``D_quadratic``, ``vehicle.coriolis``,
         ``B`` and ``B_pinv``.
 
     Returns
     -------
     Vehicle
     """
-    coriolis = getattr(model.params, "coriolis", True)
+    coriolis = model.vehicle.coriolis
     return Vehicle(
         _arr(model.M),
         _arr(model.M_inv),
