@@ -14,7 +14,7 @@ the linearization and condensing in one kernel call
 no :class:`~solvers.QPSolution`, no checks of an answer that is already known to be well
 formed, and the plan, the objective and the certification of the first thrust in one kernel
 call (:func:`~lmpc_cvx.compiled_step.condensed_finish` on the condensed form's block,
-:func:`~lmpc_cvx.compiled_answer.finish_sparse`).
+:mod:`lmpc_cvx.kernels.finish` on the sparse form).
 
 With DAQP on the condensed form, the whole step is one compiled call instead
 (:func:`~lmpc_cvx.compiled_step.condensed_daqp_step`, DAQP's own update and solve on the
