@@ -52,15 +52,19 @@ class StepClock:
         self.start = self._last = time.perf_counter()
         self.phases = dict.fromkeys(phases, 0.0)
 
-    def lap(self, phase: str) -> None:
+    def lap(self, phase: str, now: float | None = None) -> None:
         """Add the time since the previous lap to ``phase``.
 
         Parameters
         ----------
         phase : str
             The phase that just ended.
+        now : float, optional
+            When it ended (:func:`time.perf_counter`'s time base, e.g. a compiled kernel's
+            stamp); default: now.
         """
-        now = time.perf_counter()
+        if now is None:
+            now = time.perf_counter()
         self.phases[phase] = self.phases.get(phase, 0.0) + now - self._last
         self._last = now
 
@@ -84,15 +88,17 @@ class StepClock:
         """
         return None if self.budget is None else self.budget - self.elapsed()
 
-    def check(self, after: str) -> None:
+    def check(self, after: str, now: float | None = None) -> None:
         """Raise :class:`BudgetExceeded` if the budget is spent.
 
         Parameters
         ----------
         after : str
             The phase just finished (for the message).
+        now : float, optional
+            When it finished (as :meth:`lap`); default: now.
         """
-        left = self.remaining()
+        left = self.remaining() if now is None or self.budget is None else self.budget - (now - self.start)
         if left is not None and left <= 0.0:
             raise BudgetExceeded(
                 f"the time budget of {self.budget * 1e3:.3g} ms was spent after the {after} phase"  # type: ignore[operator]
@@ -124,13 +130,10 @@ class SolveWorker:
         weakref.finalize(owner, self._jobs.put, None)
 
     def close(self) -> None:
-        """Let the thread end (after the solve in flight, if any)."""
+        """Let the thread end (after the solve in flight, if any; with none, wait up to 1 s for it to end)."""
         self._jobs.put(None)
-
-    @property
-    def alive(self) -> bool:
-        """bool: Whether the thread is running."""
-        return self._thread.is_alive()
+        if self._pending is None or self._pending.done.is_set():
+            self._thread.join(timeout=1.0)
 
     def call(self, fn: Callable[..., Any], timeout: float, *args: Any, **kwargs: Any) -> Any:
         """``fn(*args, **kwargs)`` in the worker; raise :class:`BudgetExceeded` after ``timeout`` s.

@@ -553,6 +553,29 @@ class CondensedQP:
         """Let the next :meth:`build` choose the cost scale again (a new closed-loop run)."""
         self._fixed_scale = None
 
+    @property
+    def fixed_scale(self) -> float | None:
+        """float or None: The run's cost scale, once its first QP chose it."""
+        return self._fixed_scale
+
+    def fix_scale(self, H: FloatArray, q: FloatArray) -> float:
+        """The run's cost scale (:func:`cost_scale`): chosen at its first QP, then kept in :attr:`scale`.
+
+        Parameters
+        ----------
+        H, q : ndarray
+            The unscaled Hessian and gradient of the run's first QP (read only then).
+
+        Returns
+        -------
+        float
+            The scale.
+        """
+        if self._fixed_scale is None:  # fixed at the first QP, so it does not switch from step to step
+            self._fixed_scale = cost_scale(float(np.max(np.diagonal(H))), float(np.max(np.abs(q)))) if H.size else 1.0
+        self.scale = self._fixed_scale
+        return self.scale
+
     def build(self, lin: Linearization, contraction: Contraction | None) -> QP:
         """The QP along ``lin`` with (12e) (``None``: without it).
 
@@ -591,9 +614,7 @@ class CondensedQP:
         q = 2.0 * (QG.T @ e)
         if self._q_u is not None:
             q = q + self._q_u
-        if self._fixed_scale is None:  # fixed at the first QP, so it does not switch from step to step
-            self._fixed_scale = cost_scale(float(np.max(np.diagonal(H))), float(np.max(np.abs(q)))) if H.size else 1.0
-        self.scale = self._fixed_scale
+        self.fix_scale(H, q)
         if self.scale != 1.0:
             H, q = H * self.scale, q * self.scale
         if not all_finite(H, q, A):
@@ -736,6 +757,49 @@ class SparseQP:
         """Let the next :meth:`build` choose the cost scale again (a new closed-loop run)."""
         self._fixed_scale = None
 
+    @property
+    def fixed_scale(self) -> float | None:
+        """float or None: The run's cost scale, once its first QP chose it."""
+        return self._fixed_scale
+
+    def fix_scale(self, H: None, q: FloatArray) -> float:
+        """The run's cost scale (:func:`cost_scale`): chosen at its first QP, then kept in :attr:`scale`.
+
+        Parameters
+        ----------
+        H : None
+            Unused: the Hessian is the constant one of the form.
+        q : ndarray
+            The unscaled gradient of the run's first QP (read only then).
+
+        Returns
+        -------
+        float
+            The scale.
+        """
+        if self._fixed_scale is None:  # fixed at the first QP, so it does not switch from step to step
+            self._fixed_scale = cost_scale(self._h_max, float(np.max(np.abs(q))))
+        self.scale = self._fixed_scale
+        return self.scale
+
+    def scaled_hessian(self, scale: float) -> sp.csc_matrix:
+        """The Hessian times ``scale``, one matrix per factor (so a backend sees the same Hessian again).
+
+        Parameters
+        ----------
+        scale : float
+            The cost scale.
+
+        Returns
+        -------
+        scipy.sparse.csc_matrix
+            ``scale H``.
+        """
+        H = self._scaled_H.get(scale)
+        if H is None:
+            H = self._scaled_H.setdefault(scale, (self._H * scale).tocsc())
+        return H
+
     def build(self, lin: Linearization, contraction: Contraction | None) -> QP:
         """The QP along ``lin`` with (12e) (``None``: without it).
 
@@ -772,12 +836,8 @@ class SparseQP:
         du = lin.u_bar if self.box.symmetric else lin.u_bar - self.box.center
         beq = -np.einsum("kij,kj->ki", lin.B, du).reshape(-1)
         q = np.concatenate((2.0 * np.einsum("kij,kj->ki", self._W, lin.error).reshape(-1), self._q_w))
-        if self._fixed_scale is None:  # fixed at the first QP, so it does not switch from step to step
-            self._fixed_scale = cost_scale(self._h_max, float(np.max(np.abs(q))))
-        self.scale = self._fixed_scale
-        H = self._scaled_H.get(self.scale)
-        if H is None:  # one matrix per factor, so that a backend sees the same Hessian again
-            H = self._scaled_H.setdefault(self.scale, (self._H * self.scale).tocsc())
+        self.fix_scale(None, q)
+        H = self.scaled_hessian(self.scale)
         if self.scale != 1.0:
             q = q * self.scale
         if not all_finite(data, q, beq):

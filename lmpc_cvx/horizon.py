@@ -94,6 +94,10 @@ class Outcome:
         Whether the solver started from the previous step's solution.
     plan : Plan or None
         The predicted plan, kept when the step is accepted.
+    certified : tuple or None
+        What the compiled end of a solution found for ``thrust`` (the LMPC's finish kernel):
+        ``(code, violation, scale, clipped thrust)`` with ``code < 2`` an accepted thrust
+        (see :func:`~lmpc_cvx.kernels.finish.certify_first`); ``None``: certify it in full.
     """
 
     thrust: np.ndarray | None = None
@@ -105,6 +109,7 @@ class Outcome:
     objective: float | None = None
     warm_started: bool = False
     plan: Plan | None = None
+    certified: tuple[int, float, float, np.ndarray] | None = None
 
 
 class RecedingHorizonController(Controller):

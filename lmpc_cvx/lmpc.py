@@ -1,15 +1,15 @@
 """The LMPC controller of Algorithm 1: formulation + QP backend + certified application.
 
-Each step, in the order of Algorithm 1:
+Each step goes through one pipeline (:mod:`lmpc_cvx.step`), in the order of Algorithm 1:
 
-1. predict - the reference on the horizon, (12e) at the measured state, and the warm
-   start (the backstepping rollout under ``h_sat``, or the previous plan shifted);
-2. iterate - linearize along the warm start, build the QP (:mod:`lmpc_cvx.formulation`),
-   solve it (:mod:`solvers`); with ``max_iterations > 1``, re-linearize along the
+1. prepare - the reference on the horizon, (12e) at the measured state, the warm start (the
+   backstepping rollout under ``h_sat``, or the previous plan shifted), the linearization along
+   it and the QP's numbers, in one compiled kernel;
+2. solve - the QP (:mod:`solvers`); with ``max_iterations > 1``, prepare again along the
    solution and solve again (SQP);
-3. certify - the first thrust against the bounds (12d) and (12e)
-   (:meth:`~lmpc_cvx.horizon.RecedingHorizonController.conclude`), or the fallback with
-   its reason.
+3. certify - the first thrust against the bounds (12d) and (12e) in the finish kernel, or
+   (:meth:`~lmpc_cvx.horizon.RecedingHorizonController.conclude`) the full certification and the
+   fallback with its reason.
 
 With the default auxiliary law ``h_aux = h_sat``, ``h_sat(x)`` satisfies both by
 construction, so the applied thrust is always admissible (Theorem 1's argument) and a
@@ -18,33 +18,33 @@ solver failure never stops the closed loop (Remark 1). With the paper's unsatura
 otherwise a box vertex that violates (12e), recorded as
 ``SolverInfo.contraction_satisfied = False``
 (:func:`~lmpc_cvx.certify.fallback_thrust`).
+
+The readable NumPy formulation of the same problem (:meth:`LMPC.linearization`,
+:meth:`LMPC.build`, :mod:`lmpc_cvx.formulation`) is the documented reference that the tests
+hold the kernels to; :meth:`LMPC.control` does not use it.
 """
 
 from __future__ import annotations
 
 import inspect
-import math
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from solvers.base import Backend
-from solvers.qp import QP, QPSolution, Status
+from solvers.qp import QP
 
-from ._validation import FloatArray, all_finite, as_count, as_positive, as_time
-from .backstepping import out_of_range
-from .budget import BudgetExceeded, SolveWorker, StepClock
-from .certify import FallbackReason
+from ._validation import FloatArray, as_count, as_positive, as_time
 from .controller import StepRecord
 from .errors import BackendUnavailableError, InvalidArgumentError, UnknownBackendError
 from .formulation import CondensedQP, Contraction, Linearization, SparseQP, linearize, rollout
-from .horizon import PHASES, Outcome, Plan, RecedingHorizonController
-from .leanstep import LeanStep
+from .horizon import RecedingHorizonController
 from .model import FalconModel
 from .reference import AugmentedReference, Trajectory
 from .settings import HorizonSettings, check_name, resolve_settings
-from .steppath import StepPath
+from .step.answers import STATUS_REASONS, checked_answer
+from .step.pipeline import Pipeline
+from .step.runner import Runner
 from .vehicles.model import VehicleModel
 
 FORMS = ("condensed", "sparse")
@@ -53,24 +53,7 @@ WARM_STARTS = ("backstepping", "shifted")
 #: a predicted speed (m/s or rad/s) beyond this means the discrete prediction diverged
 PREDICTION_SPEED_LIMIT = 1e3
 
-#: the fallback reason of each non-usable QP status (usable ones map to None)
-STATUS_REASONS: dict[Status, str | None] = {
-    Status.OPTIMAL: None,
-    Status.OPTIMAL_INACCURATE: None,
-    Status.PRIMAL_INFEASIBLE: FallbackReason.INFEASIBLE,
-    Status.DUAL_INFEASIBLE: FallbackReason.INFEASIBLE,
-    Status.MAX_ITERATIONS: FallbackReason.NOT_SOLVED,
-    Status.TIME_LIMIT: FallbackReason.NOT_SOLVED,
-    Status.NUMERICAL_ERROR: FallbackReason.NOT_SOLVED,
-    Status.SOLVER_ERROR: FallbackReason.SOLVER_ERROR,
-    Status.UNKNOWN: FallbackReason.NOT_SOLVED,
-}
-
-
-#: a prepared subproblem: the QP, its initial point and the plan's states of a solution
-Prepared = tuple[QP, FloatArray, Callable[[FloatArray], Any]]
-#: builds the QP along a warm start: ``(contraction, guess, clock) -> Prepared``
-Subproblem = Callable[[Contraction, "FloatArray | None", StepClock], Prepared]
+__all__ = ["FORMS", "LMPC", "PREDICTION_SPEED_LIMIT", "STATUS_REASONS", "WARM_STARTS", "checked_answer"]
 
 
 class LMPC(RecedingHorizonController):
@@ -122,14 +105,10 @@ class LMPC(RecedingHorizonController):
         The QP builder of the configured form.
     plan : Plan or None
         The last accepted plan: the linearized prediction along the QP's solution.
-    path : StepPath or None
-        The compiled per-step route (:class:`~lmpc_cvx.steppath.StepPath`) that :meth:`control`
-        takes; ``None`` when Numba is not installed, and then :meth:`control` takes the readable
-        NumPy route (:meth:`linearization`, :meth:`build`), which computes the same QPs.
-    lean : LeanStep or None
-        The usual step on the compiled path (:class:`~lmpc_cvx.leanstep.LeanStep`), which
-        :meth:`control` takes unless the step needs the general route's machinery (the first
-        step of a run, SQP iterations, a time budget, a failure); ``None`` without a path.
+    pipeline : Pipeline
+        The step's kernels and buffers (:class:`~lmpc_cvx.step.pipeline.Pipeline`).
+    runner : Runner
+        The loops and checks of a step around them (:class:`~lmpc_cvx.step.runner.Runner`).
 
     Raises
     ------
@@ -168,7 +147,6 @@ class LMPC(RecedingHorizonController):
         self.solver = make_backend(backend, backend_options)
         self.backend = str(self.solver.name)
         self._native_time_limit = accepts_time_limit(self.solver)
-        self._worker: SolveWorker | None = None
         builder = CondensedQP if form == "condensed" else SparseQP
         try:
             self.builder = builder(self.horizon, self.weights, self.box)
@@ -177,21 +155,19 @@ class LMPC(RecedingHorizonController):
                 f"horizon = {self.horizon} is too long: the {form} QP's matrices do not fit in memory"
             ) from None
         self._previous: FloatArray | None = None
-        #: the compiled per-step route (set to None, a test takes the readable NumPy route in closed loop)
-        self.path: StepPath | None = StepPath(
+        self.pipeline = Pipeline(
             self.model,
             self.trajectory,
-            self.law.Kp,
-            self.law.Kd,
+            (self.law.Kp, self.law.Kd),
             self.box,
             self.weights,
             self.horizon,
             self.dt,
             self.integrator,
             self.builder,
+            PREDICTION_SPEED_LIMIT,
         )
-        #: the usual step on the compiled path (None: every step takes the general route)
-        self.lean: LeanStep | None = None if self.path is None else LeanStep(self, PREDICTION_SPEED_LIMIT)
+        self.runner = Runner(self, self.pipeline)
 
     def __repr__(self) -> str:
         return f"LMPC(backend={self.backend!r}, horizon={self.horizon}, form={self.form!r})"
@@ -206,9 +182,7 @@ class LMPC(RecedingHorizonController):
 
     def close(self) -> None:
         """Release the solve worker thread, if one was started (also done on garbage collection)."""
-        if self._worker is not None:
-            self._worker.close()
-            self._worker = None
+        self.runner.close()
 
     def __enter__(self) -> LMPC:
         return self
@@ -339,259 +313,13 @@ class LMPC(RecedingHorizonController):
         """
         t = as_time("t", t)
         x = self.model.check_state(x, "x")
-        lean = self.lean
-        first = self.builder._fixed_scale is None  # a run's first step (it chooses the cost scale)
-        if lean is not None and lean.applies():
-            done = lean(t, x)
-            if done is not None:
-                return done
-        clock = StepClock(self.time_budget, PHASES)
-        # 1. predict
-        guess = self._shifted_guess() if self.warm_start == "shifted" else None
-        path = self.path
-        if path is None:
-            ref = self.reference(t)
-            contraction, h_sat = self.contraction_at(x, t, ref)
-            times = ref.t
-            subproblem = self._numpy_subproblem(x, ref, h_sat)
-        else:  # the compiled route: the law at x and the first warm start in one kernel call
-            fastest, finite = path.warm_start(t, x, guess)
-            if not finite:  # no admissible thrust can be computed: never apply one unchecked
-                raise InvalidArgumentError(out_of_range(x, path.h))
-            h_sat = path.h_sat.copy()
-            contraction = Contraction(g=path.g.copy(), h_aux=h_sat if self.auxiliary == "saturated" else path.h.copy())
-            times = path.t.copy()
-            subproblem = self._compiled_subproblem(x, fastest)
-        clock.lap("warm_start")
-        # 2. iterate
-        outcome = self._iterate(subproblem, times, contraction, guess, clock)
-        outcome.warm_started = guess is not None
-        if lean is not None and first and lean.applies():  # the lean step's kernels: loaded now, not next step
-            lean.load_kernels(x)
-        # 3. certify
-        thrust, record = self.conclude(t, outcome, contraction, h_sat, clock.phases, clock.elapsed())
-        self._previous = self.plan.thrusts if self.plan is not None else None
-        return thrust, record
-
-    def _numpy_subproblem(self, x: FloatArray, ref: AugmentedReference, h_sat: FloatArray) -> Subproblem:
-        """The QP along a warm start on the readable route (rollout, linearize, build)."""
-
-        def subproblem(contraction: Contraction, guess: FloatArray | None, clock: StepClock) -> Prepared:
-            x_bar, u_bar = self.warm_start_trajectory(x, ref, guess, h_sat)
-            clock.lap("warm_start")
-            clock.check("warm start")
-            lin = self.linearize(x_bar, u_bar, ref)
-            clock.lap("linearize")
-            clock.check("linearize")
-            qp = self.build(x, lin, contraction)
-            clock.lap("build")
-            clock.check("build")
-            builder = self.builder
-            return qp, builder.initial_point(lin), lambda z: lambda: builder.states(lin, z)
-
-        return subproblem
-
-    def _compiled_subproblem(self, x: FloatArray, fastest: float) -> Subproblem:
-        """The QP along a warm start on the compiled route (:class:`~lmpc_cvx.steppath.StepPath`)."""
-        path = self.path
-        assert path is not None
-        predicted = [True]  # the first warm start was rolled out with the law at x
-
-        def subproblem(contraction: Contraction, guess: FloatArray | None, clock: StepClock) -> Prepared:
-            speed = fastest if predicted[0] else path.predict(x, guess)[0]
-            predicted[0] = False
-            if not speed <= PREDICTION_SPEED_LIMIT:  # NaN fails too
-                raise ArithmeticError(
-                    f"the warm-start prediction diverged (|velocity| up to {speed:.3g});"
-                    " dt is too long for explicit integration at this state"
-                )
-            clock.lap("warm_start")
-            clock.check("warm start")
-            path.linearize(contraction if self.contraction else None)
-            clock.lap("linearize")
-            clock.check("linearize")
-            qp = path.build()
-            clock.lap("build")
-            clock.check("build")
-            return qp, path.initial_point(), path.states  # the buffers change next step: states now
-
-        return subproblem
-
-    def _iterate(
-        self,
-        subproblem: Subproblem,
-        times: FloatArray,
-        contraction: Contraction,
-        guess: FloatArray | None,
-        clock: StepClock,
-    ) -> Outcome:
-        """Linearize, build and solve, up to ``max_iterations`` times (SQP)."""
-        best = Outcome()
-        iterations = 0
-        for sqp in range(1, self.max_iterations + 1):
-            try:
-                qp, start, states = subproblem(contraction, guess, clock)
-            except BudgetExceeded as exc:
-                attempt = Outcome(reason=FallbackReason.TIME_BUDGET, message=str(exc))
-            except (ArithmeticError, ValueError) as exc:  # a diverging prediction, a non-finite QP
-                attempt = Outcome(reason=FallbackReason.PREDICTION, message=f"{type(exc).__name__}: {exc}")
-            else:
-                attempt = self._solve(qp, start, states, times, clock)
-                clock.lap("solve")
-                left = clock.remaining()
-                if left is not None and left <= 0.0 and attempt.reason is None:  # the answer came too late
-                    attempt.reason = FallbackReason.TIME_BUDGET
-                    attempt.message = f"the solve returned {-left * 1e3:.3g} ms after the time budget ran out"
-            iterations += attempt.iterations
-            if attempt.reason is not None:  # a later SQP iteration failed: keep the last good one (Remark 1)
-                if sqp == 1:
-                    best = attempt
-                break
-            if attempt.plan is None:  # not reached: _solve sets a plan on every accepted answer
-                break
-            new = attempt.plan.thrusts
-            converged = best.plan is not None and bool(
-                np.all(np.abs(new - best.plan.thrusts) <= self.sqp_tol * self.box.radius)
-            )
-            best, guess = attempt, new
-            best.subproblems = sqp
-            remaining = clock.remaining()
-            if converged or (remaining is not None and remaining <= 0.0):
-                break
-        best.iterations = iterations
-        best.subproblems = max(best.subproblems, 1)
-        return best
-
-    def _solve(
-        self,
-        qp: QP,
-        start: FloatArray,
-        states: Callable[[FloatArray], Any],
-        times: FloatArray,
-        clock: StepClock,
-    ) -> Outcome:
-        """Call the backend and check its answer; any failure is an :class:`Outcome` with a reason."""
-        remaining = clock.remaining()
-        try:
-            if remaining is None:
-                answer = self.solver.solve(qp, warm_start=start)
-            elif remaining <= 0.0:
-                raise BudgetExceeded("the time budget was spent before the solve")
-            elif self._native_time_limit:
-                answer = self.solver.solve(qp, warm_start=start, time_limit=remaining)  # type: ignore[call-arg]
-            else:
-                answer = self._budget_worker().call(self.solver.solve, remaining, qp, warm_start=start)
-        except BudgetExceeded as exc:
-            return Outcome(reason=FallbackReason.TIME_BUDGET, message=str(exc))
-        except Exception as exc:  # a solver failure never stops the closed loop (Remark 1)
-            return Outcome(reason=FallbackReason.SOLVER_ERROR, message=f"{type(exc).__name__}: {exc}")
-        return self._outcome(answer, qp, states, times)
-
-    def _outcome(self, answer: object, qp: QP, states: Callable[[FloatArray], Any], times: FloatArray) -> Outcome:
-        """A backend's answer to ``qp`` checked (:func:`checked_answer`), with its plan when usable."""
-        outcome = checked_answer(answer, qp.n)
-        if outcome.objective is not None and self.builder.scale != 1.0:
-            outcome.objective /= self.builder.scale  # in the units of (12a)
-        z = outcome.thrust  # the whole solution vector, checked
-        if outcome.reason is None and z is not None:
-            thrusts = self.builder.thrusts(z)
-            outcome.thrust = thrusts[0]
-            outcome.plan = Plan(times, thrusts, states(z))
-        elif outcome.status == Status.TIME_LIMIT.value and self.time_budget is not None:
-            outcome.reason = FallbackReason.TIME_BUDGET
-        return outcome
-
-    def _budget_worker(self) -> SolveWorker:
-        if self._worker is None:
-            self._worker = SolveWorker()
-            self._worker.bind(self)
-        return self._worker
+        return self.runner.step(t, x)
 
     def _shifted_guess(self) -> FloatArray | None:
         if self._previous is None:
             return None
         prev = self._previous
         return np.vstack((prev[1:], prev[-1:]))
-
-
-def checked_answer(answer: object, n: int) -> Outcome:
-    """A backend's answer checked field by field: the solution vector or a fallback reason.
-
-    Anything malformed (not a :class:`~solvers.qp.QPSolution`, a status that is not a
-    :class:`~solvers.qp.Status`, ``x`` of the wrong size or type, complex or non-finite)
-    is a fallback reason, never an exception; a complex ``x`` is never cast to real.
-
-    Parameters
-    ----------
-    answer : object
-        What the backend's ``solve`` returned.
-    n : int
-        The number of variables of the QP.
-
-    Returns
-    -------
-    Outcome
-        With ``thrust`` holding the full solution vector ``z`` (shape ``(n,)``) when usable,
-        else ``reason`` set.
-    """
-    if type(answer) is QPSolution:  # the common case: a well-formed usable answer of the right size
-        z, status = answer.x, answer.status
-        if (
-            (status is Status.OPTIMAL or status is Status.OPTIMAL_INACCURATE)
-            and type(z) is np.ndarray
-            and z.dtype == np.float64
-            and z.shape == (n,)
-            and type(answer.iterations) is int
-            and type(answer.message) is str
-            and (answer.objective is None or type(answer.objective) is float)
-            and math.isfinite(float(z.sum()))  # finite entries (an overflowing sum takes the full check below)
-        ):
-            return Outcome(
-                thrust=z.copy(),
-                status=status.value,
-                message=answer.message,
-                iterations=answer.iterations,
-                objective=answer.objective,
-            )
-    if not isinstance(answer, QPSolution):
-        return Outcome(
-            reason=FallbackReason.MALFORMED,
-            message=f"the backend returned {type(answer).__name__}, not a solvers.QPSolution",
-        )
-    status = answer.status
-    message = answer.message if isinstance(answer.message, str) else repr(answer.message)
-    iterations = answer.iterations if isinstance(answer.iterations, (int, np.integer)) else 0
-    if not isinstance(status, Status):
-        return Outcome(
-            reason=FallbackReason.MALFORMED,
-            status=str(status),
-            message=f"status {status!r} is not a solvers.Status ({message})",
-            iterations=int(iterations),
-        )
-    base = Outcome(status=status.value, message=message, iterations=int(iterations))
-    reason = STATUS_REASONS.get(status, FallbackReason.NOT_SOLVED)
-    if reason is not None:
-        base.reason = reason
-        return base
-    z = answer.x
-    if z is None:
-        base.reason = FallbackReason.NON_FINITE
-        return base
-    if type(z) is not np.ndarray or z.dtype.kind not in "fiu":  # subclasses (masked, matrix) reshape otherwise
-        kind = type(z).__name__ if type(z) is not np.ndarray else f"array of {z.dtype}"
-        base.reason, base.message = FallbackReason.MALFORMED, f"x is {kind}, not a real float array ({message})"
-        return base
-    if z.shape != (n,):
-        base.reason, base.message = FallbackReason.WRONG_SIZE, f"x has shape {z.shape}, the QP has {n} variables"
-        return base
-    z = z.astype(float)
-    if not all_finite(z):
-        base.reason = FallbackReason.NON_FINITE
-        return base
-    objective = answer.objective
-    base.objective = float(objective) if isinstance(objective, (float, int, np.floating, np.integer)) else None
-    base.thrust = z
-    return base
 
 
 def accepts_time_limit(backend: object) -> bool:

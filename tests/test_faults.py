@@ -240,28 +240,26 @@ class Counting:
         return self.inner.solve(qp, warm_start=warm_start)
 
 
-@pytest.mark.parametrize("route", ["compiled", "numpy"])
-def test_budget_spent_in_the_build_skips_the_solve(registered, route: str) -> None:
-    """The build counts: a build that outlasts the budget falls back without calling the solver (either route)."""
+@pytest.mark.parametrize("form", ["condensed", "sparse"])
+def test_budget_spent_in_the_build_skips_the_solve(registered, form: str) -> None:
+    """The build counts: a build that outlasts the budget falls back without calling the solver (either form)."""
     import time
 
     counting = Counting("fault-counting")
     name = registered(counting)
     sc = scenario("paper-case1-disturbed")
-    ctrl = LMPC(sc.model, sc.trajectory, backend=name, time_budget=0.05)
-    if route == "numpy":
-        ctrl.path = None
+    ctrl = LMPC(sc.model, sc.trajectory, backend=name, time_budget=0.05, form=form)
     ctrl.control(0.0, sc.x0)  # compiled kernels loaded and the solver set up, outside the test
     calls_before = counting.calls
-    owner = ctrl if ctrl.path is None else ctrl.path
-    build = owner.build
+    owner = ctrl.pipeline
+    build = owner.qp
 
     def slow_build(*args):
         qp = build(*args)
         time.sleep(0.1)  # a build longer than the whole budget (the phases before it take ~1 ms)
         return qp
 
-    owner.build = slow_build  # type: ignore[method-assign]
+    owner.qp = slow_build  # type: ignore[method-assign]
     result = run_scenario(sc, ctrl, steps=STEPS)
     _check(result, sc)
     assert result.fallbacks == {"time-budget": STEPS}

@@ -18,6 +18,7 @@ from lmpc_cvx.kernels.records import Gains
 from lmpc_cvx.lmpc import PREDICTION_SPEED_LIMIT
 from lmpc_cvx.model import integrate_with_jacobians
 from lmpc_cvx.scenarios import falcon_equivalent_R
+from lmpc_cvx.step import compiled as step_compiled
 from tests.test_presets import wide_random_vehicle
 
 RTOL = 1e-12
@@ -113,8 +114,8 @@ def _falcon_and_models(seed: int) -> list:
 
 @pytest.mark.parametrize("form", ["condensed", "sparse"])
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])
-def test_step_path_is_the_numpy_route(form: str, integrator: str) -> None:
-    """The compiled step (StepPath) builds the QP the NumPy route builds, on random vehicles, states and horizons.
+def test_the_pipeline_is_the_numpy_route(form: str, integrator: str) -> None:
+    """The pipeline's kernels build the QP the NumPy route builds, on random vehicles, states and horizons.
 
     Each quantity on the way is compared: the reference, ``h``, ``g``, ``h_sat``, the warm start,
     the Jacobians and errors (against the NumPy formulas, not the compiled batch), and every array
@@ -131,66 +132,67 @@ def test_step_path_is_the_numpy_route(form: str, integrator: str) -> None:
         R = 1e-4 if i < 2 else falcon_equivalent_R(model)
         horizon = int(rng.integers(1, 15))
         ctrl = LMPC(model, trajectory, "daqp", R=R, horizon=horizon, integrator=integrator, form=form)
-        path = ctrl.path
-        assert path is not None
+        p = ctrl.pipeline
+        b = p.buffers
         for case in ("law", "plan", "no-contraction"):
             t = float(rng.uniform(0, 20))
             x = _state(rng, t, trajectory)
-            path.reference(t)
+            on = case != "no-contraction"
+            plan = rng.uniform(-2, 2, (horizon, ctrl.box.n)) * ctrl.box.radius if case == "plan" else None
+            code = p.prepare(t, x, plan, p.settings(1.0, on, True))
             ref = augmented_reference(model, trajectory, t + np.arange(horizon + 1) * ctrl.dt)
-            for a, b in ((path.eta, ref.eta), (path.eta_dot, ref.eta_dot), (path.eta_ddot, ref.eta_ddot)):
-                _close(a, b)
-            _close(path.state, ref.state)
-            plan = rng.uniform(-2, 2, (horizon, path.box.n)) * path.box.radius if case == "plan" else None
-            fastest, finite = path.predict(x, plan)
-            assert finite
-            x_bar, u_bar = path.x_bar.copy(), path.u_bar.copy()
-            fused = path.warm_start(t, x, plan)  # the fused phase: the same numbers
-            np.testing.assert_array_equal(fused, (fastest, finite))  # NaN (a diverging prediction) included
-            np.testing.assert_array_equal(path.x_bar, x_bar)
-            np.testing.assert_array_equal(path.u_bar, u_bar)
+            for a, c in ((b.ref.eta, ref.eta), (b.ref.eta_dot, ref.eta_dot), (b.ref.eta_ddot, ref.eta_ddot)):
+                _close(a, c)
+            _close(b.ref.state, ref.state)
+            assert code != step_compiled.LAW_NOT_FINITE
             h, g = ctrl.law.h(x, t, ref.at(0)), ctrl.law.contraction_row(x, t, ref.at(0))  # the NumPy formulas
-            _close(path.h, h)
-            _close(path.g, g)
-            _close(path.h_sat, ctrl.box.clip(h))
+            _close(b.ws.h, h)
+            _close(b.ws.g, g)
+            _close(b.ws.h_sat, ctrl.box.clip(h))
             with np.errstate(all="ignore"):
                 xs_ref, us_ref = _rollout_numpy(ctrl.law, x, ref, ctrl.dt, ctrl.box, integrator, plan, ctrl.box.clip(h))
             speed = float(np.max(np.abs(xs_ref[:, 3:])))
             if not speed <= PREDICTION_SPEED_LIMIT:  # diverging: both routes reject it
-                assert not fastest <= PREDICTION_SPEED_LIMIT
+                assert code == step_compiled.DIVERGED
                 continue
-            np.testing.assert_allclose(fastest, speed, rtol=RTOL)
-            _close(path.u_bar, us_ref)
+            assert code == step_compiled.READY
+            _close(b.ws.u_bar, us_ref)
             for k in range(6):
-                _close(path.x_bar[:, k], xs_ref[:, k])
+                _close(b.ws.x_bar[:, k], xs_ref[:, k])
             from lmpc_cvx.formulation import Contraction
 
-            contraction = None if case == "no-contraction" else Contraction(g=g, h_aux=ctrl.box.clip(h))
-            ctrl.builder.reset_scale()  # the build below chooses the scale, as a builder's first QP does
-            path.linearize(contraction)
-            _, A_ref, B_ref = integrate_with_jacobians(model, path.x_bar[:-1], path.u_bar, ctrl.dt, None, integrator)
-            _close(path.A, A_ref)
-            _close(path.B, B_ref)
-            _close(path.error, tracking_error(path.x_bar[1:], ref.state[1:]))
+            contraction = Contraction(g=g, h_aux=ctrl.box.clip(h)) if on else None
+            ctrl.builder.reset_scale()  # chosen below, as a run's first QP chooses it
+            scale = ctrl.builder.fix_scale(*p.unscaled())
+            if scale != 1.0:
+                p.rescale(scale)
+            x_bar, u_bar = b.ws.x_bar.copy(), b.ws.u_bar.copy()
+            _, A_ref, B_ref = integrate_with_jacobians(model, x_bar[:-1], u_bar, ctrl.dt, None, integrator)
+            _close(b.lin.A, A_ref)
+            _close(b.lin.B, B_ref)
+            _close(b.lin.error, tracking_error(x_bar[1:], ref.state[1:]))
             builder = (CondensedQP if form == "condensed" else SparseQP)(horizon, ctrl.weights, ctrl.box)
-            lin = Linearization(path.x_bar.copy(), path.u_bar.copy(), A_ref, B_ref, path.error.copy())
+            lin = Linearization(x_bar, u_bar, A_ref, B_ref, b.lin.error.copy())
             expected = builder.build(lin, contraction)
-            got = path.build()
+            got = p.qp(on)
             assert ctrl.builder.scale == builder.scale
             dense = (lambda m: m.toarray()) if form == "sparse" else (lambda m: m)
             _close(dense(got.P), dense(expected.P))
             _close(got.q, expected.q)
             _close(dense(got.A), dense(expected.A))
-            for a, b in ((got.l, expected.l), (got.u, expected.u)):
-                finite_b = np.isfinite(b)
-                assert np.array_equal(np.isfinite(a), finite_b)
-                if finite_b.any():
-                    _close(a[finite_b], b[finite_b])
+            for a, c in ((got.l, expected.l), (got.u, expected.u)):
+                finite_c = np.isfinite(c)
+                assert np.array_equal(np.isfinite(a), finite_c)
+                if finite_c.any():
+                    _close(a[finite_c], c[finite_c])
             np.testing.assert_array_equal(got.lb, expected.lb)
             np.testing.assert_array_equal(got.ub, expected.ub)
-            _close(path.initial_point(), builder.initial_point(lin))
+            _close(p.initial_point(), builder.initial_point(lin))
             z = rng.uniform(-1, 1, got.n)
-            _close(path.states(z), builder.states(lin, z))
+            finished = p.finish(z, p.settings(scale, on, True))
+            _close(finished[5], builder.states(lin, z))
+            _close(finished[4], builder.thrusts(z))
+            _close(np.array(finished[3]), np.array(expected.objective(z)))
             compared += 1
     assert compared >= 20, compared  # of 30 cases, most predictions stay bounded
 
@@ -255,9 +257,8 @@ def test_compiled_step_allocates_nothing_per_horizon_step(form: str, backend: st
             model, trajectory, backend, R=falcon_equivalent_R(model), horizon=horizon, form=form, integrator=integrator
         )
         x = np.concatenate((trajectory.p(0.0), [0.1], [0.4, 0.0, 0.0]))
-        for k in range(3):  # the first step sets the run up; the next ones take the compiled route
+        for k in range(3):  # the first step sets the run up
             ctrl.control(0.1 * k, x)
-        assert ctrl.lean is not None and ctrl.lean.applies()  # the compiled path's route
         records = []
         counts.append(_nrt_allocations(lambda: records.append(ctrl.control(0.3, x)[1])))
         assert records[0].status == "ok", records[0]

@@ -256,7 +256,6 @@ def test_the_probe_replays_the_run_so_that_every_solver_starts_where_the_loop_di
 
     sc = scenario("paper-case1-disturbed")
     ctrl = LMPC(sc.model, sc.trajectory, backend="osqp")
-    ctrl.path = None  # the readable route: the QPs the probe rebuilds
     result = run_scenario(sc, ctrl, steps=12)
     loop = [r.solver.iterations for r in result.records]
     assert len(set(loop)) > 1  # the iterations vary along the run

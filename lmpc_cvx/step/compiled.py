@@ -1,27 +1,23 @@
-"""The usual condensed LMPC step in one or few compiled calls, from the measured state to the certified thrust.
+"""The compiled kernels of one LMPC step, on the block of :class:`~lmpc_cvx.step.buffers.Buffers`.
 
-The step's arrays live in one float64 block (:class:`~lmpc_cvx.steppath.StepPath` makes it),
-so that a compiled call takes them as one argument; :func:`records` reads the block back as the
-kernels' typed records (:mod:`lmpc_cvx.kernels.records`), in the order of :data:`BLOCK`.
+A step is the same sequence of kernels for every backend, form and option
+(:class:`~lmpc_cvx.step.pipeline.Pipeline` calls them, :mod:`lmpc_cvx.step.runner` loops
+around them):
 
-:func:`condensed_prepare` makes the step up to its condensed QP in one call: the reference, the
-warm start, the linearization and condensing with the row of (12e). The lean step
-(:class:`~lmpc_cvx.leanstep.LeanStep`) calls it for every backend on the condensed form, then
-builds the QP of its arrays and solves it with the backend; :func:`condensed_finish` ends it
-(the plan, the objective and the certification of the first thrust).
+1. prepare (:func:`condensed_prepare`, :func:`sparse_prepare`): the reference (7)-(10) on the
+   horizon, the law at the measured state, the warm start, the linearization along it and the
+   QP's numbers with the row of (12e);
+2. the backend's solve (outside, in Python: any :class:`solvers.Backend`);
+3. finish (:func:`condensed_finish`, :func:`sparse_finish`): the plan, the objective and the
+   accepting branch of the certification of the first thrust.
 
-:func:`condensed_daqp_step` makes the whole step with the :class:`~solvers.daqp_.DAQPBackend`
-in one call: :func:`condensed_prepare`, the QP's numbers copied into DAQP's arrays as the
-backend's update copies them, DAQP's update and solve on the backend's own workspace, and
-:func:`condensed_finish`: the same kernels in the same order on the same numbers as the lean
-step with the backend's ``resolve``, so the applied thrust and the record are bitwise the same.
+With DAQP on the condensed form, :func:`condensed_daqp_step` is the three in one call (DAQP's
+own update and solve on the backend's workspace between the same prepare and finish), which
+saves the Python round trip of the solve.
 
-Whatever the lean step hands to the general route, these calls hand back before a solver is
-touched (:data:`GENERAL`, or ``ready`` False): a law not finite at the state, a diverged warm
-start, a reference too slow on the horizon (the general route raises its error), a non-finite
-QP, a DAQP problem that no longer points at the backend's arrays. A solve whose answer is not a
-usable finite one (:data:`UNUSUAL`) and an update that fails (:data:`UPDATE_FAILED`) come back
-with DAQP's flag, for the general end of a step.
+Each prepare returns :data:`READY` or why there is nothing to solve: the law not finite at the
+state (:data:`LAW_NOT_FINITE`), a reference too slow on the horizon (:data:`SLOW_REFERENCE`), a
+diverged warm start (:data:`DIVERGED`) or a non-finite QP (:data:`NON_FINITE`).
 """
 
 from __future__ import annotations
@@ -34,15 +30,17 @@ from solvers.daqp_native import NOT_ATTEMPTED, SOLVED
 from solvers.ldp import least_distance, primal
 from solvers.native import monotonic
 
-from .kernels import njit
-from .kernels.finish import certify_first, condensed_plan, dense_objective
-from .kernels.horizon import linearize, predict
-from .kernels.qp import condense, contraction_row
-from .kernels.records import Answer, Box, Condensed, Costs, Gains, Linearization, Reference, Vehicle, WarmStart
-from .kernels.reference import augment, derivatives
+from ..kernels import njit
+from ..kernels.finish import certify_first, condensed_plan, dense_objective, sparse_objective, sparse_plan
+from ..kernels.horizon import linearize, predict
+from ..kernels.qp import condense, contraction_row, sparse_values
+from ..kernels.records import Answer, Box, Condensed, Costs, Gains, Linearization, Reference, Sparse, Vehicle, WarmStart
+from ..kernels.reference import augment, derivatives
 
-#: The routes of :func:`condensed_daqp_step`.
-DONE, GENERAL, UNUSUAL, UPDATE_FAILED = 0, 1, 2, 3
+#: What a prepare found: a QP to solve, or why there is none.
+READY, LAW_NOT_FINITE, SLOW_REFERENCE, DIVERGED, NON_FINITE = 0, 1, 2, 3, 4
+#: The routes of :func:`condensed_daqp_step` (after a prepare that was READY).
+DONE, NOT_PREPARED, UNUSUAL, UPDATE_FAILED, NOT_UPDATED = 0, 1, 2, 3, 4
 
 #: The arrays of a step in the block, in the order :func:`records` reads them, with their numbers
 #: of dimensions: the horizon's times and offsets, then the records' fields in their own order.
@@ -57,7 +55,9 @@ _BLOCK = (
     *(("lower", 1), ("upper", 1), ("center", 1), ("radius", 1), ("reach", 1)),  # Box (its symmetry apart)
     *(("W", 3), ("Rbar2", 2), ("q_u", 1)),  # Costs
     *(("G", 3), ("w_bar", 1), ("H", 2), ("f", 1)),  # Condensed
-    *(("Arow", 2), ("l", 1), ("u", 1), ("lb", 1), ("ub", 1)),  # the QP's constraints
+    *(("Arow", 2), ("l", 1), ("u", 1), ("lb", 1), ("ub", 1)),  # the condensed QP's constraints
+    *(("vals", 1), ("beq", 1), ("q", 1)),  # Sparse
+    ("q_scaled", 1),
     ("stamps", 1),
 )
 #: Their names.
@@ -80,11 +80,13 @@ class StepRecords(NamedTuple):
     costs: Costs
     qp: Condensed
     constraints: Any  # (Arow, l, u, lb, ub)
+    sparse: Sparse
+    q_scaled: Any
     stamps: Any
 
 
 class Settings(NamedTuple):
-    """The numbers of a run that the compiled step reads (:meth:`~lmpc_cvx.leanstep.LeanStep.settings`).
+    """The numbers of a run that the compiled step reads (:meth:`~lmpc_cvx.step.pipeline.Pipeline.settings`).
 
     Attributes
     ----------
@@ -145,7 +147,7 @@ def records(block: Any, layout: Any, coriolis: bool, symmetric: bool) -> StepRec
     Parameters
     ----------
     block : ndarray
-        The step's arrays (:class:`~lmpc_cvx.steppath.StepPath`'s).
+        The step's arrays (:class:`~lmpc_cvx.step.buffers.Buffers`').
     layout : ndarray of int64, shape (len(BLOCK), 4)
         Each array's offset in ``block`` and its dimensions.
     coriolis, symmetric : bool
@@ -206,14 +208,46 @@ def records(block: Any, layout: Any, coriolis: bool, symmetric: bool) -> StepRec
             _v1(block, layout, i + 38),
             _v1(block, layout, i + 39),
         ),
-        _v1(block, layout, i + 40),
+        Sparse(_v1(block, layout, i + 40), _v1(block, layout, i + 41), _v1(block, layout, i + 42)),
+        _v1(block, layout, i + 43),
+        _v1(block, layout, i + 44),
     )
+
+
+@njit(cache=True)
+def _head(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, timespec: Any) -> int:
+    """The reference on the horizon, the law at ``x``, the warm start and the linearization along it."""
+    ts = r.t
+    for k in range(ts.shape[0]):
+        ts[k] = t + r.offsets[k]
+    derivatives(s.kind, ts, s.params, r.ref.D)
+    slowest = augment(r.ref)
+    fastest, finite = predict(r.vehicle, r.gains, r.box, r.ref, x, s.dt, s.rk4, plan, r.ws)
+    r.stamps[0] = monotonic(clock, timespec)
+    if not finite:
+        return LAW_NOT_FINITE
+    if not slowest >= s.min_speed2:  # NaN fails too
+        return SLOW_REFERENCE
+    if not fastest <= s.speed_limit:
+        return DIVERGED
+    linearize(r.vehicle, r.ws, r.ref.state, s.dt, s.rk4, r.lin)
+    return READY
+
+
+@njit(cache=True)
+def _row(r: StepRecords, s: Settings, row: Any) -> float:
+    """The normalized row of (12e) into ``row`` and its right-hand side (zeros and inf when it is off)."""
+    if s.contraction:
+        return contraction_row(r.ws.g, r.ws.h_sat if s.saturated else r.ws.h, r.box, row)
+    for i in range(row.shape[0]):
+        row[i] = 0.0
+    return math.inf
 
 
 @njit(cache=True, nogil=True)
 def condensed_prepare(
     block: Any, layout: Any, x: Any, plan: Any, t: float, settings: Any, clock: int, timespec: Any
-) -> Any:
+) -> int:
     """The step up to its condensed QP: the reference, the warm start, the linearization and condensing.
 
     Parameters
@@ -227,7 +261,8 @@ def condensed_prepare(
     t : float
         The time [s]: ``t + offsets`` are the horizon's times.
     settings : tuple
-        The fields of :class:`Settings`, in order.
+        The fields of :class:`Settings`, in order (the Hessian and gradient are multiplied by
+        its ``scale``).
     clock : int
         :func:`solvers.native.clock` (0: no phase times).
     timespec : ndarray of int64, shape (2,)
@@ -235,11 +270,9 @@ def condensed_prepare(
 
     Returns
     -------
-    ready : bool
-        False (nothing to solve: the general route takes the step) for a law not finite at the
-        state, a diverged warm start, a reference too slow on the horizon or a non-finite QP.
-    rhs : float
-        The right-hand side of (12e)'s row (in the block's ``u[0]`` too).
+    int
+        :data:`READY` (the QP is in the block: ``H``, ``f``, the row of (12e) in ``Arow`` and
+        its right-hand side in ``u[0]``), or why there is nothing to solve.
 
     Notes
     -----
@@ -248,29 +281,49 @@ def condensed_prepare(
     """
     s = Settings(*settings)
     r = records(block, layout, s.coriolis, s.symmetric)
-    ts = r.t
-    for k in range(ts.shape[0]):
-        ts[k] = t + r.offsets[k]
-    derivatives(s.kind, ts, s.params, r.ref.D)
-    slowest = augment(r.ref)
-    fastest, finite = predict(r.vehicle, r.gains, r.box, r.ref, x, s.dt, s.rk4, plan, r.ws)
-    if not (slowest >= s.min_speed2 and finite and fastest <= s.speed_limit):  # NaN fails too
-        return False, 0.0
-    r.stamps[0] = monotonic(clock, timespec)
-    linearize(r.vehicle, r.ws, r.ref.state, s.dt, s.rk4, r.lin)
+    code = _head(r, x, plan, t, s, clock, timespec)
+    if code != READY:
+        return code
     finite = condense(r.lin, r.ws.u_bar, r.costs, r.box, r.qp, s.scale)
     Arow, _, u, _, _ = r.constraints
-    row = Arow[0, : r.ws.h.shape[0]]
-    if s.contraction:
-        rhs = contraction_row(r.ws.g, r.ws.h_sat if s.saturated else r.ws.h, r.box, row)
-    else:
-        row[:] = 0.0
-        rhs = math.inf
+    u[0] = _row(r, s, Arow[0, : r.ws.h.shape[0]])
     r.stamps[1] = monotonic(clock, timespec)
-    u[0] = rhs
-    if not finite:
-        return False, 0.0
-    return True, rhs
+    return READY if finite else NON_FINITE
+
+
+@njit(cache=True, nogil=True)
+def sparse_prepare(
+    block: Any, layout: Any, x: Any, plan: Any, t: float, settings: Any, clock: int, timespec: Any
+) -> Any:
+    """:func:`condensed_prepare` for the sparse form: the constraint entries, right-hand sides and gradient.
+
+    Returns
+    -------
+    code : int
+        As :func:`condensed_prepare`; when :data:`READY`, the block's ``vals`` (the (12e) row
+        its last ``n`` entries), ``beq``, ``q`` and ``q_scaled`` (``scale q``) are the QP's.
+    rhs : float
+        The right-hand side of (12e)'s row.
+    """
+    s = Settings(*settings)
+    r = records(block, layout, s.coriolis, s.symmetric)
+    code = _head(r, x, plan, t, s, clock, timespec)
+    if code != READY:
+        return code, 0.0
+    vals, beq, q = r.sparse
+    sparse_values(r.lin, r.ws.u_bar, r.costs.W, r.box, vals, beq, q)
+    n = r.ws.h.shape[0]
+    rhs = _row(r, s, vals[vals.shape[0] - n :])
+    finite = True
+    for i in range(vals.shape[0]):
+        finite = finite and math.isfinite(vals[i])
+    for i in range(beq.shape[0]):
+        finite = finite and math.isfinite(beq[i])
+    for i in range(q.shape[0]):
+        r.q_scaled[i] = q[i] * s.scale
+        finite = finite and math.isfinite(r.q_scaled[i])
+    r.stamps[1] = monotonic(clock, timespec)
+    return (READY if finite else NON_FINITE), rhs
 
 
 @njit(cache=True, nogil=True)
@@ -303,6 +356,22 @@ def condensed_finish(block: Any, layout: Any, z: Any, settings: Any, out: Any) -
     answer = Answer(*out)
     condensed_plan(z, r.box, r.ws.x_bar, r.qp, answer)
     objective = dense_objective(r.qp.H, r.qp.f, z)
+    return _certified(r, s, answer, objective)
+
+
+@njit(cache=True, nogil=True)
+def sparse_finish(block: Any, layout: Any, z: Any, settings: Any, out: Any, P: Any) -> Any:
+    """:func:`condensed_finish` for the sparse form; ``P`` is the scaled Hessian's CSC ``(data, indices, indptr)``."""
+    s = Settings(*settings)
+    r = records(block, layout, s.coriolis, s.symmetric)
+    answer = Answer(*out)
+    sparse_plan(z, r.box, r.ws.x_bar, answer)
+    objective = sparse_objective(P[0], P[1], P[2], r.q_scaled, z)
+    return _certified(r, s, answer, objective)
+
+
+@njit(cache=True)
+def _certified(r: StepRecords, s: Settings, answer: Answer, objective: float) -> Any:
     h_aux = r.ws.h_sat if s.saturated else r.ws.h
     code, violation, scale = certify_first(
         answer.thrusts[0], r.ws.g, h_aux, r.box, s.tolerances, s.contraction, answer.thrust
@@ -315,7 +384,8 @@ def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, stamps: Any, clock:
     """The backend's update (``[ub; u]``, ``[lb; l]`` and the QP or its least-distance form) and DAQP's solve.
 
     Returns ``(route, flag, iterations)`` with ``route`` :data:`DONE` for an answer to check,
-    :data:`GENERAL` or :data:`UPDATE_FAILED`.
+    :data:`NOT_UPDATED` (nothing done: the problem no longer points at the backend's arrays, or
+    the least-distance form does not apply) or :data:`UPDATE_FAILED`.
     """
     Arow, l, u, lb, ub = constraints
     Hd, fd, Ad, bupper, blower, functions, work, qp, mask, pointers, expected, result, z, lam, ldp, L, U, y = daqp
@@ -332,11 +402,11 @@ def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, stamps: Any, clock:
         fd[:] = f
     stamps[2] = monotonic(clock, timespec)
     if ldp and not least_distance(H, f, Arow, True, L, U, Ad, fd):
-        return GENERAL, 0, 0  # the backend leaves this P to DAQP
+        return NOT_UPDATED, 0, 0  # the backend leaves this P to DAQP
     done, flag = update(functions, work, qp, mask, pointers, expected)
     stamps[5] = monotonic(clock, timespec)
     if done == NOT_ATTEMPTED:
-        return GENERAL, 0, 0
+        return NOT_UPDATED, 0, 0
     if done != SOLVED:
         stamps[3] = stamps[5]
         return UPDATE_FAILED, flag, 0
@@ -372,9 +442,10 @@ def condensed_daqp_step(
     Returns
     -------
     route : int
-        :data:`DONE` (the step's answer is complete), :data:`GENERAL` (nothing solved: the
-        general route takes the step), :data:`UNUSUAL` (solved; the answer is not a usable
-        finite one), :data:`UPDATE_FAILED` (DAQP's update failed; nothing solved).
+        :data:`DONE` (the step's answer is complete), :data:`NOT_PREPARED` (nothing to solve:
+        ``flag`` is the prepare's code), :data:`NOT_UPDATED` (prepared, not solved: DAQP's
+        problem no longer points at the backend's arrays), :data:`UNUSUAL` (solved; the answer
+        is not a usable finite one), :data:`UPDATE_FAILED` (DAQP's update failed; nothing solved).
     flag, iterations : int
         DAQP's exit flag (the update's when it failed) and iterations.
     code : int
@@ -388,9 +459,9 @@ def condensed_daqp_step(
     copy into DAQP's arrays, the solve (the least-distance form, DAQP's update and solve) and the
     certification, and (last) after DAQP's update [s, :func:`time.perf_counter`'s time base].
     """
-    ready, _ = condensed_prepare(block, layout, x, plan, t, settings, clock, timespec)  # (12e)'s rhs is in u[0]
-    if not ready:
-        return GENERAL, 0, 0, 2, 0.0, 0.0, 0.0
+    prepared = condensed_prepare(block, layout, x, plan, t, settings, clock, timespec)
+    if prepared != READY:
+        return NOT_PREPARED, prepared, 0, 2, 0.0, 0.0, 0.0
     s = Settings(*settings)
     r = records(block, layout, s.coriolis, s.symmetric)
     route, flag, iterations = _daqp_solve(r.qp.H, r.qp.f, r.constraints, daqp, r.stamps, clock, timespec)

@@ -1,13 +1,10 @@
-"""The lean step (lmpc_cvx.leanstep) against the general route of LMPC.control it shortcuts.
+"""The one step pipeline (lmpc_cvx.step): the fused DAQP call against the pipeline's loop, faults, buffers.
 
-The lean step makes the same computations as the general route up to the applied thrust (the
-same kernels, the same native solver calls through ``resolve``, the thrusts and the
-certification with the same floating-point operations), so the closed loops must be equal
-bitwise: states, thrusts, fallbacks, iterations and contraction margins. Only the recorded
-objective and the plan's states are sums in another order; they agree to 1e-12 relative (a
-sum of ``n`` terms in two orders differs by at most about ``n`` roundings of its largest term,
-``n <= 4000`` here: 1e-12 of the largest term, the objective's terms being of the size of the
-objective itself since the cost is scaled to order one).
+With DAQP on the condensed form, a usual step is one compiled call
+(:func:`lmpc_cvx.step.compiled.condensed_daqp_step`) made of the same prepare and finish kernels as
+the loop of :class:`lmpc_cvx.step.runner.Runner`, with DAQP's own update and solve on the
+backend's workspace between them, so the closed loops must be equal bitwise: states, thrusts,
+fallbacks, iterations, objectives and contraction margins.
 """
 
 from __future__ import annotations
@@ -19,6 +16,7 @@ import pytest
 
 from lmpc_cvx import LMPC, run_scenario, scenario
 from lmpc_cvx.factory import _with_scenario_options, make_controller
+from lmpc_cvx.step import compiled
 from solvers import registry
 from solvers.base import RawResult
 
@@ -33,47 +31,22 @@ NATIVE = [
 needs_daqp = pytest.mark.skipif("daqp" not in NATIVE, reason="daqp not installed (pip install lmpc-cvx[daqp])")
 
 
-class Counting:
-    """Wraps a controller's lean step and counts the steps it took."""
-
-    def __init__(self, lean: Any) -> None:
-        self.lean, self.taken, self.left = lean, 0, 0
-
-    def applies(self) -> bool:
-        return bool(self.lean.applies())
-
-    def load_kernels(self, x: np.ndarray) -> None:
-        self.lean.load_kernels(x)
-
-    def __call__(self, t: float, x: np.ndarray) -> Any:
-        done = self.lean(t, x)
-        if done is None:
-            self.left += 1
-        else:
-            self.taken += 1
-        return done
-
-
-def _controller(name: str, lean: bool, **options: Any) -> tuple[Any, LMPC]:
+def _controller(name: str, fused: bool, **options: Any) -> tuple[Any, LMPC]:
     sc = scenario(name)
     ctrl = make_controller("lmpc", sc.model, sc.trajectory, **_with_scenario_options(sc, "lmpc", options))
-    assert isinstance(ctrl, LMPC) and ctrl.lean is not None
-    ctrl.lean = Counting(ctrl.lean) if lean else None  # type: ignore[assignment]
+    assert isinstance(ctrl, LMPC)
+    if not fused:
+        ctrl.runner._compiled_step = lambda *args: None  # type: ignore[method-assign]
     return sc, ctrl
 
 
 def _runs(name: str, steps: int = STEPS, **options: Any) -> tuple[Any, Any, LMPC]:
-    sc, general = _controller(name, False, **options)
-    _, lean = _controller(name, True, **options)
-    return run_scenario(sc, general, steps=steps), run_scenario(sc, lean, steps=steps), lean
+    sc, loop = _controller(name, False, **options)
+    _, fused = _controller(name, True, **options)
+    return run_scenario(sc, loop, steps=steps), run_scenario(sc, fused, steps=steps), fused
 
 
 def _assert_same_loop(general: Any, lean: Any) -> None:
-    if general.backend == "proxqp":
-        # ProxQP alone is not bitwise reproducible between two instances given the same numbers
-        # (1e-16, tests/solvers/test_fast_path.py): its loops agree to the growth of that over 30 steps.
-        _assert_close_loop(general, lean)
-        return
     np.testing.assert_array_equal(lean.x, general.x)
     np.testing.assert_array_equal(lean.thrust, general.thrust)
     assert lean.fallbacks == general.fallbacks
@@ -84,23 +57,8 @@ def _assert_same_loop(general: Any, lean: Any) -> None:
             assert getattr(sa, field) == getattr(sb, field), field
         assert sa.contraction_margin == sb.contraction_margin
         assert sa.contraction_satisfied == sb.contraction_satisfied
-        if sb.objective is None:
-            assert sa.objective is None
-        else:
-            assert sa.objective == pytest.approx(sb.objective, rel=1e-12, abs=1e-12)
+        assert sa.objective == sb.objective
         assert set(a.phases_s) == set(b.phases_s)
-
-
-def _assert_close_loop(general: Any, lean: Any) -> None:
-    np.testing.assert_allclose(lean.x, general.x, rtol=0.0, atol=1e-9)
-    np.testing.assert_allclose(lean.thrust, general.thrust, rtol=0.0, atol=1e-9 * float(np.max(np.abs(general.thrust))))
-    assert lean.fallbacks == general.fallbacks
-    for a, b in zip(lean.records, general.records):
-        assert (a.status, a.fallback_reason, a.solver.subproblems) == (
-            b.status,
-            b.fallback_reason,
-            b.solver.subproblems,
-        )
 
 
 CASES = {
@@ -111,55 +69,6 @@ CASES = {
     "asymmetric-box": ("bluerov2-sine-disturbed", {}),
     "six-thrusters": ("supply-vessel-sine-disturbed", {}),
 }
-
-
-@pytest.mark.parametrize("form", ["condensed", "sparse"])
-@pytest.mark.parametrize("backend", NATIVE)
-@pytest.mark.parametrize("case", list(CASES))
-def test_the_lean_step_is_the_general_route_bitwise(case: str, backend: str, form: str) -> None:
-    name, options = CASES[case]
-    general, lean, ctrl = _runs(name, backend=backend, form=form, **options)
-    _assert_same_loop(general, lean)
-    counter = ctrl.lean
-    assert isinstance(counter, Counting)
-    assert counter.left == 1 and counter.taken == STEPS - 1  # the first step of a run chooses the cost scale
-    plan_a, plan_b = lean.records, general.records
-    assert plan_a[-1].status == plan_b[-1].status
-
-
-@needs_daqp
-@pytest.mark.parametrize("form", ["condensed", "sparse"])
-def test_the_lean_plan_is_the_general_plan(form: str) -> None:
-    sc, general = _controller("paper-case1-disturbed", False, backend="daqp", form=form)
-    _, lean = _controller("paper-case1-disturbed", True, backend="daqp", form=form)
-    for ctrl in (general, lean):
-        ctrl.control(0.0, sc.x0)
-    x = sc.x0 + np.array([0.1, -0.05, 0.02, 0.1, 0.0, -0.01])
-    for ctrl in (general, lean):
-        ctrl.control(0.1, x)
-    a, b = lean.plan, general.plan
-    assert a is not None and b is not None
-    np.testing.assert_array_equal(a.t, b.t)
-    np.testing.assert_array_equal(a.thrusts, b.thrusts)
-    np.testing.assert_allclose(a.states, b.states, rtol=0.0, atol=1e-12 * max(1.0, float(np.max(np.abs(b.states)))))
-
-
-@needs_daqp
-def test_a_new_run_takes_its_first_step_on_the_general_route() -> None:
-    sc, ctrl = _controller("paper-case1-disturbed", True, backend="daqp")
-    run_scenario(sc, ctrl, steps=5)
-    run_scenario(sc, ctrl, steps=5)  # resets the controller: a new cost scale
-    counter = ctrl.lean
-    assert isinstance(counter, Counting) and (counter.left, counter.taken) == (2, 8)
-
-
-@needs_daqp
-@pytest.mark.parametrize("options", [{"max_iterations": 2}, {"time_budget": 10.0}])
-def test_sqp_iterations_and_a_time_budget_take_the_general_route(options: dict[str, Any]) -> None:
-    sc, ctrl = _controller("paper-case1-disturbed", True, backend="daqp", **options)
-    run_scenario(sc, ctrl, steps=5)
-    counter = ctrl.lean
-    assert isinstance(counter, Counting) and (counter.left, counter.taken) == (0, 0)
 
 
 def _flaky(kind: str) -> Any:
@@ -193,62 +102,44 @@ def _flaky(kind: str) -> Any:
     return Flaky()
 
 
-@needs_daqp
-@pytest.mark.parametrize("kind", ["raises", "nan", "infeasible", "outside", "rounding"])
-def test_a_spoiled_answer_ends_the_step_as_the_general_route_ends_it(kind: str) -> None:
-    sc = scenario("paper-case1-disturbed")
-    runs = []
-    for lean in (False, True):
-        ctrl = LMPC(sc.model, sc.trajectory, backend=_flaky(kind))
-        if not lean:
-            ctrl.lean = None
-        runs.append(run_scenario(sc, ctrl, steps=STEPS))
-    general, lean_run = runs
-    _assert_same_loop(general, lean_run)
-    if kind in ("raises", "nan", "infeasible"):
-        assert sum(general.fallbacks.values()) == STEPS // 3
+#: the fallback reason of each spoiled answer, None: accepted (a NaN ``x`` with an optimal code is turned
+#: into NUMERICAL_ERROR by the backend's answer conversion, hence "not-solved")
+SPOILED = {"raises": "solver-error", "nan": "not-solved", "infeasible": "infeasible", "rounding": None}
 
 
 @needs_daqp
 @pytest.mark.parametrize("form", ["condensed", "sparse"])
-@pytest.mark.parametrize("case", ["falcon", "asymmetric-box", "six-thrusters"])
-def test_the_compiled_closed_loop_is_the_numpy_routes(case: str, form: str) -> None:
-    """The compiled route (lean steps included) against the readable NumPy route, over a closed loop.
-
-    The kernels differ from NumPy by rounding (1e-14, tests/test_kernels.py); DAQP ends with the
-    KKT solve of the same active set, so the loops stay within rounding of each other: 1e-9 of
-    each state's scale leaves five orders of magnitude for its growth over the run.
-    """
-    name, options = CASES[case]
-    sc = scenario(name)
-    runs = []
-    for readable in (False, True):
-        ctrl = make_controller(
-            "lmpc", sc.model, sc.trajectory, **_with_scenario_options(sc, "lmpc", {"backend": "daqp", "form": form})
-        )
-        if readable:
-            ctrl.path = None  # type: ignore[attr-defined]
-        runs.append(run_scenario(sc, ctrl, steps=STEPS))
-    compiled_run, numpy_run = runs
-    scale = np.maximum(1.0, np.max(np.abs(numpy_run.x), axis=0))
-    assert np.all(np.abs(compiled_run.x - numpy_run.x) <= 1e-9 * scale)
-    thrust_scale = max(1.0, float(np.max(np.abs(numpy_run.thrust))))
-    np.testing.assert_allclose(compiled_run.thrust, numpy_run.thrust, rtol=0.0, atol=1e-9 * thrust_scale)
-    assert compiled_run.fallbacks == numpy_run.fallbacks
+@pytest.mark.parametrize("kind", ["raises", "nan", "infeasible", "outside", "rounding"])
+def test_a_spoiled_answer_is_a_recorded_fallback(kind: str, form: str) -> None:
+    """Every third native answer spoiled: those steps fall back with the documented reason, the others are accepted."""
+    sc = scenario("paper-case1-disturbed")
+    ctrl = LMPC(sc.model, sc.trajectory, backend=_flaky(kind), form=form)
+    run = run_scenario(sc, ctrl, steps=STEPS)
+    spoiled = [r for k, r in enumerate(run.records) if (k + 1) % 3 == 0]
+    clean = [r for k, r in enumerate(run.records) if (k + 1) % 3]
+    assert all(r.status == "ok" for r in clean)
+    if kind == "outside":  # 1.5 times the answer: rejected by the certification where it leaves the box or (12e)
+        assert {r.fallback_reason for r in spoiled} <= {None, "bounds", "contraction"}
+        assert any(r.fallback_reason for r in spoiled)
+    elif SPOILED[kind] is None:
+        assert all(r.status == "ok" for r in spoiled)
+    else:
+        assert {r.fallback_reason for r in spoiled} == {SPOILED[kind]}
+    box = ctrl.box
+    assert np.all(run.thrust >= box.lower) and np.all(run.thrust <= box.upper)
+    assert all(r.solver.contraction_satisfied for r in run.records)
 
 
 # --- the condensed DAQP step in one compiled call (lmpc_cvx.compiled_step) ---------------------
 class Routes:
-    """Records the routes of lmpc_cvx.compiled_step.condensed_daqp_step (a spy on the kernel).
+    """Records the routes of lmpc_cvx.step.compiled.condensed_daqp_step (a spy on the kernel).
 
     ``before``, if given, is called with the number of the call (from 1) before each call.
     """
 
     def __init__(self, monkeypatch: pytest.MonkeyPatch, before: Any = None) -> None:
-        from lmpc_cvx import leanstep
-
         self.routes: list[int] = []
-        kernel = leanstep.condensed_daqp_step
+        kernel = compiled.condensed_daqp_step
 
         def spy(*args: Any) -> Any:
             if before is not None:
@@ -257,7 +148,7 @@ class Routes:
             self.routes.append(int(answer[0]))
             return answer
 
-        monkeypatch.setattr(leanstep, "condensed_daqp_step", spy)
+        monkeypatch.setattr(compiled, "condensed_daqp_step", spy)
 
 
 def _assert_same_counters(a: Any, b: Any) -> None:
@@ -268,9 +159,8 @@ def _assert_same_counters(a: Any, b: Any) -> None:
 
 def _lean_loop(sc: Any, backend: Any, compiled_step: bool, steps: int = STEPS, ctrl: Any = None) -> Any:
     ctrl = LMPC(sc.model, sc.trajectory, backend=backend) if ctrl is None else ctrl
-    assert ctrl.lean is not None
     if not compiled_step:
-        ctrl.lean._native = lambda: None  # type: ignore[method-assign]
+        ctrl.runner._compiled_step = lambda *args: None  # type: ignore[method-assign]
     return run_scenario(sc, ctrl, steps=steps)
 
 
@@ -282,7 +172,7 @@ DAQP_CASES = {**CASES, "least-distance": ("paper-case1-disturbed", {"backend_opt
 @needs_daqp
 @pytest.mark.parametrize("case", list(DAQP_CASES))
 def test_the_condensed_daqp_step_is_one_compiled_call(case: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    from lmpc_cvx.compiled_step import DONE
+    from lmpc_cvx.step.compiled import DONE
     from solvers.daqp_ import LDP_MIN_VARIABLES
 
     name, options = DAQP_CASES[case]
@@ -304,7 +194,7 @@ def test_an_unusual_daqp_answer_leaves_the_compiled_step_as_the_lean_step_leaves
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """An iteration limit of 2: DAQP stops on the steps that need more (exit flag -4), both routes alike."""
-    from lmpc_cvx.compiled_step import DONE, UNUSUAL
+    from lmpc_cvx.step.compiled import DONE, UNUSUAL
     from solvers import get_backend
 
     sc = scenario("paper-case1-disturbed")
@@ -327,7 +217,7 @@ def test_a_failed_daqp_update_in_the_compiled_step_is_a_solver_error(monkeypatch
     raises what the DAQP backend raises for a negative update flag.
     """
     numba = pytest.importorskip("numba")
-    from lmpc_cvx.compiled_step import DONE, UPDATE_FAILED
+    from lmpc_cvx.step.compiled import DONE, UPDATE_FAILED
     from solvers.errors import NativeSolverError
 
     @numba.cfunc("int32(int32, voidptr, voidptr)")
@@ -379,8 +269,8 @@ def test_the_compiled_step_serves_any_vehicle_horizon_and_trajectory(
     """Random vehicles (2-8 thrusters), horizons 1-14, both built-in trajectories and a trajectory of
     the user's (derivatives from Python): the compiled step's closed loop is the lean step's, bitwise."""
     from lmpc_cvx import Trajectory, simulate
-    from lmpc_cvx.compiled_step import BLOCK, DONE
     from lmpc_cvx.scenarios import falcon_equivalent_R
+    from lmpc_cvx.step.compiled import BLOCK, DONE
     from tests.test_kernels import _falcon_and_models
 
     rng = np.random.default_rng(5)
@@ -401,21 +291,20 @@ def test_the_compiled_step_serves_any_vehicle_horizon_and_trajectory(
         runs = []
         for compiled_step in (False, True):
             ctrl = LMPC(model, trajectory, "daqp", R=R, horizon=horizon, integrator=integrator)
-            assert ctrl.lean is not None and ctrl.path is not None
             if not compiled_step:
-                ctrl.lean._native = lambda: None  # type: ignore[method-assign]
+                ctrl.runner._compiled_step = lambda *args: None  # type: ignore[method-assign]
             routes.routes.clear()
             runs.append(simulate(model, ctrl, trajectory, x0, steps=8))
         lean, compiled_run = runs
         _assert_same_loop(lean, compiled_run)
         assert routes.routes == [DONE] * 7, (i, routes.routes)  # every step after the first
-        path = ctrl.path
-        layout = path._layout
-        views = {"t": path.t, "D": path._D, "h": path.h, "x_bar": path.x_bar, "A": path.A, "G": path.G, "H": path._H}
-        views.update({"Arow": path._Arow, "u": path._u, "lb": path._lb, "stamps": path._stamps})
+        b = ctrl.pipeline.buffers
+        layout = b.layout
+        views = {"t": b.t, "D": b.D, "h": b.ws.h, "x_bar": b.ws.x_bar, "A": b.lin.A, "G": b.condensed.G}
+        views.update({"H": b.condensed.H, "Arow": b.Arow, "u": b.u, "lb": b.lb, "stamps": b.stamps})
         for name, view in views.items():  # the attributes are the block's views the kernel reads
             k = BLOCK.index(name)
-            assert view.ctypes.data == path._block.ctypes.data + 8 * int(layout[k, 0]), name
+            assert view.ctypes.data == b.block.ctypes.data + 8 * int(layout[k, 0]), name
             assert view.shape == tuple(int(d) for d in layout[k, 1 : 1 + view.ndim]), name
 
 
@@ -426,7 +315,7 @@ def test_a_bare_call_and_a_time_limit_mid_run_leave_the_compiled_step_as_the_lea
     """At step 5 the controller's backend makes a bare call (a new setup whose problem points at
     copies), at step 9 a solve with a time limit (loaded, then unloaded): the compiled step hands
     those steps to the general route and takes the others, bitwise as the lean step."""
-    from lmpc_cvx.compiled_step import DONE, GENERAL
+    from lmpc_cvx.step.compiled import DONE, NOT_UPDATED
 
     sc = scenario("paper-case1-disturbed")
 
@@ -455,47 +344,46 @@ def test_a_bare_call_and_a_time_limit_mid_run_leave_the_compiled_step_as_the_lea
     compiled_run = _lean_loop(sc, None, True, ctrl=meddling(LMPC(sc.model, sc.trajectory, backend=backends[1])))
     _assert_same_loop(lean, compiled_run)
     _assert_same_counters(*backends)
-    assert GENERAL in routes.routes and routes.routes.count(DONE) >= STEPS - 4
+    assert NOT_UPDATED in routes.routes and routes.routes.count(DONE) >= STEPS - 4
 
 
-def test_the_kernels_records_are_the_block_arrays_of_the_step_path() -> None:
-    """``compiled_step.records`` reads every array of the block where StepPath made it, with its shape
+@pytest.mark.parametrize("form", ["condensed", "sparse"])
+def test_the_kernels_records_are_the_block_arrays_of_the_buffers(form: str) -> None:
+    """``step.compiled.records`` reads every array of the block where Buffers made it, with its shape
     (Numba does not check bounds: a view at a wrong offset or of a wrong shape would read other numbers)."""
-    from lmpc_cvx import compiled_step
-
     sc = scenario("bluerov2-sine-disturbed")
-    ctrl = LMPC(sc.model, sc.trajectory, "osqp", horizon=7)
-    path = ctrl.path
-    assert path is not None
-    r = compiled_step.records(path._block, path._layout, True, bool(path.box.symmetric))
+    ctrl = LMPC(sc.model, sc.trajectory, "osqp", horizon=7, form=form)
+    b = ctrl.pipeline.buffers
+    r = compiled.records(b.block, b.layout, True, bool(ctrl.box.symmetric))
     read = [r.t, r.offsets, *r.ref, *r.ws, *r.lin, *r.gains]
     read += [a for a in r.vehicle if isinstance(a, np.ndarray)] + [a for a in r.box if isinstance(a, np.ndarray)]
-    read += [*r.costs, *r.qp, *r.constraints, r.stamps]
-    assert len(read) == len(compiled_step.BLOCK)
-    for k, (name, array) in enumerate(zip(compiled_step.BLOCK, read)):
-        offset, shape = int(path._layout[k, 0]), tuple(int(d) for d in path._layout[k, 1 : 1 + array.ndim])
-        assert array.ndim == compiled_step.BLOCK_NDIM[k], name
-        assert array.ctypes.data == path._block.ctypes.data + 8 * offset or array.size == 0, name
+    read += [*r.costs, *r.qp, *r.constraints, *r.sparse, r.q_scaled, r.stamps]
+    assert len(read) == len(compiled.BLOCK)
+    for k, (name, array) in enumerate(zip(compiled.BLOCK, read)):
+        offset, shape = int(b.layout[k, 0]), tuple(int(d) for d in b.layout[k, 1 : 1 + array.ndim])
+        assert array.ndim == compiled.BLOCK_NDIM[k], name
+        assert array.ctypes.data == b.block.ctypes.data + 8 * offset or array.size == 0, name
         assert array.shape == shape, name
     assert np.array_equal(r.vehicle.M, sc.model.M) and np.array_equal(r.box.lower, ctrl.box.lower)
     assert np.array_equal(r.gains.Kp, ctrl.law.Kp) and r.vehicle.coriolis
 
 
-@pytest.mark.parametrize("backend", ["daqp", "osqp"])
-def test_a_runs_first_step_loads_the_kernels_of_the_steps_after_it(
-    backend: str, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """The general route's first step loads the lean step's kernels, so that the second step does not."""
-    pytest.importorskip(backend, reason=f"pip install 'lmpc-cvx[{backend}]'")
-    from lmpc_cvx import LMPC, leanstep, run_scenario, scenario
+@needs_daqp
+def test_a_new_run_chooses_its_cost_scale_in_the_loop_then_steps_in_one_call(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The first step of each run takes the loop (it chooses the cost scale, sets DAQP up); the others one call."""
+    routes = Routes(monkeypatch)
+    sc, ctrl = _controller("paper-case1-disturbed", True, backend="daqp")
+    run_scenario(sc, ctrl, steps=5)
+    run_scenario(sc, ctrl, steps=5)  # resets the controller: a new cost scale
+    assert routes.routes == [compiled.DONE] * 8
 
-    loaded: list[Any] = []
-    monkeypatch.setattr(leanstep, "_load", lambda kernel, arguments: loaded.append((kernel, len(arguments))))
-    sc = scenario("paper-case1-disturbed")
-    ctrl = LMPC(sc.model, sc.trajectory, backend=backend)
-    run_scenario(sc, ctrl, steps=1)
-    last = leanstep.condensed_daqp_step if backend == "daqp" else leanstep.condensed_finish
-    assert [kernel for kernel, _ in loaded] == [leanstep.condensed_prepare, last]
-    assert loaded[0][1] == 8 and loaded[1][1] == (10 if backend == "daqp" else 5)  # their arities
-    run_scenario(sc, ctrl, steps=3)  # a new run's first step loads them again (already loaded: no cost)
-    assert len(loaded) == 4
+
+@needs_daqp
+@pytest.mark.parametrize("options", [{"max_iterations": 2}, {"time_budget": 10.0}, {"form": "sparse"}])
+def test_sqp_a_time_budget_and_the_sparse_form_take_the_loop(
+    options: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    routes = Routes(monkeypatch)
+    sc, ctrl = _controller("paper-case1-disturbed", True, backend="daqp", **options)
+    run = run_scenario(sc, ctrl, steps=5)
+    assert routes.routes == [] and run.fallbacks == {}

@@ -1,0 +1,381 @@
+"""The step pipeline of an LMPC: prepare (one kernel) -> the QP -> the backend -> finish (one kernel).
+
+:class:`Pipeline` owns a controller's :class:`~lmpc_cvx.step.buffers.Buffers` and calls the
+kernels of :mod:`lmpc_cvx.step.compiled` on them; every step of every configuration goes
+through these calls (:mod:`lmpc_cvx.step.runner` loops around them):
+
+1. :meth:`Pipeline.prepare` - the reference on the horizon, the law at the measured state,
+   the warm start along it (or along a plan), the linearization and the QP's numbers with the
+   row of (12e), in one kernel call;
+2. :meth:`Pipeline.qp` - the :class:`~solvers.QP` of those numbers (views of the buffers,
+   valid until the next prepare), at the run's cost scale;
+3. the backend's solve, by the runner;
+4. :meth:`Pipeline.finish` - the plan, the objective and the accepting branch of the
+   certification of the first thrust, in one kernel call.
+
+With DAQP on the condensed form, :meth:`Pipeline.daqp_step` makes 1-4 one compiled call
+(:func:`~lmpc_cvx.step.compiled.condensed_daqp_step`: the same prepare and finish kernels with
+DAQP's own update and solve between them).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from solvers.qp import QP, QPStructure
+
+from .._validation import FloatArray
+from ..certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
+from ..formulation import CondensedQP, SparseQP, Weights
+from ..kernels import reference as reference_kernels
+from ..reference import _MIN_SPEED2 as MIN_SPEED2
+from ..reference import Trajectory
+from ..thrust import ThrustBox
+from ..vehicles.frames import NX
+from . import compiled
+from .buffers import Buffers
+
+#: The trajectory kernels that the compiled step calls itself, by their kind.
+_TRAJECTORIES: dict[Any, int] = {
+    reference_kernels.sine_derivatives: reference_kernels.SINE,
+    reference_kernels.figure_eight_derivatives: reference_kernels.FIGURE_EIGHT,
+}
+#: The kind of a trajectory whose derivatives are computed in Python.
+DERIVATIVES_GIVEN = 0
+
+
+def _clock() -> int:
+    """:func:`solvers.native.clock` (0 where the platform's clock cannot be read from compiled code)."""
+    from solvers.native import clock
+
+    return clock()
+
+
+class Pipeline:
+    """The kernels of one controller's steps on its buffers.
+
+    Parameters
+    ----------
+    model : VehicleModel
+        The controller's nominal model.
+    trajectory : Trajectory
+        The reference path.
+    gains : tuple of ndarray
+        ``(Kp, Kd)`` of the law (23).
+    box : ThrustBox
+        The thrust box of (12d).
+    weights : Weights
+        ``Q``, ``R``, ``P`` of (12a).
+    horizon : int
+        ``N``.
+    dt : float
+        The sampling period [s].
+    integrator : str
+        ``"euler"`` or ``"rk4"``.
+    builder : CondensedQP or SparseQP
+        The controller's QP builder: its form and the run's cost scale.
+    speed_limit : float
+        A predicted speed [m/s, rad/s] beyond which the warm start diverged.
+
+    Attributes
+    ----------
+    buffers : Buffers
+        The arrays of a step.
+    form : str
+        ``"condensed"`` or ``"sparse"``.
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        trajectory: Trajectory,
+        gains: tuple[FloatArray, FloatArray],
+        box: ThrustBox,
+        weights: Weights,
+        horizon: int,
+        dt: float,
+        integrator: str,
+        builder: CondensedQP | SparseQP,
+        speed_limit: float,
+    ) -> None:
+        self.buffers = b = Buffers(model, *gains, box, weights, horizon, dt, builder)
+        self.box = box
+        self.trajectory, self.builder, self.form = trajectory, builder, builder.form
+        self.horizon, self.n, self.dt = horizon, box.n, float(dt)
+        self._rk4, self._speed_limit, self._symmetric = integrator == "rk4", float(speed_limit), bool(box.symmetric)
+        self._clock, self._timespec = _clock(), np.zeros(2, dtype=np.int64)
+        kernel: Any = trajectory._kernel
+        self._kind = DERIVATIVES_GIVEN if kernel is None else _TRAJECTORIES.get(kernel[0], DERIVATIVES_GIVEN)
+        self._params = np.zeros(0) if self._kind == DERIVATIVES_GIVEN else np.ascontiguousarray(kernel[1], dtype=float)
+        self._settings: tuple[Any, ...] = (None, None, None, None)
+        self._structures: dict[bool, QPStructure] = {}
+        self._daqp: tuple[Any, Any] = (None, None)  # (the handles, their arguments of the DAQP step)
+        self._prepared: tuple[bool, float] = (True, np.inf)  # (12e) on, its right-hand side (sparse form)
+        if self.form == "condensed":
+            self._prepare: Any = compiled.condensed_prepare
+            self._initial = b.condensed.w_bar
+        else:
+            assert isinstance(builder, SparseQP)
+            self._prepare = compiled.sparse_prepare
+            nx = horizon * NX
+            self._nx, self._perm = nx, builder._perm
+            self._A = sp.csc_matrix(
+                (np.zeros(builder._perm.shape[0]), builder._indices, builder._indptr), shape=(nx + 1, builder.n)
+            )
+            self._l, self._u = np.empty(nx + 1), np.empty(nx + 1)
+            self._l[nx] = -np.inf
+            self._initial = np.zeros(builder.n)
+            self._P: Any = None
+
+    # --- the kernels' settings ---------------------------------------------------------------
+    def settings(self, scale: float, contraction: bool, saturated: bool) -> tuple[Any, ...]:
+        """The fields of :class:`~lmpc_cvx.step.compiled.Settings` for a step (cached per argument set).
+
+        Parameters
+        ----------
+        scale : float
+            The cost scale the prepare applies (1.0 at a run's first step, which chooses it).
+        contraction, saturated : bool
+            Whether (12e) is imposed; whether its auxiliary thrust is ``h_sat`` (else ``h``).
+
+        Returns
+        -------
+        tuple
+            The settings, in the order of the record.
+        """
+        cached = self._settings
+        if cached[0] == scale and cached[1] is contraction and cached[2] is saturated:
+            return cached[3]
+        values = (
+            self._kind,
+            self._params,
+            self.dt,
+            self._rk4,
+            self.buffers.vehicle.coriolis,
+            self._symmetric,
+            MIN_SPEED2,
+            self._speed_limit,
+            saturated,
+            contraction,
+            float(scale),
+            (BOUND_PROJECTION_RTOL, CONTRACTION_RTOL),
+        )
+        self._settings = (scale, contraction, saturated, values)
+        return values
+
+    def _derivatives(self, t: float) -> None:
+        """The derivatives of a trajectory without a compiled kernel, into the buffers (Python)."""
+        b = self.buffers
+        np.add(t, b.offsets, out=b.t)
+        b.D[...] = np.ascontiguousarray(self.trajectory.derivatives(b.t.copy()), dtype=float)
+
+    # --- 1. prepare ---------------------------------------------------------------------------
+    def prepare(self, t: float, x: FloatArray, plan: FloatArray | None, settings: tuple[Any, ...]) -> int:
+        """The step up to its QP's numbers, in one kernel call.
+
+        Parameters
+        ----------
+        t : float
+            The time [s].
+        x : ndarray, shape (6,)
+            The measured state (finite).
+        plan : ndarray, shape (N, n), optional
+            Thrusts to roll out for the warm start (clipped to the box); ``None``: under ``h_sat``.
+        settings : tuple
+            :meth:`settings`.
+
+        Returns
+        -------
+        int
+            :data:`~lmpc_cvx.step.compiled.READY` or why there is nothing to solve
+            (:data:`~lmpc_cvx.step.compiled.LAW_NOT_FINITE`, ``SLOW_REFERENCE``, ``DIVERGED``,
+            ``NON_FINITE``).
+        """
+        b = self.buffers
+        if settings[0] == DERIVATIVES_GIVEN:
+            self._derivatives(t)
+        answer = self._prepare(b.block, b.layout, x, b.plan(plan), t, settings, self._clock, self._timespec)
+        if not self._clock:
+            b.stamps[0] = b.stamps[1] = time.perf_counter()
+        if self.form == "condensed":
+            return answer
+        code, rhs = answer
+        self._prepared = (bool(settings[9]), rhs)
+        return code
+
+    def rescale(self, scale: float) -> None:
+        """Multiply the prepared cost by ``scale`` (a run's first step, prepared unscaled, once it chose it).
+
+        Parameters
+        ----------
+        scale : float
+            The run's cost scale.
+        """
+        b = self.buffers
+        if self.form == "condensed":
+            b.condensed.H[...] *= scale
+            b.condensed.f[...] *= scale
+        else:
+            np.multiply(b.sparse.q, scale, out=b.q_scaled)
+
+    def unscaled(self) -> tuple[Any, FloatArray]:
+        """The Hessian (condensed form; ``None`` for the sparse form's constant one) and gradient just prepared."""
+        b = self.buffers
+        if self.form == "condensed":
+            return b.condensed.H, b.condensed.f
+        return None, b.sparse.q
+
+    # --- 2. the QP ------------------------------------------------------------------------------
+    def qp(self, contraction: bool) -> QP:
+        """The QP of the last :meth:`prepare`, at the builder's cost scale (its arrays are the buffers').
+
+        Parameters
+        ----------
+        contraction : bool
+            Whether (12e) is imposed (the QPs with and without it have different structures).
+
+        Returns
+        -------
+        QP
+            ``min 0.5 z'Hz + q'z`` with the row of (12e) and the normalized box, as
+            :meth:`~lmpc_cvx.formulation.CondensedQP.build` or
+            :meth:`~lmpc_cvx.formulation.SparseQP.build` builds it.
+        """
+        b = self.buffers
+        key = not contraction
+        structure = self._structures.get(key)
+        if self.form == "condensed":
+            qp = QP.trusted(b.condensed.H, b.condensed.f, b.Arow, b.l, b.u, b.lb, b.ub, structure=structure)
+        else:
+            builder: Any = self.builder
+            nx = self._nx
+            np.take(b.sparse.vals, self._perm, out=self._A.data)
+            self._l[:nx] = b.sparse.beq
+            self._u[:nx] = b.sparse.beq
+            self._u[nx] = self._prepared[1]
+            self._P = builder.scaled_hessian(builder.scale)
+            qp = QP.trusted(
+                self._P, b.q_scaled, self._A, self._l, self._u, builder._lb, builder._ub, structure=structure
+            )
+        if structure is None:
+            self._structures[key] = qp.structure
+        return qp
+
+    def structure(self, contraction: bool) -> QPStructure | None:
+        """The structure of this pipeline's QPs with or without (12e).
+
+        Parameters
+        ----------
+        contraction : bool
+            Whether (12e) is imposed.
+
+        Returns
+        -------
+        QPStructure or None
+            ``None`` before the first such QP.
+        """
+        return self._structures.get(not contraction)
+
+    def initial_point(self) -> FloatArray:
+        """The warm start as a point of the last QP: ``w_bar`` (condensed) or ``(0, w_bar)`` (sparse), a copy."""
+        if self.form == "condensed":
+            return self._initial.copy()
+        z = self._initial.copy()
+        z[self._nx :] = self.box.normalize(self.buffers.ws.u_bar).reshape(-1)
+        return z
+
+    # --- 4. finish ------------------------------------------------------------------------------
+    def finish(self, z: FloatArray, settings: tuple[Any, ...]) -> tuple[Any, ...]:
+        """A solution of the last QP in one kernel call: the plan, the objective, the certified first thrust.
+
+        Parameters
+        ----------
+        z : ndarray
+            A finite, C-contiguous float64 point of the last QP.
+        settings : tuple
+            :meth:`settings`.
+
+        Returns
+        -------
+        code : int
+            0 or 1: the first thrust is accepted (1 after clipping a rounding excess); 2: it
+            is left to :func:`~lmpc_cvx.certify.certify`.
+        violation, scale : float
+            ``g (u_0 - h_aux)`` of the clipped first thrust and ``sum |g_i| reach_i``.
+        objective : float
+            The QP's objective at ``z`` (cost-scaled, as solved).
+        thrusts : ndarray, shape (N, n)
+            The planned thrusts [N].
+        states : ndarray, shape (N + 1, 6)
+            Their linearized prediction.
+        thrust : ndarray, shape (n,)
+            The first thrust clipped to the box [N] (meaningful when accepted).
+        """
+        b = self.buffers
+        out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
+        if self.form == "condensed":
+            answer = compiled.condensed_finish(b.block, b.layout, z, settings, out)
+        else:
+            P = self._P
+            answer = compiled.sparse_finish(b.block, b.layout, z, settings, out, (P.data, P.indices, P.indptr))
+        return (*answer, *out)
+
+    # --- 1-4 in one call --------------------------------------------------------------------------
+    def daqp_step(
+        self, t: float, x: FloatArray, plan: FloatArray | None, settings: tuple[Any, ...], native: Any
+    ) -> tuple[Any, ...]:
+        """Prepare, DAQP's update and solve on the backend's workspace, and finish, in one compiled call.
+
+        Parameters
+        ----------
+        t : float
+            The time [s].
+        x : ndarray, shape (6,)
+            The measured state (finite).
+        plan : ndarray, shape (N, n), optional
+            Thrusts to roll out for the warm start; ``None``: under ``h_sat``.
+        settings : tuple
+            :meth:`settings`.
+        native : solvers.daqp_native.DAQPNative
+            The backend's handles (:meth:`solvers.daqp_.DAQPBackend.native_handles`).
+
+        Returns
+        -------
+        tuple
+            :func:`~lmpc_cvx.step.compiled.condensed_daqp_step`'s answer, then the plan's
+            thrusts, states and first thrust (as :meth:`finish`).
+        """
+        b = self.buffers
+        if settings[0] == DERIVATIVES_GIVEN:
+            self._derivatives(t)
+        out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
+        cached = self._daqp
+        daqp = cached[1] if cached[0] is native else self._daqp_arguments(native)
+        kernel: Any = compiled.condensed_daqp_step
+        answer = kernel(b.block, b.layout, x, b.plan(plan), t, settings, daqp, out, self._clock, self._timespec)
+        return (*answer, *out)
+
+    def _daqp_arguments(self, native: Any) -> tuple[Any, ...]:
+        """The backend's DAQP arrays and handles as :func:`~lmpc_cvx.step.compiled.condensed_daqp_step` reads them."""
+        daqp = (
+            *native.arrays,
+            native.functions,
+            native.work,
+            native.qp,
+            native.mask,
+            native.pointers,
+            native.expected,
+            native.result,
+            native.x,
+            native.lam,
+            native.ldp,
+            native.L,
+            native.U,
+            native.y,
+        )
+        self._daqp = (native, daqp)
+        return daqp

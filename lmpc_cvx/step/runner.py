@@ -1,0 +1,304 @@
+"""Algorithm 1, steps 2-4, for one LMPC: the loops and checks around the one pipeline.
+
+:class:`Runner` takes every step through :class:`~lmpc_cvx.step.pipeline.Pipeline`:
+
+* prepare (reference, law, warm start, linearization, QP numbers) -> the QP -> the backend's
+  solve -> one check of its answer (:func:`~lmpc_cvx.step.answers.checked_answer`) -> finish
+  (plan, objective, certification of the first thrust);
+* a run's first step chooses the cost scale between prepare and the QP;
+* with ``max_iterations > 1`` the same sequence again along the last plan (SQP), keeping the
+  last good iteration when a later one fails;
+* with a time budget, the budget checked after each phase (from the kernels' clock stamps) and
+  the solve given the rest (:mod:`lmpc_cvx.budget`);
+* with DAQP on the condensed form, the steps that need none of the above in one compiled call
+  (:meth:`~lmpc_cvx.step.pipeline.Pipeline.daqp_step`: the same prepare and finish kernels);
+* anything that fails (a diverged warm start, a non-finite QP, a solver error, a malformed or
+  unusable answer, a spent budget) is a fallback with its reason
+  (:meth:`~lmpc_cvx.horizon.RecedingHorizonController.conclude`), never an exception: only a
+  state at which the law itself is not finite, and a reference too slow on the horizon, raise.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from solvers.backend import BackendBase
+from solvers.qp import Status
+
+from .._validation import FloatArray
+from ..backstepping import out_of_range
+from ..budget import BudgetExceeded, SolveWorker, StepClock
+from ..certify import FallbackReason
+from ..controller import StepRecord
+from ..errors import InvalidArgumentError
+from ..formulation import Contraction
+from ..horizon import PHASES, Outcome, Plan
+from ..reference import augmented_reference
+from . import compiled
+from .answers import checked_answer
+from .pipeline import Pipeline
+
+if TYPE_CHECKING:
+    from ..lmpc import LMPC
+
+#: The fallback message of a QP with non-finite numbers.
+NON_FINITE_QP = "InvalidArgumentError: the linearization produced a non-finite QP (state or reference out of range)"
+
+
+class Runner:
+    """The steps of one LMPC through its pipeline.
+
+    Parameters
+    ----------
+    controller : LMPC
+        The controller: its options are read at every step.
+    pipeline : Pipeline
+        Its kernels and buffers.
+    """
+
+    def __init__(self, controller: LMPC, pipeline: Pipeline) -> None:
+        self.controller = controller
+        self.pipeline = pipeline
+        self._worker: SolveWorker | None = None
+        self._backend: tuple[Any, bool, bool] = (None, False, False)  # (solver, has resolve, has native handles)
+
+    def close(self) -> None:
+        """Release the solve worker thread, if one was started."""
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
+
+    def _solver(self) -> tuple[Any, bool, bool]:
+        c = self.controller
+        cached = self._backend
+        if cached[0] is not c.solver:  # an ABC's isinstance costs about 1 us in a closed loop: once per solver
+            solver = c.solver
+            cached = self._backend = (
+                solver,
+                isinstance(solver, BackendBase),
+                callable(getattr(solver, "native_handles", None)),
+            )
+        return cached
+
+    # --- a step ------------------------------------------------------------------------------------
+    def step(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord]:
+        """One step at ``x(t)`` (already validated): the certified thrust and the step's record.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        x : ndarray, shape (6,)
+            Measured state (finite).
+
+        Returns
+        -------
+        thrust : ndarray, shape (n,)
+            The certified thrust [N].
+        record : StepRecord
+            The step's record.
+
+        Raises
+        ------
+        InvalidArgumentError
+            If the law is not finite at ``x`` (no admissible thrust can be computed).
+        AssumptionViolationError
+            If the reference speed falls below ``MIN_REFERENCE_SPEED`` on the horizon.
+        """
+        c = self.controller
+        clock = StepClock(c.time_budget, PHASES)
+        guess = c._shifted_guess() if c.warm_start == "shifted" else None
+        if c.max_iterations == 1 and c.time_budget is None and c.builder.fixed_scale is not None:
+            done = self._compiled_step(t, x, guess, clock)
+            if done is not None:
+                return done
+        best = Outcome()
+        iterations = 0
+        plan = guess
+        for sqp in range(1, c.max_iterations + 1):
+            attempt = self._attempt(t, x, plan, clock, sqp == 1)
+            iterations += attempt.iterations
+            if attempt.reason is not None:  # a later SQP iteration failed: keep the last good one (Remark 1)
+                if sqp == 1:
+                    best = attempt
+                break
+            assert attempt.plan is not None  # set on every usable answer
+            new = attempt.plan.thrusts
+            converged = best.plan is not None and bool(
+                np.all(np.abs(new - best.plan.thrusts) <= c.sqp_tol * c.box.radius)
+            )
+            best, plan = attempt, new
+            best.subproblems = sqp
+            remaining = clock.remaining()
+            if converged or (remaining is not None and remaining <= 0.0):
+                break
+        best.iterations = iterations
+        best.subproblems = max(best.subproblems, 1)
+        best.warm_started = guess is not None
+        return self._end(t, best, clock.phases, clock.start)
+
+    def _attempt(self, t: float, x: FloatArray, plan: FloatArray | None, clock: StepClock, first: bool) -> Outcome:
+        """Prepare, the QP, the solve and finish once (one SQP iteration); a failure is an outcome with a reason."""
+        c, p = self.controller, self.pipeline
+        builder = c.builder
+        scale = builder.fixed_scale
+        on, saturated = c.contraction, c.auxiliary == "saturated"
+        settings = p.settings(1.0 if scale is None else scale, on, saturated)
+        code = p.prepare(t, x, plan, settings)
+        stamps = p.buffers.stamps
+        clock.lap("warm_start", stamps.item(0))
+        if code == compiled.LAW_NOT_FINITE:  # no admissible thrust can be computed: never apply one unchecked
+            raise InvalidArgumentError(out_of_range(x, p.buffers.ws.h))
+        if code == compiled.SLOW_REFERENCE:
+            augmented_reference(c.model, c.trajectory, p.buffers.t.copy())  # raises, naming the time
+            raise InvalidArgumentError(f"the reference is not finite on the horizon at t = {t:g} s")
+        if code == compiled.DIVERGED:
+            speed = float(np.max(np.abs(p.buffers.ws.x_bar[:, 3:])))
+            message = (
+                f"ArithmeticError: the warm-start prediction diverged (|velocity| up to {speed:.3g});"
+                " dt is too long for explicit integration at this state"
+            )
+            return Outcome(reason=FallbackReason.PREDICTION, message=message)
+        try:
+            clock.check("warm start", stamps.item(0))
+            clock.lap("linearize", stamps.item(1))
+            clock.check("linearize", stamps.item(1))
+            if scale is None:  # the run's first QP chooses the cost scale
+                scale = builder.fix_scale(*p.unscaled())
+                if scale != 1.0:
+                    p.rescale(scale)
+                settings = p.settings(scale, on, saturated)
+            if code == compiled.NON_FINITE:
+                return Outcome(reason=FallbackReason.PREDICTION, message=NON_FINITE_QP)
+            qp = p.qp(on)
+            start = p.initial_point()
+            clock.lap("build")
+            clock.check("build")
+            answer = self._solve(qp, start, clock)
+        except BudgetExceeded as exc:
+            return Outcome(reason=FallbackReason.TIME_BUDGET, message=str(exc))
+        clock.lap("solve")
+        outcome = self._answered(answer, qp.n, settings)
+        left = clock.remaining()
+        if left is not None and left <= 0.0 and outcome.reason is None:  # the answer came too late
+            outcome.reason = FallbackReason.TIME_BUDGET
+            outcome.message = f"the solve returned {-left * 1e3:.3g} ms after the time budget ran out"
+        return outcome
+
+    def _solve(self, qp: Any, start: FloatArray, clock: StepClock) -> Any:
+        """The backend's answer to ``qp`` (an exception is a ``SOLVER_ERROR`` answer, never raised)."""
+        c = self.controller
+        solver, lean, _ = self._solver()
+        remaining = clock.remaining()
+        try:
+            if remaining is None:
+                return solver.resolve(qp, start) if lean else solver.solve(qp, warm_start=start)
+            if remaining <= 0.0:
+                raise BudgetExceeded("the time budget was spent before the solve")
+            if c._native_time_limit:
+                return solver.solve(qp, warm_start=start, time_limit=remaining)
+            if self._worker is None:
+                self._worker = SolveWorker()
+                self._worker.bind(c)
+            return self._worker.call(solver.solve, remaining, qp, warm_start=start)
+        except BudgetExceeded:
+            raise
+        except Exception as exc:  # a solver failure never stops the closed loop (Remark 1)
+            return _SolverError(f"{type(exc).__name__}: {exc}")
+
+    def _answered(self, answer: Any, n: int, settings: tuple[Any, ...]) -> Outcome:
+        """The outcome of a backend's answer: checked once, then finished (plan, objective, first thrust)."""
+        c, p = self.controller, self.pipeline
+        if type(answer) is _SolverError:
+            return Outcome(reason=FallbackReason.SOLVER_ERROR, message=answer.message)
+        outcome = checked_answer(answer, n)
+        z = outcome.thrust  # the whole solution vector, checked
+        if outcome.reason is None and z is not None:
+            code, violation, scale, objective, thrusts, states, thrust = p.finish(z, settings)
+            self._accepted(outcome, thrusts, states, objective)
+            outcome.certified = (code, violation, scale, thrust)
+        elif outcome.status == Status.TIME_LIMIT.value and c.time_budget is not None:
+            outcome.reason = FallbackReason.TIME_BUDGET
+        return outcome
+
+    def _accepted(self, outcome: Outcome, thrusts: FloatArray, states: FloatArray, objective: float) -> None:
+        """A usable answer's plan and objective (in the units of (12a)) into ``outcome``."""
+        scale = self.controller.builder.scale
+        outcome.thrust = thrusts[0]
+        outcome.objective = objective / scale if scale != 1.0 else objective
+        outcome.plan = Plan(self.pipeline.buffers.t.copy(), thrusts, states)
+        outcome.subproblems = 1
+
+    def _end(self, t: float, outcome: Outcome, phases: dict[str, float], start: float) -> tuple[FloatArray, StepRecord]:
+        """The certified end of a step: the finish kernel's acceptance, or the full certification and fallback."""
+        c = self.controller
+        tic = time.perf_counter()
+        certified = outcome.certified
+        if outcome.reason is None and certified is not None and certified[0] < 2:
+            code, violation, scale, thrust = certified
+            plan = outcome.plan
+            assert plan is not None
+            c._previous = plan.thrusts
+            record = c._stepped(
+                t, plan, outcome.status, outcome.message, outcome.iterations, outcome.subproblems, outcome.objective,
+                outcome.warm_started, None, code == 1, violation / max(scale, 1e-300), phases, tic - start, tic,
+            )  # fmt: skip
+            return thrust, record
+        ws = self.pipeline.buffers.ws
+        h_sat = ws.h_sat.copy()
+        contraction = Contraction(g=ws.g.copy(), h_aux=h_sat if c.auxiliary == "saturated" else ws.h.copy())
+        thrust, record = c.conclude(t, outcome, contraction, h_sat, phases, tic - start)
+        c._previous = c.plan.thrusts if c.plan is not None else None
+        return thrust, record
+
+    # --- the step in one compiled call (the condensed form with DAQP) ---------------------------------
+    def _compiled_step(
+        self, t: float, x: FloatArray, guess: FloatArray | None, clock: StepClock
+    ) -> tuple[FloatArray, StepRecord] | None:
+        """The step in one compiled call when the backend gives DAQP's handles; ``None``: take the loop."""
+        c, p = self.controller, self.pipeline
+        solver, _, native_handles = self._solver()
+        if not native_handles or p.form != "condensed" or not p._clock:
+            return None
+        on = c.contraction
+        native = solver.native_handles(p.structure(on))
+        if native is None:
+            return None
+        settings = p.settings(c.builder.scale, on, c.auxiliary == "saturated")
+        route, flag, iterations, code, violation, scale, objective, thrusts, states, thrust = p.daqp_step(
+            t, x, guess, settings, native
+        )
+        if route == compiled.NOT_PREPARED or route == compiled.NOT_UPDATED:
+            return None  # nothing solved: the loop takes the step (and meets the same condition)
+        t1, t2, t3, t4, _, updated = p.buffers.stamps.tolist()
+        phases = clock.phases
+        phases["warm_start"], phases["linearize"], phases["build"], phases["solve"] = (
+            t1 - clock.start, t2 - t1, t3 - t2, t4 - t3,
+        )  # fmt: skip
+        if route == compiled.DONE:
+            solver.native_solved()
+            status, message = solver.native_status(flag)
+            outcome = Outcome(status=status, message=message, iterations=iterations)
+            self._accepted(outcome, thrusts, states, objective)
+            outcome.certified = (code, violation, scale, thrust)
+        else:  # an unusual answer or a failed update: the answer resolve would give, checked as any
+            qp = p.qp(on)
+            answer = solver.native_answer(
+                qp, native, flag, iterations if route == compiled.UNUSUAL else -1, (t3, updated, t4)
+            )
+            outcome = self._answered(answer, qp.n, settings)
+        outcome.subproblems = 1
+        outcome.warm_started = guess is not None
+        return self._end(t, outcome, phases, clock.start)
+
+
+class _SolverError:
+    """A backend that raised (the message names the exception)."""
+
+    __slots__ = ("message",)
+
+    def __init__(self, message: str) -> None:
+        self.message = message
