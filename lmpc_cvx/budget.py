@@ -45,11 +45,13 @@ class StepClock:
         Seconds allowed for the step; ``None``: no limit.
     phases : tuple of str
         The phase names, in order (all start at zero).
+    start : float, optional
+        When the step started (:func:`time.perf_counter`); default: now.
     """
 
-    def __init__(self, budget: float | None, phases: tuple[str, ...]) -> None:
+    def __init__(self, budget: float | None, phases: tuple[str, ...], start: float | None = None) -> None:
         self.budget = budget
-        self.start = self._last = time.perf_counter()
+        self.start = self._last = time.perf_counter() if start is None else start
         self.phases = dict.fromkeys(phases, 0.0)
 
     def lap(self, phase: str, now: float | None = None) -> None:

@@ -115,7 +115,9 @@ class DAQPBackend(BackendBase):
             -8: Status.SOLVER_ERROR,  # DAQP_EXIT_UNSUPPORTED
         }
     )
-    _native_handles: tuple[Any, Any] | None = None  # (the model, its native handles or None)
+    _native_handles: tuple[Any, Any, int] | None = (
+        None  # (the model, its native handles or None, the size of the instance dict last checked)
+    )
     # A plain dict (read on every solve; dict.get is the cheapest lookup).
     _messages: ClassVar[dict[int, str]] = {
         1: "optimal",
@@ -261,7 +263,7 @@ class DAQPBackend(BackendBase):
         found = locate(model, arrays, arrays["f"].shape[0], bupper.shape[0], ms)
         if found is not None and self.least_distance:
             found.least_distance(*self._factors)
-        self._native_handles = (model, found)
+        self._native_handles = (model, found, -1)
 
     def _new_model(self, model: Any, arrays: dict[str, np.ndarray], warm_start: np.ndarray | None) -> Any:
         """``model`` with this backend's settings, set up with ``arrays``."""
@@ -442,8 +444,13 @@ class DAQPBackend(BackendBase):
             return None
         if self._loaded_time_limit is not None:
             return None
-        if type(self) is not DAQPBackend or not _OWN.isdisjoint(vars(self)):
-            return None  # a subclass or a patched instance may load, solve or read answers otherwise
+        if type(self) is not DAQPBackend:
+            return None  # a subclass may load, solve or read answers otherwise
+        own = vars(self)
+        if len(own) != found[2]:  # an attribute added since the last look: patched methods rule the handles out
+            if not _OWN.isdisjoint(own):
+                return None
+            self._native_handles = (found[0], found[1], len(own))
         return found[1]
 
     def native_status(self, flag: int) -> tuple[str, str]:

@@ -280,7 +280,12 @@ def condensed_prepare(
     [s, :func:`time.perf_counter`'s time base].
     """
     s = Settings(*settings)
-    r = records(block, layout, s.coriolis, s.symmetric)
+    return _condensed(records(block, layout, s.coriolis, s.symmetric), x, plan, t, s, clock, timespec)
+
+
+@njit(cache=True)
+def _condensed(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, timespec: Any) -> int:
+    """:func:`condensed_prepare` on the block's records."""
     code = _head(r, x, plan, t, s, clock, timespec)
     if code != READY:
         return code
@@ -352,8 +357,12 @@ def condensed_finish(block: Any, layout: Any, z: Any, settings: Any, out: Any) -
         ``0.5 z'Hz + f'z`` (cost-scaled, as solved).
     """
     s = Settings(*settings)
-    r = records(block, layout, s.coriolis, s.symmetric)
-    answer = Answer(*out)
+    return _condensed_end(records(block, layout, s.coriolis, s.symmetric), z, s, Answer(*out))
+
+
+@njit(cache=True)
+def _condensed_end(r: StepRecords, z: Any, s: Settings, answer: Answer) -> Any:
+    """:func:`condensed_finish` on the block's records."""
     condensed_plan(z, r.box, r.ws.x_bar, r.qp, answer)
     objective = dense_objective(r.qp.H, r.qp.f, z)
     return _certified(r, s, answer, objective)
@@ -459,11 +468,11 @@ def condensed_daqp_step(
     copy into DAQP's arrays, the solve (the least-distance form, DAQP's update and solve) and the
     certification, and (last) after DAQP's update [s, :func:`time.perf_counter`'s time base].
     """
-    prepared = condensed_prepare(block, layout, x, plan, t, settings, clock, timespec)
-    if prepared != READY:
-        return NOT_PREPARED, prepared, 0, 2, 0.0, 0.0, 0.0
     s = Settings(*settings)
     r = records(block, layout, s.coriolis, s.symmetric)
+    prepared = _condensed(r, x, plan, t, s, clock, timespec)
+    if prepared != READY:
+        return NOT_PREPARED, prepared, 0, 2, 0.0, 0.0, 0.0
     route, flag, iterations = _daqp_solve(r.qp.H, r.qp.f, r.constraints, daqp, r.stamps, clock, timespec)
     if route != DONE:
         return route, flag, 0, 2, 0.0, 0.0, 0.0
@@ -473,6 +482,6 @@ def condensed_daqp_step(
         square += z[i] * z[i]
     if not ((flag == 1 or flag == 2) and math.isfinite(square) and iterations >= 0):
         return UNUSUAL, flag, iterations, 2, 0.0, 0.0, 0.0
-    code, violation, cost_scale, objective = condensed_finish(block, layout, z, settings, out)
+    code, violation, cost_scale, objective = _condensed_end(r, z, s, Answer(*out))
     r.stamps[4] = monotonic(clock, timespec)
     return DONE, flag, iterations, code, violation, cost_scale, objective

@@ -109,12 +109,13 @@ class Runner:
             If the reference speed falls below ``MIN_REFERENCE_SPEED`` on the horizon.
         """
         c = self.controller
-        clock = StepClock(c.time_budget, PHASES)
+        start = time.perf_counter()
         guess = c._shifted_guess() if c.warm_start == "shifted" else None
         if c.max_iterations == 1 and c.time_budget is None and c.builder.fixed_scale is not None:
-            done = self._compiled_step(t, x, guess, clock)
+            done = self._compiled_step(t, x, guess, start)
             if done is not None:
                 return done
+        clock = StepClock(c.time_budget, PHASES, start)
         best = Outcome()
         iterations = 0
         plan = guess
@@ -256,7 +257,7 @@ class Runner:
 
     # --- the step in one compiled call (the condensed form with DAQP) ---------------------------------
     def _compiled_step(
-        self, t: float, x: FloatArray, guess: FloatArray | None, clock: StepClock
+        self, t: float, x: FloatArray, guess: FloatArray | None, start: float
     ) -> tuple[FloatArray, StepRecord] | None:
         """The step in one compiled call when the backend gives DAQP's handles; ``None``: take the loop."""
         c, p = self.controller, self.pipeline
@@ -274,13 +275,19 @@ class Runner:
         if route == compiled.NOT_PREPARED or route == compiled.NOT_UPDATED:
             return None  # nothing solved: the loop takes the step (and meets the same condition)
         t1, t2, t3, t4, _, updated = p.buffers.stamps.tolist()
-        phases = clock.phases
-        phases["warm_start"], phases["linearize"], phases["build"], phases["solve"] = (
-            t1 - clock.start, t2 - t1, t3 - t2, t4 - t3,
-        )  # fmt: skip
+        phases = {"warm_start": t1 - start, "linearize": t2 - t1, "build": t3 - t2, "solve": t4 - t3, "certify": 0.0}
         if route == compiled.DONE:
             solver.native_solved()
             status, message = solver.native_status(flag)
+            if code < 2:  # accepted as the full certification accepts it
+                cost = c.builder.scale
+                c._previous = thrusts
+                record = c._stepped(
+                    t, Plan(p.buffers.t.copy(), thrusts, states), status, message, iterations, 1,
+                    objective / cost if cost != 1.0 else objective, guess is not None, None, code == 1,
+                    violation / max(scale, 1e-300), phases, t4 - start, t4,
+                )  # fmt: skip
+                return thrust, record
             outcome = Outcome(status=status, message=message, iterations=iterations)
             self._accepted(outcome, thrusts, states, objective)
             outcome.certified = (code, violation, scale, thrust)
@@ -292,7 +299,7 @@ class Runner:
             outcome = self._answered(answer, qp.n, settings)
         outcome.subproblems = 1
         outcome.warm_started = guess is not None
-        return self._end(t, outcome, phases, clock.start)
+        return self._end(t, outcome, phases, start)
 
 
 class _SolverError:
