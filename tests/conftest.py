@@ -1,13 +1,38 @@
-"""Shared fixtures."""
+"""Shared fixtures; and the installed packages under test, not the source tree beside the tests."""
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from collections.abc import Callable
+from pathlib import Path
 
-import numpy as np
-import pytest
+_ROOT = Path(__file__).resolve().parent.parent
 
-from lmpc_cvx import FalconModel, Trajectory
+
+def _test_the_installed_packages() -> None:
+    """Take the repository's root off ``sys.path`` when ``lmpc_cvx`` and ``solvers`` are installed.
+
+    ``python -m pytest`` puts the working directory first on ``sys.path`` (and pytest the root of
+    the ``tests`` package), so the source tree would shadow what ``pip install`` installed: the
+    tests would not test the installation, and Numba would build a second cache for the tree.
+    Without an installation (a bare checkout) the tree stays importable.
+    """
+    if "lmpc_cvx" in sys.modules:
+        return
+    saved = sys.path[:]
+    sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _ROOT]
+    importlib.invalidate_caches()
+    if importlib.util.find_spec("lmpc_cvx") is None or importlib.util.find_spec("solvers") is None:
+        sys.path[:] = saved
+
+
+_test_the_installed_packages()
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from lmpc_cvx import FalconModel, Trajectory  # noqa: E402
 
 
 @pytest.fixture
