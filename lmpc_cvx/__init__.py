@@ -21,11 +21,12 @@ from .errors import (
 from .factory import controller_names, make_controller, run_scenario
 from .horizon import Plan
 from .lmpc import LMPC
-from .reference import AugmentedReference, Trajectory, augmented_reference
+from .reference import AugmentedReference, augmented_reference
 from .scenarios import PAPER_TABLES, Scenario, scenario, scenario_names
 from .settings import HorizonSettings
 from .simulation import InertialForce, SimulationResult, simulate
 from .thrust import ThrustBox
+from .trajectory import Trajectory
 from .vehicles import FalconModel, FalconParameters, VehicleModel, VehicleParameters, thruster_matrix, vehicle, vehicles
 from .vehicles.frames import rotation, wrap_angle
 

@@ -8,9 +8,9 @@ from typing import Any
 from .backstepping import Backstepping
 from .controller import Controller
 from .errors import InvalidArgumentError, UnknownNameError
-from .reference import Trajectory
 from .scenarios import Scenario, scenario
 from .simulation import SimulationResult, simulate
+from .trajectory import Trajectory
 from .vehicles.model import VehicleModel
 
 

@@ -23,9 +23,9 @@ import numpy as np
 from ._validation import FloatArray
 from .errors import UnknownNameError
 from .model import FalconModel
-from .reference import Trajectory
 from .settings import PAPER_R
 from .thrust import ThrustBox
+from .trajectory import Trajectory
 from .vehicles import VehicleModel, vehicle
 
 #: initial state of every paper scenario (Section V-A)

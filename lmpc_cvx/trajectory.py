@@ -1,9 +1,10 @@
-"""Reference trajectories and the augmented reference of Section III (eq. 7-9).
+"""Reference trajectories: the planar path of Section III and the check of Assumption 1.
 
 A :class:`Trajectory` is a planar path ``p(t) = [x_d(t), y_d(t)]`` with its first
-three time derivatives. :func:`augmented_reference` lifts it to the full reference
-state ``x_d = [x_d, y_d, psi_d, u_d, v_d, r_d]`` of eq. (7), the reference force
-``tau_d`` of eq. (8) and the reference thrust ``u_d = B^+ tau_d`` of eq. (9).
+three time derivatives: the paper's Case I sine (eq. 43) and Case II figure eight (eq. 44),
+a quintic spline through waypoints, or the user's functions (their formulas in
+:mod:`lmpc_cvx.paths`). :func:`lmpc_cvx.reference.augmented_reference` lifts it to the
+reference of eq. (7)-(9).
 
 Assumption 1 (a speed bounded away from zero) is checked wherever the reference is
 evaluated, against :data:`MIN_REFERENCE_SPEED`, and over whole intervals by
@@ -14,15 +15,13 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from functools import cached_property
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import make_interp_spline
 from scipy.optimize import minimize_scalar
 
+from . import paths
 from ._validation import (
     FloatArray,
     all_finite,
@@ -35,10 +34,7 @@ from ._validation import (
     show,
 )
 from .errors import AssumptionViolationError, InvalidArgumentError, TrajectorySpanError
-from .kernels import reference as reference_kernels
-from .vehicles.model import VehicleModel, as_vehicle_model
-
-PathFunction = Callable[[ArrayLike], ArrayLike]
+from .paths import PathFunction
 
 #: Smallest reference speed ``||p'(t)||_2`` [m/s] accepted wherever the reference is
 #: evaluated (Assumption 1: ``||p'|| >= p1_lo > 0``). The heading ``psi_d = atan2(y_d', x_d')``
@@ -56,7 +52,7 @@ MIN_REFERENCE_SPEED = 1e-6
 _CHUNK = 100_000
 
 _MIN_SPEED2 = MIN_REFERENCE_SPEED**2
-_ORDERS = ("p", "dp", "ddp", "dddp")
+_ORDERS = paths.ORDERS
 
 
 def _speed_error(name: str, t: float, speed: float, bound: str) -> AssumptionViolationError:
@@ -272,34 +268,9 @@ class Trajectory:
         Trajectory
         """
         a, w, c = as_real("amplitude", amplitude), as_real("omega", omega), as_real("speed", speed)
-
-        def _pair(fx: Callable[[FloatArray], FloatArray], fy: Callable[[FloatArray], FloatArray]) -> PathFunction:
-            def fn(t: ArrayLike) -> FloatArray:
-                t = np.asarray(t, dtype=float)
-                return np.stack((fx(t), fy(t)), axis=-1)
-
-            return fn
-
-        def fused(t: FloatArray) -> FloatArray:
-            sn, cs = a * np.sin(w * t), a * np.cos(w * t)
-            out = np.zeros((4,) + t.shape + (2,))
-            out[0, ..., 0] = c * t
-            out[1, ..., 0] = c
-            out[0, ..., 1] = sn
-            out[1, ..., 1] = w * cs
-            out[2, ..., 1] = -(w**2) * sn
-            out[3, ..., 1] = -(w**3) * cs
-            return out
-
-        out = cls(
-            _pair(lambda t: c * t, lambda t: a * np.sin(w * t)),
-            _pair(lambda t: np.full_like(t, c), lambda t: a * w * np.cos(w * t)),
-            _pair(np.zeros_like, lambda t: -a * w**2 * np.sin(w * t)),
-            _pair(np.zeros_like, lambda t: -a * w**3 * np.cos(w * t)),
-            name="sine",
-            fused=fused,
-        )
-        out._kernel = (reference_kernels.sine_derivatives, np.array([a, w, c]))
+        fns, (fused, kernel) = paths.sine(c, a, w)
+        out = cls(*fns, name="sine", fused=fused)
+        out._kernel = kernel
         return out
 
     @classmethod
@@ -318,34 +289,9 @@ class Trajectory:
         Trajectory
         """
         a, w = as_real("amplitude", amplitude), as_real("omega", omega)
-        h = 0.5 * w
-
-        def fn(k: int) -> PathFunction:
-            # k-th derivative of sin(w t) is w^k sin(w t + k pi/2)
-            def f(t: ArrayLike) -> FloatArray:
-                t = np.asarray(t, dtype=float)
-                xs = -a * w**k * np.sin(w * t + k * np.pi / 2)
-                ys = a * h**k * np.sin(h * t + k * np.pi / 2)
-                return np.stack((xs, ys), axis=-1)
-
-            return f
-
-        def fused(t: FloatArray) -> FloatArray:
-            s1, c1 = np.sin(w * t), np.cos(w * t)
-            s2, c2 = np.sin(h * t), np.cos(h * t)
-            out = np.empty((4,) + t.shape + (2,))
-            out[0, ..., 0] = -a * s1
-            out[1, ..., 0] = -a * w * c1
-            out[2, ..., 0] = a * w**2 * s1
-            out[3, ..., 0] = a * w**3 * c1
-            out[0, ..., 1] = a * s2
-            out[1, ..., 1] = a * h * c2
-            out[2, ..., 1] = -a * h**2 * s2
-            out[3, ..., 1] = -a * h**3 * c2
-            return out
-
-        out = cls(fn(0), fn(1), fn(2), fn(3), name="figure-eight", fused=fused)
-        out._kernel = (reference_kernels.figure_eight_derivatives, np.array([a, w]))
+        fns, (fused, kernel) = paths.figure_eight(a, w)
+        out = cls(*fns, name="figure-eight", fused=fused)
+        out._kernel = kernel
         return out
 
     @classmethod
@@ -379,33 +325,7 @@ class Trajectory:
         for label, fn in zip(_ORDERS, fns):
             if not callable(fn):
                 raise InvalidArgumentError(f"{label} must be callable, got {fn!r}")
-
-        def point(label: str, fn: PathFunction, t: float) -> FloatArray:
-            raw = fn(t)
-            try:
-                out = float_array(raw)
-            except (TypeError, ValueError) as exc:
-                raise InvalidArgumentError(f"{name}.{label}(t) must return numbers, got {show(raw)}") from exc
-            if out.shape != (2,):
-                raise InvalidArgumentError(f"{name}.{label}(t) must return shape (2,), got {out.shape} at t = {t:g}")
-            return out
-
-        def vectorized(label: str, fn: PathFunction) -> PathFunction:
-            def f(t: ArrayLike) -> ArrayLike:
-                t = np.asarray(t, dtype=float)
-                if t.ndim == 0:
-                    return fn(float(t))
-                try:
-                    out = float_array(fn(t))
-                    if out.shape in (t.shape + (2,), (2,) + t.shape) and t.size != 2:
-                        return out
-                except Exception:  # a scalar-only callable: evaluate point by point below
-                    pass
-                return np.array([point(label, fn, float(ti)) for ti in t]).reshape(t.shape + (2,))
-
-            return f
-
-        return cls(*(vectorized(label, fn) for label, fn in zip(_ORDERS, fns)), name=name)
+        return cls(*(paths.vectorized(name, label, fn) for label, fn in zip(_ORDERS, fns)), name=name)
 
     @classmethod
     def from_waypoints(cls, times: ArrayLike, xy: ArrayLike, *, name: str = "waypoints") -> Trajectory:
@@ -428,23 +348,8 @@ class Trajectory:
         -------
         Trajectory
         """
-        try:
-            t = float_array(times)
-        except (TypeError, ValueError) as exc:
-            raise InvalidArgumentError(f"times must be a 1-D array of numbers, got {show(times)}") from exc
-        try:
-            pts = float_array(xy)
-        except (TypeError, ValueError) as exc:
-            raise InvalidArgumentError(f"xy must be a numeric array of shape (len(times), 2), got {show(xy)}") from exc
-        if t.ndim != 1 or t.size < 6:
-            raise InvalidArgumentError(f"times must be a 1-D array of at least 6 times, got shape {t.shape}")
-        if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-            raise InvalidArgumentError(f"times must be finite and strictly increasing, got {show(t)}")
-        if pts.shape != (t.size, 2) or not np.all(np.isfinite(pts)):
-            raise InvalidArgumentError(f"xy must be a finite array of shape ({t.size}, 2), got shape {pts.shape}")
-        spline = make_interp_spline(t, pts, k=5)
-        derivs = [spline] + [spline.derivative(k) for k in (1, 2, 3)]
-        return cls(*(lambda tt, s=s: s(tt) for s in derivs), name=name, span=(float(t[0]), float(t[-1])))
+        fns, span = paths.waypoint_spline(times, xy)
+        return cls(*fns, name=name, span=span)
 
     # --- Assumption 1 -----------------------------------------------------------------------
     def check_speed(self, t0: float, t1: float, *, samples_per_second: float = 50.0, rtol: float = 1e-6) -> float:
@@ -508,153 +413,6 @@ class Trajectory:
         if v_min <= rtol * scale:
             raise _speed_error(self.name, t_min, v_min, f"rtol = {rtol:g} times the largest speed {scale:.3g} m/s")
         return v_min
-
-
-@dataclass(frozen=True)
-class AugmentedReference:
-    """The reference of eq. (7)-(9) at one time or a batch of times (leading axis).
-
-    Attributes
-    ----------
-    t : FloatArray
-        The time(s) [s].
-    eta : FloatArray
-        ``[x_d, y_d, psi_d]``, ``psi_d`` in ``(-pi, pi]``.
-    eta_dot : FloatArray
-        ``d/dt eta_d = R(psi_d) v_d``.
-    eta_ddot : FloatArray
-        ``d^2/dt^2 eta_d``.
-    nu : FloatArray
-        ``v_d = [u_d, 0, r_d]``.
-    nu_dot : FloatArray
-        ``d/dt v_d``.
-    model : VehicleModel
-        The vehicle of ``tau_d`` and ``u_d``.
-    """
-
-    t: FloatArray
-    eta: FloatArray
-    eta_dot: FloatArray
-    eta_ddot: FloatArray
-    nu: FloatArray
-    nu_dot: FloatArray
-    model: VehicleModel = field(repr=False, compare=False)
-
-    @cached_property
-    def tau(self) -> FloatArray:
-        """The reference force of eq. (8): ``M v_d_dot + C(v_d) v_d + D(v_d) v_d`` (g = 0)."""
-        return inertia_force(self.model, self.nu_dot) + self.model.coriolis_damping_force(self.nu)
-
-    @cached_property
-    def thrust(self) -> FloatArray:
-        """The reference thrust ``u_d = B^+ tau_d`` of eq. (9)."""
-        return self.tau @ self.model.B_pinv.T
-
-    def at(self, k: int) -> AugmentedReference:
-        """The ``k``-th sample of a batched reference.
-
-        Parameters
-        ----------
-        k : int
-            The index of the time.
-
-        Returns
-        -------
-        AugmentedReference
-        """
-        return AugmentedReference(
-            self.t[k], self.eta[k], self.eta_dot[k], self.eta_ddot[k], self.nu[k], self.nu_dot[k], model=self.model
-        )
-
-    @property
-    def state(self) -> FloatArray:
-        """The full reference state ``x_d = [eta_d, v_d]`` of eq. (7)."""
-        return np.concatenate((self.eta, self.nu), axis=-1)
-
-
-def augmented_reference(model: VehicleModel, trajectory: Trajectory, t: ArrayLike) -> AugmentedReference:
-    """Eq. (7)-(9): heading, body velocities, their derivatives, ``tau_d`` and ``u_d``.
-
-    ``psi_d = atan2(y_d', x_d')``, ``u_d = ||p'||``, ``v_d = 0``,
-    ``r_d = (x_d' y_d'' - y_d' x_d'') / ||p'||^2`` (eq. 7); the derivatives of ``u_d`` and
-    ``r_d`` follow eq. (10); ``tau_d = M v_d' + C(v_d) v_d + D(v_d) v_d`` (eq. 8, g = 0).
-
-    Parameters
-    ----------
-    model : VehicleModel
-        The vehicle whose ``M``, ``C``, ``D`` and ``B`` give ``tau_d`` and ``u_d``.
-    trajectory : Trajectory
-        The planar reference.
-    t : ArrayLike
-        A finite time [s] or a 1-D array of them: the times at which the controllers use
-        the reference.
-
-    Returns
-    -------
-    AugmentedReference
-
-    Raises
-    ------
-    AssumptionViolationError
-        If the speed ``||p'(t)||`` is below :data:`MIN_REFERENCE_SPEED` at one of the
-        times; the message names the first such time and its speed.
-    """
-    model = as_vehicle_model("model", model)
-    trajectory = as_trajectory("trajectory", trajectory)
-    t_arr = as_times("t", t)
-    D = trajectory.derivatives(t_arr)
-    dx, dy = D[1, ..., 0], D[1, ..., 1]
-    ddx, ddy = D[2, ..., 0], D[2, ..., 1]
-    speed2 = dx * dx + dy * dy
-    if t_arr.size and not np.min(speed2) >= _MIN_SPEED2:
-        k = int(np.argmax(~(speed2.reshape(-1) >= _MIN_SPEED2)))  # the first slow time
-        raise _speed_error(
-            trajectory.name,
-            float(t_arr.reshape(-1)[k]),
-            float(np.sqrt(speed2.reshape(-1)[k])),
-            f"MIN_REFERENCE_SPEED = {MIN_REFERENCE_SPEED:g} m/s",
-        )
-    inv2 = 1.0 / speed2
-    speed = np.sqrt(speed2)
-    cross = dx * ddy - dy * ddx
-    dot = dx * ddx + dy * ddy
-    r_d = cross * inv2
-    shape = t_arr.shape + (3,)
-    eta, eta_dot, eta_ddot = np.empty(shape), np.empty(shape), np.empty(shape)
-    nu, nu_dot = np.zeros(shape), np.zeros(shape)
-    eta[..., :2] = D[0]
-    eta[..., 2] = np.arctan2(dy, dx)
-    eta_dot[..., :2] = D[1]
-    eta_dot[..., 2] = r_d
-    eta_ddot[..., :2] = D[2]
-    # eq. (10): the derivative of r_d
-    eta_ddot[..., 2] = (dx * D[3, ..., 1] - dy * D[3, ..., 0]) * inv2 - 2.0 * dot * cross * inv2 * inv2
-    nu[..., 0] = speed
-    nu[..., 2] = r_d
-    nu_dot[..., 0] = dot / speed
-    nu_dot[..., 2] = eta_ddot[..., 2]
-    return AugmentedReference(t_arr, eta, eta_dot, eta_ddot, nu, nu_dot, model=model)
-
-
-def inertia_force(model: VehicleModel, acceleration: FloatArray) -> FloatArray:
-    """``M a`` for a batch of accelerations ``a`` (``(..., 3)``), as ``a M^T``.
-
-    For the Falcon's diagonal ``M`` of eq. (2) this is the product entry by entry, exactly
-    (the off-diagonal zeros add nothing).
-
-    Parameters
-    ----------
-    model : VehicleModel
-        The model whose ``M`` is used.
-    acceleration : ndarray, shape (..., 3)
-        Body accelerations.
-
-    Returns
-    -------
-    ndarray, shape (..., 3)
-        The inertial force [N, N, N m].
-    """
-    return acceleration @ model.M.T
 
 
 def as_trajectory(name: str, value: Any) -> Trajectory:

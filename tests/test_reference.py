@@ -16,7 +16,7 @@ from lmpc_cvx import (
     augmented_reference,
 )
 from lmpc_cvx.model import rotation, wrap_angle
-from lmpc_cvx.reference import MIN_REFERENCE_SPEED
+from lmpc_cvx.trajectory import MIN_REFERENCE_SPEED
 
 
 def _waypoints() -> Trajectory:

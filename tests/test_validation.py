@@ -36,8 +36,8 @@ from lmpc_cvx._validation import (
     as_times,
     as_vector,
 )
-from lmpc_cvx.reference import as_trajectory
 from lmpc_cvx.theory import gamma0, region_of_attraction, trajectory_bounds
+from lmpc_cvx.trajectory import as_trajectory
 from lmpc_cvx.vehicles.model import as_vehicle_model
 
 MODEL = FalconModel()

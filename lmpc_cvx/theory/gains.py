@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from .._validation import as_positive, as_span
 from ..errors import InvalidArgumentError
-from ..reference import Trajectory, as_trajectory
+from ..trajectory import Trajectory, as_trajectory
 from ..vehicles import VehicleModel
 from ..vehicles.model import as_vehicle_model
 from .bounds import reference_bounds
