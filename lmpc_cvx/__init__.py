@@ -24,7 +24,7 @@ from .lmpc import LMPC
 from .reference import AugmentedReference, augmented_reference
 from .scenarios import PAPER_TABLES, Scenario, scenario, scenario_names
 from .settings import HorizonSettings
-from .simulation import InertialForce, SimulationResult, simulate
+from .sim import InertialForce, SimulationResult, simulate
 from .thrust import ThrustBox
 from .trajectory import Trajectory
 from .vehicles import FalconModel, FalconParameters, VehicleModel, VehicleParameters, thruster_matrix, vehicle, vehicles

@@ -42,7 +42,7 @@ from .errors import BackendUnavailableError, InvalidArgumentError, UnknownBacken
 from .factory import _with_scenario_options, make_controller, run_scenario
 from .lmpc import LMPC
 from .scenarios import scenario
-from .simulation import MAX_STEPS, SimulationResult
+from .sim import MAX_STEPS, SimulationResult
 from .turns import run_in_turns
 
 BENCH_SCHEMA = "lmpc-cvx/bench/7"
@@ -119,7 +119,7 @@ def check_backends(names: Sequence[str]) -> list[str]:
 
 
 def check_steps(steps: int | None) -> int | None:
-    """``steps`` checked: ``None`` (the scenario's) or an integer from 1 to :data:`~lmpc_cvx.simulation.MAX_STEPS`.
+    """``steps`` checked: ``None`` (the scenario's) or an integer from 1 to :data:`~lmpc_cvx.sim.loop.MAX_STEPS`.
 
     Parameters
     ----------

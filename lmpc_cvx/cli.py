@@ -26,8 +26,8 @@ from .errors import LmpcError, OutputFileError
 
 
 def _steps_arg(text: str) -> int:
-    """``--steps``: an integer from 1 to :data:`~lmpc_cvx.simulation.MAX_STEPS`."""
-    from .simulation import MAX_STEPS
+    """``--steps``: an integer from 1 to :data:`~lmpc_cvx.sim.loop.MAX_STEPS`."""
+    from .sim import MAX_STEPS
 
     try:
         value = int(text)
@@ -101,7 +101,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .factory import run_scenario
     from .reproduce import progress_factory
     from .scenarios import scenario
-    from .simulation import SimulationResult
+    from .sim import SimulationResult
 
     sc = scenario(args.scenario)
     options: dict[str, Any] = {}

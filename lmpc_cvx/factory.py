@@ -9,7 +9,7 @@ from .backstepping import Backstepping
 from .controller import Controller
 from .errors import InvalidArgumentError, UnknownNameError
 from .scenarios import Scenario, scenario
-from .simulation import SimulationResult, simulate
+from .sim import SimulationResult, simulate
 from .trajectory import Trajectory
 from .vehicles.model import VehicleModel
 
@@ -126,7 +126,7 @@ def run_scenario(
     Returns
     -------
     SimulationResult
-        The closed-loop run of :func:`~lmpc_cvx.simulation.simulate`.
+        The closed-loop run of :func:`~lmpc_cvx.simulate`.
 
     Raises
     ------

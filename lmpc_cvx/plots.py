@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .errors import LmpcError
-from .simulation import SimulationResult
+from .sim import SimulationResult
 from .thrust import ThrustBox
 
 #: line style per controller: the paper draws BSC blue, LMPC red, the reference black

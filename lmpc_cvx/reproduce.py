@@ -22,7 +22,7 @@ from .errors import BackendUnavailableError, LmpcError
 from .factory import run_scenario
 from .io import check_output_dir, check_output_path, write_atomic, write_json_atomic
 from .scenarios import PAPER_SCENARIOS, PAPER_TABLES, Scenario, scenario
-from .simulation import SimulationResult
+from .sim import SimulationResult
 from .thrust import ThrustBox
 
 TABLES_SCHEMA = "lmpc-cvx/tables/1"
@@ -71,7 +71,7 @@ def progress_factory(enabled: bool) -> Callable[[str, int], Callable[[Iterable[i
     -------
     callable
         ``make(desc, total) -> wrapper or None``, for the ``progress`` argument of
-        :func:`~lmpc_cvx.simulation.simulate`.
+        :func:`~lmpc_cvx.simulate`.
     """
 
     def make(desc: str, total: int) -> Callable[[Iterable[int]], Iterable[int]] | None:

@@ -48,7 +48,7 @@ PAPER_TABLES: dict[str, dict[str, dict[str, float]]] = {
 
 @dataclass(frozen=True)
 class Scenario:
-    """Everything :func:`~lmpc_cvx.simulation.simulate` needs besides the controller.
+    """Everything :func:`~lmpc_cvx.simulate` needs besides the controller.
 
     Attributes
     ----------

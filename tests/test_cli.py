@@ -15,7 +15,7 @@ import lmpc_cvx.reproduce
 from lmpc_cvx import SimulationError, SimulationResult, run_scenario
 from lmpc_cvx import io as lio
 from lmpc_cvx.cli import main
-from lmpc_cvx.simulation import MAX_STEPS
+from lmpc_cvx.sim import MAX_STEPS
 
 
 @pytest.fixture

@@ -18,7 +18,7 @@ from lmpc_cvx import InvalidArgumentError, SimulationResult, StepRecord
 from lmpc_cvx import io as lio
 from lmpc_cvx.controller import SolverInfo
 from lmpc_cvx.errors import OutputFileError, ResultFileError
-from lmpc_cvx.simulation import RESULT_SCHEMA
+from lmpc_cvx.sim.result import RESULT_SCHEMA
 
 
 def strict_loads(text: str):

@@ -230,7 +230,7 @@ def test_cli_bad_input_exits_2_with_one_line(argv: list[str], match: str, capsys
 
 
 def test_interrupted_write_leaves_the_previous_file_intact(tmp_path) -> None:
-    from lmpc_cvx.simulation import write_json_atomic
+    from lmpc_cvx.io import write_json_atomic
 
     path = tmp_path / "result.json"
     write_json_atomic(path, {"ok": [1, 2, 3]})
@@ -378,16 +378,16 @@ def test_trajectory_must_be_a_trajectory(model, trajectory) -> None:
 
 
 def test_steps_above_the_bound_are_refused(model) -> None:
-    from lmpc_cvx.simulation import MAX_STEPS
+    from lmpc_cvx.sim import MAX_STEPS
 
     with pytest.raises(InvalidArgumentError, match=f"steps must be an integer from 1 to {MAX_STEPS}"):
         simulate(model, _Zero(), Trajectory.sine(), np.zeros(6), 10**12)
 
 
 def test_steps_whose_arrays_cannot_be_allocated_are_refused(model, monkeypatch) -> None:
-    import lmpc_cvx.simulation as simulation
+    import lmpc_cvx.sim.loop as loop
 
-    monkeypatch.setattr(simulation, "MAX_STEPS", 10**18)
+    monkeypatch.setattr(loop, "MAX_STEPS", 10**18)
     with pytest.raises(InvalidArgumentError, match="steps = 100000000000000000 is too large") as info:
         simulate(model, _Zero(), Trajectory.sine(), np.zeros(6), 10**17)
     assert isinstance(info.value.__cause__, MemoryError)

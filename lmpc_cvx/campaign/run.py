@@ -107,7 +107,7 @@ def execute(run: Any) -> dict[str, Any]:
         :meth:`~lmpc_cvx.SimulationResult.to_dict`).
     """
     from ..errors import SimulationError
-    from ..simulation import simulate
+    from ..sim import simulate
 
     tic = time.perf_counter()
     record: dict[str, Any] = {

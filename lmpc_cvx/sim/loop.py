@@ -1,24 +1,22 @@
-"""Closed-loop simulation, its result and the result's JSON form.
+"""The closed loop: a controller and a plant, the thrust held over each sampling period.
 
 The plant is integrated with the thrust held over each sampling period, by explicit
-Euler (the paper's protocol) or RK4. The tracking error is measured as docs/protocol.md
+Euler (the paper's protocol) or RK4, by the compiled step of its model
+(:func:`lmpc_cvx.kernels.dynamics.step`). The tracking error is measured as docs/protocol.md
 defines it: the MSE per axis over the steps ``k = 0 .. steps-1``, sampled before the
-input of step ``k`` is applied, with the heading error wrapped to ``(-pi, pi]``.
+input of step ``k`` is applied, with the heading error wrapped to ``(-pi, pi]``
+(:func:`~lmpc_cvx.sim.result.tracking_mse`). A run that cannot continue keeps the steps
+before the failure (:class:`~lmpc_cvx.errors.SimulationError`).
 """
 
 from __future__ import annotations
 
-import math
-import os
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import (
+from .._validation import (
     FloatArray,
     all_finite,
     as_count,
@@ -26,37 +24,22 @@ from ._validation import (
     as_vector,
     float_array,
 )
-from .controller import STATUS_FALLBACK, Controller, StepRecord
-from .errors import (
+from ..controller import Controller, StepRecord
+from ..errors import (
     AssumptionViolationError,
     InvalidArgumentError,
-    ResultFileError,
     SimulationError,
     TrajectorySpanError,
     UnknownNameError,
 )
-from .io import (
-    decode_array,
-    decode_float,
-    decode_value,
-    encode_array,
-    encode_float,
-    encode_value,
-    read_json,
-    write_json_atomic,
-)
-from .kernels import dynamics
-from .kernels import records as kernel_records
-from .model import INTEGRATORS, NU, NX, FalconModel, wrap_angle
-from .reference import Trajectory, as_trajectory, augmented_reference
-from .vehicles.model import VehicleModel, as_vehicle_model
+from ..kernels import dynamics
+from ..kernels import records as kernel_records
+from ..model import INTEGRATORS, NX, FalconModel
+from ..reference import augmented_reference
+from ..trajectory import Trajectory, as_trajectory
+from ..vehicles.model import VehicleModel, as_vehicle_model
+from .result import SimulationResult, tracking_mse
 
-#: version of the JSON layout written by :meth:`SimulationResult.to_json`
-RESULT_SCHEMA = "lmpc-cvx/simulation-result/3"
-#: the previous schema (no ``n_thrusters``; the thrust width is read from the rows), still read
-RESULT_SCHEMA_V2 = "lmpc-cvx/simulation-result/2"
-#: the previous layout, still read: non-finite floats were written as ``null``
-RESULT_SCHEMA_V1 = "lmpc-cvx/simulation-result/1"
 #: the largest number of steps :func:`simulate` accepts (a run keeps every state and record in memory)
 MAX_STEPS = 10_000_000
 
@@ -94,335 +77,6 @@ def _disturbance_function(disturbance: ArrayLike | DisturbanceFunction | None) -
         return disturbance
     constant = as_vector("disturbance", disturbance, 3)
     return lambda t, x: constant
-
-
-def tracking_mse(t: FloatArray, x: FloatArray, reference: FloatArray) -> dict[str, float]:
-    """MSE per axis of ``eta - eta_d`` over the rows given, heading error wrapped.
-
-    Parameters
-    ----------
-    t : ndarray
-        Sample times, shape ``(K,)`` (not used in the mean; kept for the call's symmetry).
-    x : ndarray
-        States, shape ``(K, 6)``.
-    reference : ndarray
-        ``[x_d, y_d, psi_d]``, shape ``(K, 3)``.
-
-    Returns
-    -------
-    dict of str to float
-        ``{"x", "y", "psi"}``; NaN for ``K = 0``.
-    """
-    err = x[:, :3] - reference[:, :3]
-    err[:, 2] = wrap_angle(err[:, 2])
-    mse = np.mean(err**2, axis=0) if len(err) else np.full(3, np.nan)
-    return {"x": float(mse[0]), "y": float(mse[1]), "psi": float(mse[2])}
-
-
-@dataclass
-class SimulationResult:
-    """A closed-loop run.
-
-    Attributes
-    ----------
-    scenario : str or None
-        The scenario's name, if the run is one.
-    controller : str
-        The controller's name.
-    backend : str or None
-        The controller's QP or NLP backend.
-    dt : float
-        Sampling period [s].
-    integrator : str
-        The plant's integrator.
-    t : ndarray
-        Sample times, shape ``(steps + 1,)``.
-    x : ndarray
-        States at those times, shape ``(steps + 1, 6)``.
-    thrust : ndarray
-        Applied thrusts, shape ``(steps, 4)``; row ``k`` is held over ``[t_k, t_k+1)``.
-    reference : ndarray
-        ``[x_d, y_d, psi_d]`` at each time, shape ``(steps + 1, 3)``. In the partial result
-        of a run stopped because the trajectory could not be evaluated at ``t_steps``,
-        the last row is NaN.
-    records : list of StepRecord
-        The controller's record of each step.
-    mse : dict of str to float
-        ``{"x", "y", "psi"}``: tracking MSE over steps ``0 .. steps-1`` (docs/protocol.md).
-    max_abs_thrust : float
-        Largest ``|thrust_i|`` applied.
-    meta : dict
-        Free-form data of the caller's (JSON-serializable).
-    """
-
-    scenario: str | None
-    controller: str
-    backend: str | None
-    dt: float
-    integrator: str
-    t: FloatArray
-    x: FloatArray
-    thrust: FloatArray
-    reference: FloatArray
-    records: list[StepRecord]
-    mse: dict[str, float]
-    max_abs_thrust: float
-    meta: dict[str, Any] = field(default_factory=dict)
-
-    @property
-    def steps(self) -> int:
-        """Number of control steps taken."""
-        return len(self.thrust)
-
-    @property
-    def fallbacks(self) -> dict[str, int]:
-        """Number of fallback steps by reason."""
-        out: dict[str, int] = {}
-        for r in self.records:
-            if r.status == STATUS_FALLBACK:
-                key = r.fallback_reason or "unknown"
-                out[key] = out.get(key, 0) + 1
-        return out
-
-    def step_times(self) -> FloatArray:
-        """Controller wall time of each step [s]."""
-        return np.array([r.time_s for r in self.records])
-
-    # --- JSON ---------------------------------------------------------------------------------
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON object of schema :data:`RESULT_SCHEMA` (``lmpc-cvx/simulation-result/3``).
-
-        Keys: ``schema``, ``scenario``, ``controller``, ``backend`` (strings or ``null``),
-        ``dt``, ``integrator``, ``n_thrusters`` (the thrust columns, also for a run of no
-        step), the arrays ``t``, ``x``, ``thrust``, ``reference`` (lists, of
-        rows for the matrices), ``mse`` (``x``, ``y``, ``psi``), ``max_abs_thrust``,
-        ``fallbacks`` (count by reason, derived from the records and not read back),
-        ``steps`` (one :meth:`StepRecord.to_dict` object per step) and ``meta``.
-
-        Every float that the schema expects is a JSON number when finite and one of the
-        strings ``"NaN"``, ``"Infinity"``, ``"-Infinity"`` otherwise; in the free-form
-        dictionaries ``meta`` and a step's ``info`` a non-finite float is
-        ``{"$float": "NaN"}`` (``"Infinity"``, ``"-Infinity"``), so that a string stays a
-        string (see :mod:`lmpc_cvx.io`). The round trip through :meth:`from_dict` is exact.
-
-        Returns
-        -------
-        dict
-            JSON-ready data; :func:`json.dumps` with ``allow_nan=False`` accepts it.
-        """
-        return {
-            "schema": RESULT_SCHEMA,
-            "scenario": self.scenario,
-            "controller": self.controller,
-            "backend": self.backend,
-            "dt": encode_float(self.dt),
-            "integrator": self.integrator,
-            "n_thrusters": int(self.thrust.shape[1]) if self.thrust.ndim == 2 else NU,
-            "t": encode_array(self.t),
-            "x": encode_array(self.x),
-            "thrust": encode_array(self.thrust),
-            "reference": encode_array(self.reference),
-            "mse": {str(k): encode_float(v) for k, v in self.mse.items()},
-            "max_abs_thrust": encode_float(self.max_abs_thrust),
-            "fallbacks": self.fallbacks,
-            "steps": [r.to_dict() for r in self.records],
-            "meta": encode_value(dict(self.meta)),
-        }
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> SimulationResult:
-        """Inverse of :meth:`to_dict`; every key is checked.
-
-        Documents of the previous schemas are read too: ``lmpc-cvx/simulation-result/2`` (the
-        thrust width is that of the rows, 4 for a run of no step) and ``/1`` (its ``null``
-        where a float is expected is read as NaN).
-
-        Parameters
-        ----------
-        data : dict
-            The JSON object.
-
-        Returns
-        -------
-        SimulationResult
-            The run.
-
-        Raises
-        ------
-        lmpc_cvx.errors.ResultFileError
-            If ``data`` is not a simulation result of a known schema, misses a key, has an
-            unknown key, a value of the wrong type or arrays of inconsistent lengths; the
-            message names the key (``steps[3].solver.objective``).
-        """
-        if not isinstance(data, dict):
-            raise ResultFileError(f"expected a JSON object (a simulation result), got {type(data).__name__}")
-        if "schema" not in data:
-            raise ResultFileError(f"not a simulation result: no 'schema' key (expected {RESULT_SCHEMA!r})")
-        schema = data["schema"]
-        if schema not in (RESULT_SCHEMA, RESULT_SCHEMA_V2, RESULT_SCHEMA_V1):
-            raise ResultFileError(
-                f"unsupported schema {schema!r}: this version reads {RESULT_SCHEMA!r}, {RESULT_SCHEMA_V2!r} "
-                f"and {RESULT_SCHEMA_V1!r}",
-                "schema",
-            )
-        legacy = schema == RESULT_SCHEMA_V1
-        unknown = set(data) - _RESULT_KEYS
-        if unknown:
-            raise ResultFileError(f"unknown keys {sorted(unknown)}")
-
-        def need(key: str) -> Any:
-            if key not in data:
-                raise ResultFileError("missing key", key)
-            return data[key]
-
-        def text(key: str, optional: bool) -> Any:
-            value = need(key)
-            if isinstance(value, str) or (optional and value is None):
-                return value
-            raise ResultFileError(f"expected a string{' or null' if optional else ''}, got {value!r:.60}", key)
-
-        def number(value: Any, where: str) -> float:
-            return decode_float(value, where, null_is_nan=legacy)
-
-        t = decode_array(need("t"), "t", null_is_nan=legacy)
-        x = decode_array(need("x"), "x", width=NX, null_is_nan=legacy)
-        if schema == RESULT_SCHEMA:
-            width = need("n_thrusters")
-            if isinstance(width, bool) or not isinstance(width, int) or width < 3:
-                raise ResultFileError(f"expected an integer >= 3, got {width!r:.60}", "n_thrusters")
-        elif "n_thrusters" in data:
-            raise ResultFileError(f"unknown keys ['n_thrusters'] in a {schema} document")
-        else:
-            width = _thrust_width(need("thrust"))
-        thrust = decode_array(need("thrust"), "thrust", width=width, null_is_nan=legacy)
-        reference = decode_array(need("reference"), "reference", width=3, null_is_nan=legacy)
-        steps = need("steps")
-        if not isinstance(steps, list):
-            raise ResultFileError(f"expected a list of step records, got {steps!r:.60}", "steps")
-        records = []
-        for i, item in enumerate(steps):
-            try:
-                records.append(StepRecord.from_dict(item, null_is_nan=legacy))
-            except ResultFileError as exc:
-                raise exc.located(f"steps[{i}]") from None
-        n = len(thrust)
-        for key, length in (("t", len(t)), ("x", len(x)), ("reference", len(reference)), ("steps", len(records) + 1)):
-            if length != n + 1:
-                what = f"{length - 1} records" if key == "steps" else f"{length} rows"
-                raise ResultFileError(f"has {what} for {n} thrusts (expected {n if key == 'steps' else n + 1})", key)
-        mse = need("mse")
-        if not isinstance(mse, dict):
-            raise ResultFileError(f"expected an object, got {mse!r:.60}", "mse")
-        for axis in ("x", "y", "psi"):
-            if axis not in mse:
-                raise ResultFileError("missing key", f"mse.{axis}")
-        extra = sorted(set(mse) - {"x", "y", "psi"})
-        if extra:
-            raise ResultFileError(f"unknown keys {extra}", "mse")
-        meta = data.get("meta", {})
-        if not isinstance(meta, dict):
-            raise ResultFileError(f"expected an object, got {meta!r:.60}", "meta")
-        dt = number(need("dt"), "dt")
-        if not (math.isfinite(dt) and dt > 0.0):
-            raise ResultFileError(f"expected a finite number > 0, got {dt!r}", "dt")
-        integrator = text("integrator", False)
-        if integrator not in INTEGRATORS:
-            raise ResultFileError(f"expected one of {INTEGRATORS}, got {integrator!r}", "integrator")
-        result = cls(
-            scenario=text("scenario", True),
-            controller=text("controller", False),
-            backend=text("backend", True),
-            dt=dt,
-            integrator=integrator,
-            t=t,
-            x=x,
-            thrust=thrust,
-            reference=reference,
-            records=records,
-            mse={str(k): number(v, f"mse.{k}") for k, v in mse.items()},
-            max_abs_thrust=number(need("max_abs_thrust"), "max_abs_thrust"),
-            meta=decode_value(meta, "meta"),
-        )
-        # the fallback counts are derived from the records; a file whose counts disagree is corrupt
-        if "fallbacks" in data and data["fallbacks"] != result.fallbacks:
-            raise ResultFileError(
-                f"does not match the step records: {data['fallbacks']!r:.80} recorded, {result.fallbacks!r} counted",
-                "fallbacks",
-            )
-        return result
-
-    def to_json(self, path: str | os.PathLike[str]) -> Path:
-        """Write the result to ``path`` atomically (see :func:`lmpc_cvx.io.write_atomic`).
-
-        Parameters
-        ----------
-        path : str or os.PathLike
-            The file; a symbolic link is followed.
-
-        Returns
-        -------
-        Path
-            ``path``.
-
-        Raises
-        ------
-        lmpc_cvx.errors.OutputFileError
-            If the file cannot be written; a previous file is left intact.
-        """
-        return write_json_atomic(path, self.to_dict())
-
-    @classmethod
-    def from_json(cls, path: str | os.PathLike[str]) -> SimulationResult:
-        """Load a result written by :meth:`to_json`.
-
-        Parameters
-        ----------
-        path : str or os.PathLike
-            The file.
-
-        Returns
-        -------
-        SimulationResult
-            The run, every float as it was written.
-
-        Raises
-        ------
-        lmpc_cvx.errors.ResultFileError
-            If the file cannot be read, is not JSON or not a valid simulation result; the
-            message names the file and what is wrong.
-        """
-        data = read_json(path)
-        try:
-            return cls.from_dict(data)
-        except ResultFileError as exc:
-            raise exc.located(path=os.fspath(path)) from None
-
-
-_RESULT_KEYS = {
-    "schema",
-    "n_thrusters",
-    "scenario",
-    "controller",
-    "backend",
-    "dt",
-    "integrator",
-    "t",
-    "x",
-    "thrust",
-    "reference",
-    "mse",
-    "max_abs_thrust",
-    "fallbacks",
-    "steps",
-    "meta",
-}
-
-
-def _thrust_width(rows: Any) -> int:
-    """The number of thrust columns of a result file: the first row's length (4 when empty)."""
-    if isinstance(rows, list) and rows and isinstance(rows[0], list) and len(rows[0]) >= 3:
-        return len(rows[0])
-    return NU
 
 
 def _reference_grid(plant: FalconModel | VehicleModel, trajectory: Trajectory, t: FloatArray) -> FloatArray | None:
@@ -527,136 +181,183 @@ def simulate(
     if integrator not in INTEGRATORS:
         raise UnknownNameError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
     dist = _disturbance_function(disturbance)
-    # Assumption 1 over the whole span the run will use, the controller's look-ahead included:
-    # a stop between two sampling times is invisible to the check at each evaluation time.
-    # A trajectory that cannot be evaluated is left to the step loop, which keeps the steps
-    # before the failure.
+    _check_span(trajectory, steps * dt + float(controller.lookahead))
+    t_grid, xs, thrusts = _allocate(steps, dt, n_thrusters)
+    controller.reset()
+    run = _Loop(plant, controller, trajectory, dist, dt, integrator, t_grid, xs, thrusts)
+    xs[0] = x
+    iterator: Iterable[int] = range(steps)
+    if progress is not None:
+        iterator = progress(iterator)
+    failure, cause = run.run(iterator)
+    n, failure, cause = run.finish(failure, cause)
+    result = run.result(scenario, n)
+    if failure is not None:
+        raise SimulationError(failure, result) from cause
+    return result
+
+
+def _check_span(trajectory: Trajectory, end: float) -> None:
+    """Assumption 1 over ``[0, end]``, the whole span a run uses, the controller's look-ahead included.
+
+    A stop between two sampling times is invisible to the check at each evaluation time. A
+    trajectory that cannot be evaluated is left to the step loop, which keeps the steps
+    before the failure.
+    """
     try:
-        trajectory.check_speed(0.0, steps * dt + float(controller.lookahead))
+        trajectory.check_speed(0.0, end)
     except (AssumptionViolationError, TrajectorySpanError):
         raise
     except Exception:
         pass
+
+
+def _allocate(steps: int, dt: float, n_thrusters: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The times, the states and the thrusts of a run of ``steps`` steps (a refusal if they do not fit)."""
     try:
         t_grid: FloatArray = np.arange(steps + 1, dtype=float) * dt
         xs = np.empty((steps + 1, NX))
         thrusts = np.empty((steps, n_thrusters))
     except MemoryError as exc:
         raise InvalidArgumentError(f"steps = {steps} is too large: the arrays of the run do not fit in memory") from exc
-    controller.reset()
+    return t_grid, xs, thrusts
 
-    reference = _reference_grid(plant, trajectory, t_grid)
-    lazy = reference is None  # evaluate step by step, so that a failure keeps the steps before it
-    if reference is None:
-        reference = np.full((steps + 1, 3), np.nan)
-    xs[0] = x
-    kernel = kernel_records.vehicle(plant)
-    no_force = np.zeros(3)
-    records: list[StepRecord] = []
-    iterator: Iterable[int] = range(steps)
-    if progress is not None:
-        iterator = progress(iterator)
-    failure: str | None = None
-    cause: BaseException | None = None
-    done = 0
 
-    def reference_failed(t: float, exc: Exception) -> str:
-        return f"trajectory {trajectory.name!r} could not be evaluated at t = {t:g} s: {type(exc).__name__}: {exc}"
+class _Stop(Exception):
+    """The run cannot continue: the message of the :class:`SimulationError`, and its cause."""
 
-    for k in iterator:
-        t = float(t_grid[k])
-        if lazy:
+    def __init__(self, message: str, cause: BaseException | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.cause = cause
+
+
+class _Loop:
+    """One closed-loop run: its arrays, the controller's records and the steps done."""
+
+    def __init__(
+        self,
+        plant: VehicleModel,
+        controller: Controller,
+        trajectory: Trajectory,
+        dist: DisturbanceFunction | None,
+        dt: float,
+        integrator: str,
+        t_grid: FloatArray,
+        xs: FloatArray,
+        thrusts: FloatArray,
+    ) -> None:
+        self.plant, self.controller, self.trajectory, self.dist = plant, controller, trajectory, dist
+        self.dt, self.integrator = dt, integrator
+        self.t_grid, self.xs, self.thrusts = t_grid, xs, thrusts
+        self.n_thrusters = thrusts.shape[1]
+        reference = _reference_grid(plant, trajectory, t_grid)
+        self.lazy = reference is None  # evaluate step by step, so that a failure keeps the steps before it
+        self.reference = np.full((len(t_grid), 3), np.nan) if reference is None else reference
+        self.kernel = kernel_records.vehicle(plant)
+        self.no_force = np.zeros(3)
+        self.records: list[StepRecord] = []
+        self.done = 0
+
+    def run(self, steps: Iterable[int]) -> tuple[str | None, BaseException | None]:
+        """Take the steps; the failure that stopped them (message and cause), or ``(None, None)``."""
+        for k in steps:
             try:
-                reference[k] = _reference_at(plant, trajectory, t)
-            except Exception as exc:
-                failure, cause = reference_failed(t, exc), exc
-                break
+                self.step(k)
+            except _Stop as stop:
+                return stop.message, stop.cause
+        return None, None
+
+    def step(self, k: int) -> None:
+        """Step ``k``: the reference if evaluated step by step, the controller, the disturbance, the plant."""
+        t = float(self.t_grid[k])
+        if self.lazy:
+            self.reference[k] = self._reference(t)
+        thrust, record = self._control(k, t)
+        d = self._disturbance(k, t)
+        x_next = self._plant_step(k, t, thrust, d)
+        self.thrusts[k] = thrust
+        self.records.append(record)
+        self.done = k + 1
+        self.xs[k + 1] = x_next
+        if not all_finite(x_next):
+            raise _Stop(f"plant state became non-finite at t = {self.t_grid[k + 1]:g} s: {x_next}")
+
+    def _reference(self, t: float) -> FloatArray:
         try:
-            thrust, record = controller.control(t, xs[k].copy())
+            return _reference_at(self.plant, self.trajectory, t)
+        except Exception as exc:
+            message = f"trajectory {self.trajectory.name!r} could not be evaluated at t = {t:g} s"
+            raise _Stop(f"{message}: {type(exc).__name__}: {exc}", exc) from None
+
+    def _control(self, k: int, t: float) -> tuple[FloatArray, StepRecord]:
+        controller = self.controller
+        try:
+            thrust, record = controller.control(t, self.xs[k].copy())
             thrust = float_array(thrust)
         except Exception as exc:  # keep the steps done so far with the error
-            failure = f"controller {controller.name!r} raised at t = {t:g} s: {type(exc).__name__}: {exc}"
-            cause = exc
-            break
-        if thrust.shape != (n_thrusters,) or not all_finite(thrust):
-            failure = f"controller {controller.name!r} returned an invalid thrust {thrust!r} at t = {t:g} s"
-            break
+            message = f"controller {controller.name!r} raised at t = {t:g} s: {type(exc).__name__}: {exc}"
+            raise _Stop(message, exc) from None
+        if thrust.shape != (self.n_thrusters,) or not all_finite(thrust):
+            raise _Stop(f"controller {controller.name!r} returned an invalid thrust {thrust!r} at t = {t:g} s")
         if not isinstance(record, StepRecord):
-            failure = (
+            raise _Stop(
                 f"controller {controller.name!r} returned a {type(record).__name__} instead of a StepRecord "
                 f"at t = {t:g} s"
             )
-            break
-        d = None
-        if dist is not None:
+        return thrust, record
+
+    def _disturbance(self, k: int, t: float) -> FloatArray | None:
+        if self.dist is None:
+            return None
+        try:
+            return as_vector("disturbance(t, x)", self.dist(t, self.xs[k].copy()), 3)
+        except Exception as exc:
+            raise _Stop(f"the disturbance failed at t = {t:g} s: {type(exc).__name__}: {exc}", exc) from None
+
+    def _plant_step(self, k: int, t: float, thrust: FloatArray, d: FloatArray | None) -> FloatArray:
+        x = self.xs[k]
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):  # a diverging plant is reported by the step
+                if self.kernel is not None:  # the compiled step of the same model
+                    force = self.no_force if d is None else d
+                    return dynamics.step(self.kernel, x, thrust, force, self.dt, self.integrator == "rk4")
+                return self.plant.step(x, thrust, self.dt, disturbance=d, integrator=self.integrator)
+        except Exception as exc:
+            raise _Stop(f"the plant step failed at t = {t:g} s: {type(exc).__name__}: {exc}", exc) from None
+
+    def finish(self, failure: str | None, cause: BaseException | None) -> tuple[int, str | None, BaseException | None]:
+        """The steps kept (a non-finite last state left out), the last reference if evaluated step by step."""
+        done = self.done
+        n = done if failure is None or all_finite(self.xs[done]) else done - 1
+        n = max(n, 0)
+        if self.lazy and failure is None:
             try:
-                d = as_vector("disturbance(t, x)", dist(t, xs[k].copy()), 3)
-            except Exception as exc:
-                failure = f"the disturbance failed at t = {t:g} s: {type(exc).__name__}: {exc}"
-                cause = exc
-                break
-        try:
-            with np.errstate(over="ignore", invalid="ignore"):  # a diverging plant is reported below
-                if kernel is not None:  # the compiled step of the same model
-                    x_next = dynamics.step(kernel, xs[k], thrust, no_force if d is None else d, dt, integrator == "rk4")
-                else:
-                    x_next = plant.step(xs[k], thrust, dt, disturbance=d, integrator=integrator)
-        except Exception as exc:
-            failure = f"the plant step failed at t = {t:g} s: {type(exc).__name__}: {exc}"
-            cause = exc
-            break
-        thrusts[k] = thrust
-        records.append(record)
-        done = k + 1
-        xs[k + 1] = x_next
-        if not all_finite(x_next):
-            failure = f"plant state became non-finite at t = {t_grid[k + 1]:g} s: {x_next}"
-            break
-    n = done if failure is None or all_finite(xs[done]) else done - 1
-    n = max(n, 0)
-    if lazy and failure is None:
-        t = float(t_grid[n])
-        try:
-            reference[n] = _reference_at(plant, trajectory, t)
-        except Exception as exc:
-            failure, cause = reference_failed(t, exc), exc
-    result = _assemble(scenario, controller, dt, integrator, t_grid, xs, thrusts, reference, records, n)
-    if failure is not None:
-        raise SimulationError(failure, result) from cause
-    return result
+                self.reference[n] = self._reference(float(self.t_grid[n]))
+            except _Stop as stop:
+                failure, cause = stop.message, stop.cause
+        return n, failure, cause
 
+    def result(self, scenario: str | None, n: int) -> SimulationResult:
+        """The result of the first ``n`` steps (arrays copied when the run stopped early)."""
+        full = n == len(self.thrusts)
 
-def _assemble(
-    scenario: str | None,
-    controller: Controller,
-    dt: float,
-    integrator: str,
-    t_grid: FloatArray,
-    xs: FloatArray,
-    thrusts: FloatArray,
-    reference: FloatArray,
-    records: list[StepRecord],
-    n: int,
-) -> SimulationResult:
-    """The result of the first ``n`` steps (arrays copied when the run stopped early)."""
-    full = n == len(thrusts)
+        def head(a: FloatArray, rows: int) -> FloatArray:
+            return a if full else a[:rows].copy()
 
-    def head(a: FloatArray, rows: int) -> FloatArray:
-        return a if full else a[:rows].copy()
-
-    t, x, ref = head(t_grid, n + 1), head(xs, n + 1), head(reference, n + 1)
-    thrust = head(thrusts, n)
-    return SimulationResult(
-        scenario=scenario,
-        controller=controller.name,
-        backend=controller.backend,
-        dt=dt,
-        integrator=integrator,
-        t=t,
-        x=x,
-        thrust=thrust,
-        reference=ref,
-        records=records[:n],
-        mse=tracking_mse(t[:n], x[:n], ref[:n]),
-        max_abs_thrust=float(np.max(np.abs(thrust))) if n else 0.0,
-    )
+        t, x, ref = head(self.t_grid, n + 1), head(self.xs, n + 1), head(self.reference, n + 1)
+        thrust = head(self.thrusts, n)
+        return SimulationResult(
+            scenario=scenario,
+            controller=self.controller.name,
+            backend=self.controller.backend,
+            dt=self.dt,
+            integrator=self.integrator,
+            t=t,
+            x=x,
+            thrust=thrust,
+            reference=ref,
+            records=self.records[:n],
+            mse=tracking_mse(t[:n], x[:n], ref[:n]),
+            max_abs_thrust=float(np.max(np.abs(thrust))) if n else 0.0,
+        )
