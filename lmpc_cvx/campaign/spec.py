@@ -20,19 +20,18 @@ A spec (TOML or JSON, or the same structure as a dict) has five tables::
     [random]                        # parameter = {uniform | normal | choice = [...]}: per sample
     disturbance_magnitude = { uniform = [0.0, 200.0] }
 
-The runs are the scenarios x controllers x grid points x samples. Parameters (in ``grid`` or
-``random``, not both) are :data:`PLANT_PARAMETERS` (the plant, the disturbance, the start) and
-:data:`CONTROLLER_PARAMETERS` (options of the receding-horizon controllers; the backstepping law
-takes ``Kp`` and ``Kd`` only, and runs that differ only in parameters a controller does not take
+The runs are the scenarios x controllers x grid points x samples. Parameters (in ``grid``
+or ``random``, not both) are :data:`~lmpc_cvx.campaign.design.PLANT_PARAMETERS` (the plant,
+the disturbance, the start) and :data:`~lmpc_cvx.campaign.design.CONTROLLER_PARAMETERS`
+(options of the receding-horizon controllers; the backstepping law takes ``Kp`` and ``Kd``
+only, and runs that differ only in parameters a controller does not take
 are one run). Every error names the key and the value.
 """
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import json
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,140 +39,33 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvalidArgumentError, UnknownNameError
+from .design import CONTROLLER_PARAMETERS as CONTROLLER_PARAMETERS
+from .design import DISTRIBUTIONS as DISTRIBUTIONS
+from .design import LAW_PARAMETERS as LAW_PARAMETERS
+from .design import (
+    PARAMETERS,
+    CampaignSpecError,
+    ControllerSpec,
+    Distribution,
+    RunSpec,
+    _check_controllers,
+    _digest,
+    _distribution,
+    _integer,
+    _parameter,
+    _value,
+)
+from .design import PLANT_PARAMETERS as PLANT_PARAMETERS
+from .design import scenario_fingerprint as scenario_fingerprint
 
 SPEC_SCHEMA = "lmpc-cvx/campaign-spec/1"
 
-#: parameters of the simulated plant and the task: (kind, lower bound, bound included, description)
-PLANT_PARAMETERS: dict[str, tuple[str, float | None, bool, str]] = {
-    "hydro_error": ("float", -1.0, False, "relative error of the plant's hydrodynamic coefficients"),
-    "disturbance_magnitude": ("float", 0.0, True, "body-frame force [N] replacing the scenario's disturbance"),
-    "disturbance_direction": ("float", None, True, "its direction in the horizontal plane [rad] (0: surge)"),
-    "offset_x": ("float", None, True, "added to the initial x [m]"),
-    "offset_y": ("float", None, True, "added to the initial y [m]"),
-    "offset_psi": ("float", None, True, "added to the initial heading [rad]"),
-    "dt": ("float", 0.0, False, "sampling period [s] of the plant and the controllers"),
-    "steps": ("int", 1, True, "number of control steps"),
-}
-#: options of the receding-horizon controllers (``Kp``, ``Kd`` also of backstepping)
-CONTROLLER_PARAMETERS: dict[str, tuple[str, float | None, bool, str]] = {
-    "horizon": ("int", 1, True, "prediction horizon N"),
-    "Kp": ("float", 0.0, False, "backstepping position gain (scalar)"),
-    "Kd": ("float", 0.0, False, "backstepping velocity gain (scalar)"),
-    "R": ("float", 0.0, False, "thrust weight (scalar, times I)"),
-    "Q": ("float", 0.0, True, "state weight (scalar, times I)"),
-    "P": ("float", 0.0, True, "terminal weight (scalar, times I)"),
-}
-PARAMETERS = {**PLANT_PARAMETERS, **CONTROLLER_PARAMETERS}
-#: the parameters the backstepping laws take
-LAW_PARAMETERS = ("Kp", "Kd")
-DISTRIBUTIONS = ("uniform", "normal", "choice")
 TABLES = {
     "campaign": ("name", "seed", "samples", "steps", "save_trajectories", "description"),
     "base": ("scenario", "scenarios"),
     "controllers": ("controller", "backend", "label", "options"),
 }
 TOP_LEVEL = ("schema", "campaign", "base", "controllers", "grid", "random")
-
-
-class CampaignSpecError(InvalidArgumentError):
-    """A campaign spec that cannot be run; the message names the key and the value."""
-
-
-@dataclass(frozen=True)
-class ControllerSpec:
-    """One controller of a campaign.
-
-    Attributes
-    ----------
-    controller : str
-        A name of :func:`lmpc_cvx.controller_names`.
-    backend : str or None
-        The QP backend of the LMPC.
-    label : str
-        Its name in the table and the report (default ``"lmpc [daqp]"``, ``"nmpc"``, ...).
-    options : dict
-        Keyword options of the controller's constructor.
-    """
-
-    controller: str
-    backend: str | None
-    label: str
-    options: dict[str, Any] = field(default_factory=dict)
-
-    def takes(self, parameter: str) -> bool:
-        """Whether a grid or random ``parameter`` applies to this controller.
-
-        Parameters
-        ----------
-        parameter : str
-            A name of :data:`PARAMETERS`.
-
-        Returns
-        -------
-        bool
-            True for plant parameters, and for controller parameters the controller takes.
-        """
-        if parameter in PLANT_PARAMETERS:
-            return True
-        return self.controller in ("lmpc", "nmpc") or parameter in LAW_PARAMETERS
-
-
-@dataclass(frozen=True)
-class Distribution:
-    """A random parameter: ``uniform = [low, high]``, ``normal = [mean, std]`` or ``choice = [...]``.
-
-    Attributes
-    ----------
-    kind : str
-        One of :data:`DISTRIBUTIONS`.
-    args : tuple
-        Its arguments.
-    """
-
-    kind: str
-    args: tuple[Any, ...]
-
-    def draw(self, rng: np.random.Generator) -> Any:
-        """One value.
-
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-            The run's generator.
-
-        Returns
-        -------
-        float or object
-            The drawn value.
-        """
-        if self.kind == "uniform":
-            return float(rng.uniform(self.args[0], self.args[1]))
-        if self.kind == "normal":
-            return float(rng.normal(self.args[0], self.args[1]))
-        return self.args[int(rng.integers(len(self.args)))]
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """One closed-loop run of a campaign, everything a worker needs (plain data: it pickles).
-
-    Attributes
-    ----------
-    key : str
-        Stable identifier: a hash of :attr:`identity`.
-    identity : dict
-        Scenario, controller, grid point, sample, seed and steps: what makes the run.
-    params : dict
-        The parameter values of the run, the random draws included.
-    save_trajectory : bool
-        Whether the full trajectory is kept.
-    """
-
-    key: str
-    identity: dict[str, Any]
-    params: dict[str, Any]
-    save_trajectory: bool = False
 
 
 @dataclass(frozen=True)
@@ -197,7 +89,7 @@ class CampaignSpec:
     grid : dict
         Parameter -> list of values.
     random : dict
-        Parameter -> :class:`Distribution`.
+        Parameter -> :class:`~lmpc_cvx.campaign.design.Distribution`.
     save_trajectories : bool
         Keep every run's full trajectory (``DIR/trajectories/``).
     description : str
@@ -295,41 +187,6 @@ class CampaignSpec:
         return out
 
 
-def scenario_fingerprint(name: str) -> str:
-    """A hash of what a scenario defines (so that a changed scenario changes its runs' keys).
-
-    Parameters
-    ----------
-    name : str
-        A scenario name.
-
-    Returns
-    -------
-    str
-        16 hex digits.
-    """
-    from ..scenarios import scenario
-
-    sc = scenario(name)
-    disturbance = None if sc.disturbance is None else np.asarray(sc.disturbance).tolist()
-    settings = {k: np.asarray(v).tolist() for k, v in sc.settings.items()}
-    what = [
-        sc.description,
-        repr(sc.plant),
-        np.asarray(sc.x0).tolist(),
-        sc.steps,
-        sc.dt,
-        disturbance,
-        sc.integrator,
-        settings,
-    ]
-    return _digest(what)[:16]
-
-
-def _digest(obj: Any) -> str:
-    return hashlib.sha256(json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str).encode()).hexdigest()
-
-
 # --- parsing ---------------------------------------------------------------------------------------
 def load_spec(path: str | os.PathLike[str]) -> CampaignSpec:
     """Read and validate a spec file (``.toml`` or ``.json``).
@@ -403,6 +260,41 @@ def parse_spec(data: Any, source: str = "spec") -> CampaignSpec:
     _known(data, TOP_LEVEL, "", fail)
     if data.get("schema", SPEC_SCHEMA) != SPEC_SCHEMA:
         raise fail("schema", f"must be {SPEC_SCHEMA!r} (or left out), got {data['schema']!r}")
+    camp = _campaign(data, fail)
+    names = _scenarios(data, fail, scenario_names())
+    controllers = _controllers(data, fail, controller_names())
+    grid = _grid(data, fail)
+    random = _random(data, grid, fail)
+    raw = {
+        "schema": SPEC_SCHEMA,
+        "campaign": camp,
+        "base": {"scenarios": list(names)},
+        "controllers": [
+            {"controller": c.controller, "backend": c.backend, "label": c.label, "options": c.options}
+            for c in controllers
+        ],
+        "grid": grid,
+        "random": {k: {d.kind: list(d.args)} for k, d in random.items()},
+    }
+    spec = CampaignSpec(
+        camp["name"],
+        camp["seed"],
+        camp["samples"],
+        camp["steps"],
+        tuple(names),
+        tuple(controllers),
+        grid,
+        random,
+        camp["save_trajectories"],
+        camp["description"],
+        raw,
+    )
+    _check_controllers(spec, fail)
+    return spec
+
+
+def _campaign(data: dict[str, Any], fail: Any) -> dict[str, Any]:
+    """The ``[campaign]`` table, checked, with its defaults: the normalized table of the spec."""
     camp = _table(data, "campaign", fail, required=True)
     _known(camp, TABLES["campaign"], "campaign.", fail)
     name = camp.get("name")
@@ -419,7 +311,18 @@ def parse_spec(data: Any, source: str = "spec") -> CampaignSpec:
     description = camp.get("description", "")
     if not isinstance(description, str):
         raise fail("campaign.description", f"must be a string, got {description!r}")
+    return {
+        "name": name,
+        "seed": seed,
+        "samples": samples,
+        "steps": steps,
+        "save_trajectories": save,
+        "description": description,
+    }
 
+
+def _scenarios(data: dict[str, Any], fail: Any, known: list[str]) -> list[str]:
+    """The base scenarios of ``[base]`` (``scenario = NAME`` or ``scenarios = [NAMES]``), each a known one."""
     base = _table(data, "base", fail, required=True)
     _known(base, TABLES["base"], "base.", fail)
     if ("scenario" in base) == ("scenarios" in base):
@@ -428,17 +331,25 @@ def parse_spec(data: Any, source: str = "spec") -> CampaignSpec:
     if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
         raise fail("base.scenarios", f"must be a non-empty list of scenario names, got {names!r}")
     for n in names:
-        if n not in scenario_names():
-            raise fail("base.scenario", f"unknown scenario {n!r}; known: {', '.join(scenario_names())}")
+        if n not in known:
+            raise fail("base.scenario", f"unknown scenario {n!r}; known: {', '.join(known)}")
+    return names
 
+
+def _controllers(data: dict[str, Any], fail: Any, known: list[str]) -> list[ControllerSpec]:
+    """The ``[[controllers]]``, each checked, their labels unique."""
     entries = data.get("controllers")
     if not isinstance(entries, list) or not entries:
         raise fail("controllers", "must be a non-empty array of tables ([[controllers]])")
-    controllers = [_controller(entry, i, fail, controller_names()) for i, entry in enumerate(entries)]
+    controllers = [_controller(entry, i, fail, known) for i, entry in enumerate(entries)]
     labels = [c.label for c in controllers]
     if len(set(labels)) != len(labels):
         raise fail("controllers", f"labels must be unique (set label = ...), got {labels}")
+    return controllers
 
+
+def _grid(data: dict[str, Any], fail: Any) -> dict[str, list[Any]]:
+    """The ``[grid]``: each parameter's values, checked and without repetition."""
     grid: dict[str, list[Any]] = {}
     for key, values in _table(data, "grid", fail).items():
         where = f"grid.{key}"
@@ -448,6 +359,11 @@ def parse_spec(data: Any, source: str = "spec") -> CampaignSpec:
         grid[key] = [_value(key, v, where, fail) for v in values]
         if len({json.dumps(v) for v in grid[key]}) != len(values):
             raise fail(where, f"has repeated values {values!r}")
+    return grid
+
+
+def _random(data: dict[str, Any], grid: dict[str, list[Any]], fail: Any) -> dict[str, Distribution]:
+    """The ``[random]``: each parameter's distribution, checked, none of them also in the grid."""
     random: dict[str, Distribution] = {}
     for key, dist in _table(data, "random", fail).items():
         where = f"random.{key}"
@@ -455,30 +371,7 @@ def parse_spec(data: Any, source: str = "spec") -> CampaignSpec:
         if key in grid:
             raise fail(where, "is also in [grid]; a parameter is either a grid or a random one")
         random[key] = _distribution(key, dist, where, fail)
-
-    raw = {
-        "schema": SPEC_SCHEMA,
-        "campaign": {
-            "name": name,
-            "seed": seed,
-            "samples": samples,
-            "steps": steps,
-            "save_trajectories": save,
-            "description": description,
-        },
-        "base": {"scenarios": list(names)},
-        "controllers": [
-            {"controller": c.controller, "backend": c.backend, "label": c.label, "options": c.options}
-            for c in controllers
-        ],
-        "grid": grid,
-        "random": {k: {d.kind: list(d.args)} for k, d in random.items()},
-    }
-    spec = CampaignSpec(
-        name, seed, samples, steps, tuple(names), tuple(controllers), grid, random, save, description, raw
-    )
-    _check_controllers(spec, fail)
-    return spec
+    return random
 
 
 def _known(table: dict[str, Any], valid: tuple[str, ...], prefix: str, fail: Any) -> None:
@@ -496,60 +389,6 @@ def _table(data: dict[str, Any], key: str, fail: Any, required: bool = False) ->
     if not isinstance(value, dict):
         raise fail(key, f"must be a table, got {value!r:.80}")
     return value
-
-
-def _integer(value: Any, key: str, minimum: int, fail: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise fail(key, f"must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
-def _parameter(key: str, where: str, fail: Any) -> None:
-    if key not in PARAMETERS:
-        raise fail(where, f"unknown parameter; known: {', '.join(PARAMETERS)}")
-
-
-def _value(key: str, value: Any, where: str, fail: Any) -> Any:
-    kind, lower, inclusive, _ = PARAMETERS[key]
-    if kind == "int":
-        return _integer(value, where, int(lower or 0), fail)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise fail(where, f"must be a finite number, got {value!r}")
-    if lower is not None and (value < lower or (value == lower and not inclusive)):
-        raise fail(where, f"must be {'>=' if inclusive else '>'} {lower:g}, got {value!r}")
-    return float(value) + 0.0  # -0.0 is 0.0
-
-
-def _distribution(key: str, dist: Any, where: str, fail: Any) -> Distribution:
-    if not isinstance(dist, dict) or len(dist) != 1:
-        raise fail(
-            where,
-            f"must be one of {{ uniform = [a, b] }}, {{ normal = [mean, std] }}, {{ choice = [...] }}; got {dist!r}",
-        )
-    ((kind, args),) = dist.items()
-    if kind not in DISTRIBUTIONS:
-        raise fail(where, f"unknown distribution {kind!r}; known: {', '.join(DISTRIBUTIONS)}")
-    if not isinstance(args, list) or not args:
-        raise fail(f"{where}.{kind}", f"must be a non-empty list, got {args!r}")
-    if kind == "choice":
-        return Distribution(kind, tuple(_value(key, v, f"{where}.choice", fail) for v in args))
-    if PARAMETERS[key][0] == "int":
-        raise fail(where, f"{key} is an integer parameter: use choice = [...], not {kind}")
-    if len(args) != 2 or not all(
-        isinstance(a, (int, float)) and not isinstance(a, bool) and math.isfinite(a) for a in args
-    ):
-        raise fail(f"{where}.{kind}", f"must be two finite numbers, got {args!r}")
-    a, b = float(args[0]), float(args[1])
-    if kind == "uniform":
-        if not a < b:
-            raise fail(f"{where}.uniform", f"needs low < high, got {args!r}")
-        _value(key, a, f"{where}.uniform", fail)
-        _value(key, b, f"{where}.uniform", fail)
-    elif not b > 0.0:
-        raise fail(f"{where}.normal", f"needs a standard deviation > 0, got {args!r}")
-    elif PARAMETERS[key][1] is not None:
-        raise fail(where, f"{key} is bounded below by {PARAMETERS[key][1]:g}: use uniform or choice, not normal")
-    return Distribution(kind, (a, b))
 
 
 def _controller(entry: Any, i: int, fail: Any, known: list[str]) -> ControllerSpec:
@@ -604,41 +443,3 @@ def _check_backend(backend: Any, where: str, fail: Any) -> None:
         solvers.get_backend(backend)
     except Exception as exc:
         raise fail(where, str(exc)) from None
-
-
-def _check_controllers(spec: CampaignSpec, fail: Any) -> None:
-    """Build each controller on each base scenario, once per value of each controller parameter.
-
-    So that options and grid values a controller rejects (an ``R`` of the wrong size for the
-    vehicle, a horizon beyond the limit) fail here, before any run, not in every worker.
-    """
-    from ..factory import make_controller
-    from ..scenarios import scenario
-
-    for i, ctrl in enumerate(spec.controllers):
-        where = f"controllers[{i}]"
-        trials: list[tuple[str, dict[str, Any]]] = [("options", {})]
-        for name, values in spec.grid.items():
-            if name in CONTROLLER_PARAMETERS and ctrl.takes(name):
-                trials += [(f"grid.{name} = {v!r}", {name: v}) for v in values]
-        for name, dist in spec.random.items():
-            if name in CONTROLLER_PARAMETERS and ctrl.takes(name):
-                trials += [(f"random.{name} = {v!r}", {name: v}) for v in dist.args]
-        for scenario_name in spec.scenarios:
-            sc = scenario(scenario_name)
-            for label, extra in trials:
-                options = {**sc.controller_options(ctrl.controller), **ctrl.options, **extra}
-                if spec.grid.get("dt") is None and ctrl.controller in ("lmpc", "nmpc"):
-                    options["dt"] = sc.dt
-                if ctrl.backend is not None:
-                    options["backend"] = ctrl.backend
-                try:
-                    built = make_controller(ctrl.controller, sc.model, sc.trajectory, **options)
-                except (InvalidArgumentError, UnknownNameError, TypeError, ValueError) as exc:
-                    raise fail(
-                        f"{where}.options" if label == "options" else label,
-                        f"rejected by {ctrl.label} on {scenario_name}: {exc}",
-                    ) from None
-                close = getattr(built, "close", None)
-                if callable(close):
-                    close()
