@@ -8,8 +8,8 @@ reference (Clarabel at 1e-10), objective gap, constraint residual and solve time
 gap between the LMPC's QP and the nonlinear problem (12) solved by IPOPT, in cost and in
 closed-loop MSE.
 
-:func:`lmpc_cvx.compare.compare` is what ``lmpc-cvx compare`` runs. Each backend object
-solves the whole sequence, so the time measured is that of its update path (the QPs share
+:func:`lmpc_cvx.experiments.compare.compare` is what ``lmpc-cvx compare`` runs. Each backend
+object solves the whole sequence, so the time measured is that of its update path (the QPs share
 their structure and only the numbers change).
 
 Run: ``python examples/compare_solvers.py [--scenario paper-case2-disturbed] [--steps N]
@@ -26,7 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from lmpc_cvx.compare import compare, format_compare
+from lmpc_cvx.experiments.compare import compare, format_compare
 from lmpc_cvx.io import write_json_atomic
 
 parser = argparse.ArgumentParser(description="Compare every installed QP backend on the same QPs.")

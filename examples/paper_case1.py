@@ -7,8 +7,9 @@ backstepping law (23), the LMPC (one QP per step) and the nonlinear MPC referenc
 the same problem (12)): first on the nominal plant (Figs. 2-4), then on the plant with 30 %
 hydrodynamic error and a [100 N, 100 N, 0] current (Figs. 8-9, Table I).
 
-:func:`lmpc_cvx.reproduce.reproduce` is what ``lmpc-cvx reproduce`` runs: it writes every
-run as JSON, the figures as PNG files and the tables next to the values the paper prints.
+:func:`lmpc_cvx.experiments.reproduce.reproduce` is what ``lmpc-cvx reproduce`` runs: it
+writes every run as JSON, the figures as PNG files and the tables next to the values the
+paper prints.
 Here it runs the two Case I scenarios into a temporary directory.
 
 Run: ``python examples/paper_case1.py [--steps N] [--out DIR] [--no-figures]``
@@ -26,7 +27,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from lmpc_cvx.reproduce import reproduce
+from lmpc_cvx.experiments.reproduce import reproduce
 
 parser = argparse.ArgumentParser(description="The paper's Case I: Figs. 2-4, 8-9 and Table I.")
 parser.add_argument("--steps", type=int, default=None, help="steps of every run (default: the paper's 195)")

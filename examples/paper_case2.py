@@ -7,8 +7,9 @@ backstepping law (23), the LMPC (one QP per step) and the nonlinear MPC referenc
 the same problem (12)): first on the nominal plant (Figs. 5-7), then on the plant with 30 %
 hydrodynamic error and a [100 N, 100 N, 0] current (Figs. 10-11, Table II).
 
-:func:`lmpc_cvx.reproduce.reproduce` is what ``lmpc-cvx reproduce`` runs: it writes every
-run as JSON, the figures as PNG files and the tables next to the values the paper prints.
+:func:`lmpc_cvx.experiments.reproduce.reproduce` is what ``lmpc-cvx reproduce`` runs: it
+writes every run as JSON, the figures as PNG files and the tables next to the values the
+paper prints.
 Here it runs the two Case II scenarios into a temporary directory.
 
 Run: ``python examples/paper_case2.py [--steps N] [--out DIR] [--no-figures]``
@@ -26,7 +27,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from lmpc_cvx.reproduce import reproduce
+from lmpc_cvx.experiments.reproduce import reproduce
 
 parser = argparse.ArgumentParser(description="The paper's Case II: Figs. 5-7, 10-11 and Table II.")
 parser.add_argument("--steps", type=int, default=None, help="steps of every run (default: the paper's 295)")

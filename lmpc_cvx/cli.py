@@ -51,7 +51,7 @@ def _positive_int_arg(text: str) -> int:
 
 def _backends_arg(text: str) -> list[str]:
     """``--backends``: comma-separated names of installed QP backends."""
-    from .bench import check_backends
+    from .experiments.checks import check_backends
 
     names = [name.strip() for name in text.split(",")]
     if any(not name for name in names):
@@ -98,8 +98,8 @@ def _add_simulate(sub: Any) -> None:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .errors import SimulationError
+    from .experiments.reproduce import progress_factory
     from .factory import run_scenario
-    from .reproduce import progress_factory
     from .scenarios import scenario
     from .sim import SimulationResult
 
@@ -172,8 +172,8 @@ def _cmd_backends(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     import importlib.util
 
+    from .experiments.reproduce import reproduce
     from .io import check_output_dir
-    from .reproduce import reproduce
 
     try:
         check_output_dir(args.out)
@@ -185,9 +185,9 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from .bench import bench
-    from .benchtable import format_bench
-    from .reproduce import progress_factory
+    from .experiments.bench import bench
+    from .experiments.benchtable import format_bench
+    from .experiments.reproduce import progress_factory
 
     if args.json is not None:
         _check_file("--json", args.json)
@@ -207,8 +207,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench_table(args: argparse.Namespace) -> int:
-    from .bench import BENCH_SCHEMA, READABLE_SCHEMAS
-    from .benchtable import speed_table, update_readme
+    from .experiments.bench import BENCH_SCHEMA, READABLE_SCHEMAS
+    from .experiments.benchtable import speed_table, update_readme
     from .io import read_json
 
     data = read_json(args.file)
@@ -222,7 +222,7 @@ def _cmd_bench_table(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from .compare import compare, format_compare
+    from .experiments.compare import compare, format_compare
 
     if args.json is not None:
         _check_file("--json", args.json)

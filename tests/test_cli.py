@@ -8,10 +8,10 @@ import os
 import numpy as np
 import pytest
 
-import lmpc_cvx.bench
-import lmpc_cvx.compare
+import lmpc_cvx.experiments.bench
+import lmpc_cvx.experiments.compare
+import lmpc_cvx.experiments.reproduce
 import lmpc_cvx.factory
-import lmpc_cvx.reproduce
 from lmpc_cvx import SimulationError, SimulationResult, run_scenario
 from lmpc_cvx import io as lio
 from lmpc_cvx.cli import main
@@ -37,7 +37,12 @@ def no_runs(monkeypatch):
     def forbidden(*args, **kwargs):
         raise AssertionError("a closed loop was started although the arguments are invalid")
 
-    for module in (lmpc_cvx.factory, lmpc_cvx.reproduce, lmpc_cvx.bench, lmpc_cvx.compare):
+    for module in (
+        lmpc_cvx.factory,
+        lmpc_cvx.experiments.reproduce,
+        lmpc_cvx.experiments.bench,
+        lmpc_cvx.experiments.compare,
+    ):
         monkeypatch.setattr(module, "run_scenario", forbidden)
 
 

@@ -185,7 +185,7 @@ def test_examples_run_end_to_end(script: str) -> None:
 def test_reproduce_runs_a_presets_scenario_with_its_own_figures(tmp_path: object) -> None:
     """A scenario the paper has no figure of gets figures named after it, one panel per thruster."""
     pytest.importorskip("matplotlib", reason="the figures need matplotlib (pip install 'lmpc-cvx[plots]')")
-    from lmpc_cvx.reproduce import reproduce
+    from lmpc_cvx.experiments.reproduce import reproduce
 
     reproduce(tmp_path, scenarios=["supply-vessel-sine"], steps=5, progress=False, echo=lambda _: None)
     names = sorted(p.name for p in tmp_path.iterdir())  # type: ignore[attr-defined]

@@ -20,7 +20,7 @@ ENTRY_KEYS = {"controller", "backend", "step_time_s", "phases_s", "mse", "fallba
 def test_bench_pools_the_rounds_step_times() -> None:
     """Every round's steps after its first join the statistics; the first step is the first round's."""
     from lmpc_cvx import Backstepping, run_scenario, scenario
-    from lmpc_cvx.bench import summarize
+    from lmpc_cvx.experiments.summary import summarize
 
     sc = scenario("paper-case1")
     runs = [run_scenario(sc, Backstepping(sc.model, sc.trajectory), steps=6) for _ in range(3)]
@@ -138,7 +138,7 @@ def test_compare_json(tmp_path, capsys) -> None:
 
 def test_reproduce_writes_tables_figures_and_runs(tmp_path) -> None:
     pytest.importorskip("matplotlib", reason="figures need matplotlib: pip install 'lmpc-cvx[plots]'")
-    from lmpc_cvx.reproduce import reproduce
+    from lmpc_cvx.experiments.reproduce import reproduce
 
     lines: list[str] = []
     data = reproduce(tmp_path, backend="clarabel", progress=False, steps=10, echo=lines.append)
@@ -160,14 +160,14 @@ def test_reproduce_writes_tables_figures_and_runs(tmp_path) -> None:
 # --- arguments and output files are checked before any run ---------------------------------------------
 @pytest.fixture
 def no_runs(monkeypatch):
-    import lmpc_cvx.bench
-    import lmpc_cvx.compare
-    import lmpc_cvx.reproduce
+    import lmpc_cvx.experiments.bench
+    import lmpc_cvx.experiments.compare
+    import lmpc_cvx.experiments.reproduce
 
     def forbidden(*args, **kwargs):
         raise AssertionError("a closed loop was started although the arguments are invalid")
 
-    for module in (lmpc_cvx.reproduce, lmpc_cvx.bench, lmpc_cvx.compare):
+    for module in (lmpc_cvx.experiments.reproduce, lmpc_cvx.experiments.bench, lmpc_cvx.experiments.compare):
         monkeypatch.setattr(module, "run_scenario", forbidden)
 
 
@@ -187,18 +187,18 @@ def no_runs(monkeypatch):
     ],
 )
 def test_bench_and_compare_check_their_arguments_first(function, kwargs, error, match, no_runs) -> None:
-    import lmpc_cvx.bench
-    import lmpc_cvx.compare
     import lmpc_cvx.errors
+    import lmpc_cvx.experiments.bench
+    import lmpc_cvx.experiments.compare
 
-    call = lmpc_cvx.bench.bench if function == "bench" else lmpc_cvx.compare.compare
+    call = lmpc_cvx.experiments.bench.bench if function == "bench" else lmpc_cvx.experiments.compare.compare
     with pytest.raises(getattr(lmpc_cvx.errors, error), match=match):
         call(**kwargs)
 
 
 def test_reproduce_refuses_bad_outputs_before_running(tmp_path, no_runs) -> None:
     from lmpc_cvx.errors import OutputFileError
-    from lmpc_cvx.reproduce import reproduce
+    from lmpc_cvx.experiments.reproduce import reproduce
 
     (tmp_path / "file").write_text("x")
     with pytest.raises(OutputFileError, match="not a directory"):
@@ -214,7 +214,7 @@ def test_reproduce_refuses_bad_outputs_before_running(tmp_path, no_runs) -> None
 
 
 def test_reproduce_writes_every_file_atomically_and_standard_json(tmp_path) -> None:
-    from lmpc_cvx.reproduce import reproduce
+    from lmpc_cvx.experiments.reproduce import reproduce
 
     def reject(token):
         raise ValueError(token)
@@ -236,7 +236,7 @@ def test_reproduce_writes_every_file_atomically_and_standard_json(tmp_path) -> N
 
 
 def test_the_probes_share_the_pairs_among_the_rounds() -> None:
-    from lmpc_cvx.bench import _share
+    from lmpc_cvx.experiments.bench import _share
 
     assert _share(7, 0, 3) + _share(7, 1, 3) + _share(7, 2, 3) == [0, 3, 6, 1, 4, 2, 5]
     assert _share(4, 0, 1) == [0, 1, 2, 3]
@@ -252,7 +252,7 @@ def test_the_probe_replays_the_run_so_that_every_solver_starts_where_the_loop_di
     """
     pytest.importorskip("osqp", reason="pip install 'lmpc-cvx[osqp]'")
     from lmpc_cvx import LMPC, run_scenario, scenario
-    from lmpc_cvx.bench import SolverProbe
+    from lmpc_cvx.experiments.probe import SolverProbe
 
     sc = scenario("paper-case1-disturbed")
     ctrl = LMPC(sc.model, sc.trajectory, backend="osqp")
@@ -285,7 +285,7 @@ def test_the_probe_replays_the_run_so_that_every_solver_starts_where_the_loop_di
 
 
 def test_the_turns_put_the_loops_a_ratio_compares_side_by_side() -> None:
-    from lmpc_cvx.bench import _turn_order
+    from lmpc_cvx.experiments.bench import _turn_order
 
     contenders = [("backstepping", None, {}), ("lmpc", "daqp", {}), ("lmpc", "osqp", {}), ("nmpc", "ipopt", {})]
     assert _turn_order(contenders) == [0, 3, 1, 2]  # the NMPC next to the backstepping and the fastest LMPC
@@ -295,7 +295,7 @@ def test_the_replay_leaves_out_the_steps_that_solved_no_qp() -> None:
     """A step whose warm start diverged (a fallback before any solve) has no QP to replay: it is left out."""
     pytest.importorskip("osqp", reason="pip install 'lmpc-cvx[osqp]'")
     from lmpc_cvx import LMPC, run_scenario, scenario
-    from lmpc_cvx.bench import SolverProbe
+    from lmpc_cvx.experiments.probe import SolverProbe
 
     sc = scenario("paper-case1-disturbed")
     ctrl = LMPC(sc.model, sc.trajectory, backend="osqp")

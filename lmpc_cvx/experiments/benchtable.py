@@ -1,8 +1,9 @@
-"""The benchmark object of :func:`lmpc_cvx.bench.bench` as text: the screen table and the README's speed table.
+"""The benchmark as text: the screen table and the README's speed table.
 
-The README's speed table is regenerated from a ``bench --json`` file (``lmpc-cvx bench-table
-FILE --readme README.md``): :func:`speed_table` writes it, :func:`update_readme` puts it between
-the markers :data:`START` and :data:`END`.
+The object of :func:`lmpc_cvx.experiments.bench.bench` is printed for the screen by
+:func:`format_bench`. The README's speed table is regenerated from a ``bench --json`` file
+(``lmpc-cvx bench-table FILE --readme README.md``): :func:`speed_table` writes it,
+:func:`update_readme` puts it between the markers :data:`START` and :data:`END`.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Any
 
 from solvers.daqp_ import LDP_MIN_VARIABLES
 
-from .errors import InvalidArgumentError
+from ..errors import InvalidArgumentError
 
 START = "<!-- speed-table:start -->"
 END = "<!-- speed-table:end -->"
@@ -51,7 +52,7 @@ def format_bench(data: dict[str, Any]) -> str:
     Parameters
     ----------
     data : dict
-        The object of :func:`lmpc_cvx.bench.bench`.
+        The object of :func:`lmpc_cvx.experiments.bench.bench`.
 
     Returns
     -------
@@ -131,7 +132,7 @@ def speed_table(data: dict[str, Any]) -> str:
     Parameters
     ----------
     data : dict
-        The object of :func:`lmpc_cvx.bench.bench` (or its JSON file, read back).
+        The object of :func:`lmpc_cvx.experiments.bench.bench` (or its JSON file, read back).
 
     Returns
     -------
@@ -240,6 +241,6 @@ def update_readme(path: str | Path, data: dict[str, Any]) -> Path:
     if not pattern.search(text):
         raise InvalidArgumentError(f"{p} has no speed table between {START!r} and {END!r}")
     new = pattern.sub(lambda _: f"{START}\n{speed_table(data)}\n{END}", text, count=1)
-    from .io import write_atomic
+    from ..io import write_atomic
 
     return write_atomic(p, new)

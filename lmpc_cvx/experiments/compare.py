@@ -21,12 +21,12 @@ from typing import Any
 
 import numpy as np
 
-from ._validation import as_count
-from .bench import check_backends, check_nmpc_available, check_steps
-from .factory import run_scenario
-from .formulation import horizon_cost
-from .lmpc import LMPC
-from .scenarios import scenario
+from .._validation import as_count
+from ..factory import run_scenario
+from ..formulation import horizon_cost
+from ..lmpc import LMPC
+from ..scenarios import scenario
+from .checks import check_backends, check_nmpc_available, check_steps
 
 COMPARE_SCHEMA = "lmpc-cvx/compare/1"
 REFERENCE_BACKEND = "clarabel"
@@ -79,60 +79,18 @@ def compare(
     lmpc = LMPC(sc.model, sc.trajectory, backend=accurate, **sc.controller_options("lmpc"))
     run = run_scenario(sc, lmpc, steps=n)
     samples = list(range(0, n, stride))
-    qps = []
-    for k in samples:
-        x, t = run.x[k], float(run.t[k])
-        ref = lmpc.reference(t)
-        contraction, _ = lmpc.contraction_at(x, t, ref)
-        lin = lmpc.linearization(x, ref)
-        qp = lmpc.build(x, lin, contraction)
-        qps.append((qp, lmpc.builder.initial_point(lin)))
+    qps = [_rebuilt(lmpc, run, k) for k in samples]
     reference = [accurate.solve(qp) for qp, _ in qps]
     for sol in reference:
         if not sol.status.is_optimal:
             raise RuntimeError(f"the reference backend did not solve a QP: {sol.status} {sol.message}")
 
-    rows = []
     names = list(solvers.available_backends() if backends is None else backends)
     if progress:
         from tqdm import tqdm
 
         names = tqdm(names, desc="backends", leave=False, file=sys.stderr)
-    for name in names:
-        backend = solvers.get_backend(name)
-        du: list[float] = []
-        du_rel: list[float] = []
-        gaps: list[float] = []
-        residuals: list[float] = []
-        times: list[float] = []
-        statuses: dict[str, int] = {}
-        for (qp, start), ref_sol in zip(qps, reference):
-            tic = time.perf_counter()
-            sol = backend.solve(qp, warm_start=start)
-            times.append(time.perf_counter() - tic)
-            statuses[sol.status.value] = statuses.get(sol.status.value, 0) + 1
-            if sol.x is None or not sol.status.is_usable or ref_sol.x is None or ref_sol.objective is None:
-                continue
-            u0 = lmpc.builder.thrusts(sol.x)[0]
-            u0_ref = lmpc.builder.thrusts(ref_sol.x)[0]
-            du.append(float(np.max(np.abs(u0 - u0_ref))))
-            du_rel.append(float(np.max(np.abs(u0 - u0_ref) / lmpc.box.radius)))
-            gaps.append(abs(qp.objective(sol.x) - ref_sol.objective) / max(1.0, abs(ref_sol.objective)))
-            residuals.append(qp.primal_residual(sol.x))
-        rows.append(
-            {
-                "backend": name,
-                "qps": len(qps),
-                "solved": len(du),
-                "statuses": statuses,
-                "u0_max_abs_diff_N": max(du) if du else None,
-                "u0_median_abs_diff_N": float(np.median(du)) if du else None,
-                "u0_max_rel_diff": max(du_rel) if du_rel else None,
-                "objective_rel_gap_max": max(gaps) if gaps else None,
-                "primal_residual_max": max(residuals) if residuals else None,
-                "solve_time_s": {"median": float(np.median(times)), "max": float(np.max(times))},
-            }
-        )
+    rows = [_row(name, solvers.get_backend(name), lmpc, qps, reference) for name in names]
 
     out: dict[str, Any] = {
         "schema": COMPARE_SCHEMA,
@@ -148,9 +106,54 @@ def compare(
     return out
 
 
+def _rebuilt(lmpc: LMPC, run: Any, k: int) -> tuple[Any, Any]:
+    """Step ``k``'s QP of the run, rebuilt at its recorded state, and its initial point."""
+    x, t = run.x[k], float(run.t[k])
+    ref = lmpc.reference(t)
+    contraction, _ = lmpc.contraction_at(x, t, ref)
+    lin = lmpc.linearization(x, ref)
+    qp = lmpc.build(x, lin, contraction)
+    return qp, lmpc.builder.initial_point(lin)
+
+
+def _row(name: str, backend: Any, lmpc: LMPC, qps: list[tuple[Any, Any]], reference: list[Any]) -> dict[str, Any]:
+    """One backend's row: the QPs solved in order, compared with the reference's solutions."""
+    du: list[float] = []
+    du_rel: list[float] = []
+    gaps: list[float] = []
+    residuals: list[float] = []
+    times: list[float] = []
+    statuses: dict[str, int] = {}
+    for (qp, start), ref_sol in zip(qps, reference):
+        tic = time.perf_counter()
+        sol = backend.solve(qp, warm_start=start)
+        times.append(time.perf_counter() - tic)
+        statuses[sol.status.value] = statuses.get(sol.status.value, 0) + 1
+        if sol.x is None or not sol.status.is_usable or ref_sol.x is None or ref_sol.objective is None:
+            continue
+        u0 = lmpc.builder.thrusts(sol.x)[0]
+        u0_ref = lmpc.builder.thrusts(ref_sol.x)[0]
+        du.append(float(np.max(np.abs(u0 - u0_ref))))
+        du_rel.append(float(np.max(np.abs(u0 - u0_ref) / lmpc.box.radius)))
+        gaps.append(abs(qp.objective(sol.x) - ref_sol.objective) / max(1.0, abs(ref_sol.objective)))
+        residuals.append(qp.primal_residual(sol.x))
+    return {
+        "backend": name,
+        "qps": len(qps),
+        "solved": len(du),
+        "statuses": statuses,
+        "u0_max_abs_diff_N": max(du) if du else None,
+        "u0_median_abs_diff_N": float(np.median(du)) if du else None,
+        "u0_max_rel_diff": max(du_rel) if du_rel else None,
+        "objective_rel_gap_max": max(gaps) if gaps else None,
+        "primal_residual_max": max(residuals) if residuals else None,
+        "solve_time_s": {"median": float(np.median(times)), "max": float(np.max(times))},
+    }
+
+
 def _nonlinear_gap(sc: Any, lmpc: LMPC, run: Any, samples: list[int], reference: list[Any], n: int) -> dict[str, Any]:
     """The LMPC-QP plan's nonlinear cost vs the NLP optimum at the same states, and both MSEs."""
-    from .nmpc import NMPC
+    from ..nmpc import NMPC
 
     nlp = NMPC(sc.model, sc.trajectory, **sc.controller_options("nmpc"))
     rel = []

@@ -18,12 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from .errors import BackendUnavailableError, LmpcError
-from .factory import run_scenario
-from .io import check_output_dir, check_output_path, write_atomic, write_json_atomic
-from .scenarios import PAPER_SCENARIOS, PAPER_TABLES, Scenario, scenario
-from .sim import SimulationResult
-from .thrust import ThrustBox
+from ..errors import BackendUnavailableError, LmpcError
+from ..factory import run_scenario
+from ..io import check_output_dir, check_output_path, write_atomic, write_json_atomic
+from ..scenarios import PAPER_SCENARIOS, PAPER_TABLES, Scenario, scenario
+from ..sim import SimulationResult
+from ..thrust import ThrustBox
 
 TABLES_SCHEMA = "lmpc-cvx/tables/1"
 AXES = ("x", "y", "psi")
@@ -253,7 +253,7 @@ def write_figures(results: dict[str, dict[str, SimulationResult]], out: Path) ->
     list of Path
         The files written.
     """
-    from .plots import plot_plane, plot_states, plot_thrusts
+    from ..plots import plot_plane, plot_states, plot_thrusts
 
     paths: list[Path] = []
     for name, runs in results.items():
@@ -326,7 +326,7 @@ def reproduce(
     """
     import importlib.util
 
-    from .bench import check_backends, check_nmpc_available, check_steps
+    from .checks import check_backends, check_nmpc_available, check_steps
 
     out_dir = Path(out)
     backend = backend or default_backend()

@@ -1,0 +1,115 @@
+"""One contender's entry of the benchmark: step-time statistics, phases, iterations, MSE; the machine.
+
+:func:`summarize` turns the runs of a contender (the rounds of
+:func:`~lmpc_cvx.experiments.bench.bench`) into its entry of the benchmark JSON: the step
+time in the steady state (median, p95, max over every step after the first) and the first
+step's time apart, the median of each phase, the solver iterations, the fallbacks and the
+MSE. :func:`peak_rss_mb` and the processor's name describe the machine.
+"""
+
+from __future__ import annotations
+
+import platform
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..sim import SimulationResult
+
+
+def _percentiles(values: np.ndarray) -> dict[str, float]:
+    """Steady-state statistics (every step after the first) and the first step apart."""
+    nan = float("nan")
+    first = float(values[0]) if values.size else nan
+    steady = values[1:] if values.size > 1 else values
+    if steady.size == 0:
+        return {"median": nan, "p95": nan, "max": nan, "first": first}
+    return {
+        "median": float(np.median(steady)),
+        "p95": float(np.percentile(steady, 95)),
+        "max": float(np.max(steady)),
+        "first": first,
+    }
+
+
+def peak_rss_mb() -> float:
+    """The peak resident memory of this process so far [MB] (``getrusage``; NaN where unavailable).
+
+    Returns
+    -------
+    float
+        Megabytes (10^6 bytes).
+    """
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not POSIX
+        return float("nan")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak * (1.0 if sys.platform == "darwin" else 1024.0) / 1e6
+
+
+def summarize(
+    result: SimulationResult,
+    *,
+    label: str | None = None,
+    method: str | None = None,
+    repeats: Sequence[SimulationResult] = (),
+) -> dict[str, Any]:
+    """One contender's entry of the benchmark JSON.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The contender's run.
+    label : str or None
+        The entry's controller name (default: the result's).
+    method : str or None
+        The NLP method of the nonlinear reference.
+    repeats : sequence of SimulationResult
+        Further runs of the same contender (the later rounds): their steps after the first
+        join the step-time and phase statistics; the rest is the first run's.
+
+    Returns
+    -------
+    dict
+        Step times, phases, iterations, fallbacks, MSE.
+    """
+    records = result.records
+    timed = list(records) + [r for run in repeats for r in run.records[1:]]
+    phases: dict[str, float] = {}
+    for key in records[0].phases_s if records else ():
+        phases[key] = float(np.median([r.phases_s.get(key, 0.0) for r in timed]))
+    times = np.array([r.time_s for r in timed])
+    iterations: list[float] = []
+    for r in records:
+        value = None if r.solver is None else r.solver.iterations
+        if value is not None:
+            iterations.append(float(value))
+    return {
+        "controller": result.controller if label is None else label,
+        "backend": result.backend,
+        "method": method,
+        "steps": result.steps,
+        "step_time_s": _percentiles(times),
+        "rounds": 1 + len(repeats),
+        "phases_s": phases,
+        "iterations": {"median": float(np.median(iterations)), "max": int(np.max(iterations))} if iterations else None,
+        "fallbacks": int(sum(result.fallbacks.values())),
+        "fallback_reasons": result.fallbacks,
+        "mse": dict(result.mse),
+        "max_abs_thrust": result.max_abs_thrust,
+    }
+
+
+def _cpu_model() -> str:
+    """The processor's name (``model name`` of /proc/cpuinfo on Linux), else what ``platform`` knows."""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
