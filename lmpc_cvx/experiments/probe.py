@@ -91,7 +91,7 @@ class SolverProbe:
     def __init__(
         self, ctrl: LMPC, result: SimulationResult, *, samples: int = SOLVER_SAMPLES, repeats: int = SOLVER_REPEATS
     ) -> None:
-        from .lmpc import make_backend
+        from ..lmpc import make_backend
 
         steps = result.steps
         self.repeats = repeats
