@@ -23,9 +23,9 @@ import numpy as np
 from ._validation import FloatArray
 from .errors import UnknownNameError
 from .model import FalconModel
-from .reference import Trajectory
 from .settings import PAPER_R
 from .thrust import ThrustBox
+from .trajectory import Trajectory
 from .vehicles import VehicleModel, vehicle
 
 #: initial state of every paper scenario (Section V-A)
@@ -48,7 +48,7 @@ PAPER_TABLES: dict[str, dict[str, dict[str, float]]] = {
 
 @dataclass(frozen=True)
 class Scenario:
-    """Everything :func:`~lmpc_cvx.simulation.simulate` needs besides the controller.
+    """Everything :func:`~lmpc_cvx.simulate` needs besides the controller.
 
     Attributes
     ----------

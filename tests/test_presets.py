@@ -20,10 +20,10 @@ import lmpc_cvx
 import solvers
 from lmpc_cvx import LMPC, Backstepping, VehicleModel, VehicleParameters, run_scenario, scenario, simulate
 from lmpc_cvx.certify import CONTRACTION_RTOL
-from lmpc_cvx.reference import Trajectory
 from lmpc_cvx.scenarios import VEHICLE_SCENARIOS, falcon_equivalent_R
-from lmpc_cvx.simulation import SimulationResult
+from lmpc_cvx.sim import SimulationResult
 from lmpc_cvx.thrust import ThrustBox
+from lmpc_cvx.trajectory import Trajectory
 
 NOMINAL = [names[0] for names in VEHICLE_SCENARIOS.values()]
 DISTURBED = [names[1] for names in VEHICLE_SCENARIOS.values()]
@@ -185,7 +185,7 @@ def test_examples_run_end_to_end(script: str) -> None:
 def test_reproduce_runs_a_presets_scenario_with_its_own_figures(tmp_path: object) -> None:
     """A scenario the paper has no figure of gets figures named after it, one panel per thruster."""
     pytest.importorskip("matplotlib", reason="the figures need matplotlib (pip install 'lmpc-cvx[plots]')")
-    from lmpc_cvx.reproduce import reproduce
+    from lmpc_cvx.experiments.reproduce import reproduce
 
     reproduce(tmp_path, scenarios=["supply-vessel-sine"], steps=5, progress=False, echo=lambda _: None)
     names = sorted(p.name for p in tmp_path.iterdir())  # type: ignore[attr-defined]

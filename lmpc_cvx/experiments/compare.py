@@ -1,0 +1,225 @@
+"""Solver comparison on the QPs met along a paper run, and the LMPC-QP vs NLP gap.
+
+1. A closed loop of the LMPC with an accurate reference backend (Clarabel at 1e-10)
+   records the states; the QP of every ``stride``-th step is rebuilt from them.
+2. Every backend solves that sequence of QPs (one backend object, so the update path
+   is what is timed): agreement of ``u_0`` with the reference, objective gap,
+   constraint residual, solve time, status.
+3. The nonlinear reference solves problem (12) at the same states: the gap between the
+   nonlinear cost of the LMPC's plan and the NLP optimum, and the closed-loop MSE of
+   both controllers.
+
+The JSON layout is :data:`COMPARE_SCHEMA`.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .._validation import as_count
+from ..factory import run_scenario
+from ..formulation import horizon_cost
+from ..lmpc import LMPC
+from ..scenarios import scenario
+from .checks import check_backends, check_nmpc_available, check_steps
+
+COMPARE_SCHEMA = "lmpc-cvx/compare/1"
+REFERENCE_BACKEND = "clarabel"
+
+
+def compare(
+    scenario_name: str = "paper-case2-disturbed",
+    *,
+    backends: Sequence[str] | None = None,
+    steps: int | None = None,
+    stride: int = 3,
+    nmpc: bool = True,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Compare every backend on the QPs of a paper run; return the comparison object.
+
+    Every argument is checked before the first run.
+
+    Parameters
+    ----------
+    scenario_name : str
+        A scenario (see :func:`~lmpc_cvx.scenarios.scenario_names`).
+    backends : sequence of str or None
+        The backends to compare (default: every installed one).
+    steps : int or None
+        Number of steps of the closed loop (default: the scenario's).
+    stride : int
+        Use the QP of every ``stride``-th step (an integer >= 1).
+    nmpc : bool
+        Also compare with the nonlinear reference (IPOPT).
+    progress : bool
+        Show a progress bar over the backends.
+
+    Returns
+    -------
+    dict
+        The object of schema :data:`COMPARE_SCHEMA`.
+    """
+    import solvers
+
+    sc = scenario(scenario_name)
+    steps = check_steps(steps)
+    stride = as_count("stride", stride, minimum=1)
+    if backends is not None:
+        backends = check_backends(backends)
+    if nmpc:
+        check_nmpc_available()
+    n = sc.steps if steps is None else steps
+    accurate = solvers.get_backend(REFERENCE_BACKEND, eps_abs=1e-10, eps_rel=1e-10)
+    lmpc = LMPC(sc.model, sc.trajectory, backend=accurate, **sc.controller_options("lmpc"))
+    run = run_scenario(sc, lmpc, steps=n)
+    samples = list(range(0, n, stride))
+    qps = [_rebuilt(lmpc, run, k) for k in samples]
+    reference = [accurate.solve(qp) for qp, _ in qps]
+    for sol in reference:
+        if not sol.status.is_optimal:
+            raise RuntimeError(f"the reference backend did not solve a QP: {sol.status} {sol.message}")
+
+    names = list(solvers.available_backends() if backends is None else backends)
+    if progress:
+        from tqdm import tqdm
+
+        names = tqdm(names, desc="backends", leave=False, file=sys.stderr)
+    rows = [_row(name, solvers.get_backend(name), lmpc, qps, reference) for name in names]
+
+    out: dict[str, Any] = {
+        "schema": COMPARE_SCHEMA,
+        "scenario": sc.name,
+        "steps": n,
+        "stride": stride,
+        "reference_backend": f"{REFERENCE_BACKEND} (eps 1e-10)",
+        "backends": rows,
+        "lmpc_mse": run.mse,
+    }
+    if nmpc:
+        out["nonlinear_gap"] = _nonlinear_gap(sc, lmpc, run, samples, reference, n)
+    return out
+
+
+def _rebuilt(lmpc: LMPC, run: Any, k: int) -> tuple[Any, Any]:
+    """Step ``k``'s QP of the run, rebuilt at its recorded state, and its initial point."""
+    x, t = run.x[k], float(run.t[k])
+    ref = lmpc.reference(t)
+    contraction, _ = lmpc.contraction_at(x, t, ref)
+    lin = lmpc.linearization(x, ref)
+    qp = lmpc.build(x, lin, contraction)
+    return qp, lmpc.builder.initial_point(lin)
+
+
+def _row(name: str, backend: Any, lmpc: LMPC, qps: list[tuple[Any, Any]], reference: list[Any]) -> dict[str, Any]:
+    """One backend's row: the QPs solved in order, compared with the reference's solutions."""
+    du: list[float] = []
+    du_rel: list[float] = []
+    gaps: list[float] = []
+    residuals: list[float] = []
+    times: list[float] = []
+    statuses: dict[str, int] = {}
+    for (qp, start), ref_sol in zip(qps, reference):
+        tic = time.perf_counter()
+        sol = backend.solve(qp, warm_start=start)
+        times.append(time.perf_counter() - tic)
+        statuses[sol.status.value] = statuses.get(sol.status.value, 0) + 1
+        if sol.x is None or not sol.status.is_usable or ref_sol.x is None or ref_sol.objective is None:
+            continue
+        u0 = lmpc.builder.thrusts(sol.x)[0]
+        u0_ref = lmpc.builder.thrusts(ref_sol.x)[0]
+        du.append(float(np.max(np.abs(u0 - u0_ref))))
+        du_rel.append(float(np.max(np.abs(u0 - u0_ref) / lmpc.box.radius)))
+        gaps.append(abs(qp.objective(sol.x) - ref_sol.objective) / max(1.0, abs(ref_sol.objective)))
+        residuals.append(qp.primal_residual(sol.x))
+    return {
+        "backend": name,
+        "qps": len(qps),
+        "solved": len(du),
+        "statuses": statuses,
+        "u0_max_abs_diff_N": max(du) if du else None,
+        "u0_median_abs_diff_N": float(np.median(du)) if du else None,
+        "u0_max_rel_diff": max(du_rel) if du_rel else None,
+        "objective_rel_gap_max": max(gaps) if gaps else None,
+        "primal_residual_max": max(residuals) if residuals else None,
+        "solve_time_s": {"median": float(np.median(times)), "max": float(np.max(times))},
+    }
+
+
+def _nonlinear_gap(sc: Any, lmpc: LMPC, run: Any, samples: list[int], reference: list[Any], n: int) -> dict[str, Any]:
+    """The LMPC-QP plan's nonlinear cost vs the NLP optimum at the same states, and both MSEs."""
+    from ..nmpc import NMPC
+
+    nlp = NMPC(sc.model, sc.trajectory, **sc.controller_options("nmpc"))
+    rel = []
+    for k, sol in zip(samples, reference):
+        x, t = run.x[k], float(run.t[k])
+        nlp.reset()
+        _, record = nlp.control(t, x)
+        if record.status != "ok" or record.solver is None or record.solver.objective is None:
+            continue
+        j_nlp = float(record.solver.objective)
+        plan = lmpc.builder.thrusts(sol.x)
+        j_lmpc = horizon_cost(sc.model, x, plan, lmpc.reference(t).state, lmpc.weights, lmpc.dt, lmpc.integrator)
+        rel.append((j_lmpc - j_nlp) / max(abs(j_nlp), 1e-12))
+    nmpc_run = run_scenario(sc, "nmpc", steps=n)
+    gaps = np.asarray(rel, dtype=float)
+    nan = float("nan")
+    return {
+        "states": len(rel),
+        "objective_rel_gap": {
+            "median": float(np.median(gaps)) if gaps.size else nan,
+            "max": float(np.max(gaps)) if gaps.size else nan,
+            "min": float(np.min(gaps)) if gaps.size else nan,
+        },
+        "nmpc_mse": nmpc_run.mse,
+        "lmpc_mse": run.mse,
+        "mse_ratio_lmpc_over_nmpc": {a: run.mse[a] / nmpc_run.mse[a] for a in ("x", "y", "psi")},
+    }
+
+
+def format_compare(data: dict[str, Any]) -> str:
+    """The comparison as a table for the screen.
+
+    Parameters
+    ----------
+    data : dict
+        The object of :func:`compare`.
+
+    Returns
+    -------
+    str
+        The table.
+    """
+    lines = [
+        f"solver comparison on {data['scenario']}: {data['backends'][0]['qps']} QPs (every {data['stride']}-th "
+        f"step of {data['steps']}), reference {data['reference_backend']}",
+        f"{'backend':16s} {'solved':>7s} {'max|du0| [N]':>13s} {'max|du0|/r':>10s} {'obj gap':>9s} {'residual':>9s} "
+        f"{'median [us]':>12s} {'max [us]':>9s}",
+    ]
+
+    def num(v: float | None, fmt: str) -> str:
+        return format(v, fmt) if v is not None else "-"
+
+    for r in data["backends"]:
+        lines.append(
+            f"{r['backend']:16s} {r['solved']:3d}/{r['qps']:<3d} {num(r['u0_max_abs_diff_N'], '13.2e')} "
+            f"{num(r.get('u0_max_rel_diff'), '10.1e')} "
+            f"{num(r['objective_rel_gap_max'], '9.1e')} {num(r['primal_residual_max'], '9.1e')} "
+            f"{r['solve_time_s']['median'] * 1e6:12.0f} {r['solve_time_s']['max'] * 1e6:9.0f}"
+        )
+    gap = data.get("nonlinear_gap")
+    if gap:
+        g = gap["objective_rel_gap"]
+        lines.append(
+            f"LMPC-QP plan vs NLP optimum (IPOPT), nonlinear cost, {gap['states']} states: relative gap "
+            f"median {g['median']:.2e}, max {g['max']:.2e}"
+        )
+        for label, mse in (("LMPC", gap["lmpc_mse"]), ("NMPC", gap["nmpc_mse"])):
+            lines.append(f"  closed-loop MSE {label}: x {mse['x']:.4f}  y {mse['y']:.4f}  psi {mse['psi']:.4f}")
+    return "\n".join(lines)
