@@ -49,6 +49,8 @@ class StepClock:
         When the step started (:func:`time.perf_counter`); default: now.
     """
 
+    __slots__ = ("_last", "budget", "phases", "start")
+
     def __init__(self, budget: float | None, phases: tuple[str, ...], start: float | None = None) -> None:
         self.budget = budget
         self.start = self._last = time.perf_counter() if start is None else start

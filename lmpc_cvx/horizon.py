@@ -74,7 +74,7 @@ class Plan:
         return f"Plan(t={self.t[0]:g}..{self.t[-1]:g} s, horizon={len(self.thrusts)})"
 
 
-@dataclass
+@dataclass(slots=True)
 class Outcome:
     """What an optimizer produced at one step, before certification.
 
