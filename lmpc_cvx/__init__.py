@@ -6,7 +6,9 @@ Equation numbers in the docstrings refer to that paper.
 """
 
 from .backstepping import Backstepping
-from .controller import Controller, SolverInfo, StepRecord
+from .control.base import Controller, SolverInfo, StepRecord
+from .control.horizon import Plan
+from .control.lmpc import LMPC
 from .errors import (
     AssumptionViolationError,
     InvalidArgumentError,
@@ -19,8 +21,6 @@ from .errors import (
     UnknownOptionError,
 )
 from .factory import controller_names, make_controller, run_scenario
-from .horizon import Plan
-from .lmpc import LMPC
 from .reference import AugmentedReference, augmented_reference
 from .scenarios import PAPER_TABLES, Scenario, scenario, scenario_names
 from .settings import HorizonSettings

@@ -22,7 +22,7 @@ from ._validation import (
     as_time,
     as_weight,
 )
-from .controller import Controller, StepRecord
+from .control.base import Controller, StepRecord
 from .errors import InvalidArgumentError
 from .kernels import law as law_kernels
 from .kernels import records

@@ -6,7 +6,7 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from .backstepping import Backstepping
-from .controller import Controller
+from .control.base import Controller
 from .errors import InvalidArgumentError, UnknownNameError
 from .scenarios import Scenario, scenario
 from .sim import SimulationResult, simulate
@@ -23,13 +23,13 @@ def _backstepping_sat(model: VehicleModel, trajectory: Trajectory, **options: An
 
 
 def _lmpc(model: VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
-    from .lmpc import LMPC
+    from .control.lmpc import LMPC
 
     return LMPC(model, trajectory, **options)
 
 
 def _nmpc(model: VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
-    from .nmpc import NMPC
+    from .control.nmpc import NMPC
 
     return NMPC(model, trajectory, **options)
 

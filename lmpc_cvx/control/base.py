@@ -12,7 +12,7 @@ import abc
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from ._validation import FloatArray
+from .._validation import FloatArray
 
 #: Status of a step whose thrust came from the controller's own law or optimizer.
 STATUS_OK = "ok"
@@ -79,7 +79,7 @@ class SolverInfo:
         dict
             One key per field.
         """
-        from .io import encode_float
+        from ..io import encode_float
 
         data = {f.name: getattr(self, f.name) for f in fields(self)}
         data["iterations"] = int(self.iterations)
@@ -195,8 +195,8 @@ class SolverInfo:
         lmpc_cvx.errors.ResultFileError
             On an unknown or missing key or a value of the wrong type; ``where`` names the key.
         """
-        from .errors import ResultFileError
-        from .io import decode_float, decode_optional_float
+        from ..errors import ResultFileError
+        from ..io import decode_float, decode_optional_float
 
         if not isinstance(data, dict):
             raise ResultFileError(f"expected an object, got {type(data).__name__}")
@@ -286,7 +286,7 @@ class StepRecord:
         dict
             The keys ``t``, ``status``, ``fallback_reason``, ``time_s``, ``phases_s``, ``solver``, ``info``.
         """
-        from .io import encode_float, encode_value
+        from ..io import encode_float, encode_value
 
         return {
             "t": encode_float(self.t),
@@ -373,8 +373,8 @@ class StepRecord:
         lmpc_cvx.errors.ResultFileError
             On an unknown or missing key or a value of the wrong type; ``where`` names the key.
         """
-        from .errors import ResultFileError
-        from .io import decode_float, decode_value
+        from ..errors import ResultFileError
+        from ..io import decode_float, decode_value
 
         if not isinstance(data, dict):
             raise ResultFileError(f"expected an object, got {type(data).__name__}")

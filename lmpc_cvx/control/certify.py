@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import FloatArray, all_finite
-from .formulation import Contraction
-from .thrust import ThrustBox, as_box
+from .._validation import FloatArray, all_finite
+from ..formulation.problem import Contraction
+from ..thrust import ThrustBox, as_box
 
 #: relative tolerance of the contraction check: g (u - h) <= CONTRACTION_RTOL * sum|g_i| reach_i
 #: (``reach_i = max(|lower_i|, upper_i)``, ``u_max,i`` for a symmetric box)

@@ -17,22 +17,26 @@ from functools import cached_property
 
 import numpy as np
 
-from ._validation import all_finite
-from .backstepping import Backstepping, out_of_range
+from .._validation import all_finite
+from ..backstepping import Backstepping, out_of_range
+from ..errors import InvalidArgumentError
+from ..formulation.problem import Contraction, Weights
+from ..kernels import records
+from ..kernels.finish import certify_first
+from ..model import FalconModel
+from ..reference import AugmentedReference, Trajectory, augmented_reference
+from ..settings import HorizonSettings
+from ..thrust import ThrustBox
+from ..vehicles.model import VehicleModel, as_vehicle_model
+from .base import STATUS_FALLBACK, STATUS_OK, Controller, SolverInfo, StepRecord
 from .certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL, certify, fallback_thrust
-from .controller import STATUS_FALLBACK, STATUS_OK, Controller, SolverInfo, StepRecord
-from .errors import InvalidArgumentError
-from .formulation import Contraction, Weights
-from .kernels import records
-from .kernels.finish import certify_first
-from .model import FalconModel
-from .reference import AugmentedReference, Trajectory, augmented_reference
-from .settings import HorizonSettings
-from .thrust import ThrustBox
-from .vehicles.model import VehicleModel, as_vehicle_model
 
 #: phases of a step, in the order of Algorithm 1, as keys of ``StepRecord.phases_s``
 PHASES = ("warm_start", "linearize", "build", "solve", "certify")
+
+#: The solver's fields of a step's :class:`~lmpc_cvx.control.base.SolverInfo`, in its order:
+#: ``(status, message, iterations, subproblems, objective)``.
+Solved = tuple[str | None, str | None, int, int, float | None]
 
 
 class Plan:
@@ -353,32 +357,16 @@ class RecedingHorizonController(Controller):
         StepRecord
             With a :class:`~lmpc_cvx.controller.SolverInfo`.
         """
+        solved = (outcome.status, outcome.message, int(outcome.iterations), int(outcome.subproblems), outcome.objective)
         return self._stepped(
-            t,
-            outcome.plan,
-            outcome.status,
-            outcome.message,
-            int(outcome.iterations),
-            int(outcome.subproblems),
-            outcome.objective,
-            outcome.warm_started,
-            reason,
-            repaired,
-            margin,
-            phases,
-            elapsed,
-            tic,
+            t, outcome.plan, solved, outcome.warm_started, reason, repaired, margin, phases, elapsed, tic
         )
 
     def _stepped(
         self,
         t: float,
         plan: Plan | None,
-        status: str | None,
-        message: str | None,
-        iterations: int,
-        subproblems: int,
-        objective: float | None,
+        solved: Solved,
         warm_started: bool,
         reason: str | None,
         repaired: bool,
@@ -387,11 +375,17 @@ class RecedingHorizonController(Controller):
         elapsed: float,
         tic: float,
     ) -> StepRecord:
-        """:meth:`_record` from the outcome's fields (a compiled step has no :class:`Outcome`)."""
+        """:meth:`_record` from the outcome's fields (a compiled step has no :class:`Outcome`).
+
+        ``solved`` is ``(status, message, iterations, subproblems, objective)``
+        (:data:`Solved`), the solver's fields of :class:`~lmpc_cvx.control.base.SolverInfo` in
+        their order: a plain tuple, cheap to make at every step.
+        """
         self.plan = plan if reason is None else None
         now = time.perf_counter()
         phases["certify"] = phases.get("certify", 0.0) + now - tic
         # The fields in the order of the classes (SolverInfo.of and StepRecord.of name them).
+        status, message, iterations, subproblems, objective = solved
         info = SolverInfo._in_order(
             self.solver_name,
             status,

@@ -34,18 +34,21 @@ import numpy as np
 from solvers.base import Backend
 from solvers.qp import QP
 
-from ._validation import FloatArray, as_count, as_positive, as_time
-from .controller import StepRecord
-from .errors import BackendUnavailableError, InvalidArgumentError, UnknownBackendError
-from .formulation import CondensedQP, Contraction, Linearization, SparseQP, linearize, rollout
+from .._validation import FloatArray, as_count, as_positive, as_time
+from ..errors import BackendUnavailableError, InvalidArgumentError, UnknownBackendError
+from ..formulation.condensed import CondensedQP
+from ..formulation.linearization import linearize, rollout
+from ..formulation.problem import Contraction, Linearization
+from ..formulation.sparse import SparseQP
+from ..model import FalconModel
+from ..reference import AugmentedReference, Trajectory
+from ..settings import HorizonSettings, check_name, resolve_settings
+from ..step.answers import STATUS_REASONS, checked_answer
+from ..step.pipeline import Pipeline
+from ..step.runner import Runner
+from ..vehicles.model import VehicleModel
+from .base import StepRecord
 from .horizon import RecedingHorizonController
-from .model import FalconModel
-from .reference import AugmentedReference, Trajectory
-from .settings import HorizonSettings, check_name, resolve_settings
-from .step.answers import STATUS_REASONS, checked_answer
-from .step.pipeline import Pipeline
-from .step.runner import Runner
-from .vehicles.model import VehicleModel
 
 FORMS = ("condensed", "sparse")
 WARM_STARTS = ("backstepping", "shifted")

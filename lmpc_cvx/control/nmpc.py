@@ -49,138 +49,32 @@ from typing import Any
 
 import numpy as np
 
-from ._validation import FloatArray, as_time
+from .._validation import FloatArray, as_time
+from ..errors import InvalidArgumentError
+from ..formulation.linearization import rollout
+from ..formulation.problem import Contraction, normalized_contraction_row
+from ..model import NX, wrap_angle
+from ..reference import AugmentedReference, Trajectory
+from ..settings import HorizonSettings, check_name, resolve_settings
+from ..vehicles.model import VehicleModel
+from .base import StepRecord
 from .budget import StepClock
 from .certify import FallbackReason
-from .controller import StepRecord
-from .errors import InvalidArgumentError
-from .formulation import Contraction, normalized_contraction_row, rollout, stage_weights, thrust_cost
 from .horizon import Outcome, Plan, RecedingHorizonController
-from .model import NX, wrap_angle
-from .reference import AugmentedReference, Trajectory
-from .settings import HorizonSettings, check_name, resolve_settings
-from .vehicles.model import VehicleModel
-from .vehicles.symbolic import symbolic_dynamics
-
-#: NLP methods: IPOPT (interior point, the reference) and CasADi's SQP (the cross-check)
-METHODS: tuple[str, ...] = ("ipopt", "sqpmethod")
+from .nlp import (
+    IPOPT_WARM_OPTIONS,
+    METHODS,
+    STATUS_REASONS,
+    horizon_nlp,
+    import_casadi,
+    nlp_options,
+    nlp_rejection,
+)
 
 #: phases of an NMPC step (no linearization: the NLP keeps the nonlinear model)
 NLP_PHASES = ("warm_start", "build", "solve", "certify")
 
-#: The fallback reason of every return status of IPOPT 3.14 and CasADi's sqpmethod (``None``:
-#: solved). A status missing from the table (a newer solver) counts as not solved.
-STATUS_REASONS: dict[str, str | None] = {
-    "Solve_Succeeded": None,
-    "Solved_To_Acceptable_Level": None,
-    "Feasible_Point_Found": FallbackReason.NOT_SOLVED,
-    "Infeasible_Problem_Detected": FallbackReason.INFEASIBLE,
-    "Search_Direction_Becomes_Too_Small": FallbackReason.NOT_SOLVED,
-    "Diverging_Iterates": FallbackReason.NOT_SOLVED,
-    "User_Requested_Stop": FallbackReason.NOT_SOLVED,
-    "Maximum_Iterations_Exceeded": FallbackReason.NOT_SOLVED,
-    "Maximum_CpuTime_Exceeded": FallbackReason.NOT_SOLVED,
-    "Maximum_WallTime_Exceeded": FallbackReason.NOT_SOLVED,
-    "Restoration_Failed": FallbackReason.NOT_SOLVED,
-    "Non_Regular_Sensitivities": FallbackReason.NOT_SOLVED,
-    "Error_In_Step_Computation": FallbackReason.SOLVER_ERROR,
-    "Not_Enough_Degrees_Of_Freedom": FallbackReason.SOLVER_ERROR,
-    "Invalid_Problem_Definition": FallbackReason.SOLVER_ERROR,
-    "Invalid_Option": FallbackReason.SOLVER_ERROR,
-    "Invalid_Number_Detected": FallbackReason.SOLVER_ERROR,
-    "Unrecoverable_Exception": FallbackReason.SOLVER_ERROR,
-    "NonIpopt_Exception_Thrown": FallbackReason.SOLVER_ERROR,
-    "Insufficient_Memory": FallbackReason.SOLVER_ERROR,
-    "Internal_Error": FallbackReason.SOLVER_ERROR,
-}
-
-
-def _ipopt_defaults() -> dict[str, Any]:
-    """IPOPT as shipped, silenced: exact Hessian, MUMPS, ``tol = 1e-8`` (its default)."""
-    return {
-        "print_time": False,
-        "error_on_fail": False,
-        "ipopt": {
-            "print_level": 0,
-            "sb": "yes",  # no banner
-            "tol": 1e-8,
-            "hessian_approximation": "exact",
-            "linear_solver": "mumps",
-            # IPOPT relaxes every bound by 1e-8 (relative) by default, so its answer can exceed
-            # the thrust box by ~5e-6 N and (12e) by ~1e-8; clipping that back onto the box can
-            # leave (12e) violated beyond certify's 1e-9, which costs a fallback. With 0 the
-            # interior-point iterates stay inside the original bounds (measured on the four
-            # paper scenarios: 0 repairs and 0 fallbacks instead of 20-213 repairs and 1-2
-            # fallbacks per run, at the same speed).
-            "bound_relax_factor": 0.0,
-        },
-    }
-
-
-#: IPOPT options of the warm-started solver (previous multipliers available). IPOPT reads
-#: lam_x0/lam_g0 only with warm_start_init_point; with its default mu_init = 0.1 that is
-#: slower than IPOPT's own initialization (8.2-8.4 iterations per step instead of 6.3 on the
-#: disturbed runs), with mu_init = 1e-4 it is faster (4.5-4.7) for the same answers.
-IPOPT_WARM_OPTIONS: dict[str, Any] = {"warm_start_init_point": "yes", "mu_init": 1e-4}
-
-
-def _sqpmethod_defaults() -> dict[str, Any]:
-    """CasADi's SQP with the exact Hessian and the QRQP active-set QP solver that ships with it."""
-    return {
-        "print_time": False,
-        "error_on_fail": False,
-        "print_header": False,
-        "print_iteration": False,
-        "print_status": False,
-        "hessian_approximation": "exact",
-        "tol_pr": 1e-8,
-        "tol_du": 1e-8,
-        "max_iter": 100,
-        "qpsol": "qrqp",
-        "qpsol_options": {
-            "print_iter": False,
-            "print_header": False,
-            "print_info": False,
-            "error_on_fail": False,
-        },
-    }
-
-
-def _merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
-    """``base`` updated by ``extra``, merging nested dictionaries (``ipopt``, ``qpsol_options``)."""
-    out = dict(base)
-    for key, value in extra.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge(out[key], value)
-        else:
-            out[key] = value
-    return out
-
-
-def _nested(options: dict[str, Any]) -> dict[str, Any]:
-    """CasADi's dotted option names (``"ipopt.tol"``) as nested dictionaries (``{"ipopt": {"tol": ..}}``)."""
-    out: dict[str, Any] = {}
-    for key, value in options.items():
-        if not isinstance(key, str):
-            raise InvalidArgumentError(f"solver_options keys must be strings, got {key!r}")
-        head, dot, rest = key.partition(".")
-        if dot:
-            out = _merge(out, {head: _nested({rest: value})})
-        elif isinstance(value, dict):
-            out = _merge(out, {key: _nested(value)})
-        else:
-            out[key] = value
-    return out
-
-
-def _import_casadi() -> Any:
-    try:
-        import casadi
-    except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError(
-            "the nonlinear MPC needs CasADi with IPOPT: pip install 'lmpc-cvx[nmpc]' (casadi>=3.6)"
-        ) from exc
-    return casadi
+__all__ = ["IPOPT_WARM_OPTIONS", "METHODS", "NLP_PHASES", "NMPC", "STATUS_REASONS", "nlp_rejection"]
 
 
 class NMPC(RecedingHorizonController):
@@ -253,24 +147,7 @@ class NMPC(RecedingHorizonController):
             raise InvalidArgumentError(f"solver_options must be a dict or None, got {solver_options!r}")
         self.method = method
         self.dual_warm_start = (method == "ipopt") if dual_warm_start is None else bool(dual_warm_start)
-        user = _nested(solver_options or {})
-        if method == "ipopt":
-            # cold: IPOPT's own initialization (first step, after a reset or a fallback);
-            # warm: the previous multipliers, shifted (every other step)
-            cold = _merge(_ipopt_defaults(), user)
-            if isinstance(cold.get("ipopt"), dict):
-                cold["ipopt"] = {k: v for k, v in cold["ipopt"].items() if k != "warm_start_init_point"}
-            self.cold_solver_options = cold
-            if self.dual_warm_start:
-                self.solver_options = _merge(_merge(_ipopt_defaults(), {"ipopt": IPOPT_WARM_OPTIONS}), user)
-            else:
-                self.solver_options = cold
-        else:
-            defaults = _sqpmethod_defaults()
-            if user.get("qpsol", "qrqp") != "qrqp":  # the print options are QRQP's
-                defaults["qpsol_options"] = {"error_on_fail": False}
-            self.solver_options = _merge(defaults, user)
-            self.cold_solver_options = self.solver_options
+        self.solver_options, self.cold_solver_options = nlp_options(method, solver_options, self.dual_warm_start)
         self._build()
         self.reset()
 
@@ -279,39 +156,12 @@ class NMPC(RecedingHorizonController):
 
     # --- the NLP, built once ----------------------------------------------------------------
     def _build(self) -> None:
-        ca = _import_casadi()
-        n = self.n_thrusters
-        N, nxs, nws = self.horizon, self.horizon * NX, self.horizon * n
-        self._nz = nxs + nws
-        z = ca.SX.sym("z", self._nz)
-        p = ca.SX.sym("p", NX + nxs + n + 1)
-        x0 = p[:NX]
-        x_ref = [p[NX + k * NX : NX + (k + 1) * NX] for k in range(N)]
-        row = p[NX + nxs : NX + nxs + n]
-        rhs = p[NX + nxs + n]
-        X = [x0] + [z[k * NX : (k + 1) * NX] for k in range(N)]
-        Wv = [z[nxs + k * n : nxs + (k + 1) * n] for k in range(N)]
-
-        step = self.step_function = self._symbolic_step(ca)
-        W = stage_weights(self.weights, N)
-        # ||c + r w||_R^2 = w^T Rw w + q_u^T w + const (q_u is None for a symmetric box, c = 0)
-        Rw, q_u = thrust_cost(self.weights, self.box, N)
-        cost = 0
-        residuals = []
-        for k in range(N):
-            residuals.append(X[k + 1] - step(X[k], Wv[k]))
-            e = X[k + 1] - x_ref[k]
-            cost += ca.dot(e, ca.mtimes(ca.DM(W[k]), e)) + ca.dot(Wv[k], ca.mtimes(ca.DM(Rw), Wv[k]))
-            if q_u is not None:
-                cost += ca.dot(ca.DM(q_u[k * n : (k + 1) * n]), Wv[k])
-        constraints = list(residuals)
-        lbg = [0.0] * nxs
-        ubg = [0.0] * nxs
-        if self.contraction:
-            constraints.append(ca.dot(row, Wv[0]) - rhs)
-            lbg.append(-np.inf)
-            ubg.append(0.0)
-        nlp = {"x": z, "p": p, "f": cost, "g": ca.vertcat(*constraints)}
+        ca = import_casadi()
+        self._nz = self.horizon * (NX + self.n_thrusters)
+        nlp, self.step_function, bounds = horizon_nlp(
+            ca, self.model, self.weights, self.box, self.horizon, self.dt, self.integrator, self.contraction
+        )
+        self._lbx, self._ubx, self._lbg, self._ubg = bounds
         try:
             self.solver = ca.nlpsol("nmpc", self.method, nlp, self.solver_options)
             if self.cold_solver_options is self.solver_options:
@@ -320,36 +170,6 @@ class NMPC(RecedingHorizonController):
                 self.cold_solver = ca.nlpsol("nmpc_cold", self.method, nlp, self.cold_solver_options)
         except RuntimeError as exc:
             raise InvalidArgumentError(f"solver_options rejected by casadi.nlpsol({self.method!r}): {exc}") from exc
-        self._lbx = np.concatenate((np.full(nxs, -np.inf), -np.ones(nws)))
-        self._ubx = np.concatenate((np.full(nxs, np.inf), np.ones(nws)))
-        self._lbg = np.array(lbg)
-        self._ubg = np.array(ubg)
-
-    def _symbolic_step(self, ca: Any) -> Any:
-        """``F(x, w)``: the model's ``step`` with the thrust ``c + r w``, as a CasADi function."""
-        box = self.box
-        x = ca.SX.sym("x", NX)
-        w = ca.SX.sym("w", box.n)
-        if box.symmetric:  # c = 0: the thrust is r w (r = u_max), the Falcon's expression as it was
-            thrust = w * ca.DM(box.radius)
-        else:
-            thrust = ca.DM(box.center) + w * ca.DM(box.radius)
-        tau = ca.mtimes(ca.DM(self.model.B), thrust)
-        model = self.model
-
-        def f(s: Any) -> Any:
-            return symbolic_dynamics(model, s, tau)
-
-        dt = self.dt
-        if self.integrator == "euler":
-            x_next = x + dt * f(x)
-        else:
-            k1 = f(x)
-            k2 = f(x + 0.5 * dt * k1)
-            k3 = f(x + 0.5 * dt * k2)
-            k4 = f(x + dt * k3)
-            x_next = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return ca.Function("F", [x, w], [x_next], ["x", "w"], ["x_next"])
 
     # --- the pieces shared with the LMPC ----------------------------------------------------------
     def reset(self) -> None:
@@ -535,24 +355,3 @@ class NMPC(RecedingHorizonController):
             self._lam_g = np.asarray(sol["lam_g"], dtype=float).reshape(-1)
             outcome.plan = Plan(ref.t.copy(), thrusts, np.vstack((x, states)))
         return outcome
-
-
-def nlp_rejection(success: bool, status: str) -> str | None:
-    """The fallback reason of an NLP solver's outcome (:data:`STATUS_REASONS`), or ``None``.
-
-    Parameters
-    ----------
-    success : bool
-        CasADi's ``success`` flag.
-    status : str
-        The solver's return status.
-
-    Returns
-    -------
-    str or None
-        The fallback reason; ``None`` when the solver succeeded.
-    """
-    if success:
-        return None
-    reason = STATUS_REASONS.get(status, FallbackReason.NOT_SOLVED)
-    return FallbackReason.NOT_SOLVED if reason is None else reason

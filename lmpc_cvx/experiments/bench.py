@@ -39,11 +39,11 @@ from ..errors import InvalidArgumentError
 from ..factory import _with_scenario_options, make_controller, run_scenario
 from ..scenarios import Scenario, scenario
 from ..sim import SimulationResult
-from ..turns import run_in_turns
 from .checks import check_backends, check_nmpc_available, check_steps
 from .probe import SOLVER_SAMPLES, SolverProbe
 from .summary import _cpu_model, peak_rss_mb, summarize
 from .targets import evaluate_targets
+from .turns import run_in_turns
 
 BENCH_SCHEMA = "lmpc-cvx/bench/7"
 #: the schemas whose files ``lmpc-cvx bench-table`` reads (bench/4 added the rounds; bench/5 times

@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from .._validation import as_count
+from ..control.lmpc import LMPC
 from ..factory import run_scenario
-from ..formulation import horizon_cost
-from ..lmpc import LMPC
+from ..formulation.problem import horizon_cost
 from ..scenarios import scenario
 from .checks import check_backends, check_nmpc_available, check_steps
 
@@ -153,7 +153,7 @@ def _row(name: str, backend: Any, lmpc: LMPC, qps: list[tuple[Any, Any]], refere
 
 def _nonlinear_gap(sc: Any, lmpc: LMPC, run: Any, samples: list[int], reference: list[Any], n: int) -> dict[str, Any]:
     """The LMPC-QP plan's nonlinear cost vs the NLP optimum at the same states, and both MSEs."""
-    from ..nmpc import NMPC
+    from ..control.nmpc import NMPC
 
     nlp = NMPC(sc.model, sc.trajectory, **sc.controller_options("nmpc"))
     rel = []

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from ..control.lmpc import LMPC
 from ..errors import InvalidArgumentError
-from ..lmpc import LMPC
 from ..sim import SimulationResult
 
 #: how many of a run's steps have their QP solved again for a cvxpy backend's solver-call timings
@@ -91,7 +91,7 @@ class SolverProbe:
     def __init__(
         self, ctrl: LMPC, result: SimulationResult, *, samples: int = SOLVER_SAMPLES, repeats: int = SOLVER_REPEATS
     ) -> None:
-        from ..lmpc import make_backend
+        from ..control.lmpc import make_backend
 
         steps = result.steps
         self.repeats = repeats

@@ -24,7 +24,7 @@ from .._validation import (
     as_vector,
     float_array,
 )
-from ..controller import Controller, StepRecord
+from ..control.base import Controller, StepRecord
 from ..errors import (
     AssumptionViolationError,
     InvalidArgumentError,

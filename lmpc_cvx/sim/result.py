@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .._validation import FloatArray
-from ..controller import STATUS_FALLBACK, StepRecord
+from ..control.base import STATUS_FALLBACK, StepRecord
 from ..errors import ResultFileError
 from ..io import (
     decode_array,

@@ -15,8 +15,8 @@ from solvers.backend import LeanAnswer
 from solvers.qp import QPSolution, Status
 
 from .._validation import all_finite
-from ..certify import FallbackReason
-from ..horizon import Outcome
+from ..control.certify import FallbackReason
+from ..control.horizon import Outcome
 
 #: the fallback reason of each non-usable QP status (usable ones map to None)
 STATUS_REASONS: dict[Status, str | None] = {

@@ -16,7 +16,9 @@ from typing import Any
 import numpy as np
 
 from .._validation import FloatArray
-from ..formulation import CondensedQP, SparseQP, Weights, stage_weights, thrust_cost
+from ..formulation.condensed import CondensedQP
+from ..formulation.problem import Weights, stage_weights, thrust_cost
+from ..formulation.sparse import SparseQP
 from ..kernels import records
 from ..kernels.records import Box, Condensed, Costs, Gains, Linearization, Reference, Sparse, Vehicle, WarmStart
 from ..thrust import ThrustBox

@@ -29,8 +29,10 @@ import scipy.sparse as sp
 from solvers.qp import QP, QPStructure
 
 from .._validation import FloatArray
-from ..certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
-from ..formulation import CondensedQP, SparseQP, Weights
+from ..control.certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL
+from ..formulation.condensed import CondensedQP
+from ..formulation.problem import Weights
+from ..formulation.sparse import SparseQP
 from ..kernels import reference as reference_kernels
 from ..reference import _MIN_SPEED2 as MIN_SPEED2
 from ..reference import Trajectory

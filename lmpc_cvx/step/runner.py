@@ -30,19 +30,19 @@ from solvers.qp import Status
 
 from .._validation import FloatArray
 from ..backstepping import out_of_range
-from ..budget import BudgetExceeded, SolveWorker, StepClock
-from ..certify import FallbackReason
-from ..controller import StepRecord
+from ..control.base import StepRecord
+from ..control.budget import BudgetExceeded, SolveWorker, StepClock
+from ..control.certify import FallbackReason
+from ..control.horizon import PHASES, Outcome, Plan
 from ..errors import InvalidArgumentError
-from ..formulation import Contraction
-from ..horizon import PHASES, Outcome, Plan
+from ..formulation.problem import Contraction
 from ..reference import augmented_reference
 from . import compiled
 from .answers import checked_answer
 from .pipeline import Pipeline
 
 if TYPE_CHECKING:
-    from ..lmpc import LMPC
+    from ..control.lmpc import LMPC
 
 #: The fallback message of a QP with non-finite numbers.
 NON_FINITE_QP = "InvalidArgumentError: the linearization produced a non-finite QP (state or reference out of range)"
@@ -244,7 +244,7 @@ class Runner:
             assert plan is not None
             c._previous = plan.thrusts
             record = c._stepped(
-                t, plan, outcome.status, outcome.message, outcome.iterations, outcome.subproblems, outcome.objective,
+                t, plan, (outcome.status, outcome.message, outcome.iterations, outcome.subproblems, outcome.objective),
                 outcome.warm_started, None, code == 1, violation / max(scale, 1e-300), phases, tic - start, tic,
             )  # fmt: skip
             return thrust, record
@@ -283,9 +283,9 @@ class Runner:
                 cost = c.builder.scale
                 c._previous = thrusts
                 record = c._stepped(
-                    t, Plan(p.buffers.t.copy(), thrusts, states), status, message, iterations, 1,
-                    objective / cost if cost != 1.0 else objective, guess is not None, None, code == 1,
-                    violation / max(scale, 1e-300), phases, t4 - start, t4,
+                    t, Plan(p.buffers.t.copy(), thrusts, states),
+                    (status, message, iterations, 1, objective / cost if cost != 1.0 else objective),
+                    guess is not None, None, code == 1, violation / max(scale, 1e-300), phases, t4 - start, t4,
                 )  # fmt: skip
                 return thrust, record
             outcome = Outcome(status=status, message=message, iterations=iterations)
