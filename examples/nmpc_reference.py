@@ -3,7 +3,7 @@ The nonlinear MPC reference
 ===========================
 
 The LMPC solves problem (12) as one QP per step, linearized along the backstepping warm
-start. :class:`~lmpc_cvx.nmpc.NMPC` solves the same problem (12), the same cost (12a),
+start. :class:`~lmpc_cvx.control.nmpc.NMPC` solves the same problem (12), the same cost (12a),
 bounds (12d) and contraction constraint (12e), on the nonlinear model, as an NLP with
 CasADi (IPOPT, or CasADi's ``sqpmethod`` as a cross-check). It is the yardstick of the
 linearization: how much the LMPC gives up, and how much faster it is.
@@ -25,8 +25,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from lmpc_cvx import LMPC, HorizonSettings, run_scenario, scenario
+from lmpc_cvx.control.nmpc import NMPC
 from lmpc_cvx.formulation import horizon_cost
-from lmpc_cvx.nmpc import NMPC
 
 parser = argparse.ArgumentParser(description="The nonlinear MPC reference.")
 parser.add_argument("--steps", type=int, default=None, help="steps of the closed loops (default: the scenario's)")

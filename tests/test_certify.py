@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lmpc_cvx.certify import CONTRACTION_RTOL, FallbackReason, certify
+from lmpc_cvx.control.certify import CONTRACTION_RTOL, FallbackReason, certify
 from lmpc_cvx.formulation import Contraction
 
 U_MAX = np.full(4, 500.0)

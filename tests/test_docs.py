@@ -55,12 +55,19 @@ def test_every_exported_name_is_in_the_api_reference(apigen: ModuleType, tmp_pat
             if not ok:
                 missing.append(f"{package}.{name}")
     assert not missing, f"not in the API reference: {missing}"
-    assert "lmpc_cvx.LMPC" in documented and "lmpc_cvx.lmpc.LMPC" not in documented  # under its public name
+    assert "lmpc_cvx.LMPC" in documented and "lmpc_cvx.control.lmpc.LMPC" not in documented  # under its public name
 
 
 def test_every_public_module_has_a_page(apigen: ModuleType, tmp_path: Path) -> None:
     modules = apigen.write(tmp_path)
-    for name in ("lmpc_cvx.formulation", "lmpc_cvx.certify", "lmpc_cvx.nmpc", "lmpc_cvx.theory", "solvers.qp"):
+    for name in (
+        "lmpc_cvx.formulation",
+        "lmpc_cvx.formulation.condensed",
+        "lmpc_cvx.control.certify",
+        "lmpc_cvx.control.nmpc",
+        "lmpc_cvx.theory",
+        "solvers.qp",
+    ):
         assert name in modules
     for name in modules:
         assert f".. automodule:: {name}" in (tmp_path / f"{name}.rst").read_text()

@@ -106,6 +106,6 @@ def test_documented_parameters_match_the_signature(qual: str, owner: object, fn:
 def test_the_check_covers_the_public_api() -> None:
     """The walk finds the controllers and the settings, so a silent empty parametrization cannot pass."""
     quals = {q for q, _ in CASES}
-    for name in ("lmpc_cvx.lmpc.LMPC", "lmpc_cvx.settings.HorizonSettings", "lmpc_cvx.sim.loop.simulate"):
+    for name in ("lmpc_cvx.control.lmpc.LMPC", "lmpc_cvx.settings.HorizonSettings", "lmpc_cvx.sim.loop.simulate"):
         assert name in quals
     assert len(quals) > 50

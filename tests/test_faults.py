@@ -14,7 +14,7 @@ import pytest
 
 import solvers
 from lmpc_cvx import LMPC, Backstepping, run_scenario, scenario
-from lmpc_cvx.certify import CONTRACTION_RTOL
+from lmpc_cvx.control.certify import CONTRACTION_RTOL
 
 STEPS = 12
 

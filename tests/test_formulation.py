@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from lmpc_cvx import FalconModel, Trajectory
+from lmpc_cvx.control.lmpc import LMPC
 from lmpc_cvx.formulation import CondensedQP, SparseQP, condensed_qp, prediction_matrix, rollout, sparse_qp
-from lmpc_cvx.lmpc import LMPC
 from lmpc_cvx.model import NU, NX
 
 

@@ -28,7 +28,7 @@ def controllers(model: FalconModel, traj: Trajectory) -> dict:
     try:
         import casadi  # noqa: F401
 
-        from lmpc_cvx.nmpc import NMPC
+        from lmpc_cvx.control.nmpc import NMPC
 
         out["nmpc"] = lambda: NMPC(model, traj)
     except ImportError:  # pragma: no cover

@@ -16,7 +16,7 @@ from hypothesis.extra.numpy import arrays
 
 from lmpc_cvx import InvalidArgumentError, SimulationResult, StepRecord
 from lmpc_cvx import io as lio
-from lmpc_cvx.controller import SolverInfo
+from lmpc_cvx.control.base import SolverInfo
 from lmpc_cvx.errors import OutputFileError, ResultFileError
 from lmpc_cvx.sim.result import RESULT_SCHEMA
 

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from lmpc_cvx import LMPC, Backstepping, Trajectory, VehicleModel, vehicle
+from lmpc_cvx.control.lmpc import PREDICTION_SPEED_LIMIT
 from lmpc_cvx.formulation import _rollout_numpy, rollout
 from lmpc_cvx.kernels import dynamics, records
 from lmpc_cvx.kernels import law as law_kernels
 from lmpc_cvx.kernels.records import Gains
-from lmpc_cvx.lmpc import PREDICTION_SPEED_LIMIT
 from lmpc_cvx.model import integrate_with_jacobians
 from lmpc_cvx.scenarios import falcon_equivalent_R
 from lmpc_cvx.step import compiled as step_compiled

@@ -10,8 +10,8 @@ import pytest
 
 import solvers
 from lmpc_cvx import Backstepping, InvalidArgumentError, SimulationResult, run_scenario, scenario
-from lmpc_cvx.certify import CONTRACTION_RTOL
-from lmpc_cvx.lmpc import LMPC
+from lmpc_cvx.control.certify import CONTRACTION_RTOL
+from lmpc_cvx.control.lmpc import LMPC
 from lmpc_cvx.scenarios import PAPER_TABLES
 
 from .tolerances import DEFAULT_THRUST_ATOL, THRUST_ATOL, UNRELIABLE

@@ -27,11 +27,11 @@ from lmpc_cvx import (  # noqa: E402
     simulate,
     vehicle,
 )
-from lmpc_cvx.certify import CONTRACTION_RTOL, FallbackReason, certify  # noqa: E402
-from lmpc_cvx.controller import STATUS_FALLBACK, STATUS_OK  # noqa: E402
+from lmpc_cvx.control.base import STATUS_FALLBACK, STATUS_OK  # noqa: E402
+from lmpc_cvx.control.certify import CONTRACTION_RTOL, FallbackReason, certify  # noqa: E402
+from lmpc_cvx.control.lmpc import LMPC  # noqa: E402
+from lmpc_cvx.control.nmpc import METHODS, NMPC  # noqa: E402
 from lmpc_cvx.formulation import stage_weights, tracking_error  # noqa: E402
-from lmpc_cvx.lmpc import LMPC  # noqa: E402
-from lmpc_cvx.nmpc import METHODS, NMPC  # noqa: E402
 from lmpc_cvx.thrust import ThrustBox  # noqa: E402
 from tests.test_theory import random_vehicle  # noqa: E402
 

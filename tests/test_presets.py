@@ -19,7 +19,7 @@ import pytest
 import lmpc_cvx
 import solvers
 from lmpc_cvx import LMPC, Backstepping, VehicleModel, VehicleParameters, run_scenario, scenario, simulate
-from lmpc_cvx.certify import CONTRACTION_RTOL
+from lmpc_cvx.control.certify import CONTRACTION_RTOL
 from lmpc_cvx.scenarios import VEHICLE_SCENARIOS, falcon_equivalent_R
 from lmpc_cvx.sim import SimulationResult
 from lmpc_cvx.thrust import ThrustBox

@@ -33,9 +33,9 @@ from hypothesis import strategies as st
 
 import solvers
 from lmpc_cvx import AssumptionViolationError, Backstepping, FalconModel, Trajectory, augmented_reference
-from lmpc_cvx.certify import CONTRACTION_RTOL
+from lmpc_cvx.control.certify import CONTRACTION_RTOL
+from lmpc_cvx.control.lmpc import LMPC
 from lmpc_cvx.formulation import condensed_qp
-from lmpc_cvx.lmpc import LMPC
 from lmpc_cvx.model import NU, NX, wrap_angle
 
 # The per-backend tolerance table lives with the deterministic agreement test; import it

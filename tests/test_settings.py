@@ -77,7 +77,7 @@ def test_unknown_options_raise_typeerror_listing_the_valid_ones() -> None:
 
 def test_lmpc_and_nmpc_share_one_settings_object() -> None:
     pytest.importorskip("casadi")
-    from lmpc_cvx.nmpc import NMPC
+    from lmpc_cvx.control.nmpc import NMPC
 
     sc = scenario("paper-case1")
     settings = HorizonSettings(horizon=4, integrator="rk4", u_max=450.0)

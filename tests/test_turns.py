@@ -1,11 +1,11 @@
-"""lmpc_cvx.turns: closed loops advancing together, a chunk of steps each, one at a time."""
+"""lmpc_cvx.experiments.turns: closed loops advancing together, a chunk of steps each, one at a time."""
 
 from __future__ import annotations
 
 import pytest
 
 from lmpc_cvx import Backstepping, run_scenario, scenario
-from lmpc_cvx.turns import run_in_turns
+from lmpc_cvx.experiments.turns import run_in_turns
 
 
 def _counting(name: str, steps: int, events: list[tuple[str, int]]):

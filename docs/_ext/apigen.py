@@ -4,7 +4,7 @@ Every public name is documented exactly once, under the name users import it by:
 
 * a function, class or exception listed in the ``__all__`` of a package (``lmpc_cvx``,
   ``lmpc_cvx.vehicles``, ``lmpc_cvx.theory``, ``lmpc_cvx.campaign``, ``solvers``) is documented
-  under the top-most such package (``lmpc_cvx.LMPC``, not ``lmpc_cvx.lmpc.LMPC``), unless that
+  under the top-most such package (``lmpc_cvx.LMPC``, not ``lmpc_cvx.control.lmpc.LMPC``), unless that
   name is also a module's (the function ``lmpc_cvx.vehicles`` and the subpackage of that name);
 * every other public function, class and exception under the module that defines it;
 * module-level data with a ``#:`` comment under the module that defines it.

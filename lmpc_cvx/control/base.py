@@ -46,7 +46,7 @@ class SolverInfo:
         Objective of the accepted solution (the QP's for the LMPC, (12a) for the NMPC).
     contraction_margin : float
         ``g (u_0 - h_aux) / sum_i |g_i| u_max,i`` at the applied thrust: ``<= 1e-9`` is (12e)
-        certified (see :data:`~lmpc_cvx.certify.CONTRACTION_RTOL`).
+        certified (see :data:`~lmpc_cvx.control.certify.CONTRACTION_RTOL`).
     contraction_satisfied : bool
         Whether the applied thrust satisfies (12e) to that tolerance (or (12e) is switched off).
         ``False`` only with ``auxiliary="unsaturated"`` on a step where no admissible thrust exists.
@@ -252,7 +252,7 @@ class StepRecord:
     status : str
         ``"ok"`` or ``"fallback"`` (the optimizer's answer was replaced by the auxiliary law).
     fallback_reason : str or None
-        Why the answer was replaced (a :class:`~lmpc_cvx.certify.FallbackReason`; ``None`` when
+        Why the answer was replaced (a :class:`~lmpc_cvx.control.certify.FallbackReason`; ``None`` when
         it was not).
     time_s : float
         Wall time spent in the controller for this step [s].

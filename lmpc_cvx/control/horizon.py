@@ -89,7 +89,7 @@ class Outcome:
     reason : str or None
         The fallback reason when the optimizer failed (then ``thrust`` is ignored).
     status, message : str or None
-        The solver's status and message (see :class:`~lmpc_cvx.controller.SolverInfo`).
+        The solver's status and message (see :class:`~lmpc_cvx.control.base.SolverInfo`).
     iterations, subproblems : int
         Solver iterations and subproblems solved.
     objective : float or None
@@ -266,9 +266,9 @@ class RecedingHorizonController(Controller):
     ) -> tuple[np.ndarray, StepRecord]:
         """The certified end of a step: the thrust to apply and the step's record.
 
-        The candidate is applied only if :func:`~lmpc_cvx.certify.certify` accepts it;
+        The candidate is applied only if :func:`~lmpc_cvx.control.certify.certify` accepts it;
         otherwise (or when ``outcome.reason`` is set) the fallback of
-        :func:`~lmpc_cvx.certify.fallback_thrust` is applied and the reason recorded.
+        :func:`~lmpc_cvx.control.certify.fallback_thrust` is applied and the reason recorded.
         The plan is kept only for an accepted step.
 
         Parameters
@@ -291,7 +291,7 @@ class RecedingHorizonController(Controller):
         thrust : ndarray, shape (n,)
             The thrust to apply [N].
         record : StepRecord
-            The step's record, with a :class:`~lmpc_cvx.controller.SolverInfo`.
+            The step's record, with a :class:`~lmpc_cvx.control.base.SolverInfo`.
         """
         tic = time.perf_counter()
         active = contraction if self.contraction else None
@@ -355,7 +355,7 @@ class RecedingHorizonController(Controller):
         Returns
         -------
         StepRecord
-            With a :class:`~lmpc_cvx.controller.SolverInfo`.
+            With a :class:`~lmpc_cvx.control.base.SolverInfo`.
         """
         solved = (outcome.status, outcome.message, int(outcome.iterations), int(outcome.subproblems), outcome.objective)
         return self._stepped(

@@ -8,7 +8,7 @@ Each step goes through one pipeline (:mod:`lmpc_cvx.step`), in the order of Algo
 2. solve - the QP (:mod:`solvers`); with ``max_iterations > 1``, prepare again along the
    solution and solve again (SQP);
 3. certify - the first thrust against the bounds (12d) and (12e) in the finish kernel, or
-   (:meth:`~lmpc_cvx.horizon.RecedingHorizonController.conclude`) the full certification and the
+   (:meth:`~lmpc_cvx.control.horizon.RecedingHorizonController.conclude`) the full certification and the
    fallback with its reason.
 
 With the default auxiliary law ``h_aux = h_sat``, ``h_sat(x)`` satisfies both by
@@ -17,7 +17,7 @@ solver failure never stops the closed loop (Remark 1). With the paper's unsatura
 ``h`` the fallback is the admissible thrust nearest ``h_sat`` when one exists, and
 otherwise a box vertex that violates (12e), recorded as
 ``SolverInfo.contraction_satisfied = False``
-(:func:`~lmpc_cvx.certify.fallback_thrust`).
+(:func:`~lmpc_cvx.control.certify.fallback_thrust`).
 
 The readable NumPy formulation of the same problem (:meth:`LMPC.linearization`,
 :meth:`LMPC.build`, :mod:`lmpc_cvx.formulation`) is the documented reference that the tests
@@ -91,7 +91,7 @@ class LMPC(RecedingHorizonController):
         Seconds allowed per control step (Remark 1), every phase counted. The budget is
         checked after the warm start, the linearization, the build and the solve; the solve
         gets the rest, as the backend's native time limit where it has one, otherwise in a
-        worker thread the controller stops waiting for (see :mod:`lmpc_cvx.budget` for what
+        worker thread the controller stops waiting for (see :mod:`lmpc_cvx.control.budget` for what
         a thread cannot interrupt). A budget spent at any of these checks, an answer that
         came late included, applies the fallback (reason ``"time-budget"``); a later SQP
         iteration that does so keeps the previous iteration's solution. Only the

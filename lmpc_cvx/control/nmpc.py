@@ -1,6 +1,6 @@
 """The nonlinear MPC reference: problem (12) itself, solved as an NLP with CasADi.
 
-Where the LMPC (:mod:`lmpc_cvx.lmpc`) solves (12) as a QP linearized along the
+Where the LMPC (:mod:`lmpc_cvx.control.lmpc`) solves (12) as a QP linearized along the
 backstepping warm start, this controller keeps the nonlinear discrete model (the
 same Euler or RK4 step as :meth:`VehicleModel.step <lmpc_cvx.vehicles.VehicleModel.step>`,
 on the CasADi form of the model, :func:`~lmpc_cvx.vehicles.symbolic.symbolic_dynamics`) and solves the NLP
@@ -14,16 +14,16 @@ are exactly the LMPC's:
   ``r = u_max`` for a symmetric box such as the Falcon's); ``X_0`` is the measured
   state (a parameter); equality constraints ``X_{k+1} = F(X_k, c + r W_k)``;
 * cost (12a) ``sum_{k=1}^{N} ||X_k - x_d,k||_{W_k}^2 + sum_{k=0}^{N-1} ||u_k||_R^2``
-  with ``W_k = Q`` and ``W_N = Q + P`` (:func:`~lmpc_cvx.formulation.stage_weights`);
+  with ``W_k = Q`` and ``W_N = Q + P`` (:func:`~lmpc_cvx.formulation.problem.stage_weights`);
   the thrust term in ``w`` is ``W_k^T Rw W_k + q_u^T W_k`` (+ a constant) of
-  :func:`~lmpc_cvx.formulation.thrust_cost` (``q_u = 0`` for a symmetric box). The cost
+  :func:`~lmpc_cvx.formulation.problem.thrust_cost` (``q_u = 0`` for a symmetric box). The cost
   is in its own units: IPOPT's gradient-based scaling (its default) scales it per solve,
   which measured more accurate than any fixed divisor (on the Falcon, a fixed
   1/max(Q+P) left the optimum 5e-5 relative and 0.3 N away at tol 1e-8; unscaled, 1e-8
   and 1e-3 N);
 * the bounds (12d) as variable bounds ``-1 <= W_k <= 1``;
 * (12e) ``g (c + r W_0) <= g h_aux``, normalized as the LMPC normalizes its row (unit
-  2-norm in ``w``, :func:`~lmpc_cvx.formulation.normalized_contraction_row`); dropped
+  2-norm in ``w``, :func:`~lmpc_cvx.formulation.problem.normalized_contraction_row`); dropped
   when ``contraction=False``.
 
 The reference heading is passed unwrapped to the branch nearest the measured heading,
@@ -39,7 +39,7 @@ stage. IPOPT reads multipliers only with ``warm_start_init_point = "yes"``, so t
 IPOPT instances are built at construction: a warm one (``warm_start_init_point``,
 ``mu_init = 1e-4``) for steps with multipliers and a cold one (IPOPT's own
 initialization) for the first step and after a reset or fallback. The first thrust is
-applied only after :func:`~lmpc_cvx.certify.certify`; any solver failure (including an
+applied only after :func:`~lmpc_cvx.control.certify.certify`; any solver failure (including an
 exception) applies ``h_sat(x)`` with the reason recorded.
 """
 
@@ -87,7 +87,7 @@ class NMPC(RecedingHorizonController):
     trajectory : Trajectory
         The planar reference.
     settings : HorizonSettings, optional
-        The options of (12), shared with :class:`~lmpc_cvx.lmpc.LMPC`: the same cost (12a),
+        The options of (12), shared with :class:`~lmpc_cvx.control.lmpc.LMPC`: the same cost (12a),
         bounds (12d) and contraction constraint (12e); ``integrator`` is the prediction model.
         ``R`` is ``n x n`` (a scalar ``R`` is ``R I``); for a vehicle whose thrusts are far from
         the Falcon's 500 N, scale it with the box (e.g. ``R_i ~ 1e-4 (500 / r_i)^2``) so that
@@ -228,7 +228,7 @@ class NMPC(RecedingHorizonController):
         ndarray, shape (6N + n + 7,)
             ``x(t)`` (6), :meth:`reference_states` flattened (``6N``), the unit row ``a`` (``n``)
             and the right-hand side ``b`` (1) of
-            :func:`~lmpc_cvx.formulation.normalized_contraction_row`.
+            :func:`~lmpc_cvx.formulation.problem.normalized_contraction_row`.
         """
         row, rhs = normalized_contraction_row(contraction, self.box)
         return np.concatenate((x, self.reference_states(x, ref).reshape(-1), row, [rhs]))

@@ -1,7 +1,7 @@
 """Side-by-side benchmark: backstepping, the LMPC on every backend, the nonlinear reference.
 
 All contenders run the same closed loop in one process, one after the other, on one or more
-scenarios; each step's controller time comes from its :class:`~lmpc_cvx.controller.StepRecord`.
+scenarios; each step's controller time comes from its :class:`~lmpc_cvx.control.base.StepRecord`.
 The report gives per-step time in the steady state (median, p95, max over every step after the
 first) and the first step's time apart (it includes JIT compilation or the loading of the
 compiled cache, and the solvers' first setup), the median of each phase, solver iterations,
@@ -55,7 +55,7 @@ READABLE_SCHEMAS = ("lmpc-cvx/bench/3", "lmpc-cvx/bench/4", "lmpc-cvx/bench/5", 
 SUITE = ("paper-case1-disturbed", "paper-case2-disturbed", "bluerov2-sine-disturbed", "supply-vessel-sine-disturbed")
 #: how many runs of every contender a scenario gets (their step times pooled)
 ROUNDS = 3
-#: the contenders of a round advance together, this many steps each in turn (lmpc_cvx.turns),
+#: the contenders of a round advance together, this many steps each in turn (lmpc_cvx.experiments.turns),
 #: so that a slow spell of a shared machine falls on all of them rather than on one
 TURN_STEPS = 50
 
@@ -273,7 +273,7 @@ def _round(
             loops.append(probing(probes[i], shares[i], r + 1))
             chunks.append(max(1, -(-len(shares[i]) // turns)))  # spread over the round's turns
             places.append(-1)
-    # the contenders advance together, TURN_STEPS steps each in turn (lmpc_cvx.turns)
+    # the contenders advance together, TURN_STEPS steps each in turn (lmpc_cvx.experiments.turns)
     tick = None if ticks is None else (lambda: next(ticks, None))
     runs = [(i, run) for i, run in zip(places, run_in_turns(loops, chunks, tick)) if i >= 0]
     if ticks is not None:

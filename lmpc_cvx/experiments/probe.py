@@ -73,7 +73,7 @@ class SolverProbe:
     :meth:`measure` does one item of this work (a step of the replay, or a pair) and
     :meth:`summary` takes the medians. :func:`bench` measures the items while the rounds run
     (the whole replay in every round, or a share of the pairs), a few at a time in turns with
-    the closed loops (:func:`~lmpc_cvx.turns.run_in_turns`), so that a bare call and the
+    the closed loops (:func:`~lmpc_cvx.experiments.turns.run_in_turns`), so that a bare call and the
     closed-loop steps it is compared with are timed in the same spells of the machine.
 
     Parameters

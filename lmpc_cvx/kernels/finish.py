@@ -1,11 +1,11 @@
 """A solution's end: the planned thrusts, their linearized prediction, the objective, and the
 accepting branch of the certification of the first thrust.
 
-The readable reference: the thrusts of :meth:`~lmpc_cvx.formulation.CondensedQP.thrusts`
+The readable reference: the thrusts of :meth:`~lmpc_cvx.formulation.condensed.CondensedQP.thrusts`
 (``u_k = c + diag(r) w_k``, the same floating-point operations as
 :meth:`~lmpc_cvx.ThrustBox.thrust`, so the certified thrust is bitwise the same), the states of
-:meth:`~lmpc_cvx.formulation.CondensedQP.states`, the objective of :meth:`solvers.QP.objective`
-and :func:`lmpc_cvx.certify.certify`, which decides every thrust this branch does not accept.
+:meth:`~lmpc_cvx.formulation.condensed.CondensedQP.states`, the objective of :meth:`solvers.QP.objective`
+and :func:`lmpc_cvx.control.certify.certify`, which decides every thrust this branch does not accept.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def thrusts_of(w: Any, offset: int, box: Box, thrusts: Any) -> None:
 
 @njit(cache=True)
 def certify_first(u0: Any, g: Any, h_aux: Any, box: Box, tolerances: Any, check: bool, u: Any) -> Any:
-    """The accepting branch of :func:`~lmpc_cvx.certify.certify`; anything else is left to it.
+    """The accepting branch of :func:`~lmpc_cvx.control.certify.certify`; anything else is left to it.
 
     Parameters
     ----------

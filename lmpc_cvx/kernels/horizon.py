@@ -4,7 +4,7 @@ The warm start rolls the nominal model out from the measured state under the sat
 ``h_sat`` of (23) (or along a given plan, clipped to the box): ``x_bar_0 = x``,
 ``x_bar_{k+1} = F(x_bar_k, u_bar_k)``. The linearization is ``dx_{k+1} = A_k dx_k + B_k du_k``
 along it, with the tracking errors ``e_k = x_bar_k - x_d,k``. The readable NumPy reference is
-:func:`lmpc_cvx.formulation.rollout` and :func:`lmpc_cvx.formulation.linearize`.
+:func:`lmpc_cvx.formulation.linearization.rollout` and :func:`lmpc_cvx.formulation.linearization.linearize`.
 """
 
 from __future__ import annotations

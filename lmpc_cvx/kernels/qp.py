@@ -12,7 +12,7 @@ prediction matrix ``G`` (``dx_{k+1} = sum_{j<=k} G_kj w_j``, ``G_kj = A_k .. A_{
 so a step costs ``O(N^2)`` small products instead of the ``O(N^3)`` of ``G^T Qbar G``.
 (Indices here count the states from ``x_1``: ``W_k`` weighs ``x_{k+1}``.) Every sum adds its
 terms in the order of its index, one product at a time, starting from 0.0. The readable NumPy
-reference is :class:`lmpc_cvx.formulation.CondensedQP` and :class:`~lmpc_cvx.formulation.SparseQP`.
+reference is :class:`lmpc_cvx.formulation.condensed.CondensedQP` and :class:`~lmpc_cvx.formulation.sparse.SparseQP`.
 """
 
 from __future__ import annotations
@@ -146,7 +146,7 @@ def _complete(H: Any, f: Any, Rbar2: Any, n: int, scale: float) -> bool:
 
 @njit(cache=True)
 def condense(lin: Linearization, us: Any, costs: Costs, box: Box, qp: Condensed, scale: float) -> bool:
-    """The condensed QP's Hessian and gradient into ``qp`` (as :meth:`~lmpc_cvx.formulation.CondensedQP.build`).
+    """The condensed QP's Hessian and gradient into ``qp`` (as :meth:`.CondensedQP.build` builds them).
 
     Parameters
     ----------
@@ -194,7 +194,7 @@ def condense(lin: Linearization, us: Any, costs: Costs, box: Box, qp: Condensed,
 
 @njit(cache=True)
 def contraction_row(g: Any, h_aux: Any, box: Box, row: Any) -> float:
-    """(12e) in ``w_0``, normalized, as :func:`~lmpc_cvx.formulation.normalized_contraction_row`.
+    """(12e) in ``w_0``, normalized, as :func:`~lmpc_cvx.formulation.problem.normalized_contraction_row`.
 
     Parameters
     ----------
@@ -228,7 +228,7 @@ def contraction_row(g: Any, h_aux: Any, box: Box, row: Any) -> float:
 
 @njit(cache=True)
 def sparse_values(lin: Linearization, us: Any, W: Any, box: Box, vals: Any, beq: Any, q: Any) -> None:
-    """The sparse QP's changing numbers, as :meth:`~lmpc_cvx.formulation.SparseQP.build` (unscaled).
+    """The sparse QP's changing numbers, as :meth:`~lmpc_cvx.formulation.sparse.SparseQP.build` (unscaled).
 
     Parameters
     ----------

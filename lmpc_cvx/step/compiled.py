@@ -350,7 +350,7 @@ def condensed_finish(block: Any, layout: Any, z: Any, settings: Any, out: Any) -
     -------
     code : int
         0 or 1: accepted (1 after clipping a rounding excess); 2: left to
-        :func:`~lmpc_cvx.certify.certify`.
+        :func:`~lmpc_cvx.control.certify.certify`.
     violation, scale : float
         ``g (u_0 - h_aux)`` and ``sum |g_i| reach_i``.
     objective : float

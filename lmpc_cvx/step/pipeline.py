@@ -244,8 +244,8 @@ class Pipeline:
         -------
         QP
             ``min 0.5 z'Hz + q'z`` with the row of (12e) and the normalized box, as
-            :meth:`~lmpc_cvx.formulation.CondensedQP.build` or
-            :meth:`~lmpc_cvx.formulation.SparseQP.build` builds it.
+            :meth:`~lmpc_cvx.formulation.condensed.CondensedQP.build` or
+            :meth:`~lmpc_cvx.formulation.sparse.SparseQP.build` builds it.
         """
         b = self.buffers
         key = not contraction
@@ -305,7 +305,7 @@ class Pipeline:
         -------
         code : int
             0 or 1: the first thrust is accepted (1 after clipping a rounding excess); 2: it
-            is left to :func:`~lmpc_cvx.certify.certify`.
+            is left to :func:`~lmpc_cvx.control.certify.certify`.
         violation, scale : float
             ``g (u_0 - h_aux)`` of the clipped first thrust and ``sum |g_i| reach_i``.
         objective : float

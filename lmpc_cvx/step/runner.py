@@ -9,12 +9,12 @@
 * with ``max_iterations > 1`` the same sequence again along the last plan (SQP), keeping the
   last good iteration when a later one fails;
 * with a time budget, the budget checked after each phase (from the kernels' clock stamps) and
-  the solve given the rest (:mod:`lmpc_cvx.budget`);
+  the solve given the rest (:mod:`lmpc_cvx.control.budget`);
 * with DAQP on the condensed form, the steps that need none of the above in one compiled call
   (:meth:`~lmpc_cvx.step.pipeline.Pipeline.daqp_step`: the same prepare and finish kernels);
 * anything that fails (a diverged warm start, a non-finite QP, a solver error, a malformed or
   unusable answer, a spent budget) is a fallback with its reason
-  (:meth:`~lmpc_cvx.horizon.RecedingHorizonController.conclude`), never an exception: only a
+  (:meth:`~lmpc_cvx.control.horizon.RecedingHorizonController.conclude`), never an exception: only a
   state at which the law itself is not finite, and a reference too slow on the horizon, raise.
 """
 
