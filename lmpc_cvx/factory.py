@@ -67,7 +67,7 @@ def make_controller(name: str, model: VehicleModel, trajectory: Trajectory, **op
         The planar reference ``p(t)``.
     **options
         Keyword arguments of the controller's constructor (:class:`~lmpc_cvx.backstepping.Backstepping`,
-        :class:`~lmpc_cvx.control.lmpc.LMPC` or :class:`~lmpc_cvx.control.nmpc.NMPC`).
+        :class:`~lmpc_cvx.LMPC` or :class:`~lmpc_cvx.control.nmpc.NMPC`).
 
     Returns
     -------

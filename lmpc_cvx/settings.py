@@ -3,7 +3,7 @@
 Both receding-horizon controllers solve (12) over the same horizon with the same
 cost (12a), bounds (12d) and contraction constraint (12e); they differ only in the
 prediction model. :class:`HorizonSettings` holds those common options, validated
-once, frozen, and shared by :class:`~lmpc_cvx.control.lmpc.LMPC` and
+once, frozen, and shared by :class:`~lmpc_cvx.LMPC` and
 :class:`~lmpc_cvx.control.nmpc.NMPC`::
 
     settings = HorizonSettings(horizon=10, integrator="rk4")

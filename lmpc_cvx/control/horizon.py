@@ -34,7 +34,7 @@ from .certify import BOUND_PROJECTION_RTOL, CONTRACTION_RTOL, certify, fallback_
 #: phases of a step, in the order of Algorithm 1, as keys of ``StepRecord.phases_s``
 PHASES = ("warm_start", "linearize", "build", "solve", "certify")
 
-#: The solver's fields of a step's :class:`~lmpc_cvx.control.base.SolverInfo`, in its order:
+#: The solver's fields of a step's :class:`~lmpc_cvx.SolverInfo`, in its order:
 #: ``(status, message, iterations, subproblems, objective)``.
 Solved = tuple[str | None, str | None, int, int, float | None]
 
@@ -89,7 +89,7 @@ class Outcome:
     reason : str or None
         The fallback reason when the optimizer failed (then ``thrust`` is ignored).
     status, message : str or None
-        The solver's status and message (see :class:`~lmpc_cvx.control.base.SolverInfo`).
+        The solver's status and message (see :class:`~lmpc_cvx.SolverInfo`).
     iterations, subproblems : int
         Solver iterations and subproblems solved.
     objective : float or None
@@ -291,7 +291,7 @@ class RecedingHorizonController(Controller):
         thrust : ndarray, shape (n,)
             The thrust to apply [N].
         record : StepRecord
-            The step's record, with a :class:`~lmpc_cvx.control.base.SolverInfo`.
+            The step's record, with a :class:`~lmpc_cvx.SolverInfo`.
         """
         tic = time.perf_counter()
         active = contraction if self.contraction else None
@@ -355,7 +355,7 @@ class RecedingHorizonController(Controller):
         Returns
         -------
         StepRecord
-            With a :class:`~lmpc_cvx.control.base.SolverInfo`.
+            With a :class:`~lmpc_cvx.SolverInfo`.
         """
         solved = (outcome.status, outcome.message, int(outcome.iterations), int(outcome.subproblems), outcome.objective)
         return self._stepped(
@@ -378,7 +378,7 @@ class RecedingHorizonController(Controller):
         """:meth:`_record` from the outcome's fields (a compiled step has no :class:`Outcome`).
 
         ``solved`` is ``(status, message, iterations, subproblems, objective)``
-        (:data:`Solved`), the solver's fields of :class:`~lmpc_cvx.control.base.SolverInfo` in
+        (:data:`Solved`), the solver's fields of :class:`~lmpc_cvx.SolverInfo` in
         their order: a plain tuple, cheap to make at every step.
         """
         self.plan = plan if reason is None else None

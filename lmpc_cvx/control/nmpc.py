@@ -87,7 +87,7 @@ class NMPC(RecedingHorizonController):
     trajectory : Trajectory
         The planar reference.
     settings : HorizonSettings, optional
-        The options of (12), shared with :class:`~lmpc_cvx.control.lmpc.LMPC`: the same cost (12a),
+        The options of (12), shared with :class:`~lmpc_cvx.LMPC`: the same cost (12a),
         bounds (12d) and contraction constraint (12e); ``integrator`` is the prediction model.
         ``R`` is ``n x n`` (a scalar ``R`` is ``R I``); for a vehicle whose thrusts are far from
         the Falcon's 500 N, scale it with the box (e.g. ``R_i ~ 1e-4 (500 / r_i)^2``) so that

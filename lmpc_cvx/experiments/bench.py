@@ -1,7 +1,7 @@
 """Side-by-side benchmark: backstepping, the LMPC on every backend, the nonlinear reference.
 
 All contenders run the same closed loop in one process, one after the other, on one or more
-scenarios; each step's controller time comes from its :class:`~lmpc_cvx.control.base.StepRecord`.
+scenarios; each step's controller time comes from its :class:`~lmpc_cvx.StepRecord`.
 The report gives per-step time in the steady state (median, p95, max over every step after the
 first) and the first step's time apart (it includes JIT compilation or the loading of the
 compiled cache, and the solvers' first setup), the median of each phase, solver iterations,

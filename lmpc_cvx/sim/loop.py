@@ -123,7 +123,7 @@ def simulate(
         The simulated vehicle, any vehicle (may differ from the controller's model, but it
         must have as many thrusters).
     controller : Controller
-        Anything implementing :class:`~lmpc_cvx.control.base.Controller`.
+        Anything implementing :class:`~lmpc_cvx.Controller`.
     trajectory : Trajectory
         The reference, used for the recorded ``[x_d, y_d, psi_d]`` and the MSE.
     x0 : ArrayLike
