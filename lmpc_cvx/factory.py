@@ -6,7 +6,7 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from .backstepping import Backstepping
-from .controller import Controller
+from .control.base import Controller
 from .errors import InvalidArgumentError, UnknownNameError
 from .scenarios import Scenario, scenario
 from .sim import SimulationResult, simulate
@@ -23,13 +23,13 @@ def _backstepping_sat(model: VehicleModel, trajectory: Trajectory, **options: An
 
 
 def _lmpc(model: VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
-    from .lmpc import LMPC
+    from .control.lmpc import LMPC
 
     return LMPC(model, trajectory, **options)
 
 
 def _nmpc(model: VehicleModel, trajectory: Trajectory, **options: Any) -> Controller:
-    from .nmpc import NMPC
+    from .control.nmpc import NMPC
 
     return NMPC(model, trajectory, **options)
 
@@ -67,7 +67,7 @@ def make_controller(name: str, model: VehicleModel, trajectory: Trajectory, **op
         The planar reference ``p(t)``.
     **options
         Keyword arguments of the controller's constructor (:class:`~lmpc_cvx.backstepping.Backstepping`,
-        :class:`~lmpc_cvx.lmpc.LMPC` or :class:`~lmpc_cvx.nmpc.NMPC`).
+        :class:`~lmpc_cvx.LMPC` or :class:`~lmpc_cvx.control.nmpc.NMPC`).
 
     Returns
     -------

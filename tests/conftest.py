@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -16,9 +17,11 @@ def _test_the_installed_packages() -> None:
     ``python -m pytest`` puts the working directory first on ``sys.path`` (and pytest the root of
     the ``tests`` package), so the source tree would shadow what ``pip install`` installed: the
     tests would not test the installation, and Numba would build a second cache for the tree.
-    Without an installation (a bare checkout) the tree stays importable.
+    Without an installation (a bare checkout), or with the tree on ``PYTHONPATH``, the tree is
+    the one under test.
     """
-    if "lmpc_cvx" in sys.modules:
+    given = {Path(p).resolve() for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p}
+    if "lmpc_cvx" in sys.modules or _ROOT in given:  # a tree asked for by PYTHONPATH is the one under test
         return
     saved = sys.path[:]
     sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _ROOT]

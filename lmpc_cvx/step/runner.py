@@ -9,12 +9,12 @@
 * with ``max_iterations > 1`` the same sequence again along the last plan (SQP), keeping the
   last good iteration when a later one fails;
 * with a time budget, the budget checked after each phase (from the kernels' clock stamps) and
-  the solve given the rest (:mod:`lmpc_cvx.budget`);
+  the solve given the rest (:mod:`lmpc_cvx.control.budget`);
 * with DAQP on the condensed form, the steps that need none of the above in one compiled call
   (:meth:`~lmpc_cvx.step.pipeline.Pipeline.daqp_step`: the same prepare and finish kernels);
 * anything that fails (a diverged warm start, a non-finite QP, a solver error, a malformed or
   unusable answer, a spent budget) is a fallback with its reason
-  (:meth:`~lmpc_cvx.horizon.RecedingHorizonController.conclude`), never an exception: only a
+  (:meth:`~lmpc_cvx.control.horizon.RecedingHorizonController.conclude`), never an exception: only a
   state at which the law itself is not finite, and a reference too slow on the horizon, raise.
 """
 
@@ -30,19 +30,19 @@ from solvers.qp import Status
 
 from .._validation import FloatArray
 from ..backstepping import out_of_range
-from ..budget import BudgetExceeded, SolveWorker, StepClock
-from ..certify import FallbackReason
-from ..controller import StepRecord
+from ..control.base import StepRecord
+from ..control.budget import BudgetExceeded, SolveWorker, StepClock
+from ..control.certify import FallbackReason
+from ..control.horizon import PHASES, Outcome, Plan
 from ..errors import InvalidArgumentError
-from ..formulation import Contraction
-from ..horizon import PHASES, Outcome, Plan
+from ..formulation.problem import Contraction
 from ..reference import augmented_reference
 from . import compiled
 from .answers import checked_answer
 from .pipeline import Pipeline
 
 if TYPE_CHECKING:
-    from ..lmpc import LMPC
+    from ..control.lmpc import LMPC
 
 #: The fallback message of a QP with non-finite numbers.
 NON_FINITE_QP = "InvalidArgumentError: the linearization produced a non-finite QP (state or reference out of range)"
@@ -244,7 +244,7 @@ class Runner:
             assert plan is not None
             c._previous = plan.thrusts
             record = c._stepped(
-                t, plan, outcome.status, outcome.message, outcome.iterations, outcome.subproblems, outcome.objective,
+                t, plan, (outcome.status, outcome.message, outcome.iterations, outcome.subproblems, outcome.objective),
                 outcome.warm_started, None, code == 1, violation / max(scale, 1e-300), phases, tic - start, tic,
             )  # fmt: skip
             return thrust, record
@@ -283,9 +283,9 @@ class Runner:
                 cost = c.builder.scale
                 c._previous = thrusts
                 record = c._stepped(
-                    t, Plan(p.buffers.t.copy(), thrusts, states), status, message, iterations, 1,
-                    objective / cost if cost != 1.0 else objective, guess is not None, None, code == 1,
-                    violation / max(scale, 1e-300), phases, t4 - start, t4,
+                    t, Plan(p.buffers.t.copy(), thrusts, states),
+                    (status, message, iterations, 1, objective / cost if cost != 1.0 else objective),
+                    guess is not None, None, code == 1, violation / max(scale, 1e-300), phases, t4 - start, t4,
                 )  # fmt: skip
                 return thrust, record
             outcome = Outcome(status=status, message=message, iterations=iterations)
