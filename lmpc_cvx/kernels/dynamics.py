@@ -65,7 +65,9 @@ def xdot(v: Vehicle, x: Any, tau: Any) -> Any:
 @njit(cache=True)
 def jacobian(v: Vehicle, x: Any, J: Any, dF: Any) -> None:
     """``J = df/dx`` (6 x 6) at ``x``; ``dF`` is 3 x 3 scratch for ``d(C(nu) nu + D(nu) nu)/dnu``."""
-    J[:, :] = 0.0
+    for a in range(6):
+        for b in range(6):
+            J[a, b] = 0.0
     psi, su, sv, r = x[2], x[3], x[4], x[5]
     c, s = math.cos(psi), math.sin(psi)
     J[0, 2] = -s * su - c * sv
@@ -117,18 +119,19 @@ def _ahead(x: Any, h: float, k: Any) -> Any:
 @njit(cache=True)
 def integrate(v: Vehicle, x: Any, tau: Any, dt: float, rk4: bool, out: Any) -> None:
     """One Euler or classical RK4 step with ``tau`` held, into ``out`` (shape (6,); it may be ``x``)."""
-    k1 = xdot(v, x, tau)
+    x0 = (x[0], x[1], x[2], x[3], x[4], x[5])  # read before ``out`` is written
+    k1 = xdot(v, x0, tau)
     if not rk4:
         for i in range(6):
-            out[i] = x[i] + dt * k1[i]
+            out[i] = x0[i] + dt * k1[i]
         return
     h = 0.5 * dt
-    k2 = xdot(v, _ahead(x, h, k1), tau)
-    k3 = xdot(v, _ahead(x, h, k2), tau)
-    k4 = xdot(v, _ahead(x, dt, k3), tau)
+    k2 = xdot(v, _ahead(x0, h, k1), tau)
+    k3 = xdot(v, _ahead(x0, h, k2), tau)
+    k4 = xdot(v, _ahead(x0, dt, k3), tau)
     c = dt / 6.0
     for i in range(6):
-        out[i] = x[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        out[i] = x0[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
 @njit(cache=True)
@@ -216,17 +219,20 @@ def _rk4_jacobians(v: Vehicle, x: Any, u: Any, dt: float, Fu: Any, A: Any, Bd: A
     h = 0.5 * dt
     J, dF, K, T, S, Ku, Tu, Su, y = scratch
     tau = thrust_force(v.B, u)
-    kv = xdot(v, x, tau)
+    kv = xdot(v, (x[0], x[1], x[2], x[3], x[4], x[5]), tau)
     jacobian(v, x, K, dF)  # k1x = J1, k1u = Fu
-    S[:, :] = K
-    Su[:, :] = Fu
-    Ku[:, :] = Fu
+    for a in range(6):
+        for b in range(6):
+            S[a, b] = K[a, b]
+        for i in range(n):
+            Su[a, i] = Fu[a, i]
+            Ku[a, i] = Fu[a, i]
     for stage in range(3):  # k2, k3, k4: the state c k ahead (c = dt/2, dt/2, dt)
         c = dt if stage == 2 else h
         for i in range(6):
             y[i] = x[i] + c * kv[i]
         if stage < 2:
-            kv = xdot(v, y, tau)
+            kv = xdot(v, (y[0], y[1], y[2], y[3], y[4], y[5]), tau)
         jacobian(v, y, J, dF)
         _rk4_stage(J, c, K, Ku, Fu, T, Tu)
         w = 1.0 if stage == 2 else 2.0
@@ -266,7 +272,10 @@ def jacobians_into(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool, A: Any, B
     """
     N, n = us.shape[0], us.shape[1]
     Fu = np.zeros((6, n))
-    Fu[3:, :] = v.Minv @ v.B
+    MB = v.Minv @ v.B  # BLAS, as before (a loop would round differently)
+    for a in range(3):
+        for i in range(n):
+            Fu[3 + a, i] = MB[a, i]
     if rk4:
         scratch = _rk4_scratch(n)
         for k in range(N):

@@ -66,7 +66,8 @@ def rollout_into(
     """
     xs, us = ws.x_bar, ws.u_bar
     N, n = us.shape
-    xs[0] = x0
+    for i in range(6):
+        xs[0, i] = x0[i]
     u = np.empty(n)
     h, g = np.empty(n), np.empty(n)
     lower, upper = box.lower, box.upper
@@ -77,13 +78,15 @@ def rollout_into(
             for i in range(n):
                 u[i] = min(max(plan[j, i], lower[i]), upper[i])
         elif j == 0 and first.shape[0] > 0:
-            u[:] = first  # h_sat(x0) as given
+            for i in range(n):
+                u[i] = first[i]  # h_sat(x0) as given
         else:
             law_into(v, K, x, ref.eta[j], ref.eta_dot[j], ref.eta_ddot[j], h, g)
             for i in range(n):
                 u[i] = min(max(h[i], lower[i]), upper[i])
         step_into(v, x, u, dt, rk4, xs[j + 1])
-        us[j] = u
+        for i in range(n):
+            us[j, i] = u[i]
         fastest = _fastest(xs[j + 1], fastest)
     return fastest
 

@@ -177,7 +177,10 @@ def condense(lin: Linearization, us: Any, costs: Costs, box: Box, qp: Condensed,
         s = predicted(G, k, (k + 1) * n, qp.w_bar)
         for a in range(6):
             e[k, a] = error[k, a] - s[a]
-    Z = W[N - 1].copy()
+    Z = np.empty((6, 6))
+    for a in range(6):
+        for b in range(6):
+            Z[a, b] = W[N - 1, a, b]
     v, vn, T, ZB = np.empty(6), np.empty(6), np.empty((6, 6)), np.empty((6, n))
     for a in range(6):
         acc = 0.0
@@ -217,7 +220,8 @@ def contraction_row(g: Any, h_aux: Any, box: Box, row: Any) -> float:
         norm2 += row[i] * row[i]
     norm = math.sqrt(norm2)
     if norm == 0.0:
-        row[:] = 0.0
+        for i in range(n):
+            row[i] = 0.0
         return 0.0
     rhs = 0.0
     for i in range(n):
