@@ -90,7 +90,7 @@ call_void_ptr_ptr: Any = intrinsic(_call_void_ptr_ptr)
 _CLOCK_MONOTONIC = 1
 
 
-@njit(cache=True)
+@njit(cache=True, no_cfunc_wrapper=True)
 def monotonic(clock: int, timespec: Any) -> float:
     """The time of :func:`time.perf_counter` [s], read by ``clock_gettime`` at address ``clock``.
 

@@ -18,8 +18,19 @@ is :mod:`lmpc_cvx.vehicles`, :mod:`lmpc_cvx.reference`, :mod:`lmpc_cvx.backstepp
 * :mod:`~lmpc_cvx.kernels.finish` - a solution's plan, its objective and the certification of the
   first thrust.
 
-Every kernel is ``@njit(cache=True)``: a machine compiles each one once, on its first use, and
-later processes load it from Numba's cache.
+Every kernel is compiled with :data:`KERNEL` (``@njit(cache=True)``, without the C callback
+wrapper that only a first-class function needs): a machine compiles each one once, on its first
+use, and later processes load it from Numba's cache. The private helpers (a leading
+underscore), which only other kernels call, are compiled with :data:`HELPER`: without an entry
+point from Python either (Numba's CPython wrapper, compiled for nothing otherwise). Such a
+helper cannot be called from Python (Numba would crash): call the public kernel that uses it.
 """
 
+from typing import Any
+
 from numba import njit as njit
+
+#: The options of the kernels: cached; no C callback wrapper (a kernel is not a first-class function).
+KERNEL: dict[str, Any] = {"cache": True, "no_cfunc_wrapper": True}
+#: The options of the private helpers: as :data:`KERNEL`, and no entry point from Python.
+HELPER: dict[str, Any] = {**KERNEL, "no_cpython_wrapper": True}

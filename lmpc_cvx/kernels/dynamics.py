@@ -13,20 +13,20 @@ from typing import Any
 
 import numpy as np
 
-from . import njit
+from . import HELPER, KERNEL, njit
 from .records import Vehicle
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def wrap(a: float) -> float:
     """An angle wrapped to ``(-pi, pi]``."""
     return _PI - (_PI - a) % _TWO_PI
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def coriolis_damping(v: Vehicle, nu: Any, w: Any) -> Any:
     """``C(nu) w + D(nu) w`` (a 3-tuple) for the 3-tuples ``nu`` and ``w``."""
     v0, v1, v2 = nu
@@ -44,7 +44,7 @@ def coriolis_damping(v: Vehicle, nu: Any, w: Any) -> Any:
     return o0, o1, o2
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def xdot(v: Vehicle, x: Any, tau: Any) -> Any:
     """``f(x)`` of eq. (6) (a 6-tuple) for the generalized force ``tau = B u + d`` (a 3-tuple)."""
     c, s = math.cos(x[2]), math.sin(x[2])
@@ -62,7 +62,7 @@ def xdot(v: Vehicle, x: Any, tau: Any) -> Any:
     )
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def jacobian(v: Vehicle, x: Any, J: Any, dF: Any) -> None:
     """``J = df/dx`` (6 x 6) at ``x``; ``dF`` is 3 x 3 scratch for ``d(C(nu) nu + D(nu) nu)/dnu``."""
     for a in range(6):
@@ -99,7 +99,7 @@ def jacobian(v: Vehicle, x: Any, J: Any, dF: Any) -> None:
             J[3 + i, 3 + j] = -acc
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def thrust_force(B: Any, u: Any) -> Any:
     """``B u``, the generalized force of the thrusts ``u`` (a 3-tuple)."""
     t0 = t1 = t2 = 0.0
@@ -110,13 +110,13 @@ def thrust_force(B: Any, u: Any) -> Any:
     return t0, t1, t2
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _ahead(x: Any, h: float, k: Any) -> Any:
     """``x + h k`` (a 6-tuple)."""
     return (x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3], x[4] + h * k[4], x[5] + h * k[5])
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def integrate(v: Vehicle, x: Any, tau: Any, dt: float, rk4: bool, out: Any) -> None:
     """One Euler or classical RK4 step with ``tau`` held, into ``out`` (shape (6,); it may be ``x``)."""
     x0 = (x[0], x[1], x[2], x[3], x[4], x[5])  # read before ``out`` is written
@@ -134,13 +134,13 @@ def integrate(v: Vehicle, x: Any, tau: Any, dt: float, rk4: bool, out: Any) -> N
         out[i] = x0[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def step_into(v: Vehicle, x: Any, u: Any, dt: float, rk4: bool, out: Any) -> None:
     """One Euler or RK4 step with the thrust ``u`` held and no disturbance, into ``out`` (it may be ``x``)."""
     integrate(v, x, thrust_force(v.B, u), dt, rk4, out)
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def step(v: Vehicle, x: Any, u: Any, d: Any, dt: float, rk4: bool) -> Any:
     """One Euler or RK4 step ``x+ = F(x, u)`` with the thrust ``u`` and the disturbance ``d`` held.
 
@@ -170,7 +170,7 @@ def step(v: Vehicle, x: Any, u: Any, d: Any, dt: float, rk4: bool) -> Any:
     return out
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _rk4_stage(J: Any, c: float, K: Any, Ku: Any, Fu: Any, T: Any, Tu: Any) -> None:
     """``K <- J (I + c K)``, ``Ku <- J (c Ku) + Fu``: one stage's sensitivities (``T``, ``Tu`` scratch)."""
     n = Ku.shape[1]
@@ -192,7 +192,7 @@ def _rk4_stage(J: Any, c: float, K: Any, Ku: Any, Fu: Any, T: Any, Tu: Any) -> N
             Ku[a, i] = acc + Fu[a, i]
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _rk4_scratch(n: int) -> Any:
     """The buffers of :func:`_rk4_jacobians`, made once per horizon."""
     return (
@@ -208,7 +208,7 @@ def _rk4_scratch(n: int) -> Any:
     )
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _rk4_jacobians(v: Vehicle, x: Any, u: Any, dt: float, Fu: Any, A: Any, Bd: Any, scratch: Any) -> None:
     """``(dx+/dx, dx+/du)`` of one RK4 step into ``A`` (6, 6) and ``Bd`` (6, n), by the chain rule.
 
@@ -249,7 +249,7 @@ def _rk4_jacobians(v: Vehicle, x: Any, u: Any, dt: float, Fu: Any, A: Any, Bd: A
             Bd[a, i] = c6 * Su[a, i]
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def jacobians_into(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool, A: Any, Bd: Any) -> None:
     """``(A_k, B_k)`` of the discrete step along ``(xs, us)`` into ``A`` (N, 6, 6) and ``Bd`` (N, 6, n).
 
@@ -293,7 +293,7 @@ def jacobians_into(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool, A: Any, B
                 Bd[k, a, i] = dt * Fu[a, i]
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def jacobians(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool) -> Any:
     """:func:`jacobians_into` into new arrays: ``A`` (N, 6, 6) and ``Bd`` (N, 6, n)."""
     N, n = xs.shape[0], us.shape[1]

@@ -15,12 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from . import njit
+from . import KERNEL, njit
 from .qp import predicted
 from .records import Answer, Box, Condensed
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def thrusts_of(w: Any, offset: int, box: Box, thrusts: Any) -> None:
     """``u_k = c + diag(r) w_k`` of the normalized thrusts ``w = z[offset:]``, into ``thrusts`` ``(N, n)``."""
     N, n = thrusts.shape
@@ -30,7 +30,7 @@ def thrusts_of(w: Any, offset: int, box: Box, thrusts: Any) -> None:
             thrusts[k, i] = a if box.symmetric else a + box.center[i]
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def certify_first(u0: Any, g: Any, h_aux: Any, box: Box, tolerances: Any, check: bool, u: Any) -> Any:
     """The accepting branch of :func:`~lmpc_cvx.certify.certify`; anything else is left to it.
 
@@ -83,7 +83,7 @@ def certify_first(u0: Any, g: Any, h_aux: Any, box: Box, tolerances: Any, check:
     return (1 if clipped else 0), violation, scale
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def dense_objective(H: Any, f: Any, z: Any) -> float:
     """``0.5 z'Hz + f'z``, four rows of ``H z`` side by side, each summed in the order of its column."""
     m = z.shape[0]
@@ -112,7 +112,7 @@ def dense_objective(H: Any, f: Any, z: Any) -> float:
     return 0.5 * quad + lin
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def sparse_objective(P_data: Any, P_indices: Any, P_indptr: Any, q: Any, z: Any) -> float:
     """``0.5 z'Pz + q'z`` for ``P`` in CSC form (both triangles stored)."""
     quad = 0.0
@@ -125,11 +125,11 @@ def sparse_objective(P_data: Any, P_indices: Any, P_indptr: Any, q: Any, z: Any)
     return 0.5 * quad + lin
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def condensed_plan(z: Any, box: Box, x_bar: Any, qp: Condensed, out: Answer) -> None:
     """The plan of a condensed solution ``z = w``: thrusts and ``x_bar_0``, ``x_bar_k + G_k (w - w_bar)``."""
     m = z.shape[0]
-    thrusts_of(z, 0, box, out.thrusts)
+    thrusts_of(z, m - m, box, out.thrusts)  # a run-time 0: the int64 offset of sparse_plan, one compiled thrusts_of
     G, states = qp.G, out.states
     N, nx = G.shape[0], x_bar.shape[1]
     for a in range(nx):
@@ -144,7 +144,7 @@ def condensed_plan(z: Any, box: Box, x_bar: Any, qp: Condensed, out: Answer) -> 
             states[k + 1, a] = x_bar[k + 1, a] + s[a]
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def sparse_plan(z: Any, box: Box, x_bar: Any, out: Answer) -> None:
     """The plan of a sparse solution ``z = (dx_1 .. dx_N, w_0 .. w_{N-1})``: thrusts and ``x_bar_k + dx_k``."""
     N, nx = x_bar.shape[0] - 1, x_bar.shape[1]

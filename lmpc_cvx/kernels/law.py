@@ -12,12 +12,12 @@ from typing import Any
 
 import numpy as np
 
-from . import njit
+from . import HELPER, KERNEL, njit
 from .dynamics import coriolis_damping, wrap
 from .records import Gains, Vehicle
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _feedback(K: Gains, e: Any, s: Any) -> Any:
     """``K_p eta~ + K_d s`` in the earth frame (a 3-tuple), each row summed in the order of its column."""
     Kp, Kd = K.Kp, K.Kd
@@ -29,7 +29,7 @@ def _feedback(K: Gains, e: Any, s: Any) -> Any:
     return fb0, fb1, fb2
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def law_into(v: Vehicle, K: Gains, x: Any, eta: Any, eta_dot: Any, eta_ddot: Any, h: Any, g: Any) -> None:
     """``h(x)`` of (23) and ``g(x)`` of (12e) into ``h`` and ``g`` (shape (n,)).
 
@@ -77,7 +77,7 @@ def law_into(v: Vehicle, K: Gains, x: Any, eta: Any, eta_dot: Any, eta_ddot: Any
         g[i] = sb0 * B[0, i] + sb1 * B[1, i] + sb2 * B[2, i]
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def law(v: Vehicle, K: Gains, x: Any, eta: Any, eta_dot: Any, eta_ddot: Any) -> Any:
     """:func:`law_into` into new arrays: ``(h, g)``, each of shape (n,)."""
     n = v.B.shape[1]

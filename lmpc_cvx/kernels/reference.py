@@ -9,11 +9,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from . import njit
+from . import KERNEL, njit
 from .records import Reference
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def augment(ref: Reference) -> float:
     """Eq. (7)-(10) from ``ref.D`` into ``ref.eta``, ``ref.eta_dot``, ``ref.eta_ddot`` and ``ref.state``.
 
@@ -48,7 +48,7 @@ def augment(ref: Reference) -> float:
     return slowest
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def sine_derivatives(t: Any, params: Any, D: Any) -> None:
     """``p_d`` and its first three derivatives of :meth:`~lmpc_cvx.Trajectory.sine` at the times ``t``.
 
@@ -68,7 +68,7 @@ def sine_derivatives(t: Any, params: Any, D: Any) -> None:
         D[0, k, 1], D[1, k, 1], D[2, k, 1], D[3, k, 1] = sn, w * cs, -(w**2) * sn, -(w**3) * cs
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def figure_eight_derivatives(t: Any, params: Any, D: Any) -> None:
     """``p_d`` and its first three derivatives of :meth:`~lmpc_cvx.Trajectory.figure_eight` at the times ``t``.
 
@@ -94,7 +94,7 @@ def figure_eight_derivatives(t: Any, params: Any, D: Any) -> None:
 SINE, FIGURE_EIGHT = 1, 2
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def derivatives(kind: int, t: Any, params: Any, D: Any) -> None:
     """The derivatives of a built-in trajectory of ``kind`` (:data:`SINE`, :data:`FIGURE_EIGHT`) into ``D``.
 
