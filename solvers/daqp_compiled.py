@@ -16,8 +16,11 @@ from .native import call_int_int_ptr_ptr, call_void_ptr_ptr
 
 __all__ = ["solve", "update", "update_and_solve"]
 
+#: The kernels' options: cached, without the GIL, and no C callback wrapper (not a first-class function).
+_OPTIONS: dict[str, Any] = {"cache": True, "nogil": True, "no_cfunc_wrapper": True}
 
-@njit(cache=True, nogil=True, no_cfunc_wrapper=True)
+
+@njit(**_OPTIONS)
 def update(functions: Any, work: int, qp: int, mask: int, pointers: Any, expected: Any) -> Any:
     """``daqp_update_ldp(mask, work, qp)``, as ``Model.update`` makes it, if the problem points at the arrays.
 
@@ -49,7 +52,7 @@ def update(functions: Any, work: int, qp: int, mask: int, pointers: Any, expecte
     return SOLVED, flag
 
 
-@njit(cache=True, nogil=True, no_cfunc_wrapper=True)
+@njit(**_OPTIONS)
 def solve(functions: Any, work: int, result: Any, x: Any, lam: Any) -> Any:
     """``daqp_solve(result, work)``, as ``Model.solve`` makes it (a zeroed ``DAQPResult`` into ``x``, ``lam``).
 
@@ -84,7 +87,7 @@ def solve(functions: Any, work: int, result: Any, x: Any, lam: Any) -> Any:
     return ints[8], ints[9], result[2]
 
 
-@njit(cache=True, nogil=True, no_cfunc_wrapper=True)
+@njit(**_OPTIONS)
 def update_and_solve(
     functions: Any, work: int, qp: int, mask: int, pointers: Any, expected: Any, result: Any, x: Any, lam: Any
 ) -> Any:

@@ -37,9 +37,11 @@ COND_LIMIT = 1e6
 
 #: The floating-point flags of the kernels: reassociation lets the dot products vectorize.
 _FAST = {"contract", "reassoc", "nsz", "arcp"}
+#: The kernels' options: cached, those flags, and no C callback wrapper (not a first-class function).
+_OPTIONS: dict[str, Any] = {"cache": True, "fastmath": _FAST, "boundscheck": False, "no_cfunc_wrapper": True}
 
 
-@njit(cache=True, fastmath=_FAST, boundscheck=False, no_cfunc_wrapper=True)
+@njit(**_OPTIONS)
 def factor(P: Any, L: Any, U: Any) -> bool:
     """``P = L L'`` (``L`` lower) and ``U = L^{-T}`` (upper), both row-major; False if ``P`` is not usable.
 
@@ -129,7 +131,7 @@ def factor(P: Any, L: Any, U: Any) -> bool:
     return inverse_max * diagonal_max <= COND_LIMIT
 
 
-@njit(cache=True, fastmath=_FAST, boundscheck=False, no_cfunc_wrapper=True)
+@njit(**_OPTIONS)
 def least_distance(P: Any, q: Any, A: Any, bounds: bool, L: Any, U: Any, M: Any, g: Any) -> bool:
     """The QP's least-distance form: ``M = [U; A U]`` (``[A U]`` without bounds) and ``g = U'q``.
 
@@ -170,7 +172,7 @@ def least_distance(P: Any, q: Any, A: Any, bounds: bool, L: Any, U: Any, M: Any,
     return True
 
 
-@njit(cache=True, fastmath=_FAST, boundscheck=False, no_cfunc_wrapper=True)
+@njit(**_OPTIONS)
 def _times_upper(a: Any, U: Any, out: Any) -> None:
     """``out = a'U`` for ``U`` upper triangular: ``out[k] = sum_{i <= k} a[i] U[i, k]``."""
     n = U.shape[0]
@@ -183,7 +185,7 @@ def _times_upper(a: Any, U: Any, out: Any) -> None:
             out[k] += c * Ui[k]
 
 
-@njit(cache=True, fastmath=_FAST, boundscheck=False, no_cfunc_wrapper=True)
+@njit(**_OPTIONS)
 def primal(U: Any, y: Any, x: Any) -> None:
     """``x = U y``: the QP's answer from the least-distance one (``U`` upper triangular).
 

@@ -86,11 +86,14 @@ def _call_void_ptr_ptr(typingctx: Any, fn: Any, p: Any, q: Any) -> Any:
 call_void_ptr_ptr: Any = intrinsic(_call_void_ptr_ptr)
 
 
+#: The options of :func:`monotonic`: cached, and no C callback wrapper (not a first-class function).
+_OPTIONS: dict[str, Any] = {"cache": True, "no_cfunc_wrapper": True}
+
 #: ``CLOCK_MONOTONIC`` (Linux), the clock of :func:`time.perf_counter` there.
 _CLOCK_MONOTONIC = 1
 
 
-@njit(cache=True, no_cfunc_wrapper=True)
+@njit(**_OPTIONS)
 def monotonic(clock: int, timespec: Any) -> float:
     """The time of :func:`time.perf_counter` [s], read by ``clock_gettime`` at address ``clock``.
 
