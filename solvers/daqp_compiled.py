@@ -8,11 +8,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from numba import njit
 
 from .daqp_native import NOT_ATTEMPTED, SOLVED, UPDATE_FAILED
-from .native import call_int_int_ptr_ptr, call_void_ptr_ptr
+from .native import call_int_int_ptr_ptr, call_void_ptr_ptr, load_int32, store_int64
 
 __all__ = ["solve", "update", "update_and_solve"]
 
@@ -79,12 +78,11 @@ def solve(functions: Any, work: int, result: Any, x: Any, lam: Any) -> Any:
     """
     for i in range(result.shape[0]):
         result[i] = 0.0
-    words = result.view(np.int64)
-    words[0] = x.ctypes.data
-    words[1] = lam.ctypes.data if lam.shape[0] > 0 else 0
-    call_void_ptr_ptr(functions[1], result.ctypes.data, work)
-    ints = result.view(np.int32)
-    return ints[8], ints[9], result[2]
+    base = result.ctypes.data  # the struct's fields by address: no array views to compile
+    store_int64(base, x.ctypes.data)
+    store_int64(base + 8, lam.ctypes.data if lam.shape[0] > 0 else 0)
+    call_void_ptr_ptr(functions[1], base, work)
+    return load_int32(base + 32), load_int32(base + 36), result[2]
 
 
 @njit(**_OPTIONS)

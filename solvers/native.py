@@ -10,6 +10,9 @@ cost of an integer.
 
 Pointers are passed as integers too (``array.ctypes.data``, the address of a C struct). The
 signatures are the C ones of the callee, on the platforms' 64-bit ABIs (an ``int`` is 32-bit).
+:func:`store_int64` and :func:`load_int32` write and read a C struct's fields by address (a
+pointer field, an ``int`` field), which compiles to one instruction where a view of an array as
+another type would compile a view kernel for each type.
 
 :func:`monotonic` reads the clock of :func:`time.perf_counter` (``CLOCK_MONOTONIC`` on Linux),
 so that a compiled caller reports the times of its phases in the caller's time base.
@@ -29,7 +32,16 @@ from numba.extending import intrinsic
 
 from .native_address import address
 
-__all__ = ["address", "call_int_int_ptr", "call_int_int_ptr_ptr", "call_void_ptr_ptr", "clock", "monotonic"]
+__all__ = [
+    "address",
+    "call_int_int_ptr",
+    "call_int_int_ptr_ptr",
+    "call_void_ptr_ptr",
+    "clock",
+    "load_int32",
+    "monotonic",
+    "store_int64",
+]
 
 _I8P = ir.IntType(8).as_pointer()
 _I32 = ir.IntType(32)
@@ -84,6 +96,35 @@ def _call_void_ptr_ptr(typingctx: Any, fn: Any, p: Any, q: Any) -> Any:
 
 #: The intrinsic of :func:`_call_void_ptr_ptr`.
 call_void_ptr_ptr: Any = intrinsic(_call_void_ptr_ptr)
+
+
+def _store_int64(typingctx: Any, p: Any, v: Any) -> Any:
+    """``*(int64_t *)p = v``: both arguments int64 (a C struct's 64-bit field, e.g. a pointer)."""
+    sig = types.void(types.int64, types.int64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        builder.store(args[1], builder.inttoptr(args[0], ir.IntType(64).as_pointer()))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+#: The intrinsic of :func:`_store_int64`.
+store_int64: Any = intrinsic(_store_int64)
+
+
+def _load_int32(typingctx: Any, p: Any) -> Any:
+    """``*(int32_t *)p`` (a C struct's ``int`` field) for the int64 address ``p``."""
+    sig = types.int32(types.int64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        return builder.load(builder.inttoptr(args[0], _I32.as_pointer()))
+
+    return sig, codegen
+
+
+#: The intrinsic of :func:`_load_int32`.
+load_int32: Any = intrinsic(_load_int32)
 
 
 #: The options of :func:`monotonic`: cached, and no C callback wrapper (not a first-class function).

@@ -271,10 +271,11 @@ def jacobians_into(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool, A: Any, B
         Out: ``dx+/du``.
     """
     N, n = us.shape[0], us.shape[1]
-    Fu = np.zeros((6, n))
-    MB = v.Minv @ v.B  # BLAS, as before (a loop would round differently)
+    Fu = np.empty((6, n))
+    MB = v.Minv @ v.B  # BLAS (a loop would round differently)
     for a in range(3):
         for i in range(n):
+            Fu[a, i] = 0.0
             Fu[3 + a, i] = MB[a, i]
     if rk4:
         scratch = _rk4_scratch(n)
