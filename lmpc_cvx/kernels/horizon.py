@@ -14,13 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from . import njit
+from . import HELPER, KERNEL, njit
 from .dynamics import jacobians_into, step_into, wrap
 from .law import law_into
 from .records import Box, Gains, Linearization, Reference, Vehicle, WarmStart
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _fastest(x: Any, fastest: float) -> float:
     """The larger of ``fastest`` and the speeds ``|nu|`` of ``x`` (NaN propagates)."""
     for i in range(3, 6):
@@ -30,7 +30,7 @@ def _fastest(x: Any, fastest: float) -> float:
     return fastest
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def rollout_into(
     v: Vehicle, K: Gains, box: Box, ref: Reference, x0: Any, dt: float, rk4: bool, plan: Any, first: Any, ws: WarmStart
 ) -> float:
@@ -66,7 +66,8 @@ def rollout_into(
     """
     xs, us = ws.x_bar, ws.u_bar
     N, n = us.shape
-    xs[0] = x0
+    for i in range(6):
+        xs[0, i] = x0[i]
     u = np.empty(n)
     h, g = np.empty(n), np.empty(n)
     lower, upper = box.lower, box.upper
@@ -77,18 +78,20 @@ def rollout_into(
             for i in range(n):
                 u[i] = min(max(plan[j, i], lower[i]), upper[i])
         elif j == 0 and first.shape[0] > 0:
-            u[:] = first  # h_sat(x0) as given
+            for i in range(n):
+                u[i] = first[i]  # h_sat(x0) as given
         else:
             law_into(v, K, x, ref.eta[j], ref.eta_dot[j], ref.eta_ddot[j], h, g)
             for i in range(n):
                 u[i] = min(max(h[i], lower[i]), upper[i])
         step_into(v, x, u, dt, rk4, xs[j + 1])
-        us[j] = u
+        for i in range(n):
+            us[j, i] = u[i]
         fastest = _fastest(xs[j + 1], fastest)
     return fastest
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def predict(
     v: Vehicle, K: Gains, box: Box, ref: Reference, x: Any, dt: float, rk4: bool, plan: Any, ws: WarmStart
 ) -> Any:
@@ -115,7 +118,7 @@ def predict(
     return rollout_into(v, K, box, ref, x, dt, rk4, plan, h_sat, ws), True
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def linearize(v: Vehicle, ws: WarmStart, state: Any, dt: float, rk4: bool, lin: Linearization) -> None:
     """The Jacobians along the warm start into ``lin.A``, ``lin.B`` and its errors into ``lin.error``.
 
