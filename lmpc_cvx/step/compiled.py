@@ -30,7 +30,7 @@ from solvers.daqp_native import NOT_ATTEMPTED, SOLVED
 from solvers.ldp import least_distance, primal
 from solvers.native import monotonic
 
-from ..kernels import njit
+from ..kernels import HELPER, KERNEL, njit
 from ..kernels.finish import certify_first, condensed_plan, dense_objective, sparse_objective, sparse_plan
 from ..kernels.horizon import linearize, predict
 from ..kernels.qp import condense, contraction_row, sparse_values
@@ -122,25 +122,25 @@ class Settings(NamedTuple):
     tolerances: Any
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _v1(block: Any, layout: Any, i: int) -> Any:
     o = layout[i, 0]
     return block[o : o + layout[i, 1]]
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _v2(block: Any, layout: Any, i: int) -> Any:
     o, a, b = layout[i, 0], layout[i, 1], layout[i, 2]
     return block[o : o + a * b].reshape((a, b))
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _v3(block: Any, layout: Any, i: int) -> Any:
     o, a, b, c = layout[i, 0], layout[i, 1], layout[i, 2], layout[i, 3]
     return block[o : o + a * b * c].reshape((a, b, c))
 
 
-@njit(cache=True)
+@njit(**KERNEL)
 def records(block: Any, layout: Any, coriolis: bool, symmetric: bool) -> StepRecords:
     """The block's arrays as the kernels' records, read in the order of :data:`BLOCK`.
 
@@ -214,7 +214,7 @@ def records(block: Any, layout: Any, coriolis: bool, symmetric: bool) -> StepRec
     )
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _head(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, timespec: Any) -> int:
     """The reference on the horizon, the law at ``x``, the warm start and the linearization along it."""
     ts = r.t
@@ -234,7 +234,7 @@ def _head(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, 
     return READY
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _row(r: StepRecords, s: Settings, row: Any) -> float:
     """The normalized row of (12e) into ``row`` and its right-hand side (zeros and inf when it is off)."""
     if s.contraction:
@@ -244,7 +244,7 @@ def _row(r: StepRecords, s: Settings, row: Any) -> float:
     return math.inf
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL, nogil=True)
 def condensed_prepare(
     block: Any, layout: Any, x: Any, plan: Any, t: float, settings: Any, clock: int, timespec: Any
 ) -> int:
@@ -283,7 +283,7 @@ def condensed_prepare(
     return _condensed(records(block, layout, s.coriolis, s.symmetric), x, plan, t, s, clock, timespec)
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _condensed(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, timespec: Any) -> int:
     """:func:`condensed_prepare` on the block's records."""
     code = _head(r, x, plan, t, s, clock, timespec)
@@ -296,7 +296,7 @@ def _condensed(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: 
     return READY if finite else NON_FINITE
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL, nogil=True)
 def sparse_prepare(
     block: Any, layout: Any, x: Any, plan: Any, t: float, settings: Any, clock: int, timespec: Any
 ) -> Any:
@@ -331,7 +331,7 @@ def sparse_prepare(
     return (READY if finite else NON_FINITE), rhs
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL, nogil=True)
 def condensed_finish(block: Any, layout: Any, z: Any, settings: Any, out: Any) -> Any:
     """The plan, the objective and the certified first thrust of a finite solution ``z`` of the block's QP.
 
@@ -360,7 +360,7 @@ def condensed_finish(block: Any, layout: Any, z: Any, settings: Any, out: Any) -
     return _condensed_end(records(block, layout, s.coriolis, s.symmetric), z, s, Answer(*out))
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _condensed_end(r: StepRecords, z: Any, s: Settings, answer: Answer) -> Any:
     """:func:`condensed_finish` on the block's records."""
     condensed_plan(z, r.box, r.ws.x_bar, r.qp, answer)
@@ -368,7 +368,7 @@ def _condensed_end(r: StepRecords, z: Any, s: Settings, answer: Answer) -> Any:
     return _certified(r, s, answer, objective)
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL, nogil=True)
 def sparse_finish(block: Any, layout: Any, z: Any, settings: Any, out: Any, P: Any) -> Any:
     """:func:`condensed_finish` for the sparse form; ``P`` is the scaled Hessian's CSC ``(data, indices, indptr)``."""
     s = Settings(*settings)
@@ -379,7 +379,7 @@ def sparse_finish(block: Any, layout: Any, z: Any, settings: Any, out: Any, P: A
     return _certified(r, s, answer, objective)
 
 
-@njit(cache=True)
+@njit(**HELPER)
 def _certified(r: StepRecords, s: Settings, answer: Answer, objective: float) -> Any:
     h_aux = r.ws.h_sat if s.saturated else r.ws.h
     code, violation, scale = certify_first(
@@ -388,7 +388,7 @@ def _certified(r: StepRecords, s: Settings, answer: Answer, objective: float) ->
     return code, violation, scale, objective
 
 
-@njit(cache=True, nogil=True)
+@njit(**HELPER, nogil=True)
 def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, stamps: Any, clock: int, timespec: Any) -> Any:
     """The backend's update (``[ub; u]``, ``[lb; l]`` and the QP or its least-distance form) and DAQP's solve.
 
@@ -426,7 +426,7 @@ def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, stamps: Any, clock:
     return DONE, flag, iterations
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL, nogil=True)
 def condensed_daqp_step(
     block: Any, layout: Any, x: Any, plan: Any, t: float, settings: Any, daqp: Any, out: Any, clock: int, timespec: Any
 ) -> Any:
