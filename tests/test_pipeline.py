@@ -1,7 +1,7 @@
 """The one step pipeline (lmpc_cvx.step): the fused DAQP call against the pipeline's loop, faults, buffers.
 
 With DAQP on the condensed form, a usual step is one compiled call
-(:func:`lmpc_cvx.step.compiled.condensed_daqp_step`) made of the same prepare and finish kernels as
+(:func:`lmpc_cvx.step.compiled.condensed_step` with ``mode=WHOLE``) made of the same prepare and finish kernels as
 the loop of :class:`lmpc_cvx.step.runner.Runner`, with DAQP's own update and solve on the
 backend's workspace between them, so the closed loops must be equal bitwise: states, thrusts,
 fallbacks, iterations, objectives and contraction margins.
@@ -130,25 +130,55 @@ def test_a_spoiled_answer_is_a_recorded_fallback(kind: str, form: str) -> None:
     assert all(r.solver.contraction_satisfied for r in run.records)
 
 
+# --- one compiled kernel per form -----------------------------------------------------------
+@pytest.mark.parametrize("form", ["condensed", "sparse"])
+def test_every_step_of_a_form_is_one_compiled_signature(form: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Prepare, finish and (DAQP) the whole step call one kernel with one set of argument types.
+
+    So a run compiles one entry of :mod:`lmpc_cvx.step.compiled` (a cold start compiles it once):
+    the arguments a prepare or a finish does not read (``NO_DAQP``, the unused outputs, a
+    prepare's ``P``) have the types of the ones they stand for.
+    """
+    name = f"{form}_step"
+    kernel = getattr(compiled, name)
+    calls: list[tuple[int, tuple[Any, ...]]] = []
+
+    def spy(*args: Any) -> Any:
+        calls.append((int(args[-1]), tuple(kernel.typeof_pyval(a) for a in args)))
+        return kernel(*args)
+
+    monkeypatch.setattr(compiled, name, spy)
+    sc = scenario("paper-case1-disturbed")
+    for backend in [b for b in ("daqp", "osqp", "clarabel") if b in NATIVE]:
+        run_scenario(sc, LMPC(sc.model, sc.trajectory, backend=backend, form=form), steps=4)
+    modes = {mode for mode, _ in calls}
+    assert {compiled.PREPARE, compiled.FINISH} <= modes
+    if form == "condensed" and "daqp" in NATIVE:
+        assert compiled.WHOLE in modes
+    assert len({types for _, types in calls}) == 1
+
+
 # --- the condensed DAQP step in one compiled call (lmpc_cvx.compiled_step) ---------------------
 class Routes:
-    """Records the routes of lmpc_cvx.step.compiled.condensed_daqp_step (a spy on the kernel).
+    """Records the routes of lmpc_cvx.step.compiled.condensed_step's whole steps (a spy on the kernel).
 
-    ``before``, if given, is called with the number of the call (from 1) before each call.
+    ``before``, if given, is called with the number of the call (from 1) before each whole step.
     """
 
     def __init__(self, monkeypatch: pytest.MonkeyPatch, before: Any = None) -> None:
         self.routes: list[int] = []
-        kernel = compiled.condensed_daqp_step
+        kernel = compiled.condensed_step
 
         def spy(*args: Any) -> Any:
-            if before is not None:
+            whole = args[-1] == compiled.WHOLE
+            if whole and before is not None:
                 before(len(self.routes) + 1)
             answer = kernel(*args)
-            self.routes.append(int(answer[0]))
+            if whole:
+                self.routes.append(int(answer[0]))
             return answer
 
-        monkeypatch.setattr(compiled, "condensed_daqp_step", spy)
+        monkeypatch.setattr(compiled, "condensed_step", spy)
 
 
 def _assert_same_counters(a: Any, b: Any) -> None:

@@ -24,6 +24,13 @@ use, and later processes load it from Numba's cache. The private helpers (a lead
 underscore), which only other kernels call, are compiled with :data:`HELPER`: without an entry
 point from Python either (Numba's CPython wrapper, compiled for nothing otherwise). Such a
 helper cannot be called from Python (Numba would crash): call the public kernel that uses it.
+
+A function called from one place of each kernel that uses it is a :data:`STAGE`: Numba inlines it into its
+caller and never compiles it alone (called from Python, it compiles as any kernel). This is
+what keeps a cold start short: Numba compiles a kernel together with everything it calls, so
+each kernel between an entry and the leaves would compile its whole subtree once more; the
+stages make the tree of one step two or three kernels deep (an entry of
+:mod:`lmpc_cvx.step.compiled`, the kernels called from several places, the leaves).
 """
 
 from typing import Any
@@ -34,3 +41,5 @@ from numba import njit as njit
 KERNEL: dict[str, Any] = {"cache": True, "no_cfunc_wrapper": True}
 #: The options of the private helpers: as :data:`KERNEL`, and no entry point from Python.
 HELPER: dict[str, Any] = {**KERNEL, "no_cpython_wrapper": True}
+#: The options of a stage (called from one place of each kernel that uses it): inlined there.
+STAGE: dict[str, Any] = {"inline": "always"}

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from . import HELPER, KERNEL, njit
+from . import HELPER, KERNEL, STAGE, njit
 from .records import Vehicle
 
 _PI = math.pi
@@ -170,7 +170,7 @@ def step(v: Vehicle, x: Any, u: Any, d: Any, dt: float, rk4: bool) -> Any:
     return out
 
 
-@njit(**HELPER)
+@njit(**STAGE)
 def _rk4_stage(J: Any, c: float, K: Any, Ku: Any, Fu: Any, T: Any, Tu: Any) -> None:
     """``K <- J (I + c K)``, ``Ku <- J (c Ku) + Fu``: one stage's sensitivities (``T``, ``Tu`` scratch)."""
     n = Ku.shape[1]
@@ -192,7 +192,7 @@ def _rk4_stage(J: Any, c: float, K: Any, Ku: Any, Fu: Any, T: Any, Tu: Any) -> N
             Ku[a, i] = acc + Fu[a, i]
 
 
-@njit(**HELPER)
+@njit(**STAGE)
 def _rk4_scratch(n: int) -> Any:
     """The buffers of :func:`_rk4_jacobians`, made once per horizon."""
     return (
@@ -208,7 +208,7 @@ def _rk4_scratch(n: int) -> Any:
     )
 
 
-@njit(**HELPER)
+@njit(**STAGE)
 def _rk4_jacobians(v: Vehicle, x: Any, u: Any, dt: float, Fu: Any, A: Any, Bd: Any, scratch: Any) -> None:
     """``(dx+/dx, dx+/du)`` of one RK4 step into ``A`` (6, 6) and ``Bd`` (6, n), by the chain rule.
 
@@ -272,11 +272,11 @@ def jacobians_into(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool, A: Any, B
     """
     N, n = us.shape[0], us.shape[1]
     Fu = np.empty((6, n))
-    MB = v.Minv @ v.B  # BLAS (a loop would round differently)
+    Minv, B = v.Minv, v.B
     for a in range(3):
         for i in range(n):
             Fu[a, i] = 0.0
-            Fu[3 + a, i] = MB[a, i]
+            Fu[3 + a, i] = Minv[a, 0] * B[0, i] + Minv[a, 1] * B[1, i] + Minv[a, 2] * B[2, i]  # M^-1 B
     if rk4:
         scratch = _rk4_scratch(n)
         for k in range(N):

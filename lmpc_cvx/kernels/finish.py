@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from . import KERNEL, njit
+from . import KERNEL, STAGE, njit
 from .qp import predicted
 from .records import Answer, Box, Condensed
 
@@ -30,7 +30,7 @@ def thrusts_of(w: Any, offset: int, box: Box, thrusts: Any) -> None:
             thrusts[k, i] = a if box.symmetric else a + box.center[i]
 
 
-@njit(**KERNEL)
+@njit(**STAGE)
 def certify_first(u0: Any, g: Any, h_aux: Any, box: Box, tolerances: Any, check: bool, u: Any) -> Any:
     """The accepting branch of :func:`~lmpc_cvx.control.certify.certify`; anything else is left to it.
 
@@ -83,7 +83,7 @@ def certify_first(u0: Any, g: Any, h_aux: Any, box: Box, tolerances: Any, check:
     return (1 if clipped else 0), violation, scale
 
 
-@njit(**KERNEL)
+@njit(**STAGE)
 def dense_objective(H: Any, f: Any, z: Any) -> float:
     """``0.5 z'Hz + f'z``, four rows of ``H z`` side by side, each summed in the order of its column."""
     m = z.shape[0]
@@ -125,7 +125,7 @@ def sparse_objective(P_data: Any, P_indices: Any, P_indptr: Any, q: Any, z: Any)
     return 0.5 * quad + lin
 
 
-@njit(**KERNEL)
+@njit(**STAGE)
 def condensed_plan(z: Any, box: Box, x_bar: Any, qp: Condensed, out: Answer) -> None:
     """The plan of a condensed solution ``z = w``: thrusts and ``x_bar_0``, ``x_bar_k + G_k (w - w_bar)``."""
     m = z.shape[0]

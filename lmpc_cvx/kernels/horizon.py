@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from . import HELPER, KERNEL, njit
+from . import HELPER, STAGE, njit
 from .dynamics import jacobians_into, step_into, wrap
 from .law import law_into
 from .records import Box, Gains, Linearization, Reference, Vehicle, WarmStart
@@ -30,7 +30,7 @@ def _fastest(x: Any, fastest: float) -> float:
     return fastest
 
 
-@njit(**KERNEL)
+@njit(**STAGE)
 def rollout_into(
     v: Vehicle, K: Gains, box: Box, ref: Reference, x0: Any, dt: float, rk4: bool, plan: Any, first: Any, ws: WarmStart
 ) -> float:
@@ -91,7 +91,7 @@ def rollout_into(
     return fastest
 
 
-@njit(**KERNEL)
+@njit(**STAGE)
 def predict(
     v: Vehicle, K: Gains, box: Box, ref: Reference, x: Any, dt: float, rk4: bool, plan: Any, ws: WarmStart
 ) -> Any:
@@ -118,7 +118,7 @@ def predict(
     return rollout_into(v, K, box, ref, x, dt, rk4, plan, h_sat, ws), True
 
 
-@njit(**KERNEL)
+@njit(**STAGE)
 def linearize(v: Vehicle, ws: WarmStart, state: Any, dt: float, rk4: bool, lin: Linearization) -> None:
     """The Jacobians along the warm start into ``lin.A``, ``lin.B`` and its errors into ``lin.error``.
 

@@ -12,12 +12,12 @@ from typing import Any
 
 import numpy as np
 
-from . import HELPER, KERNEL, njit
+from . import KERNEL, STAGE, njit
 from .dynamics import coriolis_damping, wrap
 from .records import Gains, Vehicle
 
 
-@njit(**HELPER)
+@njit(**STAGE)
 def _feedback(K: Gains, e: Any, s: Any) -> Any:
     """``K_p eta~ + K_d s`` in the earth frame (a 3-tuple), each row summed in the order of its column."""
     Kp, Kd = K.Kp, K.Kd

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from . import HELPER, KERNEL, njit
+from . import KERNEL, STAGE, njit
 from .records import Box, Condensed, Costs, Linearization
 
 
@@ -45,7 +45,7 @@ def predicted(G: Any, k: int, width: int, v: Any) -> Any:
     return s0, s1, s2, s3, s4, s5
 
 
-@njit(**HELPER)
+@njit(**STAGE)
 def _prediction(lin: Linearization, us: Any, box: Box, G: Any, w_bar: Any) -> None:
     """``w_bar = (u_bar - c) / r`` and the blocks ``G_kk = B_k diag(r)``, ``G_kj = A_k G_{k-1,j}``."""
     N, n = us.shape
@@ -67,7 +67,7 @@ def _prediction(lin: Linearization, us: Any, box: Box, G: Any, w_bar: Any) -> No
                     row[c] = 0.0 + a0 * P0[c] + a1 * P1[c] + a2 * P2[c] + a3 * P3[c] + a4 * P4[c] + a5 * P5[c]
 
 
-@njit(**HELPER)
+@njit(**STAGE)
 def _backward_step(A: Any, W: Any, e: Any, Z: Any, v: Any, vn: Any, T: Any) -> None:
     """``Z <- W + A^T Z A`` and ``vn <- W e + A^T v`` (``T`` scratch)."""
     for a in range(6):
@@ -89,7 +89,7 @@ def _backward_step(A: Any, W: Any, e: Any, Z: Any, v: Any, vn: Any, T: Any) -> N
         vn[a] = acc
 
 
-@njit(**HELPER)
+@njit(**STAGE)
 def _block_rows(G: Any, j: int, n: int, Z: Any, v: Any, q_u: Any, H: Any, f: Any, ZB: Any) -> None:
     """Block row ``j``: ``H_ji = 2 G_jj^T Z_j G_ji`` (i <= j) and ``f_j = 2 G_jj^T v_j + q_u,j`` (ZB: scratch)."""
     for a in range(6):
@@ -112,7 +112,7 @@ def _block_rows(G: Any, j: int, n: int, Z: Any, v: Any, q_u: Any, H: Any, f: Any
         f[j * n + i] = 2.0 * acc + (q_u[j * n + i] if q_u.shape[0] > 0 else 0.0)
 
 
-@njit(**HELPER)
+@njit(**STAGE)
 def _complete(H: Any, f: Any, Rbar2: Any, n: int, scale: float) -> bool:
     """``H`` symmetrized from its lower block triangle plus ``Rbar2``, checked finite, then ``H, f`` scaled.
 
@@ -195,7 +195,7 @@ def condense(lin: Linearization, us: Any, costs: Costs, box: Box, qp: Condensed,
     return _complete(qp.H, qp.f, costs.Rbar2, n, scale)
 
 
-@njit(**KERNEL)
+@njit(**STAGE)
 def contraction_row(g: Any, h_aux: Any, box: Box, row: Any) -> float:
     """(12e) in ``w_0``, normalized, as :func:`~lmpc_cvx.formulation.problem.normalized_contraction_row`.
 

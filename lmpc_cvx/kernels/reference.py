@@ -9,11 +9,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from . import KERNEL, njit
+from . import KERNEL, STAGE, njit
 from .records import Reference
 
 
-@njit(**KERNEL)
+@njit(**STAGE)
 def augment(ref: Reference) -> float:
     """Eq. (7)-(10) from ``ref.D`` into ``ref.eta``, ``ref.eta_dot``, ``ref.eta_ddot`` and ``ref.state``.
 
@@ -94,7 +94,7 @@ def figure_eight_derivatives(t: Any, params: Any, D: Any) -> None:
 SINE, FIGURE_EIGHT = 1, 2
 
 
-@njit(**KERNEL)
+@njit(**STAGE)
 def derivatives(kind: int, t: Any, params: Any, D: Any) -> None:
     """The derivatives of a built-in trajectory of ``kind`` (:data:`SINE`, :data:`FIGURE_EIGHT`) into ``D``.
 

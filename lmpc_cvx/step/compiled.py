@@ -4,16 +4,20 @@ A step is the same sequence of kernels for every backend, form and option
 (:class:`~lmpc_cvx.step.pipeline.Pipeline` calls them, :mod:`lmpc_cvx.step.runner` loops
 around them):
 
-1. prepare (:func:`condensed_prepare`, :func:`sparse_prepare`): the reference (7)-(10) on the
-   horizon, the law at the measured state, the warm start, the linearization along it and the
-   QP's numbers with the row of (12e);
-2. the backend's solve (outside, in Python: any :class:`solvers.Backend`);
-3. finish (:func:`condensed_finish`, :func:`sparse_finish`): the plan, the objective and the
-   accepting branch of the certification of the first thrust.
+1. prepare: the reference (7)-(10) on the horizon, the law at the measured state, the warm
+   start, the linearization along it and the QP's numbers with the row of (12e);
+2. the backend's solve (in Python: any :class:`solvers.Backend`; or DAQP's own update and
+   solve on the backend's workspace, compiled);
+3. finish: the plan, the objective and the accepting branch of the certification of the
+   first thrust.
 
-With DAQP on the condensed form, :func:`condensed_daqp_step` is the three in one call (DAQP's
-own update and solve on the backend's workspace between the same prepare and finish), which
-saves the Python round trip of the solve.
+One kernel per form makes them, :func:`condensed_step` and :func:`sparse_step`, each part
+chosen by a flag of ``mode``: a prepare is ``mode=PREPARE``, a finish ``mode=FINISH``, and
+with DAQP on the condensed form a usual step is the three in one call (``mode=WHOLE``), which
+saves the Python round trip of the solve. One entry per form is also one compilation per form:
+Numba compiles each entry with all it calls, so the entries share nothing but their sources.
+The stages between (:func:`_head`, :func:`_condensed`, ...) are inlined into the entry
+(:data:`~lmpc_cvx.kernels.STAGE`), the kernels they call compiled once each.
 
 Each prepare returns :data:`READY` or why there is nothing to solve: the law not finite at the
 state (:data:`LAW_NOT_FINITE`), a reference too slow on the horizon (:data:`SLOW_REFERENCE`), a
@@ -30,7 +34,7 @@ from solvers.daqp_native import NOT_ATTEMPTED, SOLVED
 from solvers.ldp import least_distance, primal
 from solvers.native import monotonic
 
-from ..kernels import HELPER, KERNEL, njit
+from ..kernels import HELPER, KERNEL, STAGE, njit
 from ..kernels.finish import certify_first, condensed_plan, dense_objective, sparse_objective, sparse_plan
 from ..kernels.horizon import linearize, predict
 from ..kernels.qp import condense, contraction_row, sparse_values
@@ -39,8 +43,12 @@ from ..kernels.reference import augment, derivatives
 
 #: What a prepare found: a QP to solve, or why there is none.
 READY, LAW_NOT_FINITE, SLOW_REFERENCE, DIVERGED, NON_FINITE = 0, 1, 2, 3, 4
-#: The routes of :func:`condensed_daqp_step` (after a prepare that was READY).
+#: The routes of :func:`condensed_step`.
 DONE, NOT_PREPARED, UNUSUAL, UPDATE_FAILED, NOT_UPDATED = 0, 1, 2, 3, 4
+#: The parts of a step that :func:`condensed_step` and :func:`sparse_step` make (flags of their ``mode``).
+PREPARE, SOLVE, FINISH = 1, 2, 4
+#: A whole step with DAQP.
+WHOLE = PREPARE | SOLVE | FINISH
 
 #: The arrays of a step in the block, in the order :func:`records` reads them, with their numbers
 #: of dimensions: the horizon's times and offsets, then the records' fields in their own order.
@@ -140,7 +148,7 @@ def _v3(block: Any, layout: Any, i: int) -> Any:
     return block[o : o + a * b * c].reshape((a, b, c))
 
 
-@njit(**KERNEL)
+@njit(**STAGE)
 def records(block: Any, layout: Any, coriolis: bool, symmetric: bool) -> StepRecords:
     """The block's arrays as the kernels' records, read in the order of :data:`BLOCK`.
 
@@ -214,7 +222,7 @@ def records(block: Any, layout: Any, coriolis: bool, symmetric: bool) -> StepRec
     )
 
 
-@njit(**HELPER)
+@njit(**STAGE)
 def _head(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, timespec: Any) -> int:
     """The reference on the horizon, the law at ``x``, the warm start and the linearization along it."""
     ts = r.t
@@ -234,7 +242,7 @@ def _head(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, 
     return READY
 
 
-@njit(**HELPER)
+@njit(**STAGE)
 def _row(r: StepRecords, s: Settings, row: Any) -> float:
     """The normalized row of (12e) into ``row`` and its right-hand side (zeros and inf when it is off)."""
     if s.contraction:
@@ -244,11 +252,43 @@ def _row(r: StepRecords, s: Settings, row: Any) -> float:
     return math.inf
 
 
+@njit(**STAGE)
+def _condensed(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, timespec: Any) -> int:
+    """The condensed prepare on the block's records: :func:`_head`, condensing and the row of (12e)."""
+    code = _head(r, x, plan, t, s, clock, timespec)
+    if code != READY:
+        return code
+    finite = condense(r.lin, r.ws.u_bar, r.costs, r.box, r.qp, s.scale)
+    Arow, _, u, _, _ = r.constraints
+    u[0] = _row(r, s, Arow[0, : r.ws.h.shape[0]])
+    r.stamps[1] = monotonic(clock, timespec)
+    return READY if finite else NON_FINITE
+
+
+@njit(**STAGE)
+def _condensed_end(r: StepRecords, z: Any, s: Settings, answer: Answer) -> Any:
+    """The condensed finish on the block's records: the plan, the objective and :func:`_certified`."""
+    condensed_plan(z, r.box, r.ws.x_bar, r.qp, answer)
+    objective = dense_objective(r.qp.H, r.qp.f, z)
+    return _certified(r, s, answer, objective)
+
+
 @njit(**KERNEL, nogil=True)
-def condensed_prepare(
-    block: Any, layout: Any, x: Any, plan: Any, t: float, settings: Any, clock: int, timespec: Any
-) -> int:
-    """The step up to its condensed QP: the reference, the warm start, the linearization and condensing.
+def condensed_step(
+    block: Any,
+    layout: Any,
+    x: Any,
+    plan: Any,
+    t: float,
+    settings: Any,
+    daqp: Any,
+    z: Any,
+    out: Any,
+    clock: int,
+    timespec: Any,
+    mode: int,
+) -> Any:
+    """The condensed form's step, or the parts of it that ``mode`` names: prepare, DAQP's solve, finish.
 
     Parameters
     ----------
@@ -261,57 +301,124 @@ def condensed_prepare(
     t : float
         The time [s]: ``t + offsets`` are the horizon's times.
     settings : tuple
-        The fields of :class:`Settings`, in order (the Hessian and gradient are multiplied by
-        its ``scale``).
+        The fields of :class:`Settings`, in order (the prepare multiplies the Hessian and the
+        gradient by its ``scale``).
+    daqp : tuple
+        With :data:`SOLVE`: the backend's DAQP arrays ``(Hd, fd, Ad, bupper, blower)``
+        (``bupper = [ub; u]``, ``blower = [lb; l]``), :class:`solvers.daqp_native.DAQPNative`'s
+        handles ``(functions, work, qp, mask, pointers, expected, result)``, DAQP's dual answer
+        ``lam`` and the least-distance form ``(ldp, L, U, y)``: with ``ldp`` DAQP's problem is the
+        QP in ``y = R z`` (:mod:`solvers.ldp`), ``Hd`` the identity, and DAQP's answer ``y`` gives
+        ``z = U y``. Otherwise :meth:`~lmpc_cvx.step.pipeline.Pipeline.no_daqp` (of the same types).
+    z : ndarray, shape (nN,)
+        The QP's solution ``w = (w_0, .., w_{N-1})``: given to :data:`FINISH` alone, out with
+        :data:`SOLVE` (DAQP's primal answer).
+    out : tuple of ndarray
+        The fields of :class:`~lmpc_cvx.kernels.records.Answer`: out, the plan and the first thrust.
     clock : int
         :func:`solvers.native.clock` (0: no phase times).
     timespec : ndarray of int64, shape (2,)
         Scratch of the clock.
+    mode : int
+        The parts, a sum of :data:`PREPARE`, :data:`SOLVE`, :data:`FINISH` (:data:`WHOLE`: all three).
 
     Returns
     -------
-    int
-        :data:`READY` (the QP is in the block: ``H``, ``f``, the row of (12e) in ``Arow`` and
-        its right-hand side in ``u[0]``), or why there is nothing to solve.
+    route : int
+        :data:`DONE` (the parts are done), :data:`NOT_PREPARED` (nothing to solve: ``flag`` is
+        the prepare's code), :data:`NOT_UPDATED` (prepared, not solved: DAQP's problem no longer
+        points at the backend's arrays, or the least-distance form does not apply),
+        :data:`UNUSUAL` (solved; the answer is not a usable finite one), :data:`UPDATE_FAILED`
+        (DAQP's update failed; nothing solved).
+    flag, iterations : int
+        The prepare's code (:data:`READY`, or why there is nothing to solve: :data:`LAW_NOT_FINITE`,
+        :data:`SLOW_REFERENCE`, :data:`DIVERGED`, :data:`NON_FINITE`) without :data:`SOLVE`;
+        with it DAQP's exit flag (the update's when it failed) and iterations.
+    code : int
+        The finish's: 0 or 1, the first thrust accepted (1 after clipping a rounding excess);
+        2, left to :func:`~lmpc_cvx.control.certify.certify` (and without :data:`FINISH`).
+    violation, cost_scale, objective : float
+        ``g (u_0 - h_aux)``, ``sum |g_i| reach_i`` and ``0.5 z'Hz + f'z`` (cost-scaled, as solved),
+        with :data:`FINISH`.
 
     Notes
     -----
-    The block's ``stamps`` receive the clock after the warm start and after the linearization
-    [s, :func:`time.perf_counter`'s time base].
+    The prepare's QP is in the block: ``H``, ``f``, the row of (12e) in ``Arow`` and its
+    right-hand side in ``u[0]``. The block's ``stamps`` receive the clock after the warm start,
+    the linearization, the copy into DAQP's arrays, the solve (the least-distance form, DAQP's
+    update and solve) and the certification, and after DAQP's update [s,
+    :func:`time.perf_counter`'s time base].
     """
     s = Settings(*settings)
-    return _condensed(records(block, layout, s.coriolis, s.symmetric), x, plan, t, s, clock, timespec)
-
-
-@njit(**HELPER)
-def _condensed(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, timespec: Any) -> int:
-    """:func:`condensed_prepare` on the block's records."""
-    code = _head(r, x, plan, t, s, clock, timespec)
-    if code != READY:
-        return code
-    finite = condense(r.lin, r.ws.u_bar, r.costs, r.box, r.qp, s.scale)
-    Arow, _, u, _, _ = r.constraints
-    u[0] = _row(r, s, Arow[0, : r.ws.h.shape[0]])
-    r.stamps[1] = monotonic(clock, timespec)
-    return READY if finite else NON_FINITE
+    r = records(block, layout, s.coriolis, s.symmetric)
+    if mode & PREPARE:
+        prepared = _condensed(r, x, plan, t, s, clock, timespec)
+        if prepared != READY:
+            return NOT_PREPARED, prepared, 0, 2, 0.0, 0.0, 0.0
+    flag, iterations = READY, 0
+    if mode & SOLVE:
+        route, flag, iterations = _daqp_solve(r.qp.H, r.qp.f, r.constraints, daqp, z, r.stamps, clock, timespec)
+        if route != DONE:
+            return route, flag, 0, 2, 0.0, 0.0, 0.0
+        square = 0.0
+        for i in range(z.shape[0]):
+            square += z[i] * z[i]
+        if not ((flag == 1 or flag == 2) and math.isfinite(square) and iterations >= 0):
+            return UNUSUAL, flag, iterations, 2, 0.0, 0.0, 0.0
+    if not mode & FINISH:
+        return DONE, flag, iterations, 2, 0.0, 0.0, 0.0
+    code, violation, cost_scale, objective = _condensed_end(r, z, s, Answer(*out))
+    if mode & SOLVE:
+        r.stamps[4] = monotonic(clock, timespec)
+    return DONE, flag, iterations, code, violation, cost_scale, objective
 
 
 @njit(**KERNEL, nogil=True)
-def sparse_prepare(
-    block: Any, layout: Any, x: Any, plan: Any, t: float, settings: Any, clock: int, timespec: Any
+def sparse_step(
+    block: Any,
+    layout: Any,
+    x: Any,
+    plan: Any,
+    t: float,
+    settings: Any,
+    z: Any,
+    out: Any,
+    P: Any,
+    clock: int,
+    timespec: Any,
+    mode: int,
 ) -> Any:
-    """:func:`condensed_prepare` for the sparse form: the constraint entries, right-hand sides and gradient.
+    """The sparse form's prepare or finish (``mode`` :data:`PREPARE` or :data:`FINISH`), as :func:`condensed_step`'s.
+
+    The prepare writes the constraint entries (the (12e) row its last ``n``), ``beq``, ``q``
+    and ``q_scaled`` (``scale q``) into the block; the finish takes ``z`` and the scaled
+    Hessian's CSC ``P = (data, indices, indptr)``. The other arguments are
+    :func:`condensed_step`'s.
 
     Returns
     -------
     code : int
-        As :func:`condensed_prepare`; when :data:`READY`, the block's ``vals`` (the (12e) row
-        its last ``n`` entries), ``beq``, ``q`` and ``q_scaled`` (``scale q``) are the QP's.
+        The prepare's (:data:`READY` or why there is nothing to solve; :data:`READY` for a finish).
     rhs : float
-        The right-hand side of (12e)'s row.
+        The right-hand side of (12e)'s row (a prepare's).
+    finished, violation, cost_scale, objective
+        The finish's ``code`` and numbers, as :func:`condensed_step`'s (2 and zeros for a prepare).
     """
     s = Settings(*settings)
     r = records(block, layout, s.coriolis, s.symmetric)
+    if mode & PREPARE:
+        code, rhs = _sparse_prepared(r, x, plan, t, s, clock, timespec)
+        return code, rhs, 2, 0.0, 0.0, 0.0
+    answer = Answer(*out)
+    sparse_plan(z, r.box, r.ws.x_bar, answer)
+    objective = sparse_objective(P[0], P[1], P[2], r.q_scaled, z)
+    code, violation, cost_scale, objective = _certified(r, s, answer, objective)
+    return READY, 0.0, code, violation, cost_scale, objective
+
+
+@njit(**STAGE)
+def _sparse_prepared(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, timespec: Any) -> Any:
+    """The sparse prepare on the block's records: :func:`_head`, the QP's numbers, the row of (12e)."""
     code = _head(r, x, plan, t, s, clock, timespec)
     if code != READY:
         return code, 0.0
@@ -331,55 +438,7 @@ def sparse_prepare(
     return (READY if finite else NON_FINITE), rhs
 
 
-@njit(**KERNEL, nogil=True)
-def condensed_finish(block: Any, layout: Any, z: Any, settings: Any, out: Any) -> Any:
-    """The plan, the objective and the certified first thrust of a finite solution ``z`` of the block's QP.
-
-    Parameters
-    ----------
-    block, layout : ndarray
-        The step's arrays and their layout.
-    z : ndarray, shape (nN,)
-        The solution ``w = (w_0, .., w_{N-1})``.
-    settings : tuple
-        The fields of :class:`Settings`, in order.
-    out : tuple of ndarray
-        The fields of :class:`~lmpc_cvx.kernels.records.Answer`: out, the plan and the first thrust.
-
-    Returns
-    -------
-    code : int
-        0 or 1: accepted (1 after clipping a rounding excess); 2: left to
-        :func:`~lmpc_cvx.control.certify.certify`.
-    violation, scale : float
-        ``g (u_0 - h_aux)`` and ``sum |g_i| reach_i``.
-    objective : float
-        ``0.5 z'Hz + f'z`` (cost-scaled, as solved).
-    """
-    s = Settings(*settings)
-    return _condensed_end(records(block, layout, s.coriolis, s.symmetric), z, s, Answer(*out))
-
-
-@njit(**HELPER)
-def _condensed_end(r: StepRecords, z: Any, s: Settings, answer: Answer) -> Any:
-    """:func:`condensed_finish` on the block's records."""
-    condensed_plan(z, r.box, r.ws.x_bar, r.qp, answer)
-    objective = dense_objective(r.qp.H, r.qp.f, z)
-    return _certified(r, s, answer, objective)
-
-
-@njit(**KERNEL, nogil=True)
-def sparse_finish(block: Any, layout: Any, z: Any, settings: Any, out: Any, P: Any) -> Any:
-    """:func:`condensed_finish` for the sparse form; ``P`` is the scaled Hessian's CSC ``(data, indices, indptr)``."""
-    s = Settings(*settings)
-    r = records(block, layout, s.coriolis, s.symmetric)
-    answer = Answer(*out)
-    sparse_plan(z, r.box, r.ws.x_bar, answer)
-    objective = sparse_objective(P[0], P[1], P[2], r.q_scaled, z)
-    return _certified(r, s, answer, objective)
-
-
-@njit(**HELPER)
+@njit(**STAGE)
 def _certified(r: StepRecords, s: Settings, answer: Answer, objective: float) -> Any:
     h_aux = r.ws.h_sat if s.saturated else r.ws.h
     code, violation, scale = certify_first(
@@ -388,8 +447,8 @@ def _certified(r: StepRecords, s: Settings, answer: Answer, objective: float) ->
     return code, violation, scale, objective
 
 
-@njit(**HELPER, nogil=True)
-def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, stamps: Any, clock: int, timespec: Any) -> Any:
+@njit(**STAGE)
+def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, z: Any, stamps: Any, clock: int, timespec: Any) -> Any:
     """The backend's update (``[ub; u]``, ``[lb; l]`` and the QP or its least-distance form) and DAQP's solve.
 
     Returns ``(route, flag, iterations)`` with ``route`` :data:`DONE` for an answer to check,
@@ -397,7 +456,7 @@ def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, stamps: Any, clock:
     the least-distance form does not apply) or :data:`UPDATE_FAILED`.
     """
     Arow, l, u, lb, ub = constraints
-    Hd, fd, Ad, bupper, blower, functions, work, qp, mask, pointers, expected, result, z, lam, ldp, L, U, y = daqp
+    Hd, fd, Ad, bupper, blower, functions, work, qp, mask, pointers, expected, result, lam, ldp, L, U, y = daqp
     nb = lb.shape[0]
     for i in range(nb):
         bupper[i] = ub[i]
@@ -406,9 +465,14 @@ def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, stamps: Any, clock:
         bupper[nb + i] = u[i]
         blower[nb + i] = l[i]
     if not ldp:
-        Hd[:, :] = H
-        Ad[:, :] = Arow
-        fd[:] = f
+        m = f.shape[0]
+        for i in range(m):
+            fd[i] = f[i]
+            for j in range(m):
+                Hd[i, j] = H[i, j]
+        for i in range(Arow.shape[0]):
+            for j in range(m):
+                Ad[i, j] = Arow[i, j]
     stamps[2] = monotonic(clock, timespec)
     if ldp and not least_distance(H, f, Arow, True, L, U, Ad, fd):
         return NOT_UPDATED, 0, 0  # the backend leaves this P to DAQP
@@ -424,64 +488,3 @@ def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, stamps: Any, clock:
         primal(U, y, z)
     stamps[3] = monotonic(clock, timespec)
     return DONE, flag, iterations
-
-
-@njit(**KERNEL, nogil=True)
-def condensed_daqp_step(
-    block: Any, layout: Any, x: Any, plan: Any, t: float, settings: Any, daqp: Any, out: Any, clock: int, timespec: Any
-) -> Any:
-    """One usual step: :func:`condensed_prepare`, DAQP's update and solve, :func:`condensed_finish`.
-
-    Parameters
-    ----------
-    block, layout, x, plan, t, settings
-        As :func:`condensed_prepare`.
-    daqp : tuple
-        The backend's DAQP arrays ``(Hd, fd, Ad, bupper, blower)`` (``bupper = [ub; u]``,
-        ``blower = [lb; l]``), :class:`solvers.daqp_native.DAQPNative`'s handles
-        ``(functions, work, qp, mask, pointers, expected, result)``, the answers ``(z, lam)``
-        (out: the QP's primal answer and DAQP's dual one) and the least-distance form
-        ``(ldp, L, U, y)``: with ``ldp`` DAQP's problem is the QP in ``y = R z``
-        (:mod:`solvers.ldp`), ``Hd`` the identity, and DAQP's answer ``y`` gives ``z = U y``.
-    out : tuple of ndarray
-        As :func:`condensed_finish`.
-    clock, timespec
-        As :func:`condensed_prepare`.
-
-    Returns
-    -------
-    route : int
-        :data:`DONE` (the step's answer is complete), :data:`NOT_PREPARED` (nothing to solve:
-        ``flag`` is the prepare's code), :data:`NOT_UPDATED` (prepared, not solved: DAQP's
-        problem no longer points at the backend's arrays), :data:`UNUSUAL` (solved; the answer
-        is not a usable finite one), :data:`UPDATE_FAILED` (DAQP's update failed; nothing solved).
-    flag, iterations : int
-        DAQP's exit flag (the update's when it failed) and iterations.
-    code : int
-        :func:`condensed_finish`'s code (``DONE`` only).
-    violation, cost_scale, objective : float
-        Its numbers (``DONE`` only; the objective cost-scaled).
-
-    Notes
-    -----
-    The block's ``stamps`` receive the clock after the warm start, the linearization, the
-    copy into DAQP's arrays, the solve (the least-distance form, DAQP's update and solve) and the
-    certification, and (last) after DAQP's update [s, :func:`time.perf_counter`'s time base].
-    """
-    s = Settings(*settings)
-    r = records(block, layout, s.coriolis, s.symmetric)
-    prepared = _condensed(r, x, plan, t, s, clock, timespec)
-    if prepared != READY:
-        return NOT_PREPARED, prepared, 0, 2, 0.0, 0.0, 0.0
-    route, flag, iterations = _daqp_solve(r.qp.H, r.qp.f, r.constraints, daqp, r.stamps, clock, timespec)
-    if route != DONE:
-        return route, flag, 0, 2, 0.0, 0.0, 0.0
-    z = daqp[12]
-    square = 0.0
-    for i in range(z.shape[0]):
-        square += z[i] * z[i]
-    if not ((flag == 1 or flag == 2) and math.isfinite(square) and iterations >= 0):
-        return UNUSUAL, flag, iterations, 2, 0.0, 0.0, 0.0
-    code, violation, cost_scale, objective = _condensed_end(r, z, s, Answer(*out))
-    r.stamps[4] = monotonic(clock, timespec)
-    return DONE, flag, iterations, code, violation, cost_scale, objective

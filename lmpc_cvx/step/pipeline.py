@@ -13,9 +13,9 @@ through these calls (:mod:`lmpc_cvx.step.runner` loops around them):
 4. :meth:`Pipeline.finish` - the plan, the objective and the accepting branch of the
    certification of the first thrust, in one kernel call.
 
-With DAQP on the condensed form, :meth:`Pipeline.daqp_step` makes 1-4 one compiled call
-(:func:`~lmpc_cvx.step.compiled.condensed_daqp_step`: the same prepare and finish kernels with
-DAQP's own update and solve between them).
+With DAQP on the condensed form, :meth:`Pipeline.daqp_step` makes 1-4 one compiled call (the
+same kernel, :func:`~lmpc_cvx.step.compiled.condensed_step`, with DAQP's own update and solve
+between the prepare and the finish).
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ from ..thrust import ThrustBox
 from ..vehicles.frames import NX
 from . import compiled
 from .buffers import Buffers
+from .compiled import FINISH, PREPARE, WHOLE
 
 #: The trajectory kernels that the compiled step calls itself, by their kind.
 _TRAJECTORIES: dict[Any, int] = {
@@ -48,6 +49,17 @@ _TRAJECTORIES: dict[Any, int] = {
 }
 #: The kind of a trajectory whose derivatives are computed in Python.
 DERIVATIVES_GIVEN = 0
+#: The ``daqp`` argument of :func:`~lmpc_cvx.step.compiled.condensed_step` without DAQP's solve:
+#: empty arrays and zero handles of the types of :meth:`Pipeline._daqp_arguments`, so that every
+#: call is the one compiled kernel.
+NO_DAQP: tuple[Any, ...] = (
+    *(np.zeros((0, 0)), np.zeros(0), np.zeros((0, 0)), np.zeros(0), np.zeros(0)),  # Hd, fd, Ad, bupper, blower
+    np.zeros(2, dtype=np.int64),  # functions
+    *(0, 0, 0),  # work, qp, mask
+    *(np.zeros(5, dtype=np.uint64), np.zeros(5, dtype=np.uint64)),  # pointers, expected
+    *(np.zeros(8), np.zeros(0)),  # result, lam
+    *(False, np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0)),  # ldp, L, U, y
+)
 
 
 def _clock() -> int:
@@ -117,12 +129,12 @@ class Pipeline:
         self._structures: dict[bool, QPStructure] = {}
         self._daqp: tuple[Any, Any] = (None, None)  # (the handles, their arguments of the DAQP step)
         self._prepared: tuple[bool, float] = (True, np.inf)  # (12e) on, its right-hand side (sparse form)
+        #: The outputs and the solution a kernel call that makes no finish is given (never read).
+        self._unused = (np.empty((horizon, self.n)), np.empty((horizon + 1, NX)), np.empty(self.n)), np.empty(0)
         if self.form == "condensed":
-            self._prepare: Any = compiled.condensed_prepare
             self._initial = b.condensed.w_bar
         else:
             assert isinstance(builder, SparseQP)
-            self._prepare = compiled.sparse_prepare
             nx = horizon * NX
             self._nx, self._perm = nx, builder._perm
             self._A = sp.csc_matrix(
@@ -132,6 +144,8 @@ class Pipeline:
             self._l[nx] = -np.inf
             self._initial = np.zeros(builder.n)
             self._P: Any = None
+            H = builder.scaled_hessian(1.0)  # the types of the Hessian's arrays, for a prepare's P
+            self._no_P = (np.zeros(0), np.zeros(0, dtype=H.indices.dtype), np.zeros(0, dtype=H.indptr.dtype))
 
     # --- the kernels' settings ---------------------------------------------------------------
     def settings(self, scale: float, contraction: bool, saturated: bool) -> tuple[Any, ...]:
@@ -200,14 +214,31 @@ class Pipeline:
         b = self.buffers
         if settings[0] == DERIVATIVES_GIVEN:
             self._derivatives(t)
-        answer = self._prepare(b.block, b.layout, x, b.plan(plan), t, settings, self._clock, self._timespec)
+        out, z = self._unused
+        if self.form == "condensed":
+            answer = compiled.condensed_step(
+                b.block, b.layout, x, b.plan(plan), t, settings, NO_DAQP, z, out, self._clock, self._timespec, PREPARE
+            )
+            code = answer[1]
+        else:
+            code, rhs, *_ = compiled.sparse_step(
+                b.block,
+                b.layout,
+                x,
+                b.plan(plan),
+                t,
+                settings,
+                z,
+                out,
+                self._no_P,
+                self._clock,
+                self._timespec,
+                PREPARE,
+            )
+            self._prepared = (bool(settings[9]), rhs)
         if not self._clock:
             b.stamps[0] = b.stamps[1] = time.perf_counter()
-        if self.form == "condensed":
-            return answer
-        code, rhs = answer
-        self._prepared = (bool(settings[9]), rhs)
-        return code
+        return int(code)
 
     def rescale(self, scale: float) -> None:
         """Multiply the prepared cost by ``scale`` (a run's first step, prepared unscaled, once it chose it).
@@ -319,11 +350,16 @@ class Pipeline:
         """
         b = self.buffers
         out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
+        x = z  # a state the finish does not read
         if self.form == "condensed":
-            answer = compiled.condensed_finish(b.block, b.layout, z, settings, out)
+            answer = compiled.condensed_step(
+                b.block, b.layout, x, b.plan(None), 0.0, settings, NO_DAQP, z, out, 0, self._timespec, FINISH
+            )[3:]
         else:
-            P = self._P
-            answer = compiled.sparse_finish(b.block, b.layout, z, settings, out, (P.data, P.indices, P.indptr))
+            P = (self._P.data, self._P.indices, self._P.indptr)
+            answer = compiled.sparse_step(
+                b.block, b.layout, x, b.plan(None), 0.0, settings, z, out, P, 0, self._timespec, FINISH
+            )[2:]
         return (*answer, *out)
 
     # --- 1-4 in one call --------------------------------------------------------------------------
@@ -348,7 +384,7 @@ class Pipeline:
         Returns
         -------
         tuple
-            :func:`~lmpc_cvx.step.compiled.condensed_daqp_step`'s answer, then the plan's
+            :func:`~lmpc_cvx.step.compiled.condensed_step`'s answer, then the plan's
             thrusts, states and first thrust (as :meth:`finish`).
         """
         b = self.buffers
@@ -357,12 +393,14 @@ class Pipeline:
         out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
         cached = self._daqp
         daqp = cached[1] if cached[0] is native else self._daqp_arguments(native)
-        kernel: Any = compiled.condensed_daqp_step
-        answer = kernel(b.block, b.layout, x, b.plan(plan), t, settings, daqp, out, self._clock, self._timespec)
+        kernel: Any = compiled.condensed_step
+        answer = kernel(
+            b.block, b.layout, x, b.plan(plan), t, settings, daqp, native.x, out, self._clock, self._timespec, WHOLE
+        )
         return (*answer, *out)
 
     def _daqp_arguments(self, native: Any) -> tuple[Any, ...]:
-        """The backend's DAQP arrays and handles as :func:`~lmpc_cvx.step.compiled.condensed_daqp_step` reads them."""
+        """The backend's DAQP arrays and handles as :func:`~lmpc_cvx.step.compiled.condensed_step` reads them."""
         daqp = (
             *native.arrays,
             native.functions,
@@ -372,7 +410,6 @@ class Pipeline:
             native.pointers,
             native.expected,
             native.result,
-            native.x,
             native.lam,
             native.ldp,
             native.L,
