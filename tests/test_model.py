@@ -206,7 +206,7 @@ def test_unknown_integrator_names_the_known_ones(model: FalconModel) -> None:
 def test_horizon_jacobians_match_the_vectorized_model(
     model: FalconModel, rng: np.random.Generator, random_state: Sampler, integrator: str
 ) -> None:
-    """``discrete_jacobians`` along a horizon (the compiled kernel) is ``step_jacobians`` (NumPy)."""
+    """``discrete_jacobians`` along a horizon (one batch) is ``step_jacobians`` (NumPy) state by state."""
     xs, us = random_state(rng, 8), rng.uniform(-500, 500, (8, 4))
     A_fast, B_fast = model.discrete_jacobians(xs, us, 0.1, integrator=integrator)
     _, A, B = model.step_jacobians(xs, us, 0.1, integrator=integrator)

@@ -35,17 +35,6 @@ def _is_cvxpy(name: str | None) -> bool:
     return bool(name) and str(name).startswith("cvxpy-")
 
 
-def _median_time(fn: Callable[[], Any], repeats: int) -> float:
-    """The median wall time of ``fn()`` over ``repeats`` calls, after one untimed call."""
-    fn()
-    times = np.empty(repeats)
-    for i in range(repeats):
-        tic = time.perf_counter()
-        fn()
-        times[i] = time.perf_counter() - tic
-    return float(np.median(times))
-
-
 class SolverProbe:
     """The solver-call timings of one LMPC run, QP by QP: its backend, the bare native solver, the cvxpy floor.
 

@@ -292,13 +292,3 @@ def jacobians_into(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool, A: Any, B
             A[k, a, a] += 1.0
             for i in range(n):
                 Bd[k, a, i] = dt * Fu[a, i]
-
-
-@njit(**KERNEL)
-def jacobians(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool) -> Any:
-    """:func:`jacobians_into` into new arrays: ``A`` (N, 6, 6) and ``Bd`` (N, 6, n)."""
-    N, n = xs.shape[0], us.shape[1]
-    A = np.empty((N, 6, 6))
-    Bd = np.empty((N, 6, n))
-    jacobians_into(v, xs, us, dt, rk4, A, Bd)
-    return A, Bd
