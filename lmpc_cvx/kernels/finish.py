@@ -83,6 +83,19 @@ def certify_first(u0: Any, g: Any, h_aux: Any, box: Box, tolerances: Any, check:
     return (1 if clipped else 0), violation, scale
 
 
+@njit(**KERNEL)
+def finite(z: Any) -> bool:
+    """Whether every entry of a solution ``z`` (1-D) is finite: the last check of an answer.
+
+    Compiled, because in a closed loop it costs about a microsecond where a NumPy reduction
+    (``math.isfinite(z.sum())``) costs several.
+    """
+    for i in range(z.shape[0]):
+        if not math.isfinite(z[i]):
+            return False
+    return True
+
+
 @njit(**STAGE)
 def dense_objective(H: Any, f: Any, z: Any) -> float:
     """``0.5 z'Hz + f'z``, four rows of ``H z`` side by side, each summed in the order of its column."""

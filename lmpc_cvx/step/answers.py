@@ -7,8 +7,6 @@ type, status, size, dtype and finiteness; the reasons are those of docs/certific
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from solvers.backend import LeanAnswer
@@ -17,6 +15,7 @@ from solvers.qp import QPSolution, Status
 from .._validation import all_finite
 from ..control.certify import FallbackReason
 from ..control.horizon import Outcome
+from ..kernels.finish import finite
 
 #: the fallback reason of each non-usable QP status (usable ones map to None)
 STATUS_REASONS: dict[Status, str | None] = {
@@ -32,18 +31,27 @@ STATUS_REASONS: dict[Status, str | None] = {
 }
 
 
+#: The dtype of a usable solution (NumPy's float64 descriptor; an equal one of another identity,
+#: e.g. of an explicit byte order, takes the full check).
+_FLOAT64 = np.dtype(np.float64)
+
+
 def _lean(answer: LeanAnswer, n: int) -> Outcome | None:
-    """The outcome of a well-formed usable lean answer, or None to check it field by field."""
+    """The outcome of a well-formed usable lean answer, or None to check it field by field.
+
+    ``z.strides == (8,)`` is C-contiguity for the float64 vectors of two entries or more (the
+    ones of a QP; shorter ones take the full check).
+    """
     z, status = answer.x, answer.status
     if (
         (status is Status.OPTIMAL or status is Status.OPTIMAL_INACCURATE)
         and type(z) is np.ndarray
-        and z.dtype == np.float64
+        and z.dtype is _FLOAT64
         and z.shape == (n,)
-        and z.flags.c_contiguous
+        and z.strides == (8,)
         and (answer.iterations is None or type(answer.iterations) is int)
         and type(answer.message) is str
-        and math.isfinite(float(z.sum()))
+        and finite(z)
     ):
         iterations = 0 if answer.iterations is None else answer.iterations
         return Outcome(thrust=z, status=status.value, message=answer.message, iterations=iterations)
@@ -80,12 +88,12 @@ def checked_answer(answer: object, n: int) -> Outcome:
         if (
             (status is Status.OPTIMAL or status is Status.OPTIMAL_INACCURATE)
             and type(z) is np.ndarray
-            and z.dtype == np.float64
+            and z.dtype is _FLOAT64
             and z.shape == (n,)
             and type(answer.iterations) is int
             and type(answer.message) is str
             and (answer.objective is None or type(answer.objective) is float)
-            and math.isfinite(float(z.sum()))  # finite entries (an overflowing sum takes the full check below)
+            and finite(z)
         ):
             return Outcome(
                 thrust=z.copy(),
