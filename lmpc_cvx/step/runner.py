@@ -10,8 +10,9 @@
   last good iteration when a later one fails;
 * with a time budget, the budget checked after each phase (from the kernels' clock stamps) and
   the solve given the rest (:mod:`lmpc_cvx.control.budget`);
-* with DAQP on the condensed form, the steps that need none of the above in one compiled call
-  (:meth:`~lmpc_cvx.step.pipeline.Pipeline.daqp_step`: the same prepare and finish kernels);
+* a step that needs none of the above takes the same calls once, its phases read from the
+  kernels' stamps (:meth:`Runner._usual_step`); with DAQP on the condensed form in one compiled
+  call (:meth:`~lmpc_cvx.step.pipeline.Pipeline.daqp_step`: the same kernel's prepare and finish);
 * anything that fails (a diverged warm start, a non-finite QP, a solver error, a malformed or
   unusable answer, a spent budget) is a fallback with its reason
   (:meth:`~lmpc_cvx.control.horizon.RecedingHorizonController.conclude`), never an exception: only a
@@ -113,6 +114,8 @@ class Runner:
         guess = c._shifted_guess() if c.warm_start == "shifted" else None
         if c.max_iterations == 1 and c.time_budget is None and c.builder.fixed_scale is not None:
             done = self._compiled_step(t, x, guess, start)
+            if done is None:
+                done = self._usual_step(t, x, guess, start)
             if done is not None:
                 return done
         clock = StepClock(c.time_budget, PHASES, start)
@@ -178,7 +181,7 @@ class Runner:
             start = p.initial_point()
             clock.lap("build")
             clock.check("build")
-            answer = self._solve(qp, start, clock)
+            answer = self._solve(qp, start, clock.remaining())
         except BudgetExceeded as exc:
             return Outcome(reason=FallbackReason.TIME_BUDGET, message=str(exc))
         clock.lap("solve")
@@ -189,11 +192,13 @@ class Runner:
             outcome.message = f"the solve returned {-left * 1e3:.3g} ms after the time budget ran out"
         return outcome
 
-    def _solve(self, qp: Any, start: FloatArray, clock: StepClock) -> Any:
-        """The backend's answer to ``qp`` (an exception is a ``SOLVER_ERROR`` answer, never raised)."""
+    def _solve(self, qp: Any, start: FloatArray, remaining: float | None) -> Any:
+        """The backend's answer to ``qp`` within ``remaining`` seconds (``None``: no budget).
+
+        An exception is a ``SOLVER_ERROR`` answer, never raised.
+        """
         c = self.controller
         solver, lean, _ = self._solver()
-        remaining = clock.remaining()
         try:
             if remaining is None:
                 return solver.resolve(qp, start) if lean else solver.solve(qp, warm_start=start)
@@ -254,6 +259,35 @@ class Runner:
         thrust, record = c.conclude(t, outcome, contraction, h_sat, phases, tic - start)
         c._previous = c.plan.thrusts if c.plan is not None else None
         return thrust, record
+
+    # --- the usual step: one iteration, no budget, the cost scale chosen ----------------------------
+    def _usual_step(
+        self, t: float, x: FloatArray, guess: FloatArray | None, start: float
+    ) -> tuple[FloatArray, StepRecord] | None:
+        """The pipeline's calls once, the phases from the kernels' stamps; ``None``: the loop takes the step.
+
+        The calls and checks of one :meth:`_attempt` without the clock's laps and budget checks:
+        prepare, the QP, the solve, :meth:`_answered` (the one check of the answer, finish) and
+        :meth:`_end`. A prepare that is not READY leaves the step to the loop (nothing was
+        solved; the loop meets the same condition and says why).
+        """
+        c, p = self.controller, self.pipeline
+        on = c.contraction
+        settings = p.settings(c.builder.scale, on, c.auxiliary == "saturated")
+        if p.prepare(t, x, guess, settings) != compiled.READY:
+            return None
+        qp = p.qp(on)
+        z0 = p.initial_point()
+        t3 = time.perf_counter()
+        answer = self._solve(qp, z0, None)
+        t4 = time.perf_counter()
+        stamps = p.buffers.stamps
+        t1, t2 = stamps.item(0), stamps.item(1)
+        phases = {"warm_start": t1 - start, "linearize": t2 - t1, "build": t3 - t2, "solve": t4 - t3, "certify": 0.0}
+        outcome = self._answered(answer, qp.n, settings)
+        outcome.subproblems = 1
+        outcome.warm_started = guess is not None
+        return self._end(t, outcome, phases, start)
 
     # --- the step in one compiled call (the condensed form with DAQP) ---------------------------------
     def _compiled_step(
