@@ -126,7 +126,7 @@ def checked_answer(answer: object, n: int) -> Outcome:
     if z is None:
         base.reason = FallbackReason.NON_FINITE
         return base
-    if type(z) is not np.ndarray or z.dtype.kind not in "fiu":  # subclasses (masked, matrix) reshape otherwise
+    if type(z) is not np.ndarray or z.dtype.kind != "f":  # subclasses (masked, matrix) reshape otherwise
         kind = type(z).__name__ if type(z) is not np.ndarray else f"array of {z.dtype}"
         base.reason, base.message = FallbackReason.MALFORMED, f"x is {kind}, not a real float array ({message})"
         return base

@@ -64,7 +64,7 @@ class Runner:
         self.controller = controller
         self.pipeline = pipeline
         self._worker: SolveWorker | None = None
-        self._backend: tuple[Any, bool, bool] = (None, False, False)  # (solver, has resolve, has native handles)
+        self._backend: tuple[Any, bool, bool] = (None, False, False)  # (solver, resolve it, DAQP's handles)
 
     def close(self) -> None:
         """Release the solve worker thread, if one was started."""
@@ -77,11 +77,8 @@ class Runner:
         cached = self._backend
         if cached[0] is not c.solver:  # an ABC's isinstance costs about 1 us in a closed loop: once per solver
             solver = c.solver
-            cached = self._backend = (
-                solver,
-                isinstance(solver, BackendBase),
-                callable(getattr(solver, "native_handles", None)),
-            )
+            own = isinstance(solver, BackendBase) and _library_solve(solver)
+            cached = self._backend = (solver, own, own and callable(getattr(solver, "native_handles", None)))
         return cached
 
     # --- a step ------------------------------------------------------------------------------------
@@ -334,6 +331,19 @@ class Runner:
         outcome.subproblems = 1
         outcome.warm_started = guess is not None
         return self._end(t, outcome, phases, start)
+
+
+def _library_solve(solver: object) -> bool:
+    """Whether ``solver``'s ``solve`` is the library's own (no subclass outside :mod:`solvers` overrides it).
+
+    A backend is anything with ``solve(qp, warm_start)``: a subclass that overrides ``solve``
+    is called through it on every step, not through the in-place ``resolve`` or DAQP's
+    compiled update and solve, which would pass it by.
+    """
+    for klass in type(solver).__mro__:
+        if "solve" in vars(klass):
+            return klass.__module__.partition(".")[0] == "solvers"
+    return False
 
 
 class _SolverError:
