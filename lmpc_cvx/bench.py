@@ -35,7 +35,6 @@ from .experiments.summary import (
 )
 from .experiments.targets import (
     TARGET_CVXPY_VS_FLOOR,
-    TARGET_CVXPY_VS_IPOPT,
     TARGET_MSE_VS_NMPC,
     TARGET_NATIVE_VS_BACKSTEPPING,
     TARGET_NATIVE_VS_IPOPT,
@@ -52,7 +51,6 @@ __all__ = [
     "SOLVER_SAMPLES",
     "SUITE",
     "TARGET_CVXPY_VS_FLOOR",
-    "TARGET_CVXPY_VS_IPOPT",
     "TARGET_MSE_VS_NMPC",
     "TARGET_NATIVE_VS_BACKSTEPPING",
     "TARGET_NATIVE_VS_IPOPT",

@@ -269,7 +269,9 @@ def _cmd_roa(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``lmpc-cvx``."""
-    parser = _Parser(prog="lmpc-cvx", description="Lyapunov-based MPC of the Falcon AUV as QPs.")
+    parser = _Parser(
+        prog="lmpc-cvx", description="Lyapunov-based MPC of planar marine vehicles (the Falcon AUV and others) as QPs."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     _add_simulate(sub)
     sub.add_parser("scenarios", help="list the named scenarios")

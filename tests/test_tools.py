@@ -133,7 +133,7 @@ def test_compare_json(tmp_path, capsys) -> None:
     assert gap["states"] == 4 and set(gap["nmpc_mse"]) == {"x", "y", "psi"}
     # the NLP optimum can be no worse than the LMPC plan on the nonlinear model (IPOPT tol 1e-8)
     assert gap["objective_rel_gap"]["min"] > -1e-6
-    assert "solver comparison" in capsys.readouterr().out
+    assert "solver comparison on paper-case2-disturbed: 4 QPs (every 5th step of 20)" in capsys.readouterr().out
 
 
 def test_reproduce_writes_tables_figures_and_runs(tmp_path) -> None:
@@ -314,3 +314,22 @@ def test_the_replay_leaves_out_the_steps_that_solved_no_qp() -> None:
     for k in range(probe.items):
         probe.measure(k, 1)
     assert probe.summary()["samples"] == 6
+
+
+def test_the_targets_leave_the_retired_cvxpy_vs_ipopt_one_out() -> None:
+    """A cvxpy LMPC is held to cvxpy's floor, not to a speed-up over IPOPT (its floor is IPOPT's step)."""
+    from lmpc_cvx.experiments.targets import evaluate_targets
+
+    def entry(controller: str, backend: str | None, median: float, **more: object) -> dict:
+        mse = {"x": 1.0, "y": 1.0, "psi": 1.0}
+        return {"controller": controller, "backend": backend, "step_time_s": {"median": median}, "mse": mse, **more}
+
+    entries = [
+        entry("nmpc", None, 2e-3),
+        entry("lmpc", "osqp", 1e-4, phases_s={"solve": 6e-5}, solver_calls={"bare": 5e-5}),
+        entry("lmpc", "cvxpy-osqp", 2.2e-3, phases_s={"solve": 2.1e-3}, solver_calls={"cvxpy_floor": 2e-3}),
+    ]
+    names = [t["target"] for t in evaluate_targets(entries, "s")]
+    assert "LMPC cvxpy-osqp step vs cvxpy floor + native non-solve" in names
+    assert "fastest native LMPC (osqp) vs IPOPT step" in names
+    assert not any("cvxpy" in name and "IPOPT" in name for name in names)

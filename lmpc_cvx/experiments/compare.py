@@ -197,8 +197,8 @@ def format_compare(data: dict[str, Any]) -> str:
         The table.
     """
     lines = [
-        f"solver comparison on {data['scenario']}: {data['backends'][0]['qps']} QPs (every {data['stride']}-th "
-        f"step of {data['steps']}), reference {data['reference_backend']}",
+        f"solver comparison on {data['scenario']}: {data['backends'][0]['qps']} QPs ({_every(data['stride'])} "
+        f"of {data['steps']}), reference {data['reference_backend']}",
         f"{'backend':16s} {'solved':>7s} {'max|du0| [N]':>13s} {'max|du0|/r':>10s} {'obj gap':>9s} {'residual':>9s} "
         f"{'median [us]':>12s} {'max [us]':>9s}",
     ]
@@ -223,3 +223,11 @@ def format_compare(data: dict[str, Any]) -> str:
         for label, mse in (("LMPC", gap["lmpc_mse"]), ("NMPC", gap["nmpc_mse"])):
             lines.append(f"  closed-loop MSE {label}: x {mse['x']:.4f}  y {mse['y']:.4f}  psi {mse['psi']:.4f}")
     return "\n".join(lines)
+
+
+def _every(stride: int) -> str:
+    """``"every step"``, ``"every 2nd step"``, ``"every 3rd step"``, ``"every 11th step"``, ..."""
+    if stride == 1:
+        return "every step"
+    suffix = "th" if 10 <= stride % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(stride % 10, "th")
+    return f"every {stride}{suffix} step"

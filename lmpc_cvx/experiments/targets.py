@@ -19,7 +19,6 @@ TARGET_NATIVE_VS_BACKSTEPPING = 10.0
 TARGET_STEP_VS_BARE = 3.0
 TARGET_SOLVE_VS_BARE = 2.0
 TARGET_CVXPY_VS_FLOOR = 1.3
-TARGET_CVXPY_VS_IPOPT = 2.0
 TARGET_MSE_VS_NMPC = 1.05
 
 
@@ -49,7 +48,7 @@ def evaluate_targets(entries: list[dict[str, Any]], scenario_name: str = "") -> 
     lmpcs = [e for e in entries if e["controller"] == "lmpc"]
     natives = [e for e in lmpcs if not _is_cvxpy(e["backend"])]
     targets = _native_targets(scenario_name, natives, ipopt, bs)
-    targets += _cvxpy_targets(scenario_name, lmpcs, natives, by_key, ipopt)
+    targets += _cvxpy_targets(scenario_name, lmpcs, natives, by_key)
     if ipopt is not None:
         for e in lmpcs:
             worst = max(e["mse"][a] / ipopt["mse"][a] for a in ("x", "y", "psi"))
@@ -104,9 +103,8 @@ def _cvxpy_targets(
     lmpcs: list[dict[str, Any]],
     natives: list[dict[str, Any]],
     by_key: dict[tuple[Any, Any], dict[str, Any]],
-    ipopt: dict[str, Any] | None,
 ) -> list[dict[str, Any]]:
-    """Each cvxpy LMPC against cvxpy's floor plus the native non-solve phases, and against IPOPT."""
+    """Each cvxpy LMPC against cvxpy's floor plus the native non-solve phases."""
     targets: list[dict[str, Any]] = []
     for e in lmpcs:
         if not _is_cvxpy(e["backend"]):
@@ -120,7 +118,4 @@ def _cvxpy_targets(
             ratio = _median(e) / (floor + rest)
             name = f"LMPC {e['backend']} step vs cvxpy floor + native non-solve"
             targets.append(_target(sc, name, ratio, "<=", TARGET_CVXPY_VS_FLOOR))
-        if ipopt is not None:
-            ratio = _median(ipopt) / _median(e)
-            targets.append(_target(sc, f"LMPC {e['backend']} vs IPOPT step", ratio, ">=", TARGET_CVXPY_VS_IPOPT))
     return targets
