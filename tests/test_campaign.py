@@ -207,6 +207,13 @@ def _bad(change: dict) -> dict:
         ({"random.offset_x": {"gauss": [0, 1]}}, r"random\.offset_x: unknown distribution 'gauss'"),
         ({"random.offset_x": {"uniform": [1, 0]}}, r"random\.offset_x\.uniform: needs low < high"),
         ({"random.offset_x": {"normal": [0, 0]}}, r"random\.offset_x\.normal: needs a standard deviation > 0"),
+        (
+            {"random.offset_x": {"uniform": [-1.7e308, 1.7e308]}},
+            r"random\.offset_x\.uniform: needs a finite high - low",
+        ),
+        ({"grid.steps": [100_000_000_000]}, r"grid\.steps: must be an integer from 1 to 10000000, got 100000000000"),
+        ({"grid.horizon": [1001]}, r"grid\.horizon: must be an integer from 1 to 1000, got 1001"),
+        ({"campaign.steps": 100_000_000_000}, r"campaign\.steps: must be an integer from 1 to 10000000"),
         ({"controllers": [{"controller": "pid"}]}, r"controllers\[0\]\.controller: unknown controller 'pid'"),
         ({"controllers": [{"controller": "lmpc", "backend": "gurobi"}]}, r"controllers\[0\]\.backend: .*gurobi"),
         ({"controllers": [{"controller": "nmpc", "backend": "daqp"}]}, r"only the lmpc takes a QP backend"),
@@ -351,7 +358,7 @@ def test_a_corrupt_campaign_file_beside_runs_is_refused(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     "change, match",
     [
-        ({"grid.horizon": [5, 5000]}, r"grid\.horizon = 5000: rejected by lmpc \[daqp\] on paper-case1"),
+        ({"grid.horizon": [5, 5000]}, r"grid\.horizon: must be an integer from 1 to 1000, got 5000"),
         ({"random.dt": {"normal": [0.1, 0.05]}}, r"random\.dt: dt is bounded below by 0: use uniform or choice"),
         (
             {"campaign.steps": 20, "grid.steps": [10, 20]},

@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InvalidArgumentError, UnknownNameError
+from ..settings import MAX_HORIZON
+from ..sim.loop import MAX_STEPS
 
 if TYPE_CHECKING:
     from .spec import CampaignSpec
@@ -45,6 +47,8 @@ CONTROLLER_PARAMETERS: dict[str, tuple[str, float | None, bool, str]] = {
     "P": ("float", 0.0, True, "terminal weight (scalar, times I)"),
 }
 PARAMETERS = {**PLANT_PARAMETERS, **CONTROLLER_PARAMETERS}
+#: the largest values of the integer parameters that a run accepts (simulate's and Settings' limits)
+INTEGER_MAXIMA: dict[str, int] = {"steps": MAX_STEPS, "horizon": MAX_HORIZON}
 #: the parameters the backstepping laws take
 LAW_PARAMETERS = ("Kp", "Kd")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
@@ -199,7 +203,11 @@ def _parameter(key: str, where: str, fail: Any) -> None:
 def _value(key: str, value: Any, where: str, fail: Any) -> Any:
     kind, lower, inclusive, _ = PARAMETERS[key]
     if kind == "int":
-        return _integer(value, where, int(lower or 0), fail)
+        number = _integer(value, where, int(lower or 0), fail)
+        top = INTEGER_MAXIMA.get(key)
+        if top is not None and number > top:
+            raise fail(where, f"must be an integer from {int(lower or 0)} to {top}, got {value!r}")
+        return number
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise fail(where, f"must be a finite number, got {value!r}")
     if lower is not None and (value < lower or (value == lower and not inclusive)):
@@ -230,6 +238,8 @@ def _distribution(key: str, dist: Any, where: str, fail: Any) -> Distribution:
     if kind == "uniform":
         if not a < b:
             raise fail(f"{where}.uniform", f"needs low < high, got {args!r}")
+        if not math.isfinite(b - a):  # NumPy's uniform draws low + (high - low) u
+            raise fail(f"{where}.uniform", f"needs a finite high - low, got {args!r}")
         _value(key, a, f"{where}.uniform", fail)
         _value(key, b, f"{where}.uniform", fail)
     elif not b > 0.0:

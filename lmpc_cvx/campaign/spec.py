@@ -302,7 +302,7 @@ def _campaign(data: dict[str, Any], fail: Any) -> dict[str, Any]:
         raise fail("campaign.name", f"must be a non-empty string, got {name!r}")
     seed = _integer(camp.get("seed", 0), "campaign.seed", 0, fail)
     samples = _integer(camp.get("samples", 1), "campaign.samples", 1, fail)
-    steps = None if camp.get("steps") is None else _integer(camp["steps"], "campaign.steps", 1, fail)
+    steps = None if camp.get("steps") is None else _value("steps", camp["steps"], "campaign.steps", fail)
     if steps is not None and "steps" in data.get("grid", {}) | data.get("random", {}):
         raise fail("campaign.steps", "is also a [grid] or [random] parameter; give it in one place")
     save = camp.get("save_trajectories", False)
