@@ -208,12 +208,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 def _cmd_bench_table(args: argparse.Namespace) -> int:
     from .experiments.bench import BENCH_SCHEMA, READABLE_SCHEMAS
+    from .experiments.benchfile import check_bench
     from .experiments.benchtable import speed_table, update_readme
     from .io import read_json
 
     data = read_json(args.file)
     if not isinstance(data, dict) or data.get("schema") not in READABLE_SCHEMAS:
         raise _usage(f"{args.file}: not a benchmark file of schema {BENCH_SCHEMA} (or an earlier one it reads)")
+    data = check_bench(data, str(args.file))
     if args.readme is None:
         print(speed_table(data))
     else:

@@ -361,6 +361,8 @@ def read_json(path: str | os.PathLike[str]) -> Any:
         If the file cannot be read, is not UTF-8 text or is not JSON (truncated, corrupt).
     """
     shown = os.fspath(path)
+    if os.path.exists(path) and not os.path.isfile(path):  # a FIFO or a device would block or never end
+        raise ResultFileError("not a regular file", path=str(shown))
     try:
         with open(path, "rb") as fh:
             raw = fh.read()

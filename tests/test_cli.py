@@ -198,3 +198,78 @@ def test_json_written_through_a_symlink(tmp_path, capsys) -> None:
 def test_help_exits_0(capsys) -> None:
     assert main(["--help"]) == 0
     assert "lmpc-cvx" in capsys.readouterr().out
+
+
+def _bench_file() -> dict:
+    """A minimal benchmark object that ``bench-table`` reads (one scenario, one contender, one target)."""
+    entry = {
+        "controller": "lmpc",
+        "backend": "osqp",
+        "method": None,
+        "step_time_s": {"median": 1e-4},
+        "phases_s": {"solve": 5e-5},
+        "speedup_vs_nmpc": 20.0,
+        "ratio_to_backstepping": 5.0,
+        "solver_calls": {"bare": 4e-5, "cvxpy_floor": None},
+    }
+    target = {"scenario": "s", "target": "LMPC osqp step vs bare solver call", "ratio": 2.5, "required": "<= 3"}
+    return {
+        "schema": lmpc_cvx.experiments.bench.BENCH_SCHEMA,
+        "machine": {},
+        "scenarios": [{"scenario": "s", "steps": 3, "controllers": [entry]}],
+        "targets": [{**target, "met": True}],
+    }
+
+
+def _spoil(data: dict, path: tuple, value: object) -> dict:
+    obj = data
+    for key in path[:-1]:
+        obj = obj[key]
+    if value is KeyError:
+        del obj[path[-1]]
+    else:
+        obj[path[-1]] = value
+    return data
+
+
+@pytest.mark.parametrize(
+    "path, value, where",
+    [
+        (("scenarios",), KeyError, "scenarios: missing key 'scenarios'"),
+        (("scenarios",), "x", "scenarios: must be a list"),
+        (("scenarios", 0, "controllers", 0, "step_time_s", "median"), None, "step_time_s.median: must be a finite"),
+        (("scenarios", 0, "controllers", 0, "step_time_s", "median"), [1], "step_time_s.median: must be a finite"),
+        (("scenarios", 0, "controllers", 0, "step_time_s", "median"), "1e-4", "step_time_s.median: must be a finite"),
+        (("scenarios", 0, "controllers", 0, "step_time_s", "median"), -1e-4, "step_time_s.median: must be >= 0"),
+        (("scenarios", 0, "controllers", 0, "phases_s", "solve"), float("nan"), "phases_s.solve: must be a finite"),
+        (("scenarios", 0, "controllers", 0, "solver_calls", "bare"), "4e-5", "solver_calls.bare: must be a finite"),
+        (("targets", 0, "ratio"), "2.5", "targets[0].ratio: must be a finite number"),
+        (("targets", 0, "met"), "yes", "targets[0].met: must be true or false"),
+    ],
+)
+def test_a_bad_bench_file_is_one_line_naming_the_key(tmp_path, capsys, path, value, where) -> None:
+    assert main(["bench-table", str(tmp_path / "ok.json")]) == 2  # missing: one line, no traceback
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps(_bench_file()))
+    assert main(["bench-table", str(good)]) == 0
+    capsys.readouterr()
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(_spoil(_bench_file(), path, value)))
+    assert main(["bench-table", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and str(bad) in err and where in err, err
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this platform")
+def test_a_fifo_is_refused_not_read(tmp_path, capsys) -> None:
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    assert main(["bench-table", str(fifo)]) == 2  # returns: nothing opens the FIFO
+    assert "not a regular file" in capsys.readouterr().err
+    assert main(["campaign", "run", str(fifo), "--out", str(tmp_path / "out")]) == 2
+    assert "not a regular file" in capsys.readouterr().err
+
+
+def test_bench_rounds_are_capped(no_runs, capsys) -> None:
+    assert main(["bench", "--rounds", "1000000000", "--quiet"]) == 2
+    assert "rounds must be an integer from 1 to 100" in capsys.readouterr().err

@@ -207,6 +207,8 @@ def load_spec(path: str | os.PathLike[str]) -> CampaignSpec:
         If the file cannot be read or parsed, or the spec is invalid.
     """
     p = Path(path)
+    if p.exists() and not p.is_file():  # a FIFO or a device would block or never end
+        raise CampaignSpecError(f"cannot read the campaign spec {str(p)!r}: not a regular file")
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:

@@ -55,6 +55,8 @@ READABLE_SCHEMAS = ("lmpc-cvx/bench/3", "lmpc-cvx/bench/4", "lmpc-cvx/bench/5", 
 SUITE = ("paper-case1-disturbed", "paper-case2-disturbed", "bluerov2-sine-disturbed", "supply-vessel-sine-disturbed")
 #: how many runs of every contender a scenario gets (their step times pooled)
 ROUNDS = 3
+#: the most rounds a benchmark takes (each round runs every contender on every scenario)
+MAX_ROUNDS = 100
 #: the contenders of a round advance together, this many steps each in turn (lmpc_cvx.experiments.turns),
 #: so that a slow spell of a shared machine falls on all of them rather than on one
 TURN_STEPS = 50
@@ -138,6 +140,8 @@ def bench(
     steps = check_steps(steps)
     samples = as_count("solver_samples", solver_samples, minimum=0)
     rounds = as_count("rounds", rounds, minimum=1)
+    if rounds > MAX_ROUNDS:
+        raise InvalidArgumentError(f"rounds must be an integer from 1 to {MAX_ROUNDS}, got {rounds}")
     names = list(solvers.available_backends()) if backends is None else check_backends(backends)
     if nmpc:
         check_nmpc_available()
