@@ -227,6 +227,29 @@ def test_bad_specs_fail_before_any_run_naming_the_key(change: dict, match: str) 
         parse_spec(_bad(change))
 
 
+def test_status_and_report_only_read(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys) -> None:
+    """On a folder where nothing can be written (a read-only file system), status and report still work."""
+    import lmpc_cvx.campaign.store
+    import lmpc_cvx.io
+    from lmpc_cvx.errors import OutputFileError
+
+    out = tmp_path / "demo"
+    assert main(["campaign", "run", "demo", "--out", str(out), "--samples", "1", "--workers", "1", "--quiet"]) == 0
+    capsys.readouterr()
+
+    def read_only(path: object) -> None:
+        raise OutputFileError(f"cannot write into {path}: Read-only file system")
+
+    monkeypatch.setattr(lmpc_cvx.campaign.store, "check_output_dir", read_only)
+    monkeypatch.setattr(lmpc_cvx.io, "check_output_dir", read_only)
+    assert main(["campaign", "status", str(out)]) == 0
+    assert "4/4 runs finished" in capsys.readouterr().out
+    assert main(["campaign", "report", str(out), "--no-figures"]) == 0
+    assert "Read-only" not in capsys.readouterr().err
+    assert main(["campaign", "report", str(out)]) == 2  # the figures would be written: refused before reading
+    assert "Read-only file system" in capsys.readouterr().err
+
+
 def test_drive_keeps_at_most_the_window_in_flight() -> None:
     """The submitting process holds only the runs in flight, whatever the campaign's size."""
     from concurrent.futures import ThreadPoolExecutor

@@ -300,7 +300,7 @@ class Campaign:
         root = out_dir if out_dir is not None else self._last_dir
         if root is None:
             raise InvalidArgumentError("table() needs the campaign directory (or call run() first)")
-        return CampaignStore(root).table([r.key for r in self.runs()], self.parameters)
+        return CampaignStore(root, writable=False).table([r.key for r in self.runs()], self.parameters)
 
     @property
     def parameters(self) -> list[str]:
@@ -321,7 +321,7 @@ def status(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
     dict
         ``name``, ``runs``, ``finished``, ``ok``, ``failed``, ``missing``.
     """
-    store = CampaignStore(out_dir)
+    store = CampaignStore(out_dir, writable=False)
     info = store.info()
     spec = parse_spec(info["spec"], source=str(Path(out_dir) / "campaign.json"))
     keys = [r.key for r in spec.runs()]

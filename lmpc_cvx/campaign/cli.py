@@ -105,14 +105,16 @@ def _normalize_conditions(report: dict[str, Any]) -> None:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from ..io import check_output_path, write_json_atomic
+    from ..io import check_output_dir, check_output_path, write_json_atomic
     from .report import format_report, summarize, write_figures
     from .spec import parse_spec
     from .store import CampaignStore
 
     if args.json is not None:
         check_output_path(args.json)
-    store = CampaignStore(args.dir)
+    store = CampaignStore(args.dir, writable=False)  # the report reads; only its figures are written
+    if not args.no_figures:
+        check_output_dir(store.root / "report")
     info = store.info()
     spec = parse_spec(info["spec"], source=str(Path(args.dir) / "campaign.json"))
     table = store.table([r.key for r in spec.runs()], [*spec.grid, *spec.random])

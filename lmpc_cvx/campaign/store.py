@@ -45,8 +45,9 @@ class CampaignStore:
         The directory.
     """
 
-    def __init__(self, root: str | os.PathLike[str]) -> None:
-        self.root = check_output_dir(root)
+    def __init__(self, root: str | os.PathLike[str], *, writable: bool = True) -> None:
+        # a store that only reads (status, report) needs no writable directory
+        self.root = check_output_dir(root) if writable else Path(os.path.realpath(os.fspath(root)))
         self.runs_dir = self.root / "runs"
         self.trajectories_dir = self.root / "trajectories"
 
