@@ -250,6 +250,28 @@ def test_status_and_report_only_read(tmp_path: Path, monkeypatch: pytest.MonkeyP
     assert "Read-only file system" in capsys.readouterr().err
 
 
+def test_a_tampered_run_file_is_no_run_for_status_report_and_run(tmp_path: Path, capsys) -> None:
+    """A file with a negative MSE or another run's identity is not counted, not averaged, and computed again."""
+    out = tmp_path / "demo"
+    assert main(["campaign", "run", "demo", "--out", str(out), "--samples", "1", "--workers", "1", "--quiet"]) == 0
+    first, second, *_ = sorted((out / "runs").glob("*.json"))
+    record = json.loads(first.read_text())
+    record["metrics"]["mse_x"] = -1.0
+    first.write_text(json.dumps(record))
+    record = json.loads(second.read_text())
+    record["identity"]["sample"] = 999
+    second.write_text(json.dumps(record))
+    capsys.readouterr()
+    assert main(["campaign", "status", str(out)]) == 0
+    assert "2/4 runs finished (2 ok, 0 failed), 2 missing" in capsys.readouterr().out
+    assert main(["campaign", "report", str(out), "--json", str(tmp_path / "r.json"), "--no-figures"]) == 0
+    assert json.loads((tmp_path / "r.json").read_text())["runs"] == 2
+    capsys.readouterr()
+    assert main(["campaign", "run", "demo", "--out", str(out), "--samples", "1", "--workers", "1", "--quiet"]) == 0
+    assert "2 computed" in capsys.readouterr().out
+    assert json.loads(first.read_text())["metrics"]["mse_x"] >= 0.0
+
+
 def test_drive_keeps_at_most_the_window_in_flight() -> None:
     """The submitting process holds only the runs in flight, whatever the campaign's size."""
     from concurrent.futures import ThreadPoolExecutor

@@ -300,7 +300,10 @@ class Campaign:
         root = out_dir if out_dir is not None else self._last_dir
         if root is None:
             raise InvalidArgumentError("table() needs the campaign directory (or call run() first)")
-        return CampaignStore(root, writable=False).table([r.key for r in self.runs()], self.parameters)
+        runs = self.runs()
+        return CampaignStore(root, writable=False).table(
+            [r.key for r in runs], self.parameters, {r.key: r.identity for r in runs}
+        )
 
     @property
     def parameters(self) -> list[str]:
@@ -324,8 +327,9 @@ def status(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
     store = CampaignStore(out_dir, writable=False)
     info = store.info()
     spec = parse_spec(info["spec"], source=str(Path(out_dir) / "campaign.json"))
-    keys = [r.key for r in spec.runs()]
-    table = store.table(keys, [*spec.grid, *spec.random])
+    runs = spec.runs()
+    keys = [r.key for r in runs]
+    table = store.table(keys, [*spec.grid, *spec.random], {r.key: r.identity for r in runs})
     failed = int((table["status"] == "failed").sum()) if len(table) else 0
     return {
         "name": info["name"],

@@ -117,7 +117,8 @@ def _report(args: argparse.Namespace) -> int:
         check_output_dir(store.root / "report")
     info = store.info()
     spec = parse_spec(info["spec"], source=str(Path(args.dir) / "campaign.json"))
-    table = store.table([r.key for r in spec.runs()], [*spec.grid, *spec.random])
+    runs = spec.runs()
+    table = store.table([r.key for r in runs], [*spec.grid, *spec.random], {r.key: r.identity for r in runs})
     grid = list(spec.grid)
     report = summarize(table, grid)
     report["campaign"] = spec.name

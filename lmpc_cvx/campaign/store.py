@@ -28,6 +28,8 @@ from .run import METRICS, RUN_SCHEMA
 CAMPAIGN_SCHEMA = "lmpc-cvx/campaign/1"
 #: the columns of the table, before the parameter columns and after them
 ID_COLUMNS = ("run_key", "scenario", "controller", "backend", "label", "sample")
+#: the metrics that cannot be negative (MSEs, counts, times): a file with one below zero is invalid
+NONNEGATIVE_METRICS = tuple(m for m in METRICS if m not in ("max_box_excess", "max_contraction_margin"))
 OUTCOME_COLUMNS = ("status", "error", *METRICS, "wall_s")
 
 
@@ -129,13 +131,20 @@ class CampaignStore:
         """
         return self.runs_dir / f"{key}.json"
 
-    def load(self, key: str) -> dict[str, Any] | None:
-        """The record of a finished run, or ``None`` when it is missing, partial or corrupt.
+    def load(self, key: str, identity: dict[str, Any] | None = None) -> dict[str, Any] | None:
+        """The record of a finished run, or ``None`` when it is missing, partial, corrupt or not that run.
+
+        The one check of a run file, for ``run`` (what is finished), ``status`` and ``report``
+        alike: the schema, the key, the status, every metric a number (a count, a time and an
+        MSE never negative) and, given ``identity``, the run it records.
 
         Parameters
         ----------
         key : str
             The run key.
+        identity : dict, optional
+            The run's identity (:attr:`~lmpc_cvx.campaign.spec.RunSpec.identity`): a file that
+            records another (another spec wrote it, or it was edited) is not this run's.
 
         Returns
         -------
@@ -156,6 +165,10 @@ class CampaignStore:
         except (KeyError, ResultFileError, TypeError):
             return None
         if not isinstance(data.get("identity"), dict) or not isinstance(data.get("params"), dict):
+            return None
+        if any(data["metrics"][m] < 0 for m in NONNEGATIVE_METRICS):  # NaN (a failed run's) passes
+            return None
+        if identity is not None and _plain(data["identity"]) != _plain(identity):
             return None
         return data
 
@@ -181,8 +194,8 @@ class CampaignStore:
         done = set()
         for run in runs:
             if run.key in present:
-                record = self.load(run.key)
-                if record is None or _plain(record["identity"]) != _plain(run.identity):
+                record = self.load(run.key, run.identity)
+                if record is None:
                     continue
                 if not (retry_failed and record["status"] == "failed"):
                     done.add(run.key)
@@ -209,7 +222,12 @@ class CampaignStore:
         return write_json_atomic(self.path(record["run_key"]), record)
 
     # --- the table -----------------------------------------------------------------------------
-    def table(self, keys: list[str] | None = None, parameters: list[str] | None = None) -> Any:
+    def table(
+        self,
+        keys: list[str] | None = None,
+        parameters: list[str] | None = None,
+        identities: dict[str, Any] | None = None,
+    ) -> Any:
         """The summary table rebuilt from the run files: one row per finished run.
 
         Parameters
@@ -219,6 +237,9 @@ class CampaignStore:
         parameters : list of str, optional
             Parameter columns to have even when no finished run has them (the spec's grid and
             random parameters); a run that does not take a parameter has NaN there.
+        identities : dict, optional
+            The runs' identities by key: a file that records another run is left out (as
+            :meth:`load` leaves it).
 
         Returns
         -------
@@ -232,7 +253,7 @@ class CampaignStore:
             keys = sorted(p.stem for p in self.runs_dir.glob("*.json")) if self.runs_dir.is_dir() else []
         rows, params = [], list(parameters or [])
         for key in keys:
-            record = self.load(key)
+            record = self.load(key, None if identities is None else identities.get(key))
             if record is None:
                 continue
             ident = record["identity"]
