@@ -272,6 +272,22 @@ def test_a_tampered_run_file_is_no_run_for_status_report_and_run(tmp_path: Path,
     assert json.loads(first.read_text())["metrics"]["mse_x"] >= 0.0
 
 
+def test_resume_recomputes_a_corrupt_or_missing_trajectory(tmp_path: Path, capsys) -> None:
+    """With ``save_trajectories``, a run whose trajectory file is corrupt or gone is not finished."""
+    text = DEMO_TOML.replace("samples = 3", "samples = 1\nsave_trajectories = true").replace("steps = 60", "steps = 8")
+    spec, out = _spec_file(tmp_path, text), tmp_path / "out"
+    assert main(["campaign", "run", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    first, second, *_ = sorted((out / "trajectories").glob("*.json"))
+    first.write_text("{garbage")
+    second.unlink()
+    capsys.readouterr()
+    assert main(["campaign", "status", str(out)]) == 0
+    assert "2/4 runs finished (2 ok, 0 failed), 2 missing" in capsys.readouterr().out
+    assert main(["campaign", "run", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    assert "2 computed" in capsys.readouterr().out
+    assert json.loads(first.read_text())["schema"] == "lmpc-cvx/simulation-result/3" and second.is_file()
+
+
 def test_drive_keeps_at_most_the_window_in_flight() -> None:
     """The submitting process holds only the runs in flight, whatever the campaign's size."""
     from concurrent.futures import ThreadPoolExecutor

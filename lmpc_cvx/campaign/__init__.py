@@ -302,7 +302,7 @@ class Campaign:
             raise InvalidArgumentError("table() needs the campaign directory (or call run() first)")
         runs = self.runs()
         return CampaignStore(root, writable=False).table(
-            [r.key for r in runs], self.parameters, {r.key: r.identity for r in runs}
+            [r.key for r in runs], self.parameters, {r.key: r for r in runs}
         )
 
     @property
@@ -329,7 +329,7 @@ def status(out_dir: str | os.PathLike[str]) -> dict[str, Any]:
     spec = parse_spec(info["spec"], source=str(Path(out_dir) / "campaign.json"))
     runs = spec.runs()
     keys = [r.key for r in runs]
-    table = store.table(keys, [*spec.grid, *spec.random], {r.key: r.identity for r in runs})
+    table = store.table(keys, [*spec.grid, *spec.random], {r.key: r for r in runs})
     failed = int((table["status"] == "failed").sum()) if len(table) else 0
     return {
         "name": info["name"],

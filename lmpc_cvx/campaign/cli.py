@@ -118,7 +118,7 @@ def _report(args: argparse.Namespace) -> int:
     info = store.info()
     spec = parse_spec(info["spec"], source=str(Path(args.dir) / "campaign.json"))
     runs = spec.runs()
-    table = store.table([r.key for r in runs], [*spec.grid, *spec.random], {r.key: r.identity for r in runs})
+    table = store.table([r.key for r in runs], [*spec.grid, *spec.random], {r.key: r for r in runs})
     grid = list(spec.grid)
     report = summarize(table, grid)
     report["campaign"] = spec.name

@@ -23,6 +23,7 @@ from typing import Any
 from ..codec import decode_float
 from ..errors import InvalidArgumentError, ResultFileError
 from ..io import check_output_dir, read_json, write_atomic, write_json_atomic
+from ..sim.result import RESULT_SCHEMA
 from .run import METRICS, RUN_SCHEMA
 
 CAMPAIGN_SCHEMA = "lmpc-cvx/campaign/1"
@@ -131,20 +132,22 @@ class CampaignStore:
         """
         return self.runs_dir / f"{key}.json"
 
-    def load(self, key: str, identity: dict[str, Any] | None = None) -> dict[str, Any] | None:
+    def load(self, key: str, run: Any = None) -> dict[str, Any] | None:
         """The record of a finished run, or ``None`` when it is missing, partial, corrupt or not that run.
 
         The one check of a run file, for ``run`` (what is finished), ``status`` and ``report``
         alike: the schema, the key, the status, every metric a number (a count, a time and an
-        MSE never negative) and, given ``identity``, the run it records.
+        MSE never negative) and, given the run, the run it records and, for a run that keeps
+        its trajectory, a readable trajectory file.
 
         Parameters
         ----------
         key : str
             The run key.
-        identity : dict, optional
-            The run's identity (:attr:`~lmpc_cvx.campaign.spec.RunSpec.identity`): a file that
-            records another (another spec wrote it, or it was edited) is not this run's.
+        run : RunSpec, optional
+            The run: a file that records another identity (another spec wrote it, or it was
+            edited) is not this run's, nor is a successful run that keeps its trajectory
+            (``save_trajectory``) without a trajectory file of :data:`~lmpc_cvx.sim.result.RESULT_SCHEMA`.
 
         Returns
         -------
@@ -168,9 +171,19 @@ class CampaignStore:
             return None
         if any(data["metrics"][m] < 0 for m in NONNEGATIVE_METRICS):  # NaN (a failed run's) passes
             return None
-        if identity is not None and _plain(data["identity"]) != _plain(identity):
+        if run is not None and _plain(data["identity"]) != _plain(run.identity):
+            return None
+        if run is not None and run.save_trajectory and data["status"] == "ok" and not self._trajectory(key):
             return None
         return data
+
+    def _trajectory(self, key: str) -> bool:
+        """Whether run ``key``'s trajectory file is there and is a simulation result (its schema read)."""
+        try:
+            data = read_json(self.trajectories_dir / f"{key}.json")
+        except ResultFileError:
+            return False
+        return isinstance(data, dict) and data.get("schema") == RESULT_SCHEMA
 
     def finished(self, runs: list[Any], *, retry_failed: bool = False) -> set[str]:
         """The keys of ``runs`` whose run file is complete and is that run (failed runs too unless ``retry_failed``).
@@ -194,7 +207,7 @@ class CampaignStore:
         done = set()
         for run in runs:
             if run.key in present:
-                record = self.load(run.key, run.identity)
+                record = self.load(run.key, run)
                 if record is None:
                     continue
                 if not (retry_failed and record["status"] == "failed"):
@@ -226,7 +239,7 @@ class CampaignStore:
         self,
         keys: list[str] | None = None,
         parameters: list[str] | None = None,
-        identities: dict[str, Any] | None = None,
+        runs: dict[str, Any] | None = None,
     ) -> Any:
         """The summary table rebuilt from the run files: one row per finished run.
 
@@ -237,9 +250,8 @@ class CampaignStore:
         parameters : list of str, optional
             Parameter columns to have even when no finished run has them (the spec's grid and
             random parameters); a run that does not take a parameter has NaN there.
-        identities : dict, optional
-            The runs' identities by key: a file that records another run is left out (as
-            :meth:`load` leaves it).
+        runs : dict of str to RunSpec, optional
+            The runs by key: a file that is not its run's is left out (as :meth:`load` leaves it).
 
         Returns
         -------
@@ -253,7 +265,7 @@ class CampaignStore:
             keys = sorted(p.stem for p in self.runs_dir.glob("*.json")) if self.runs_dir.is_dir() else []
         rows, params = [], list(parameters or [])
         for key in keys:
-            record = self.load(key, None if identities is None else identities.get(key))
+            record = self.load(key, None if runs is None else runs.get(key))
             if record is None:
                 continue
             ident = record["identity"]
