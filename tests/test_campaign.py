@@ -288,6 +288,19 @@ def test_resume_recomputes_a_corrupt_or_missing_trajectory(tmp_path: Path, capsy
     assert json.loads(first.read_text())["schema"] == "lmpc-cvx/simulation-result/3" and second.is_file()
 
 
+def test_one_campaign_at_a_time_in_a_directory(tmp_path: Path, capsys) -> None:
+    """While a campaign holds the directory, another (any spec) exits 2 naming it; after it, the directory is free."""
+    from lmpc_cvx.campaign.store import CampaignStore
+
+    out = tmp_path / "out"
+    with CampaignStore(out).lock("first"):
+        assert main(["campaign", "run", "demo", "--out", str(out), "--samples", "1", "--workers", "1"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and "is in use by campaign 'first' (process" in err, err
+        assert not (out / "runs").exists()
+    assert main(["campaign", "run", "demo", "--out", str(out), "--samples", "1", "--workers", "1", "--quiet"]) == 0
+
+
 def test_drive_keeps_at_most_the_window_in_flight() -> None:
     """The submitting process holds only the runs in flight, whatever the campaign's size."""
     from concurrent.futures import ThreadPoolExecutor

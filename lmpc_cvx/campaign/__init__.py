@@ -230,10 +230,8 @@ class Campaign:
         ------
         InvalidArgumentError
             For a directory that holds another campaign, a bad executor or worker count, or an
-            unreachable scheduler.
+            unreachable scheduler, and for a directory another process is running a campaign in.
         """
-        from .executors import default_workers, run_dask, run_local
-
         if scheduler is not None:
             executor = "dask"
         if executor not in ("local", "dask"):
@@ -244,6 +242,23 @@ class Campaign:
             raise InvalidArgumentError(f"workers must be an integer >= 1, got {workers!r}")
         tic = time.perf_counter()
         store = CampaignStore(out_dir)
+        with store.lock(self.spec.name):
+            return self._run_locked(store, tic, executor, workers, scheduler, progress, retry_failed, on_record)
+
+    def _run_locked(
+        self,
+        store: CampaignStore,
+        tic: float,
+        executor: str,
+        workers: int | None,
+        scheduler: Any,
+        progress: bool,
+        retry_failed: bool,
+        on_record: Callable[[dict[str, Any]], None] | None,
+    ) -> RunStats:
+        """:meth:`run` in a directory this process holds."""
+        from .executors import default_workers, run_dask, run_local
+
         runs = self.runs()
         keys = [r.key for r in runs]
         store.bind(self.spec, len(runs))
@@ -279,7 +294,7 @@ class Campaign:
         finally:
             if bar is not None:
                 bar.close()
-        table = store.table(keys, self.parameters)
+        table = store.table(keys, self.parameters, {r.key: r for r in runs})
         path = store.write_table(table)
         failed = int((table["status"] == "failed").sum()) if len(table) else 0
         return RunStats(len(runs), len(done), computed, failed, time.perf_counter() - tic, path)

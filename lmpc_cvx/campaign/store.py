@@ -6,17 +6,23 @@
     DIR/runs/<run_key>.json    one finished run (metrics, fallbacks, checks, step times), atomic
     DIR/trajectories/<key>.json the run's full trajectory (when the spec keeps them)
     DIR/table.parquet          the summary table (table.csv when pyarrow is not installed)
+    DIR/.lock                  held by the campaign running in it (its name, process and host)
 
 A run file is written atomically when the run finishes, so an interrupted campaign leaves only
 complete files; a file that does not parse, has another schema or does not name its own run is
 treated as missing and the run is computed again. The table is always rebuilt from the run
-files, never appended to.
+files, never appended to. One campaign runs in a directory at a time: :meth:`CampaignStore.lock`
+holds ``.lock`` (an advisory ``flock``, released by the system when the process ends, killed or
+not; where ``fcntl`` is missing, Windows, there is no lock).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import socket
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -89,6 +95,42 @@ class CampaignStore:
                 )
         self.runs_dir.mkdir(parents=True, exist_ok=True)
         write_json_atomic(path, info)
+
+    @contextlib.contextmanager
+    def lock(self, name: str) -> Iterator[None]:
+        """Hold the directory for the campaign ``name``: a second run in it, of any spec, fails at once.
+
+        Parameters
+        ----------
+        name : str
+            The campaign's name, written into the lock for the message of the one that waits.
+
+        Raises
+        ------
+        InvalidArgumentError
+            If another process holds the directory (the message names its campaign, process
+            and host).
+        """
+        try:
+            import fcntl
+        except ImportError:  # no advisory locks on this platform
+            yield
+            return
+        self.root.mkdir(parents=True, exist_ok=True)
+        with open(self.root / ".lock", "a+", encoding="utf-8") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.seek(0)
+                holder = fh.read().strip() or "another process"
+                raise InvalidArgumentError(
+                    f"{self.root} is in use by {holder}; wait for it to end or use another --out directory"
+                ) from None
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"campaign {name!r} (process {os.getpid()} on {socket.gethostname()})\n")
+            fh.flush()
+            yield  # the lock goes with the file's closing (or the process's end)
 
     def info(self) -> dict[str, Any]:
         """The content of ``campaign.json``.
