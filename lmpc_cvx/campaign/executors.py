@@ -148,12 +148,63 @@ def run_local(runs: list[Any], workers: int, on_done: Callable[[dict[str, Any]],
         drive(lambda r: ex.submit(execute, r), runs, 1, on_done)
         return
     context = multiprocessing.get_context("spawn")
-    with single_threaded(), ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with (
+        single_threaded(),
+        ProcessPoolExecutor(
+            max_workers=workers, mp_context=context, initializer=watch_parent, initargs=(os.getpid(),)
+        ) as pool,
+        terminated_as_interrupt(),
+    ):
         try:
             drive(lambda r: pool.submit(execute, r), runs, 2 * workers, on_done)
         except BaseException:
             pool.shutdown(wait=False, cancel_futures=True)
+            for process in list(getattr(pool, "_processes", {}).values()):  # the runs in flight end too
+                process.terminate()
             raise
+
+
+#: how often a worker looks whether the process that started it is still there [s]
+PARENT_POLL_S = 0.5
+
+
+def watch_parent(parent: int) -> None:
+    """In a worker: end this process when ``parent`` is gone (killed, even by SIGKILL), within :data:`PARENT_POLL_S`.
+
+    Parameters
+    ----------
+    parent : int
+        The process id of the campaign's process.
+    """
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)  # no cleanup to wait for: the parent that would read the results is gone
+
+    threading.Thread(target=watch, name="lmpc-parent-watch", daemon=True).start()
+
+
+@contextlib.contextmanager
+def terminated_as_interrupt() -> Iterator[None]:
+    """Turn SIGTERM into :class:`KeyboardInterrupt` meanwhile (main thread only), so the pool is shut down."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def run_dask(runs: list[Any], scheduler: Any, workers: int | None, on_done: Callable[[dict[str, Any]], None]) -> None:
