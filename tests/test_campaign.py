@@ -214,6 +214,11 @@ def _bad(change: dict) -> dict:
         ({"grid.steps": [100_000_000_000]}, r"grid\.steps: must be an integer from 1 to 10000000, got 100000000000"),
         ({"grid.horizon": [1001]}, r"grid\.horizon: must be an integer from 1 to 1000, got 1001"),
         ({"campaign.steps": 100_000_000_000}, r"campaign\.steps: must be an integer from 1 to 10000000"),
+        ({"campaign.samples": 100_000_000_000}, r"campaign\.samples: the campaign would have 100,000,000,000 runs"),
+        (
+            {"campaign.samples": 1, "grid.offset_x": list(range(3000)), "grid.offset_y": list(range(3000))},
+            r"grid: the campaign would have 9,000,000 runs .* more than MAX_RUNS = 100,000",
+        ),
         ({"controllers": [{"controller": "pid"}]}, r"controllers\[0\]\.controller: unknown controller 'pid'"),
         ({"controllers": [{"controller": "lmpc", "backend": "gurobi"}]}, r"controllers\[0\]\.backend: .*gurobi"),
         ({"controllers": [{"controller": "nmpc", "backend": "daqp"}]}, r"only the lmpc takes a QP backend"),

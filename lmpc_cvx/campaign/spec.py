@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,6 +61,8 @@ from .design import scenario_fingerprint as scenario_fingerprint
 
 SPEC_SCHEMA = "lmpc-cvx/campaign-spec/1"
 
+#: the most runs a campaign may have: its run list is made and held first (about 1 kB and 0.4 ms a run)
+MAX_RUNS = 100_000
 TABLES = {
     "campaign": ("name", "seed", "samples", "steps", "save_trajectories", "description"),
     "base": ("scenario", "scenarios"),
@@ -267,6 +270,13 @@ def parse_spec(data: Any, source: str = "spec") -> CampaignSpec:
     controllers = _controllers(data, fail, controller_names())
     grid = _grid(data, fail)
     random = _random(data, grid, fail)
+    runs = len(names) * len(controllers) * camp["samples"] * math.prod(len(v) for v in grid.values())
+    if runs > MAX_RUNS:
+        raise fail(
+            "campaign.samples" if camp["samples"] > 1 else "grid",
+            f"the campaign would have {runs:,} runs (scenarios x controllers x grid points x samples), more "
+            f"than MAX_RUNS = {MAX_RUNS:,}: split it into campaigns of fewer runs",
+        )
     raw = {
         "schema": SPEC_SCHEMA,
         "campaign": camp,
