@@ -217,7 +217,8 @@ def test_failed_runs_are_counted_and_left_out_of_the_mse_statistics() -> None:
     assert math.isnan(dead["fallback_rate"])  # no ok run, no steps
     assert dead["worst_contraction_margin"] is not None  # margins of failed runs still count
     lines = format_report(report).splitlines()
-    assert len(lines) == 2 + len(report["groups"])
+    assert len(lines) == 3 + len(report["groups"])  # title, header, the groups, the legend
+    assert lines[-1].startswith("fallback: ") and "viol: the steps whose applied thrust left the box" in lines[-1]
     assert any("0/10" in line and "nmpc" in line for line in lines)
 
 
@@ -240,7 +241,7 @@ def test_format_report_has_one_line_per_group() -> None:
     lines = text.splitlines()
     assert lines[0].startswith(f"{REPORT_SCHEMA}: {len(table)} runs, 0 failed")
     assert lines[1].split()[:4] == ["scenario", "condition", "label", "ok/runs"]
-    assert len(lines) == 2 + 9 and all("5/5" in line for line in lines[2:])
+    assert len(lines) == 3 + 9 and all("5/5" in line for line in lines[2:-1])  # and the legend
     g = report["groups"][1]
     us = f"{g['step_time_s']['median'] * 1e6:.0f}"
     assert lines[3].split()[-1] == us and f"{g['fallback_rate']:.2%}" in lines[3]
@@ -251,7 +252,7 @@ def test_an_empty_table_and_bad_arguments() -> None:
     empty = _table(HYDRO).iloc[:0]
     report = summarize(empty, ["hydro_error"])
     assert (report["runs"], report["failed"], report["groups"]) == (0, 0, [])
-    assert len(format_report(report).splitlines()) == 2
+    assert len(format_report(report).splitlines()) == 3  # title, header, legend
     table = _table(HYDRO, samples=2)
     with pytest.raises(InvalidArgumentError, match="hydro"):
         summarize(table, "hydro_error")

@@ -273,3 +273,16 @@ def test_a_fifo_is_refused_not_read(tmp_path, capsys) -> None:
 def test_bench_rounds_are_capped(no_runs, capsys) -> None:
     assert main(["bench", "--rounds", "1000000000", "--quiet"]) == 2
     assert "rounds must be an integer from 1 to 100" in capsys.readouterr().err
+
+
+def test_progress_bars_stay_out_of_logs(capsys) -> None:
+    """Where stderr is not a terminal (here: captured), the progress bars write nothing."""
+    from lmpc_cvx.campaign import _progress
+    from lmpc_cvx.experiments.reproduce import progress_factory
+
+    wrap = progress_factory(True)("paper-case1", 3)
+    assert wrap is not None and list(wrap(range(3))) == [0, 1, 2]
+    bar = _progress(3, "demo")
+    bar.update(3)
+    bar.close()
+    assert capsys.readouterr().err == ""

@@ -361,4 +361,5 @@ def _progress(total: int, name: str) -> Any:
 
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=f"campaign {name}", unit="run", file=sys.stderr, dynamic_ncols=True)
+    # no bar where stderr is not a terminal (a log file, a pipe): tqdm's disable=None
+    return tqdm(total=total, desc=f"campaign {name}", unit="run", file=sys.stderr, dynamic_ncols=True, disable=None)

@@ -154,7 +154,15 @@ def format_report(report: Mapping[str, Any]) -> str:
         rows.append((*text, f"{step:.0f}" if math.isfinite(step) else "-"))
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     lines = ["  ".join(c.ljust(w) if i < 3 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in rows]
-    return "\n".join([head, *(line.rstrip() for line in lines)]) + "\n"
+    return "\n".join([head, *(line.rstrip() for line in lines), _LEGEND]) + "\n"
+
+
+#: what the columns of :func:`format_report` that are not self-explanatory count
+_LEGEND = (
+    "fallback: the share of steps whose thrust came from the auxiliary law; viol: the steps whose applied "
+    "thrust left the box or broke (12e) (zero for the LMPC and the NMPC; the unsaturated backstepping law "
+    "may leave the box); step us: the median over runs of each run's median step time"
+)
 
 
 def write_figures(

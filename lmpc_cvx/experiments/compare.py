@@ -89,7 +89,7 @@ def compare(
     if progress:
         from tqdm import tqdm
 
-        names = tqdm(names, desc="backends", leave=False, file=sys.stderr)
+        names = tqdm(names, desc="backends", leave=False, file=sys.stderr, disable=None)  # no bar off a terminal
     rows = [_row(name, solvers.get_backend(name), lmpc, qps, reference) for name in names]
 
     out: dict[str, Any] = {

@@ -79,7 +79,10 @@ def progress_factory(enabled: bool) -> Callable[[str, int], Callable[[Iterable[i
             return None
         from tqdm import tqdm
 
-        return lambda it: tqdm(it, total=total, desc=desc, leave=False, file=sys.stderr, dynamic_ncols=True)
+        # no bar where stderr is not a terminal (a log file, a pipe): tqdm's disable=None
+        return lambda it: tqdm(
+            it, total=total, desc=desc, leave=False, file=sys.stderr, dynamic_ncols=True, disable=None
+        )
 
     return make
 
