@@ -362,7 +362,7 @@ def read_json(path: str | os.PathLike[str]) -> Any:
     """
     shown = os.fspath(path)
     if os.path.exists(path) and not os.path.isfile(path):  # a FIFO or a device would block or never end
-        raise ResultFileError("not a regular file", path=str(shown))
+        raise ResultFileError("cannot read the file: not a regular file", path=str(shown))
     try:
         with open(path, "rb") as fh:
             raw = fh.read()

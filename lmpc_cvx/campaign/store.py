@@ -47,6 +47,9 @@ class CampaignStore:
     ----------
     root : str or Path
         The directory (created if missing).
+    writable : bool
+        Check that files can be written there (``False`` for a store that only reads: status,
+        report, the table).
 
     Attributes
     ----------
