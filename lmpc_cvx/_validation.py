@@ -298,6 +298,33 @@ def as_positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
     return v
 
 
+#: the longest sampling period [s] a controller or a run accepts. A minute is beyond the
+#: control loop of any marine vehicle (the presets sample at 0.1 s and 1 s), and the work
+#: a run does before its first step (the speed check of Assumption 1 over the whole span)
+#: grows with ``steps * dt``.
+MAX_DT = 60.0
+
+
+def as_dt(name: str, value: Any) -> float:
+    """Return ``value`` as a sampling period in ``(0, MAX_DT]`` [s] or raise.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the message.
+    value : Any
+        A real scalar (see :func:`as_real`).
+
+    Returns
+    -------
+    float
+    """
+    v = _number(name, value)
+    if not (math.isfinite(v) and 0.0 < v <= MAX_DT):
+        raise InvalidArgumentError(f"{name} must be > 0 and at most MAX_DT = {MAX_DT:g} s, got {show(value)}")
+    return v
+
+
 def as_count(name: str, value: Any, *, minimum: int = 1) -> int:
     """Return ``value`` as an integer >= ``minimum`` or raise.
 

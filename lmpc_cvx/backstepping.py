@@ -31,6 +31,7 @@ from .kernels.reference import augment
 from .model import NX, FalconModel, wrap_angle
 from .reference import _MIN_SPEED2 as MIN_SPEED2
 from .reference import AugmentedReference, Trajectory, as_trajectory, augmented_reference, inertia_force
+from .vehicles.frames import reduce_angle
 from .vehicles.model import VehicleModel, as_vehicle_model
 
 
@@ -172,7 +173,8 @@ class Backstepping(Controller):
                 ) from exc
         psi, nu, r = x[..., 2], x[..., 3:6], x[..., 5]
         eta_tilde = x[..., 0:3] - ref.eta
-        eta_tilde[..., 2] = wrap_angle(eta_tilde[..., 2])
+        # the headings reduced before their difference: the law is 2 pi-periodic at any heading
+        eta_tilde[..., 2] = wrap_angle(reduce_angle(psi) - reduce_angle(ref.eta[..., 2]))
         eta_tilde_dot = _rot(psi, nu) - ref.eta_dot
         eta_r_dot = ref.eta_dot - eta_tilde
         eta_r_ddot = ref.eta_ddot - eta_tilde_dot

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_count, as_positive, as_weight, float_array, show
+from ._validation import FloatArray, as_count, as_dt, as_weight, float_array, show
 from .errors import InvalidArgumentError, UnknownNameError, UnknownOptionError
 from .model import INTEGRATORS, NX
 from .thrust import ThrustBox
@@ -109,7 +109,7 @@ class HorizonSettings:
         fix(self, "horizon", as_count("horizon", self.horizon, minimum=1))
         if self.horizon > MAX_HORIZON:
             raise InvalidArgumentError(f"horizon must be an integer from 1 to {MAX_HORIZON}, got {self.horizon}")
-        fix(self, "dt", as_positive("dt", self.dt))
+        fix(self, "dt", as_dt("dt", self.dt))
         fix(self, "Q", _frozen(as_weight("Q", self.Q, NX, definite=False)))
         fix(self, "R", _frozen(as_weight("R", self.R, None, definite=True)))
         fix(self, "P", _frozen(as_weight("P", self.P, NX, definite=False)))

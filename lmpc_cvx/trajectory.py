@@ -13,6 +13,7 @@ evaluated, against :data:`MIN_REFERENCE_SPEED`, and over whole intervals by
 
 from __future__ import annotations
 
+import heapq
 import itertools
 from collections.abc import Callable
 from typing import Any
@@ -25,6 +26,7 @@ from . import paths
 from ._validation import (
     FloatArray,
     all_finite,
+    as_count,
     as_interval,
     as_positive,
     as_real,
@@ -50,6 +52,10 @@ from .paths import PathFunction
 MIN_REFERENCE_SPEED = 1e-6
 #: samples per chunk of :meth:`Trajectory.check_speed` (bounds its memory on long intervals)
 _CHUNK = 100_000
+#: the most samples :meth:`Trajectory.check_speed` takes by default (about 10 s of work)
+MAX_SPEED_SAMPLES = 10_000_000
+#: how many of the slowest local minima of the sampled speed the check refines
+_REFINED = 1000
 
 _MIN_SPEED2 = MIN_REFERENCE_SPEED**2
 _ORDERS = paths.ORDERS
@@ -352,7 +358,15 @@ class Trajectory:
         return cls(*fns, name=name, span=span)
 
     # --- Assumption 1 -----------------------------------------------------------------------
-    def check_speed(self, t0: float, t1: float, *, samples_per_second: float = 50.0, rtol: float = 1e-6) -> float:
+    def check_speed(
+        self,
+        t0: float,
+        t1: float,
+        *,
+        samples_per_second: float = 50.0,
+        rtol: float = 1e-6,
+        max_samples: int = MAX_SPEED_SAMPLES,
+    ) -> float:
         """Check Assumption 1 (``||p'(t)|| > 0``) on ``[t0, t1]``; return the smallest speed.
 
         The speed is sampled on a grid and refined around every local minimum. Unlike the
@@ -368,6 +382,9 @@ class Trajectory:
         rtol : float
             Relative threshold, ``>= 0``: the speed must exceed ``rtol`` times the largest
             speed on the interval, as well as :data:`MIN_REFERENCE_SPEED`.
+        max_samples : int
+            The most samples the grid may have (about 1 us each): a longer interval or a
+            denser grid is refused, so that the check's work is bounded.
 
         Returns
         -------
@@ -379,34 +396,32 @@ class Trajectory:
         AssumptionViolationError
             If the speed vanishes somewhere in the interval; the message names the time
             and the speed.
+        InvalidArgumentError
+            If the grid would have more than ``max_samples`` samples.
         """
         t0, t1 = as_interval(t0, t1)
         density = as_positive("samples_per_second", samples_per_second)
         rtol = as_positive("rtol", rtol, allow_zero=True)
-        n = max(int(np.ceil((t1 - t0) * density)) + 1, 3)
-        edges = np.linspace(t0, t1, -(-(n - 1) // _CHUNK) + 1)  # chunks of at most _CHUNK samples
-        t_min, v_min, top = t0, np.inf, 0.0
-        for a, b in itertools.pairwise(edges.tolist()):
-            grid = np.linspace(a, b, max(int(np.ceil((b - a) * density)) + 1, 3))
-            speed = np.linalg.norm(self.dp(grid), axis=-1)
-            top = max(top, float(speed.max()))
-            k = int(np.argmin(speed))
-            if speed[k] < v_min:
-                t_min, v_min = float(grid[k]), float(speed[k])
-            # refine around every local minimum of the sampled speed: a reference that reverses
-            # along a line stops between two samples, possibly not at the slowest sample
-            m = grid.size
-            inner = np.flatnonzero((speed[1:-1] <= speed[:-2]) & (speed[1:-1] <= speed[2:])) + 1
-            for j in sorted({0, m - 1, k, *inner.tolist()}):
-                lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, m - 1)]
-                res = minimize_scalar(
-                    lambda s: float(np.linalg.norm(self.dp(s))),
-                    bounds=(lo, hi),
-                    method="bounded",
-                    options={"xatol": 1e-10},
-                )
-                if res.fun < v_min:
-                    t_min, v_min = float(res.x), float(res.fun)
+        top_count = as_count("max_samples", max_samples, minimum=3)
+        wanted = (t1 - t0) * density
+        if not wanted < top_count:
+            raise InvalidArgumentError(
+                f"the interval [{t0:g}, {t1:g}] s at samples_per_second = {density:g} needs {wanted:.3g} samples, "
+                f"more than max_samples = {top_count}: lower samples_per_second or split the interval"
+            )
+        n = max(int(np.ceil(wanted)) + 1, 3)
+        t_min, v_min, top, minima = _sampled_speed(self.dp, t0, t1, n, density)
+        # refine around the slowest local minima of the sampled speed: a reference that
+        # reverses along a line stops between two samples, possibly not at the slowest one
+        for _, lo, hi in heapq.nsmallest(_REFINED, minima):
+            res = minimize_scalar(
+                lambda s: float(np.linalg.norm(self.dp(s))),
+                bounds=(lo, hi),
+                method="bounded",
+                options={"xatol": 1e-10},
+            )
+            if res.fun < v_min:
+                t_min, v_min = float(res.x), float(res.fun)
         scale = max(top, 1e-12)
         if v_min < MIN_REFERENCE_SPEED:
             raise _speed_error(self.name, t_min, v_min, f"MIN_REFERENCE_SPEED = {MIN_REFERENCE_SPEED:g} m/s")
@@ -437,3 +452,32 @@ def as_trajectory(name: str, value: Any) -> Trajectory:
     if not isinstance(value, Trajectory):
         raise InvalidArgumentError(f"{name} must be a Trajectory, got {type(value).__name__}")
     return value
+
+
+def _sampled_speed(
+    dp: Callable[[Any], FloatArray], t0: float, t1: float, n: int, density: float
+) -> tuple[float, float, float, list[tuple[float, float, float]]]:
+    """The speed ``||dp||`` on ``[t0, t1]``: ``n`` samples at ``density`` a second, in chunks of ``_CHUNK``.
+
+    Returns the time and the value of the slowest sample, the largest speed, and the
+    :data:`_REFINED` slowest local minima (each chunk's ends and slowest sample included) as
+    ``(speed, lo, hi)``, the bracket being the minimum's two neighbours.
+    """
+    edges = np.linspace(t0, t1, -(-(n - 1) // _CHUNK) + 1)
+    t_min, v_min, top = t0, np.inf, 0.0
+    minima: list[tuple[float, float, float]] = []
+    for a, b in itertools.pairwise(edges.tolist()):
+        grid = np.linspace(a, b, max(int(np.ceil((b - a) * density)) + 1, 3))
+        speed = np.linalg.norm(dp(grid), axis=-1)
+        top = max(top, float(speed.max()))
+        k = int(np.argmin(speed))
+        if speed[k] < v_min:
+            t_min, v_min = float(grid[k]), float(speed[k])
+        m = grid.size
+        inner = np.flatnonzero((speed[1:-1] <= speed[:-2]) & (speed[1:-1] <= speed[2:])) + 1
+        found = np.unique(np.concatenate(([0, m - 1, k], inner)))
+        if found.size > _REFINED:
+            found = found[np.argpartition(speed[found], _REFINED)[:_REFINED]]
+        lo, hi = grid[np.maximum(found - 1, 0)], grid[np.minimum(found + 1, m - 1)]
+        minima = heapq.nsmallest(_REFINED, [*minima, *zip(speed[found].tolist(), lo.tolist(), hi.tolist())])
+    return t_min, v_min, top, minima

@@ -59,6 +59,7 @@ from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 
 from ._convert import warm_start_arg
+from .accuracy import shortfall
 from .answers import Answers, RawResult, _key_types, _usable_codes
 from .errors import InvalidArgumentError
 from .install import Installation
@@ -160,6 +161,11 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
     extra_requirements: ClassVar[tuple[tuple[str, str], ...]] = ()
     #: Native status code -> Status; codes not in the table map to UNKNOWN.
     status_map: ClassVar[Mapping[Any, Status]] = MappingProxyType({})
+    #: Whether each ``OPTIMAL`` answer is checked against ``eps_abs``/``eps_rel`` and
+    #: reported ``OPTIMAL_INACCURATE`` if it misses them (:mod:`solvers.accuracy`): for
+    #: solvers whose success does not imply the tolerance (OSQP's polishing, HiGHS). The
+    #: answers then take the whole path (:meth:`resolve` returns a full solution).
+    verifies_optimal: ClassVar[bool] = False
     default_eps_abs: ClassVar[float] = 1e-8
     default_eps_rel: ClassVar[float] = 1e-8
     default_max_iter: ClassVar[int] = 1000
@@ -288,14 +294,15 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
         except Exception as exc:  # a solver crash must not propagate
             return self._crashed(qp, exc, t0, t1)
         t2 = time.perf_counter()
+        sol = None
         if type(raw) is RawResult:
             try:
                 sol = self._convert_usual(qp, raw, t1 - t0, t2 - t1, t0)
             except Exception:  # e.g. a producer's odd matrix type: the checked path explains
                 sol = None
-            if sol is not None:
-                return sol
-        return self._finish(qp, raw, t1 - t0, t2 - t1, t0)
+        if sol is None:
+            sol = self._finish(qp, raw, t1 - t0, t2 - t1, t0)
+        return self._verified(qp, sol) if self.verifies_optimal else sol
 
     def resolve(self, qp: QP, warm_start: np.ndarray | None = None) -> LeanAnswer | QPSolution:
         """:meth:`solve` for a hot loop: the usual answer as a :class:`LeanAnswer`.
@@ -357,6 +364,7 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
                 status = usable[2].get(code)  # OPTIMAL or OPTIMAL_INACCURATE, else None
                 if (
                     status is not None
+                    and not self.verifies_optimal  # the check needs the multipliers: the whole answer
                     and type(x) is _NDARRAY
                     and x.shape == qp.q.shape
                     and (x.dtype is _FLOAT or x.dtype == _FLOAT)
@@ -369,7 +377,30 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
         except Exception as exc:  # a solver crash must not propagate (as in solve)
             return self._crashed(qp, exc, t0, t1)
         t2 = time.perf_counter()
-        return self._finish(qp, raw, t1 - t0, t2 - t1, t0)
+        sol = self._finish(qp, raw, t1 - t0, t2 - t1, t0)
+        if not self.verifies_optimal:
+            return sol
+        sol = self._verified(qp, sol)
+        x = sol.x
+        if sol.status.is_usable and x is not None and all_finite(x):  # checked: the usual lean answer
+            return LeanAnswer(x, sol.status, sol.iterations, sol.message)
+        return sol
+
+    def _verified(self, qp: QP, sol: QPSolution) -> QPSolution:
+        """``sol``, ``OPTIMAL_INACCURATE`` if called optimal but missing the tolerance (:mod:`solvers.accuracy`)."""
+        if sol.status is Status.OPTIMAL and sol.x is not None:
+            try:
+                miss = shortfall(qp, sol.x, sol.y, sol.y_bounds, *self._accuracy())
+            except Exception as exc:  # the check must not turn an answer into a crash
+                miss = f"the accuracy check failed ({type(exc).__name__}: {exc})"
+            if miss is not None:
+                sol.status = Status.OPTIMAL_INACCURATE
+                sol.message = f"{sol.message}; {miss}" if sol.message else miss
+        return sol
+
+    def _accuracy(self) -> tuple[float, float]:
+        """The absolute and relative tolerances an ``OPTIMAL`` answer is checked against."""
+        return self.eps_abs, self.eps_rel
 
     def _crashed(self, qp: QP, exc: Exception, t0: float, t1: float) -> QPSolution:
         """The answer to an exception inside the solver: reset, and a SOLVER_ERROR naming it."""

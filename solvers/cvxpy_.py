@@ -360,6 +360,7 @@ class CvxpyOSQPBackend(CvxpyBackend):
 
     name = "cvxpy-osqp"
     solver = "OSQP"
+    verifies_optimal = True  # polishing, as in solvers.osqp_ (see solvers.accuracy)
     native = OSQPBackend
     option_checks = OSQPBackend.option_checks
     extra_requirements = (("osqp", "osqp"),)

@@ -68,13 +68,18 @@ class HiGHSBackend(BackendBase):
     """HiGHS.
 
     ``eps_abs`` maps to ``primal_feasibility_tolerance`` and
-    ``dual_feasibility_tolerance`` (HiGHS accepts values down to 1e-10);
+    ``dual_feasibility_tolerance`` (HiGHS accepts values down to 1e-10)
+    and, up to HiGHS's default 1e-7, to ``qp_regularization_value``;
     ``eps_rel`` is not used; ``max_iter`` maps to ``qp_iteration_limit`` and
-    ``time_limit`` to ``time_limit``.
+    ``time_limit`` to ``time_limit``. An answer HiGHS calls optimal is checked
+    against ``eps_abs`` both as the absolute and as the relative tolerance
+    (HiGHS measures its tolerances on its scaled problem; see
+    :mod:`solvers.accuracy`).
     """
 
     name = "highs"
     fresh_results = True  # every array is built here from HiGHS's lists
+    verifies_optimal = True  # see solvers.accuracy
     package = "highspy"
     extra = "highs"
     default_eps_abs = 1e-9
@@ -144,12 +149,19 @@ class HiGHSBackend(BackendBase):
     def _check_native_settings(self) -> None:
         self._probe(self._options())
 
+    def _accuracy(self) -> tuple[float, float]:
+        eps = max(self.eps_abs, 1e-10)
+        return eps, eps
+
     def _options(self) -> dict[str, Any]:
         eps = max(self.eps_abs, 1e-10)
         values: dict[str, Any] = {
             "output_flag": self.verbose,
             "primal_feasibility_tolerance": eps,
             "dual_feasibility_tolerance": eps,
+            # HiGHS regularizes the Hessian by 1e-7 by default, which leaves stationarity
+            # errors of that size (x off by up to 2e-7 relative at a tolerance of 1e-9)
+            "qp_regularization_value": min(eps, 1e-7),
             "qp_iteration_limit": self.max_iter,
         }
         if self.time_limit is not None:

@@ -73,6 +73,7 @@ class OSQPBackend(BackendBase):
 
     name = "osqp"
     fresh_results = True  # OSQP hands out copies of its iterates
+    verifies_optimal = True  # see solvers.accuracy
     package = "osqp"
     extra = "osqp"
     default_eps_abs = 1e-7

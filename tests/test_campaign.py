@@ -213,6 +213,8 @@ def _bad(change: dict) -> dict:
         ),
         ({"grid.steps": [100_000_000_000]}, r"grid\.steps: must be an integer from 1 to 10000000, got 100000000000"),
         ({"grid.horizon": [1001]}, r"grid\.horizon: must be an integer from 1 to 1000, got 1001"),
+        ({"grid.dt": [1e9]}, r"grid\.dt: must be at most 60, got 1000000000.0"),
+        ({"random.dt": {"uniform": [0.1, 1e3]}}, r"random\.dt\.uniform: must be at most 60, got 1000.0"),
         ({"campaign.steps": 100_000_000_000}, r"campaign\.steps: must be an integer from 1 to 10000000"),
         ({"campaign.samples": 100_000_000_000}, r"campaign\.samples: the campaign would have 100,000,000,000 runs"),
         (

@@ -254,7 +254,7 @@ def test_per_thruster_bounds_are_respected() -> None:
     "kwargs, exc, match",
     [
         ({"horizon": 0}, InvalidArgumentError, "horizon must be an integer >= 1, got 0"),
-        ({"dt": 0.0}, InvalidArgumentError, "dt must be finite and > 0, got 0.0"),
+        ({"dt": 0.0}, InvalidArgumentError, "dt must be > 0 and at most MAX_DT = 60 s, got 0.0"),
         ({"Q": -np.eye(6)}, InvalidArgumentError, "Q must be positive semidefinite"),
         ({"R": np.zeros(4)}, InvalidArgumentError, "R must be positive definite"),
         ({"P": np.ones(5)}, InvalidArgumentError, "P as a diagonal must have length 6"),

@@ -163,7 +163,7 @@ def test_non_finite_plant_state_stops_with_partial_result(model: FalconModel) ->
         ({"x0": np.zeros(5)}, r"x0 must have shape \(6,\)"),
         ({"x0": [0, 0, float("nan"), 0, 0, 0]}, "x0 must be finite"),
         ({"steps": 0}, "steps must be an integer >= 1"),
-        ({"dt": -0.1}, "dt must be finite and > 0"),
+        ({"dt": -0.1}, "dt must be > 0 and at most MAX_DT = 60 s, got -0.1"),
         ({"integrator": "heun"}, "integrator must be one of"),
         ({"disturbance": [1.0, 2.0]}, r"disturbance must have shape \(3,\)"),
     ],

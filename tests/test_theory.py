@@ -579,12 +579,17 @@ def test_unsaturated_law_stays_in_the_thruster_box_for_a_general_vehicle(name: s
 
 
 def test_a_failed_p4_is_a_warning_not_an_error(rng: np.random.Generator) -> None:
-    """D_linear with an indefinite symmetric part: -s^T D s is not dissipative; the report warns."""
+    """D_linear with an indefinite symmetric part: -s^T D s is not dissipative; the report warns.
+
+    The sway-yaw coupling makes it so (eigenvalues 0.5 +- 2.5 of that block), as in a
+    course-unstable ship; a negative diagonal entry is refused by VehicleParameters.
+    """
     base = vehicle("bluerov2-heavy")
     fields = {k: getattr(base, k) for k in ("M_rigid", "M_added", "D_quadratic", "B", "thrust_lower", "thrust_upper")}
-    model = VehicleModel(VehicleParameters(name="leaky", D_linear=np.diag([13.7, -2.0, 0.5]), **fields))
+    D_linear = np.array([[13.7, 0.0, 0.0], [0.0, 0.5, 2.5], [0.0, 2.5, 0.5]])
+    model = VehicleModel(VehicleParameters(name="leaky", D_linear=D_linear, **fields))
     checks = proof_assumptions(model)
-    assert not checks.holds and checks.damping_eig_min == -2.0
+    assert not checks.holds and checks.damping_eig_min == pytest.approx(-2.0, rel=1e-12)
     assert any("P-4 fails" in w and "NOT guaranteed" in w for w in checks.warnings)
     roa = region_of_attraction(model, slow_sine(), span=SLOW_SPAN)  # no exception
     assert any(line.startswith("WARNING: P-4 fails") for line in format_region(roa).splitlines())

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._validation import MAX_DT
 from ..errors import InvalidArgumentError, UnknownNameError
 from ..settings import MAX_HORIZON
 from ..sim.loop import MAX_STEPS
@@ -49,6 +50,8 @@ CONTROLLER_PARAMETERS: dict[str, tuple[str, float | None, bool, str]] = {
 PARAMETERS = {**PLANT_PARAMETERS, **CONTROLLER_PARAMETERS}
 #: the largest values of the integer parameters that a run accepts (simulate's and Settings' limits)
 INTEGER_MAXIMA: dict[str, int] = {"steps": MAX_STEPS, "horizon": MAX_HORIZON}
+#: the largest values of the real parameters that a run accepts
+REAL_MAXIMA: dict[str, float] = {"dt": MAX_DT}
 #: the parameters the backstepping laws take
 LAW_PARAMETERS = ("Kp", "Kd")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
@@ -212,6 +215,9 @@ def _value(key: str, value: Any, where: str, fail: Any) -> Any:
         raise fail(where, f"must be a finite number, got {value!r}")
     if lower is not None and (value < lower or (value == lower and not inclusive)):
         raise fail(where, f"must be {'>=' if inclusive else '>'} {lower:g}, got {value!r}")
+    high = REAL_MAXIMA.get(key)
+    if high is not None and value > high:
+        raise fail(where, f"must be at most {high:g}, got {value!r}")
     return float(value) + 0.0  # -0.0 is 0.0
 
 

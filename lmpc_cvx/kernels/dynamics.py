@@ -20,10 +20,23 @@ _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 
 
+@njit(**STAGE)
+def reduce_angle(a: float) -> float:
+    """``a`` if ``|a| <= pi``, else the same angle in ``[-pi, pi]``, accurately at any size.
+
+    ``atan2(sin a, cos a)``: libm reduces the argument of ``sin`` and ``cos`` exactly, where
+    ``a - 2 pi k`` in floats is off by ``k`` times the rounding of ``2 pi`` (4e-8 rad at
+    ``|a| = 1e9``). The NumPy twin is :func:`lmpc_cvx.vehicles.frames.reduce_angle`.
+    """
+    if abs(a) <= _PI:
+        return a
+    return math.atan2(math.sin(a), math.cos(a))
+
+
 @njit(**KERNEL)
 def wrap(a: float) -> float:
-    """An angle wrapped to ``(-pi, pi]``."""
-    return _PI - (_PI - a) % _TWO_PI
+    """An angle wrapped to ``(-pi, pi]`` (after :func:`reduce_angle`, so at any size)."""
+    return _PI - (_PI - reduce_angle(a)) % _TWO_PI
 
 
 @njit(**KERNEL)

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from . import KERNEL, STAGE, njit
-from .dynamics import coriolis_damping, wrap
+from .dynamics import coriolis_damping, reduce_angle, wrap
 from .records import Gains, Vehicle
 
 
@@ -50,8 +50,9 @@ def law_into(v: Vehicle, K: Gains, x: Any, eta: Any, eta_dot: Any, eta_ddot: Any
     """
     psi, r = x[2], x[5]
     c, s_ = math.cos(psi), math.sin(psi)
-    # the errors eta - eta_d, eta' - eta_d' and s = eta~' + eta~
-    e0, e1, e2 = x[0] - eta[0], x[1] - eta[1], wrap(x[2] - eta[2])
+    # the errors eta - eta_d, eta' - eta_d' and s = eta~' + eta~; the headings reduced to
+    # [-pi, pi] before their difference, so that the law is 2 pi-periodic at any heading
+    e0, e1, e2 = x[0] - eta[0], x[1] - eta[1], wrap(reduce_angle(x[2]) - reduce_angle(eta[2]))
     ed0 = c * x[3] - s_ * x[4] - eta_dot[0]
     ed1 = s_ * x[3] + c * x[4] - eta_dot[1]
     ed2 = x[5] - eta_dot[2]

@@ -20,7 +20,7 @@ from .._validation import (
     FloatArray,
     all_finite,
     as_count,
-    as_positive,
+    as_dt,
     as_vector,
     float_array,
 )
@@ -36,12 +36,15 @@ from ..kernels import dynamics
 from ..kernels import records as kernel_records
 from ..model import INTEGRATORS, NX, FalconModel
 from ..reference import augmented_reference
-from ..trajectory import Trajectory, as_trajectory
+from ..trajectory import MAX_SPEED_SAMPLES, Trajectory, as_trajectory
 from ..vehicles.model import VehicleModel, as_vehicle_model
 from .result import SimulationResult, tracking_mse
 
 #: the largest number of steps :func:`simulate` accepts (a run keeps every state and record in memory)
 MAX_STEPS = 10_000_000
+#: the density of the speed check before a run: at most this many samples per step (and
+#: 50 per second), so that its work grows with ``steps``, not with ``steps * dt``
+SPEED_SAMPLES_PER_STEP = 50
 
 DisturbanceFunction = Callable[[float, FloatArray], ArrayLike]
 
@@ -177,11 +180,11 @@ def simulate(
     steps = as_count("steps", steps, minimum=1)
     if steps > MAX_STEPS:
         raise InvalidArgumentError(f"steps must be an integer from 1 to {MAX_STEPS}, got {steps}")
-    dt = as_positive("dt", dt)
+    dt = as_dt("dt", dt)
     if integrator not in INTEGRATORS:
         raise UnknownNameError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
     dist = _disturbance_function(disturbance)
-    _check_span(trajectory, steps * dt + float(controller.lookahead))
+    _check_span(trajectory, steps * dt + float(controller.lookahead), dt)
     t_grid, xs, thrusts = _allocate(steps, dt, n_thrusters)
     controller.reset()
     run = _Loop(plant, controller, trajectory, dist, dt, integrator, t_grid, xs, thrusts)
@@ -197,15 +200,18 @@ def simulate(
     return result
 
 
-def _check_span(trajectory: Trajectory, end: float) -> None:
+def _check_span(trajectory: Trajectory, end: float, dt: float) -> None:
     """Assumption 1 over ``[0, end]``, the whole span a run uses, the controller's look-ahead included.
 
-    A stop between two sampling times is invisible to the check at each evaluation time. A
-    trajectory that cannot be evaluated is left to the step loop, which keeps the steps
-    before the failure.
+    A stop between two sampling times is invisible to the check at each evaluation time. The
+    grid has 50 samples a second, or :data:`SPEED_SAMPLES_PER_STEP` a step if ``dt`` is
+    longer than a second, and at most :data:`~lmpc_cvx.trajectory.MAX_SPEED_SAMPLES` in all
+    (about 10 s of work for the longest runs). A trajectory that cannot be evaluated is left to the step loop,
+    which keeps the steps before the failure.
     """
     try:
-        trajectory.check_speed(0.0, end)
+        density = min(50.0, SPEED_SAMPLES_PER_STEP / dt, 0.5 * MAX_SPEED_SAMPLES / end)
+        trajectory.check_speed(0.0, end, samples_per_second=density)
     except (AssumptionViolationError, TrajectorySpanError):
         raise
     except Exception:

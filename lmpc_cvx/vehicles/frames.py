@@ -40,7 +40,7 @@ def rotation(psi: ArrayLike) -> FloatArray:
 
 
 def wrap_angle(angle: ArrayLike) -> FloatArray:
-    """Wrap an angle (or array of angles) to ``(-pi, pi]``.
+    """Wrap an angle (or array of angles) to ``(-pi, pi]``, accurately at any size (:func:`reduce_angle`).
 
     Parameters
     ----------
@@ -52,6 +52,28 @@ def wrap_angle(angle: ArrayLike) -> FloatArray:
     numpy.ndarray
         The wrapped angles, shaped like ``angle``.
     """
-    a = as_array("angle", angle)
+    a = reduce_angle(as_array("angle", angle))
     w = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
     return w
+
+
+def reduce_angle(angle: ArrayLike) -> FloatArray:
+    """An angle (or array of angles) as is where ``|angle| <= pi``, else the same angle in ``[-pi, pi]``.
+
+    ``arctan2(sin a, cos a)``: the argument of ``sin`` and ``cos`` is reduced exactly, where
+    ``a - 2 pi k`` in floats is off by ``k`` times the rounding of ``2 pi`` (4e-8 rad at
+    ``|a| = 1e9``), so the result is accurate at any size. The kernels' twin is
+    :func:`lmpc_cvx.kernels.dynamics.reduce_angle`.
+
+    Parameters
+    ----------
+    angle : ArrayLike
+        Angles [rad].
+
+    Returns
+    -------
+    numpy.ndarray
+        The angles, shaped like ``angle``.
+    """
+    a = as_array("angle", angle)
+    return np.where(np.abs(a) <= np.pi, a, np.arctan2(np.sin(a), np.cos(a)))

@@ -22,6 +22,18 @@ from ..errors import InvalidArgumentError
 
 #: relative tolerance of the symmetry checks of the inertia matrices
 SYMMETRY_RTOL = 1e-9
+#: relative tolerance of the semidefiniteness checks (times the matrix's largest entry)
+DEFINITE_RTOL = 1e-12
+#: the magnitudes accepted [kg, kg m^2] of the diagonal of ``M = M_rigid + M_added``: from a
+#: gram-scale micro-robot to a 300,000 t tanker's yaw inertia (~1e12 kg m^2)
+INERTIA_RANGE = (1e-6, 1e13)
+#: the magnitudes accepted of the thrust bounds [N]: from micro-newtons to 1,000 t of thrust
+THRUST_RANGE = (1e-6, 1e10)
+#: the largest entry accepted of ``D_linear`` and ``D_quadratic`` [SI]
+DAMPING_MAX = 1e13
+#: the largest condition number (ratio of the extreme singular values) accepted of ``B``; the
+#: presets' are 2.6 (Falcon), 3.7 (BlueROV2) and 38 (supply vessel)
+B_CONDITION_MAX = 1e6
 
 
 def as_hydro_error(value: object, name: str = "hydro_error") -> float:
@@ -65,6 +77,48 @@ def _symmetric(label: str, arr: FloatArray) -> None:
     scale = max(1.0, float(np.max(np.abs(arr))))
     if not np.allclose(arr, arr.T, rtol=0.0, atol=SYMMETRY_RTOL * scale):
         raise InvalidArgumentError(f"{label} must be symmetric, got {show(arr)}")
+
+
+def _semidefinite(label: str, arr: FloatArray) -> None:
+    """A symmetric ``arr`` with no eigenvalue below ``-DEFINITE_RTOL`` times its largest entry."""
+    eig = float(np.linalg.eigvalsh(0.5 * (arr + arr.T)).min())
+    if eig < -DEFINITE_RTOL * max(float(np.max(np.abs(arr))), 1e-300):
+        raise InvalidArgumentError(f"{label} must be positive semidefinite, got smallest eigenvalue {eig:.6g}")
+
+
+def _within(label: str, values: FloatArray, low: float, high: float, what: str) -> None:
+    magnitude = np.abs(values)
+    if np.any(magnitude < low) or np.any(magnitude > high):
+        raise InvalidArgumentError(
+            f"{label} must be within [{low:g}, {high:g}] in magnitude ({what}), got {show(values)}"
+        )
+
+
+def _check_physics(owner: str, p: VehicleParameters) -> None:
+    """The physical and numerical checks of a vehicle (see :class:`VehicleParameters`)."""
+    _semidefinite(f"{owner}.M_rigid", p.M_rigid)
+    if not (p.M_rigid[0, 0] > 0.0 and p.M_rigid[1, 1] > 0.0):
+        raise InvalidArgumentError(
+            f"{owner}.M_rigid must have a positive mass in surge and sway, got {show(p.M_rigid)}"
+        )
+    _semidefinite(f"{owner}.M_added", p.M_added)
+    if np.any(np.diag(p.D_linear) < 0.0):
+        raise InvalidArgumentError(f"{owner}.D_linear must have a diagonal >= 0, got {show(p.D_linear)}")
+    _within(f"{owner}: the diagonal of M", np.diag(p.M), *INERTIA_RANGE, "INERTIA_RANGE")
+    for key in ("D_linear", "D_quadratic"):
+        value = getattr(p, key)
+        if np.any(np.abs(value) > DAMPING_MAX):
+            raise InvalidArgumentError(
+                f"{owner}.{key} must have entries at most DAMPING_MAX = {DAMPING_MAX:g}, got {show(value)}"
+            )
+    _within(f"{owner}.thrust_lower", p.thrust_lower, *THRUST_RANGE, "THRUST_RANGE")
+    _within(f"{owner}.thrust_upper", p.thrust_upper, *THRUST_RANGE, "THRUST_RANGE")
+    cond = float(np.linalg.cond(p.B))
+    if not cond <= B_CONDITION_MAX:
+        raise InvalidArgumentError(
+            f"{owner}.B has condition number {cond:.3g}, more than B_CONDITION_MAX = {B_CONDITION_MAX:g}: "
+            "a direction of (surge, sway, yaw) is almost unreachable (check its units and rows)"
+        )
 
 
 def thruster_matrix(positions: Any, angles: Any) -> FloatArray:
@@ -115,32 +169,41 @@ class VehicleParameters:
     name : str
         The vehicle's name (e.g. ``"falcon"``).
     M_rigid : array_like, shape (3, 3)
-        Rigid-body inertia (surge, sway, yaw) [kg, kg m, kg m^2], symmetric.
+        Rigid-body inertia (surge, sway, yaw) [kg, kg m, kg m^2], symmetric, positive
+        semidefinite, with a positive mass in surge and sway. A rigid body's is positive
+        definite; semidefinite is accepted for a source that gives only the total ``M``
+        (the supply-vessel preset has a zero yaw inertia here and all of it in ``M_added``).
     M_added : array_like, shape (3, 3)
-        Added mass, symmetric, as a positive matrix (``-X_udot`` etc. in SNAME notation).
-        ``M = M_rigid + M_added`` must be positive definite.
+        Added mass, symmetric, positive semidefinite (``-X_udot`` etc. in SNAME notation).
+        ``M = M_rigid + M_added`` must be positive definite, its diagonal within
+        :data:`INERTIA_RANGE`.
     D_linear : array_like, shape (3, 3)
-        Linear damping [N s/m, N s, N m s]; any real matrix (not necessarily diagonal or
-        symmetric).
+        Linear damping [N s/m, N s, N m s], entries at most :data:`DAMPING_MAX`; not
+        necessarily diagonal or symmetric. The diagonal must be ``>= 0``; the coupling may
+        make the symmetric part indefinite (a course-unstable ship), where the stability
+        proof's property P-4 fails (:func:`~lmpc_cvx.theory.proof_assumptions` says so).
     D_quadratic : array_like, shape (3,)
         Quadratic damping coefficients, ``>= 0``: ``D(nu)`` adds ``diag(D_quadratic |nu|)``.
     B : array_like, shape (3, n)
         Thruster configuration matrix, ``n >= 3`` thrusters, full row rank 3: column ``i`` is
-        the generalized force of a unit thrust of thruster ``i``.
+        the generalized force of a unit thrust of thruster ``i``; its condition number at
+        most :data:`B_CONDITION_MAX`.
     thrust_lower : array_like, shape (n,) or scalar
         Lower thrust bounds [N], each ``< 0`` (reverse thrust).
     thrust_upper : array_like, shape (n,) or scalar
-        Upper thrust bounds [N], each ``> 0``; may differ from ``-thrust_lower``.
+        Upper thrust bounds [N], each ``> 0``; may differ from ``-thrust_lower``. Both
+        within :data:`THRUST_RANGE` in magnitude.
     coriolis : bool
         Include ``C(nu)`` (default); ``False`` drops it (low-speed dynamic-positioning models).
 
     Raises
     ------
     InvalidArgumentError
-        For a wrong shape or type, NaN or infinity anywhere, an inertia that is not symmetric
-        or whose sum is not positive definite, a negative quadratic damping, ``B`` of rank
-        below 3, or bounds that do not satisfy ``thrust_lower < 0 < thrust_upper``; the
-        message names the field and the value.
+        For a wrong shape or type, NaN or infinity anywhere, an inertia that is not symmetric,
+        not semidefinite or whose sum is not positive definite, a negative damping, ``B`` of
+        rank below 3 or badly conditioned, bounds that do not satisfy ``thrust_lower < 0 <
+        thrust_upper``, or a magnitude outside its documented range; the message names the
+        field and the value.
     """
 
     name: str
@@ -199,6 +262,7 @@ class VehicleParameters:
         if not isinstance(self.coriolis, (bool, np.bool_)):
             raise InvalidArgumentError(f"{owner}.coriolis must be True or False, got {self.coriolis!r}")
         fix(self, "coriolis", bool(self.coriolis))
+        _check_physics(owner, self)
 
     @property
     def n_thrusters(self) -> int:
