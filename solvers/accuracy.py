@@ -22,8 +22,9 @@ from __future__ import annotations
 import numpy as np
 
 from .problem import QP
+from .solution import QPSolution, Status
 
-__all__ = ["SLACK", "shortfall"]
+__all__ = ["SLACK", "shortfall", "verified"]
 
 #: a measure may exceed its tolerance by this factor: residuals defined slightly otherwise
 #: than by the solver (the bound rows, the norms of the scaling) and rounding do not count
@@ -92,3 +93,34 @@ def _compare(measure: str, value: float, tolerance: float) -> str | None:
     if value <= SLACK * tolerance:
         return None
     return f"{measure} {value:.2g} > {SLACK:g} x tolerance {tolerance:.2g}"
+
+
+def verified(qp: QP, sol: QPSolution, eps_abs: float, eps_rel: float) -> QPSolution:
+    """``sol``, made ``OPTIMAL_INACCURATE`` if it is called optimal but misses the tolerance.
+
+    The measure it misses is appended to the message; the check never raises (a failure of
+    it is a miss, explained).
+
+    Parameters
+    ----------
+    qp : QP
+        The problem.
+    sol : QPSolution
+        The backend's answer (changed in place).
+    eps_abs, eps_rel : float
+        The tolerances of :func:`shortfall`.
+
+    Returns
+    -------
+    QPSolution
+        ``sol``.
+    """
+    if sol.status is Status.OPTIMAL and sol.x is not None:
+        try:
+            miss = shortfall(qp, sol.x, sol.y, sol.y_bounds, eps_abs, eps_rel)
+        except Exception as exc:  # the check must not turn an answer into a crash
+            miss = f"the accuracy check failed ({type(exc).__name__}: {exc})"
+        if miss is not None:
+            sol.status = Status.OPTIMAL_INACCURATE
+            sol.message = f"{sol.message}; {miss}" if sol.message else miss
+    return sol

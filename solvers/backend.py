@@ -59,7 +59,7 @@ from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 import numpy as np
 
 from ._convert import warm_start_arg
-from .accuracy import shortfall
+from .accuracy import verified
 from .answers import Answers, RawResult, _key_types, _usable_codes
 from .errors import InvalidArgumentError
 from .install import Installation
@@ -161,10 +161,8 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
     extra_requirements: ClassVar[tuple[tuple[str, str], ...]] = ()
     #: Native status code -> Status; codes not in the table map to UNKNOWN.
     status_map: ClassVar[Mapping[Any, Status]] = MappingProxyType({})
-    #: Whether each ``OPTIMAL`` answer is checked against ``eps_abs``/``eps_rel`` and
-    #: reported ``OPTIMAL_INACCURATE`` if it misses them (:mod:`solvers.accuracy`): for
-    #: solvers whose success does not imply the tolerance (OSQP's polishing, HiGHS). The
-    #: answers then take the whole path (:meth:`resolve` returns a full solution).
+    #: Whether an ``OPTIMAL`` answer that misses the tolerance is reported ``OPTIMAL_INACCURATE``
+    #: (:mod:`solvers.accuracy`; OSQP's polishing, HiGHS); :meth:`resolve` converts it whole.
     verifies_optimal: ClassVar[bool] = False
     default_eps_abs: ClassVar[float] = 1e-8
     default_eps_rel: ClassVar[float] = 1e-8
@@ -302,7 +300,7 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
                 sol = None
         if sol is None:
             sol = self._finish(qp, raw, t1 - t0, t2 - t1, t0)
-        return self._verified(qp, sol) if self.verifies_optimal else sol
+        return verified(qp, sol, *self._accuracy()) if self.verifies_optimal else sol
 
     def resolve(self, qp: QP, warm_start: np.ndarray | None = None) -> LeanAnswer | QPSolution:
         """:meth:`solve` for a hot loop: the usual answer as a :class:`LeanAnswer`.
@@ -378,24 +376,9 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
             return self._crashed(qp, exc, t0, t1)
         t2 = time.perf_counter()
         sol = self._finish(qp, raw, t1 - t0, t2 - t1, t0)
-        if not self.verifies_optimal:
-            return sol
-        sol = self._verified(qp, sol)
         x = sol.x
-        if sol.status.is_usable and x is not None and all_finite(x):  # checked: the usual lean answer
-            return LeanAnswer(x, sol.status, sol.iterations, sol.message)
-        return sol
-
-    def _verified(self, qp: QP, sol: QPSolution) -> QPSolution:
-        """``sol``, ``OPTIMAL_INACCURATE`` if called optimal but missing the tolerance (:mod:`solvers.accuracy`)."""
-        if sol.status is Status.OPTIMAL and sol.x is not None:
-            try:
-                miss = shortfall(qp, sol.x, sol.y, sol.y_bounds, *self._accuracy())
-            except Exception as exc:  # the check must not turn an answer into a crash
-                miss = f"the accuracy check failed ({type(exc).__name__}: {exc})"
-            if miss is not None:
-                sol.status = Status.OPTIMAL_INACCURATE
-                sol.message = f"{sol.message}; {miss}" if sol.message else miss
+        if self.verifies_optimal and verified(qp, sol, *self._accuracy()).status.is_usable and x is not None:
+            return LeanAnswer(x, sol.status, sol.iterations, sol.message)  # checked: the usual answer
         return sol
 
     def _accuracy(self) -> tuple[float, float]:
