@@ -19,8 +19,13 @@ is checked.
 
 from __future__ import annotations
 
-import numpy as np
+import math
+from typing import Any
 
+import numpy as np
+import scipy.sparse as sp
+
+from ._compiled import njit
 from .problem import QP
 from .solution import QPSolution, Status
 
@@ -31,10 +36,40 @@ __all__ = ["SLACK", "shortfall", "verified"]
 SLACK = 10.0
 
 
-def _support(lo: np.ndarray, hi: np.ndarray, y: np.ndarray) -> float:
-    """``sum(hi max(y, 0) + lo min(y, 0))`` over the finite sides (the dual cost terms)."""
-    up, down = np.isfinite(hi), np.isfinite(lo)
-    return float(hi[up] @ np.maximum(y[up], 0.0) + lo[down] @ np.minimum(y[down], 0.0))
+@njit(cache=True)
+def _measures(
+    duals: bool, z: Any, y: Any, yb: Any, Az: Any, Pz: Any, Aty: Any, q: Any, l: Any, u: Any, lb: Any, ub: Any
+) -> tuple[float, float, float, float, float, float, float]:
+    """The measures and their scales in one pass (without ``duals``, the primal ones only).
+
+    Returns the primal residual and its scale, the dual residual and its scale, ``z'Pz``,
+    ``q'z`` and the support terms ``sum(hi max(y, 0) + lo min(y, 0))`` over finite sides.
+    """
+    primal = scale_p = 0.0
+    for i in range(Az.shape[0]):
+        primal = max(primal, l[i] - Az[i], Az[i] - u[i])
+        scale_p = max(scale_p, abs(Az[i]))
+    dual = scale_d = zPz = qz = support = 0.0
+    for j in range(z.shape[0]):
+        primal = max(primal, lb[j] - z[j], z[j] - ub[j])
+        scale_p = max(scale_p, abs(z[j]))
+        zPz += z[j] * Pz[j]
+        qz += q[j] * z[j]
+    if duals:
+        for i in range(y.shape[0]):
+            if y[i] > 0.0 and u[i] < math.inf:
+                support += u[i] * y[i]
+            elif y[i] < 0.0 and l[i] > -math.inf:
+                support += l[i] * y[i]
+        for j in range(z.shape[0]):
+            r = Pz[j] + q[j] + Aty[j] + yb[j]
+            scale_d = max(scale_d, abs(Pz[j]), abs(Aty[j]), abs(q[j]), abs(yb[j]))
+            if yb[j] > 0.0 and ub[j] < math.inf:
+                support += ub[j] * yb[j]
+            elif yb[j] < 0.0 and lb[j] > -math.inf:
+                support += lb[j] * yb[j]
+            dual = max(dual, abs(r))
+    return primal, scale_p, dual, scale_d, zPz, qz, support
 
 
 def shortfall(
@@ -59,34 +94,48 @@ def shortfall(
     str or None
         For example ``"duality gap 1.3e-04 > 10 x tolerance 1e-06"``.
     """
-    Az = qp.A @ z
     lb, ub = qp.bounds()
-    primal = 0.0
-    for excess in (qp.l - Az, Az - qp.u, lb - z, z - ub):
-        if excess.size:
-            primal = max(primal, float(np.max(excess)))
-    scale = max(_norm(Az), _norm(z))
-    found = _compare("primal residual", primal, eps_abs + eps_rel * scale)
-    if found is not None or y is None:
+    z = _float(z)
+    duals = y is not None
+    y = _float(y) if duals else np.zeros(qp.m)
+    Az, Aty = _products(qp.A, z, y, duals)
+    Pz = _float(qp.P @ z)
+    yb = _float(y_bounds) if duals and y_bounds is not None else np.zeros(qp.n)
+    primal, scale_p, dual, scale_d, zPz, qz, support = _measures(
+        duals, z, y, yb, Az, Pz, Aty, _float(qp.q), _float(qp.l), _float(qp.u), _float(lb), _float(ub)
+    )
+    found = _compare("primal residual", primal, eps_abs + eps_rel * scale_p)
+    if found is not None or not duals:
         return found
-    Pz = qp.P @ z
-    Aty = qp.A.T @ y
-    r = Pz + qp.q + Aty
-    support = _support(qp.l, qp.u, y)
-    if y_bounds is not None:
-        r = r + y_bounds
-        support += _support(lb, ub, y_bounds)
-    scale = max(_norm(Pz), _norm(Aty), _norm(qp.q), 0.0 if y_bounds is None else _norm(y_bounds))
-    found = _compare("dual residual", _norm(r), eps_abs + eps_rel * scale)
+    found = _compare("dual residual", dual, eps_abs + eps_rel * scale_d)
     if found is not None:
         return found
-    zPz, qz = float(z @ Pz), float(qp.q @ z)
-    gap = abs(zPz + qz + support)
-    return _compare("duality gap", gap, eps_abs + eps_rel * max(abs(zPz), abs(qz), abs(support)))
+    gap_scale = max(abs(zPz), abs(qz), abs(support))
+    return _compare("duality gap", abs(zPz + qz + support), eps_abs + eps_rel * gap_scale)
 
 
-def _norm(v: np.ndarray) -> float:
-    return float(np.max(np.abs(v))) if v.size else 0.0
+def _products(A: Any, z: np.ndarray, y: np.ndarray, duals: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``A z`` and ``A'y`` (zeros without ``duals``); compiled for a CSC ``A``."""
+    if sp.issparse(A) and A.format == "csc":
+        Az, Aty = np.zeros(A.shape[0]), np.zeros(A.shape[1])
+        _csc_products(A.indptr, A.indices, _float(A.data), z, y, Az, Aty)
+        return Az, Aty
+    return _float(A @ z), (_float(y @ A) if duals and y.size else np.zeros(z.shape[0]))
+
+
+@njit(cache=True)
+def _csc_products(indptr: Any, indices: Any, data: Any, z: Any, y: Any, Az: Any, Aty: Any) -> None:
+    for j in range(indptr.shape[0] - 1):
+        zj, total = z[j], 0.0
+        for k in range(indptr[j], indptr[j + 1]):
+            Az[indices[k]] += data[k] * zj
+            total += data[k] * y[indices[k]]
+        Aty[j] = total
+
+
+def _float(v: Any) -> np.ndarray:
+    """``v`` as a contiguous float64 vector (a view when it is one)."""
+    return np.ascontiguousarray(np.asarray(v, dtype=np.float64).reshape(-1))
 
 
 def _compare(measure: str, value: float, tolerance: float) -> str | None:

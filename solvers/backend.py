@@ -161,8 +161,7 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
     extra_requirements: ClassVar[tuple[tuple[str, str], ...]] = ()
     #: Native status code -> Status; codes not in the table map to UNKNOWN.
     status_map: ClassVar[Mapping[Any, Status]] = MappingProxyType({})
-    #: Whether an ``OPTIMAL`` answer that misses the tolerance is reported ``OPTIMAL_INACCURATE``
-    #: (:mod:`solvers.accuracy`; OSQP's polishing, HiGHS); :meth:`resolve` converts it whole.
+    #: Whether an ``OPTIMAL`` answer that misses the tolerance is ``OPTIMAL_INACCURATE`` (:mod:`solvers.accuracy`)
     verifies_optimal: ClassVar[bool] = False
     default_eps_abs: ClassVar[float] = 1e-8
     default_eps_rel: ClassVar[float] = 1e-8
@@ -362,7 +361,7 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
                 status = usable[2].get(code)  # OPTIMAL or OPTIMAL_INACCURATE, else None
                 if (
                     status is not None
-                    and not self.verifies_optimal  # the check needs the multipliers: the whole answer
+                    and (not self.verifies_optimal or (split and self._meets_tolerance(handle)))
                     and type(x) is _NDARRAY
                     and x.shape == qp.q.shape
                     and (x.dtype is _FLOAT or x.dtype == _FLOAT)
@@ -381,8 +380,11 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
             return LeanAnswer(x, sol.status, sol.iterations, sol.message)  # checked: the usual answer
         return sol
 
-    def _accuracy(self) -> tuple[float, float]:
-        """The absolute and relative tolerances an ``OPTIMAL`` answer is checked against."""
+    def _meets_tolerance(self, handle: Any) -> bool:  # optional hook
+        """Whether the answer in ``_run``'s ``handle`` is within tolerance by the solver's measures."""
+        return False  # resolve then converts it whole and checks it (solvers.accuracy.verified)
+
+    def _accuracy(self) -> tuple[float, float]:  # the absolute and relative tolerances checked
         return self.eps_abs, self.eps_rel
 
     def _crashed(self, qp: QP, exc: Exception, t0: float, t1: float) -> QPSolution:

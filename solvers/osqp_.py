@@ -51,6 +51,7 @@ import scipy.sparse as sp
 from ._buffers import EntryGather, SideGather
 from ._quiet import captured_c_output, quiet_c_stdout, quiet_python_stdout
 from ._stack import RowStack
+from .accuracy import SLACK
 from .answers import RawResult
 from .backend import BackendBase
 from .errors import NativeSolverError
@@ -229,6 +230,12 @@ class OSQPBackend(BackendBase):
         if type(status_val) is not int or status_val == self._non_convex:
             return None, None, None, None  # the whole answer decides
         return handle.solution.x, self._status_names.get(status_val), info.status, info.iter
+
+    def _meets_tolerance(self, handle: Any) -> bool:
+        """OSQP's residuals and gap of the returned point (polished or not), within ``SLACK eps_abs``."""
+        info = handle.info
+        bound = SLACK * self.eps_abs
+        return bool(info.prim_res <= bound and info.dual_res <= bound and abs(info.duality_gap) <= bound)
 
     def _complete(self, qp: QP, handle: Any) -> RawResult:
         native = handle
