@@ -12,7 +12,8 @@ intervals per condition, and its figures.
 The same spec runs on a process pool or a Dask cluster (:doc:`/campaigns`) with the same
 results. Campaigns need pandas (``pip install "lmpc-cvx[campaign]"``).
 
-Run: ``python examples/campaign.py [--samples K] [--steps N] [--out DIR]``
+Run: ``python examples/campaign.py [--samples K] [--steps N] [--out DIR]
+[--campaign-dir DIR]``
 """
 
 from __future__ import annotations
@@ -22,9 +23,6 @@ import shutil
 import tempfile
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from lmpc_cvx.campaign import Campaign, status
@@ -33,9 +31,17 @@ from lmpc_cvx.campaign.report import format_report, summarize, write_figures
 parser = argparse.ArgumentParser(description="A small campaign and its report.")
 parser.add_argument("--samples", type=int, default=3, help="random samples per condition")
 parser.add_argument("--steps", type=int, default=60, help="steps of every run")
-parser.add_argument("--out", default=None, help="keep the campaign directory here")
+parser.add_argument("--out", default="campaign-figures", help="write the figures here (default: %(default)s)")
+parser.add_argument(
+    "--campaign-dir",
+    default=None,
+    help="keep the spec, the runs and the table here (default: a temporary directory)",
+)
 args = parser.parse_args()
-out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="campaign-"))
+figures = Path(args.out)
+figures.mkdir(parents=True, exist_ok=True)
+campaign_dir = Path(args.campaign_dir or tempfile.mkdtemp(prefix="campaign-"))
+campaign_dir.mkdir(parents=True, exist_ok=True)
 
 # %%
 # The spec
@@ -67,8 +73,8 @@ hydro_error = [0.0, 0.3]
 disturbance_magnitude = {{ uniform = [0.0, 200.0] }}
 disturbance_direction = {{ uniform = [0.0, 6.283185307179586] }}
 """
-(out / "demo.toml").write_text(spec)
-campaign = Campaign.from_file(out / "demo.toml")
+(campaign_dir / "demo.toml").write_text(spec)
+campaign = Campaign.from_file(campaign_dir / "demo.toml")
 print(campaign, "with parameters", campaign.parameters)
 
 # %%
@@ -76,18 +82,18 @@ print(campaign, "with parameters", campaign.parameters)
 # -------------------------
 # ``workers=1`` runs in this process; the default is one process per core, and
 # ``scheduler="tcp://HOST:8786"`` sends the runs to a Dask cluster.
-stats = campaign.run(out / "runs", workers=1, progress=False)
+stats = campaign.run(campaign_dir / "runs", workers=1, progress=False)
 print(f"first run: {stats.computed} computed, {stats.skipped} skipped, {stats.failed} failed in {stats.wall_s:.1f} s")
-stats = campaign.run(out / "runs", workers=1, progress=False)
+stats = campaign.run(campaign_dir / "runs", workers=1, progress=False)
 print(f"second run: {stats.computed} computed, {stats.skipped} skipped (resumed from the run files)")
-print(status(out / "runs"))
+print(status(campaign_dir / "runs"))
 
 # %%
 # The table and the report
 # ------------------------
 # One row per run (a pandas DataFrame, also written as ``table.parquet``); the report
 # groups the runs by scenario, condition and controller.
-table = campaign.table(out / "runs")
+table = campaign.table(campaign_dir / "runs")
 columns = ["controller", "hydro_error", "sample", "disturbance_magnitude", "mse_x", "mse_y", "violations"]
 print(table[columns].round(4).to_string(index=False))
 grid = list(campaign.spec.grid)
@@ -104,8 +110,8 @@ print(format_report(report))
 # The report's figures
 # --------------------
 # ``write_figures`` writes them as PNG files (``lmpc-cvx campaign report`` puts them in
-# ``DIR/report/``): the MSE versus the model error with the confidence band of the mean,
-# box plots per condition and the success rate.
+# ``DIR/report/``, this example in ``--out``): the MSE versus the model error with the
+# confidence band of the mean, box plots per condition and the success rate.
 def show(path: Path) -> None:
     """Show a PNG file as a figure, one image pixel per figure pixel."""
     image = plt.imread(path)
@@ -115,10 +121,10 @@ def show(path: Path) -> None:
     ax.set_axis_off()
 
 
-for path in write_figures(table, grid, out / "report"):
-    print(path.name)
+for path in write_figures(table, grid, figures):
+    print(f"wrote {figures / path.name}")
     if not path.name.startswith("success_rate"):
         show(path)
 
-if not args.out:
-    shutil.rmtree(out)
+if not args.campaign_dir:  # the runs were only the figures' input
+    shutil.rmtree(campaign_dir)

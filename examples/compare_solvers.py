@@ -12,17 +12,15 @@ closed-loop MSE.
 object solves the whole sequence, so the time measured is that of its update path (the QPs share
 their structure and only the numbers change).
 
-Run: ``python examples/compare_solvers.py [--scenario paper-case2-disturbed] [--steps N]
-[--stride K] [--backends a,b] [--json out.json]``
+Run: ``python examples/compare_solvers.py [--scenario paper-case2-disturbed]
+[--steps N] [--stride K] [--backends a,b] [--json out.json] [--out DIR]``
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -35,7 +33,10 @@ parser.add_argument("--steps", type=int, default=None, help="steps of the closed
 parser.add_argument("--stride", type=int, default=3, help="use the QP of every stride-th step")
 parser.add_argument("--backends", default=None, help="comma-separated backends (default: every installed one)")
 parser.add_argument("--json", default=None, help="write the comparison (schema lmpc-cvx/compare/1) here")
+parser.add_argument("--out", default="compare_solvers-figures", help="write the figure here (default: %(default)s)")
 args = parser.parse_args()
+out = Path(args.out)
+out.mkdir(parents=True, exist_ok=True)
 
 # %%
 # The comparison
@@ -65,3 +66,6 @@ ax_err.invert_yaxis()
 for ax in (ax_time, ax_err):
     ax.grid(True, axis="x", alpha=0.3)
 fig.tight_layout()
+path = out / "backends.png"
+fig.savefig(path)
+print(f"wrote {path}")

@@ -11,7 +11,7 @@ Whatever a backend returns, the controller certifies the first thrust against th
 (12d) and the contraction constraint (12e) before applying it; the second backend below
 answers nonsense on purpose, and the closed loop stays safe.
 
-Run: ``python examples/custom_backend.py [--steps N]``
+Run: ``python examples/custom_backend.py [--steps N] [--out DIR]``
 """
 
 from __future__ import annotations
@@ -19,10 +19,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from scipy.optimize import Bounds, LinearConstraint, minimize
@@ -33,7 +31,10 @@ from lmpc_cvx.plots import errors_over_time
 
 parser = argparse.ArgumentParser(description="Writing and registering a QP backend.")
 parser.add_argument("--steps", type=int, default=60, help="steps of the closed loops (the scenario has 195)")
+parser.add_argument("--out", default="custom_backend-figures", help="write the figure here (default: %(default)s)")
 args = parser.parse_args()
+out = Path(args.out)
+out.mkdir(parents=True, exist_ok=True)
 
 
 # %%
@@ -155,6 +156,9 @@ ax.set(xlabel="t [s]", ylabel="position error [m]", yscale="log", title="Disturb
 ax.grid(True, alpha=0.3)
 ax.legend(fontsize=8)
 fig.tight_layout()
+path = out / "position_error.png"
+fig.savefig(path)
+print(f"wrote {path}")
 
 # %%
 # The registry is process-wide: remove what was registered.

@@ -11,16 +11,14 @@ tunnel thruster) whose propellers push harder forward (150 N) than in reverse (-
 The QPs are written in the normalized thrusts ``w = (u - c) / r`` of each thruster's box,
 so the asymmetric bounds need nothing special.
 
-Run: ``python examples/custom_vehicle.py [--steps N]``
+Run: ``python examples/custom_vehicle.py [--steps N] [--out DIR]``
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -30,7 +28,10 @@ from lmpc_cvx.scenarios import falcon_equivalent_R
 
 parser = argparse.ArgumentParser(description="A custom vehicle.")
 parser.add_argument("--steps", type=int, default=300, help="control steps of 0.1 s")
+parser.add_argument("--out", default="custom_vehicle-figures", help="write the figure here (default: %(default)s)")
 args = parser.parse_args()
+out = Path(args.out)
+out.mkdir(parents=True, exist_ok=True)
 
 # %%
 # The vehicle
@@ -103,3 +104,6 @@ for i, ax in enumerate(axes):
 axes[0].legend(fontsize=8, ncol=2)
 axes[-1].set_xlabel("t [s]")
 fig.tight_layout()
+path = out / "thrusts.png"
+fig.savefig(path)
+print(f"wrote {path}")

@@ -11,16 +11,14 @@ linearization: how much the LMPC gives up, and how much faster it is.
 Both take their options of (12) from one :class:`~lmpc_cvx.HorizonSettings`. The NMPC
 needs CasADi (``pip install "lmpc-cvx[nmpc]"``).
 
-Run: ``python examples/nmpc_reference.py [--steps N]``
+Run: ``python examples/nmpc_reference.py [--steps N] [--out DIR]``
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -30,7 +28,10 @@ from lmpc_cvx.formulation import horizon_cost
 
 parser = argparse.ArgumentParser(description="The nonlinear MPC reference.")
 parser.add_argument("--steps", type=int, default=None, help="steps of the closed loops (default: the scenario's)")
+parser.add_argument("--out", default="nmpc_reference-figures", help="write the figure here (default: %(default)s)")
 args = parser.parse_args()
+out = Path(args.out)
+out.mkdir(parents=True, exist_ok=True)
 
 # %%
 # Three controllers on the disturbed Case I
@@ -97,3 +98,6 @@ ax_u.set(xlabel="t [s]", ylabel="planned thrust [N] (dashed: NMPC)", ylim=(-550,
 ax_u.grid(True, alpha=0.3)
 ax_u.legend(fontsize=8, ncol=2)
 fig.tight_layout()
+path = out / "plans.png"
+fig.savefig(path)
+print(f"wrote {path}")

@@ -10,7 +10,7 @@ hydrodynamic error and a [100 N, 100 N, 0] current (Figs. 8-9, Table I).
 :func:`lmpc_cvx.experiments.reproduce.reproduce` is what ``lmpc-cvx reproduce`` runs: it
 writes every run as JSON, the figures as PNG files and the tables next to the values the
 paper prints.
-Here it runs the two Case I scenarios into a temporary directory.
+Here it runs the two Case I scenarios and writes all of it into ``--out``.
 
 Run: ``python examples/paper_case1.py [--steps N] [--out DIR] [--no-figures]``
 """
@@ -18,23 +18,22 @@ Run: ``python examples/paper_case1.py [--steps N] [--out DIR] [--no-figures]``
 from __future__ import annotations
 
 import argparse
-import shutil
-import tempfile
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from lmpc_cvx.experiments.reproduce import reproduce
 
 parser = argparse.ArgumentParser(description="The paper's Case I: Figs. 2-4, 8-9 and Table I.")
 parser.add_argument("--steps", type=int, default=None, help="steps of every run (default: the paper's 195)")
-parser.add_argument("--out", default=None, help="keep the runs, figures and tables in this directory")
+parser.add_argument(
+    "--out",
+    default="paper_case1-figures",
+    help="write the runs, figures and tables here (default: %(default)s)",
+)
 parser.add_argument("--no-figures", action="store_true", help="only the runs and the tables")
 args = parser.parse_args()
-out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="case1-"))
+out = Path(args.out)
 
 # %%
 # Run the scenarios, print the tables
@@ -69,11 +68,9 @@ def show(path: Path) -> None:
 
 
 for name in data.get("figures", []):
-    print(name)
+    print(out / name)
     show(out / name)
 
 # %%
 # Fig. 2 is the path in the plane, Fig. 3 the six states over time, Fig. 4 each
 # thruster's force against its bound of 500 N; Figs. 8 and 9 are the disturbed run.
-if not args.out:
-    shutil.rmtree(out)

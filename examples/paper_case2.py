@@ -10,7 +10,7 @@ hydrodynamic error and a [100 N, 100 N, 0] current (Figs. 10-11, Table II).
 :func:`lmpc_cvx.experiments.reproduce.reproduce` is what ``lmpc-cvx reproduce`` runs: it
 writes every run as JSON, the figures as PNG files and the tables next to the values the
 paper prints.
-Here it runs the two Case II scenarios into a temporary directory.
+Here it runs the two Case II scenarios and writes all of it into ``--out``.
 
 Run: ``python examples/paper_case2.py [--steps N] [--out DIR] [--no-figures]``
 """
@@ -18,23 +18,22 @@ Run: ``python examples/paper_case2.py [--steps N] [--out DIR] [--no-figures]``
 from __future__ import annotations
 
 import argparse
-import shutil
-import tempfile
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from lmpc_cvx.experiments.reproduce import reproduce
 
 parser = argparse.ArgumentParser(description="The paper's Case II: Figs. 5-7, 10-11 and Table II.")
 parser.add_argument("--steps", type=int, default=None, help="steps of every run (default: the paper's 295)")
-parser.add_argument("--out", default=None, help="keep the runs, figures and tables in this directory")
+parser.add_argument(
+    "--out",
+    default="paper_case2-figures",
+    help="write the runs, figures and tables here (default: %(default)s)",
+)
 parser.add_argument("--no-figures", action="store_true", help="only the runs and the tables")
 args = parser.parse_args()
-out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="case2-"))
+out = Path(args.out)
 
 # %%
 # Run the scenarios, print the tables
@@ -69,7 +68,7 @@ def show(path: Path) -> None:
 
 
 for name in data.get("figures", []):
-    print(name)
+    print(out / name)
     show(out / name)
 
 # %%
@@ -77,5 +76,3 @@ for name in data.get("figures", []):
 # thruster's force against its bound of 500 N; Figs. 10 and 11 are the disturbed run. The
 # figure eight turns at 0.125 rad/s and its speed varies, so the heading error (psi) is
 # larger than in Case I for every controller.
-if not args.out:
-    shutil.rmtree(out)

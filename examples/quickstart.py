@@ -7,20 +7,26 @@ Backstepping against the LMPC on the paper's disturbed Case I, by import.
 The controllers use the nominal Falcon; the plant has 30 % hydrodynamic error and a
 constant body-frame force of [100 N, 100 N, 0] (the paper's Section V-C, Table I).
 
-Run: ``python examples/quickstart.py``
+Run: ``python examples/quickstart.py [--out DIR]``
 """
 
 from __future__ import annotations
 
-import matplotlib
+import argparse
+from pathlib import Path
 
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
 import solvers
 from lmpc_cvx import LMPC, Backstepping, FalconModel, Trajectory, simulate
 from lmpc_cvx.plots import errors_over_time
+
+parser = argparse.ArgumentParser(description="Backstepping against the LMPC.")
+parser.add_argument("--out", default="quickstart-figures", help="write the figure here (default: %(default)s)")
+args = parser.parse_args()
+out = Path(args.out)
+out.mkdir(parents=True, exist_ok=True)
 
 # %%
 # The vehicle, the reference and the two controllers
@@ -74,3 +80,6 @@ ax.set(xlabel="t [s]", ylabel="position error [m]", yscale="log", title="Disturb
 ax.grid(True, alpha=0.3)
 ax.legend()
 fig.tight_layout()
+path = out / "position_error.png"
+fig.savefig(path)
+print(f"wrote {path}")

@@ -9,19 +9,25 @@ guaranteed region (42)). Two steps of the printed derivation are corrected (see
 :doc:`/theory`); ``printed=True`` gives the formulas as printed, for comparison. This
 example shows both corrections at work.
 
-Run: ``python examples/theory_tools.py``
+Run: ``python examples/theory_tools.py [--out DIR]``
 """
 
 from __future__ import annotations
 
-import matplotlib
+import argparse
+from pathlib import Path
 
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
 from lmpc_cvx import Backstepping, FalconModel, Trajectory, run_scenario, simulate
 from lmpc_cvx.theory import force_limit, format_region, reference_bounds, region_of_attraction, transient_factor
+
+parser = argparse.ArgumentParser(description="The theory as numbers.")
+parser.add_argument("--out", default="theory_tools-figures", help="write the figure here (default: %(default)s)")
+args = parser.parse_args()
+out = Path(args.out)
+out.mkdir(parents=True, exist_ok=True)
 
 model = FalconModel()
 
@@ -93,3 +99,6 @@ ax.set(xlabel="t [s]", ylabel="ratio", xlim=(0.0, 20.0), ylim=(0.0, 1.1 * kappa)
 ax.grid(True, alpha=0.3)
 ax.legend(fontsize=8)
 fig.tight_layout()
+path = out / "gamma_ratio.png"
+fig.savefig(path)
+print(f"wrote {path}")

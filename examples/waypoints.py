@@ -11,16 +11,14 @@ and defines it on the waypoints' time span only. The library checks Assumption 1
 reference keeps moving, so that ``psi_d = atan2(y_d', x_d')`` exists) and the span before
 the first step of a run.
 
-Run: ``python examples/waypoints.py [--steps N]``
+Run: ``python examples/waypoints.py [--steps N] [--out DIR]``
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -36,7 +34,10 @@ from lmpc_cvx import (
 
 parser = argparse.ArgumentParser(description="A custom trajectory from waypoints.")
 parser.add_argument("--steps", type=int, default=430, help="control steps of 0.1 s (at most 435)")
+parser.add_argument("--out", default="waypoints-figures", help="write the figure here (default: %(default)s)")
 args = parser.parse_args()
+out = Path(args.out)
+out.mkdir(parents=True, exist_ok=True)
 
 # %%
 # The waypoints and the spline
@@ -99,6 +100,9 @@ ax_speed.plot(t, np.linalg.norm(trajectory.dp(t), axis=1), color="black")
 ax_speed.set(xlabel="t [s]", ylabel="reference speed ||p'(t)|| [m/s]", ylim=(0.0, 0.8))
 ax_speed.grid(True, alpha=0.3)
 fig.tight_layout()
+path = out / "survey_leg.png"
+fig.savefig(path)
+print(f"wrote {path}")
 
 # %%
 # What is checked before the first step

@@ -1,7 +1,8 @@
 """The gallery's examples are complete programs: each runs in a fresh interpreter and exits 0.
 
 ``quickstart.py`` and ``custom_vehicle.py`` run at full length in ``test_presets.py``; the
-others run here with short options. They are all started at once, when the first test of this
+others run here with short options, in a temporary working directory, where each writes
+its figures into ``<name>-figures/`` and prints their paths. They are all started at once, when the first test of this
 module needs them, so that the module takes about the time of the slowest one instead of the
 sum; each test then waits for its own.
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
@@ -38,8 +40,43 @@ RUNS: dict[str, tuple[list[str], str]] = {
 }
 #: the examples that test_presets.py runs
 ELSEWHERE = {"quickstart.py", "custom_vehicle.py"}
+#: script -> the PNG files it writes into ``<script>-figures/`` with the options of RUNS
+FIGURES: dict[str, set[str]] = {
+    "paper_case1.py": {
+        "fig02_case1_plane.png",
+        "fig03_case1_states.png",
+        "fig04_case1_thrusts.png",
+        "fig08_case1_disturbed_plane.png",
+        "fig09_case1_disturbed_states.png",
+    },
+    "paper_case2.py": set(),  # --no-figures
+    "waypoints.py": {"survey_leg.png"},
+    "compare_solvers.py": {"backends.png"},
+    "nmpc_reference.py": {"plans.png"},
+    "theory_tools.py": {"gamma_ratio.png"},
+    "campaign.py": {
+        "mse_vs_hydro_error_paper-case1-disturbed.png",
+        "boxplots_paper-case1-disturbed.png",
+        "success_rate.png",
+    },
+    "custom_backend.py": {"position_error.png"},
+}
 
-Launched = dict[str, tuple[subprocess.Popen[bytes], IO[str], IO[str]]]
+
+class Launched(dict[str, tuple[subprocess.Popen[bytes], IO[str], IO[str]]]):
+    """Script -> (its process, its stdout file, its stderr file), all run in ``work``."""
+
+    work: Path
+
+    def finished(self, script: str) -> str:
+        """The script's output, once it has exited 0."""
+        proc, out, err = self[script]
+        code = proc.wait(timeout=600)
+        out.seek(0)
+        err.seek(0)
+        stdout, stderr = out.read(), err.read()
+        assert code == 0, stderr[-3000:]
+        return stdout
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +86,8 @@ def launched(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Launched]:
     env = dict(os.environ, MPLBACKEND="Agg")
     for name in THREAD_VARIABLES:  # tiny matrices, several processes at once: one BLAS thread each
         env.setdefault(name, "1")
-    procs: Launched = {}
+    procs = Launched()
+    procs.work = work
     for script, (options, _) in RUNS.items():
         out = open(work / f"{script}.out", "w+")  # closed below
         err = open(work / f"{script}.err", "w+")
@@ -68,13 +106,23 @@ def launched(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Launched]:
 
 @pytest.mark.parametrize("script", sorted(RUNS))
 def test_example_runs_end_to_end(script: str, launched: Launched) -> None:
-    proc, out, err = launched[script]
-    code = proc.wait(timeout=600)
-    out.seek(0)
-    err.seek(0)
-    stdout, stderr = out.read(), err.read()
-    assert code == 0, stderr[-3000:]
+    stdout = launched.finished(script)
     assert RUNS[script][1] in stdout, stdout[-3000:]
+
+
+@pytest.mark.parametrize("script", sorted(RUNS))
+def test_example_writes_its_figures_and_prints_where(script: str, launched: Launched) -> None:
+    """Into ``<name>-figures/`` of the working directory, each file named in the output by
+    its path relative to it (as the gallery shows it), and no temporary directory named."""
+    stdout = launched.finished(script)
+    folder = Path(f"{Path(script).stem}-figures")
+    assert (launched.work / folder).is_dir()
+    written = {p.name for p in (launched.work / folder).glob("*.png")}
+    assert written == FIGURES[script]
+    for name in written:
+        assert (launched.work / folder / name).stat().st_size > 10_000
+        assert str(folder / name) in stdout, (name, stdout[-3000:])
+    assert tempfile.gettempdir() not in stdout, stdout[-3000:]
 
 
 def test_every_example_is_run_by_a_test() -> None:

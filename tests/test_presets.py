@@ -12,6 +12,8 @@ What the general model must give for any vehicle (issue: any 3-DOF vehicle):
 from __future__ import annotations
 
 import json
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -169,17 +171,26 @@ def test_random_vehicles_warm_start_is_feasible_and_thrust_is_certified(seed: in
         assert np.array_equal(h_sat, box.clip(h_sat))
 
 
-@pytest.mark.parametrize("script", ["custom_vehicle.py", "quickstart.py"])
-def test_examples_run_end_to_end(script: str) -> None:
-    """The examples are complete programs: they run in a fresh interpreter and exit 0."""
+@pytest.mark.parametrize(
+    "script, figure", [("custom_vehicle.py", "thrusts.png"), ("quickstart.py", "position_error.png")]
+)
+def test_examples_run_end_to_end(script: str, figure: str, tmp_path: Path) -> None:
+    """The examples are complete programs: they run in a fresh interpreter and exit 0, and
+    write their figure into ``<name>-figures/`` of the working directory, saying where."""
     import subprocess
     import sys
-    from pathlib import Path
 
+    pytest.importorskip("matplotlib", reason="the examples draw figures (pip install 'lmpc-cvx[plots]')")
     path = Path(__file__).resolve().parents[1] / "examples" / script
-    done = subprocess.run([sys.executable, str(path)], capture_output=True, text=True, timeout=600)
+    env = dict(os.environ, MPLBACKEND="Agg")
+    done = subprocess.run(
+        [sys.executable, str(path)], capture_output=True, text=True, timeout=600, cwd=tmp_path, env=env
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     assert "MSE" in done.stdout
+    written = Path(f"{Path(script).stem}-figures") / figure
+    assert (tmp_path / written).stat().st_size > 10_000
+    assert f"wrote {written}" in done.stdout
 
 
 def test_reproduce_runs_a_presets_scenario_with_its_own_figures(tmp_path: object) -> None:
