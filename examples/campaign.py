@@ -2,12 +2,12 @@
 A small campaign and its report
 ===============================
 
-A campaign is many closed-loop runs: a Monte Carlo robustness study or a parameter sweep,
-described by one spec file. This one is the ``demo`` campaign: backstepping and the LMPC,
-two levels of model error, three random currents per level, 12 runs of 60 steps, run in
-this process. The runs are written one file each, so a second run of the same campaign
-finds them and computes nothing; the report gives the MSE with bootstrap confidence
-intervals per condition, and its figures.
+A campaign is many closed-loop runs: a Monte Carlo robustness study or a parameter
+sweep, described by one spec file. This one is the ``demo`` campaign: backstepping and
+the LMPC, two levels of model error, three random currents per level, 12 runs of 60
+steps, run in this process. The runs are written one file each, so a second run of the
+same campaign finds them and computes nothing; the report gives the MSE with bootstrap
+confidence intervals per condition, and its figures.
 
 The same spec runs on a process pool or a Dask cluster (:doc:`/campaigns`) with the same
 results. Campaigns need pandas (``pip install "lmpc-cvx[campaign]"``).
@@ -29,9 +29,15 @@ from lmpc_cvx.campaign import Campaign, status
 from lmpc_cvx.campaign.report import format_report, summarize, write_figures
 
 parser = argparse.ArgumentParser(description="A small campaign and its report.")
-parser.add_argument("--samples", type=int, default=3, help="random samples per condition")
+parser.add_argument(
+    "--samples", type=int, default=3, help="random samples per condition"
+)
 parser.add_argument("--steps", type=int, default=60, help="steps of every run")
-parser.add_argument("--out", default="campaign-figures", help="write the figures here (default: %(default)s)")
+parser.add_argument(
+    "--out",
+    default="campaign-figures",
+    help="write the figures here (default: %(default)s)",
+)
 parser.add_argument(
     "--campaign-dir",
     default=None,
@@ -46,9 +52,9 @@ campaign_dir.mkdir(parents=True, exist_ok=True)
 # %%
 # The spec
 # --------
-# TOML (or JSON). Every ``[grid]`` combination is a condition; every sample of a condition
-# draws the ``[random]`` parameters, the same draws for every controller (a paired
-# comparison). The spec is checked before any run.
+# TOML (or JSON). Every ``[grid]`` combination is a condition; every sample of a
+# condition draws the ``[random]`` parameters, the same draws for every controller (a
+# paired comparison). The spec is checked before any run.
 spec = f"""
 [campaign]
 name = "demo"
@@ -83,9 +89,15 @@ print(campaign, "with parameters", campaign.parameters)
 # ``workers=1`` runs in this process; the default is one process per core, and
 # ``scheduler="tcp://HOST:8786"`` sends the runs to a Dask cluster.
 stats = campaign.run(campaign_dir / "runs", workers=1, progress=False)
-print(f"first run: {stats.computed} computed, {stats.skipped} skipped, {stats.failed} failed in {stats.wall_s:.1f} s")
+print(
+    f"first run: {stats.computed} computed, {stats.skipped} skipped,",
+    f"{stats.failed} failed in {stats.wall_s:.1f} s",
+)
 stats = campaign.run(campaign_dir / "runs", workers=1, progress=False)
-print(f"second run: {stats.computed} computed, {stats.skipped} skipped (resumed from the run files)")
+print(
+    f"second run: {stats.computed} computed, {stats.skipped} skipped",
+    "(resumed from the run files)",
+)
 print(status(campaign_dir / "runs"))
 
 # %%
@@ -94,7 +106,15 @@ print(status(campaign_dir / "runs"))
 # One row per run (a pandas DataFrame, also written as ``table.parquet``); the report
 # groups the runs by scenario, condition and controller.
 table = campaign.table(campaign_dir / "runs")
-columns = ["controller", "hydro_error", "sample", "disturbance_magnitude", "mse_x", "mse_y", "violations"]
+columns = [
+    "controller",
+    "hydro_error",
+    "sample",
+    "disturbance_magnitude",
+    "mse_x",
+    "mse_y",
+    "violations",
+]
 print(table[columns].round(4).to_string(index=False))
 grid = list(campaign.spec.grid)
 report = summarize(table, grid)

@@ -3,9 +3,9 @@ The paper's Case I: Figs. 2-4, 8-9 and Table I
 ==============================================
 
 The sinusoidal reference (43), ``x_d = 0.5 t``, ``y_d = sin(0.5 t)``, tracked by the
-backstepping law (23), the LMPC (one QP per step) and the nonlinear MPC reference (IPOPT on
-the same problem (12)): first on the nominal plant (Figs. 2-4), then on the plant with 30 %
-hydrodynamic error and a [100 N, 100 N, 0] current (Figs. 8-9, Table I).
+backstepping law (23), the LMPC (one QP per step) and the nonlinear MPC reference (IPOPT
+on the same problem (12)): first on the nominal plant (Figs. 2-4), then on the plant
+with 30 % hydrodynamic error and a [100 N, 100 N, 0] current (Figs. 8-9, Table I).
 
 :func:`lmpc_cvx.experiments.reproduce.reproduce` is what ``lmpc-cvx reproduce`` runs: it
 writes every run as JSON, the figures as PNG files and the tables next to the values the
@@ -24,14 +24,23 @@ import matplotlib.pyplot as plt
 
 from lmpc_cvx.experiments.reproduce import reproduce
 
-parser = argparse.ArgumentParser(description="The paper's Case I: Figs. 2-4, 8-9 and Table I.")
-parser.add_argument("--steps", type=int, default=None, help="steps of every run (default: the paper's 195)")
+parser = argparse.ArgumentParser(
+    description="The paper's Case I: Figs. 2-4, 8-9 and Table I."
+)
+parser.add_argument(
+    "--steps",
+    type=int,
+    default=None,
+    help="steps of every run (default: the paper's 195)",
+)
 parser.add_argument(
     "--out",
     default="paper_case1-figures",
     help="write the runs, figures and tables here (default: %(default)s)",
 )
-parser.add_argument("--no-figures", action="store_true", help="only the runs and the tables")
+parser.add_argument(
+    "--no-figures", action="store_true", help="only the runs and the tables"
+)
 args = parser.parse_args()
 out = Path(args.out)
 
@@ -50,7 +59,10 @@ data = reproduce(
     progress=False,
 )
 disturbed = data["scenarios"]["paper-case1-disturbed"]["controllers"]
-print("max |u| [N]:", {name: round(run["max_abs_thrust"], 1) for name, run in disturbed.items()})
+print(
+    "max |u| [N]:",
+    {name: round(run["max_abs_thrust"], 1) for name, run in disturbed.items()},
+)
 print("fallbacks:", {name: run["fallbacks"] for name, run in disturbed.items()})
 
 

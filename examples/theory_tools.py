@@ -2,10 +2,10 @@
 The theory as numbers
 =====================
 
-:mod:`lmpc_cvx.theory` evaluates the chain of bounds of the paper's Section IV for a given
-vehicle, reference and pair of gains: Proposition 1 (the bounds (11) of the augmented
-reference), Proposition 2 (``tau_max``), Lemma 1 and Theorem 1 (condition (36) and the
-guaranteed region (42)). Two steps of the printed derivation are corrected (see
+:mod:`lmpc_cvx.theory` evaluates the chain of bounds of the paper's Section IV for a
+given vehicle, reference and pair of gains: Proposition 1 (the bounds (11) of the
+augmented reference), Proposition 2 (``tau_max``), Lemma 1 and Theorem 1 (condition (36)
+and the guaranteed region (42)). Two steps of the printed derivation are corrected (see
 :doc:`/theory`); ``printed=True`` gives the formulas as printed, for comparison. This
 example shows both corrections at work.
 
@@ -21,10 +21,20 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from lmpc_cvx import Backstepping, FalconModel, Trajectory, run_scenario, simulate
-from lmpc_cvx.theory import force_limit, format_region, reference_bounds, region_of_attraction, transient_factor
+from lmpc_cvx.theory import (
+    force_limit,
+    format_region,
+    reference_bounds,
+    region_of_attraction,
+    transient_factor,
+)
 
 parser = argparse.ArgumentParser(description="The theory as numbers.")
-parser.add_argument("--out", default="theory_tools-figures", help="write the figure here (default: %(default)s)")
+parser.add_argument(
+    "--out",
+    default="theory_tools-figures",
+    help="write the figure here (default: %(default)s)",
+)
 args = parser.parse_args()
 out = Path(args.out)
 out.mkdir(parents=True, exist_ok=True)
@@ -34,14 +44,18 @@ model = FalconModel()
 # %%
 # Proposition 1: the bound of ``psi_d''``
 # ---------------------------------------
-# On the parabola ``p(t) = (0.1 t, 0.05 t^2)``, ``||p'||_inf = 0.1`` on ``[0, 1]``, ``p'' =
-# (0, 0.1)`` and ``p''' = 0``. The bound (11c) as printed is ``max(p2, 2 p1^2 p2^2 / p1_lo^2)
-# = 0.1``, but ``|psi_d''|`` reaches 0.65: as printed, (11c) is not an upper bound. The
-# corrected bound holds.
+# On the parabola ``p(t) = (0.1 t, 0.05 t^2)``, ``||p'||_inf = 0.1`` on ``[0, 1]``,
+# ``p'' = (0, 0.1)`` and ``p''' = 0``. The bound (11c) as printed is
+# ``max(p2, 2 p1^2 p2^2 / p1_lo^2) = 0.1``, but ``|psi_d''|`` reaches 0.65: as printed,
+# (11c) is not an upper bound. The corrected bound holds.
 parabola = Trajectory.from_callables(  # each callable takes a time or an array of times
     lambda t: np.stack([0.1 * np.asarray(t), 0.05 * np.asarray(t) ** 2], axis=-1),
-    lambda t: np.stack([np.full_like(t, 0.1, dtype=float), 0.1 * np.asarray(t)], axis=-1),
-    lambda t: np.stack([np.zeros_like(t, dtype=float), np.full_like(t, 0.1, dtype=float)], axis=-1),
+    lambda t: np.stack(
+        [np.full_like(t, 0.1, dtype=float), 0.1 * np.asarray(t)], axis=-1
+    ),
+    lambda t: np.stack(
+        [np.zeros_like(t, dtype=float), np.full_like(t, 0.1, dtype=float)], axis=-1
+    ),
     lambda t: np.stack([np.zeros_like(t, dtype=float)] * 2, axis=-1),
     name="parabola",
 )
@@ -49,21 +63,30 @@ for printed in (True, False):
     b = reference_bounds(parabola, 0.0, 1.0, printed=printed)
     label = "as printed" if printed else "corrected "
     bound, peak = b.eta_d2_bar, b.eta_d2_max
-    print(f"{label}: eta_d2_bar = {bound:.4f}, sampled max ||eta_d''||_inf = {peak:.4f}, bound holds: {b.dominates}")
+    print(
+        f"{label}: eta_d2_bar = {bound:.4f},"
+        f" sampled max ||eta_d''||_inf = {peak:.4f}, bound holds: {b.dominates}"
+    )
 
 # %%
 # Proposition 2 and Theorem 1 on the paper's Case I
 # -------------------------------------------------
-# ``tau_max = u_max / ||B^+||_inf`` is the largest generalized force that the pseudoinverse
-# allocates inside the box. With the paper's gains ``Kp = Kd = I`` the bound (39) exceeds it
-# already at ``||gamma(0)|| = 0``: the guaranteed region is empty, although the unsaturated
-# law (23) tracks Case I from the paper's initial state with less than half of ``u_max``.
-# The region is sufficient, not necessary.
+# ``tau_max = u_max / ||B^+||_inf`` is the largest generalized force that the
+# pseudoinverse allocates inside the box. With the paper's gains ``Kp = Kd = I`` the
+# bound (39) exceeds it already at ``||gamma(0)|| = 0``: the guaranteed region is empty,
+# although the unsaturated law (23) tracks Case I from the paper's initial state with
+# less than half of ``u_max``. The region is sufficient, not necessary.
 print(f"tau_max = {force_limit(model):.1f} N")
 case1 = region_of_attraction(model, Trajectory.sine(), 1.0, 1.0, span=(0.0, 19.5))
-print(f"Case I: lhs of (36) at gamma(0) = 0 is {case1.at_zero.lhs:.1f} N, empty region: {case1.empty}")
+print(
+    f"Case I: lhs of (36) at gamma(0) = 0 is {case1.at_zero.lhs:.1f} N,"
+    f" empty region: {case1.empty}"
+)
 bsc = run_scenario("paper-case1", "backstepping")
-print(f"backstepping on Case I: largest thrust {bsc.max_abs_thrust:.1f} N of u_max = {model.u_max:.0f} N")
+print(
+    f"backstepping on Case I: largest thrust {bsc.max_abs_thrust:.1f} N"
+    f" of u_max = {model.u_max:.0f} N"
+)
 
 # %%
 # On a reference ten times slower the region is not empty. Corrected and as printed:
@@ -76,20 +99,24 @@ print(format_region(roa, printed=roa_printed))
 # %%
 # Eq. (31): ``||gamma(t)||`` does not stay below ``||gamma(0)||``
 # ----------------------------------------------------------------
-# The paper concludes ``||gamma(t)||_2 <= ||gamma(0)||_2`` from ``V2`` non-increasing, which
-# holds only if ``diag(Kp, M)`` is a multiple of the identity. Start on the reference with
-# a sway-speed error only (``eta~(0) = 0``, ``s(0) != 0``) at the radius (42) as printed, and
-# close the loop with the unsaturated law (23) on the nominal model: ``||gamma(t)||`` more
-# than doubles. It stays below ``kappa ||gamma(0)||`` (``kappa = sqrt(m_max / m_min)`` here),
-# the corrected bound.
+# The paper concludes ``||gamma(t)||_2 <= ||gamma(0)||_2`` from ``V2`` non-increasing,
+# which holds only if ``diag(Kp, M)`` is a multiple of the identity. Start on the
+# reference with a sway-speed error only (``eta~(0) = 0``, ``s(0) != 0``) at the radius
+# (42) as printed, and close the loop with the unsaturated law (23) on the nominal
+# model: ``||gamma(t)||`` more than doubles. It stays below ``kappa ||gamma(0)||``
+# (``kappa = sqrt(m_max / m_min)`` here), the corrected bound.
 law = Backstepping(model, slow)
-x0 = law.reference(0.0).state + roa_printed.radius * np.array([0.0, 0.0, 0.0, 0.0, 1.0, 0.0])
+sway = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 0.0])
+x0 = law.reference(0.0).state + roa_printed.radius * sway
 run = simulate(model, law, slow, x0, steps=1000, dt=0.02, integrator="rk4")  # 20 s
 terms = law.terms(run.x, run.t)
 gamma = np.linalg.norm(np.concatenate((terms.eta_tilde, terms.s), axis=1), axis=1)
 kappa = transient_factor(model, 1.0)
 ratio = gamma / gamma[0]
-print(f"max ||gamma(t)|| / ||gamma(0)|| = {ratio.max():.2f} at t = {run.t[ratio.argmax()]:.2f} s; kappa = {kappa:.2f}")
+print(
+    f"max ||gamma(t)|| / ||gamma(0)|| = {ratio.max():.2f}"
+    f" at t = {run.t[ratio.argmax()]:.2f} s; kappa = {kappa:.2f}"
+)
 
 fig, ax = plt.subplots(figsize=(7.0, 3.4))
 ax.plot(run.t, ratio, label="||gamma(t)|| / ||gamma(0)||")

@@ -105,3 +105,72 @@ def test_readme_keeps_the_commands_and_the_speed_block() -> None:
     start, end = readme.index("<!-- speed-table:start -->"), readme.index("<!-- speed-table:end -->")
     assert start < end and "## Speed" in readme[:start] and "lmpc-cvx bench" in readme[start:end]
     assert "<!-- speed-table:start -->" in (DOCS / "performance.md").read_text()  # included there
+
+
+#: the widest code line that the documentation's HTML shows without scrolling
+CODE_COLUMNS = 88
+
+
+def _code_lines(path: Path) -> Iterator[tuple[int, str]]:
+    """``(line number, line)`` of the code blocks of a Markdown or reST file: fenced blocks
+    (MyST directives such as ``{include}`` or ``{toctree}`` are not code, ``{code-block}``
+    is) and reST ``.. code-block::`` directives."""
+    lines = path.read_text().splitlines()
+    fence: str | None = None  # the fence of the block the line is in
+    code = False  # whether that block is code
+    indent: int | None = None  # the directive's indentation, inside a reST code block
+    for number, line in enumerate(lines, 1):
+        stripped = line.strip()
+        if fence is not None:
+            if stripped.startswith(fence) and set(stripped) == {fence[0]}:
+                fence = None
+            elif code:
+                yield number, line
+            continue
+        opening = re.match(r"\s*(`{3,}|~{3,})\s*(\S*)", line)
+        if opening:
+            fence, info = opening.group(1), opening.group(2)
+            code = not info.startswith("{") or info.startswith(("{code-block}", "{code}"))
+            continue
+        if indent is not None:
+            if stripped and len(line) - len(line.lstrip()) <= indent:
+                indent = None
+            else:
+                if stripped and not stripped.startswith(":"):
+                    yield number, line
+                continue
+        if re.match(r"\s*\.\. (code-block|code|sourcecode)::", line):
+            indent = len(line) - len(line.lstrip())
+
+
+def test_code_blocks_and_examples_fit_the_html_width() -> None:
+    """No line of a code block of the README and the guides, and no line of an example,
+    is wider than :data:`CODE_COLUMNS` (the HTML cuts wider ones; prose lines may be long)."""
+    sources = [ROOT / "README.md", *sorted(DOCS.glob("*.md")), *sorted(DOCS.glob("*.rst"))]
+    wide = [
+        f"{path.relative_to(ROOT)}:{number}: {len(line)} columns"
+        for path in sources
+        for number, line in _code_lines(path)
+        if len(line) > CODE_COLUMNS
+    ]
+    wide += [
+        f"{path.relative_to(ROOT)}:{number}: {len(line)} columns"
+        for path in sorted((ROOT / "examples").glob("*.py"))
+        for number, line in enumerate(path.read_text().splitlines(), 1)
+        if len(line) > CODE_COLUMNS
+    ]
+    assert not wide, "\n".join(wide)
+    assert any(True for _ in _code_lines(ROOT / "README.md"))  # the README's blocks are read
+
+
+def test_the_code_block_reader_finds_the_blocks(tmp_path: Path) -> None:
+    page = tmp_path / "page.md"
+    page.write_text(
+        "prose " * 30
+        + "\n\n```bash\nlmpc-cvx reproduce\n```\n\n```{toctree}\nusage\n```\n\n"
+        + "````{code-block} python\nx = 1\n````\n\n```{eval-rst}\n.. code-block:: text\n\n   out\n\nafter\n```\n"
+    )
+    assert [line for _, line in _code_lines(page)] == ["lmpc-cvx reproduce", "x = 1"]
+    rst = tmp_path / "page.rst"
+    rst.write_text("Title\n\n.. code-block:: python\n   :caption: c\n\n   y = 2\n\n   z = 3\nprose\n")
+    assert [line for _, line in _code_lines(rst)] == ["   y = 2", "   z = 3"]
