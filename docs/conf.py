@@ -127,5 +127,10 @@ html_theme_options = {
     "header_links_before_dropdown": 6,
     "secondary_sidebar_items": ["page-toc", "sourcelink"],
 }
+# no left sidebar on the guides (they have no sub-pages to list) nor on the examples (the
+# gallery's index and the pages' previous/next links list them): the article gets its
+# full width (60em), in which 88 columns of code and the gallery's figures show whole;
+# the API reference keeps it, to move between its pages
+html_sidebars = {"*": [], "auto_examples/*": []}
 html_show_sourcelink = True
 html_last_updated_fmt = None

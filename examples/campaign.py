@@ -141,6 +141,7 @@ def show(path: Path) -> None:
     ax.set_axis_off()
 
 
+# sphinx_gallery_multi_image = "single"
 for path in write_figures(table, grid, figures):
     print(f"wrote {figures / path.name}")
     if not path.name.startswith("success_rate"):

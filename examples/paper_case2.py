@@ -80,6 +80,7 @@ def show(path: Path) -> None:
     ax.set_axis_off()
 
 
+# sphinx_gallery_multi_image = "single"
 for name in data.get("figures", []):
     print(out / name)
     show(out / name)

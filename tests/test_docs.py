@@ -174,3 +174,23 @@ def test_the_code_block_reader_finds_the_blocks(tmp_path: Path) -> None:
     rst = tmp_path / "page.rst"
     rst.write_text("Title\n\n.. code-block:: python\n   :caption: c\n\n   y = 2\n\n   z = 3\nprose\n")
     assert [line for _, line in _code_lines(rst)] == ["   y = 2", "   z = 3"]
+
+
+def _conf_value(name: str) -> object:
+    """A literal assigned in ``docs/conf.py`` (read, not run: running it writes the API pages)."""
+    import ast
+
+    for node in ast.parse((DOCS / "conf.py").read_text()).body:
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == name for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise AssertionError(f"docs/conf.py assigns no {name}")
+
+
+def test_gallery_figures_are_shown_at_the_article_width() -> None:
+    """An example that shows several figures in one block has them one a row (not as
+    thumbnails side by side), and the examples' pages leave the left sidebar out."""
+    for path in (ROOT / "examples").glob("*.py"):
+        text = path.read_text()
+        if "def show(" in text:  # shows the PNG files it wrote, in a loop
+            assert 'sphinx_gallery_multi_image = "single"' in text, path.name
+    assert _conf_value("html_sidebars") == {"*": [], "auto_examples/*": []}
