@@ -124,7 +124,8 @@ html_title = f"lmpc-cvx {release}"
 html_theme_options = {
     "show_toc_level": 2,
     "navigation_with_keys": False,
-    "header_links_before_dropdown": 6,
+    "header_links_before_dropdown": 6,  # with the guides' short titles: one row
+    "navbar_persistent": ["search-button"],  # an icon (Ctrl+K): one row from 1024 px on
     "secondary_sidebar_items": ["page-toc", "sourcelink"],
 }
 # no left sidebar on the guides (they have no sub-pages to list) nor on the examples (the

@@ -186,6 +186,19 @@ def _conf_value(name: str) -> object:
     raise AssertionError(f"docs/conf.py assigns no {name}")
 
 
+def test_the_top_navigation_fits_one_row() -> None:
+    """The theme's top bar shows the first guides' titles before its "More" menu: short
+    titles keep them on one row next to the search button (at 1280 px, 60 characters)."""
+    index = (DOCS / "index.md").read_text()
+    toctree = re.search(r"```\{toctree\}\n(.*?)```", index, re.DOTALL)
+    assert toctree is not None
+    pages = [line.strip() for line in toctree.group(1).splitlines() if line.strip() and not line.startswith(":")]
+    titles = [(DOCS / f"{page}.md").read_text().splitlines()[0].removeprefix("# ") for page in pages]
+    shown = _conf_value("html_theme_options")["header_links_before_dropdown"]  # type: ignore[index]
+    assert sum(len(title) for title in titles[:shown]) <= 60, titles[:shown]
+    assert max(len(title) for title in titles) <= 16, titles
+
+
 def test_gallery_figures_are_shown_at_the_article_width() -> None:
     """An example that shows several figures in one block has them one a row (not as
     thumbnails side by side), and the examples' pages leave the left sidebar out."""
