@@ -247,12 +247,23 @@ def _nrt_allocations(call) -> int:
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])
 @pytest.mark.parametrize(("form", "backend"), [("condensed", "daqp"), ("sparse", "osqp")])
 def test_compiled_step_allocates_nothing_per_horizon_step(form: str, backend: str, integrator: str) -> None:
-    """The kernels of a step use scratch allocated once per call: their allocations do not grow with N."""
+    """The kernels of a step use scratch allocated once per call: their allocations do not grow with N.
+
+    DAQP's backend takes the least-distance form from 32 variables (N = 6 here), whose kernels
+    allocate scratch of their own: each form is compared with itself.
+    """
     pytest.importorskip(backend)
     model = VehicleModel(vehicle("supply-vessel"))
     trajectory = Trajectory.sine(speed=0.5, amplitude=1.0, omega=0.5)
+    for horizons in [(2, 5), (6, 16)] if backend == "daqp" else [(4, 16)]:
+        _same_allocations(model, trajectory, backend, form, integrator, horizons)
+
+
+def _same_allocations(
+    model: VehicleModel, trajectory: Trajectory, backend: str, form: str, integrator: str, horizons: tuple[int, int]
+) -> None:
     counts = []
-    for horizon in (4, 16):
+    for horizon in horizons:
         ctrl = LMPC(
             model, trajectory, backend, R=falcon_equivalent_R(model), horizon=horizon, form=form, integrator=integrator
         )

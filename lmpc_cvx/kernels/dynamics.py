@@ -18,6 +18,10 @@ from .records import Vehicle
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
+#: the ``rk4`` argument of Euler steps known when compiling: a ``None`` argument is a type of
+#: its own, and Numba prunes the branches on ``rk4 is None`` before it compiles them, so an
+#: Euler run never compiles the RK4 code (the RK4 Jacobian is two thirds of it)
+EULER = None
 
 
 @njit(**STAGE)
@@ -131,10 +135,13 @@ def _ahead(x: Any, h: float, k: Any) -> Any:
 
 @njit(**KERNEL)
 def integrate(v: Vehicle, x: Any, tau: Any, dt: float, rk4: bool, out: Any) -> None:
-    """One Euler or classical RK4 step with ``tau`` held, into ``out`` (shape (6,); it may be ``x``)."""
+    """One Euler or classical RK4 step with ``tau`` held, into ``out`` (shape (6,); it may be ``x``).
+
+    ``rk4`` is a bool, or ``None`` for Euler known when compiling (:data:`EULER`).
+    """
     x0 = (x[0], x[1], x[2], x[3], x[4], x[5])  # read before ``out`` is written
     k1 = xdot(v, x0, tau)
-    if not rk4:
+    if rk4 is None or not rk4:
         for i in range(6):
             out[i] = x0[i] + dt * k1[i]
         return
@@ -276,8 +283,9 @@ def jacobians_into(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool, A: Any, B
         Thrusts.
     dt : float
         The step [s].
-    rk4 : bool
-        RK4 (else explicit Euler: ``A_k = I + dt J(x_k)``, ``B_k = dt [0; M^-1 B]``).
+    rk4 : bool or None
+        RK4 (else explicit Euler: ``A_k = I + dt J(x_k)``, ``B_k = dt [0; M^-1 B]``); ``None``
+        is Euler known when compiling (:data:`EULER`: the RK4 code is not compiled).
     A : ndarray, shape (N, 6, 6)
         Out: ``dx+/dx``.
     Bd : ndarray, shape (N, 6, n)
@@ -290,7 +298,7 @@ def jacobians_into(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool, A: Any, B
         for i in range(n):
             Fu[a, i] = 0.0
             Fu[3 + a, i] = Minv[a, 0] * B[0, i] + Minv[a, 1] * B[1, i] + Minv[a, 2] * B[2, i]  # M^-1 B
-    if rk4:
+    if rk4 is not None and rk4:
         scratch = _rk4_scratch(n)
         for k in range(N):
             _rk4_jacobians(v, xs[k], us[k], dt, Fu, A[k], Bd[k], scratch)

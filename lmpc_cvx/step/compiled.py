@@ -104,7 +104,8 @@ class Settings(NamedTuple):
     params : ndarray
         The trajectory's parameters.
     dt, rk4, coriolis, symmetric : float and bool
-        The step, the integrator, the model's Coriolis terms, the box's symmetry.
+        The step, the integrator (``rk4``: ``True``, or ``None`` for Euler, so that an Euler run
+        compiles no RK4 code), the model's Coriolis terms, the box's symmetry.
     min_speed2, speed_limit : float
         The smallest squared reference speed allowed; the largest speed of a warm start that
         has not diverged.
@@ -119,7 +120,7 @@ class Settings(NamedTuple):
     kind: int
     params: Any
     dt: float
-    rk4: bool
+    rk4: bool | None
     coriolis: bool
     symmetric: bool
     min_speed2: float
@@ -307,9 +308,10 @@ def condensed_step(
         With :data:`SOLVE`: the backend's DAQP arrays ``(Hd, fd, Ad, bupper, blower)``
         (``bupper = [ub; u]``, ``blower = [lb; l]``), :class:`solvers.daqp_native.DAQPNative`'s
         handles ``(functions, work, qp, mask, pointers, expected, result)``, DAQP's dual answer
-        ``lam`` and the least-distance form ``(ldp, L, U, y)``: with ``ldp`` DAQP's problem is the
-        QP in ``y = R z`` (:mod:`solvers.ldp`), ``Hd`` the identity, and DAQP's answer ``y`` gives
-        ``z = U y``. Otherwise :meth:`~lmpc_cvx.step.pipeline.Pipeline.no_daqp` (of the same types).
+        ``lam`` and the least-distance form, ``(L, U, y)`` or ``None``: with it DAQP's problem is
+        the QP in ``y = R z`` (:mod:`solvers.ldp`), ``Hd`` the identity, and DAQP's answer ``y``
+        gives ``z = U y``; ``None`` compiles no least-distance code. Otherwise
+        :data:`~lmpc_cvx.step.pipeline.NO_DAQP` (of the same types).
     z : ndarray, shape (nN,)
         The QP's solution ``w = (w_0, .., w_{N-1})``: given to :data:`FINISH` alone, out with
         :data:`SOLVE` (DAQP's primal answer).
@@ -357,7 +359,9 @@ def condensed_step(
             return NOT_PREPARED, prepared, 0, 2, 0.0, 0.0, 0.0
     flag, iterations = READY, 0
     if mode & SOLVE:
-        route, flag, iterations = _daqp_solve(r.qp.H, r.qp.f, r.constraints, daqp, z, r.stamps, clock, timespec)
+        route, flag, iterations = _daqp_solve(
+            r.qp.H, r.qp.f, r.constraints, daqp, daqp[13], z, r.stamps, clock, timespec
+        )
         if route != DONE:
             return route, flag, 0, 2, 0.0, 0.0, 0.0
         square = 0.0
@@ -447,16 +451,19 @@ def _certified(r: StepRecords, s: Settings, answer: Answer, objective: float) ->
     return code, violation, scale, objective
 
 
-@njit(**STAGE)
-def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, z: Any, stamps: Any, clock: int, timespec: Any) -> Any:
+@njit(**HELPER)
+def _daqp_solve(
+    H: Any, f: Any, constraints: Any, daqp: Any, ldp: Any, z: Any, stamps: Any, clock: int, timespec: Any
+) -> Any:
     """The backend's update (``[ub; u]``, ``[lb; l]`` and the QP or its least-distance form) and DAQP's solve.
 
+    ``ldp``: ``daqp``'s least-distance form ``(L, U, y)`` or ``None`` (pruned by Numba: no stage).
     Returns ``(route, flag, iterations)`` with ``route`` :data:`DONE` for an answer to check,
     :data:`NOT_UPDATED` (nothing done: the problem no longer points at the backend's arrays, or
     the least-distance form does not apply) or :data:`UPDATE_FAILED`.
     """
     Arow, l, u, lb, ub = constraints
-    Hd, fd, Ad, bupper, blower, functions, work, qp, mask, pointers, expected, result, lam, ldp, L, U, y = daqp
+    Hd, fd, Ad, bupper, blower, functions, work, qp, mask, pointers, expected, result, lam, _ = daqp
     nb = lb.shape[0]
     for i in range(nb):
         bupper[i] = ub[i]
@@ -464,7 +471,8 @@ def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, z: Any, stamps: Any
     for i in range(u.shape[0]):
         bupper[nb + i] = u[i]
         blower[nb + i] = l[i]
-    if not ldp:
+    if ldp is None:
+        y = z  # DAQP's answer is the QP's
         m = f.shape[0]
         for i in range(m):
             fd[i] = f[i]
@@ -473,8 +481,10 @@ def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, z: Any, stamps: Any
         for i in range(Arow.shape[0]):
             for j in range(m):
                 Ad[i, j] = Arow[i, j]
+    else:
+        L, U, y = ldp
     stamps[2] = monotonic(clock, timespec)
-    if ldp and not least_distance(H, f, Arow, True, L, U, Ad, fd):
+    if ldp is not None and not least_distance(H, f, Arow, True, L, U, Ad, fd):
         return NOT_UPDATED, 0, 0  # the backend leaves this P to DAQP
     done, flag = update(functions, work, qp, mask, pointers, expected)
     stamps[5] = monotonic(clock, timespec)
@@ -484,7 +494,7 @@ def _daqp_solve(H: Any, f: Any, constraints: Any, daqp: Any, z: Any, stamps: Any
         stamps[3] = stamps[5]
         return UPDATE_FAILED, flag, 0
     flag, iterations, _ = solve(functions, work, result, y, lam)
-    if ldp:
+    if ldp is not None:
         primal(U, y, z)
     stamps[3] = monotonic(clock, timespec)
     return DONE, flag, iterations

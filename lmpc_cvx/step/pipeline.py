@@ -34,6 +34,7 @@ from ..formulation.condensed import CondensedQP
 from ..formulation.problem import Weights
 from ..formulation.sparse import SparseQP
 from ..kernels import reference as reference_kernels
+from ..kernels.dynamics import EULER
 from ..reference import _MIN_SPEED2 as MIN_SPEED2
 from ..reference import Trajectory
 from ..thrust import ThrustBox
@@ -58,7 +59,7 @@ NO_DAQP: tuple[Any, ...] = (
     *(0, 0, 0),  # work, qp, mask
     *(np.zeros(5, dtype=np.uint64), np.zeros(5, dtype=np.uint64)),  # pointers, expected
     *(np.zeros(8), np.zeros(0)),  # result, lam
-    *(False, np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0)),  # ldp, L, U, y
+    None,  # the least-distance form: none
 )
 
 
@@ -120,7 +121,8 @@ class Pipeline:
         self.box = box
         self.trajectory, self.builder, self.form = trajectory, builder, builder.form
         self.horizon, self.n, self.dt = horizon, box.n, float(dt)
-        self._rk4, self._speed_limit, self._symmetric = integrator == "rk4", float(speed_limit), bool(box.symmetric)
+        self._rk4 = True if integrator == "rk4" else EULER  # an Euler run compiles no RK4 code
+        self._speed_limit, self._symmetric = float(speed_limit), bool(box.symmetric)
         self._clock, self._timespec = _clock(), np.zeros(2, dtype=np.int64)
         kernel: Any = trajectory._kernel
         self._kind = DERIVATIVES_GIVEN if kernel is None else _TRAJECTORIES.get(kernel[0], DERIVATIVES_GIVEN)
@@ -411,10 +413,7 @@ class Pipeline:
             native.expected,
             native.result,
             native.lam,
-            native.ldp,
-            native.L,
-            native.U,
-            native.y,
+            (native.L, native.U, native.y) if native.ldp else None,  # None: no least-distance code compiled
         )
         self._daqp = (native, daqp)
         return daqp
