@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._validation import MAX_DT as MAX_DT  # the longest sampling period accepted [s]
 from ._validation import FloatArray, as_count, as_dt, as_weight, float_array, show
 from .errors import InvalidArgumentError, UnknownNameError, UnknownOptionError
 from .model import INTEGRATORS, NX
@@ -50,7 +51,8 @@ class HorizonSettings:
     horizon : int
         Prediction horizon ``N`` (the paper: 5), at most :data:`MAX_HORIZON`.
     dt : float
-        Sampling period [s] (the paper: 0.1); also the prediction step.
+        Sampling period [s] (the paper: 0.1); also the prediction step. In ``(0, MAX_DT]``
+        (:data:`MAX_DT`, 60 s).
     Q : array_like
         Stage weight of (12a): symmetric positive semidefinite 6x6, a diagonal of 6 or a scalar.
     R : array_like

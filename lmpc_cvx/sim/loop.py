@@ -134,7 +134,7 @@ def simulate(
     steps : int
         Number of control steps, from 1 to :data:`MAX_STEPS`.
     dt : float
-        Sampling period [s].
+        Sampling period [s], in ``(0, MAX_DT]`` (60 s).
     disturbance : ArrayLike or callable or None
         Generalized body-frame force added to ``B thrust``: a constant ``(3,)`` vector or a
         callable ``(t, x) -> (3,)`` (use :class:`InertialForce` for an inertial-frame force).
