@@ -14,7 +14,7 @@ import pytest
 
 import solvers
 from lmpc_cvx import LMPC, Backstepping, run_scenario, scenario
-from lmpc_cvx.control.certify import CONTRACTION_RTOL
+from lmpc_cvx.testing import assert_contraction, assert_thrust_within_box
 
 STEPS = 12
 
@@ -83,13 +83,9 @@ FAULTS = {
 
 
 def _check(result, sc) -> None:
-    law = Backstepping(sc.model, sc.trajectory)
     assert result.steps == STEPS
-    assert np.all(np.abs(result.thrust) <= sc.model.u_max)
-    for k, thrust in enumerate(result.thrust):
-        h, g = law.auxiliary(result.x[k], result.t[k])
-        h_sat = np.clip(h, -500, 500)
-        assert g @ (thrust - h_sat) <= CONTRACTION_RTOL * np.abs(g).sum() * 500
+    assert_thrust_within_box(result, sc.model)
+    assert_contraction(result, sc.model, sc.trajectory)
 
 
 @pytest.fixture

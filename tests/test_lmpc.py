@@ -13,6 +13,7 @@ from lmpc_cvx import Backstepping, InvalidArgumentError, SimulationResult, run_s
 from lmpc_cvx.control.certify import CONTRACTION_RTOL
 from lmpc_cvx.control.lmpc import LMPC
 from lmpc_cvx.scenarios import PAPER_TABLES
+from lmpc_cvx.testing import assert_contraction, assert_thrust_within_box
 
 from .tolerances import DEFAULT_THRUST_ATOL, THRUST_ATOL, UNRELIABLE
 
@@ -33,15 +34,8 @@ def closed_loop(name: str, backend: str) -> SimulationResult:
 def _check_certified(result: SimulationResult, name: str) -> None:
     """Recompute (12d) and (12e) at every recorded state, independently of the records."""
     sc = scenario(name)
-    law = Backstepping(sc.model, sc.trajectory)
-    u_max = sc.model.u_max
-    assert np.all(np.abs(result.thrust) <= u_max)
-    for k, thrust in enumerate(result.thrust):
-        x, t = result.x[k], result.t[k]
-        h, g = law.auxiliary(x, t)
-        h_sat = np.clip(h, -u_max, u_max)
-        tol = CONTRACTION_RTOL * np.abs(g).sum() * u_max
-        assert g @ (thrust - h_sat) <= tol, (k, g @ (thrust - h_sat), tol)
+    assert_thrust_within_box(result, sc.model)
+    assert_contraction(result, sc.model, sc.trajectory)
 
 
 @pytest.mark.parametrize("backend", backend_params())
