@@ -640,10 +640,12 @@ def test_a_number_json_cannot_hold_is_a_result_file_error(tmp_path) -> None:
 
 def test_of_makes_the_records_the_constructors_make() -> None:
     """``SolverInfo.of`` and ``StepRecord.of`` (the per-step route) set every field as the constructors do."""
-    values = {f.name: object() for f in dataclasses.fields(SolverInfo)}
+    sqp = ("converged", "step_size", "merit_decrease")  # set by an SQP step only (dataclasses.replace)
+    values = {f.name: object() for f in dataclasses.fields(SolverInfo) if f.name not in sqp}
     info = SolverInfo.of(**values)
     assert info == SolverInfo(**values) and hash(info) == hash(SolverInfo(**values))
     assert all(getattr(info, name) is value for name, value in values.items())
+    assert all(getattr(info, name) is None for name in sqp)
     assert SolverInfo._in_order(*values.values()) == info  # the per-step caller's order: the fields'
     with pytest.raises(dataclasses.FrozenInstanceError):
         info.status = "changed"  # type: ignore[misc]

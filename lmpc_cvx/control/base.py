@@ -54,6 +54,13 @@ class SolverInfo:
         Whether a violation within solver tolerance was projected away before application.
     warm_started : bool
         Whether the solver started from the previous step's solution (shifted plan or multipliers).
+    converged : bool or None
+        The LMPC's SQP (``max_iterations > 1``): whether the last QP's step from its iterate was
+        within ``sqp_tol`` (a KKT point of (12)); ``None`` without SQP iterations.
+    step_size : float or None
+        The SQP's last step size (1: the QP's answer; less: the line search shortened it).
+    merit_decrease : float or None
+        The decrease of the cost (12a) on the nonlinear model over the step's SQP iterations.
     """
 
     solver: str
@@ -66,6 +73,9 @@ class SolverInfo:
     contraction_satisfied: bool = True
     repaired: bool = False
     warm_started: bool = False
+    converged: bool | None = None
+    step_size: float | None = None
+    merit_decrease: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as a JSON-ready dictionary.
@@ -88,6 +98,10 @@ class SolverInfo:
         data["contraction_margin"] = encode_float(self.contraction_margin)
         for key in ("contraction_satisfied", "repaired", "warm_started"):
             data[key] = bool(data[key])
+        for key in _SQP_FIELDS:  # written only by SQP steps
+            value = data.pop(key)
+            if value is not None:
+                data[key] = bool(value) if key == "converged" else encode_float(value)
         return data
 
     @classmethod
@@ -106,6 +120,9 @@ class SolverInfo:
         warm_started: bool,
     ) -> SolverInfo:
         """The record with every field given (by keyword), as the constructor makes it, at less cost.
+
+        The SQP's fields (``converged``, ``step_size``, ``merit_decrease``) stay ``None``: an
+        SQP step sets them on its record afterwards.
 
         A control step makes one per step: this sets the fields in one go instead of the frozen
         ``__init__``'s ten ``object.__setattr__`` calls (about a third of the time).
@@ -238,7 +255,14 @@ class SolverInfo:
             contraction_satisfied=flag("contraction_satisfied", True),
             repaired=flag("repaired", False),
             warm_started=flag("warm_started", False),
+            converged=None if data.get("converged") is None else flag("converged", False),
+            step_size=decode_optional_float(data.get("step_size"), "step_size"),
+            merit_decrease=decode_optional_float(data.get("merit_decrease"), "merit_decrease"),
         )
+
+
+#: the fields of :class:`SolverInfo` that only an SQP step sets (and writes)
+_SQP_FIELDS = ("converged", "step_size", "merit_decrease")
 
 
 @dataclass

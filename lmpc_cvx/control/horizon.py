@@ -102,6 +102,8 @@ class Outcome:
         What the compiled end of a solution found for ``thrust`` (the LMPC's finish kernel):
         ``(code, violation, scale, clipped thrust)`` with ``code < 2`` an accepted thrust
         (see :func:`~lmpc_cvx.kernels.finish.certify_first`); ``None``: certify it in full.
+    point : ndarray or None
+        The LMPC's QP solution vector the plan was finished from (for its SQP).
     """
 
     thrust: np.ndarray | None = None
@@ -114,6 +116,7 @@ class Outcome:
     warm_started: bool = False
     plan: Plan | None = None
     certified: tuple[int, float, float, np.ndarray] | None = None
+    point: np.ndarray | None = None
 
 
 class RecedingHorizonController(Controller):

@@ -5,8 +5,9 @@ Each step goes through one pipeline (:mod:`lmpc_cvx.step`), in the order of Algo
 1. prepare - the reference on the horizon, (12e) at the measured state, the warm start (the
    backstepping rollout under ``h_sat``, or the previous plan shifted), the linearization along
    it and the QP's numbers, in one compiled kernel;
-2. solve - the QP (:mod:`solvers`); with ``max_iterations > 1``, prepare again along the
-   solution and solve again (SQP);
+2. solve - the QP (:mod:`solvers`); with ``max_iterations > 1``, a step along the solution
+   chosen by a line search on the nonlinear cost, then prepare again along it (SQP,
+   :mod:`lmpc_cvx.step.sqp`);
 3. certify - the first thrust against the bounds (12d) and (12e) in the finish kernel, or
    (:meth:`~lmpc_cvx.control.horizon.RecedingHorizonController.conclude`) the full certification and the
    fallback with its reason.
@@ -80,11 +81,17 @@ class LMPC(RecedingHorizonController):
         ``"condensed"`` (dense, ``nN`` variables for ``n`` thrusters) or ``"sparse"`` (states
         and thrusts).
     max_iterations : int
-        SQP iterations: after the first QP, re-linearize along its solution and solve
-        again, up to this many QPs (Remark 1: more iterations, better optimum).
+        SQP iterations (Remark 1: more iterations, better optimum): after the first QP,
+        re-linearize along the new iterate and solve again, up to this many QPs. Each QP's
+        answer is a direction from the iterate it was linearized along, and a line search on
+        the cost (12a) of the nonlinear model takes the step (:mod:`lmpc_cvx.step.sqp`), so
+        the iterates converge to a KKT point of (12), the NMPC's optimum, instead of cycling.
+        ``record.solver`` says whether they converged, the last step size and the merit's
+        decrease. 1 (the default): the paper's LMPC, one QP along the backstepping warm start.
     sqp_tol : float
-        Stop the SQP iterations when no thrust changes by more than ``sqp_tol`` times its
-        box's half-width (``sqp_tol * u_max`` for a symmetric box).
+        The SQP has converged when the QP's step changes no thrust by more than ``sqp_tol``
+        times its box's half-width (``sqp_tol * u_max`` for a symmetric box): a KKT point of
+        (12) to that tolerance, in normalized thrusts.
     backend_options : dict, optional
         Options passed to :func:`solvers.get_backend` (tolerances, ``max_iter``, ...).
     time_budget : float, optional

@@ -21,6 +21,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -41,6 +42,7 @@ from ..reference import augmented_reference
 from . import compiled
 from .answers import checked_answer
 from .pipeline import Pipeline
+from .sqp import LineSearch
 
 if TYPE_CHECKING:
     from ..control.lmpc import LMPC
@@ -119,6 +121,7 @@ class Runner:
         best = Outcome()
         iterations = 0
         plan = guess
+        search = LineSearch(c, t, x) if c.max_iterations > 1 else None
         for sqp in range(1, c.max_iterations + 1):
             attempt = self._attempt(t, x, plan, clock, sqp == 1)
             iterations += attempt.iterations
@@ -126,20 +129,27 @@ class Runner:
                 if sqp == 1:
                     best = attempt
                 break
-            assert attempt.plan is not None  # set on every usable answer
-            new = attempt.plan.thrusts
-            converged = best.plan is not None and bool(
-                np.all(np.abs(new - best.plan.thrusts) <= c.sqp_tol * c.box.radius)
-            )
-            best, plan = attempt, new
+            if search is not None:  # the line search on the nonlinear cost (lmpc_cvx.step.sqp)
+                settings = self.pipeline.settings(c.builder.scale, c.contraction, c.auxiliary == "saturated")
+                attempt = search.step(self.pipeline, attempt, settings, sqp == 1)
+            best = attempt
             best.subproblems = sqp
+            if search is None:
+                break
+            plan = search.thrusts
             remaining = clock.remaining()
-            if converged or (remaining is not None and remaining <= 0.0):
+            if search.converged or search.stalled or (remaining is not None and remaining <= 0.0):
                 break
         best.iterations = iterations
         best.subproblems = max(best.subproblems, 1)
         best.warm_started = guess is not None
-        return self._end(t, best, clock.phases, clock.start)
+        thrust, record = self._end(t, best, clock.phases, clock.start)
+        if search is not None and record.solver is not None:  # what the SQP did, in the record
+            info = dataclasses.replace(
+                record.solver, converged=search.converged, step_size=search.step_size, merit_decrease=search.decrease
+            )
+            record = dataclasses.replace(record, solver=info)
+        return thrust, record
 
     def _attempt(self, t: float, x: FloatArray, plan: FloatArray | None, clock: StepClock, first: bool) -> Outcome:
         """Prepare, the QP, the solve and finish once (one SQP iteration); a failure is an outcome with a reason."""
@@ -220,6 +230,7 @@ class Runner:
         outcome = checked_answer(answer, n)
         z = outcome.thrust  # the whole solution vector, checked
         if outcome.reason is None and z is not None:
+            outcome.point = z
             code, violation, scale, objective, thrusts, states, thrust = p.finish(z, settings)
             self._accepted(outcome, thrusts, states, objective)
             outcome.certified = (code, violation, scale, thrust)

@@ -164,8 +164,12 @@ def assert_thrust_within_box(result: SimulationResult, model: Any, box: ThrustBo
 
     Parameters
     ----------
-    result, model, box
-        As :func:`box_margins`.
+    result : SimulationResult
+        The run.
+    model : VehicleModel
+        The controller's model (its thrust bounds, unless ``box`` is given).
+    box : ThrustBox or array_like, optional
+        The controller's box (``lmpc.box``), or a symmetric bound ``u_max`` [N].
 
     Raises
     ------
@@ -190,8 +194,18 @@ def assert_contraction(
 
     Parameters
     ----------
-    result, model, trajectory, Kp, Kd, auxiliary, box
-        As :func:`contraction_margins`.
+    result : SimulationResult
+        The run.
+    model : VehicleModel
+        The controller's (nominal) model.
+    trajectory : Trajectory
+        The reference.
+    Kp, Kd : array_like
+        The law's gains (the controller's; default 1).
+    auxiliary : str
+        ``"saturated"`` (``h_sat``, the LMPC's default) or ``"unsaturated"`` (``h``).
+    box : ThrustBox or array_like, optional
+        The controller's box, default the model's bounds.
     rtol : float
         The relative tolerance, the certification's by default (1e-9).
 
@@ -234,7 +248,18 @@ class ConstraintReport:
         ]
 
     def table(self, every: int = 1) -> str:
-        """The margins as a text table, every ``every``-th step and every failing one."""
+        """The margins as a text table, every ``every``-th step and every failing one.
+
+        Parameters
+        ----------
+        every : int
+            The stride of the steps shown (failing steps are always shown).
+
+        Returns
+        -------
+        str
+            A header line and a line a step shown.
+        """
         names = list(self.margins)
         lines = [f"{'step':>6} {'t [s]':>9} " + " ".join(f"{n:>12}" for n in names)]
         failing = np.zeros(len(self.t), dtype=bool)
@@ -257,7 +282,22 @@ def constraint_report(
     auxiliary: str = "saturated",
     box: ThrustBox | ArrayLike | None = None,
 ) -> ConstraintReport:
-    """The margins of (12d) and (12e) at every step of ``result`` (arguments of :func:`contraction_margins`).
+    """The margins of (12d) and (12e) at every step of ``result``.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        The run.
+    model : VehicleModel
+        The controller's (nominal) model.
+    trajectory : Trajectory
+        The reference.
+    Kp, Kd : array_like
+        The law's gains.
+    auxiliary : str
+        ``"saturated"`` or ``"unsaturated"``.
+    box : ThrustBox or array_like, optional
+        The controller's box, default the model's bounds.
 
     Returns
     -------

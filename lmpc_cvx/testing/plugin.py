@@ -25,7 +25,13 @@ DEFAULT = "osqp"
 
 
 def pytest_addoption(parser: Any) -> None:
-    """``--lmpc-backends NAMES``."""
+    """``--lmpc-backends NAMES``.
+
+    Parameters
+    ----------
+    parser : pytest.Parser
+        pytest's parser.
+    """
     parser.addoption(
         "--lmpc-backends",
         default=DEFAULT,
@@ -76,11 +82,23 @@ def backends(option: str) -> list[Any]:
 
 
 def pytest_configure(config: Any) -> None:
-    """Check ``--lmpc-backends`` before any test is collected (a usage error otherwise)."""
+    """Check ``--lmpc-backends`` before any test is collected (a usage error otherwise).
+
+    Parameters
+    ----------
+    config : pytest.Config
+        pytest's configuration.
+    """
     config._lmpc_backends = backends(config.getoption("--lmpc-backends"))
 
 
 def pytest_generate_tests(metafunc: Any) -> None:
-    """Parametrize ``lmpc_backend`` over :func:`backends` of the option."""
+    """Parametrize ``lmpc_backend`` over :func:`backends` of the option.
+
+    Parameters
+    ----------
+    metafunc : pytest.Metafunc
+        The test function being collected.
+    """
     if "lmpc_backend" in metafunc.fixturenames:
         metafunc.parametrize("lmpc_backend", metafunc.config._lmpc_backends)
