@@ -67,6 +67,7 @@ def test_bench_json(tmp_path, capsys) -> None:
         ("lmpc", "osqp"),
         ("nmpc", None),
         ("nmpc-sqp", None),
+        ("lmpc-sqp", "clarabel"),  # the LMPC's SQP on the first backend
     ]
     for e in entries:
         assert ENTRY_KEYS <= set(e)
@@ -89,7 +90,9 @@ def test_bench_json(tmp_path, capsys) -> None:
     for backend in ("clarabel", "osqp"):
         assert f"LMPC {backend} step vs bare solver call" in names
         assert f"LMPC {backend} solve phase vs bare solver call" in names
-    assert data["schema"] == "lmpc-cvx/bench/7" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
+    sqp = entries[-1]
+    assert "solver_calls" not in sqp and sqp["subproblems"]["mean"] > 1.0 and entries[1]["subproblems"]["max"] == 1
+    assert data["schema"] == "lmpc-cvx/bench/8" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
     assert {"python", "platform", "processor", "cpus", "versions"} <= set(data["machine"])
     # the README's speed table, regenerated from the file between its markers
     readme = tmp_path / "README.md"
@@ -98,6 +101,7 @@ def test_bench_json(tmp_path, capsys) -> None:
     text = readme.read_text()
     assert "old" not in text and text.endswith("<!-- speed-table:end -->\n\nrest\n")
     assert "| lmpc | clarabel |" in text and "**paper-case1-disturbed** (12 steps)" in text
+    assert "| scenario | backend | SQP step [us] | QPs a step | per QP [us] | IPOPT [us] | sqpmethod [us] |" in text
     assert main(["bench-table", str(path)]) == 0
     assert "| lmpc | osqp |" in capsys.readouterr().out
 

@@ -45,13 +45,23 @@ from .summary import _cpu_model, peak_rss_mb, summarize
 from .targets import evaluate_targets
 from .turns import run_in_turns
 
-BENCH_SCHEMA = "lmpc-cvx/bench/7"
+BENCH_SCHEMA = "lmpc-cvx/bench/8"
 #: the schemas whose files ``lmpc-cvx bench-table`` reads (bench/4 added the rounds; bench/5 times
 #: each sampled QP right after its predecessor, the layout unchanged; bench/6 times them during
 #: the rounds and adds ``solver_calls.rounds``; bench/7 replays a native backend's whole QP
-#: sequence and adds ``solver_calls.replayed``)
-READABLE_SCHEMAS = ("lmpc-cvx/bench/3", "lmpc-cvx/bench/4", "lmpc-cvx/bench/5", "lmpc-cvx/bench/6", BENCH_SCHEMA)
+#: sequence and adds ``solver_calls.replayed``; bench/8 adds the LMPC's SQP, ``lmpc-sqp``, and
+#: ``subproblems`` to every entry with a solver)
+READABLE_SCHEMAS = (
+    "lmpc-cvx/bench/3",
+    "lmpc-cvx/bench/4",
+    "lmpc-cvx/bench/5",
+    "lmpc-cvx/bench/6",
+    "lmpc-cvx/bench/7",
+    BENCH_SCHEMA,
+)
 #: the scenarios of ``lmpc-cvx bench --scenario all``: both paper cases and the presets' vehicles
+#: the SQP iterations of the LMPC's SQP contender (``lmpc-sqp``)
+SQP_ITERATIONS = 10
 SUITE = ("paper-case1-disturbed", "paper-case2-disturbed", "bluerov2-sine-disturbed", "supply-vessel-sine-disturbed")
 #: how many runs of every contender a scenario gets (their step times pooled)
 ROUNDS = 3
@@ -115,7 +125,8 @@ def bench(
     nmpc : bool
         Include the nonlinear reference (IPOPT).
     sqp : bool
-        With ``nmpc``, include CasADi's sqpmethod too.
+        With ``nmpc``, include CasADi's sqpmethod too, and the LMPC's own SQP
+        (``lmpc-sqp``: the first backend, ``max_iterations`` = :data:`SQP_ITERATIONS`).
     steps : int or None
         Number of steps (default: each scenario's).
     solver_samples : int
@@ -187,6 +198,8 @@ def _bench_scenario(
         contenders.append(("nmpc", "ipopt", {"method": "ipopt"}))
         if sqp:
             contenders.append(("nmpc", "sqpmethod", {"method": "sqpmethod"}))
+            if backends:  # the LMPC's own SQP on the first (fastest) backend, next to the NMPC's
+                contenders.append(("lmpc", "sqp", {"backend": backends[0], "max_iterations": SQP_ITERATIONS}))
     results: list[list[SimulationResult]] = [[] for _ in contenders]
     first_controllers: list[Any] = []
     #: per LMPC contender (by index), the probe of its solver calls, on the QPs of a preliminary run
@@ -212,7 +225,7 @@ def _probes(
 ) -> dict[int, SolverProbe]:
     """The probe of each LMPC contender's solver calls (by index), on the QPs of a preliminary run."""
     probes: dict[int, SolverProbe] = {}
-    lmpcs = [i for i, (controller, _, _) in enumerate(contenders) if controller == "lmpc"]
+    lmpcs = [i for i, (controller, tag, _) in enumerate(contenders) if controller == "lmpc" and tag != "sqp"]
     bar = progress(f"{sc.name} (the QPs of the solver calls)", n * len(lmpcs)) if progress and lmpcs else None
     pending = iter(bar(range(n * len(lmpcs)))) if bar is not None else None
 
@@ -295,7 +308,8 @@ def _entries(
     """Every contender's entry (its first round's controllers closed), with its ratios to the NMPC and the law."""
     entries: list[dict[str, Any]] = []
     for i, ((controller, tag, _), runs, ctrl) in enumerate(zip(contenders, results, controllers)):
-        label = "nmpc-sqp" if controller == "nmpc" and tag == "sqpmethod" else controller
+        labels: dict[tuple[str, str | None], str] = {("nmpc", "sqpmethod"): "nmpc-sqp", ("lmpc", "sqp"): "lmpc-sqp"}
+        label = labels.get((controller, tag), controller)
         entry = summarize(runs[0], label=label, method=tag if controller == "nmpc" else None, repeats=runs[1:])
         if i in probes:
             entry["solver_calls"] = probes[i].summary()

@@ -22,9 +22,9 @@ END = "<!-- speed-table:end -->"
 
 
 def _how(data: dict[str, Any]) -> str:
-    """How the run's QPs were solved again, by the schema of ``data`` (bench/6: in the rounds; bench/7: replays)."""
+    """How the run's QPs were solved again, by the schema of ``data`` (bench/6: in the rounds; bench/7, 8: replays)."""
     schema = data.get("schema")
-    if schema == "lmpc-cvx/bench/7":
+    if schema in ("lmpc-cvx/bench/7", "lmpc-cvx/bench/8"):
         return "in order, the whole sequence, timed in turns with the closed loops"
     when = ", timed in turns with the closed loops" if schema == "lmpc-cvx/bench/6" else ""
     return f"each right after the QP of the step before{when}"
@@ -34,7 +34,7 @@ def _floor(data: dict[str, Any]) -> str:
     """What stands for the bare call of a cvxpy backend, by the schema of ``data``."""
     sample = ", on a sample of the QPs, each right after the QP of the step before"
     return "cvxpy's floor, its smallest problem of that size" + (
-        sample if data.get("schema") == "lmpc-cvx/bench/7" else ""
+        sample if data.get("schema") in ("lmpc-cvx/bench/7", "lmpc-cvx/bench/8") else ""
     )
 
 
@@ -126,6 +126,32 @@ def _kind(target: dict[str, Any], backends: set[str]) -> str:
     return " ".join("<backend>" if w in backends else w for w in words).replace("( ", "(").replace(" )", ")")
 
 
+def _sqp_table(runs: list[dict[str, Any]]) -> list[str]:
+    """The LMPC's SQP next to the NMPC's methods: step, QPs a step, time a QP (no lines without it)."""
+    rows = []
+    for run in runs:
+        entries = run["controllers"]
+        sqp = next((e for e in entries if e["controller"] == "lmpc-sqp"), None)
+        if sqp is None or not sqp.get("subproblems"):
+            continue
+        ipopt = next((e for e in entries if e["controller"] == "nmpc"), None)
+        method = next((e for e in entries if e["controller"] == "nmpc-sqp"), None)
+        step, qps = sqp["step_time_s"]["median"], sqp["subproblems"]["mean"]
+        nlp = [_us(None if e is None else e["step_time_s"]["median"]) for e in (ipopt, method)]
+        cells = [run["scenario"], str(sqp["backend"]), _us(step), f"{qps:.2f}", _us(step / qps), *nlp]
+        rows.append("| " + " | ".join(cells) + " |")
+    if not rows:
+        return []
+    return [
+        "The LMPC's SQP (`max_iterations = 10`, a line search on the nonlinear cost) and the NMPC's NLP methods:",
+        "",
+        "| scenario | backend | SQP step [us] | QPs a step | per QP [us] | IPOPT [us] | sqpmethod [us] |",
+        "|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+    ]
+
+
 def speed_table(data: dict[str, Any]) -> str:
     """The README's speed section body (markdown), computed from a benchmark object.
 
@@ -165,6 +191,7 @@ def speed_table(data: dict[str, Any]) -> str:
     out.append("|---|---|---|---|---|---|---|---|")
     out.extend(_row(e) for e in first["controllers"])
     out.append("")
+    out.extend(_sqp_table(runs))
     if len(runs) > 1:
         out.append(
             "| scenario | backstepping [us] | fastest native LMPC [us] | its bare call [us] | IPOPT [us] | vs IPOPT |"

@@ -83,10 +83,11 @@ def summarize(
         phases[key] = float(np.median([r.phases_s.get(key, 0.0) for r in timed]))
     times = np.array([r.time_s for r in timed])
     iterations: list[float] = []
+    subproblems: list[int] = []
     for r in records:
-        value = None if r.solver is None else r.solver.iterations
-        if value is not None:
-            iterations.append(float(value))
+        if r.solver is not None:
+            iterations.append(float(r.solver.iterations))
+            subproblems.append(int(r.solver.subproblems))
     return {
         "controller": result.controller if label is None else label,
         "backend": result.backend,
@@ -96,6 +97,7 @@ def summarize(
         "rounds": 1 + len(repeats),
         "phases_s": phases,
         "iterations": {"median": float(np.median(iterations)), "max": int(np.max(iterations))} if iterations else None,
+        "subproblems": {"mean": float(np.mean(subproblems)), "max": int(np.max(subproblems))} if subproblems else None,
         "fallbacks": int(sum(result.fallbacks.values())),
         "fallback_reasons": result.fallbacks,
         "mse": dict(result.mse),
