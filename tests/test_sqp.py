@@ -78,13 +78,15 @@ def test_the_sqp_converges_to_the_nmpc_along_the_closed_loop(name: str) -> None:
 
 
 def test_the_line_search_merit_is_the_nonlinear_cost() -> None:
-    """The merit of a plan is (12a) rolled out on the model: the backstepping warm start's, at t = 0."""
+    """The merit of a plan is (12a) rolled out on the model, the compiled kernel as the NumPy reference."""
     from lmpc_cvx.formulation.problem import horizon_cost
 
     sc = scenario("paper-case1")
     _, lmpc = _pair("paper-case1", 5)
     x0 = np.asarray(sc.x0, dtype=float)
     search = LineSearch(lmpc, 0.0, x0)
-    plan = np.zeros((lmpc.horizon, 4))
-    expected = horizon_cost(sc.model, x0, plan, lmpc.reference(0.0).state, lmpc.weights, lmpc.dt, lmpc.integrator)
-    assert search.cost(plan) == expected
+    rng = np.random.default_rng(3)
+    for plan in (np.zeros((lmpc.horizon, 4)), rng.uniform(-500.0, 500.0, (lmpc.horizon, 4))):
+        ref = lmpc.reference(0.0).state
+        expected = horizon_cost(sc.model, x0, plan, ref, lmpc.weights, lmpc.dt, lmpc.integrator)
+        assert search.cost(plan) == pytest.approx(expected, rel=1e-12)  # compiled against NumPy: rounding

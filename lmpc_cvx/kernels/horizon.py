@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from . import HELPER, STAGE, njit
+from . import HELPER, KERNEL, STAGE, njit
 from .dynamics import jacobians_into, step_into, wrap
 from .law import law_into
 from .records import Box, Gains, Linearization, Reference, Vehicle, WarmStart
@@ -144,3 +144,32 @@ def linearize(v: Vehicle, ws: WarmStart, state: Any, dt: float, rk4: bool, lin: 
         for i in range(6):
             error[k, i] = xs[k + 1, i] - state[k + 1, i]
         error[k, 2] = wrap(error[k, 2])
+
+
+@njit(**KERNEL)
+def plan_cost(v: Vehicle, x0: Any, us: Any, x_ref: Any, W: Any, R: Any, dt: float, rk4: Any) -> float:
+    """The cost (12a) of the plan ``us`` (N, n) rolled out from ``x0`` on the model: the SQP's merit.
+
+    ``J = sum_k e_k' W_k e_k + u_k' R u_k`` with ``e_k = x_{k+1} - x_d,k+1`` (heading wrapped),
+    ``x_ref`` the reference at ``t_0 .. t_N`` and ``W`` (N, 6, 6) the stage weights. The NumPy
+    reference is :func:`lmpc_cvx.formulation.problem.horizon_cost`.
+    """
+    x = np.empty(6)
+    e = np.empty(6)
+    for i in range(6):
+        x[i] = x0[i]
+    J = 0.0
+    n = us.shape[1]
+    for k in range(us.shape[0]):
+        u = us[k]
+        step_into(v, x, u, dt, rk4, x)
+        for a in range(6):
+            e[a] = x[a] - x_ref[k + 1, a]
+        e[2] = wrap(e[2])
+        for a in range(6):
+            for b in range(6):
+                J += e[a] * W[k, a, b] * e[b]
+        for i in range(n):
+            for j in range(n):
+                J += u[i] * R[i, j] * u[j]
+    return J

@@ -4,7 +4,8 @@ Each iteration linearizes problem (12) along the iterate ``U_k`` (the backsteppi
 start first), and the QP's answer ``U_qp`` gives the direction ``d = U_qp - U_k``. The step
 ``U_k + alpha d`` takes the largest ``alpha`` of ``1, 1/2, .., SHORTEST`` with Armijo's
 decrease of the merit ``J``, the cost (12a) of the plan rolled out on the nonlinear model
-from the measured state (:func:`~lmpc_cvx.formulation.problem.horizon_cost`)::
+from the measured state (:func:`~lmpc_cvx.kernels.horizon.plan_cost`, compiled; its NumPy
+reference is :func:`~lmpc_cvx.formulation.problem.horizon_cost`)::
 
     J(U_k + alpha d) <= J(U_k) - ARMIJO alpha (q(z_k) - q(z_qp))
 
@@ -26,7 +27,8 @@ import numpy as np
 
 from .._validation import FloatArray
 from ..control.horizon import Outcome, Plan
-from ..formulation.problem import horizon_cost
+from ..formulation.problem import stage_weights
+from ..kernels.horizon import plan_cost
 
 if TYPE_CHECKING:
     from ..control.lmpc import LMPC
@@ -66,7 +68,9 @@ class LineSearch:
 
     def __init__(self, controller: LMPC, t: float, x: FloatArray) -> None:
         self.controller, self.x = controller, x
-        self.x_ref = controller.reference(t).state
+        self.x_ref = np.ascontiguousarray(controller.reference(t).state)
+        self._W = stage_weights(controller.weights, controller.horizon)
+        self._R = np.ascontiguousarray(controller.weights.R, dtype=float)
         self.merit: float | None = None
         self.converged, self.stalled = False, False
         self.step_size, self.decrease = 1.0, 0.0
@@ -83,10 +87,13 @@ class LineSearch:
         Returns
         -------
         float
-            :func:`~lmpc_cvx.formulation.problem.horizon_cost` from the measured state.
+            :func:`~lmpc_cvx.formulation.problem.horizon_cost` from the measured state, compiled
+            (:func:`~lmpc_cvx.kernels.horizon.plan_cost`).
         """
         c = self.controller
-        return horizon_cost(c.model, self.x, thrusts, self.x_ref, c.weights, c.dt, c.integrator)
+        p = c.pipeline
+        us = np.ascontiguousarray(thrusts, dtype=float)
+        return float(plan_cost(p.buffers.vehicle, self.x, us, self.x_ref, self._W, self._R, c.dt, p._rk4))
 
     def step(self, pipeline: Pipeline, attempt: Outcome, settings: tuple[Any, ...], first: bool) -> Outcome:
         """The iteration's accepted outcome: the QP's answer, or the step the line search shortened.
