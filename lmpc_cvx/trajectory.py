@@ -369,9 +369,10 @@ class Trajectory:
     ) -> float:
         """Check Assumption 1 (``||p'(t)|| > 0``) on ``[t0, t1]``; return the smallest speed.
 
-        The speed is sampled on a grid and refined around every local minimum. Unlike the
-        check at each evaluation time (:func:`augmented_reference`), this also finds a
-        speed that vanishes between samples (a reference that reverses along a line).
+        The speed is sampled on a grid and refined around its 1000 slowest local minima
+        (all of them on an interval of the paper's length). Unlike the check at each
+        evaluation time (:func:`augmented_reference`), this also finds a speed that
+        vanishes between samples (a reference that reverses along a line).
 
         Parameters
         ----------
