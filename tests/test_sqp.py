@@ -33,7 +33,7 @@ def test_at_the_bluerov2s_first_state_the_sqp_reaches_the_nmpcs_thrust() -> None
     u, record = lmpc.control(0.0, x0)
     info = record.solver
     assert info.converged is True and record.status == "ok"
-    assert np.abs(u - u_nmpc).max() <= 1e-4  # N (measured: 3.7e-6 N)
+    assert np.abs(u - u_nmpc).max() <= 1e-4  # N (measured: 2.0e-5 N)
     assert 1 < info.subproblems < 50 and 0.0 < info.step_size <= 1.0 and info.merit_decrease > 0.0
     assert SolverInfo.from_dict(info.to_dict()) == info  # the SQP's fields are written and read back
     _, one = _pair("bluerov2-sine-disturbed", 1)
