@@ -60,8 +60,9 @@ def _states(name: str) -> SimulationResult:
 def test_the_sqp_converges_to_the_nmpc_along_the_closed_loop(name: str) -> None:
     """20 states of a closed loop on every scenario: converged, and u0 at the NMPC's.
 
-    Within 1e-4 N, or 1e-5 of the thruster's half-width where sqp_tol = 1e-6 of it is larger
-    than that (the supply vessel's 8e5 N thrusters: measured 1.1 N, 1.4e-6 of it).
+    Within 1e-4 N, or 1e-5 of the thruster's half-width where that is larger: the supply
+    vessel's 8e5 N thrusters differ by up to 1.1 N (1.4e-6 of it), which a tighter sqp_tol
+    and solver tolerances do not shrink (the IPOPT reference's accuracy at that scale).
     """
     sc, run = scenario(name), _states(name)
     nmpc, lmpc = _pair(name, 50)
