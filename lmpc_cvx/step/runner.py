@@ -22,6 +22,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -131,7 +132,8 @@ class Runner:
                 break
             if search is not None:  # the line search on the nonlinear cost (lmpc_cvx.step.sqp)
                 settings = self.pipeline.settings(c.builder.scale, c.contraction, c.auxiliary == "saturated")
-                attempt = search.step(self.pipeline, attempt, settings, sqp == 1)
+                finish = functools.partial(self._finished, settings=settings)
+                attempt = search.step(self.pipeline, attempt, finish, sqp == 1)
             best = attempt
             best.subproblems = sqp
             if search is None:
@@ -224,19 +226,23 @@ class Runner:
 
     def _answered(self, answer: Any, n: int, settings: tuple[Any, ...]) -> Outcome:
         """The outcome of a backend's answer: checked once, then finished (plan, objective, first thrust)."""
-        c, p = self.controller, self.pipeline
+        c = self.controller
         if type(answer) is _SolverError:
             return Outcome(reason=FallbackReason.SOLVER_ERROR, message=answer.message)
         outcome = checked_answer(answer, n)
         z = outcome.thrust  # the whole solution vector, checked
         if outcome.reason is None and z is not None:
-            outcome.point = z
-            code, violation, scale, objective, thrusts, states, thrust = p.finish(z, settings)
-            self._accepted(outcome, thrusts, states, objective)
-            outcome.certified = (code, violation, scale, thrust)
+            self._finished(outcome, z, settings)
         elif outcome.status == Status.TIME_LIMIT.value and c.time_budget is not None:
             outcome.reason = FallbackReason.TIME_BUDGET
         return outcome
+
+    def _finished(self, outcome: Outcome, z: FloatArray, settings: tuple[Any, ...]) -> None:
+        """The plan, objective and certified first thrust of the last QP's point ``z`` into ``outcome``."""
+        outcome.point = z
+        code, violation, scale, objective, thrusts, states, thrust = self.pipeline.finish(z, settings)
+        self._accepted(outcome, thrusts, states, objective)
+        outcome.certified = (code, violation, scale, thrust)
 
     def _accepted(self, outcome: Outcome, thrusts: FloatArray, states: FloatArray, objective: float) -> None:
         """A usable answer's plan and objective (in the units of (12a)) into ``outcome``."""

@@ -21,12 +21,13 @@ Without a step that decreases the merit enough, the first iteration keeps the QP
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._validation import FloatArray
-from ..control.horizon import Outcome, Plan
+from ..control.horizon import Outcome
 from ..formulation.problem import stage_weights
 from ..kernels.horizon import plan_cost
 
@@ -95,7 +96,9 @@ class LineSearch:
         us = np.ascontiguousarray(thrusts, dtype=float)
         return float(plan_cost(p.buffers.vehicle, self.x, us, self.x_ref, self._W, self._R, c.dt, p._rk4))
 
-    def step(self, pipeline: Pipeline, attempt: Outcome, settings: tuple[Any, ...], first: bool) -> Outcome:
+    def step(
+        self, pipeline: Pipeline, attempt: Outcome, finish: Callable[[Outcome, FloatArray], None], first: bool
+    ) -> Outcome:
         """The iteration's accepted outcome: the QP's answer, or the step the line search shortened.
 
         Parameters
@@ -104,8 +107,9 @@ class LineSearch:
             The pipeline, with the iteration's QP and warm start still in its buffers.
         attempt : Outcome
             The iteration's usable answer (its ``point`` the QP's solution vector).
-        settings : tuple
-            The pipeline's settings of the iteration (for a finish at another point).
+        finish : callable
+            ``finish(outcome, z)``: the plan, objective and certified first thrust of the QP's
+            point ``z`` into ``outcome`` (the runner's, for a step the line search shortened).
         first : bool
             Whether this is the step's first iteration.
 
@@ -132,7 +136,10 @@ class LineSearch:
             alpha, trial = 0.0, merit
         elif self.stalled:  # the first QP's answer as it is, the LMPC of the paper
             alpha, trial = 1.0, self.cost(attempt.plan.thrusts)
-        outcome = attempt if alpha == 1.0 else _finished_at(c, p, attempt, z_k + alpha * (z_qp - z_k), settings)
+        outcome = attempt
+        if alpha != 1.0:
+            outcome = Outcome(status=attempt.status, message=attempt.message, iterations=attempt.iterations)
+            finish(outcome, np.ascontiguousarray(z_k + alpha * (z_qp - z_k)))
         self.step_size, self.decrease, self.merit = alpha, self.decrease + merit - trial, trial
         assert outcome.plan is not None
         self.thrusts = outcome.plan.thrusts
@@ -150,20 +157,3 @@ def _interpolated(alpha: float, merit: float, trial: float, predicted: float) ->
     curvature = trial - merit - slope
     best = -slope * alpha / (2.0 * curvature) if curvature > 0.0 else 0.5 * alpha
     return min(max(best, 0.1 * alpha), 0.5 * alpha)
-
-
-def _finished_at(c: LMPC, p: Pipeline, attempt: Outcome, z: FloatArray, settings: tuple[Any, ...]) -> Outcome:
-    """``attempt`` with the plan, objective and certified first thrust of the QP's point ``z``."""
-    code, violation, scale, objective, thrusts, states, thrust = p.finish(np.ascontiguousarray(z), settings)
-    cost_scale = c.builder.scale
-    out = Outcome(
-        thrust=thrusts[0],
-        status=attempt.status,
-        message=attempt.message,
-        iterations=attempt.iterations,
-        objective=objective / cost_scale if cost_scale != 1.0 else objective,
-        plan=Plan(p.buffers.t.copy(), thrusts, states),
-        point=z,
-    )
-    out.certified = (code, violation, scale, thrust)
-    return out
