@@ -310,6 +310,53 @@ class CvxpyBackend(BackendBase):
             extras=extras,
         )
 
+    def solve_problem(self, problem: Any, time_limit: float | None = None) -> tuple[Status, str, int | None, float]:
+        """Solve any cvxpy problem with this backend's solver and options (a formulation of your own).
+
+        The problem's variables hold the solution afterwards; its status is mapped by
+        :attr:`status_map`, as this backend's QPs are. A solver exception is a ``SOLVER_ERROR``.
+
+        Parameters
+        ----------
+        problem : cvxpy.Problem
+            The problem (DPP ones are compiled once and then only take new parameter values).
+        time_limit : float, optional
+            Seconds, for a solver with a time limit.
+
+        Returns
+        -------
+        status : Status
+            The neutral status.
+        message : str
+            cvxpy's status and the solver (or the exception).
+        iterations : int or None
+            The solver's iterations.
+        solve_time : float
+            Seconds in ``problem.solve``.
+        """
+        import cvxpy as cp
+
+        self._call_time_limit = time_limit
+        opts = self._call_options()
+        verbose = opts.pop("verbose", self.verbose)
+        start = time.perf_counter()
+        try:
+            problem.solve(solver=self.solver, warm_start=True, verbose=verbose, **opts)
+        except cp.error.SolverError as exc:
+            return Status.SOLVER_ERROR, f"SolverError: {exc}", None, time.perf_counter() - start
+        wall = time.perf_counter() - start
+        stats = problem.solver_stats
+        iterations = None if stats is None or stats.num_iters is None else int(stats.num_iters)
+        code = problem.status
+        refined = _TIME_LIMIT_CODES.get(code) if isinstance(code, str) else None
+        if (
+            refined is not None
+            and opts.get("time_limit", math.inf) < self.native._no_time_limit()
+            and (iterations is None or iterations < opts.get(self.iteration_option, math.inf))
+        ):
+            code = refined
+        return self.status_map.get(code, Status.UNKNOWN), f"{problem.status} ({self.solver})", iterations, wall
+
     def floor_call(self, qp: QP, warm_start: np.ndarray | None = None) -> Callable[[], Any]:
         """:func:`floor_call` for this backend: CVXPY's own per-step cost for a QP of this size.
 

@@ -37,6 +37,7 @@ RUNS: dict[str, tuple[list[str], str]] = {
     "theory_tools.py": ([], "max ||gamma(t)|| / ||gamma(0)||"),
     "campaign.py": (["--samples", "1", "--steps", "10"], "lmpc-cvx/campaign-report/1"),
     "custom_backend.py": (["--steps", "10"], "fallbacks by reason"),
+    "custom_constraints.py": (["--steps", "30"], "held on the applied thrust"),
 }
 #: the examples that test_presets.py runs
 ELSEWHERE = {"quickstart.py", "custom_vehicle.py"}
@@ -60,6 +61,7 @@ FIGURES: dict[str, set[str]] = {
         "success_rate.png",
     },
     "custom_backend.py": {"position_error.png"},
+    "custom_constraints.py": {"paths.png"},
 }
 
 

@@ -640,7 +640,8 @@ def test_a_number_json_cannot_hold_is_a_result_file_error(tmp_path) -> None:
 
 def test_of_makes_the_records_the_constructors_make() -> None:
     """``SolverInfo.of`` and ``StepRecord.of`` (the per-step route) set every field as the constructors do."""
-    sqp = ("converged", "step_size", "merit_decrease")  # set by an SQP step only (dataclasses.replace)
+    # set by an SQP step, or with user constraints, only (dataclasses.replace)
+    sqp = ("converged", "step_size", "merit_decrease", "constraints")
     values = {f.name: object() for f in dataclasses.fields(SolverInfo) if f.name not in sqp}
     info = SolverInfo.of(**values)
     assert info == SolverInfo(**values) and hash(info) == hash(SolverInfo(**values))

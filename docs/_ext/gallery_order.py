@@ -11,6 +11,7 @@ ORDER = (
     "paper_case2.py",
     "waypoints.py",
     "custom_vehicle.py",
+    "custom_constraints.py",
     "compare_solvers.py",
     "nmpc_reference.py",
     "theory_tools.py",

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from .._validation import FloatArray
+from .checks import ConstraintCheck, read_checks
 
 #: Status of a step whose thrust came from the controller's own law or optimizer.
 STATUS_OK = "ok"
@@ -61,6 +62,9 @@ class SolverInfo:
         The SQP's last step size (1: the QP's answer; less: the line search shortened it).
     merit_decrease : float or None
         The decrease of the cost (12a) on the nonlinear model over the step's SQP iterations.
+    constraints : tuple of ConstraintCheck or None
+        The user's constraints (:mod:`lmpc_cvx.constraints`), each measured on the plan and on
+        the applied thrust; ``None`` without user constraints (or when no QP was solved).
     """
 
     solver: str
@@ -76,6 +80,7 @@ class SolverInfo:
     converged: bool | None = None
     step_size: float | None = None
     merit_decrease: float | None = None
+    constraints: tuple[ConstraintCheck, ...] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as a JSON-ready dictionary.
@@ -102,6 +107,9 @@ class SolverInfo:
             value = data.pop(key)
             if value is not None:
                 data[key] = bool(value) if key == "converged" else encode_float(value)
+        checks = data.pop("constraints")
+        if checks is not None:  # written only with user constraints
+            data["constraints"] = [check.to_dict() for check in checks]
         return data
 
     @classmethod
@@ -258,6 +266,7 @@ class SolverInfo:
             converged=None if data.get("converged") is None else flag("converged", False),
             step_size=decode_optional_float(data.get("step_size"), "step_size"),
             merit_decrease=decode_optional_float(data.get("merit_decrease"), "merit_decrease"),
+            constraints=read_checks(data.get("constraints")),
         )
 
 

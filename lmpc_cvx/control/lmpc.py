@@ -28,6 +28,7 @@ hold the kernels to; :meth:`LMPC.control` does not use it.
 from __future__ import annotations
 
 import inspect
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -36,6 +37,7 @@ from solvers.base import Backend
 from solvers.qp import QP
 
 from .._validation import FloatArray, as_count, as_positive, as_time
+from ..constraints import as_constraint, unique_names
 from ..errors import BackendUnavailableError, InvalidArgumentError, UnknownBackendError
 from ..formulation.condensed import CondensedQP
 from ..formulation.linearization import linearize, rollout
@@ -77,9 +79,10 @@ class LMPC(RecedingHorizonController):
     warm_start : str
         Linearization trajectory: ``"backstepping"`` (rollout under ``h_sat``) or
         ``"shifted"`` (the previous plan shifted by one step).
-    form : str
+    form : str, optional
         ``"condensed"`` (dense, ``nN`` variables for ``n`` thrusters) or ``"sparse"`` (states
-        and thrusts).
+        and thrusts). Default: condensed, or sparse with user constraints or costs and with
+        ``backend="cvxpygen"`` (which need the states).
     max_iterations : int
         SQP iterations (Remark 1: more iterations, better optimum): after the first QP,
         re-linearize along the new iterate and solve again, up to this many QPs. Each QP's
@@ -103,6 +106,18 @@ class LMPC(RecedingHorizonController):
         came late included, applies the fallback (reason ``"time-budget"``); a later SQP
         iteration that does so keeps the previous iteration's solution. Only the
         certification (tens of microseconds) runs after the last check. ``None``: no limit.
+    constraints : sequence, optional
+        Your own constraints of (12) (:mod:`lmpc_cvx.constraints`: ready ones such as
+        ``thrust_rate``, ``velocity_bounds``, ``half_plane``, or callables ``f(v)`` returning
+        cvxpy constraints in the :class:`~lmpc_cvx.constraints.HorizonVariables` ``v``).
+        Problem (12) with them is solved through cvxpy: ``backend`` must then be a
+        ``"cvxpy-<solver>"`` backend, ``"cvxpy:<SOLVER>"`` (any solver cvxpy has) or
+        ``"cvxpygen"``. The certification is unchanged (the box and (12e) on the applied thrust,
+        else the fallback), and ``record.solver.constraints`` says whether each held on the plan
+        and on the applied thrust.
+    costs : sequence of callable, optional
+        Your own cost terms ``f(v) -> cvxpy expression`` (convex, in the units of (12a)), added
+        to (12a); as ``constraints``, they need a cvxpy backend.
     **overrides
         Fields of :class:`~lmpc_cvx.settings.HorizonSettings` given directly (``horizon=10``);
         they override ``settings``.
@@ -127,6 +142,9 @@ class LMPC(RecedingHorizonController):
     UnknownBackendError, BackendUnavailableError
         For an unknown backend name, or one whose package is not installed (the message
         names the pip extra).
+    InvalidArgumentError
+        For user constraints with a backend that is not a cvxpy one, with the condensed form
+        or with ``max_iterations > 1``.
     """
 
     name = "lmpc"
@@ -139,22 +157,41 @@ class LMPC(RecedingHorizonController):
         *,
         settings: HorizonSettings | None = None,
         warm_start: str = "backstepping",
-        form: str = "condensed",
+        form: str | None = None,
         max_iterations: int = 1,
         sqp_tol: float = 1e-6,
         backend_options: dict[str, Any] | None = None,
         time_budget: float | None = None,
+        constraints: Sequence[Any] = (),
+        costs: Sequence[Any] = (),
         **overrides: Any,
     ) -> None:
         super().__init__(model, trajectory, resolve_settings(settings, overrides, "LMPC"))
         check_name("warm_start", warm_start, WARM_STARTS)
+        self.constraints = unique_names([as_constraint(item, i) for i, item in enumerate(constraints)])
+        self.costs = list(costs)
+        cvxpy_route = bool(self.constraints or self.costs) or is_problem_backend(backend)
+        form = ("sparse" if cvxpy_route else "condensed") if form is None else form
         check_name("form", form, FORMS)
         self.warm_start = warm_start
         self.form = form
         self.max_iterations = as_count("max_iterations", max_iterations, minimum=1)
         self.sqp_tol = as_positive("sqp_tol", sqp_tol)
         self.time_budget = None if time_budget is None else as_positive("time_budget", time_budget)
-        self.solver = make_backend(backend, backend_options)
+        #: problem (12) through cvxpy as the step's backend (user constraints, cvxpygen), or None
+        self.problem_backend: Any = None
+        self.solver: Backend
+        if cvxpy_route:
+            from ..step.cvxpy_step import problem_backend
+
+            if form != "sparse" or self.max_iterations > 1:
+                raise InvalidArgumentError(
+                    f"user constraints, costs and backend {backend!r} need form='sparse' and max_iterations=1,"
+                    f" got form={form!r}, max_iterations={self.max_iterations}"
+                )
+            self.solver = self.problem_backend = problem_backend(self, backend, backend_options)
+        else:
+            self.solver = make_backend(backend, backend_options)
         self.backend = str(self.solver.name)
         self._native_time_limit = accepts_time_limit(self.solver)
         builder = CondensedQP if form == "condensed" else SparseQP
@@ -186,6 +223,8 @@ class LMPC(RecedingHorizonController):
         """Forget the plan (used by the shifted warm start)."""
         super().reset()
         self._previous = None
+        if self.problem_backend is not None:  # no thrust applied before the run's first step
+            self.problem_backend.reset()
         reset_scale = getattr(self.builder, "reset_scale", None)
         if callable(reset_scale):  # a new run chooses its cost scale again
             reset_scale()
@@ -325,11 +364,50 @@ class LMPC(RecedingHorizonController):
         x = self.model.check_state(x, "x")
         return self.runner.step(t, x)
 
+    def cvxpy_problem(self) -> Any:
+        """Problem (12) at a step as a DPP cvxpy problem, with this LMPC's constraints and costs.
+
+        A new problem each call (the controller's own is not shared), whose ``fill(t, x)``
+        sets its parameters from the same kernels a step runs::
+
+            p = lmpc.cvxpy_problem()
+            p.fill(0.0, x0)
+            p.problem.solve()
+            w0 = p.variables["w"].value[0]      # the first normalized thrust
+
+        Returns
+        -------
+        lmpc_cvx.step.cvxpy_step.CvxpyProblem
+            ``.problem`` (the ``cvxpy.Problem``), ``.variables``, ``.parameters``,
+            ``.expressions``, ``.costs``, ``.constraints`` (dicts by name) and ``.fill``.
+        """
+        from ..formulation.dpp import Problem12
+        from ..step.cvxpy_step import CvxpyProblem
+
+        problem = Problem12(self.horizon, self.dt, self.weights, self.box, self.constraints, self.costs)
+        return CvxpyProblem(self, problem)
+
     def _shifted_guess(self) -> FloatArray | None:
         if self._previous is None:
             return None
         prev = self._previous
         return np.vstack((prev[1:], prev[-1:]))
+
+
+def is_problem_backend(backend: object) -> bool:
+    """Whether ``backend`` names a solver of problem (12) as a cvxpy problem (``cvxpygen``, ``cvxpy:<SOLVER>``).
+
+    Parameters
+    ----------
+    backend : object
+        A backend name or object.
+
+    Returns
+    -------
+    bool
+        True for those names.
+    """
+    return isinstance(backend, str) and (backend == "cvxpygen" or backend.startswith("cvxpy:"))
 
 
 def accepts_time_limit(backend: object) -> bool:

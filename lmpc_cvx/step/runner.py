@@ -110,6 +110,17 @@ class Runner:
             If the reference speed falls below ``MIN_REFERENCE_SPEED`` on the horizon.
         """
         c = self.controller
+        if c.problem_backend is not None:  # the user's constraints measured on the plan and the applied thrust
+            thrust, record = self._step(t, x)
+            checks = c.problem_backend.checks(thrust)
+            if checks is not None and record.solver is not None:
+                record = dataclasses.replace(record, solver=dataclasses.replace(record.solver, constraints=checks))
+            return thrust, record
+        return self._step(t, x)
+
+    def _step(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord]:
+        """:meth:`step` without the user constraints' checks."""
+        c = self.controller
         start = time.perf_counter()
         guess = c._shifted_guess() if c.warm_start == "shifted" else None
         if c.max_iterations == 1 and c.time_budget is None and c.builder.fixed_scale is not None:

@@ -10,6 +10,7 @@ its records::
     result = simulate(plant, lmpc, trajectory, x0, steps=300)
     assert_thrust_within_box(result, lmpc.model, lmpc.box)
     assert_contraction(result, lmpc.model, trajectory)
+    assert_constraints(result, lmpc.constraints)      # your own (lmpc_cvx.constraints)
 
 A failure is an :class:`AssertionError` (:class:`ConstraintViolation`) naming the first step
 that fails, its time and its margin. :func:`constraint_report` gives the margins of every
@@ -41,31 +42,24 @@ from ..sim.result import SimulationResult
 from ..thrust import ThrustBox, as_box
 from ..trajectory import Trajectory
 from ..vehicles.model import as_vehicle_model
+from .user import assert_constraints, recorded_constraints, user_margins
+from .violation import ConstraintViolation
 
 __all__ = [
     "AUXILIARIES",
     "ConstraintReport",
     "ConstraintViolation",
+    "assert_constraints",
     "assert_contraction",
     "assert_thrust_within_box",
     "box_margins",
     "constraint_report",
     "contraction_margins",
+    "user_margins",
 ]
 
 #: what (12e) compares the thrust with: ``h_sat(x)`` (the LMPC's default) or the law ``h(x)``
 AUXILIARIES = ("saturated", "unsaturated")
-
-
-class ConstraintViolation(AssertionError):
-    """A constraint failed at a step: the message names it; the step, its time and margin are attributes."""
-
-    def __init__(self, constraint: str, step: int, t: float, margin: float, bound: float, failing: int) -> None:
-        self.constraint, self.step, self.t, self.margin, self.bound = constraint, step, t, margin, bound
-        super().__init__(
-            f"{constraint} fails at step {step} (t = {t:g} s): margin {margin:.3g} > {bound:g}"
-            f" ({failing} failing step{'s' if failing != 1 else ''} in all)"
-        )
 
 
 def _result(result: Any) -> SimulationResult:
@@ -227,7 +221,9 @@ class ConstraintReport:
     t : ndarray, shape (steps,)
         The times [s].
     margins : dict of str to ndarray
-        Constraint -> its relative margin per step (``box``, ``contraction``).
+        Constraint -> its relative margin per step (``box``, ``contraction``), and for each
+        user constraint (:mod:`lmpc_cvx.constraints`) its violation on the applied thrust
+        beyond its tolerance (NaN at a step that solved nothing).
     bounds : dict of str to float
         Constraint -> the largest margin that satisfies it.
     """
@@ -306,11 +302,12 @@ def constraint_report(
         failing steps.
     """
     result = _result(result)
-    return ConstraintReport(
-        t=np.asarray(result.t[: result.steps], dtype=float),
-        margins={
-            "box": box_margins(result, model, box),
-            "contraction": contraction_margins(result, model, trajectory, Kp=Kp, Kd=Kd, auxiliary=auxiliary, box=box),
-        },
-        bounds={"box": 0.0, "contraction": CONTRACTION_RTOL},
-    )
+    margins = {
+        "box": box_margins(result, model, box),
+        "contraction": contraction_margins(result, model, trajectory, Kp=Kp, Kd=Kd, auxiliary=auxiliary, box=box),
+    }
+    bounds = {"box": 0.0, "contraction": CONTRACTION_RTOL}
+    for name in recorded_constraints(result):  # the user's, on the applied thrust, beyond their tolerance
+        margins[name] = user_margins(result, name, "applied")
+        bounds[name] = 0.0
+    return ConstraintReport(t=np.asarray(result.t[: result.steps], dtype=float), margins=margins, bounds=bounds)
