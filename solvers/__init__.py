@@ -50,6 +50,7 @@ from .registry import (
     register,
     unregister,
 )
+from .stages import Stages
 
 __all__ = [
     "QP",
@@ -66,6 +67,7 @@ __all__ = [
     "QPStructure",
     "RawResult",
     "SolverError",
+    "Stages",
     "Status",
     "UnknownBackendError",
     "UnsupportedError",

@@ -25,7 +25,8 @@ from ._convert import (
     point_arg,
     vector_arg,
 )
-from .errors import InvalidQPError
+from .errors import InvalidArgumentError, InvalidQPError
+from .stages import Stages
 
 __all__ = ["QP", "Matrix", "QPStructure"]
 
@@ -51,6 +52,7 @@ class QPStructure:
     P_pattern: str | tuple[bytes, bytes]
     A_pattern: str | tuple[bytes, bytes]
     masks: bytes
+    stages: Stages | None = None
 
 
 @dataclass(frozen=True, eq=False, init=False)
@@ -72,6 +74,9 @@ class QP:
         (for ``l``) or ``+inf`` (for ``u``) on every row.
     lb, ub : array_like, shape (n,), optional
         Variable bounds; ``None`` means unbounded. Entries may be infinite.
+    stages : Stages, optional
+        The QP's stage (optimal-control) structure, for the backends that exploit it
+        (:mod:`solvers.stages`; the others ignore it). ``None``: none declared.
 
     Raises
     ------
@@ -79,6 +84,8 @@ class QP:
         If a field has the wrong shape, contains NaN (or an infinite entry in
         ``P``, ``q`` or ``A``), if ``l > u`` or ``lb > ub`` somewhere, or if
         ``P`` is not square and symmetric within :data:`SYMMETRY_RTOL`.
+    InvalidArgumentError
+        If ``stages`` is not a :class:`Stages` of the QP's sizes.
 
     Notes
     -----
@@ -101,6 +108,7 @@ class QP:
     u: np.ndarray
     lb: np.ndarray | None
     ub: np.ndarray | None
+    stages: Stages | None
 
     def __init__(
         self,
@@ -111,9 +119,11 @@ class QP:
         u: ArrayLike | None = None,
         lb: ArrayLike | None = None,
         ub: ArrayLike | None = None,
+        stages: Stages | None = None,
     ) -> None:
         for name, value in (("P", P), ("q", q), ("A", A), ("l", l), ("u", u), ("lb", lb), ("ub", ub)):
             object.__setattr__(self, name, value)
+        object.__setattr__(self, "stages", stages)
         self.__post_init__()
 
     def __post_init__(self) -> None:
@@ -140,6 +150,10 @@ class QP:
             object.__setattr__(self, name, value)
         object.__setattr__(self, "lb", lb)
         object.__setattr__(self, "ub", ub)
+        if self.stages is not None:
+            if not isinstance(self.stages, Stages):
+                raise InvalidArgumentError(f"stages must be a solvers.Stages or None, got {self.stages!r}")
+            self.stages.check(n, m)
 
     @classmethod
     def trusted(
@@ -153,6 +167,7 @@ class QP:
         ub: np.ndarray | None = None,
         *,
         structure: QPStructure | None = None,
+        stages: Stages | None = None,
     ) -> QP:
         """Wrap arrays that a producer guarantees valid, without validating or copying them.
 
@@ -161,10 +176,11 @@ class QP:
         ``P``, ``q``, ``A``, ``l <= u``, ``lb <= ub``, symmetric ``P``, ``A`` a matrix).
         The caller must not modify the arrays afterwards. ``structure`` may pass a
         :class:`QPStructure` known from an earlier QP of the same producer, which
-        saves recomputing it. Use the normal constructor for anything else.
+        saves recomputing it (it must carry the same ``stages``). ``stages`` is the QP's
+        :class:`Stages`, unchecked. Use the normal constructor for anything else.
         """
         self = object.__new__(cls)
-        fields = {"P": P, "q": q, "A": A, "l": l, "u": u, "lb": lb, "ub": ub}
+        fields = {"P": P, "q": q, "A": A, "l": l, "u": u, "lb": lb, "ub": ub, "stages": stages}
         if structure is not None:
             fields["structure"] = structure
         object.__setattr__(self, "__dict__", fields)  # the fields at once (frozen: no setattr per field)
@@ -296,7 +312,9 @@ class QP:
         masks = finite_mask_bytes(self.l, self.u, lb, ub, self.eq_rows, self.fixed_vars)
         P_pattern = _sparse_pattern(self._P_upper) if sp.issparse(self.P) else "dense"
         A_pattern = _sparse_pattern(self._A_csc) if sp.issparse(self.A) else "dense"
-        return QPStructure(n=self.n, m=self.m, P_pattern=P_pattern, A_pattern=A_pattern, masks=masks)
+        return QPStructure(
+            n=self.n, m=self.m, P_pattern=P_pattern, A_pattern=A_pattern, masks=masks, stages=self.stages
+        )
 
     # -------------------------------------------------------- residuals
     def objective(self, z: Any) -> float:

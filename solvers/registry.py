@@ -49,6 +49,7 @@ _BUILTINS: dict[str, str] = {
     "proxqp": ".proxqp_:ProxQPBackend",
     "clarabel": ".clarabel_:ClarabelBackend",
     "highs": ".highs_:HiGHSBackend",
+    "hpipm": ".hpipm_:HPIPMBackend",
     "cvxpy-daqp": ".cvxpy_:CvxpyDAQPBackend",
     "cvxpy-piqp": ".cvxpy_:CvxpyPIQPBackend",
     "cvxpy-clarabel": ".cvxpy_:CvxpyClarabelBackend",

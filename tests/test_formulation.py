@@ -125,5 +125,5 @@ def test_trusted_qps_pass_full_validation(
     builder = (CondensedQP if form == "condensed" else SparseQP)(ctrl.horizon, ctrl.weights, ctrl.u_max)
     for _ in range(2):  # the second build reuses the cached structure
         qp = builder.build(lin, contraction if contraction_on else None)
-        checked = QP(P=qp.P, q=qp.q, A=qp.A, l=qp.l, u=qp.u, lb=qp.lb, ub=qp.ub)
+        checked = QP(P=qp.P, q=qp.q, A=qp.A, l=qp.l, u=qp.u, lb=qp.lb, ub=qp.ub, stages=qp.stages)
         assert checked.structure == qp.structure

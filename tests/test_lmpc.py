@@ -115,7 +115,8 @@ def test_infeasible_qp_falls_back_to_h_sat_with_the_reason(backend: str) -> None
         np.testing.assert_allclose(result.thrust[k], law.h_sat(result.x[k], result.t[k]), rtol=1e-12, atol=1e-9)
     reasons = {r.fallback_reason for r in result.records}
     assert sum(result.fallbacks.values()) == 8
-    if backend not in ("osqp", "cvxpy-osqp"):  # ADMM may stop at max_iter instead of certifying infeasibility
+    # ADMM may stop at max_iter instead of certifying infeasibility; HPIPM has no infeasibility detection
+    if backend not in ("osqp", "cvxpy-osqp", "hpipm"):
         assert reasons == {"infeasible"}
 
 

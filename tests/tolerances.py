@@ -11,6 +11,7 @@ THRUST_ATOL = {
     "piqp": 1e-3,
     "daqp": 1e-3,
     "highs": 1e-3,
+    "hpipm": 1e-3,
     "proxqp": 1e-2,
     "osqp": 5e-2,
     "cvxpy-clarabel": 1e-3,

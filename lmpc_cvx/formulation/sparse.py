@@ -10,6 +10,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from solvers.qp import QP, QPStructure
+from solvers.stages import Stages
 
 from .._validation import FloatArray, all_finite
 from ..errors import InvalidArgumentError
@@ -61,6 +62,8 @@ class SparseQP:
         The factor :func:`~lmpc_cvx.formulation.problem.cost_scale` applied to the cost of the last QP
         built (chosen at the first build, see :meth:`reset_scale`): its objective divided by
         ``scale`` is (12a) up to a constant.
+    stages : solvers.Stages
+        The QP's stage structure (:func:`sparse_stages`), carried by every QP it builds.
     """
 
     form = "sparse"
@@ -104,6 +107,7 @@ class SparseQP:
         self._lb = np.concatenate((np.full(nx, -np.inf), -np.ones(nw)))
         self._ub = np.concatenate((np.full(nx, np.inf), np.ones(nw)))
         self._structures: dict[bool, QPStructure] = {}
+        self.stages = sparse_stages(N, nu)
 
     def reset_scale(self) -> None:
         """Let the next :meth:`build` choose the cost scale again (a new closed-loop run)."""
@@ -204,6 +208,7 @@ class SparseQP:
             self._lb,
             self._ub,
             structure=self._structures.get(key),
+            stages=self.stages,
         )
         self._structures.setdefault(key, qp.structure)
         return qp
@@ -255,6 +260,43 @@ class SparseQP:
         """
         dx = z[: self._nx].reshape(self.horizon, NX)
         return np.vstack((lin.x_bar[:1], lin.x_bar[1:] + dx))
+
+
+def sparse_stages(horizon: int, nu: int) -> Stages:
+    """The stage structure of the sparse QP of (12) in ``z = (dx_1, .., dx_N, w_0, .., w_{N-1})``.
+
+    Stage ``k`` has the state ``dx_k`` (none at ``k = 0``: ``dx_0 = 0``) and the input ``w_k``
+    (none at ``k = N``); the dynamics rows of stage ``k`` are the QP's rows ``6k .. 6k + 5``
+    (those of ``dx_{k+1}``) and the one general row, (12e) on ``w_0``, is the last row, at
+    stage 0.
+
+    Parameters
+    ----------
+    horizon : int
+        The horizon ``N``.
+    nu : int
+        The number of thrusters.
+
+    Returns
+    -------
+    solvers.Stages
+        ``nx = (0, 6, .., 6)``, ``nu = (n, .., n, 0)``, ``ng = (1, 0, .., 0)`` with the
+        permutations of the variables and rows into the stage order.
+    """
+    N, nX = horizon, horizon * NX
+    variables: list[np.ndarray] = [nX + np.arange(nu)]
+    for k in range(1, N + 1):
+        variables.append((k - 1) * NX + np.arange(NX))
+        if k < N:
+            variables.append(nX + k * nu + np.arange(nu))
+    rows: list[np.ndarray] = [np.arange(NX), np.array([nX])] + [k * NX + np.arange(NX) for k in range(1, N)]
+    return Stages(
+        (0,) + (NX,) * N,
+        (nu,) * N + (0,),
+        (1,) + (0,) * N,
+        np.concatenate(variables),
+        np.concatenate(rows).astype(np.int64),
+    )
 
 
 def sparse_qp(

@@ -294,7 +294,15 @@ class Pipeline:
             self._u[nx] = self._prepared[1]
             self._P = builder.scaled_hessian(builder.scale)
             qp = QP.trusted(
-                self._P, b.q_scaled, self._A, self._l, self._u, builder._lb, builder._ub, structure=structure
+                self._P,
+                b.q_scaled,
+                self._A,
+                self._l,
+                self._u,
+                builder._lb,
+                builder._ub,
+                structure=structure,
+                stages=builder.stages,
             )
         if structure is None:
             self._structures[key] = qp.structure

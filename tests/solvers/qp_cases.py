@@ -65,6 +65,10 @@ EXPECT: dict[str, Expect] = {
     # active-set solution (observed 2e-9); when it fails OSQP returns the
     # ADMM iterate, off by about eps / lambda_min(P) ~ 1e-6: hence 1e-5.
     "osqp": Expect(x_tol=1e-5, residual=1e-5),
+    # Interior point (Riccati) to HPIPM's absolute tolerances 1e-8: x within ~4e-8 of
+    # the reference on the test QPs. No infeasibility detection: an infeasible QP ends at
+    # HPIPM's minimal step (NUMERICAL_ERROR) or at its iteration limit.
+    "hpipm": Expect(x_tol=1e-6, residual=1e-7, infeasible=Status.NUMERICAL_ERROR),
     # The cvxpy backends solve a reformulation (t = F x, P = F'F) with the
     # native solver's tolerances, so their accuracy matches the native
     # backend's (observed: identical worst cases); same bounds.

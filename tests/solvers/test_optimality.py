@@ -30,6 +30,7 @@ EXTRA_FIELDS = {
     "daqp": {"iterations", "solve_time", "fval"},
     "proxqp": {"pri_res", "dua_res", "duality_gap", "run_time"},
     "highs": {"qp_iteration_count", "max_primal_infeasibility", "objective_function_value", "run_time"},
+    "hpipm": {"res_stat", "res_eq", "res_ineq", "res_comp", "dual_gap", "obj"},
 }
 CVXPY_FIELDS = {"solver_name", "solve_time", "num_iters", "extra_stats", "compilation_time"}
 

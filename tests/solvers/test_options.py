@@ -22,6 +22,7 @@ KNOWN_NAMES = {
     "daqp": {"eps_prox", "dual_tol", "cycle_tol", "time_limit"},
     "proxqp": {"initial_guess", "mu_min_eq", "compute_preconditioner", "check_duality_gap"},
     "highs": {"presolve", "qp_regularization_value", "qp_iteration_limit", "solver"},
+    "hpipm": {"mode", "iter_max", "tol_stat", "mu0", "reg_prim", "warm_start"},
     "cvxpy-osqp": {"rho", "polishing", "adaptive_rho"},
     "cvxpy-clarabel": {"direct_solve_method", "tol_ktratio"},
     "cvxpy-piqp": {"kkt_solver", "reg_lower_limit"},

@@ -39,6 +39,7 @@ BUILTINS = [
     "proxqp",
     "clarabel",
     "highs",
+    "hpipm",
     "cvxpy-daqp",
     "cvxpy-piqp",
     "cvxpy-clarabel",
@@ -127,6 +128,7 @@ def test_not_installed_solver_of_a_cvxpy_backend_names_its_extra(monkeypatch) ->
         ("osqp", "osqp", "osqp"),
         ("proxqp", "proxsuite", "proxqp"),
         ("highs", "highspy", "highs"),
+        ("hpipm", "casadi", "hpipm"),
         ("cvxpy-osqp", "cvxpy", "cvxpy"),
     ],
 )

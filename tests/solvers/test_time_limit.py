@@ -12,10 +12,10 @@ from solvers import InvalidArgumentError, Status, get_backend, registry
 from .qp_cases import EXPECT, backend_params, random_qp
 
 # Measured (osqp 1.1.3, clarabel 0.11.1, highspy 1.16, daqp 0.11, piqp 0.7,
-# proxsuite 0.8, cvxpy 1.9.3): the native solvers with a time limit. PIQP and
-# ProxQP have no such setting; CVXPY drops DAQP's time_limit.
+# proxsuite 0.8, cvxpy 1.9.3, HPIPM of casadi 3.8.2): the native solvers with a time
+# limit. PIQP, ProxQP and HPIPM have no such setting; CVXPY drops DAQP's time_limit.
 WITH_TIME_LIMIT = ["osqp", "clarabel", "highs", "daqp", "cvxpy-osqp", "cvxpy-clarabel"]
-WITHOUT_TIME_LIMIT = ["piqp", "proxqp", "cvxpy-piqp", "cvxpy-daqp"]
+WITHOUT_TIME_LIMIT = ["piqp", "proxqp", "hpipm", "cvxpy-piqp", "cvxpy-daqp"]
 
 # QPs of one structure that need more iterations than a first time check
 # takes: DAQP looks at the clock every 32 iterations, and needs 46-57

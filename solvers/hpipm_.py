@@ -1,0 +1,290 @@
+"""Backend for `HPIPM <https://github.com/giaf/hpipm>`_ (interior point, Riccati recursion on the stages).
+
+HPIPM solves optimal-control QPs: stages ``k = 0 .. N`` of states ``x_k`` and inputs ``u_k``,
+the dynamics ``x_{k+1} = A_k x_k + B_k u_k + b_k``, a cost that couples one stage's variables
+only, box bounds and general rows ``lg <= C_k x_k + D_k u_k <= ug`` per stage, in time linear in
+``N``. It is reached through its own C API (:mod:`solvers.hpipm_native`) in the library that
+CasADi's wheels ship (the ``hpipm`` extra installs CasADi), not through CasADi's ``conic``
+interface: no CasADi function is built or called.
+
+A QP declares its stages with ``QP(..., stages=Stages(nx, nu, ng, variables, rows))``
+(:mod:`solvers.stages`); the variables and rows may be in any order (the index arrays of
+:class:`~solvers.hpipm_map.StageMap`, computed at setup, permute them). A QP without
+stages is solved as one stage whose inputs are all its variables and whose general rows
+are all its rows (:meth:`~solvers.stages.Stages.single`): HPIPM then factors one dense
+block, which is correct for any QP but has none of the structure's speed. A QP whose
+numbers break its declared structure (a cost or row entry across stages, a dynamics
+coefficient of ``x_{k+1}`` other than 1) is refused: the solve returns
+:attr:`~solvers.Status.SOLVER_ERROR` naming the entry.
+
+Infinite sides are not replaced by large numbers: a component with no finite bound is left
+out of HPIPM's ``idxbx``/``idxbu``, and an infinite side of a bound or row is switched off
+by HPIPM's mask of that side. Equalities (``l = u``, fixed variables) are declared as such.
+Update path: the numbers are gathered into HPIPM's stage arrays and packed by
+``d_ocp_qp_set_all``; the solve is ``d_ocp_qp_ipm_solve`` and ``d_ocp_qp_sol_get_all``.
+Interior point: a primal warm start is ignored. HPIPM has no time limit and no
+infeasibility detection (an infeasible QP ends at the iteration limit or at HPIPM's
+minimal step, both non-usable statuses).
+:meth:`~solvers.timing.BareCalls.bare_call`: the stage arrays copied in, ``set_all`` and the
+solve; it returns HPIPM's status.
+
+Settings: ``mode`` (HPIPM's default set: ``"speed_abs"``, ``"speed"``, ``"balance"``,
+``"robust"``; default ``"robust"``) and the names of ``d_ocp_qp_ipm_arg_set_<name>``
+(:data:`~solvers.hpipm_native.ARG_SETTINGS`: ``iter_max``, ``tol_stat``, ``mu0``, ...).
+Extras: HPIPM's residuals (``res_stat``, ``res_eq``, ``res_ineq``, ``res_comp``), ``dual_gap``
+and ``obj``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from .answers import RawResult
+from .backend import BackendBase
+from .errors import InvalidOptionError, InvalidQPError, NativeSolverError
+from .hpipm_map import StageMap
+from .hpipm_native import ARG_SETTINGS, MODES, HPIPMProblem, library_path
+from .qp import QP, Status
+
+__all__ = ["HPIPMBackend"]
+
+_NAMES = {0: "SUCCESS", 1: "MAX_ITER", 2: "MIN_STEP", 3: "NAN_SOL", 4: "INCONS_EQ"}
+
+
+class HPIPMBackend(BackendBase):
+    """HPIPM.
+
+    ``eps_abs`` maps to HPIPM's ``tol_stat``, ``tol_eq``, ``tol_ineq`` and ``tol_comp``
+    (HPIPM's tolerances are absolute; ``eps_rel`` has no counterpart and is not used);
+    ``max_iter`` to ``iter_max``.
+    """
+
+    name = "hpipm"
+    fresh_results = True  # x, y and y_bounds are gathered into new arrays
+    package = "casadi"
+    extra = "hpipm"
+    # HPIPM's absolute tolerances: at 1e-10 its stationarity stalls above the tolerance on
+    # QPs with many equality rows among the general rows (observed 5e-3 after 100
+    # iterations); at 1e-8 x was off by up to 2e-6 on the test QPs, at 1e-9 by 4.3e-8.
+    default_eps_abs = 1e-9
+    default_eps_rel = 1e-9
+    default_max_iter = 100
+    supports_time_limit = False
+    option_checks = MappingProxyType(
+        {
+            "tol_stat": "tolerance",
+            "tol_eq": "tolerance",
+            "tol_ineq": "tolerance",
+            "tol_comp": "tolerance",
+            "iter_max": "iterations",
+        }
+    )
+    status_map = MappingProxyType(
+        {
+            "SUCCESS": Status.OPTIMAL,
+            "MAX_ITER": Status.MAX_ITERATIONS,
+            "MIN_STEP": Status.NUMERICAL_ERROR,
+            "NAN_SOL": Status.NUMERICAL_ERROR,
+            "INCONS_EQ": Status.PRIMAL_INFEASIBLE,
+        }
+    )
+
+    @classmethod
+    def missing_requirement(cls) -> tuple[str, str] | None:
+        """``("casadi", "hpipm")`` when CasADi or the HPIPM library in it is missing, else ``None``."""
+        missing = super().missing_requirement()
+        if missing is None and library_path() is None:
+            return ("casadi (a build shipping libhpipm)", cls.extra)
+        return missing
+
+    @classmethod
+    def _native_option_names(cls) -> frozenset[str]:
+        return frozenset(ARG_SETTINGS) | {"mode"}
+
+    def _check_native_settings(self) -> None:
+        values = self._values()
+        mode = values.pop("mode")
+        if mode not in MODES:
+            raise InvalidOptionError(
+                f"setting 'mode' of backend 'hpipm' must be one of {sorted(MODES)}, got {mode!r}",
+                option="mode",
+                backend=self.name,
+            )
+        for key, value in values.items():
+            kind = ARG_SETTINGS[key]
+            integer = kind.__name__ == "c_int"
+            ok = isinstance(value, (int, np.integer)) if integer else isinstance(value, (int, float, np.floating))
+            if not ok or isinstance(value, bool):
+                raise InvalidOptionError(
+                    f"setting {key!r} of backend 'hpipm' must be {'an integer' if integer else 'a number'}, "
+                    f"got {value!r}",
+                    option=key,
+                    backend=self.name,
+                )
+
+    def _values(self) -> dict[str, Any]:
+        values: dict[str, Any] = {"mode": "robust", "iter_max": self.max_iter}
+        for key in ("tol_stat", "tol_eq", "tol_ineq", "tol_comp"):
+            values[key] = self.eps_abs
+        values.update(self.settings)
+        return values
+
+    # ------------------------------------------------------------------ setup and update
+    def _setup(self, qp: QP, warm_start: np.ndarray | None) -> None:
+        self._problem = None
+        smap = StageMap(qp)
+        st = smap.stages
+        values = self._values()
+        mode = values.pop("mode")
+        self._problem = HPIPMProblem(st.nx, st.nu, st.ng, smap.idxbx, smap.idxbu, smap.idxe, smap.masks, mode, values)
+        self._map = smap
+        self._n, self._m = qp.n, qp.m
+        P: Any = qp.P
+        self._P_indices = P.indices if sp.issparse(P) and P.format == "csc" else None
+        self._gathers(qp)
+        self._load(qp)
+
+    def _gathers(self, qp: QP) -> None:
+        """One index (and sign) per entry of HPIPM's float block into the QP's values, end to end.
+
+        The values are ``P``'s entries, ``A``'s, ``q``, ``l``, ``u``, ``lb``, ``ub`` and a
+        trailing 0.0 (taken by the entries no value reaches and by the masked-off infinite
+        sides), copied into one array per load (:meth:`_load`).
+        """
+        smap, problem = self._map, self._problem
+        lengths = [self._P_values(qp).size, qp.A_data().size, qp.n, qp.m, qp.m, qp.n, qp.n]
+        base = dict(zip(("P", "A", "q", "l", "u", "lb", "ub"), np.cumsum([0, *lengths[:-1]])))
+        zero = int(sum(lengths))
+        block, start = problem.block, problem.start  # type: ignore[union-attr]
+        gather = np.full(block.size, zero, dtype=np.intp)
+        sign = np.ones(block.size)
+        for field, dst, src in smap.P_gathers:
+            gather[start[field] + dst] = base["P"] + src
+        for field, dst, src, negate in smap.A_gathers:
+            gather[start[field] + dst] = base["A"] + src
+            if negate:
+                sign[start[field] + dst] = -1.0
+        for field, dst, src in smap.q_gathers:
+            gather[start[field] + dst] = base["q"] + src
+        dst, src = smap.b
+        gather[start["b"] + dst] = base["l"] + src
+        for field, dst, src, side, off in (*smap.bounds, *smap.rows):
+            gather[start[field] + dst] = base[side] + src
+            gather[start[field] + off] = zero  # masked off: HPIPM reads a 0.0 it does not use
+        self._values_buffer = np.zeros(zero + 1)
+        self._slices = [slice(b, b + n) for b, n in zip(base.values(), lengths)]
+        self._gather, self._sign = gather, (sign if (sign < 0).any() else None)
+
+    def _update(self, qp: QP) -> None:
+        if self._same_P_pattern(qp):
+            self._load(qp)
+        else:  # another full pattern of the same upper triangle: set up anew
+            self._setup(qp, None)
+
+    def _load(self, qp: QP) -> None:
+        """Gather the numbers of ``qp`` into HPIPM's stage arrays and pack them (``set_all``)."""
+        smap, problem = self._map, self._problem
+        P = self._P_values(qp)
+        A = qp.A_data()
+        if smap.P_outside.size and np.any(P[smap.P_outside]):
+            raise InvalidQPError("hpipm: P couples variables of different stages (not the declared stage structure)")
+        if smap.A_outside.size and np.any(A[smap.A_outside]):
+            raise InvalidQPError("hpipm: A has an entry outside the declared stage structure")
+        if smap.identity.size and not np.all(A[smap.identity] == 1.0):
+            raise InvalidQPError("hpipm: a dynamics row's coefficient of x_{k+1} is not 1")
+        values, slices = self._values_buffer, self._slices
+        lb, ub = qp.bounds()
+        for part, value in zip(slices, (P, A, qp.q, qp.l, qp.u, lb, ub)):
+            values[part] = value
+        block = problem.block  # type: ignore[union-attr]
+        np.take(values, self._gather, out=block)
+        if self._sign is not None:
+            np.multiply(block, self._sign, out=block)
+        problem.set_all()  # type: ignore[union-attr]
+
+    def _P_values(self, qp: QP) -> np.ndarray:
+        """The stored entries of ``P`` in the order of the map (C order for a dense ``P``)."""
+        P = qp.P
+        if isinstance(P, np.ndarray):
+            return P.reshape(-1)
+        csc = P if P.format == "csc" else sp.csc_matrix(P)
+        return np.asarray(csc.data)
+
+    def _same_P_pattern(self, qp: QP) -> bool:
+        """Whether a sparse ``P`` has the full pattern of the setup (the structure fixes its upper triangle only)."""
+        P, pattern = qp.P, self._map.P_pattern
+        if pattern is None or isinstance(P, np.ndarray):
+            return True
+        csc = P if P.format == "csc" else sp.csc_matrix(P)
+        if csc.indices is self._P_indices:
+            return True
+        same = csc.indices.tobytes() == pattern[1] and csc.indptr.tobytes() == pattern[0]
+        if same:
+            self._P_indices = csc.indices
+        return same
+
+    # ------------------------------------------------------------------ solve
+    def _solve(self, qp: QP, warm_start: np.ndarray | None) -> RawResult:
+        return self._complete(qp, self._run(qp, warm_start))
+
+    def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
+        return self._problem.solve()  # type: ignore[union-attr]
+
+    def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
+        status, iterations = handle
+        sol = self._problem.sol_flat  # type: ignore[union-attr]
+        x = np.empty(self._n)
+        for field, js, src in self._map.x_parts:
+            x[js] = sol[field][src]
+        name = _NAMES.get(status, status)
+        return x, name, name, iterations
+
+    def _complete(self, qp: QP, handle: Any) -> RawResult:
+        x, name, message, iterations = self._primal(qp, handle)
+        smap, sol = self._map, self._problem.sol_flat  # type: ignore[union-attr]
+        y = np.zeros(self._m)
+        rows, src = smap.y_dyn
+        y[rows] = -sol["pi"][src]  # HPIPM's pi multiplies A x + B u + b - x_{k+1}
+        rows, src = smap.y_gen
+        y[rows] = sol["lam_ug"][src] - sol["lam_lg"][src]
+        y_bounds = np.zeros(self._n)
+        js, src = smap.y_bnd
+        y_bounds[js] = sol["lam_ub"][src] - sol["lam_lb"][src]
+        extras = self._problem.residuals()  # type: ignore[union-attr]
+        return RawResult._make(
+            (x, y, y_bounds if qp.has_bounds else None, name, message, iterations, None, None, extras)
+        )
+
+    def _bare(self, qp: QP, warm_start: np.ndarray | None) -> Callable[[], Any]:
+        """The stage arrays copied in, ``d_ocp_qp_set_all`` and ``d_ocp_qp_ipm_solve``; returns the status."""
+        problem = self._problem
+        if problem is None:
+            raise NativeSolverError("hpipm: no problem is set up")
+        saved = [(flat, flat.copy()) for flat in problem.flat.values()]
+        set_all, solve = problem.set_all, problem.solve
+
+        def bare() -> Any:
+            for flat, values in saved:
+                np.copyto(flat, values)
+            set_all()
+            return solve()[0]
+
+        return bare
+
+    def _reset(self) -> None:
+        self._problem = None
+
+    def settings_used(self) -> Mapping[str, Any]:
+        """The values given to HPIPM's IPM argument (derived options and ``settings``).
+
+        Returns
+        -------
+        mapping
+            ``mode`` and the ``d_ocp_qp_ipm_arg_set_<name>`` values.
+        """
+        return MappingProxyType(self._values())
