@@ -29,7 +29,9 @@ minimal step, both non-usable statuses).
 solve; it returns HPIPM's status.
 
 Settings: ``mode`` (HPIPM's default set: ``"speed_abs"``, ``"speed"``, ``"balance"``,
-``"robust"``; default ``"robust"``) and the names of ``d_ocp_qp_ipm_arg_set_<name>``
+``"robust"``; default ``"speed"`` for a QP with declared stages, ``"robust"`` for one without:
+in ``"speed"`` HPIPM ran to its iteration limit on test QPs with 30 equality rows among the
+general rows, which is where the equalities of a QP without stages go) and the names of ``d_ocp_qp_ipm_arg_set_<name>``
 (:data:`~solvers.hpipm_native.ARG_SETTINGS`: ``iter_max``, ``tol_stat``, ``mu0``, ...).
 Extras: HPIPM's residuals (``res_stat``, ``res_eq``, ``res_ineq``, ``res_comp``), ``dual_gap``
 and ``obj``.
@@ -127,8 +129,8 @@ class HPIPMBackend(BackendBase):
                     backend=self.name,
                 )
 
-    def _values(self) -> dict[str, Any]:
-        values: dict[str, Any] = {"mode": "robust", "iter_max": self.max_iter}
+    def _values(self, staged: bool = False) -> dict[str, Any]:
+        values: dict[str, Any] = {"mode": "speed" if staged else "robust", "iter_max": self.max_iter}
         for key in ("tol_stat", "tol_eq", "tol_ineq", "tol_comp"):
             values[key] = self.eps_abs
         values.update(self.settings)
@@ -139,7 +141,7 @@ class HPIPMBackend(BackendBase):
         self._problem = None
         smap = StageMap(qp)
         st = smap.stages
-        values = self._values()
+        values = self._values(qp.stages is not None)
         mode = values.pop("mode")
         self._problem = HPIPMProblem(st.nx, st.nu, st.ng, smap.idxbx, smap.idxbu, smap.idxe, smap.masks, mode, values)
         self._map = smap
