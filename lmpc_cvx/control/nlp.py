@@ -23,11 +23,28 @@ from ..vehicles.model import VehicleModel
 from ..vehicles.symbolic import symbolic_dynamics
 from .certify import FallbackReason
 
-#: NLP methods: IPOPT (interior point, the reference) and CasADi's SQP (the cross-check)
-METHODS: tuple[str, ...] = ("ipopt", "sqpmethod")
+#: NLP methods: IPOPT (interior point, the reference), CasADi's SQP (the cross-check) and fatrop
+#: (interior point exploiting the stage structure, on the stage-wise layout of
+#: :func:`~lmpc_cvx.control.stages.stage_nlp`)
+METHODS: tuple[str, ...] = ("ipopt", "sqpmethod", "fatrop")
 
-#: The fallback reason of every return status of IPOPT 3.14 and CasADi's sqpmethod (``None``:
-#: solved). A status missing from the table (a newer solver) counts as not solved.
+#: fatrop's return flags (``IpSolverReturnFlag`` of the fatrop CasADi 3.8 ships, in its order:
+#: CasADi reports the flag as the integer ``stats()["fatrop"]["return_flag"]``), the statuses
+#: recorded for its steps (:func:`fatrop_status`)
+FATROP_FLAGS: tuple[str, ...] = (
+    "Success",
+    "MaxIterExceeded",
+    "StopAtAcceptablePoint",
+    "LocalInfeasibility",
+    "LineSearchFailed",
+    "ErrorInStepComputation",
+    "Unknown",
+)
+#: the status of a fatrop solve that ended in an exception inside fatrop (its C interface's -1)
+FATROP_EXCEPTION = "Fatrop_Exception"
+
+#: The fallback reason of every return status of IPOPT 3.14, CasADi's sqpmethod and fatrop
+#: (``None``: solved). A status missing from the table (a newer solver) counts as not solved.
 STATUS_REASONS: dict[str, str | None] = {
     "Solve_Succeeded": None,
     "Solved_To_Acceptable_Level": None,
@@ -50,6 +67,15 @@ STATUS_REASONS: dict[str, str | None] = {
     "NonIpopt_Exception_Thrown": FallbackReason.SOLVER_ERROR,
     "Insufficient_Memory": FallbackReason.SOLVER_ERROR,
     "Internal_Error": FallbackReason.SOLVER_ERROR,
+    # fatrop (FATROP_FLAGS): its acceptable point is solved, as IPOPT's is
+    "Success": None,
+    "StopAtAcceptablePoint": None,
+    "MaxIterExceeded": FallbackReason.NOT_SOLVED,
+    "LocalInfeasibility": FallbackReason.INFEASIBLE,
+    "LineSearchFailed": FallbackReason.NOT_SOLVED,
+    "ErrorInStepComputation": FallbackReason.SOLVER_ERROR,
+    "Unknown": FallbackReason.NOT_SOLVED,
+    FATROP_EXCEPTION: FallbackReason.SOLVER_ERROR,
 }
 
 
@@ -101,6 +127,21 @@ def _sqpmethod_defaults() -> dict[str, Any]:
             "print_info": False,
             "error_on_fail": False,
         },
+    }
+
+
+def _fatrop_defaults() -> dict[str, Any]:
+    """fatrop on the stage-wise layout, silenced, to IPOPT's tolerance (``tol = 1e-8``, fatrop's default).
+
+    ``structure_detection = "auto"`` reads the stages off the constraint Jacobian; it needs the
+    ``equality`` flags of the constraints, which the NMPC adds with its problem
+    (:func:`~lmpc_cvx.control.stages.stage_nlp`).
+    """
+    return {
+        "print_time": False,
+        "error_on_fail": False,
+        "structure_detection": "auto",
+        "fatrop": {"print_level": 0, "tol": 1e-8},
     }
 
 
@@ -156,13 +197,13 @@ def nlp_options(
     Parameters
     ----------
     method : str
-        ``"ipopt"`` or ``"sqpmethod"``.
+        ``"ipopt"``, ``"sqpmethod"`` or ``"fatrop"``.
     solver_options : dict or None
         The user's options, merged into the defaults key by key (CasADi's dotted names such
         as ``"ipopt.tol"`` are nested first).
     dual_warm_start : bool
         Whether the warm solver gets the previous step's multipliers (IPOPT: with
-        :data:`IPOPT_WARM_OPTIONS`).
+        :data:`IPOPT_WARM_OPTIONS`; fatrop takes none, see :class:`~lmpc_cvx.control.nmpc.NMPC`).
 
     Returns
     -------
@@ -182,6 +223,9 @@ def nlp_options(
         if dual_warm_start:
             return _merge(_merge(_ipopt_defaults(), {"ipopt": IPOPT_WARM_OPTIONS}), user), cold
         return cold, cold
+    if method == "fatrop":
+        options = _merge(_fatrop_defaults(), user)
+        return options, options
     defaults = _sqpmethod_defaults()
     if user.get("qpsol", "qrqp") != "qrqp":  # the print options are QRQP's
         defaults["qpsol_options"] = {"error_on_fail": False}
@@ -311,6 +355,34 @@ def horizon_nlp(
     lbx = np.concatenate((np.full(nxs, -np.inf), -np.ones(nws)))
     ubx = np.concatenate((np.full(nxs, np.inf), np.ones(nws)))
     return nlp, step, (lbx, ubx, np.array(lbg), np.array(ubg))
+
+
+def fatrop_status(stats: dict[str, Any]) -> tuple[bool, str]:
+    """Whether a fatrop solve succeeded and its status, a name of :data:`FATROP_FLAGS`, from its ``stats()``.
+
+    CasADi's ``success`` and ``return_status`` of fatrop say only converged (0) or not (1), or an
+    exception in fatrop (-1, :data:`FATROP_EXCEPTION`); the reason is fatrop's return flag.
+
+    Parameters
+    ----------
+    stats : dict
+        The solver's ``stats()``.
+
+    Returns
+    -------
+    success : bool
+        Whether the status counts as solved in :data:`STATUS_REASONS` (fatrop's acceptable point
+        too, as IPOPT's).
+    status : str
+        The status.
+    """
+    if stats.get("return_status") == -1:
+        return False, FATROP_EXCEPTION
+    flag = (stats.get("fatrop") or {}).get("return_flag")
+    if not isinstance(flag, int) or not 0 <= flag < len(FATROP_FLAGS):
+        return False, f"return_flag {flag}"
+    status = FATROP_FLAGS[flag]
+    return STATUS_REASONS.get(status, FallbackReason.NOT_SOLVED) is None, status
 
 
 def nlp_rejection(success: bool, status: str) -> str | None:

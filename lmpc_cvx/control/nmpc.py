@@ -4,7 +4,8 @@ Where the LMPC (:mod:`lmpc_cvx.control.lmpc`) solves (12) as a QP linearized alo
 backstepping warm start, this controller keeps the nonlinear discrete model (the
 same Euler or RK4 step as :meth:`VehicleModel.step <lmpc_cvx.vehicles.VehicleModel.step>`,
 on the CasADi form of the model, :func:`~lmpc_cvx.vehicles.symbolic.symbolic_dynamics`) and solves the NLP
-with IPOPT (the reference) or CasADi's ``sqpmethod`` (the cross-check). Any planar
+with IPOPT (the reference), CasADi's ``sqpmethod`` (the cross-check) or fatrop (an
+interior-point method exploiting the stage structure of optimal control). Any planar
 vehicle with ``n >= 3`` thrusters works. Cost, bounds and the contraction constraint
 are exactly the LMPC's:
 
@@ -41,6 +42,19 @@ IPOPT instances are built at construction: a warm one (``warm_start_init_point``
 initialization) for the first step and after a reset or fallback. The first thrust is
 applied only after :func:`~lmpc_cvx.control.certify.certify`; any solver failure (including an
 exception) applies ``h_sat(x)`` with the reason recorded.
+
+fatrop solves the same problem in another layout (:func:`~lmpc_cvx.control.stages.stage_nlp`):
+the variables interleaved stage by stage ``X_0, W_0, X_1, .., X_N``, each stage's dynamics
+first in its constraints (``equality`` flags, ``structure_detection = "auto"``), ``X_0``
+fixed to ``x(t)`` through its bounds; IPOPT's and ``sqpmethod``'s problem is unchanged. fatrop
+does not scale the problem, so its cost carries IPOPT's gradient-based scale, computed at the
+initial point of every step (:func:`~lmpc_cvx.control.stages.objective_scale`), and its
+``tol = 1e-8`` is IPOPT's (unscaled, 21 of the 195 steps of ``paper-case1-disturbed`` stalled
+at an acceptable point or in the line search short of it). Its warm start is IPOPT's primal
+one, the backstepping rollout; fatrop takes no initial multipliers (CasADi's interface ignores
+``lam_x0`` and ``lam_g0`` and fatrop initializes them itself), so there is no dual warm start
+and one instance. Its return flag (``stats()["fatrop"]["return_flag"]``) is the recorded status
+(:data:`~lmpc_cvx.control.nlp.FATROP_FLAGS`).
 """
 
 from __future__ import annotations
@@ -65,11 +79,13 @@ from .nlp import (
     IPOPT_WARM_OPTIONS,
     METHODS,
     STATUS_REASONS,
+    fatrop_status,
     horizon_nlp,
     import_casadi,
     nlp_options,
     nlp_rejection,
 )
+from .stages import Blocked, Stagewise, check_fatrop_options, objective_scale, stage_nlp
 
 #: phases of an NMPC step (no linearization: the NLP keeps the nonlinear model)
 NLP_PHASES = ("warm_start", "build", "solve", "certify")
@@ -78,7 +94,7 @@ __all__ = ["IPOPT_WARM_OPTIONS", "METHODS", "NLP_PHASES", "NMPC", "STATUS_REASON
 
 
 class NMPC(RecedingHorizonController):
-    """Problem (12) on the nonlinear discrete model, solved by IPOPT or CasADi's SQP.
+    """Problem (12) on the nonlinear discrete model, solved by IPOPT, CasADi's SQP or fatrop.
 
     Parameters
     ----------
@@ -93,18 +109,21 @@ class NMPC(RecedingHorizonController):
         the Falcon's 500 N, scale it with the box (e.g. ``R_i ~ 1e-4 (500 / r_i)^2``) so that
         the thrust term weighs as in the paper.
     method : str
-        ``"ipopt"`` (interior point, the reference) or ``"sqpmethod"`` (CasADi's SQP
-        with the exact Hessian and the ``qrqp`` QP solver, the cross-check).
+        ``"ipopt"`` (interior point, the reference), ``"sqpmethod"`` (CasADi's SQP
+        with the exact Hessian and the ``qrqp`` QP solver, the cross-check) or ``"fatrop"``
+        (interior point on the stage structure, the same problem in the stage-wise layout).
     solver_options : dict, optional
         Options merged into the ``casadi.nlpsol`` options (nested dictionaries such as
         ``{"ipopt": {"max_iter": 20}}`` or ``{"qpsol_options": {...}}`` are merged key
         by key). Defaults: silent, exact Hessian; IPOPT with MUMPS and ``tol = 1e-8``;
-        ``sqpmethod`` with ``tol_pr = tol_du = 1e-8``.
+        ``sqpmethod`` with ``tol_pr = tol_du = 1e-8``; fatrop with ``tol = 1e-8`` (fatrop's own
+        options under ``"fatrop"``, checked against those fatrop knows).
     dual_warm_start : bool, optional
         Pass the previous step's multipliers, shifted by one stage, as ``lam_x0`` and
         ``lam_g0``. ``None`` (default): what measured faster for the same answers, i.e.
         yes for IPOPT (4.5 instead of 6.3 iterations per step on the disturbed runs) and
-        no for ``sqpmethod`` (about 3.1 iterations either way).
+        no for ``sqpmethod`` (about 3.1 iterations either way); fatrop takes no multipliers,
+        so ``True`` is refused for it.
     **overrides
         Fields of :class:`~lmpc_cvx.settings.HorizonSettings` given directly; they override
         ``settings``.
@@ -116,8 +135,12 @@ class NMPC(RecedingHorizonController):
     solver : casadi.Function
         The ``nlpsol`` instance, built once (the warm-started instance for IPOPT).
     cold_solver : casadi.Function
-        The instance used without multipliers (``solver`` itself for ``sqpmethod`` or
+        The instance used without multipliers (``solver`` itself for ``sqpmethod``, fatrop or
         without dual warm start).
+    layout : Blocked
+        Where the states and thrusts sit in the NLP's variables:
+        :class:`~lmpc_cvx.control.stages.Blocked` (IPOPT, ``sqpmethod``) or
+        :class:`~lmpc_cvx.control.stages.Stagewise` (fatrop).
     step_function : casadi.Function
         The prediction model ``F(x, w) -> x+`` in the normalized thrusts ``w = (u - c) / r``
         of :attr:`box` (``w = u / u_max`` for a symmetric box): the model's ``step`` with the
@@ -145,6 +168,11 @@ class NMPC(RecedingHorizonController):
         check_name("method", method, METHODS)
         if solver_options is not None and not isinstance(solver_options, dict):
             raise InvalidArgumentError(f"solver_options must be a dict or None, got {solver_options!r}")
+        if method == "fatrop" and dual_warm_start:
+            raise InvalidArgumentError(
+                "dual_warm_start: fatrop takes no initial multipliers (CasADi's interface to it ignores "
+                "lam_x0 and lam_g0); leave it None or False"
+            )
         self.method = method
         self.dual_warm_start = (method == "ipopt") if dual_warm_start is None else bool(dual_warm_start)
         self.solver_options, self.cold_solver_options = nlp_options(method, solver_options, self.dual_warm_start)
@@ -157,10 +185,16 @@ class NMPC(RecedingHorizonController):
     # --- the NLP, built once ----------------------------------------------------------------
     def _build(self) -> None:
         ca = import_casadi()
-        self._nz = self.horizon * (NX + self.n_thrusters)
-        nlp, self.step_function, bounds = horizon_nlp(
-            ca, self.model, self.weights, self.box, self.horizon, self.dt, self.integrator, self.contraction
-        )
+        problem = (ca, self.model, self.weights, self.box, self.horizon, self.dt, self.integrator, self.contraction)
+        if self.method == "fatrop":  # the same problem, stage by stage (control/stages.py)
+            check_fatrop_options(self.solver_options)
+            staged = stage_nlp(*problem)
+            nlp, self.step_function, bounds, self._gradient = staged.nlp, staged.step, staged.bounds, staged.gradient
+            self.solver_options = self.cold_solver_options = {**self.solver_options, "equality": staged.equality}
+            self.layout: Blocked = Stagewise(self.horizon, self.n_thrusters)
+        else:
+            nlp, self.step_function, bounds = horizon_nlp(*problem)
+            self.layout = Blocked(self.horizon, self.n_thrusters)
         self._lbx, self._ubx, self._lbg, self._ubg = bounds
         try:
             self.solver = ca.nlpsol("nmpc", self.method, nlp, self.solver_options)
@@ -234,30 +268,33 @@ class NMPC(RecedingHorizonController):
         return np.concatenate((x, self.reference_states(x, ref).reshape(-1), row, [rhs]))
 
     def initial_point(self, x_bar: FloatArray, u_bar: FloatArray) -> FloatArray:
-        """The NLP variables ``(X_1 .. X_N, W_0 .. W_{N-1})`` of a state and thrust trajectory.
+        """The NLP variables of a state and thrust trajectory, in the method's layout.
+
+        ``(X_1 .. X_N, W_0 .. W_{N-1})`` for IPOPT and ``sqpmethod``; ``(X_0, W_0, X_1, .., X_N)``
+        for fatrop (:class:`~lmpc_cvx.control.stages.Stagewise`).
 
         Parameters
         ----------
         x_bar : ndarray, shape (N + 1, 6)
-            States ``x_bar_0 .. x_bar_N`` (``x_bar_0``, the measured state, is not a variable).
+            States ``x_bar_0 .. x_bar_N`` (``x_bar_0``, the measured state, is a variable only for fatrop).
         u_bar : ndarray, shape (N, n)
             Thrusts ``u_bar_0 .. u_bar_{N-1}`` [N].
 
         Returns
         -------
-        ndarray, shape ((6 + n) N,)
-            ``(x_bar_1, .., x_bar_N, w_bar_0, .., w_bar_{N-1})`` with the normalized thrusts
-            ``w_bar_k = (u_bar_k - c) / r`` (``u_bar_k / u_max`` for a symmetric box).
+        ndarray, shape ((6 + n) N,) or ((6 + n) N + 6,)
+            The states and the normalized thrusts ``w_bar_k = (u_bar_k - c) / r`` (``u_bar_k / u_max``
+            for a symmetric box), in the layout's order.
         """
-        return np.concatenate((x_bar[1:].reshape(-1), self.box.normalize(u_bar).reshape(-1)))
+        return self.layout.point(x_bar, self.box.normalize(u_bar))
 
     def split(self, z: FloatArray) -> tuple[FloatArray, FloatArray]:
         """States ``X_1 .. X_N`` ``(N, 6)`` and thrusts ``u_0 .. u_{N-1}`` ``(N, n)`` [N] of an NLP point.
 
         Parameters
         ----------
-        z : ndarray, shape ((6 + n) N,)
-            An NLP point ``(X_1 .. X_N, W_0 .. W_{N-1})``.
+        z : ndarray, shape ((6 + n) N,) or ((6 + n) N + 6,)
+            An NLP point in the method's layout (see :meth:`initial_point`).
 
         Returns
         -------
@@ -266,9 +303,8 @@ class NMPC(RecedingHorizonController):
         thrusts : ndarray, shape (N, n)
             ``u_k = c + r W_k`` for ``k = 0 .. N-1`` [N] (``u_max W_k`` for a symmetric box).
         """
-        nxs = self.horizon * NX
-        states = z[:nxs].reshape(self.horizon, NX)
-        return states, self.box.thrust(z[nxs:].reshape(self.horizon, self.n_thrusters))
+        states, w = self.layout.split(z)
+        return states, self.box.thrust(w)
 
     def _shifted_multipliers(self) -> tuple[FloatArray, FloatArray] | None:
         if not self.dual_warm_start or self._lam_x is None or self._lam_g is None:
@@ -309,14 +345,18 @@ class NMPC(RecedingHorizonController):
         contraction, h_sat = self.contraction_at(x, t, ref)
         x_bar, u_bar = rollout(self.law, x, ref, self.dt, self.box, self.integrator, first=h_sat)
         clock.lap("warm_start")
+        lbx, ubx = self.layout.bounds(self._lbx, self._ubx, x)  # fatrop: X_0 = x(t) through its bounds
         args: dict[str, Any] = {
             "x0": self.initial_point(x_bar, u_bar),
+            "lbx": lbx,
+            "ubx": ubx,
             "p": self.parameters(x, ref, contraction),
-            "lbx": self._lbx,
-            "ubx": self._ubx,
             "lbg": self._lbg,
             "ubg": self._ubg,
         }
+        if self.method == "fatrop":  # IPOPT's scaling of the cost, at the initial point (stages.objective_scale)
+            args["p"] = np.append(args["p"], 1.0)
+            args["p"][-1] = objective_scale(np.asarray(self._gradient(args["x0"], args["p"])).reshape(-1))
         duals = self._shifted_multipliers()
         solver = self.cold_solver
         if duals is not None:
@@ -340,11 +380,15 @@ class NMPC(RecedingHorizonController):
             stats = solver.stats()
         except Exception as exc:  # a solver failure never stops the closed loop (Remark 1)
             return Outcome(reason=FallbackReason.SOLVER_ERROR, message=f"{type(exc).__name__}: {exc}", subproblems=1)
-        status = str(stats.get("return_status"))
+        success, status = (
+            fatrop_status(stats)
+            if self.method == "fatrop"
+            else (bool(stats.get("success")), str(stats.get("return_status")))
+        )
         outcome = Outcome(status=status, iterations=int(stats.get("iter_count", 0)), subproblems=1)
-        outcome.reason = nlp_rejection(bool(stats.get("success", False)), status)
+        outcome.reason = nlp_rejection(success, status)
         z = np.asarray(sol["x"], dtype=float).reshape(-1)
-        outcome.objective = float(sol["f"])
+        outcome.objective = float(sol["f"]) / (float(args["p"][-1]) if self.method == "fatrop" else 1.0)
         if not self.box.symmetric:  # the constant N c^T R c of ||c + r w||_R^2, so that it is (12a)
             c = self.box.center
             outcome.objective += self.horizon * float(c @ self.weights.R @ c)
