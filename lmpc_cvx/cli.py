@@ -62,6 +62,31 @@ def _backends_arg(text: str) -> list[str]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _methods_arg(text: str) -> list[str]:
+    """``--methods``: comma-separated NMPC methods (``ipopt``, ``sqpmethod``, ``fatrop``)."""
+    from .experiments.checks import check_methods
+
+    names = [name.strip() for name in text.split(",")]
+    if any(not name for name in names):
+        raise argparse.ArgumentTypeError(f"empty method name in {text!r}")
+    try:
+        return check_methods(names)
+    except LmpcError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _method_arg(text: str) -> str:
+    """``--method``: an NMPC method (``ipopt``, ``sqpmethod``, ``fatrop``)."""
+    from .control.nlp import METHODS
+    from .settings import check_name
+
+    try:
+        check_name("method", text, METHODS)
+    except LmpcError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
 def _check_file(option: str, path: str) -> None:
     """Refuse an output file that could not be written, before the computation."""
     from .io import check_output_path
@@ -92,6 +117,9 @@ def _add_simulate(sub: Any) -> None:
     p.add_argument("--backend", default=None, help="QP backend of the LMPC (see `lmpc-cvx backends`)")
     p.add_argument("--steps", type=_steps_arg, default=None, help="number of steps (default: the scenario's)")
     p.add_argument("--horizon", type=int, default=None, help="LMPC/NMPC prediction horizon N")
+    p.add_argument(
+        "--method", type=_method_arg, default=None, help="NLP method of the NMPC: ipopt (default), sqpmethod or fatrop"
+    )
     p.add_argument("--json", default=None, metavar="PATH", help="write the result as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -113,6 +141,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if args.controller not in ("lmpc", "nmpc"):
             raise _usage(f"--horizon applies to --controller lmpc or nmpc, not {args.controller!r}")
         options["horizon"] = args.horizon
+    if args.method is not None:
+        if args.controller != "nmpc":
+            raise _usage(f"--method applies to --controller nmpc, not {args.controller!r}")
+        options["method"] = args.method
     steps = sc.steps if args.steps is None else args.steps
     if args.json is not None:
         _check_file("--json", args.json)
@@ -196,6 +228,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         names,
         backends=args.backends,
         nmpc=not args.no_nmpc,
+        methods=args.methods,
         steps=args.steps,
         rounds=args.rounds,
         progress=progress_factory(not args.quiet),
@@ -234,6 +267,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         steps=args.steps,
         stride=args.stride,
         nmpc=not args.no_nmpc,
+        methods=args.methods,
         progress=not args.quiet,
     )
     print(format_compare(data))
@@ -302,6 +336,12 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument("--steps", type=_steps_arg, default=None, help="number of steps (default: the scenario's)")
         p.add_argument("--no-nmpc", action="store_true", help="leave out the nonlinear reference")
+        p.add_argument(
+            "--methods",
+            type=_methods_arg,
+            default=None,
+            help="comma-separated NLP methods of the NMPC (default: ipopt,fatrop; fatrop when CasADi has it)",
+        )
         p.add_argument("--json", default=None, metavar="PATH", help="write the results as JSON")
         if cmd == "compare":
             p.add_argument(

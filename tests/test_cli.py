@@ -88,6 +88,10 @@ CASES = [
     (["bench", "--backends", "", "--quiet"], ["--backends", "empty backend name"]),
     (["bench", "--json", "{file}/x.json", "--quiet"], ["--json", "{file}", "is not a directory"]),
     (["bench", "--scenario", "nope", "--quiet"], ["unknown scenario 'nope'"]),
+    (["bench", "--methods", "snopt", "--quiet"], ["--methods", "methods must be one of", "fatrop"]),
+    (["compare", "--methods", "ipopt,,fatrop", "--quiet"], ["--methods", "empty method name"]),
+    ([*SIM, "--method", "fatrop"], ["--method applies to --controller nmpc"]),
+    ([*SIM, "--controller", "nmpc", "--method", "snopt"], ["--method", "method must be one of", "fatrop"]),
 ]
 
 

@@ -218,3 +218,15 @@ def test_the_option_table_is_the_shipped_fatrops() -> None:
     for name, kind in FATROP_OPTION_KINDS.items():
         assert ask(name.encode()) == kind, name
     assert ask(b"no_such_option") == -1
+
+
+def test_the_command_line_runs_it(tmp_path, capsys) -> None:
+    from lmpc_cvx.cli import main
+
+    path = tmp_path / "run.json"
+    argv = ["simulate", "--scenario", "paper-case1", "--controller", "nmpc", "--method", "fatrop"]
+    assert main([*argv, "--horizon", "8", "--steps", "3", "--json", str(path), "--quiet"]) == 0
+    result = SimulationResult.from_json(path)
+    assert result.controller == "nmpc" and result.steps == 3 and result.fallbacks == {}
+    assert [r.solver.solver for r in result.records] == ["fatrop"] * 3
+    assert "controller nmpc, 3 steps" in capsys.readouterr().out

@@ -315,7 +315,15 @@ def test_budget_worker_is_released_with_its_controller(registered) -> None:
 
     name = registered(Counting("fault-counting-threads"))
     sc = scenario("paper-case1")
-    before = workers()
+    # an earlier test's controller that the garbage collector has not reached yet would be counted
+    # here and released during the loop below: collect it first, and let its worker end
+    gc.collect()
+    before, settle = workers(), time.monotonic() + 2.0
+    while time.monotonic() < settle:
+        time.sleep(0.05)
+        if workers() == before:
+            break
+        before = workers()
     for _ in range(20):
         ctrl = LMPC(sc.model, sc.trajectory, backend=name, time_budget=5.0)
         ctrl.control(0.0, sc.x0)

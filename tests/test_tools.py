@@ -61,14 +61,23 @@ def test_bench_json(tmp_path, capsys) -> None:
     run = data["scenarios"][0]
     assert run["scenario"] == "paper-case1-disturbed" and run["steps"] == 12
     entries = run["controllers"]
-    assert [(e["controller"], e["backend"]) for e in entries] == [
-        ("backstepping", None),
-        ("lmpc", "clarabel"),
-        ("lmpc", "osqp"),
-        ("nmpc", None),
-        ("nmpc-sqp", None),
-        ("lmpc-sqp", "clarabel"),  # the LMPC's SQP on the first backend
+    assert [(e["controller"], e["backend"], e["method"]) for e in entries] == [
+        ("backstepping", None, None),
+        ("lmpc", "clarabel", None),
+        ("lmpc", "osqp", None),
+        ("nmpc", None, "ipopt"),
+        ("nmpc", None, "fatrop"),  # the default methods: IPOPT and fatrop
+        ("nmpc-sqp", None, "sqpmethod"),
+        ("lmpc-sqp", "clarabel", None),  # the LMPC's SQP on the first backend
     ]
+    # the ratios to IPOPT and to the fastest NMPC (whichever method it is)
+    nlps = [e for e in entries if e["controller"] in ("nmpc", "nmpc-sqp")]
+    fastest = min(e["step_time_s"]["median"] for e in nlps)
+    for e in entries:
+        median = e["step_time_s"]["median"]
+        assert e["speedup_vs_nmpc"] == pytest.approx(entries[3]["step_time_s"]["median"] / median)
+        assert e["speedup_vs_fastest_nmpc"] == pytest.approx(fastest / median)
+    assert entries[4]["fallbacks"] == 0 and entries[4]["iterations"]["median"] >= 1
     for e in entries:
         assert ENTRY_KEYS <= set(e)
         assert set(e["step_time_s"]) == {"median", "p95", "max", "first"}
@@ -101,7 +110,11 @@ def test_bench_json(tmp_path, capsys) -> None:
     text = readme.read_text()
     assert "old" not in text and text.endswith("<!-- speed-table:end -->\n\nrest\n")
     assert "| lmpc | clarabel |" in text and "**paper-case1-disturbed** (12 steps)" in text
-    assert "| scenario | backend | SQP step [us] | QPs a step | per QP [us] | IPOPT [us] | sqpmethod [us] |" in text
+    assert (
+        "| scenario | backend | SQP step [us] | QPs a step | per QP [us] | IPOPT [us] | sqpmethod [us] | fatrop [us] |"
+        in text
+    )
+    assert "| vs IPOPT | vs fastest NMPC | vs backstepping |" in text and "| nmpc | fatrop |" in text
     assert main(["bench-table", str(path)]) == 0
     assert "| lmpc | osqp |" in capsys.readouterr().out
 
@@ -137,7 +150,21 @@ def test_compare_json(tmp_path, capsys) -> None:
     assert gap["states"] == 4 and set(gap["nmpc_mse"]) == {"x", "y", "psi"}
     # the NLP optimum can be no worse than the LMPC plan on the nonlinear model (IPOPT tol 1e-8)
     assert gap["objective_rel_gap"]["min"] > -1e-6
-    assert "solver comparison on paper-case2-disturbed: 4 QPs (every 5th step of 20)" in capsys.readouterr().out
+    # one row per NLP method (the default: IPOPT and fatrop), IPOPT's the gap's
+    rows = data["nmpc"]
+    assert [(r["controller"], r["method"]) for r in rows] == [("nmpc", "ipopt"), ("nmpc", "fatrop")]
+    ipopt, fatrop = rows
+    assert gap == {key: ipopt[key] for key in gap}
+    assert ipopt["u0_max_abs_diff_vs_ipopt_N"] == 0.0 and ipopt["objective_max_rel_diff_vs_ipopt"] == 0.0
+    assert fatrop["states"] == 4 and fatrop["statuses"] == {"Success": 4} and fatrop["fallbacks"] == 0
+    # the same optimum as IPOPT's (tests/test_fatrop.py: 1e-5 of the half-width, 5e-3 N on the Falcon)
+    assert fatrop["u0_max_abs_diff_vs_ipopt_N"] < 5e-3 and fatrop["objective_max_rel_diff_vs_ipopt"] < 1e-7
+    for axis in ("x", "y", "psi"):
+        assert fatrop["nmpc_mse"][axis] == pytest.approx(ipopt["nmpc_mse"][axis], rel=0.03)
+    assert fatrop["step_time_s"]["median"] > 0 and fatrop["iterations"]["median"] >= 1
+    out = capsys.readouterr().out
+    assert "solver comparison on paper-case2-disturbed: 4 QPs (every 5th step of 20)" in out
+    assert "NMPC fatrop" in out and "NMPC ipopt" in out
 
 
 def test_reproduce_writes_tables_figures_and_runs(tmp_path) -> None:
@@ -188,6 +215,10 @@ def no_runs(monkeypatch):
         ("compare", {"stride": 1.5}, "InvalidArgumentError", "stride"),
         ("compare", {"steps": -1}, "InvalidArgumentError", "steps"),
         ("compare", {"backends": ["nope"]}, "UnknownBackendError", "nope"),
+        ("bench", {"methods": ["snopt"]}, "UnknownNameError", "methods must be one of .*fatrop"),
+        ("bench", {"methods": "fatrop"}, "InvalidArgumentError", "not the string"),
+        ("bench", {"methods": []}, "InvalidArgumentError", "at least one NMPC method"),
+        ("compare", {"methods": ["snopt"]}, "UnknownNameError", "methods must be one of"),
     ],
 )
 def test_bench_and_compare_check_their_arguments_first(function, kwargs, error, match, no_runs) -> None:

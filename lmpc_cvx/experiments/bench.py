@@ -39,9 +39,9 @@ from ..errors import InvalidArgumentError
 from ..factory import _with_scenario_options, make_controller, run_scenario
 from ..scenarios import Scenario, scenario
 from ..sim import SimulationResult
-from .checks import check_backends, check_nmpc_available, check_steps
+from .checks import check_backends, check_methods, check_nmpc_available, check_steps, default_methods
 from .probe import SOLVER_SAMPLES, SolverProbe
-from .summary import _cpu_model, peak_rss_mb, summarize
+from .summary import _cpu_model, fastest_nmpc, ipopt_entry, peak_rss_mb, summarize
 from .targets import evaluate_targets
 from .turns import run_in_turns
 
@@ -106,6 +106,7 @@ def bench(
     backends: Sequence[str] | None = None,
     nmpc: bool = True,
     sqp: bool = True,
+    methods: Sequence[str] | None = None,
     steps: int | None = None,
     solver_samples: int = SOLVER_SAMPLES,
     rounds: int = ROUNDS,
@@ -123,10 +124,14 @@ def bench(
     backends : sequence of str or None
         The LMPC's QP backends (default: every installed one); see :func:`check_backends`.
     nmpc : bool
-        Include the nonlinear reference (IPOPT).
+        Include the nonlinear reference, one contender per method of ``methods``.
     sqp : bool
         With ``nmpc``, include CasADi's sqpmethod too, and the LMPC's own SQP
         (``lmpc-sqp``: the first backend, ``max_iterations`` = :data:`SQP_ITERATIONS`).
+    methods : sequence of str or None
+        The NMPC's NLP methods, each a contender (``"controller": "nmpc"`` with its ``"method"``;
+        sqpmethod's is ``nmpc-sqp``); default :func:`~lmpc_cvx.experiments.checks.default_methods`,
+        IPOPT and fatrop. The ratios to IPOPT need ``"ipopt"`` among them.
     steps : int or None
         Number of steps (default: each scenario's).
     solver_samples : int
@@ -154,9 +159,10 @@ def bench(
     if rounds > MAX_ROUNDS:
         raise InvalidArgumentError(f"rounds must be an integer from 1 to {MAX_ROUNDS}, got {rounds}")
     names = list(solvers.available_backends()) if backends is None else check_backends(backends)
+    nlp = (check_methods(methods) if methods is not None else default_methods()) if nmpc else []
     if nmpc:
-        check_nmpc_available()
-    runs = [_bench_scenario(name, names, nmpc, sqp, steps, samples, rounds, progress) for name in names_sc]
+        check_nmpc_available(nlp + (["sqpmethod"] if sqp else []))
+    runs = [_bench_scenario(name, names, (nlp, sqp), steps, samples, rounds, progress) for name in names_sc]
     return {
         "schema": BENCH_SCHEMA,
         "machine": {
@@ -182,24 +188,28 @@ Contender = tuple[str, str | None, dict[str, Any]]
 def _bench_scenario(
     name: str,
     backends: list[str],
-    nmpc: bool,
-    sqp: bool,
+    nlp: tuple[list[str], bool],
     steps: int | None,
     samples: int,
     rounds: int,
     progress: Progress,
 ) -> dict[str, Any]:
-    """One scenario's entries and targets (``rounds`` runs of every contender, in turns)."""
+    """One scenario's entries and targets (``rounds`` runs of every contender, in turns).
+
+    ``nlp`` is ``(methods, sqp)``: the NMPC's methods (none: no NMPC) and whether sqpmethod and
+    the LMPC's own SQP join them.
+    """
     sc = scenario(name)
     n = sc.steps if steps is None else steps
+    methods, sqp = nlp
     contenders: list[Contender] = [("backstepping", None, {})]
     contenders += [("lmpc", b, {"backend": b}) for b in backends]
-    if nmpc:
-        contenders.append(("nmpc", "ipopt", {"method": "ipopt"}))
-        if sqp:
+    contenders += [("nmpc", m, {"method": m}) for m in methods]
+    if methods and sqp:
+        if "sqpmethod" not in methods:
             contenders.append(("nmpc", "sqpmethod", {"method": "sqpmethod"}))
-            if backends:  # the LMPC's own SQP on the first (fastest) backend, next to the NMPC's
-                contenders.append(("lmpc", "sqp", {"backend": backends[0], "max_iterations": SQP_ITERATIONS}))
+        if backends:  # the LMPC's own SQP on the first (fastest) backend, next to the NMPC's
+            contenders.append(("lmpc", "sqp", {"backend": backends[0], "max_iterations": SQP_ITERATIONS}))
     results: list[list[SimulationResult]] = [[] for _ in contenders]
     first_controllers: list[Any] = []
     #: per LMPC contender (by index), the probe of its solver calls, on the QPs of a preliminary run
@@ -315,11 +325,12 @@ def _entries(
             entry["solver_calls"] = probes[i].summary()
         _close(ctrl)
         entries.append(entry)
-    ipopt = next((e for e in entries if e["controller"] == "nmpc"), None)
+    ipopt, fastest = ipopt_entry(entries), fastest_nmpc(entries)
     bs = entries[0]
     for e in entries:
         med = e["step_time_s"]["median"]
         e["speedup_vs_nmpc"] = ipopt["step_time_s"]["median"] / med if ipopt else None
+        e["speedup_vs_fastest_nmpc"] = fastest["step_time_s"]["median"] / med if fastest else None
         e["ratio_to_backstepping"] = med / bs["step_time_s"]["median"]
     return entries
 

@@ -99,6 +99,7 @@ def _entry(c: _Check, e: dict[str, Any], where: str) -> None:
     for name, value in c.table(c.key(e, "phases_s", f"{where}.phases_s"), f"{where}.phases_s").items():
         c.number(value, f"{where}.phases_s.{name}")
     c.number(c.key(e, "speedup_vs_nmpc", f"{where}.speedup_vs_nmpc"), f"{where}.speedup_vs_nmpc", optional=True)
+    c.number(e.get("speedup_vs_fastest_nmpc"), f"{where}.speedup_vs_fastest_nmpc", optional=True)
     c.number(c.key(e, "ratio_to_backstepping", f"{where}.ratio_to_backstepping"), f"{where}.ratio_to_backstepping")
     calls = e.get("solver_calls")
     if calls is not None:

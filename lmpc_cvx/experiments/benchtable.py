@@ -16,6 +16,7 @@ from typing import Any
 from solvers.daqp_ import LDP_MIN_VARIABLES
 
 from ..errors import InvalidArgumentError
+from .summary import fastest_nmpc, ipopt_entry
 
 START = "<!-- speed-table:start -->"
 END = "<!-- speed-table:end -->"
@@ -46,6 +47,17 @@ def _label(e: dict[str, Any]) -> str:
     return str(e["backend"] or e["method"] or "-")
 
 
+def _times(speed: float | None, suffix: str = "") -> str:
+    """A speed-up as text, ``"-"`` without one."""
+    return f"{speed:.1f}{suffix}" if speed else "-"
+
+
+def _fastest(entries: list[dict[str, Any]]) -> str:
+    """The fastest NMPC's median step and method, ``"-"`` without an NMPC."""
+    e = fastest_nmpc(entries)
+    return "-" if e is None else f"{_us(e['step_time_s']['median'])} ({_label(e)})"
+
+
 def format_bench(data: dict[str, Any]) -> str:
     """The benchmark as tables for the screen, one per scenario, each with its targets.
 
@@ -61,6 +73,7 @@ def format_bench(data: dict[str, Any]) -> str:
     """
     head = (
         f"{'controller':13s} {'backend':15s} {'median':>8s} {'p95':>8s} {'max':>8s} {'first':>9s} {'x NMPC':>7s} "
+        f"{'x fNMPC':>7s} "
         f"{'x BSC':>6s} {'warm+lin':>8s} {'build':>6s} {'solve':>6s} {'b.solve':>7s} {'bare':>6s} "
         f"{'iters':>6s} {'fallb':>5s} {'MSE x':>8s} {'MSE y':>8s} {'MSE psi':>8s}"
     )
@@ -78,7 +91,7 @@ def format_bench(data: dict[str, Any]) -> str:
             lines.append(
                 f"{e['controller']:13s} {_label(e):15s} {st['median'] * 1e6:8.0f} "
                 f"{st['p95'] * 1e6:8.0f} {st['max'] * 1e6:8.0f} {st['first'] * 1e6:9.0f} "
-                f"{speed if speed else float('nan'):7.1f} "
+                f"{speed if speed else float('nan'):7.1f} {e.get('speedup_vs_fastest_nmpc') or float('nan'):7.1f} "
                 f"{e['ratio_to_backstepping']:6.1f} {warm * 1e6:8.0f} {ph.get('build', 0.0) * 1e6:6.0f} "
                 f"{ph.get('solve', 0.0) * 1e6:6.0f} {_us(calls.get('backend_solve')):>7s} {_us(bare):>6s} "
                 f"{it:6.1f} {e['fallbacks']:5d} "
@@ -90,7 +103,8 @@ def format_bench(data: dict[str, Any]) -> str:
         lines.append("")
     lines.append(
         "median, p95, max: steps after the first; 'first': the first step (compilation, cache load, solver setup); "
-        "'x NMPC': speed-up over the IPOPT reference; 'x BSC': step time over the backstepping step; "
+        "'x NMPC': speed-up over the IPOPT reference; 'x fNMPC': over the fastest NMPC (any NLP method); "
+        "'x BSC': step time over the backstepping step; "
         f"'b.solve': the backend's solve on the run's QPs again, outside the loop, {_how(data)}; "
         f"'bare': the native solver's update and solve alone on them, the QP as it is (for a cvxpy backend: "
         f"{_floor(data)})"
@@ -114,7 +128,8 @@ def _row(e: dict[str, Any]) -> str:
         _us(solve),
         _us(bare),
         f"{step / bare:.1f}" if bare else "-",
-        f"{speed:.1f}x" if speed else "-",
+        _times(speed, "x"),
+        _times(e.get("speedup_vs_fastest_nmpc"), "x"),
         f"{e['ratio_to_backstepping']:.1f}",
     ]
     return "| " + " | ".join(cells) + " |"
@@ -134,10 +149,11 @@ def _sqp_table(runs: list[dict[str, Any]]) -> list[str]:
         sqp = next((e for e in entries if e["controller"] == "lmpc-sqp"), None)
         if sqp is None or not sqp.get("subproblems"):
             continue
-        ipopt = next((e for e in entries if e["controller"] == "nmpc"), None)
+        ipopt = ipopt_entry(entries)
         method = next((e for e in entries if e["controller"] == "nmpc-sqp"), None)
+        fatrop = next((e for e in entries if e["controller"] == "nmpc" and e.get("method") == "fatrop"), None)
         step, qps = sqp["step_time_s"]["median"], sqp["subproblems"]["mean"]
-        nlp = [_us(None if e is None else e["step_time_s"]["median"]) for e in (ipopt, method)]
+        nlp = [_us(None if e is None else e["step_time_s"]["median"]) for e in (ipopt, method, fatrop)]
         cells = [run["scenario"], str(sqp["backend"]), _us(step), f"{qps:.2f}", _us(step / qps), *nlp]
         rows.append("| " + " | ".join(cells) + " |")
     if not rows:
@@ -145,8 +161,8 @@ def _sqp_table(runs: list[dict[str, Any]]) -> list[str]:
     return [
         "The LMPC's SQP (`max_iterations = 10`, a line search on the nonlinear cost) and the NMPC's NLP methods:",
         "",
-        "| scenario | backend | SQP step [us] | QPs a step | per QP [us] | IPOPT [us] | sqpmethod [us] |",
-        "|---|---|---|---|---|---|---|",
+        "| scenario | backend | SQP step [us] | QPs a step | per QP [us] | IPOPT [us] | sqpmethod [us] | fatrop [us] |",
+        "|---|---|---|---|---|---|---|---|",
         *rows,
         "",
     ]
@@ -186,22 +202,24 @@ def speed_table(data: dict[str, Any]) -> str:
     out.append(f"**{first['scenario']}** ({first['steps']} steps)")
     out.append("")
     out.append(
-        "| controller | backend | step [us] | solve [us] | bare [us] | step / bare | vs IPOPT | vs backstepping |"
+        "| controller | backend | step [us] | solve [us] | bare [us] | step / bare | vs IPOPT | vs fastest NMPC "
+        "| vs backstepping |"
     )
-    out.append("|---|---|---|---|---|---|---|---|")
+    out.append("|---|---|---|---|---|---|---|---|---|")
     out.extend(_row(e) for e in first["controllers"])
     out.append("")
     out.extend(_sqp_table(runs))
     if len(runs) > 1:
         out.append(
-            "| scenario | backstepping [us] | fastest native LMPC [us] | its bare call [us] | IPOPT [us] | vs IPOPT |"
+            "| scenario | backstepping [us] | fastest native LMPC [us] | its bare call [us] | IPOPT [us] | vs IPOPT "
+            "| fastest NMPC [us] | vs fastest NMPC |"
         )
-        out.append("|---|---|---|---|---|---|")
+        out.append("|---|---|---|---|---|---|---|---|")
         for run in runs:
             entries = run["controllers"]
             bs = next((e for e in entries if e["controller"] == "backstepping"), None)
             natives = [e for e in entries if e["controller"] == "lmpc" and not str(e["backend"]).startswith("cvxpy-")]
-            ipopt = next((e for e in entries if e["controller"] == "nmpc"), None)
+            ipopt = ipopt_entry(entries)
             best = min(natives, key=lambda e: e["step_time_s"]["median"]) if natives else None
             bare = ((best or {}).get("solver_calls") or {}).get("bare")
             cells = [
@@ -210,7 +228,9 @@ def speed_table(data: dict[str, Any]) -> str:
                 f"{_us(best['step_time_s']['median'])} ({best['backend']})" if best else "-",
                 _us(bare),
                 _us(ipopt["step_time_s"]["median"]) if ipopt else "-",
-                f"{best['speedup_vs_nmpc']:.1f}x" if best and best.get("speedup_vs_nmpc") else "-",
+                _times((best or {}).get("speedup_vs_nmpc"), "x"),
+                _fastest(entries),
+                _times((best or {}).get("speedup_vs_fastest_nmpc"), "x"),
             ]
             out.append("| " + " | ".join(cells) + " |")
         out.append("")

@@ -84,13 +84,18 @@ def check_steps(steps: int | None) -> int | None:
     return n
 
 
-def check_nmpc_available() -> None:
-    """Raise before any run if the nonlinear reference cannot be built (CasADi missing).
+def check_nmpc_available(methods: Sequence[str] = ("ipopt",)) -> None:
+    """Raise before any run if the nonlinear reference cannot be built (CasADi or a method's plugin missing).
+
+    Parameters
+    ----------
+    methods : sequence of str
+        The NLP methods that will run (see :func:`check_methods`).
 
     Raises
     ------
     BackendUnavailableError
-        If CasADi is not installed; the message names the pip extra.
+        If CasADi is not installed (the message names the pip extra), or has no plugin of a method.
     """
     import importlib.util
 
@@ -98,3 +103,59 @@ def check_nmpc_available() -> None:
         raise BackendUnavailableError(
             "the nonlinear MPC reference needs CasADi with IPOPT: pip install 'lmpc-cvx[nmpc]' (or leave it out)"
         )
+    import casadi
+
+    for method in methods:
+        if not casadi.has_nlpsol(method):
+            raise BackendUnavailableError(
+                f"this CasADi ({getattr(casadi, '__version__', '?')}) has no {method!r} NLP solver: "
+                "pip install 'casadi>=3.7' (or leave the method out)"
+            )
+
+
+def default_methods() -> list[str]:
+    """The NMPC methods an experiment runs by default: IPOPT, and fatrop when CasADi has it.
+
+    Returns
+    -------
+    list of str
+        ``["ipopt", "fatrop"]``, or ``["ipopt"]`` without CasADi's fatrop plugin (or CasADi).
+    """
+    try:
+        import casadi
+    except ImportError:  # pragma: no cover - depends on the environment
+        return ["ipopt"]
+    return ["ipopt", "fatrop"] if casadi.has_nlpsol("fatrop") else ["ipopt"]
+
+
+def check_methods(names: Sequence[str]) -> list[str]:
+    """Check NMPC method names (:data:`~lmpc_cvx.control.nlp.METHODS`), before any run.
+
+    Parameters
+    ----------
+    names : sequence of str
+        NLP methods, e.g. ``["ipopt", "fatrop"]``.
+
+    Returns
+    -------
+    list of str
+        The names, in order, without repeats.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``names`` is a string or is empty.
+    UnknownNameError
+        For a name that is not a method; the message lists the methods.
+    """
+    from ..control.nlp import METHODS
+    from ..settings import check_name
+
+    if isinstance(names, str):
+        raise InvalidArgumentError(f"methods must be a sequence of names, not the string {names!r}")
+    out = list(dict.fromkeys(names))
+    if not out:
+        raise InvalidArgumentError("methods must name at least one NMPC method, got none")
+    for name in out:
+        check_name("methods", name, METHODS)
+    return out

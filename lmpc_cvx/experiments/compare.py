@@ -5,9 +5,11 @@
 2. Every backend solves that sequence of QPs (one backend object, so the update path
    is what is timed): agreement of ``u_0`` with the reference, objective gap,
    constraint residual, solve time, status.
-3. The nonlinear reference solves problem (12) at the same states: the gap between the
-   nonlinear cost of the LMPC's plan and the NLP optimum, and the closed-loop MSE of
-   both controllers.
+3. The nonlinear reference solves problem (12) at the same states, with each of its NLP
+   methods (IPOPT, and fatrop where CasADi has it): the gap between the nonlinear cost of
+   the LMPC's plan and the NLP optimum, the methods' first thrusts against IPOPT's, their
+   step times, and the closed-loop MSE of every controller (``nonlinear_gap``: IPOPT's, as
+   before; ``nmpc``: one row per method, ``"controller": "nmpc"`` with its ``"method"``).
 
 The JSON layout is :data:`COMPARE_SCHEMA`.
 """
@@ -26,7 +28,7 @@ from ..control.lmpc import LMPC
 from ..factory import run_scenario
 from ..formulation.problem import horizon_cost
 from ..scenarios import scenario
-from .checks import check_backends, check_nmpc_available, check_steps
+from .checks import check_backends, check_methods, check_nmpc_available, check_steps, default_methods
 
 COMPARE_SCHEMA = "lmpc-cvx/compare/1"
 REFERENCE_BACKEND = "clarabel"
@@ -39,6 +41,7 @@ def compare(
     steps: int | None = None,
     stride: int = 3,
     nmpc: bool = True,
+    methods: Sequence[str] | None = None,
     progress: bool = False,
 ) -> dict[str, Any]:
     """Compare every backend on the QPs of a paper run; return the comparison object.
@@ -56,7 +59,11 @@ def compare(
     stride : int
         Use the QP of every ``stride``-th step (an integer >= 1).
     nmpc : bool
-        Also compare with the nonlinear reference (IPOPT).
+        Also compare with the nonlinear reference.
+    methods : sequence of str or None
+        Its NLP methods, one ``nmpc`` row each (default
+        :func:`~lmpc_cvx.experiments.checks.default_methods`: IPOPT and fatrop); IPOPT, the
+        reference of ``nonlinear_gap`` and of the others' rows, always runs (first).
     progress : bool
         Show a progress bar over the backends.
 
@@ -72,8 +79,10 @@ def compare(
     stride = as_count("stride", stride, minimum=1)
     if backends is not None:
         backends = check_backends(backends)
+    nlp = ["ipopt", *(check_methods(methods) if methods is not None else default_methods())] if nmpc else []
+    nlp = list(dict.fromkeys(nlp))
     if nmpc:
-        check_nmpc_available()
+        check_nmpc_available(nlp)
     n = sc.steps if steps is None else steps
     accurate = solvers.get_backend(REFERENCE_BACKEND, eps_abs=1e-10, eps_rel=1e-10)
     lmpc = LMPC(sc.model, sc.trajectory, backend=accurate, **sc.controller_options("lmpc"))
@@ -102,7 +111,11 @@ def compare(
         "lmpc_mse": run.mse,
     }
     if nmpc:
-        out["nonlinear_gap"] = _nonlinear_gap(sc, lmpc, run, samples, reference, n)
+        rows = [_nmpc_row(sc, method, (lmpc, run), samples, reference, n) for method in nlp]
+        _against_ipopt(rows)
+        keys = ("states", "objective_rel_gap", "nmpc_mse", "lmpc_mse", "mse_ratio_lmpc_over_nmpc")
+        out["nonlinear_gap"] = {key: rows[0][key] for key in keys}
+        out["nmpc"] = rows
     return out
 
 
@@ -151,36 +164,73 @@ def _row(name: str, backend: Any, lmpc: LMPC, qps: list[tuple[Any, Any]], refere
     }
 
 
-def _nonlinear_gap(sc: Any, lmpc: LMPC, run: Any, samples: list[int], reference: list[Any], n: int) -> dict[str, Any]:
-    """The LMPC-QP plan's nonlinear cost vs the NLP optimum at the same states, and both MSEs."""
+def _stats(values: list[float], keys: tuple[str, ...] = ("median", "max", "min")) -> dict[str, float]:
+    """Median, max and min (or those of ``keys``) of ``values``; NaN for none."""
+    a = np.asarray(values, dtype=float)
+    ops: dict[str, Any] = {"median": np.median, "max": np.max, "min": np.min}
+    return {key: float(ops[key](a)) if a.size else float("nan") for key in keys}
+
+
+def _nmpc_row(
+    sc: Any, method: str, lmpc_run: tuple[LMPC, Any], samples: list[int], reference: list[Any], n: int
+) -> dict[str, Any]:
+    """One NLP method of the NMPC at the sampled states (cold, as a first step) and in its own closed loop.
+
+    The LMPC-QP plan's nonlinear cost against this method's optimum, its step times, iterations
+    and statuses, and both closed loops' MSE; ``_thrusts`` and ``_objectives`` (by step, taken
+    out by :func:`_against_ipopt`) for the comparison with IPOPT.
+    """
     from ..control.nmpc import NMPC
 
-    nlp = NMPC(sc.model, sc.trajectory, **sc.controller_options("nmpc"))
-    rel = []
+    lmpc, run = lmpc_run
+    nlp = NMPC(sc.model, sc.trajectory, method=method, **sc.controller_options("nmpc"))
+    rel, times, iterations = [], [], []
+    statuses: dict[str, int] = {}
+    thrusts, objectives = {}, {}
     for k, sol in zip(samples, reference):
         x, t = run.x[k], float(run.t[k])
         nlp.reset()
-        _, record = nlp.control(t, x)
+        thrust, record = nlp.control(t, x)
+        times.append(record.time_s)
+        status = str(record.solver.status if record.solver is not None else None)
+        statuses[status] = statuses.get(status, 0) + 1
         if record.status != "ok" or record.solver is None or record.solver.objective is None:
             continue
-        j_nlp = float(record.solver.objective)
+        iterations.append(float(record.solver.iterations))
+        thrusts[k], objectives[k] = thrust, float(record.solver.objective)
+        j_nlp = objectives[k]
         plan = lmpc.builder.thrusts(sol.x)
         j_lmpc = horizon_cost(sc.model, x, plan, lmpc.reference(t).state, lmpc.weights, lmpc.dt, lmpc.integrator)
         rel.append((j_lmpc - j_nlp) / max(abs(j_nlp), 1e-12))
-    nmpc_run = run_scenario(sc, "nmpc", steps=n)
-    gaps = np.asarray(rel, dtype=float)
-    nan = float("nan")
+    closed = run_scenario(sc, "nmpc", steps=n, method=method)
     return {
+        "controller": "nmpc",
+        "method": method,
         "states": len(rel),
-        "objective_rel_gap": {
-            "median": float(np.median(gaps)) if gaps.size else nan,
-            "max": float(np.max(gaps)) if gaps.size else nan,
-            "min": float(np.min(gaps)) if gaps.size else nan,
-        },
-        "nmpc_mse": nmpc_run.mse,
+        "statuses": statuses,
+        "step_time_s": _stats(times, ("median", "max")),
+        "iterations": _stats(iterations, ("median", "max")),
+        "objective_rel_gap": _stats(rel),
+        "nmpc_mse": closed.mse,
         "lmpc_mse": run.mse,
-        "mse_ratio_lmpc_over_nmpc": {a: run.mse[a] / nmpc_run.mse[a] for a in ("x", "y", "psi")},
+        "mse_ratio_lmpc_over_nmpc": {a: run.mse[a] / closed.mse[a] for a in ("x", "y", "psi")},
+        "fallbacks": int(sum(closed.fallbacks.values())),
+        "_thrusts": thrusts,
+        "_objectives": objectives,
     }
+
+
+def _against_ipopt(rows: list[dict[str, Any]]) -> None:
+    """Each row's first thrusts and optima against IPOPT's (the first row) at the states both solved."""
+    ipopt = rows[0]
+    for row in rows:
+        common = sorted(set(row["_thrusts"]) & set(ipopt["_thrusts"]))
+        du = [float(np.max(np.abs(row["_thrusts"][k] - ipopt["_thrusts"][k]))) for k in common]
+        dj = [abs(row["_objectives"][k] / ipopt["_objectives"][k] - 1.0) for k in common]
+        row["u0_max_abs_diff_vs_ipopt_N"] = max(du) if du else None
+        row["objective_max_rel_diff_vs_ipopt"] = max(dj) if dj else None
+    for row in rows:
+        del row["_thrusts"], row["_objectives"]
 
 
 def format_compare(data: dict[str, Any]) -> str:
@@ -222,6 +272,15 @@ def format_compare(data: dict[str, Any]) -> str:
         )
         for label, mse in (("LMPC", gap["lmpc_mse"]), ("NMPC", gap["nmpc_mse"])):
             lines.append(f"  closed-loop MSE {label}: x {mse['x']:.4f}  y {mse['y']:.4f}  psi {mse['psi']:.4f}")
+    for row in data.get("nmpc", []):
+        du = row["u0_max_abs_diff_vs_ipopt_N"]
+        mse = row["nmpc_mse"]
+        lines.append(
+            f"  NMPC {row['method']:9s} step median {row['step_time_s']['median'] * 1e6:7.0f} us, "
+            f"iterations {row['iterations']['median']:4.1f}, max|du0| vs IPOPT "
+            f"{'-' if du is None else format(du, '.1e')} N, closed-loop MSE x {mse['x']:.4f}  y {mse['y']:.4f}  "
+            f"psi {mse['psi']:.4f}, fallbacks {row['fallbacks']}"
+        )
     return "\n".join(lines)
 
 

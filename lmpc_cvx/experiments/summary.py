@@ -105,6 +105,39 @@ def summarize(
     }
 
 
+def ipopt_entry(entries: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
+    """The IPOPT NMPC's entry of a scenario (``"controller": "nmpc"``, ``"method": "ipopt"``), or ``None``.
+
+    Parameters
+    ----------
+    entries : sequence of dict
+        A scenario's ``controllers`` (of any readable schema: an entry without ``method`` is IPOPT's).
+
+    Returns
+    -------
+    dict or None
+        The entry.
+    """
+    return next((e for e in entries if e["controller"] == "nmpc" and e.get("method") in (None, "ipopt")), None)
+
+
+def fastest_nmpc(entries: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
+    """The NMPC entry with the smallest median step, whatever its method (sqpmethod's ``nmpc-sqp`` too).
+
+    Parameters
+    ----------
+    entries : sequence of dict
+        A scenario's ``controllers``.
+
+    Returns
+    -------
+    dict or None
+        The entry, ``None`` without an NMPC.
+    """
+    nlps = [e for e in entries if e["controller"] in ("nmpc", "nmpc-sqp")]
+    return min(nlps, key=lambda e: e["step_time_s"]["median"]) if nlps else None
+
+
 def _cpu_model() -> str:
     """The processor's name (``model name`` of /proc/cpuinfo on Linux), else what ``platform`` knows."""
     try:

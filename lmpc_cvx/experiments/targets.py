@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from .probe import _is_cvxpy
+from .summary import ipopt_entry
 
 #: the speed and accuracy targets, as ratios measured in one run
 TARGET_NATIVE_VS_IPOPT = 30.0
@@ -42,8 +43,8 @@ def evaluate_targets(entries: list[dict[str, Any]], scenario_name: str = "") -> 
     list of dict
         One ``{"scenario", "target", "ratio", "required", "met"}`` per target.
     """
-    by_key = {(e["controller"], e["backend"]): e for e in entries}
-    ipopt = by_key.get(("nmpc", None))
+    by_key = {(e["controller"], e["backend"]): e for e in entries if e["controller"] != "nmpc"}
+    ipopt = ipopt_entry(entries)
     bs = by_key.get(("backstepping", None))
     lmpcs = [e for e in entries if e["controller"] == "lmpc"]
     natives = [e for e in lmpcs if not _is_cvxpy(e["backend"])]
