@@ -16,7 +16,7 @@ filled for a given ``(t, x)`` by the same kernels.
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,7 +25,6 @@ from solvers.qp import QPSolution, Status
 from .._validation import FloatArray
 from ..control.base import ConstraintCheck
 from ..formulation.dpp import Problem12, StepData, applied_point
-from ..formulation.problem import Contraction, normalized_contraction_row
 
 if TYPE_CHECKING:
     from ..control.lmpc import LMPC
@@ -50,20 +49,21 @@ def step_data(controller: LMPC, u_prev: FloatArray | None) -> StepData:
     """
     p = controller.pipeline
     b, box = p.buffers, p.box
-    B = b.lin.B
-    row, rhs = np.zeros(box.n), 0.0
-    if controller.contraction:
-        h_aux = b.ws.h_sat if controller.auxiliary == "saturated" else b.ws.h
-        row, rhs = normalized_contraction_row(Contraction(g=b.ws.g.copy(), h_aux=h_aux.copy()), box)
+    row, rhs = p.contraction()  # the kernels' row of (12e): zeros and inf when it is off
+    on = bool(np.isfinite(rhs))
+    if p.form == "sparse":  # the kernels' right-hand sides of the dynamics, B_k (c - u_bar_k)
+        c = b.sparse.beq.reshape(b.lin.error.shape).copy()
+    else:
+        c = np.einsum("kij,kj->ki", b.lin.B, box.center - b.ws.u_bar)
     return StepData(
         t=b.t.copy(),
         x_bar=b.ws.x_bar.copy(),
         A=b.lin.A.copy(),
-        B=B * box.radius,
-        c=np.einsum("kij,kj->ki", B, box.center - b.ws.u_bar),
+        B=b.lin.B * box.radius,
+        c=c,
         error=b.lin.error.copy(),
-        row=row,
-        rhs=float(rhs),
+        row=row.copy() if on else np.zeros(box.n),
+        rhs=rhs if on else 0.0,
         scale=float(controller.builder.scale),
         u_prev=None if u_prev is None else np.array(u_prev, dtype=float),
     )
@@ -195,18 +195,6 @@ class AnyCvxpySolver:
         ``"cvxpy:<SOLVER>"``.
     """
 
-    #: cvxpy's statuses as the neutral ones
-    STATUS: ClassVar[dict[str, Status]] = {
-        "optimal": Status.OPTIMAL,
-        "optimal_inaccurate": Status.OPTIMAL_INACCURATE,
-        "infeasible": Status.PRIMAL_INFEASIBLE,
-        "infeasible_inaccurate": Status.PRIMAL_INFEASIBLE,
-        "unbounded": Status.DUAL_INFEASIBLE,
-        "unbounded_inaccurate": Status.DUAL_INFEASIBLE,
-        "user_limit": Status.MAX_ITERATIONS,
-        "solver_error": Status.SOLVER_ERROR,
-    }
-
     def __init__(self, solver: str, options: dict[str, Any]) -> None:
         import cvxpy as cp
 
@@ -242,9 +230,11 @@ class AnyCvxpySolver:
             problem.solve(solver=self.solver, warm_start=True, **self.options)
         except cp.error.SolverError as exc:
             return Status.SOLVER_ERROR, f"SolverError: {exc}", None, time.perf_counter() - start
+        from solvers.cvxpy_ import CvxpyBackend  # cvxpy's statuses as the neutral ones
+
         stats = problem.solver_stats
         iterations = None if stats is None or stats.num_iters is None else int(stats.num_iters)
-        status = self.STATUS.get(problem.status, Status.UNKNOWN)
+        status = CvxpyBackend.status_map.get(problem.status, Status.UNKNOWN)
         return status, f"{problem.status} ({self.solver})", iterations, time.perf_counter() - start
 
 

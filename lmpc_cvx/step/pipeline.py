@@ -308,6 +308,21 @@ class Pipeline:
             self._structures[key] = qp.structure
         return qp
 
+    def contraction(self) -> tuple[FloatArray, float]:
+        """(12e) of the last :meth:`prepare` in ``w_0``: its normalized row and right-hand side (views).
+
+        Returns
+        -------
+        row : ndarray, shape (n,)
+            The row (zeros when (12e) is off).
+        rhs : float
+            Its right-hand side (``inf`` when (12e) is off).
+        """
+        b = self.buffers
+        if self.form == "condensed":
+            return b.Arow[0, : self.n], float(b.u[0])
+        return b.sparse.vals[-self.n :], float(self._prepared[1])
+
     def structure(self, contraction: bool) -> QPStructure | None:
         """The structure of this pipeline's QPs with or without (12e).
 
