@@ -1,6 +1,6 @@
 """Problem (12) as a cvxpy problem, the user's constraints through it, and their checks.
 
-The cvxpy problem without user terms has the sparse QP's minimizer; user constraints hold on
+The cvxpy problem without user terms has the native QP's minimizer in either form; user constraints hold on
 the applied thrust wherever the certification accepts the QP's answer, on every cvxpy solver
 and cvxpygen, over both paper cases; the records and ``lmpc_cvx.testing`` say so.
 """
@@ -83,21 +83,46 @@ def test_the_cvxpy_problem_is_dpp_with_the_named_parts() -> None:
     assert {"A", "B", "c", "x_bar", "scaled_error", "row", "rhs", "t", "u_prev", "scale"} <= set(p.parameters)
     assert set(p.constraints) == {"dynamics", "box", "contraction"} and set(p.costs) == {"tracking", "effort"}
     assert p.variables["w"].shape == (lmpc.horizon, 4) and p.expressions["x"].shape == (lmpc.horizon + 1, 6)
+    q = lmpc.cvxpy_problem("condensed")
+    assert q.problem.is_dpp() and set(q.variables) == {"w"} and q.variables["w"].shape == (lmpc.horizon, 4)
+    assert {"L", "f", "G", "d", "x_bar", "row", "rhs", "t", "u_prev", "scale"} <= set(q.parameters)
+    assert set(q.constraints) == {"box", "contraction"} and set(q.costs) == {"objective"}
+    assert q.parameters["L"].shape == (20 * 21 // 2,) and q.expressions["x"].shape == (lmpc.horizon + 1, 6)
 
 
+@pytest.mark.parametrize("form", ["sparse", "condensed"])
 @pytest.mark.parametrize("name", ["paper-case1-disturbed", "bluerov2-sine-disturbed", "supply-vessel-sine-disturbed"])
-def test_the_filled_problem_has_the_sparse_qps_minimizer(name: str) -> None:
-    """Filled by the kernels at x0, its first thrust is the native sparse QP's (both Clarabel at 1e-10)."""
+def test_the_filled_problem_has_the_native_qps_minimizer(name: str, form: str) -> None:
+    """Filled by the kernels at x0, its first thrust is the native QP's of its form (both Clarabel at 1e-10)."""
     sc = scenario(name)
-    native = _lmpc(name, "clarabel", form="sparse")
+    native = _lmpc(name, "clarabel", form=form)
     u_native, record = native.control(0.0, sc.x0)
     assert record.status == "ok"
-    p = native.cvxpy_problem()
+    p = native.cvxpy_problem(form)
     p.fill(0.0, sc.x0)
     p.problem.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10)
     u = native.box.thrust(p.variables["w"].value[0])
     # both at 1e-10 on problems of cost ~1e2..1e5: the thrusts agree to 1e-6 of the box
     np.testing.assert_allclose(u, u_native, atol=1e-6 * float(native.box.reach.max()))
+
+
+@pytest.mark.parametrize("name", ["paper-case1-disturbed", "supply-vessel-sine-disturbed"])
+def test_the_condensed_problems_states_are_the_kernels_prediction(name: str) -> None:
+    """Its states ``x_bar + G (w - w_bar)`` at a plan are the condensed QP's prediction, and its cost the QP's."""
+    sc = scenario(name)
+    lmpc = _lmpc(name, "osqp")
+    p = lmpc.cvxpy_problem("condensed")
+    data = p.fill(0.0, sc.x0)
+    w = np.random.default_rng(3).uniform(-1, 1, p.variables["w"].shape)
+    p.variables["w"].value = w
+    z = w.ravel()
+    predicted = data.x_bar[1:] + (data.G @ (z - data.w_bar)).reshape(-1, 6)
+    np.testing.assert_allclose(
+        p.expressions["x"].value[1:], predicted, rtol=1e-12, atol=1e-12 * np.abs(predicted).max()
+    )
+    np.testing.assert_array_equal(p.expressions["x"].value[0], data.x_bar[0])
+    quadratic = 0.5 * z @ data.H @ z + data.f @ z  # the factor L: L'L = H to rounding
+    assert p.costs["objective"].value == pytest.approx(quadratic, rel=1e-10, abs=1e-10 * abs(0.5 * z @ data.H @ z))
 
 
 def test_the_cvxpy_route_without_constraints_tracks_as_the_native_route() -> None:
@@ -130,27 +155,30 @@ def _check_run(name: str, backend: str, **kwargs: object) -> None:
     assert np.max(np.abs(np.diff(result.thrust, axis=0))) > 0.5 * RATE, "the rate limit should bind"
 
 
+@pytest.mark.parametrize("form", ["condensed", "sparse"])
 @pytest.mark.parametrize("backend", CVXPY_BACKENDS)
 @pytest.mark.parametrize("name", sorted(KEEP_OUT))
-def test_user_constraints_hold_on_the_applied_thrust(name: str, backend: str) -> None:
-    _check_run(name, backend)
+def test_user_constraints_hold_on_the_applied_thrust(name: str, backend: str, form: str) -> None:
+    _check_run(name, backend, form=form)
 
 
 @CODEGEN
+@pytest.mark.parametrize("form", ["condensed", "sparse"])
 @pytest.mark.parametrize("name", sorted(KEEP_OUT))
-def test_user_constraints_hold_with_cvxpygen(name: str, cache_dir: str) -> None:
-    _check_run(name, "cvxpygen", backend_options={"cache_dir": cache_dir})
+def test_user_constraints_hold_with_cvxpygen(name: str, form: str, cache_dir: str) -> None:
+    _check_run(name, "cvxpygen", form=form, backend_options={"cache_dir": cache_dir})
 
 
 @CODEGEN
-def test_cvxpygen_tracks_as_native_osqp_and_loads_from_its_cache(cache_dir: str) -> None:
+@pytest.mark.parametrize("form", ["condensed", "sparse"])
+def test_cvxpygen_tracks_as_native_osqp_and_loads_from_its_cache(form: str, cache_dir: str) -> None:
     name = "paper-case1-disturbed"
-    native = _run(name, _lmpc(name, "osqp", form="sparse"))
-    first = _lmpc(name, "cvxpygen", backend_options={"cache_dir": cache_dir})
+    native = _run(name, _lmpc(name, "osqp", form=form))
+    first = _lmpc(name, "cvxpygen", form=form, backend_options={"cache_dir": cache_dir})
     generated = _run(name, first)
     for axis, value in native.mse.items():  # the same MSE to 4 digits
         assert f"{generated.mse[axis]:.4g}" == f"{value:.4g}"
-    again = _lmpc(name, "cvxpygen", backend_options={"cache_dir": cache_dir})
+    again = _lmpc(name, "cvxpygen", form=form, backend_options={"cache_dir": cache_dir})
     assert again.solver.solver.build_time == 0.0 and again.solver.solver.folder == first.solver.solver.folder
 
 
@@ -205,13 +233,20 @@ def test_the_records_carry_the_checks_through_json() -> None:
     ("kwargs", "match"),
     [
         ({"backend": "osqp"}, "cannot solve problem \\(12\\) with user constraints"),
-        ({"backend": "cvxpy-osqp", "form": "condensed"}, "need form='sparse'"),
         ({"backend": "cvxpy-osqp", "max_iterations": 3}, "max_iterations=1"),
+        ({"backend": "cvxpy-osqp", "form": "dense"}, "form must be one of"),
     ],
 )
-def test_constraints_need_a_cvxpy_backend_and_the_sparse_form(kwargs: dict, match: str) -> None:
+def test_constraints_need_a_cvxpy_backend_and_one_qp(kwargs: dict, match: str) -> None:
     with pytest.raises(InvalidArgumentError, match=match):
         _lmpc("paper-case1-disturbed", constraints=[lc.thrust_rate(10.0)], **kwargs)
+
+
+def test_the_condensed_cvxpy_problem_needs_a_condensed_pipeline() -> None:
+    with pytest.raises(InvalidArgumentError, match="reads a condensed pipeline's QP: this LMPC has form='sparse'"):
+        _lmpc("paper-case1-disturbed", "osqp", form="sparse").cvxpy_problem("condensed")
+    with pytest.raises(InvalidArgumentError, match="form must be one of"):
+        _lmpc("paper-case1-disturbed", "osqp").cvxpy_problem("dense")
 
 
 @pytest.mark.parametrize(

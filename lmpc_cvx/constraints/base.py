@@ -50,8 +50,9 @@ class HorizonVariables:
         The thrust box of (12d).
     weights : Weights
         ``Q``, ``R``, ``P`` of (12a).
-    dx : cvxpy.Variable, shape (N, 6)
-        The state deviations from the warm start at stages ``1..N``.
+    dx : cvxpy.Variable or cvxpy.Expression, shape (N, 6)
+        The state deviations from the warm start at stages ``1..N``: variables in the sparse
+        form, affine expressions of ``w`` in the condensed one.
     w : cvxpy.Variable, shape (N, n)
         The normalized thrusts ``w_0 .. w_{N-1}`` (``u = c + r w``).
     x : cvxpy.Expression, shape (N + 1, 6)

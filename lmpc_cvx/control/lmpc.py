@@ -81,8 +81,9 @@ class LMPC(RecedingHorizonController):
         ``"shifted"`` (the previous plan shifted by one step).
     form : str, optional
         ``"condensed"`` (dense, ``nN`` variables for ``n`` thrusters) or ``"sparse"`` (states
-        and thrusts). Default: condensed, or sparse with user constraints or costs and with
-        ``backend="cvxpygen"`` (which need the states).
+        and thrusts). Default: condensed. Through cvxpy (user constraints, cvxpygen) either
+        form is problem (12) with the same constraints: in the condensed form the states are
+        expressions of the thrusts (:mod:`lmpc_cvx.formulation.dpp_forms`).
     max_iterations : int
         SQP iterations (Remark 1: more iterations, better optimum): after the first QP,
         re-linearize along the new iterate and solve again, up to this many QPs. Each QP's
@@ -143,8 +144,8 @@ class LMPC(RecedingHorizonController):
         For an unknown backend name, or one whose package is not installed (the message
         names the pip extra).
     InvalidArgumentError
-        For user constraints with a backend that is not a cvxpy one, with the condensed form
-        or with ``max_iterations > 1``.
+        For user constraints with a backend that is not a cvxpy one, or with
+        ``max_iterations > 1``.
     """
 
     name = "lmpc"
@@ -171,7 +172,7 @@ class LMPC(RecedingHorizonController):
         self.constraints = unique_names([as_constraint(item, i) for i, item in enumerate(constraints)])
         self.costs = list(costs)
         cvxpy_route = bool(self.constraints or self.costs) or is_problem_backend(backend)
-        form = ("sparse" if cvxpy_route else "condensed") if form is None else form
+        form = "condensed" if form is None else form
         check_name("form", form, FORMS)
         self.warm_start = warm_start
         self.form = form
@@ -184,10 +185,10 @@ class LMPC(RecedingHorizonController):
         if cvxpy_route:
             from ..step.cvxpy_step import problem_backend
 
-            if form != "sparse" or self.max_iterations > 1:
+            if self.max_iterations > 1:
                 raise InvalidArgumentError(
-                    f"user constraints, costs and backend {backend!r} need form='sparse' and max_iterations=1,"
-                    f" got form={form!r}, max_iterations={self.max_iterations}"
+                    f"user constraints, costs and backend {backend!r} need max_iterations=1,"
+                    f" got max_iterations={self.max_iterations}"
                 )
             self.solver = self.problem_backend = problem_backend(self, backend, backend_options)
         else:
@@ -364,7 +365,7 @@ class LMPC(RecedingHorizonController):
         x = self.model.check_state(x, "x")
         return self.runner.step(t, x)
 
-    def cvxpy_problem(self) -> Any:
+    def cvxpy_problem(self, form: str = "sparse") -> Any:
         """Problem (12) at a step as a DPP cvxpy problem, with this LMPC's constraints and costs.
 
         A new problem each call (the controller's own is not shared), whose ``fill(t, x)``
@@ -375,6 +376,13 @@ class LMPC(RecedingHorizonController):
             p.problem.solve()
             w0 = p.variables["w"].value[0]      # the first normalized thrust
 
+        Parameters
+        ----------
+        form : str
+            ``"sparse"`` (the states ``dx`` and thrusts ``w`` as variables; from either form's
+            kernels) or ``"condensed"`` (the thrusts only, the states expressions of them; for a
+            controller of the condensed form), :mod:`lmpc_cvx.formulation.dpp_forms`.
+
         Returns
         -------
         lmpc_cvx.step.cvxpy_step.CvxpyProblem
@@ -384,7 +392,11 @@ class LMPC(RecedingHorizonController):
         from ..formulation.dpp import Problem12
         from ..step.cvxpy_step import CvxpyProblem
 
-        problem = Problem12(self.horizon, self.dt, self.weights, self.box, self.constraints, self.costs)
+        if form == "condensed" and self.form != "condensed":
+            raise InvalidArgumentError(
+                f"cvxpy_problem(form='condensed') reads a condensed pipeline's QP: this LMPC has form={self.form!r}"
+            )
+        problem = Problem12(self.horizon, self.dt, self.weights, self.box, self.constraints, self.costs, form)
         return CvxpyProblem(self, problem)
 
     def _shifted_guess(self) -> FloatArray | None:

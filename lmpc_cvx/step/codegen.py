@@ -11,9 +11,12 @@ constraints) and build it into a Python extension, once per problem structure:
   that later runs and other processes load it;
 * a build is done in a private folder renamed into place, under a file lock, so that two
   processes building the same structure at once build it once and never load half a build;
-* every step sets the parameters of the generated module from the kernels' numbers and calls
-  its ``solve`` directly (not cvxpygen's Python wrapper, which validates through cvxpy and
-  resets the solver's settings on each call); OSQP's settings are set once, at load.
+* every step writes the parameters from the kernels' numbers into one vector and calls the
+  generated module once (``lmpc_solve``, a binding added to the generated code that passes
+  the vector to the generated ``cpg_update_*`` functions and returns the solution in another),
+  not cvxpygen's Python wrapper, which validates through cvxpy and resets the solver's
+  settings on each call, nor its binding, which converts each parameter entry by entry;
+  OSQP's settings are set once, at load.
 """
 
 from __future__ import annotations
@@ -37,7 +40,6 @@ from solvers.qp import Status
 from .._validation import FloatArray
 from ..errors import BackendUnavailableError, InvalidArgumentError
 from ..formulation.dpp import Problem12, StepData
-from ..vehicles.frames import NX
 
 __all__ = ["OSQP_STATUS", "GeneratedSolver", "cache_root", "structure_key"]
 
@@ -58,7 +60,7 @@ OSQP_STATUS = {
 DEFAULTS = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000}
 #: The version of how this module generates and calls the code (part of the key: a cache of an
 #: older layout is not loaded)
-LAYOUT = 4
+LAYOUT = 5
 
 
 def cache_root() -> Path:
@@ -170,6 +172,82 @@ def _rename(folder: Path, name: str) -> None:
         target.write_text(text)
 
 
+def layout(items: Any) -> list[tuple[str, int, int]]:
+    """Where each parameter (or variable) is in the flat vector of :func:`_binding`: ``(name, offset, size)``.
+
+    Parameters
+    ----------
+    items : iterable of cvxpy.Parameter or cvxpy.Variable
+        In the order of the vector.
+
+    Returns
+    -------
+    list of tuple
+        One ``(name, offset, size)`` each.
+    """
+    out, offset = [], 0
+    for item in items:
+        out.append((item.name(), offset, int(item.size)))
+        offset += int(item.size)
+    return out
+
+
+def _binding(folder: Path, key: str, params: list[tuple[str, int, int]], variables: list[tuple[str, int, int]]) -> None:
+    """Add ``lmpc_solve(values, out)`` to the generated module: all parameters in, the variables out, one call.
+
+    The generated binding takes each parameter as a Python sequence (a conversion per entry,
+    tens of microseconds a step); this one reads one float64 vector (the parameters
+    flattened in column-major order, at the offsets of ``params``), passes each entry to the
+    generated ``cpg_update_<name>``, calls ``cpg_solve`` and writes the primal solution into
+    ``out`` (at the offsets of ``variables``); it returns OSQP's status text and iteration count.
+    """
+    names = prefix(key)
+    source = folder / "cpp/src/cpg_module.cpp"
+    text = source.read_text()
+    needed = [f"{names}_cpg_update_{name}" for name, _, _ in params] + [f"{names}_cpg_solve()", f"{names}_CPG_Prim"]
+    missing = [name for name in needed if name not in text]
+    if missing:
+        raise BackendUnavailableError(
+            f"backend 'cvxpygen': unexpected generated code (no {missing[0]} in {source.name})"
+        )
+    total, count = sum(size for _, _, size in params), sum(size for _, _, size in variables)
+    lines = [
+        "    using vector = py::array_t<double, py::array::c_style>;",
+        '    m.def("lmpc_solve", [](vector values, vector out) {',
+        f"        if (values.ndim() != 1 || values.shape(0) != {total} || out.ndim() != 1 || out.shape(0) != {count})",
+        f'            throw py::value_error("lmpc_solve takes float64 vectors of {total} and {count} entries");',
+        "        auto v = values.unchecked<1>();",
+        "        auto o = out.mutable_unchecked<1>();",
+    ]
+    for name, offset, size in params:
+        update = f"{names}_cpg_update_{name}"
+        lines.append(
+            f"        {update}(v({offset}));"
+            if size == 1
+            else f"        for (int j = 0; j < {size}; j++) {update}(j, v({offset} + j));"
+        )
+    lines.append(f"        {names}_cpg_solve();")
+    for name, offset, size in variables:
+        prim = f"{names}_CPG_Prim.{name}"
+        lines.append(
+            f"        o({offset}) = {prim};"
+            if size == 1
+            else f"        for (int j = 0; j < {size}; j++) o({offset} + j) = {prim}[j];"
+        )
+    lines += [
+        f"        return py::make_tuple(std::string({names}_CPG_Info.status), (long) {names}_CPG_Info.iter);",
+        "    });",
+        "",
+    ]
+    anchor = '    m.def("solve",'
+    if anchor not in text or "#include <pybind11/stl.h>" not in text:
+        raise BackendUnavailableError(
+            f"backend 'cvxpygen': unexpected generated code (no solve binding in {source.name})"
+        )
+    text = text.replace("#include <pybind11/stl.h>", "#include <pybind11/stl.h>\n#include <pybind11/numpy.h>", 1)
+    source.write_text(text.replace(anchor, "\n".join(lines) + "\n" + anchor, 1))
+
+
 def _build(problem: Any, folder: Path, key: str) -> None:
     """Generate the code of ``problem`` into ``folder`` and build its extension module there (in place)."""
     from cvxpygen import cpg
@@ -181,12 +259,23 @@ def _build(problem: Any, folder: Path, key: str) -> None:
         finally:
             sys.stdout = stdout
     _rename(folder, f"cpg_{key}")
+    _binding(folder, key, layout(_parameters(problem)), layout(_solution(problem)))
     command = [sys.executable, "-m", "pip", "install", "--no-build-isolation", "--no-deps", "--no-compile"]
     done = subprocess.run([*command, "--quiet", "--target", ".", "."], cwd=folder, capture_output=True, text=True)
     if done.returncode != 0 or not list(folder.glob(f"cpg_{key}*.so")) + list(folder.glob(f"cpg_{key}*.pyd")):
         raise BackendUnavailableError(
             f"backend 'cvxpygen': building the generated code failed (exit {done.returncode}):\n{done.stderr[-2000:]}"
         )
+
+
+def _parameters(problem: Any) -> list[Any]:
+    """The problem's parameters in the order of :func:`_binding`'s vector (by name)."""
+    return sorted(problem.parameters(), key=lambda p: p.name())
+
+
+def _solution(problem: Any) -> list[Any]:
+    """The variables :func:`_binding` writes out: the QP's point (``dx``, ``w``; no slacks)."""
+    return sorted((v for v in problem.variables() if v.name() in ("dx", "w")), key=lambda v: v.name())
 
 
 def built_module(problem: Any, settings: dict[str, Any], root: Path | None = None) -> tuple[Any, Path, float]:
@@ -204,8 +293,8 @@ def built_module(problem: Any, settings: dict[str, Any], root: Path | None = Non
     Returns
     -------
     module : module
-        The extension module (``<prefix>_cpg_params``, ``<prefix>_cpg_updated``, ``solve``,
-        ``set_solver_*``; :func:`prefix`).
+        The extension module (``lmpc_solve``, ``set_solver_*``, and cvxpygen's own ``solve``
+        with ``<prefix>_cpg_params``; :func:`prefix`).
     folder : Path
         Where it is.
     build_time : float
@@ -294,23 +383,26 @@ class GeneratedSolver:
         m.set_solver_eps_abs(float(settings["eps_abs"]))
         m.set_solver_eps_rel(float(settings["eps_rel"]))
         m.set_solver_max_iter(int(settings["max_iter"]))
-        names = prefix(self.folder.name)
-        self._params, self._updated = getattr(m, f"{names}_cpg_params")(), getattr(m, f"{names}_cpg_updated")()
-        self._own = [name for name in problem.parameters if hasattr(self._params, name)]
-        self._user = [
-            p
-            for p in problem.problem.parameters()
-            if p.name() not in problem.parameters and hasattr(self._params, p.name())
+        parameters = _parameters(problem.problem)
+        self._in = np.zeros(sum(p.size for p in parameters))
+        self._out = np.zeros(sum(v.size for v in _solution(problem.problem)))
+        # per parameter: its name, a view of the input vector in its shape (column-major), and
+        # whether it is one of problem (12)'s own (else a user constraint's, read from cvxpy)
+        self._slots = [
+            (p.name(), self._in[offset : offset + size].reshape(p.shape, order="F"), p.name() in problem.parameters, p)
+            for p, (_, offset, size) in zip(parameters, layout(parameters))
         ]
-        for name in [*self._own, *(p.name() for p in self._user)]:
-            setattr(self._updated, name, True)
-        N, n = problem.horizon, problem.box.n
-        self._shapes = ((N, NX), (N, n))
+        self._own = [name for name, _, own, _ in self._slots if own]
+        self._user = any(not own for _, _, own, _ in self._slots)
+        self._solution = [
+            (v.name(), self._out[offset : offset + size].reshape(v.shape, order="F"))
+            for v, (_, offset, size) in zip(_solution(problem.problem), layout(_solution(problem.problem)))
+        ]
 
     def solve_step(
         self, problem: Problem12, data: StepData, time_limit: float | None
     ) -> tuple[Status, str, int | None, float, FloatArray | None]:
-        """Set the module's parameters from the step's numbers, solve, read the point of the sparse QP.
+        """Set the module's parameters from the step's numbers, solve, read the point of the form's QP.
 
         Parameters
         ----------
@@ -326,29 +418,16 @@ class GeneratedSolver:
         tuple
             The status, message, iterations, solve time [s] and the point (``None`` unless usable).
         """
-        values = problem.values(data)
         if problem.checks:  # the user constraints are measured through the cvxpy parameters
             problem.fill(data)
-        params = self._params
-        for name in self._own:
-            value = values[name]
-            setattr(params, name, np.ravel(value, order="F") if np.size(value) > 1 else float(np.ravel(value)[0]))
-        if self._user:
-            if not problem.checks:
-                problem.update_user(data.u_prev is None)
-            for p in self._user:
-                setattr(params, p.name(), np.ravel(p.value, order="F") if p.size > 1 else float(p.value))
+        elif self._user:
+            problem.update_user(data.u_prev is None)
+        values = problem.values(data, self._own)
+        for name, slot, own, parameter in self._slots:
+            slot[...] = values[name] if own else parameter.value
         start = time.perf_counter()
-        result = self.module.solve(self._updated, params)
+        text, iterations = self.module.lmpc_solve(self._in, self._out)
         solve_time = time.perf_counter() - start
-        info = result.cpg_info
-        text = str(info.status)
         status = OSQP_STATUS.get(text, Status.UNKNOWN)
-        z = None
-        if status.is_usable:
-            prim = result.cpg_prim
-            dx = np.reshape(prim.dx, self._shapes[0], order="F")
-            w = np.reshape(prim.w, self._shapes[1], order="F")
-            z = np.concatenate((dx.ravel(), w.ravel()))
-
-        return status, f"{text} (cvxpygen OSQP)", int(info.iter), solve_time, z
+        z = problem.form.point({name: value for name, value in self._solution}) if status.is_usable else None
+        return status, f"{text} (cvxpygen OSQP)", int(iterations), solve_time, z

@@ -5,7 +5,7 @@ linearization, QP numbers, in one kernel); :func:`step_data` reads those numbers
 buffers and :meth:`~lmpc_cvx.formulation.dpp.Problem12.fill` puts them into the parameters of
 problem (12) with the user's constraints. :class:`ProblemBackend` is then the step's backend:
 it solves that problem (cvxpy with a registry solver, or the code cvxpygen generated,
-:mod:`lmpc_cvx.step.codegen`) and answers with the point of the sparse QP, which the finish
+:mod:`lmpc_cvx.step.codegen`) and answers with the point of the QP of the controller's form, which the finish
 kernel certifies as any answer. After the step, :meth:`ProblemBackend.checks` measures each
 user constraint on the plan and on the applied thrust.
 
@@ -32,8 +32,8 @@ if TYPE_CHECKING:
 __all__ = ["AnyCvxpySolver", "CvxpyProblem", "CvxpySolver", "ProblemBackend", "step_data"]
 
 
-def step_data(controller: LMPC, u_prev: FloatArray | None) -> StepData:
-    """The numbers of problem (12) of the pipeline's last prepare (copies).
+def step_data(controller: LMPC, u_prev: FloatArray | None, form: str = "sparse", copy: bool = True) -> StepData:
+    """The numbers of problem (12) of the pipeline's last prepare, for a problem of ``form``.
 
     Parameters
     ----------
@@ -41,31 +41,47 @@ def step_data(controller: LMPC, u_prev: FloatArray | None) -> StepData:
         The controller, just prepared.
     u_prev : ndarray, shape (n,) or None
         The thrust applied at the previous step [N] (``None``: a run's first step).
+    form : str
+        The problem's form: ``"sparse"`` (the linearization ``A``, ``B``, ``c`` and the errors,
+        from either pipeline) or ``"condensed"`` (the condensed QP's ``H``, ``f``, ``G`` and
+        ``w_bar``, from a condensed pipeline).
+    copy : bool
+        Copies (True), or views of the buffers, valid until the next prepare (False: a step's
+        own use).
 
     Returns
     -------
     StepData
-        The step's numbers.
+        The step's numbers (the other form's ``None``).
     """
     p = controller.pipeline
     b, box = p.buffers, p.box
+    own = np.copy if copy else np.asarray
     row, rhs = p.contraction()  # the kernels' row of (12e): zeros and inf when it is off
     on = bool(np.isfinite(rhs))
-    if p.form == "sparse":  # the kernels' right-hand sides of the dynamics, B_k (c - u_bar_k)
-        c = b.sparse.beq.reshape(b.lin.error.shape).copy()
+    numbers: dict[str, Any] = {}
+    if form == "sparse":
+        if p.form == "sparse":  # the kernels' right-hand sides of the dynamics, B_k (c - u_bar_k)
+            c = own(b.sparse.beq.reshape(b.lin.error.shape))
+        else:
+            c = np.einsum("kij,kj->ki", b.lin.B, box.center - b.ws.u_bar)
+        numbers = {"A": own(b.lin.A), "B": b.lin.B * box.radius, "c": c, "error": own(b.lin.error)}
     else:
-        c = np.einsum("kij,kj->ki", b.lin.B, box.center - b.ws.u_bar)
+        G = b.condensed.G
+        numbers = {
+            "H": own(b.condensed.H),
+            "f": own(b.condensed.f),
+            "G": own(G.reshape(G.shape[0] * G.shape[1], G.shape[2])),
+            "w_bar": own(b.condensed.w_bar),
+        }
     return StepData(
-        t=b.t.copy(),
-        x_bar=b.ws.x_bar.copy(),
-        A=b.lin.A.copy(),
-        B=b.lin.B * box.radius,
-        c=c,
-        error=b.lin.error.copy(),
-        row=row.copy() if on else np.zeros(box.n),
+        t=own(b.t),
+        x_bar=own(b.ws.x_bar),
+        row=own(row) if on else np.zeros(box.n),
         rhs=rhs if on else 0.0,
         scale=float(controller.builder.scale),
         u_prev=None if u_prev is None else np.array(u_prev, dtype=float),
+        **numbers,
     )
 
 
@@ -130,7 +146,7 @@ class CvxpyProblem:
         )
         if code != compiled.READY:
             raise InvalidArgumentError(f"problem (12) at t = {t:g} s cannot be built: prepare returned code {code}")
-        data = step_data(c, u_prev)
+        data = step_data(c, u_prev, self.formulation.form.name)
         if scale is None:  # outside a run: the cost unscaled
             data = StepData(**{**data.__dict__, "scale": 1.0})
         self.formulation.fill(data)
@@ -158,7 +174,7 @@ class CvxpySolver:
     def solve_step(
         self, problem: Problem12, data: StepData, time_limit: float | None
     ) -> tuple[Status, str, int | None, float, FloatArray | None]:
-        """Fill the parameters, solve, and read the point of the sparse QP.
+        """Fill the parameters, solve, and read the point of the form's QP.
 
         Parameters
         ----------
@@ -241,7 +257,7 @@ class AnyCvxpySolver:
 class ProblemBackend:
     """The step's backend for problem (12) with user constraints: cvxpy (or cvxpygen) on the pipeline's numbers.
 
-    It answers ``solve(qp, warm_start=)`` as any backend, with the point of the sparse QP ``qp``
+    It answers ``solve(qp, warm_start=)`` as any backend, with the point of the step's QP ``qp``
     (its slacks left out); the QP itself is not read, its numbers come from the buffers.
 
     Parameters
@@ -274,12 +290,12 @@ class ProblemBackend:
         self.applied, self._last = None, None
 
     def solve(self, qp: Any, warm_start: FloatArray | None = None, time_limit: float | None = None) -> QPSolution:
-        """Problem (12) at the prepared step, as a point of the sparse QP.
+        """Problem (12) at the prepared step, as a point of the step's QP (of the controller's form).
 
         Parameters
         ----------
         qp : solvers.QP
-            The step's sparse QP (for its size only).
+            The step's QP (not read).
         warm_start : ndarray, optional
             Not used (cvxpy keeps its own warm start).
         time_limit : float, optional
@@ -290,16 +306,14 @@ class ProblemBackend:
         QPSolution
             The answer.
         """
-        data = step_data(self.controller, self.applied)
+        data = step_data(self.controller, self.applied, self.problem.form.name, copy=False)
         start = time.perf_counter()
         status, message, iterations, solve_time, z = self.solver.solve_step(self.problem, data, time_limit)
         # without a plan, the applied thrust is checked along the warm start (dx = 0, w = w_bar)
         base = (
             z
             if z is not None
-            else np.concatenate(
-                (np.zeros(data.c.size), self.problem.box.normalize(self.controller.pipeline.buffers.ws.u_bar).ravel())
-            )
+            else self.problem.form.base(self.problem.box.normalize(self.controller.pipeline.buffers.ws.u_bar))
         )
         self._last = (data, z, base)
         return QPSolution(
@@ -332,7 +346,7 @@ class ProblemBackend:
             return None
         data, z, base = last
         plan = dict.fromkeys(self.problem.checks, float("nan")) if z is None else self.problem.violations(z)
-        applied = self.problem.violations(applied_point(data, base, self.problem.box.normalize(thrust)))
+        applied = self.problem.violations(applied_point(self.problem, data, base, self.problem.box.normalize(thrust)))
         return tuple(
             ConstraintCheck(name, plan[name], applied[name], self.problem.tolerances[name])
             for name in self.problem.checks
@@ -366,7 +380,7 @@ def problem_backend(controller: LMPC, backend: Any, options: dict[str, Any] | No
     from ..errors import BackendUnavailableError, InvalidArgumentError, UnknownBackendError
 
     c = controller
-    problem = Problem12(c.horizon, c.dt, c.weights, c.box, c.constraints, c.costs)
+    problem = Problem12(c.horizon, c.dt, c.weights, c.box, c.constraints, c.costs, c.form)
     if backend == "cvxpygen":
         from .codegen import GeneratedSolver
 
