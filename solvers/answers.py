@@ -61,6 +61,10 @@ class Answers:
     name: str
     status_map: ClassVar[Mapping[Any, Status]]
     fresh_results: ClassVar[bool]
+    #: Whether an optimal answer is the solution of the equality-constrained QP on its active
+    #: set to rounding (an active-set solver that factors that system: DAQP), so that refining
+    #: it there (:func:`solvers.polish.polished`) would change nothing.
+    exact_active_set: ClassVar[bool] = False
     _status_keys: tuple[Mapping[Any, Status], frozenset[type]]
 
     def _finish(self, qp: QP, raw: Any, setup: float, solve: float, t0: float) -> QPSolution:

@@ -93,6 +93,7 @@ class DAQPBackend(NativeHandles, BackendBase):
 
     name = "daqp"
     fresh_results = True  # DAQP returns copies of x and of its multipliers
+    exact_active_set = True  # a dual active-set method: its working set's KKT system solved by factorization
     package = "daqp"
     extra = "daqp"
     default_eps_abs = 1e-9
