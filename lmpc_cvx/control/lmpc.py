@@ -94,7 +94,10 @@ class LMPC(RecedingHorizonController):
     sqp_tol : float
         The SQP has converged when the QP's step changes no thrust by more than ``sqp_tol``
         times its box's half-width (``sqp_tol * u_max`` for a symmetric box): a KKT point of
-        (12) to that tolerance, in normalized thrusts.
+        (12) to that tolerance, in normalized thrusts. The default, ``1e-6``, leaves the first
+        thrust within 1.4e-5 N of the NMPC's optimum on the Falcon and the BlueROV2 and within
+        5e-3 N on the supply vessel's 8e5 N propellers; ``1e-9`` within 1e-5 N on all three, for
+        about one more QP a step (docs/performance.md).
     backend_options : dict, optional
         Options passed to :func:`solvers.get_backend` (tolerances, ``max_iter``, ...).
     time_budget : float, optional

@@ -117,7 +117,11 @@ class NMPC(RecedingHorizonController):
         ``{"ipopt": {"max_iter": 20}}`` or ``{"qpsol_options": {...}}`` are merged key
         by key). Defaults: silent, exact Hessian; IPOPT with MUMPS and ``tol = 1e-8``;
         ``sqpmethod`` with ``tol_pr = tol_du = 1e-8``; fatrop with ``tol = 1e-8`` (fatrop's own
-        options under ``"fatrop"``, checked against those fatrop knows).
+        options under ``"fatrop"``, checked against those fatrop knows). IPOPT's ``tol`` is on
+        the NLP scaled by its gradient at the start: on the supply vessel its defaults leave
+        the first thrust up to 2 N from the optimum (the Falcon: 8.5e-5 N), and
+        ``{"ipopt": {"tol": 1e-10, "acceptable_iter": 0, "nlp_scaling_method": "none"}}``
+        within 1.2e-6 N on every preset (docs/performance.md).
     dual_warm_start : bool, optional
         Pass the previous step's multipliers, shifted by one stage, as ``lam_x0`` and
         ``lam_g0``. ``None`` (default): what measured faster for the same answers, i.e.

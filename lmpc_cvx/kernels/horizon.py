@@ -147,18 +147,27 @@ def linearize(v: Vehicle, ws: WarmStart, state: Any, dt: float, rk4: bool, lin: 
 
 
 @njit(**KERNEL)
-def plan_cost(v: Vehicle, x0: Any, us: Any, x_ref: Any, W: Any, R: Any, dt: float, rk4: Any) -> float:
-    """The cost (12a) of the plan ``us`` (N, n) rolled out from ``x0`` on the model: the SQP's merit.
+def plan_cost(v: Vehicle, x0: Any, us: Any, x_ref: Any, W: Any, R: Any, dt: float, rk4: Any) -> tuple[float, float]:
+    """The cost (12a) of the plan ``us`` (N, n) rolled out from ``x0`` on the model (the SQP's merit) and its size.
 
     ``J = sum_k e_k' W_k e_k + u_k' R u_k`` with ``e_k = x_{k+1} - x_d,k+1`` (heading wrapped),
     ``x_ref`` the reference at ``t_0 .. t_N`` and ``W`` (N, 6, 6) the stage weights. The NumPy
     reference is :func:`lmpc_cvx.formulation.problem.horizon_cost`.
+
+    The size bounds what the rounding of ``J`` scales with: the magnitudes of its terms, and
+    the rounding of the states, which grows along the horizon in proportion to the states
+    themselves (``(k + 1) |x_k+1|`` and ``|x_d,k+1|``) and enters ``J`` through ``2 |W_k e_k|``::
+
+        size = sum_k |e_k|' |W_k| |e_k| + 2 (k + 1) |W_k e_k|' (|x_k+1| + |x_d,k+1|) + |u_k|' |R| |u_k|
+
+    so that ``J`` is exact to a small multiple of ``eps * size``.
     """
     x = np.empty(6)
     e = np.empty(6)
     for i in range(6):
         x[i] = x0[i]
     J = 0.0
+    size = 0.0
     n = us.shape[1]
     for k in range(us.shape[0]):
         u = us[k]
@@ -167,9 +176,16 @@ def plan_cost(v: Vehicle, x0: Any, us: Any, x_ref: Any, W: Any, R: Any, dt: floa
             e[a] = x[a] - x_ref[k + 1, a]
         e[2] = wrap(e[2])
         for a in range(6):
+            We = 0.0
             for b in range(6):
-                J += e[a] * W[k, a, b] * e[b]
+                term = e[a] * W[k, a, b] * e[b]
+                J += term
+                size += abs(term)
+                We += W[k, a, b] * e[b]
+            size += 2.0 * (k + 1) * abs(We) * (abs(x[a]) + abs(x_ref[k + 1, a]))
         for i in range(n):
             for j in range(n):
-                J += u[i] * R[i, j] * u[j]
-    return J
+                term = u[i] * R[i, j] * u[j]
+                J += term
+                size += abs(term)
+    return J, size
