@@ -46,8 +46,10 @@ class Blocking:
     def __init__(self):
         self.release = threading.Event()
         self.inner = solvers.get_backend("clarabel")
+        self.calls = 0
 
     def solve(self, qp, warm_start=None):
+        self.calls += 1
         self.release.wait()
         return self.inner.solve(qp, warm_start=warm_start)
 
@@ -124,25 +126,76 @@ def test_contraction_violating_answer_is_rejected(registered) -> None:
 
 
 def test_time_budget_stops_waiting_and_falls_back(registered) -> None:
+    """A backend that never returns is entered once, by the calibration, which stops waiting for it.
+
+    Its measured solve (the calibration step's whole budget) is predicted to exceed every step's
+    budget, so no step hands it a solve: each falls back at once, saying why.
+    """
     blocking = Blocking()
     name = registered(blocking)
     sc = scenario("paper-case1-disturbed")
-    ctrl = LMPC(sc.model, sc.trajectory, backend=name, time_budget=0.2)
     try:
+        ctrl = LMPC(sc.model, sc.trajectory, backend=name, time_budget=0.2)
         result = run_scenario(sc, ctrl, steps=STEPS)
     finally:
         blocking.release.set()
     _check(result, sc)
     assert result.fallbacks == {"time-budget": STEPS}
-    assert "did not return within" in result.records[0].solver.message
-    assert "still running" in result.records[1].solver.message
+    assert blocking.calls == 1
+    for record in result.records:
+        assert "the solve phase was not started: its predicted cost of" in record.solver.message
+        assert record.phases_s["solve"] == 0.0
+
+
+class BlockingWhenAsked(Blocking):
+    """Solves as clarabel until ``block`` is set; then never returns until released."""
+
+    name = "fault-blocking-when-asked"
+
+    def __init__(self):
+        super().__init__()
+        self.block = threading.Event()
+
+    def solve(self, qp, warm_start=None):
+        self.calls += 1
+        if self.block.is_set():
+            self.release.wait()
+        return self.inner.solve(qp, warm_start=warm_start)
+
+
+def test_a_solve_that_overran_is_predicted_to_overrun_until_the_window_forgets_it(registered) -> None:
+    """After a solve the worker stopped waiting for, the next steps do not start one (its predicted cost,
+    the measured wait, exceeds their budget); once that time left the window, a solve is tried again."""
+    from lmpc_cvx.control.budget import COST_WINDOW
+
+    backend = BlockingWhenAsked()
+    name = registered(backend)
+    sc = scenario("paper-case1-disturbed")
+    ctrl = LMPC(sc.model, sc.trajectory, backend=name, time_budget=0.05)
+    x, steps = sc.x0, COST_WINDOW + 2
+    backend.block.set()
+    try:
+        records = [ctrl.control(0.1 * k, x)[1] for k in range(2)]
+        backend.block.clear()
+        backend.release.set()  # the overrun solve ends, the worker is free again
+        records += [ctrl.control(0.1 * k, x)[1] for k in range(2, steps)]
+    finally:
+        backend.release.set()
+        ctrl.close()
+    assert "did not return within" in records[0].solver.message
+    for record in records[1:COST_WINDOW]:
+        assert "the solve phase was not started: its predicted cost of" in record.solver.message
+    assert records[-1].fallback_reason is None  # the prediction came back to the calibration's
 
 
 def test_time_budget_that_is_met_changes_nothing() -> None:
     sc = scenario("paper-case1-disturbed")
     base = run_scenario(sc, LMPC(sc.model, sc.trajectory, backend="clarabel"), steps=STEPS)
     budget = run_scenario(sc, LMPC(sc.model, sc.trajectory, backend="clarabel", time_budget=5.0), steps=STEPS)
-    np.testing.assert_allclose(budget.thrust, base.thrust, rtol=0, atol=1e-9)
+    # The same QPs, solved to Clarabel's accuracy: the calibration leaves the backend set up, so its
+    # first solve of the run is an update, not a setup, and the answers differ by its tolerance
+    # (~1e-8 in the normalized thrust, 500 N per unit: ~5e-6 N); 5e-5 N is ten times that.
+    np.testing.assert_allclose(budget.thrust, base.thrust, rtol=0, atol=5e-5)
     assert budget.fallbacks == {}
 
 
@@ -260,8 +313,15 @@ def test_budget_spent_in_the_build_skips_the_solve(registered, form: str) -> Non
     _check(result, sc)
     assert result.fallbacks == {"time-budget": STEPS}
     assert counting.calls == calls_before
-    assert all("spent after the" in r.solver.message for r in result.records)
-    assert all(r.phases_s["build"] >= 0.1 for r in result.records)
+    messages = [r.solver.message for r in result.records]
+    # the first build ran (its predicted cost was the calibration's) and spent the budget; the next
+    # steps did not start one: its predicted cost, the build just measured, exceeded the budget
+    assert "spent after the build phase" in messages[0] and result.records[0].phases_s["build"] >= 0.1
+    for message, record in zip(messages[1:], result.records[1:]):
+        assert ("the build phase was not started" in message and record.phases_s["build"] == 0.0) or (
+            "spent after the build phase" in message and record.phases_s["build"] >= 0.1
+        )
+    assert sum("the build phase was not started" in m for m in messages) >= STEPS // 2
     ctrl.close()  # its solve worker thread, so that later tests count threads from zero
 
 
@@ -284,7 +344,9 @@ def test_native_time_limit_gets_the_remaining_budget(registered) -> None:
 
     name = registered(Native())
     sc = scenario("paper-case1-disturbed")
-    result = run_scenario(sc, LMPC(sc.model, sc.trajectory, backend=name, time_budget=10.0), steps=4)
+    ctrl = LMPC(sc.model, sc.trajectory, backend=name, time_budget=10.0)
+    seen.clear()  # the calibration's solves, at construction
+    result = run_scenario(sc, ctrl, steps=4)
     assert result.fallbacks == {}
     assert len(seen) == 4
     for limit, main in seen:

@@ -1,25 +1,53 @@
 """The per-step time budget of a receding-horizon controller (Remark 1).
 
-:class:`StepClock` measures the phases of one step against an optional budget;
-every phase counts. :class:`SolveWorker` runs a solve in a worker thread so that
-the controller can stop waiting for a backend that has no time limit of its own.
+:class:`StepClock` measures the phases of one step against an optional budget; every phase
+counts. :class:`PhaseCosts` predicts what each phase of the next step will cost, so that a
+phase that would not fit in what is left of the budget is not started. :class:`SolveWorker`
+runs a solve in a worker thread so that the controller can stop waiting for a backend that
+has no time limit of its own.
+
+The prediction
+--------------
+A phase's predicted cost is :data:`COST_MARGIN` times the second largest of the times it took
+in the last :data:`COST_WINDOW` steps that ran it (the largest when it ran once). The times of
+one phase hardly change from step to step (the same kernels on arrays of the same size; a
+solver's iterations vary a little), so the second largest of ten is about their 90% quantile;
+the margin covers an iterative solver's spread between steps. Not the largest: on a shared
+machine one time in a few dozen is inflated by milliseconds (a preemption, a garbage
+collection), and holding the next ten steps to it would make them fall back for nothing; a
+phase that really became slower is slow twice within the window. A window of ten steps
+follows the solver's work as the state changes, and a phase skipped for a whole window is
+predicted again from the calibration, so one slow time never excludes a phase for good. Before a
+controller's first step, and after a phase was skipped for a whole window, the prediction is
+the controller's calibration: the phase times of two steps run when the controller was built,
+at the problem's own size on this machine (a size model would need constants per backend and
+per machine, which a calibration measures instead).
 
 What a budget can and cannot interrupt
 --------------------------------------
-* The warm start, the linearization and the QP build run in the caller's thread and
-  cannot be interrupted: the budget is checked after each of them, and a step whose
-  budget is spent there falls back without solving. It is checked again after the
-  solve, so an answer that came late is a fallback too; only the certification runs
-  after the last check.
-* A backend with a native time limit (``supports_time_limit``) is given the remaining
-  budget as that limit, and stops itself.
+* The prepare (reference, law, warm start, linearization and the QP's numbers, one compiled
+  kernel), the QP build and the finish (the plan and the certification, one kernel) run in the
+  caller's thread and cannot be interrupted: each is started only when its predicted cost fits
+  in the remaining budget, and a step whose budget is spent, or would be, falls back at once.
+  A phase that takes longer than predicted (a preemption, a cache miss) makes the step late by
+  the difference.
+* A backend with a native time limit (``supports_time_limit``) is given the remaining budget,
+  less the finish's predicted cost, as that limit, and stops itself. What it does before its
+  iterations (a setup, a factorization) is not limited by every backend: such a backend's
+  solve is started only when its predicted cost, setup included, fits.
+* The library's backends without a time limit (PIQP, ProxQP, HPIPM, the cvxpy ones) solve in
+  the caller's thread, started only when predicted to fit, as the prepare: the native ones
+  hold the GIL while they solve, so a thread could not stop them, and the hand-over to a
+  thread costs what a loaded machine takes to schedule it (milliseconds).
 * Any other backend runs in :class:`SolveWorker`'s thread; the controller waits for the
   remaining budget and then falls back. This works only while the backend releases the
   GIL (pure Python code, or a native solver that releases it): a native solver that
   holds the GIL for its whole solve blocks the waiting thread too, and the step ends
   when the solve returns (the step is still a recorded fallback, but late). A solve
-  that overruns keeps running in the worker (Python threads cannot be killed); until
-  it returns, later solves are refused at once, so the backend is never entered twice.
+  that overruns keeps running in the worker (Python threads cannot be killed); the next
+  step waits for it within its own budget (the waiting thread releases the GIL, so the
+  worker can end it), and falls back if it is still running, so the backend is never
+  entered twice.
 """
 
 from __future__ import annotations
@@ -28,8 +56,16 @@ import queue
 import threading
 import time
 import weakref
-from collections.abc import Callable
+from collections import deque
+from collections.abc import Callable, Iterable
 from typing import Any
+
+#: The phases of a budgeted step whose cost is predicted before they start, in their order.
+BUDGET_PHASES = ("prepare", "build", "solve", "finish")
+#: The steps over which a phase's measured times predict its cost.
+COST_WINDOW = 10
+#: The predicted cost of a phase over the largest of its recent times.
+COST_MARGIN = 1.25
 
 
 class BudgetExceeded(Exception):
@@ -109,6 +145,108 @@ class StepClock:
             )
 
 
+class PhaseCosts:
+    """The predicted cost of each phase of a step, from the previous steps' measured times.
+
+    ``predict(phase)`` is ``margin`` times the second largest time measured for ``phase`` in
+    the last ``window`` steps (:meth:`next_step` counts them; the largest when there is one), or
+    times its calibrated time (:attr:`prior`) when there is none.
+
+    Parameters
+    ----------
+    prior : dict of str to float, optional
+        The calibrated time of each phase [s] (missing: 0, no prediction).
+    window : int
+        :data:`COST_WINDOW`.
+    margin : float
+        :data:`COST_MARGIN`.
+    phases : iterable of str
+        The phases (:data:`BUDGET_PHASES`).
+    """
+
+    __slots__ = ("_times", "margin", "prior", "steps", "window")
+
+    def __init__(
+        self,
+        prior: dict[str, float] | None = None,
+        window: int = COST_WINDOW,
+        margin: float = COST_MARGIN,
+        phases: Iterable[str] = BUDGET_PHASES,
+    ) -> None:
+        self.prior = dict(prior or {})
+        self.window, self.margin, self.steps = int(window), float(margin), 0
+        self._times: dict[str, deque[tuple[int, float]]] = {p: deque(maxlen=self.window) for p in phases}
+
+    def next_step(self) -> None:
+        """Count a step: times measured more than ``window`` steps ago no longer predict."""
+        self.steps += 1
+
+    def measured(self, phase: str, seconds: float) -> None:
+        """Record that ``phase`` took ``seconds`` at this step.
+
+        Parameters
+        ----------
+        phase : str
+            The phase.
+        seconds : float
+            Its time [s].
+        """
+        self._times[phase].append((self.steps, float(seconds)))
+
+    def predict(self, phase: str) -> float:
+        """The predicted cost of ``phase`` at this step [s].
+
+        Parameters
+        ----------
+        phase : str
+            The phase.
+
+        Returns
+        -------
+        float
+            ``margin`` times its second largest recent time, or its calibrated time.
+        """
+        oldest = self.steps - self.window
+        recent = sorted(seconds for step, seconds in self._times[phase] if step > oldest)
+        if not recent:
+            return self.margin * self.prior.get(phase, 0.0)
+        return self.margin * recent[-2 if len(recent) > 1 else -1]
+
+    def calibrated(self) -> None:
+        """Make the times measured so far the calibration (:attr:`prior`), and forget them."""
+        for phase, times in self._times.items():
+            if times:
+                self.prior[phase] = max(seconds for _, seconds in times)
+            times.clear()
+        self.steps = 0
+
+    def admit(self, phase: str, remaining: float | None, reserve: float = 0.0) -> None:
+        """Raise :class:`BudgetExceeded` unless ``phase``'s predicted cost fits in ``remaining``.
+
+        Parameters
+        ----------
+        phase : str
+            The phase about to start.
+        remaining : float or None
+            What is left of the budget [s]; ``None``: no budget (always admitted).
+        reserve : float
+            Time to keep for the phases after it [s] (the finish, for a solve).
+        """
+        if remaining is None:
+            return
+        cost = self.predict(phase)
+        if cost + reserve > remaining:
+            kept = f" and {reserve * 1e3:.3g} ms kept for the finish" if reserve > 0.0 else ""
+            raise BudgetExceeded(
+                f"the {phase} phase was not started: its predicted cost of {cost * 1e3:.3g} ms{kept}"
+                f" exceeds the {max(remaining, 0.0) * 1e3:.3g} ms left of the time budget"
+            )
+
+
+class SolveTimeout(BudgetExceeded):
+    """A solve handed to :class:`SolveWorker` did not return within its time."""
+
+
 class SolveWorker:
     """One daemon thread that runs solves; the caller stops waiting after a deadline.
 
@@ -139,6 +277,29 @@ class SolveWorker:
         if self._pending is None or self._pending.done.is_set():
             self._thread.join(timeout=1.0)
 
+    def idle(self, timeout: float) -> bool:
+        """Whether no solve is running, after waiting up to ``timeout`` s for one that overran to end.
+
+        Waiting releases the GIL, so a worker that the caller's thread starved of it can end
+        its solve.
+
+        Parameters
+        ----------
+        timeout : float
+            Seconds to wait at most (0: do not wait).
+
+        Returns
+        -------
+        bool
+            True when the worker is free.
+        """
+        pending = self._pending
+        if pending is not None:
+            if not (pending.done.is_set() or (timeout > 0.0 and pending.done.wait(timeout))):
+                return False
+            self._pending = None
+        return True
+
     def call(self, fn: Callable[..., Any], timeout: float, *args: Any, **kwargs: Any) -> Any:
         """``fn(*args, **kwargs)`` in the worker; raise :class:`BudgetExceeded` after ``timeout`` s.
 
@@ -156,17 +317,15 @@ class SolveWorker:
         object
             What ``fn`` returned; an exception it raised is raised again here.
         """
-        if self._pending is not None:
-            if not self._pending.done.is_set():
-                raise BudgetExceeded("the previous solve is still running past its budget")
-            self._pending = None
+        if not self.idle(0.0):
+            raise BudgetExceeded("the previous solve is still running past its budget")
         if timeout <= 0:
             raise BudgetExceeded("the time budget was spent before the solve")
         job = _Job(fn, args, kwargs)
         self._jobs.put(job)
         if not job.done.wait(timeout):
             self._pending = job
-            raise BudgetExceeded(f"the solve did not return within {timeout * 1e3:.3g} ms")
+            raise SolveTimeout(f"the solve did not return within {timeout * 1e3:.3g} ms")
         if job.error is not None:
             raise job.error
         return job.result

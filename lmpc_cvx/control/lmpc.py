@@ -99,14 +99,22 @@ class LMPC(RecedingHorizonController):
     backend_options : dict, optional
         Options passed to :func:`solvers.get_backend` (tolerances, ``max_iter``, ...).
     time_budget : float, optional
-        Seconds allowed per control step (Remark 1), every phase counted. The budget is
-        checked after the warm start, the linearization, the build and the solve; the solve
-        gets the rest, as the backend's native time limit where it has one, otherwise in a
-        worker thread the controller stops waiting for (see :mod:`lmpc_cvx.control.budget` for what
-        a thread cannot interrupt). A budget spent at any of these checks, an answer that
-        came late included, applies the fallback (reason ``"time-budget"``); a later SQP
-        iteration that does so keeps the previous iteration's solution. Only the
-        certification (tens of microseconds) runs after the last check. ``None``: no limit.
+        Seconds allowed per control step (Remark 1), every phase counted. Each phase of a
+        step (the prepare kernel, the QP build, the solve, the finish) is started only when
+        its predicted cost (:class:`~lmpc_cvx.control.budget.PhaseCosts`: from the previous
+        steps' phase times, and for the first step from a calibration of five steps made
+        here, at the problem's size) fits in what is left; otherwise the fallback is applied
+        at once (reason ``"time-budget"``, the message naming the phase, its predicted cost
+        and the time left). The solve gets the rest, less the finish's predicted cost, as the
+        backend's native time limit where it has one; the library's backends without one
+        solve in this thread (they hold the GIL: a thread could not stop them), any other
+        backend in a worker thread the controller stops waiting for. The budget is checked
+        again after each phase, so an answer that came late is a fallback too; a later SQP
+        iteration that runs out keeps the previous iteration's solution. What cannot be
+        interrupted (the kernels, the build, a solve in this thread, a native solver's setup)
+        makes a step late when it takes longer than predicted: see
+        :mod:`lmpc_cvx.control.budget` and the certification guide. ``None``: no limit (and
+        no calibration).
     constraints : sequence, optional
         Your own constraints of (12) (:mod:`lmpc_cvx.constraints`: ready ones such as
         ``thrust_rate``, ``velocity_bounds``, ``half_plane``, or callables ``f(v)`` returning

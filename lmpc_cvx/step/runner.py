@@ -8,8 +8,10 @@
 * a run's first step chooses the cost scale between prepare and the QP;
 * with ``max_iterations > 1`` the same sequence again along the last plan (SQP), keeping the
   last good iteration when a later one fails;
-* with a time budget, the budget checked after each phase (from the kernels' clock stamps) and
-  the solve given the rest (:mod:`lmpc_cvx.control.budget`);
+* with a time budget, each phase (prepare, build, solve, finish) started only when its predicted
+  cost fits in what is left (:class:`~lmpc_cvx.control.budget.PhaseCosts`, calibrated when the
+  controller is built, :mod:`lmpc_cvx.step.budgeted`), the budget checked after each phase (from
+  the kernels' clock stamps) and the solve given the rest less the finish's cost;
 * a step that needs none of the above takes the same calls once, its phases read from the
   kernels' stamps (:meth:`Runner._usual_step`); with DAQP on the condensed form in one compiled
   call (:meth:`~lmpc_cvx.step.pipeline.Pipeline.daqp_step`: the same kernel's prepare and finish);
@@ -34,7 +36,7 @@ from solvers.qp import Status
 from .._validation import FloatArray
 from ..backstepping import out_of_range
 from ..control.base import StepRecord
-from ..control.budget import BudgetExceeded, SolveWorker, StepClock
+from ..control.budget import BudgetExceeded, PhaseCosts, SolveTimeout, SolveWorker, StepClock
 from ..control.certify import FallbackReason
 from ..control.horizon import PHASES, Outcome, Plan
 from ..errors import InvalidArgumentError
@@ -42,6 +44,7 @@ from ..formulation.problem import Contraction
 from ..reference import augmented_reference
 from . import compiled
 from .answers import checked_answer
+from .budgeted import calibrate, law_into_buffers
 from .pipeline import Pipeline
 from .sqp import LineSearch
 
@@ -55,12 +58,21 @@ NON_FINITE_QP = "InvalidArgumentError: the linearization produced a non-finite Q
 class Runner:
     """The steps of one LMPC through its pipeline.
 
+    A controller built with a time budget is calibrated here (:func:`~lmpc_cvx.step.budgeted.calibrate`:
+    two steps whose phase times predict its first step's); one given a budget later is calibrated
+    before its first budgeted step, outside that step's time.
+
     Parameters
     ----------
     controller : LMPC
         The controller: its options are read at every step.
     pipeline : Pipeline
         Its kernels and buffers.
+
+    Attributes
+    ----------
+    costs : PhaseCosts or None
+        The predicted phase costs of a budgeted step (``None`` before the calibration).
     """
 
     def __init__(self, controller: LMPC, pipeline: Pipeline) -> None:
@@ -68,6 +80,9 @@ class Runner:
         self.pipeline = pipeline
         self._worker: SolveWorker | None = None
         self._backend: tuple[Any, bool, bool] = (None, False, False)  # (solver, resolve it, DAQP's handles)
+        self.costs: PhaseCosts | None = None
+        if controller.time_budget is not None:
+            self.costs = calibrate(self)
 
     def close(self) -> None:
         """Release the solve worker thread, if one was started."""
@@ -121,21 +136,36 @@ class Runner:
     def _step(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord]:
         """:meth:`step` without the user constraints' checks."""
         c = self.controller
+        budget = c.time_budget
+        if budget is not None and self.costs is None:  # a budget given after construction
+            self.costs = calibrate(self)
         start = time.perf_counter()
         guess = c._shifted_guess() if c.warm_start == "shifted" else None
-        if c.max_iterations == 1 and c.time_budget is None and c.builder.fixed_scale is not None:
+        if c.max_iterations == 1 and budget is None and c.builder.fixed_scale is not None:
             done = self._compiled_step(t, x, guess, start)
             if done is None:
                 done = self._usual_step(t, x, guess, start)
             if done is not None:
                 return done
-        clock = StepClock(c.time_budget, PHASES, start)
+        return self._loop(t, x, guess, StepClock(budget, PHASES, start), None if budget is None else self.costs)
+
+    def _loop(
+        self, t: float, x: FloatArray, guess: FloatArray | None, clock: StepClock, costs: PhaseCosts | None
+    ) -> tuple[FloatArray, StepRecord]:
+        """The step's SQP iterations (one without SQP), each :meth:`_attempt`, and its certified end.
+
+        ``costs``: the phase costs that decide what is started and record what ran (``None``:
+        no budget).
+        """
+        c = self.controller
+        if costs is not None:
+            costs.next_step()
         best = Outcome()
         iterations = 0
         plan = guess
         search = LineSearch(c, t, x) if c.max_iterations > 1 else None
         for sqp in range(1, c.max_iterations + 1):
-            attempt = self._attempt(t, x, plan, clock, sqp == 1)
+            attempt = self._attempt(t, x, plan, clock, sqp == 1, costs)
             iterations += attempt.iterations
             if attempt.reason is not None:  # a later SQP iteration failed: keep the last good one (Remark 1)
                 if sqp == 1:
@@ -164,14 +194,30 @@ class Runner:
             record = dataclasses.replace(record, solver=info)
         return thrust, record
 
-    def _attempt(self, t: float, x: FloatArray, plan: FloatArray | None, clock: StepClock, first: bool) -> Outcome:
-        """Prepare, the QP, the solve and finish once (one SQP iteration); a failure is an outcome with a reason."""
+    def _attempt(
+        self, t: float, x: FloatArray, plan: FloatArray | None, clock: StepClock, first: bool, costs: PhaseCosts | None
+    ) -> Outcome:
+        """Prepare, the QP, the solve and finish once (one SQP iteration); a failure is an outcome with a reason.
+
+        With ``costs`` (a budget), a phase whose predicted cost exceeds what is left is not
+        started; a prepare not started leaves the law at ``x`` in the buffers for the fallback.
+        """
         c, p = self.controller, self.pipeline
         builder = c.builder
         scale = builder.fixed_scale
         on, saturated = c.contraction, c.auxiliary == "saturated"
         settings = p.settings(1.0 if scale is None else scale, on, saturated)
+        if costs is not None:
+            try:
+                costs.admit("prepare", clock.remaining())
+            except BudgetExceeded as exc:
+                if first:  # the fallback's law at x, which the prepare would have computed
+                    law_into_buffers(self, t, x)
+                return Outcome(reason=FallbackReason.TIME_BUDGET, message=str(exc))
+        tic = time.perf_counter()
         code = p.prepare(t, x, plan, settings)
+        if costs is not None:
+            costs.measured("prepare", time.perf_counter() - tic)
         stamps = p.buffers.stamps
         clock.lap("warm_start", stamps.item(0))
         if code == compiled.LAW_NOT_FINITE:  # no admissible thrust can be computed: never apply one unchecked
@@ -190,27 +236,84 @@ class Runner:
             clock.check("warm start", stamps.item(0))
             clock.lap("linearize", stamps.item(1))
             clock.check("linearize", stamps.item(1))
-            if scale is None:  # the run's first QP chooses the cost scale
-                scale = builder.fix_scale(*p.unscaled())
-                if scale != 1.0:
-                    p.rescale(scale)
-                settings = p.settings(scale, on, saturated)
             if code == compiled.NON_FINITE:
                 return Outcome(reason=FallbackReason.PREDICTION, message=NON_FINITE_QP)
-            qp = p.qp(on)
-            start = p.initial_point()
-            clock.lap("build")
-            clock.check("build")
-            answer = self._solve(qp, start, clock.remaining())
+            qp, start, settings = self._built(clock, costs, on, saturated, settings)
+            answer = self._timed_solve(qp, start, clock, costs)
         except BudgetExceeded as exc:
             return Outcome(reason=FallbackReason.TIME_BUDGET, message=str(exc))
         clock.lap("solve")
-        outcome = self._answered(answer, qp.n, settings)
         left = clock.remaining()
-        if left is not None and left <= 0.0 and outcome.reason is None:  # the answer came too late
-            outcome.reason = FallbackReason.TIME_BUDGET
-            outcome.message = f"the solve returned {-left * 1e3:.3g} ms after the time budget ran out"
+        if left is not None and left <= 0.0:  # the answer came too late: not finished
+            message = f"the solve returned {-left * 1e3:.3g} ms after the time budget ran out"
+            return Outcome(reason=FallbackReason.TIME_BUDGET, message=message)
+        if costs is None:
+            return self._answered(answer, qp.n, settings)
+        try:
+            costs.admit("finish", left)
+        except BudgetExceeded as exc:
+            return Outcome(reason=FallbackReason.TIME_BUDGET, message=str(exc))
+        tic = time.perf_counter()
+        outcome = self._answered(answer, qp.n, settings)
+        costs.measured("finish", time.perf_counter() - tic)
         return outcome
+
+    def _built(
+        self, clock: StepClock, costs: PhaseCosts | None, on: bool, saturated: bool, settings: tuple[Any, ...]
+    ) -> tuple[Any, FloatArray, tuple[Any, ...]]:
+        """The QP of the prepare and its initial point (a run's first QP chooses the cost scale), and the settings."""
+        c, p = self.controller, self.pipeline
+        if costs is not None:
+            costs.admit("build", clock.remaining())
+        tic = time.perf_counter()
+        builder = c.builder
+        if builder.fixed_scale is None:  # the run's first QP chooses the cost scale
+            scale = builder.fix_scale(*p.unscaled())
+            if scale != 1.0:
+                p.rescale(scale)
+            settings = p.settings(scale, on, saturated)
+        qp = p.qp(on)
+        start = p.initial_point()
+        clock.lap("build")
+        if costs is not None:
+            costs.measured("build", time.perf_counter() - tic)
+        clock.check("build")
+        return qp, start, settings
+
+    def _timed_solve(self, qp: Any, start: FloatArray, clock: StepClock, costs: PhaseCosts | None) -> Any:
+        """:meth:`_solve` with the remaining budget; with ``costs``, started only when predicted to fit.
+
+        The solve is given what is left less the finish's predicted cost: as the backend's time
+        limit, or as the time the worker thread is waited for. The library's own backends
+        without a time limit (PIQP, ProxQP, HPIPM, ...) hold the GIL while they solve, so a
+        thread could not stop them either: they solve in this thread (no hand-over to a thread
+        that a loaded machine may not schedule for milliseconds), and only when predicted to
+        fit, as the prepare. A worker still busy with a solve that overran is waited for while
+        the prediction still fits.
+        """
+        if costs is None:
+            return self._solve(qp, start, clock.remaining())
+        reserve = costs.predict("finish")
+        costs.admit("solve", clock.remaining(), reserve)
+        limited, inline = self.controller._native_time_limit, self._solver()[1]
+        worker = self._worker
+        if worker is not None and not limited and not inline:
+            left = clock.remaining()
+            spare = 0.0 if left is None else left - costs.predict("solve") - reserve
+            if not worker.idle(max(spare, 0.0)):
+                raise BudgetExceeded("the previous solve is still running past its budget")
+        left = clock.remaining()
+        tic = time.perf_counter()
+        try:
+            if inline and not limited:
+                answer = self._solve(qp, start, None)
+            else:
+                answer = self._solve(qp, start, None if left is None else max(left - reserve, 0.0))
+        except SolveTimeout:
+            costs.measured("solve", time.perf_counter() - tic)
+            raise
+        costs.measured("solve", time.perf_counter() - tic)
+        return answer
 
     def _solve(self, qp: Any, start: FloatArray, remaining: float | None) -> Any:
         """The backend's answer to ``qp`` within ``remaining`` seconds (``None``: no budget).
