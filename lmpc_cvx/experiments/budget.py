@@ -5,7 +5,7 @@ records, for each backend (in its form), horizon and budget, the longest step
 (``record.time_s``, the controller's time of the step, certification and fallback included),
 its ratio to the budget, whether it is within ``1.5 budget + 1 ms`` (the bound the step
 clock aims for, :mod:`lmpc_cvx.control.budget`) and how many steps were not, the same for
-the process's CPU time of the steps (a step over the bound in wall time but not in CPU time
+the CPU time of the steps' thread (a step over the bound in wall time but not in CPU time
 was preempted by another process), how many steps fell back for the budget and
 how long the construction took (with a budget it warms and measures the step's phases). The
 times are wall times on the machine that runs it: a benchmark, not a test.
@@ -51,7 +51,7 @@ class BudgetRow:
     over : int
         The steps over that bound.
     worst_cpu_s : float
-        The largest CPU time of the process during a step [s].
+        The largest CPU time of the stepping thread during a step [s].
     over_cpu : int
         The steps whose CPU time is over the bound (the others over it were preempted).
     fallbacks : int
@@ -85,18 +85,20 @@ class BudgetRow:
 
 
 def _cpu_times(ctrl: Any) -> list[float]:
-    """The process's CPU time of each of ``ctrl``'s steps, appended to the list returned (wraps ``control``).
+    """The calling thread's CPU time of each of ``ctrl``'s steps, appended to the list returned (wraps ``control``).
 
     A step whose wall time is over the bound but whose CPU time is not was preempted: the
-    operating system ran another process meanwhile.
+    operating system ran another process meanwhile. The thread's, not the process's: a BLAS
+    library's threads spinning after a large product would count otherwise (a solve in the
+    worker thread, for a backend that is not the library's, is not counted).
     """
     times: list[float] = []
     control = ctrl.control
 
     def timed(t: float, x: Any) -> Any:
-        tic = time.process_time()
+        tic = time.thread_time()
         answer = control(t, x)
-        times.append(time.process_time() - tic)
+        times.append(time.thread_time() - tic)
         return answer
 
     ctrl.control = timed
