@@ -22,7 +22,7 @@ from ..backstepping import Backstepping, out_of_range
 from ..errors import InvalidArgumentError
 from ..formulation.problem import Contraction, Weights
 from ..kernels import records
-from ..kernels.finish import certify_first
+from ..kernels.finish import certified_first
 from ..model import FalconModel
 from ..reference import AugmentedReference, Trajectory, augmented_reference
 from ..settings import HorizonSettings
@@ -301,9 +301,11 @@ class RecedingHorizonController(Controller):
         reason, repaired = outcome.reason, False
         candidate = outcome.thrust
         code = 2
-        if reason is None and type(candidate) is np.ndarray and candidate.shape == h_sat.shape:
+        if reason is None and outcome.certified is not None:  # the finish kernel's, of this candidate
+            code, violation, scale, thrust = outcome.certified
+        elif reason is None and type(candidate) is np.ndarray and candidate.shape == h_sat.shape:
             thrust = np.empty(self.box.n)
-            code, violation, scale = certify_first(
+            code, violation, scale = certified_first(
                 candidate.astype(float, copy=False),
                 contraction.g,
                 contraction.h_aux,

@@ -84,6 +84,17 @@ def certify_first(u0: Any, g: Any, h_aux: Any, box: Box, tolerances: Any, check:
 
 
 @njit(**KERNEL)
+def certified_first(u0: Any, g: Any, h_aux: Any, box: Box, tolerances: Any, check: bool, u: Any) -> Any:
+    """:func:`certify_first`, compiled alone and cached: the entry for calls from Python.
+
+    A stage (``inline="always"``) called from Python is compiled in every process, a second
+    or two at the first call; the NMPC's steps and the LMPC's full certification call this
+    entry instead, which a later process loads from the cache.
+    """
+    return certify_first(u0, g, h_aux, box, tolerances, check, u)
+
+
+@njit(**KERNEL)
 def finite(z: Any) -> bool:
     """Whether every entry of a solution ``z`` (1-D) is finite: the last check of an answer.
 
