@@ -387,7 +387,7 @@ def test_the_kernels_records_are_the_block_arrays_of_the_buffers(form: str) -> N
     r = compiled.records(b.block, b.layout, True, bool(ctrl.box.symmetric))
     read = [r.t, r.offsets, *r.ref, *r.ws, *r.lin, *r.gains]
     read += [a for a in r.vehicle if isinstance(a, np.ndarray)] + [a for a in r.box if isinstance(a, np.ndarray)]
-    read += [*r.costs, *r.qp, *r.constraints, *r.sparse, r.q_scaled, r.stamps]
+    read += [*r.costs, *r.qp, *r.constraints, *r.sparse, r.q_scaled, r.stamps, r.plan]
     assert len(read) == len(compiled.BLOCK)
     for k, (name, array) in enumerate(zip(compiled.BLOCK, read)):
         offset, shape = int(b.layout[k, 0]), tuple(int(d) for d in b.layout[k, 1 : 1 + array.ndim])

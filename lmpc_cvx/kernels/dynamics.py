@@ -37,13 +37,13 @@ def reduce_angle(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def wrap(a: float) -> float:
     """An angle wrapped to ``(-pi, pi]`` (after :func:`reduce_angle`, so at any size)."""
     return _PI - (_PI - reduce_angle(a)) % _TWO_PI
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def coriolis_damping(v: Vehicle, nu: Any, w: Any) -> Any:
     """``C(nu) w + D(nu) w`` (a 3-tuple) for the 3-tuples ``nu`` and ``w``."""
     v0, v1, v2 = nu
@@ -61,7 +61,7 @@ def coriolis_damping(v: Vehicle, nu: Any, w: Any) -> Any:
     return o0, o1, o2
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def xdot(v: Vehicle, x: Any, tau: Any) -> Any:
     """``f(x)`` of eq. (6) (a 6-tuple) for the generalized force ``tau = B u + d`` (a 3-tuple)."""
     c, s = math.cos(x[2]), math.sin(x[2])
@@ -79,7 +79,7 @@ def xdot(v: Vehicle, x: Any, tau: Any) -> Any:
     )
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def jacobian(v: Vehicle, x: Any, J: Any, dF: Any) -> None:
     """``J = df/dx`` (6 x 6) at ``x``; ``dF`` is 3 x 3 scratch for ``d(C(nu) nu + D(nu) nu)/dnu``."""
     for a in range(6):
@@ -116,7 +116,7 @@ def jacobian(v: Vehicle, x: Any, J: Any, dF: Any) -> None:
             J[3 + i, 3 + j] = -acc
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def thrust_force(B: Any, u: Any) -> Any:
     """``B u``, the generalized force of the thrusts ``u`` (a 3-tuple)."""
     t0 = t1 = t2 = 0.0
@@ -133,7 +133,7 @@ def _ahead(x: Any, h: float, k: Any) -> Any:
     return (x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3], x[4] + h * k[4], x[5] + h * k[5])
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def integrate(v: Vehicle, x: Any, tau: Any, dt: float, rk4: bool, out: Any) -> None:
     """One Euler or classical RK4 step with ``tau`` held, into ``out`` (shape (6,); it may be ``x``).
 
@@ -154,7 +154,7 @@ def integrate(v: Vehicle, x: Any, tau: Any, dt: float, rk4: bool, out: Any) -> N
         out[i] = x0[i] + c * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def step_into(v: Vehicle, x: Any, u: Any, dt: float, rk4: bool, out: Any) -> None:
     """One Euler or RK4 step with the thrust ``u`` held and no disturbance, into ``out`` (it may be ``x``)."""
     integrate(v, x, thrust_force(v.B, u), dt, rk4, out)
@@ -269,43 +269,28 @@ def _rk4_jacobians(v: Vehicle, x: Any, u: Any, dt: float, Fu: Any, A: Any, Bd: A
             Bd[a, i] = c6 * Su[a, i]
 
 
-@njit(**KERNEL)
-def jacobians_into(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool, A: Any, Bd: Any) -> None:
-    """``(A_k, B_k)`` of the discrete step along ``(xs, us)`` into ``A`` (N, 6, 6) and ``Bd`` (N, 6, n).
-
-    Parameters
-    ----------
-    v : Vehicle
-        The vehicle.
-    xs : ndarray, shape (N, 6) or longer
-        States ``x_0 .. x_{N-1}`` (the first ``N`` rows are read).
-    us : ndarray, shape (N, n)
-        Thrusts.
-    dt : float
-        The step [s].
-    rk4 : bool or None
-        RK4 (else explicit Euler: ``A_k = I + dt J(x_k)``, ``B_k = dt [0; M^-1 B]``); ``None``
-        is Euler known when compiling (:data:`EULER`: the RK4 code is not compiled).
-    A : ndarray, shape (N, 6, 6)
-        Out: ``dx+/dx``.
-    Bd : ndarray, shape (N, 6, n)
-        Out: ``dx+/du``.
-    """
-    N, n = us.shape[0], us.shape[1]
+@njit(**STAGE)
+def thrust_jacobian(v: Vehicle, n: int) -> Any:
+    """``df/du = [0; M^-1 B]`` (6 x n), the thrusts' Jacobian of eq. (6) (a new array)."""
     Fu = np.empty((6, n))
     Minv, B = v.Minv, v.B
     for a in range(3):
         for i in range(n):
             Fu[a, i] = 0.0
             Fu[3 + a, i] = Minv[a, 0] * B[0, i] + Minv[a, 1] * B[1, i] + Minv[a, 2] * B[2, i]  # M^-1 B
-    if rk4 is not None and rk4:
-        scratch = _rk4_scratch(n)
-        for k in range(N):
-            _rk4_jacobians(v, xs[k], us[k], dt, Fu, A[k], Bd[k], scratch)
-        return
+    return Fu
+
+
+@njit(**STAGE)
+def euler_jacobians_into(v: Vehicle, xs: Any, Fu: Any, dt: float, A: Any, Bd: Any) -> None:
+    """The Euler step's ``A_k = I + dt J(x_k)``, ``B_k = dt Fu`` along ``xs`` into ``A`` (N, 6, 6), ``Bd`` (N, 6, n).
+
+    ``Fu`` is :func:`thrust_jacobian`; ``xs`` has ``N`` rows or more (the first ``N`` are read).
+    """
+    n = Fu.shape[1]
     J = np.empty((6, 6))
     dF = np.empty((3, 3))
-    for k in range(N):
+    for k in range(A.shape[0]):
         jacobian(v, xs[k], J, dF)
         for a in range(6):
             for b in range(6):
@@ -313,3 +298,14 @@ def jacobians_into(v: Vehicle, xs: Any, us: Any, dt: float, rk4: bool, A: Any, B
             A[k, a, a] += 1.0
             for i in range(n):
                 Bd[k, a, i] = dt * Fu[a, i]
+
+
+@njit(**STAGE)
+def rk4_jacobians_into(v: Vehicle, xs: Any, us: Any, Fu: Any, dt: float, A: Any, Bd: Any) -> None:
+    """The RK4 step's ``(A_k, B_k)`` along ``(xs, us)`` into ``A`` (N, 6, 6) and ``Bd`` (N, 6, n).
+
+    Each step's by :func:`_rk4_jacobians`; ``Fu`` is :func:`thrust_jacobian`.
+    """
+    scratch = _rk4_scratch(Fu.shape[1])
+    for k in range(us.shape[0]):
+        _rk4_jacobians(v, xs[k], us[k], dt, Fu, A[k], Bd[k], scratch)

@@ -15,12 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from . import KERNEL, STAGE, njit
+from . import HELPER, KERNEL, STAGE, njit
 from .qp import predicted
 from .records import Answer, Box, Condensed
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def thrusts_of(w: Any, offset: int, box: Box, thrusts: Any) -> None:
     """``u_k = c + diag(r) w_k`` of the normalized thrusts ``w = z[offset:]``, into ``thrusts`` ``(N, n)``."""
     N, n = thrusts.shape
@@ -125,7 +125,7 @@ def dense_objective(H: Any, f: Any, z: Any) -> float:
     return 0.5 * quad + lin
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def sparse_objective(P_data: Any, P_indices: Any, P_indptr: Any, q: Any, z: Any) -> float:
     """``0.5 z'Pz + q'z`` for ``P`` in CSC form (both triangles stored)."""
     quad = 0.0
@@ -157,7 +157,7 @@ def condensed_plan(z: Any, box: Box, x_bar: Any, qp: Condensed, out: Answer) -> 
             states[k + 1, a] = x_bar[k + 1, a] + s[a]
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def sparse_plan(z: Any, box: Box, x_bar: Any, out: Answer) -> None:
     """The plan of a sparse solution ``z = (dx_1 .. dx_N, w_0 .. w_{N-1})``: thrusts and ``x_bar_k + dx_k``."""
     N, nx = x_bar.shape[0] - 1, x_bar.shape[1]

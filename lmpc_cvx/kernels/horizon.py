@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from . import HELPER, KERNEL, STAGE, njit
-from .dynamics import jacobians_into, step_into, wrap
+from .dynamics import euler_jacobians_into, rk4_jacobians_into, step_into, thrust_jacobian, wrap
 from .law import law_into
 from .records import Box, Gains, Linearization, Reference, Vehicle, WarmStart
 
@@ -91,7 +91,7 @@ def rollout_into(
     return fastest
 
 
-@njit(**STAGE)
+@njit(**HELPER)
 def predict(
     v: Vehicle, K: Gains, box: Box, ref: Reference, x: Any, dt: float, rk4: bool, plan: Any, ws: WarmStart
 ) -> Any:
@@ -118,8 +118,8 @@ def predict(
     return rollout_into(v, K, box, ref, x, dt, rk4, plan, h_sat, ws), True
 
 
-@njit(**STAGE)
-def linearize(v: Vehicle, ws: WarmStart, state: Any, dt: float, rk4: bool, lin: Linearization) -> None:
+@njit(**HELPER)
+def linearize(v: Vehicle, ws: WarmStart, state: Any, dt: float, rk4: Any, lin: Linearization) -> None:
     """The Jacobians along the warm start into ``lin.A``, ``lin.B`` and its errors into ``lin.error``.
 
     Parameters
@@ -132,14 +132,20 @@ def linearize(v: Vehicle, ws: WarmStart, state: Any, dt: float, rk4: bool, lin: 
         The reference state ``x_d`` at ``t_0 .. t_N``.
     dt : float
         The step [s].
-    rk4 : bool
-        RK4 (else explicit Euler).
+    rk4 : bool or None
+        RK4 (else explicit Euler: ``A_k = I + dt J(x_k)``, ``B_k = dt [0; M^-1 B]``); ``None``
+        is Euler known when compiling (:data:`~lmpc_cvx.kernels.dynamics.EULER`: the RK4 code is
+        not compiled).
     lin : Linearization
         Out: ``A_k``, ``B_k`` and ``e_k = x_bar_k - x_d,k`` (``k = 1 .. N``, heading wrapped).
     """
     xs, us, error = ws.x_bar, ws.u_bar, lin.error
     N = us.shape[0]
-    jacobians_into(v, xs[:N], us, dt, rk4, lin.A, lin.B)
+    Fu = thrust_jacobian(v, us.shape[1])
+    if rk4 is not None and rk4:
+        rk4_jacobians_into(v, xs, us, Fu, dt, lin.A, lin.B)
+    else:
+        euler_jacobians_into(v, xs, Fu, dt, lin.A, lin.B)
     for k in range(N):
         for i in range(6):
             error[k, i] = xs[k + 1, i] - state[k + 1, i]

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from . import KERNEL, STAGE, njit
+from . import HELPER, KERNEL, STAGE, njit
 from .dynamics import coriolis_damping, reduce_angle, wrap
 from .records import Gains, Vehicle
 
@@ -29,7 +29,7 @@ def _feedback(K: Gains, e: Any, s: Any) -> Any:
     return fb0, fb1, fb2
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def law_into(v: Vehicle, K: Gains, x: Any, eta: Any, eta_dot: Any, eta_ddot: Any, h: Any, g: Any) -> None:
     """``h(x)`` of (23) and ``g(x)`` of (12e) into ``h`` and ``g`` (shape (n,)).
 

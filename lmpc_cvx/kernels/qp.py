@@ -22,11 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from . import KERNEL, STAGE, njit
+from . import HELPER, STAGE, njit
 from .records import Box, Condensed, Costs, Linearization
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def predicted(G: Any, k: int, width: int, v: Any) -> Any:
     """``G_k v`` over the first ``width`` columns (the blocks ``G_kj``, ``j <= k``): a 6-tuple.
 
@@ -49,18 +49,19 @@ def predicted(G: Any, k: int, width: int, v: Any) -> Any:
 def _prediction(lin: Linearization, us: Any, box: Box, G: Any, w_bar: Any) -> None:
     """``w_bar = (u_bar - c) / r`` and the blocks ``G_kk = B_k diag(r)``, ``G_kj = A_k G_{k-1,j}``."""
     N, n = us.shape
+    nx = G.shape[1]  # 6, read at run time: a loop around a loop of run-time length is not unrolled
     A, Bd, radius, center = lin.A, lin.B, box.radius, box.center
     for k in range(N):
         for i in range(n):
             w_bar[k * n + i] = us[k, i] / radius[i] if box.symmetric else (us[k, i] - center[i]) / radius[i]
     for k in range(N):
-        for a in range(6):
+        for a in range(nx):
             for i in range(n):
                 G[k, a, k * n + i] = Bd[k, a, i] * radius[i]
         if k > 0:
             width = k * n
             P0, P1, P2, P3, P4, P5 = G[k - 1, 0], G[k - 1, 1], G[k - 1, 2], G[k - 1, 3], G[k - 1, 4], G[k - 1, 5]
-            for a in range(6):
+            for a in range(nx):
                 a0, a1, a2, a3, a4, a5 = A[k, a, 0], A[k, a, 1], A[k, a, 2], A[k, a, 3], A[k, a, 4], A[k, a, 5]
                 row = G[k, a]
                 for c in range(width):
@@ -92,7 +93,7 @@ def _backward_step(A: Any, W: Any, e: Any, Z: Any, v: Any, vn: Any, T: Any) -> N
 @njit(**STAGE)
 def _block_rows(G: Any, j: int, n: int, Z: Any, v: Any, q_u: Any, H: Any, f: Any, ZB: Any) -> None:
     """Block row ``j``: ``H_ji = 2 G_jj^T Z_j G_ji`` (i <= j) and ``f_j = 2 G_jj^T v_j + q_u,j`` (ZB: scratch)."""
-    for a in range(6):
+    for a in range(ZB.shape[0]):  # 6, read at run time (not unrolled around the loop over i)
         for i in range(n):
             acc = 0.0
             for b in range(6):
@@ -144,7 +145,7 @@ def _complete(H: Any, f: Any, Rbar2: Any, n: int, scale: float) -> bool:
     return finite
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def condense(lin: Linearization, us: Any, costs: Costs, box: Box, qp: Condensed, scale: float) -> bool:
     """The condensed QP's Hessian and gradient into ``qp`` (as :meth:`.CondensedQP.build` builds them).
 
@@ -230,7 +231,7 @@ def contraction_row(g: Any, h_aux: Any, box: Box, row: Any) -> float:
     return rhs / norm
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def sparse_values(lin: Linearization, us: Any, W: Any, box: Box, vals: Any, beq: Any, q: Any) -> None:
     """The sparse QP's changing numbers, as :meth:`~lmpc_cvx.formulation.sparse.SparseQP.build` (unscaled).
 

@@ -92,15 +92,3 @@ def figure_eight_derivatives(t: Any, params: Any, D: Any) -> None:
 
 #: The built-in trajectories whose derivatives a step computes in compiled code, by kind.
 SINE, FIGURE_EIGHT = 1, 2
-
-
-@njit(**STAGE)
-def derivatives(kind: int, t: Any, params: Any, D: Any) -> None:
-    """The derivatives of a built-in trajectory of ``kind`` (:data:`SINE`, :data:`FIGURE_EIGHT`) into ``D``.
-
-    Any other ``kind`` leaves ``D`` as it is (the derivatives were computed in Python).
-    """
-    if kind == SINE:
-        sine_derivatives(t, params, D)
-    elif kind == FIGURE_EIGHT:
-        figure_eight_derivatives(t, params, D)

@@ -3,8 +3,8 @@
 Every array a step reads or writes (the horizon's times, the reference, the law at the
 measured state, the warm start, the Jacobians, the vehicle, the box, the weights, the QP's
 numbers of either form, the clock's stamps) is a view of one block, in the order of
-:data:`lmpc_cvx.step.compiled.BLOCK`. A compiled kernel takes the block and its layout as two
-arguments and reads the records from them (:func:`lmpc_cvx.step.compiled.records`); Python
+:data:`lmpc_cvx.step.layout.BLOCK`. A compiled kernel takes the block and its layout as two
+arguments and reads the records from them (:func:`lmpc_cvx.step.layout.records`); Python
 reads the same arrays through the attributes of :class:`Buffers`.
 """
 
@@ -23,7 +23,7 @@ from ..kernels import records
 from ..kernels.records import Box, Condensed, Costs, Gains, Linearization, Reference, Sparse, Vehicle, WarmStart
 from ..thrust import ThrustBox
 from ..vehicles.frames import NX
-from .compiled import BLOCK, BLOCK_NDIM
+from .layout import BLOCK, BLOCK_NDIM
 
 #: The names of the vehicle's arrays in the block (``Bm`` is the thruster matrix).
 _MODEL = ("M", "Minv", "Dl", "Dq", "Bm", "Bp")
@@ -62,7 +62,7 @@ def allocate(shapes: dict[str, tuple[int, ...]]) -> tuple[FloatArray, np.ndarray
 def _shapes(
     vehicle: Vehicle, W: FloatArray, q_u: FloatArray | None, N: int, n: int, builder: CondensedQP | SparseQP
 ) -> dict[str, tuple[int, ...]]:
-    """The shape of every array of :data:`~lmpc_cvx.step.compiled.BLOCK` (the other form's are empty)."""
+    """The shape of every array of :data:`~lmpc_cvx.step.layout.BLOCK` (the other form's are empty)."""
     condensed = builder.form == "condensed"
     m = N * n if condensed else 0  # the condensed QP's variables
     nv = 0 if condensed else builder._perm.shape[0]  # type: ignore[union-attr]  # the sparse constraint entries
@@ -84,6 +84,7 @@ def _shapes(
         **{"Arow": (row, m), "l": (row,), "u": (row,), "lb": (m,), "ub": (m,)},
         **{"vals": (nv,), "beq": (nb,), "q": (ns,), "q_scaled": (ns,)},
         "stamps": (6,),
+        "plan": (N, n),
     }
 
 
@@ -178,6 +179,8 @@ class Buffers:
         else:
             v["q"][N * NX :] = builder._q_w  # type: ignore[union-attr]  # the thrusts' part of the gradient
         self.no_plan = np.empty((0, n))
+        #: The plan a compiled prepare rolls out (its copy of the caller's), and the form.
+        self.plan_view, self.form = v["plan"], builder.form
 
     def plan(self, plan: FloatArray | None) -> FloatArray:
         """``plan`` as the kernels take it.

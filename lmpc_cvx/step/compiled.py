@@ -14,10 +14,11 @@ around them):
 One kernel per form makes them, :func:`condensed_step` and :func:`sparse_step`, each part
 chosen by a flag of ``mode``: a prepare is ``mode=PREPARE``, a finish ``mode=FINISH``, and
 with DAQP on the condensed form a usual step is the three in one call (``mode=WHOLE``), which
-saves the Python round trip of the solve. One entry per form is also one compilation per form:
-Numba compiles each entry with all it calls, so the entries share nothing but their sources.
-The stages between (:func:`_head`, :func:`_condensed`, ...) are inlined into the entry
-(:data:`~lmpc_cvx.kernels.STAGE`), the kernels they call compiled once each.
+saves the Python round trip of the solve. The prepare's heavy parts are phases compiled alone
+(:mod:`lmpc_cvx.step.phases`: the reference, law and warm start, the linearization, condensing,
+the sparse QP's numbers) that the entries call by address, so that an entry does not compile
+them again; the rest (the row of (12e), DAQP's update and solve, the finish) is inlined into
+the entry (:data:`~lmpc_cvx.kernels.STAGE`).
 
 Each prepare returns :data:`READY` or why there is nothing to solve: the law not finite at the
 state (:data:`LAW_NOT_FINITE`), a reference too slow on the horizon (:data:`SLOW_REFERENCE`), a
@@ -27,7 +28,7 @@ diverged warm start (:data:`DIVERGED`) or a non-finite QP (:data:`NON_FINITE`).
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import Any
 
 from solvers.daqp_compiled import solve, update
 from solvers.daqp_native import NOT_ATTEMPTED, SOLVED
@@ -36,13 +37,70 @@ from solvers.native import monotonic
 
 from ..kernels import HELPER, KERNEL, STAGE, njit
 from ..kernels.finish import certify_first, condensed_plan, dense_objective, sparse_objective, sparse_plan
-from ..kernels.horizon import linearize, predict
-from ..kernels.qp import condense, contraction_row, sparse_values
-from ..kernels.records import Answer, Box, Condensed, Costs, Gains, Linearization, Reference, Sparse, Vehicle, WarmStart
-from ..kernels.reference import augment, derivatives
+from ..kernels.qp import contraction_row
+from ..kernels.records import Answer
+from ..kernels.reference import augment
+from .layout import (
+    AROW,
+    BLOCK,
+    BLOCK_NDIM,
+    OFFSETS,
+    PLAN,
+    Q_SCALED,
+    STAMPS,
+    U_BAR,
+    StepRecords,
+    T,
+    U,
+    W,
+    read_box,
+    read_condensed,
+    read_constraints,
+    read_costs,
+    read_gains,
+    read_linearization,
+    read_reference,
+    read_sparse,
+    read_vehicle,
+    read_warm_start,
+    records,
+    view1,
+    view2,
+    view3,
+)
+from .phases import (
+    DERIVATIVES,
+    DIVERGED,
+    LAW_NOT_FINITE,
+    LINEARIZE,
+    NON_FINITE,
+    PREDICT,
+    QP,
+    READY,
+    SLOW_REFERENCE,
+    Settings,
+    call_condense,
+    call_derivatives,
+    call_linearize,
+    call_predict,
+    call_sparse_values,
+)
 
-#: What a prepare found: a QP to solve, or why there is none.
-READY, LAW_NOT_FINITE, SLOW_REFERENCE, DIVERGED, NON_FINITE = 0, 1, 2, 3, 4
+__all__ = [
+    "BLOCK",
+    "BLOCK_NDIM",
+    "DIVERGED",
+    "LAW_NOT_FINITE",
+    "NON_FINITE",
+    "READY",
+    "SLOW_REFERENCE",
+    "Settings",
+    "StepRecords",
+    "condensed_step",
+    "records",
+    "sparse_step",
+]
+
 #: The routes of :func:`condensed_step`.
 DONE, NOT_PREPARED, UNUSUAL, UPDATE_FAILED, NOT_UPDATED = 0, 1, 2, 3, 4
 #: The parts of a step that :func:`condensed_step` and :func:`sparse_step` make (flags of their ``mode``).
@@ -50,228 +108,61 @@ PREPARE, SOLVE, FINISH = 1, 2, 4
 #: A whole step with DAQP.
 WHOLE = PREPARE | SOLVE | FINISH
 
-#: The arrays of a step in the block, in the order :func:`records` reads them, with their numbers
-#: of dimensions: the horizon's times and offsets, then the records' fields in their own order.
-_BLOCK = (
-    ("t", 1),
-    ("offsets", 1),
-    *(("D", 3), ("eta", 2), ("eta_dot", 2), ("eta_ddot", 2), ("state", 2)),  # Reference
-    *(("h", 1), ("g", 1), ("h_sat", 1), ("x_bar", 2), ("u_bar", 2)),  # WarmStart
-    *(("A", 3), ("B", 3), ("error", 2)),  # Linearization
-    *(("Kp", 2), ("Kd", 2)),  # Gains
-    *(("M", 2), ("Minv", 2), ("Dl", 2), ("Dq", 1), ("Bm", 2), ("Bp", 2)),  # Vehicle (its coriolis flag apart)
-    *(("lower", 1), ("upper", 1), ("center", 1), ("radius", 1), ("reach", 1)),  # Box (its symmetry apart)
-    *(("W", 3), ("Rbar2", 2), ("q_u", 1)),  # Costs
-    *(("G", 3), ("w_bar", 1), ("H", 2), ("f", 1)),  # Condensed
-    *(("Arow", 2), ("l", 1), ("u", 1), ("lb", 1), ("ub", 1)),  # the condensed QP's constraints
-    *(("vals", 1), ("beq", 1), ("q", 1)),  # Sparse
-    ("q_scaled", 1),
-    ("stamps", 1),
-)
-#: Their names.
-BLOCK = tuple(name for name, _ in _BLOCK)
-#: Their numbers of dimensions.
-BLOCK_NDIM = tuple(ndim for _, ndim in _BLOCK)
-
-
-class StepRecords(NamedTuple):
-    """The block read as records (:func:`records`)."""
-
-    t: Any
-    offsets: Any
-    ref: Reference
-    ws: WarmStart
-    lin: Linearization
-    gains: Gains
-    vehicle: Vehicle
-    box: Box
-    costs: Costs
-    qp: Condensed
-    constraints: Any  # (Arow, l, u, lb, ub)
-    sparse: Sparse
-    q_scaled: Any
-    stamps: Any
-
-
-class Settings(NamedTuple):
-    """The numbers of a run that the compiled step reads (:meth:`~lmpc_cvx.step.pipeline.Pipeline.settings`).
-
-    Attributes
-    ----------
-    kind : int
-        The trajectory whose derivatives the step computes (:data:`~lmpc_cvx.kernels.reference.SINE`,
-        :data:`~lmpc_cvx.kernels.reference.FIGURE_EIGHT`) or 0 (already in the block).
-    params : ndarray
-        The trajectory's parameters.
-    dt, rk4, coriolis, symmetric : float and bool
-        The step, the integrator (``rk4``: ``True``, or ``None`` for Euler, so that an Euler run
-        compiles no RK4 code), the model's Coriolis terms, the box's symmetry.
-    min_speed2, speed_limit : float
-        The smallest squared reference speed allowed; the largest speed of a warm start that
-        has not diverged.
-    saturated, contraction : bool
-        Whether (12e)'s auxiliary thrust is ``h_sat`` (else ``h``); whether (12e) is imposed.
-    scale : float
-        The run's cost scale.
-    tolerances : tuple of float
-        ``(BOUND_PROJECTION_RTOL, CONTRACTION_RTOL)``.
-    """
-
-    kind: int
-    params: Any
-    dt: float
-    rk4: bool | None
-    coriolis: bool
-    symmetric: bool
-    min_speed2: float
-    speed_limit: float
-    saturated: bool
-    contraction: bool
-    scale: float
-    tolerances: Any
-
-
-@njit(**HELPER)
-def _v1(block: Any, layout: Any, i: int) -> Any:
-    o = layout[i, 0]
-    return block[o : o + layout[i, 1]]
-
-
-@njit(**HELPER)
-def _v2(block: Any, layout: Any, i: int) -> Any:
-    o, a, b = layout[i, 0], layout[i, 1], layout[i, 2]
-    return block[o : o + a * b].reshape((a, b))
-
-
-@njit(**HELPER)
-def _v3(block: Any, layout: Any, i: int) -> Any:
-    o, a, b, c = layout[i, 0], layout[i, 1], layout[i, 2], layout[i, 3]
-    return block[o : o + a * b * c].reshape((a, b, c))
-
 
 @njit(**STAGE)
-def records(block: Any, layout: Any, coriolis: bool, symmetric: bool) -> StepRecords:
-    """The block's arrays as the kernels' records, read in the order of :data:`BLOCK`.
+def _prepare(block: Any, layout: Any, s: Settings, t: float, x: Any, plan: Any, clock: int, timespec: Any) -> int:
+    """The reference on the horizon, the law at ``x``, the warm start and the linearization along it.
 
-    Parameters
-    ----------
-    block : ndarray
-        The step's arrays (:class:`~lmpc_cvx.step.buffers.Buffers`').
-    layout : ndarray of int64, shape (len(BLOCK), 4)
-        Each array's offset in ``block`` and its dimensions.
-    coriolis, symmetric : bool
-        The vehicle's Coriolis flag and the box's symmetry (not in the block).
-
-    Returns
-    -------
-    StepRecords
+    The derivatives, the warm start and the linearization are kernels called by address
+    (:mod:`~lmpc_cvx.step.phases`); ``x`` and ``plan`` are copied into the block first. The
+    records are read here, and passed on one by one (a record passed whole to a stage is a
+    reference count per array, compiled at each pass).
     """
-    i = layout.shape[0] - layout.shape[0]  # a run-time 0: one compiled view per rank, not one per index
-    return StepRecords(
-        _v1(block, layout, i),
-        _v1(block, layout, i + 1),
-        Reference(
-            _v3(block, layout, i + 2),
-            _v2(block, layout, i + 3),
-            _v2(block, layout, i + 4),
-            _v2(block, layout, i + 5),
-            _v2(block, layout, i + 6),
-        ),
-        WarmStart(
-            _v1(block, layout, i + 7),
-            _v1(block, layout, i + 8),
-            _v1(block, layout, i + 9),
-            _v2(block, layout, i + 10),
-            _v2(block, layout, i + 11),
-        ),
-        Linearization(_v3(block, layout, i + 12), _v3(block, layout, i + 13), _v2(block, layout, i + 14)),
-        Gains(_v2(block, layout, i + 15), _v2(block, layout, i + 16)),
-        Vehicle(
-            _v2(block, layout, i + 17),
-            _v2(block, layout, i + 18),
-            _v2(block, layout, i + 19),
-            _v1(block, layout, i + 20),
-            coriolis,
-            _v2(block, layout, i + 21),
-            _v2(block, layout, i + 22),
-        ),
-        Box(
-            _v1(block, layout, i + 23),
-            _v1(block, layout, i + 24),
-            _v1(block, layout, i + 25),
-            _v1(block, layout, i + 26),
-            _v1(block, layout, i + 27),
-            symmetric,
-        ),
-        Costs(_v3(block, layout, i + 28), _v2(block, layout, i + 29), _v1(block, layout, i + 30)),
-        Condensed(
-            _v3(block, layout, i + 31),
-            _v1(block, layout, i + 32),
-            _v2(block, layout, i + 33),
-            _v1(block, layout, i + 34),
-        ),
-        (
-            _v2(block, layout, i + 35),
-            _v1(block, layout, i + 36),
-            _v1(block, layout, i + 37),
-            _v1(block, layout, i + 38),
-            _v1(block, layout, i + 39),
-        ),
-        Sparse(_v1(block, layout, i + 40), _v1(block, layout, i + 41), _v1(block, layout, i + 42)),
-        _v1(block, layout, i + 43),
-        _v1(block, layout, i + 44),
+    kernels, ts, offsets, stamps = (
+        s.kernels,
+        view1(block, layout, T),
+        view1(block, layout, OFFSETS),
+        view1(block, layout, STAMPS),
     )
-
-
-@njit(**STAGE)
-def _head(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, timespec: Any) -> int:
-    """The reference on the horizon, the law at ``x``, the warm start and the linearization along it."""
-    ts = r.t
     for k in range(ts.shape[0]):
-        ts[k] = t + r.offsets[k]
-    derivatives(s.kind, ts, s.params, r.ref.D)
-    slowest = augment(r.ref)
-    fastest, finite = predict(r.vehicle, r.gains, r.box, r.ref, x, s.dt, s.rk4, plan, r.ws)
-    r.stamps[0] = monotonic(clock, timespec)
+        ts[k] = t + offsets[k]
+    ref = read_reference(block, layout)
+    if s.kind != 0:
+        call_derivatives(kernels[DERIVATIVES], ts, s.params, ref.D)
+    slowest = augment(ref)
+    ws, rows, m = read_warm_start(block, layout), view2(block, layout, PLAN), plan.shape[0]
+    x0 = ws.x_bar[0]
+    for i in range(x0.shape[0]):
+        x0[i] = x[i]
+    for j in range(m):
+        for i in range(plan.shape[1]):
+            rows[j, i] = plan[j, i]
+    vehicle, gains, box = (
+        read_vehicle(block, layout, s.coriolis),
+        read_gains(block, layout),
+        read_box(block, layout, s.symmetric),
+    )
+    fastest, finite = call_predict(kernels[PREDICT], vehicle, gains, box, ref, x0, s.dt, s.rk4, rows[:m], ws)
+    stamps[0] = monotonic(clock, timespec)
     if not finite:
         return LAW_NOT_FINITE
     if not slowest >= s.min_speed2:  # NaN fails too
         return SLOW_REFERENCE
     if not fastest <= s.speed_limit:
         return DIVERGED
-    linearize(r.vehicle, r.ws, r.ref.state, s.dt, s.rk4, r.lin)
+    lin = read_linearization(block, layout)
+    call_linearize(kernels[LINEARIZE], vehicle, ws, ref.state, s.dt, s.rk4, lin)
     return READY
 
 
 @njit(**STAGE)
-def _row(r: StepRecords, s: Settings, row: Any) -> float:
+def _row(ws: Any, box: Any, s: Settings, row: Any) -> float:
     """The normalized row of (12e) into ``row`` and its right-hand side (zeros and inf when it is off)."""
     if s.contraction:
-        return contraction_row(r.ws.g, r.ws.h_sat if s.saturated else r.ws.h, r.box, row)
+        return contraction_row(ws.g, ws.h_sat if s.saturated else ws.h, box, row)
     for i in range(row.shape[0]):
         row[i] = 0.0
     return math.inf
-
-
-@njit(**STAGE)
-def _condensed(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, timespec: Any) -> int:
-    """The condensed prepare on the block's records: :func:`_head`, condensing and the row of (12e)."""
-    code = _head(r, x, plan, t, s, clock, timespec)
-    if code != READY:
-        return code
-    finite = condense(r.lin, r.ws.u_bar, r.costs, r.box, r.qp, s.scale)
-    Arow, _, u, _, _ = r.constraints
-    u[0] = _row(r, s, Arow[0, : r.ws.h.shape[0]])
-    r.stamps[1] = monotonic(clock, timespec)
-    return READY if finite else NON_FINITE
-
-
-@njit(**STAGE)
-def _condensed_end(r: StepRecords, z: Any, s: Settings, answer: Answer) -> Any:
-    """The condensed finish on the block's records: the plan, the objective and :func:`_certified`."""
-    condensed_plan(z, r.box, r.ws.x_bar, r.qp, answer)
-    objective = dense_objective(r.qp.H, r.qp.f, z)
-    return _certified(r, s, answer, objective)
 
 
 @njit(**KERNEL, nogil=True)
@@ -352,15 +243,23 @@ def condensed_step(
     :func:`time.perf_counter`'s time base].
     """
     s = Settings(*settings)
-    r = records(block, layout, s.coriolis, s.symmetric)
+    b, o = block, layout
+    stamps, qp, box = view1(b, o, STAMPS), read_condensed(b, o), read_box(b, o, s.symmetric)
     if mode & PREPARE:
-        prepared = _condensed(r, x, plan, t, s, clock, timespec)
+        prepared = _prepare(b, o, s, t, x, plan, clock, timespec)
+        if prepared == READY:  # condensing (by address) and the row of (12e)
+            lin, us, costs = read_linearization(b, o), view2(b, o, U_BAR), read_costs(b, o)
+            finite = call_condense(s.kernels[QP], lin, us, costs, box, qp, s.scale)
+            Arow, u = view2(b, o, AROW), view1(b, o, U)
+            u[0] = _row(read_warm_start(b, o), box, s, Arow[0, : us.shape[1]])
+            stamps[1] = monotonic(clock, timespec)
+            prepared = READY if finite else NON_FINITE
         if prepared != READY:
             return NOT_PREPARED, prepared, 0, 2, 0.0, 0.0, 0.0
     flag, iterations = READY, 0
     if mode & SOLVE:
         route, flag, iterations = _daqp_solve(
-            r.qp.H, r.qp.f, r.constraints, daqp, daqp[13], z, r.stamps, clock, timespec
+            qp.H, qp.f, read_constraints(b, o), daqp, daqp[13], z, stamps, clock, timespec
         )
         if route != DONE:
             return route, flag, 0, 2, 0.0, 0.0, 0.0
@@ -371,9 +270,14 @@ def condensed_step(
             return UNUSUAL, flag, iterations, 2, 0.0, 0.0, 0.0
     if not mode & FINISH:
         return DONE, flag, iterations, 2, 0.0, 0.0, 0.0
-    code, violation, cost_scale, objective = _condensed_end(r, z, s, Answer(*out))
+    answer, ws = Answer(*out), read_warm_start(b, o)
+    condensed_plan(z, box, ws.x_bar, qp, answer)
+    objective = dense_objective(qp.H, qp.f, z)
+    code, violation, cost_scale = certify_first(
+        answer.thrusts[0], ws.g, ws.h_sat if s.saturated else ws.h, box, s.tolerances, s.contraction, answer.thrust
+    )
     if mode & SOLVE:
-        r.stamps[4] = monotonic(clock, timespec)
+        stamps[4] = monotonic(clock, timespec)
     return DONE, flag, iterations, code, violation, cost_scale, objective
 
 
@@ -409,46 +313,44 @@ def sparse_step(
         The finish's ``code`` and numbers, as :func:`condensed_step`'s (2 and zeros for a prepare).
     """
     s = Settings(*settings)
-    r = records(block, layout, s.coriolis, s.symmetric)
+    b, o = block, layout
+    box, ws = read_box(b, o, s.symmetric), read_warm_start(b, o)
     if mode & PREPARE:
-        code, rhs = _sparse_prepared(r, x, plan, t, s, clock, timespec)
+        code, rhs = _sparse_prepared(b, o, s, t, x, plan, clock, timespec)
         return code, rhs, 2, 0.0, 0.0, 0.0
     answer = Answer(*out)
-    sparse_plan(z, r.box, r.ws.x_bar, answer)
-    objective = sparse_objective(P[0], P[1], P[2], r.q_scaled, z)
-    code, violation, cost_scale, objective = _certified(r, s, answer, objective)
+    sparse_plan(z, box, ws.x_bar, answer)
+    objective = sparse_objective(P[0], P[1], P[2], view1(b, o, Q_SCALED), z)
+    code, violation, cost_scale = certify_first(
+        answer.thrusts[0], ws.g, ws.h_sat if s.saturated else ws.h, box, s.tolerances, s.contraction, answer.thrust
+    )
     return READY, 0.0, code, violation, cost_scale, objective
 
 
 @njit(**STAGE)
-def _sparse_prepared(r: StepRecords, x: Any, plan: Any, t: float, s: Settings, clock: int, timespec: Any) -> Any:
-    """The sparse prepare on the block's records: :func:`_head`, the QP's numbers, the row of (12e)."""
-    code = _head(r, x, plan, t, s, clock, timespec)
+def _sparse_prepared(
+    block: Any, layout: Any, s: Settings, t: float, x: Any, plan: Any, clock: int, timespec: Any
+) -> Any:
+    """The sparse prepare: :func:`_prepare`, the QP's numbers (by address), the row of (12e)."""
+    code = _prepare(block, layout, s, t, x, plan, clock, timespec)
     if code != READY:
         return code, 0.0
-    vals, beq, q = r.sparse
-    sparse_values(r.lin, r.ws.u_bar, r.costs.W, r.box, vals, beq, q)
-    n = r.ws.h.shape[0]
-    rhs = _row(r, s, vals[vals.shape[0] - n :])
+    b, o = block, layout
+    vals, beq, q = read_sparse(b, o)
+    box, ws, q_scaled = read_box(b, o, s.symmetric), read_warm_start(b, o), view1(b, o, Q_SCALED)
+    call_sparse_values(s.kernels[QP], read_linearization(b, o), ws.u_bar, view3(b, o, W), box, vals, beq, q)
+    n = ws.h.shape[0]
+    rhs = _row(ws, box, s, vals[vals.shape[0] - n :])
     finite = True
     for i in range(vals.shape[0]):
         finite = finite and math.isfinite(vals[i])
     for i in range(beq.shape[0]):
         finite = finite and math.isfinite(beq[i])
     for i in range(q.shape[0]):
-        r.q_scaled[i] = q[i] * s.scale
-        finite = finite and math.isfinite(r.q_scaled[i])
-    r.stamps[1] = monotonic(clock, timespec)
+        q_scaled[i] = q[i] * s.scale
+        finite = finite and math.isfinite(q_scaled[i])
+    view1(b, o, STAMPS)[1] = monotonic(clock, timespec)
     return (READY if finite else NON_FINITE), rhs
-
-
-@njit(**STAGE)
-def _certified(r: StepRecords, s: Settings, answer: Answer, objective: float) -> Any:
-    h_aux = r.ws.h_sat if s.saturated else r.ws.h
-    code, violation, scale = certify_first(
-        answer.thrusts[0], r.ws.g, h_aux, r.box, s.tolerances, s.contraction, answer.thrust
-    )
-    return code, violation, scale, objective
 
 
 @njit(**HELPER)

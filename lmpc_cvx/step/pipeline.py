@@ -39,9 +39,10 @@ from ..reference import _MIN_SPEED2 as MIN_SPEED2
 from ..reference import Trajectory
 from ..thrust import ThrustBox
 from ..vehicles.frames import NX
-from . import compiled
+from . import compiled, phases
 from .buffers import Buffers
 from .compiled import FINISH, PREPARE, WHOLE
+from .phases import CONTRACTION
 
 #: The trajectory kernels that the compiled step calls itself, by their kind.
 _TRAJECTORIES: dict[Any, int] = {
@@ -151,7 +152,7 @@ class Pipeline:
 
     # --- the kernels' settings ---------------------------------------------------------------
     def settings(self, scale: float, contraction: bool, saturated: bool) -> tuple[Any, ...]:
-        """The fields of :class:`~lmpc_cvx.step.compiled.Settings` for a step (cached per argument set).
+        """The fields of :class:`~lmpc_cvx.step.phases.Settings` for a step (cached per argument set).
 
         Parameters
         ----------
@@ -181,7 +182,9 @@ class Pipeline:
             contraction,
             float(scale),
             (BOUND_PROJECTION_RTOL, CONTRACTION_RTOL),
+            np.zeros(phases.QP + 1, dtype=np.int64),
         )
+        phases.addresses(self.buffers, values)
         self._settings = (scale, contraction, saturated, values)
         return values
 
@@ -237,7 +240,7 @@ class Pipeline:
                 self._timespec,
                 PREPARE,
             )
-            self._prepared = (bool(settings[9]), rhs)
+            self._prepared = (bool(settings[CONTRACTION]), rhs)
         if not self._clock:
             b.stamps[0] = b.stamps[1] = time.perf_counter()
         return int(code)

@@ -1,0 +1,79 @@
+"""Calls of compiled kernels by address, so that a caller does not compile its callee again.
+
+Numba compiles a kernel together with a copy of everything it calls: the callee's LLVM IR is
+linked into the caller's module, optimized again and turned into machine code again, so a
+large kernel called from an entry costs its compilation twice. A call by address does not:
+the caller takes the callee's native entry point as an int64 (:func:`address`, read once per
+process from the callee's compiled or cached code) and calls it with Numba's own calling
+convention (:func:`by_address`), so the callee is compiled once, alone, and the caller stays
+cacheable (an address is an ordinary argument, not a global).
+
+The callee's argument types are read when the caller is compiled; the address must be of the
+callee compiled for the same types, which :func:`address` takes as the ``typeof`` of the
+same Python objects. The callees therefore take only arguments the caller itself was given
+(the block, its layout, the settings tuple): their types are those of the caller's arguments
+by construction.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+
+def by_address(kernel: Any) -> Any:
+    """An intrinsic ``call(address, *args)`` that calls ``kernel``'s native code at ``address``.
+
+    Parameters
+    ----------
+    kernel : numba Dispatcher
+        The callee (compiled for the call's argument types when the caller is compiled).
+
+    Returns
+    -------
+    intrinsic
+        ``call(address, *args)`` returns what ``kernel(*args)`` returns, and raises what it raises.
+    """
+
+    def typer(typingctx: Any, address: Any, *args: Any) -> Any:
+        argtys = tuple(types.unliteral(a) for a in args)
+        kernel.compile(argtys)
+        restype = kernel.overloads[argtys].signature.return_type
+        sig = restype(types.int64, types.StarArgTuple.from_types(argtys))
+
+        def codegen(context: Any, builder: Any, signature: Any, llargs: Any) -> Any:
+            fnty = context.call_conv.get_function_type(restype, argtys)
+            fn = builder.inttoptr(llargs[0], fnty.as_pointer())
+            values = cgutils.unpack_tuple(builder, llargs[1], len(argtys))
+            status, result = context.call_conv.call_function(builder, fn, restype, argtys, values)
+            with cgutils.if_unlikely(builder, status.is_error):
+                context.call_conv.return_status_propagate(builder, status)
+            return result
+
+        return sig, codegen
+
+    typer.__name__ = f"call_{kernel.py_func.__name__}"
+    return intrinsic(typer)
+
+
+def address(kernel: Any, argtypes: tuple[Any, ...]) -> int:
+    """The native entry point of ``kernel`` compiled for ``argtypes`` (compiled or loaded from the cache).
+
+    Parameters
+    ----------
+    kernel : numba Dispatcher
+        The callee.
+    argtypes : tuple of numba types
+        Its argument types (``numba.typeof`` of the arguments the caller passes on).
+
+    Returns
+    -------
+    int
+        The address, for :func:`by_address`'s call.
+    """
+    kernel.compile(argtypes)
+    cres = kernel.overloads[argtypes]
+    return int(cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name))
