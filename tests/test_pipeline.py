@@ -387,7 +387,7 @@ def test_the_kernels_records_are_the_block_arrays_of_the_buffers(form: str) -> N
     r = compiled.records(b.block, b.layout, True, bool(ctrl.box.symmetric))
     read = [r.t, r.offsets, *r.ref, *r.ws, *r.lin, *r.gains]
     read += [a for a in r.vehicle if isinstance(a, np.ndarray)] + [a for a in r.box if isinstance(a, np.ndarray)]
-    read += [*r.costs, *r.qp, *r.constraints, *r.sparse, r.q_scaled, r.stamps, r.plan]
+    read += [*r.costs, *r.qp, *r.constraints, *r.sparse, r.q_scaled, r.stamps, r.plan, r.z]
     assert len(read) == len(compiled.BLOCK)
     for k, (name, array) in enumerate(zip(compiled.BLOCK, read)):
         offset, shape = int(b.layout[k, 0]), tuple(int(d) for d in b.layout[k, 1 : 1 + array.ndim])
@@ -417,3 +417,74 @@ def test_sqp_a_time_budget_and_the_sparse_form_take_the_loop(
     sc, ctrl = _controller("paper-case1-disturbed", True, backend="daqp", **options)
     run = run_scenario(sc, ctrl, steps=5)
     assert routes.routes == [] and run.fallbacks == {}
+
+
+@pytest.mark.parametrize(("form", "integrator"), [("condensed", "euler"), ("condensed", "rk4"), ("sparse", "euler")])
+def test_the_kernels_called_by_address_are_compiled_for_the_types_their_callers_pass(
+    form: str, integrator: str
+) -> None:
+    """A step's kernels call one another by address (step.phases): each address is of the callee compiled for the
+    types its caller passes. Compiled afresh, the callers (whose calls compile or find each callee for the types
+    they pass) add no compiled version to any callee."""
+    import numba
+
+    from lmpc_cvx.step import phases
+
+    sc = scenario("paper-case1-disturbed")
+    ctrl = LMPC(sc.model, sc.trajectory, "daqp" if form == "condensed" else "osqp", form=form, integrator=integrator)
+    run_scenario(sc, ctrl, steps=3)
+    if form == "condensed":
+        callers = (compiled.condensed_step, phases.prepare_condensed, phases.finish_condensed)
+    else:
+        callers = (compiled.sparse_step, phases.prepare_sparse, phases.finish_sparse)
+    callees = (phases.sine_derivatives, phases.predict, phases.linearize, phases.condense, phases.sparse_values)
+    callees += callers[1:]
+    before = {kernel: set(kernel.overloads) for kernel in callees}
+    assert all(before[kernel] for kernel in callees[1:4] if kernel is not phases.condense or form == "condensed")
+    for caller in callers:
+        for signature in list(caller.overloads):
+            fresh = numba.njit(cache=False, no_cfunc_wrapper=True, no_cpython_wrapper=True)(caller.py_func)
+            fresh.compile(signature)
+    assert {kernel: set(kernel.overloads) for kernel in callees} == before
+
+
+_SECOND_PROCESS = """
+from numba.core import event
+
+compiled = []
+
+
+class Compiles(event.Listener):
+    def on_start(self, e):
+        function = e.data["dispatcher"].py_func
+        compiled.append(f"{function.__module__}.{function.__qualname__}")
+
+    def on_end(self, e):
+        pass
+
+
+event.register("numba:compile", Compiles())
+from lmpc_cvx import LMPC, run_scenario, scenario
+
+sc = scenario("paper-case1-disturbed")
+for backend, form in (("daqp", "condensed"), ("osqp", "sparse")):
+    run_scenario(sc, LMPC(sc.model, sc.trajectory, backend, form=form), steps=3)
+print(" ".join(name for name in compiled if name.startswith(("lmpc_cvx", "solvers"))))
+"""
+
+
+def test_a_second_process_loads_every_kernel_of_the_step_from_the_cache(tmp_path: Any) -> None:
+    """The entries, the kernels they call by address and the plant's are cached (Numba's ``cache=True``): in an empty
+    cache a first process compiles them (both forms), a second one compiles none of them."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    command = [sys.executable, "-c", _SECOND_PROCESS]
+    first, second = (
+        subprocess.run(command, env=env, capture_output=True, text=True, check=True).stdout.split() for _ in "12"
+    )
+    for kernel in ("step.compiled.condensed_step", "step.compiled.sparse_step", "kernels.horizon.predict"):
+        assert f"lmpc_cvx.{kernel}" in first, first
+    assert second == []

@@ -17,6 +17,7 @@ import numpy as np
 from . import HELPER, KERNEL, STAGE, njit
 from .dynamics import euler_jacobians_into, rk4_jacobians_into, step_into, thrust_jacobian, wrap
 from .law import law_into
+from .linking import optimize_size
 from .records import Box, Gains, Linearization, Reference, Vehicle, WarmStart
 
 
@@ -107,6 +108,7 @@ def predict(
     finite : bool
         Whether ``h(x)`` and ``g(x)`` are finite (else nothing else was computed).
     """
+    optimize_size()
     h, g, h_sat = ws.h, ws.g, ws.h_sat
     law_into(v, K, x, ref.eta[0], ref.eta_dot[0], ref.eta_ddot[0], h, g)
     finite = True

@@ -77,3 +77,19 @@ def address(kernel: Any, argtypes: tuple[Any, ...]) -> int:
     kernel.compile(argtypes)
     cres = kernel.overloads[argtypes]
     return int(cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name))
+
+
+def _optimize_size(typingctx: Any) -> Any:
+    """``optimize_size()``: compile the calling kernel for size (LLVM's ``optsize``), not for speed."""
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        builder.function.attributes.add("optsize")
+        return context.get_dummy_value()
+
+    return types.void(), codegen
+
+
+#: Called first in a kernel of glue code (copies, checks, a few calls), it tells LLVM to keep the
+#: kernel's code small: no unrolling or vectorizing of its loops, so about a third of the IR to
+#: optimize and compile. A kernel whose loops are hot does not call it.
+optimize_size: Any = intrinsic(_optimize_size)

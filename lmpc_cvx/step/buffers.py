@@ -85,6 +85,7 @@ def _shapes(
         **{"vals": (nv,), "beq": (nb,), "q": (ns,), "q_scaled": (ns,)},
         "stamps": (6,),
         "plan": (N, n),
+        "z": (m if condensed else ns,),
     }
 
 

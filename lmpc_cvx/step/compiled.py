@@ -14,11 +14,10 @@ around them):
 One kernel per form makes them, :func:`condensed_step` and :func:`sparse_step`, each part
 chosen by a flag of ``mode``: a prepare is ``mode=PREPARE``, a finish ``mode=FINISH``, and
 with DAQP on the condensed form a usual step is the three in one call (``mode=WHOLE``), which
-saves the Python round trip of the solve. The prepare's heavy parts are phases compiled alone
-(:mod:`lmpc_cvx.step.phases`: the reference, law and warm start, the linearization, condensing,
-the sparse QP's numbers) that the entries call by address, so that an entry does not compile
-them again; the rest (the row of (12e), DAQP's update and solve, the finish) is inlined into
-the entry (:data:`~lmpc_cvx.kernels.STAGE`).
+saves the Python round trip of the solve. An entry copies its inputs into the block (the
+measured state, the plan, the solution), calls its form's prepare and finish by address
+(:mod:`lmpc_cvx.step.phases`: each compiled once, alone, as the kernels they call) and makes
+DAQP's update and solve itself; it is compiled for size (its code is glue).
 
 Each prepare returns :data:`READY` or why there is nothing to solve: the law not finite at the
 state (:data:`LAW_NOT_FINITE`), a reference too slow on the horizon (:data:`SLOW_REFERENCE`), a
@@ -36,54 +35,35 @@ from solvers.ldp import least_distance, primal
 from solvers.native import monotonic
 
 from ..kernels import HELPER, KERNEL, STAGE, njit
-from ..kernels.finish import certify_first, condensed_plan, dense_objective, sparse_objective, sparse_plan
-from ..kernels.qp import contraction_row
-from ..kernels.records import Answer
-from ..kernels.reference import augment
+from ..kernels.linking import optimize_size
 from .layout import (
-    AROW,
     BLOCK,
     BLOCK_NDIM,
-    OFFSETS,
     PLAN,
-    Q_SCALED,
     STAMPS,
-    U_BAR,
+    X_BAR,
     StepRecords,
-    T,
-    U,
-    W,
-    read_box,
+    Z,
     read_condensed,
     read_constraints,
-    read_costs,
-    read_gains,
-    read_linearization,
-    read_reference,
-    read_sparse,
-    read_vehicle,
-    read_warm_start,
     records,
     view1,
     view2,
-    view3,
 )
 from .phases import (
-    DERIVATIVES,
     DIVERGED,
+    FINISH_KERNEL,
+    KERNELS,
     LAW_NOT_FINITE,
-    LINEARIZE,
     NON_FINITE,
-    PREDICT,
-    QP,
+    PREPARE_KERNEL,
     READY,
     SLOW_REFERENCE,
     Settings,
-    call_condense,
-    call_derivatives,
-    call_linearize,
-    call_predict,
-    call_sparse_values,
+    call_finish_condensed,
+    call_finish_sparse,
+    call_prepare_condensed,
+    call_prepare_sparse,
 )
 
 __all__ = [
@@ -110,59 +90,24 @@ WHOLE = PREPARE | SOLVE | FINISH
 
 
 @njit(**STAGE)
-def _prepare(block: Any, layout: Any, s: Settings, t: float, x: Any, plan: Any, clock: int, timespec: Any) -> int:
-    """The reference on the horizon, the law at ``x``, the warm start and the linearization along it.
-
-    The derivatives, the warm start and the linearization are kernels called by address
-    (:mod:`~lmpc_cvx.step.phases`); ``x`` and ``plan`` are copied into the block first. The
-    records are read here, and passed on one by one (a record passed whole to a stage is a
-    reference count per array, compiled at each pass).
-    """
-    kernels, ts, offsets, stamps = (
-        s.kernels,
-        view1(block, layout, T),
-        view1(block, layout, OFFSETS),
-        view1(block, layout, STAMPS),
-    )
-    for k in range(ts.shape[0]):
-        ts[k] = t + offsets[k]
-    ref = read_reference(block, layout)
-    if s.kind != 0:
-        call_derivatives(kernels[DERIVATIVES], ts, s.params, ref.D)
-    slowest = augment(ref)
-    ws, rows, m = read_warm_start(block, layout), view2(block, layout, PLAN), plan.shape[0]
-    x0 = ws.x_bar[0]
-    for i in range(x0.shape[0]):
-        x0[i] = x[i]
-    for j in range(m):
+def _copied(block: Any, layout: Any, x: Any, plan: Any) -> int:
+    """The measured state into ``x_bar_0`` and the plan into the block's ``plan``; the plan's rows."""
+    x_bar = view2(block, layout, X_BAR)
+    for i in range(x.shape[0]):
+        x_bar[0, i] = x[i]
+    rows = view2(block, layout, PLAN)
+    for j in range(plan.shape[0]):
         for i in range(plan.shape[1]):
             rows[j, i] = plan[j, i]
-    vehicle, gains, box = (
-        read_vehicle(block, layout, s.coriolis),
-        read_gains(block, layout),
-        read_box(block, layout, s.symmetric),
-    )
-    fastest, finite = call_predict(kernels[PREDICT], vehicle, gains, box, ref, x0, s.dt, s.rk4, rows[:m], ws)
-    stamps[0] = monotonic(clock, timespec)
-    if not finite:
-        return LAW_NOT_FINITE
-    if not slowest >= s.min_speed2:  # NaN fails too
-        return SLOW_REFERENCE
-    if not fastest <= s.speed_limit:
-        return DIVERGED
-    lin = read_linearization(block, layout)
-    call_linearize(kernels[LINEARIZE], vehicle, ws, ref.state, s.dt, s.rk4, lin)
-    return READY
+    return plan.shape[0]
 
 
 @njit(**STAGE)
-def _row(ws: Any, box: Any, s: Settings, row: Any) -> float:
-    """The normalized row of (12e) into ``row`` and its right-hand side (zeros and inf when it is off)."""
-    if s.contraction:
-        return contraction_row(ws.g, ws.h_sat if s.saturated else ws.h, box, row)
-    for i in range(row.shape[0]):
-        row[i] = 0.0
-    return math.inf
+def _solution(block: Any, layout: Any, z: Any) -> None:
+    """The QP's solution into the block's ``z`` (the finish's)."""
+    copy = view1(block, layout, Z)
+    for i in range(z.shape[0]):
+        copy[i] = z[i]
 
 
 @njit(**KERNEL, nogil=True)
@@ -242,24 +187,20 @@ def condensed_step(
     update and solve) and the certification, and after DAQP's update [s,
     :func:`time.perf_counter`'s time base].
     """
-    s = Settings(*settings)
-    b, o = block, layout
-    stamps, qp, box = view1(b, o, STAMPS), read_condensed(b, o), read_box(b, o, s.symmetric)
+    optimize_size()
+    kernels = settings[KERNELS]
     if mode & PREPARE:
-        prepared = _prepare(b, o, s, t, x, plan, clock, timespec)
-        if prepared == READY:  # condensing (by address) and the row of (12e)
-            lin, us, costs = read_linearization(b, o), view2(b, o, U_BAR), read_costs(b, o)
-            finite = call_condense(s.kernels[QP], lin, us, costs, box, qp, s.scale)
-            Arow, u = view2(b, o, AROW), view1(b, o, U)
-            u[0] = _row(read_warm_start(b, o), box, s, Arow[0, : us.shape[1]])
-            stamps[1] = monotonic(clock, timespec)
-            prepared = READY if finite else NON_FINITE
+        planned = _copied(block, layout, x, plan)
+        prepared = call_prepare_condensed(
+            kernels[PREPARE_KERNEL], block, layout, settings, float(t), planned, clock, timespec
+        )
         if prepared != READY:
             return NOT_PREPARED, prepared, 0, 2, 0.0, 0.0, 0.0
     flag, iterations = READY, 0
     if mode & SOLVE:
+        qp, stamps = read_condensed(block, layout), view1(block, layout, STAMPS)
         route, flag, iterations = _daqp_solve(
-            qp.H, qp.f, read_constraints(b, o), daqp, daqp[13], z, stamps, clock, timespec
+            qp.H, qp.f, read_constraints(block, layout), daqp, daqp[13], z, stamps, clock, timespec
         )
         if route != DONE:
             return route, flag, 0, 2, 0.0, 0.0, 0.0
@@ -270,14 +211,10 @@ def condensed_step(
             return UNUSUAL, flag, iterations, 2, 0.0, 0.0, 0.0
     if not mode & FINISH:
         return DONE, flag, iterations, 2, 0.0, 0.0, 0.0
-    answer, ws = Answer(*out), read_warm_start(b, o)
-    condensed_plan(z, box, ws.x_bar, qp, answer)
-    objective = dense_objective(qp.H, qp.f, z)
-    code, violation, cost_scale = certify_first(
-        answer.thrusts[0], ws.g, ws.h_sat if s.saturated else ws.h, box, s.tolerances, s.contraction, answer.thrust
-    )
+    _solution(block, layout, z)
+    code, violation, cost_scale, objective = call_finish_condensed(kernels[FINISH_KERNEL], block, layout, settings, out)
     if mode & SOLVE:
-        stamps[4] = monotonic(clock, timespec)
+        view1(block, layout, STAMPS)[4] = monotonic(clock, timespec)
     return DONE, flag, iterations, code, violation, cost_scale, objective
 
 
@@ -312,45 +249,17 @@ def sparse_step(
     finished, violation, cost_scale, objective
         The finish's ``code`` and numbers, as :func:`condensed_step`'s (2 and zeros for a prepare).
     """
-    s = Settings(*settings)
-    b, o = block, layout
-    box, ws = read_box(b, o, s.symmetric), read_warm_start(b, o)
+    optimize_size()
+    kernels = settings[KERNELS]
     if mode & PREPARE:
-        code, rhs = _sparse_prepared(b, o, s, t, x, plan, clock, timespec)
+        planned = _copied(block, layout, x, plan)
+        code, rhs = call_prepare_sparse(
+            kernels[PREPARE_KERNEL], block, layout, settings, float(t), planned, clock, timespec
+        )
         return code, rhs, 2, 0.0, 0.0, 0.0
-    answer = Answer(*out)
-    sparse_plan(z, box, ws.x_bar, answer)
-    objective = sparse_objective(P[0], P[1], P[2], view1(b, o, Q_SCALED), z)
-    code, violation, cost_scale = certify_first(
-        answer.thrusts[0], ws.g, ws.h_sat if s.saturated else ws.h, box, s.tolerances, s.contraction, answer.thrust
-    )
+    _solution(block, layout, z)
+    code, violation, cost_scale, objective = call_finish_sparse(kernels[FINISH_KERNEL], block, layout, settings, out, P)
     return READY, 0.0, code, violation, cost_scale, objective
-
-
-@njit(**STAGE)
-def _sparse_prepared(
-    block: Any, layout: Any, s: Settings, t: float, x: Any, plan: Any, clock: int, timespec: Any
-) -> Any:
-    """The sparse prepare: :func:`_prepare`, the QP's numbers (by address), the row of (12e)."""
-    code = _prepare(block, layout, s, t, x, plan, clock, timespec)
-    if code != READY:
-        return code, 0.0
-    b, o = block, layout
-    vals, beq, q = read_sparse(b, o)
-    box, ws, q_scaled = read_box(b, o, s.symmetric), read_warm_start(b, o), view1(b, o, Q_SCALED)
-    call_sparse_values(s.kernels[QP], read_linearization(b, o), ws.u_bar, view3(b, o, W), box, vals, beq, q)
-    n = ws.h.shape[0]
-    rhs = _row(ws, box, s, vals[vals.shape[0] - n :])
-    finite = True
-    for i in range(vals.shape[0]):
-        finite = finite and math.isfinite(vals[i])
-    for i in range(beq.shape[0]):
-        finite = finite and math.isfinite(beq[i])
-    for i in range(q.shape[0]):
-        q_scaled[i] = q[i] * s.scale
-        finite = finite and math.isfinite(q_scaled[i])
-    view1(b, o, STAMPS)[1] = monotonic(clock, timespec)
-    return (READY if finite else NON_FINITE), rhs
 
 
 @njit(**HELPER)

@@ -39,13 +39,14 @@ _BLOCK = (
     ("q_scaled", 1),
     ("stamps", 1),
     ("plan", 2),
+    ("z", 1),
 )
 #: Their names.
 BLOCK = tuple(name for name, _ in _BLOCK)
 #: Their numbers of dimensions.
 BLOCK_NDIM = tuple(ndim for _, ndim in _BLOCK)
-#: The index of the plan's view.
-PLAN = BLOCK.index("plan")
+#: The indices of the plan's and the solution's views.
+PLAN, Z = BLOCK.index("plan"), BLOCK.index("z")
 
 
 def _make_view(context: Any, builder: Any, sig: Any, block: Any, layout: Any, i: Any, ndim: int) -> Any:
@@ -154,6 +155,7 @@ class StepRecords(NamedTuple):
     q_scaled: Any
     stamps: Any
     plan: Any
+    z: Any
 
 
 (T, OFFSETS, D, ETA, ETA_DOT, ETA_DDOT, STATE, H, G_ROW, H_SAT, X_BAR, U_BAR, A, B, ERROR, KP, KD, M, MINV, DL, DQ,
@@ -199,4 +201,5 @@ def records(block: Any, layout: Any, coriolis: bool, symmetric: bool) -> StepRec
         view1(b, o, Q_SCALED),
         view1(b, o, STAMPS),
         view2(b, o, PLAN),
+        view1(b, o, Z),
     )

@@ -182,9 +182,10 @@ class Pipeline:
             contraction,
             float(scale),
             (BOUND_PROJECTION_RTOL, CONTRACTION_RTOL),
-            np.zeros(phases.QP + 1, dtype=np.int64),
+            np.zeros(phases.FINISH_KERNEL + 1, dtype=np.int64),
         )
-        phases.addresses(self.buffers, values)
+        P = None if self.form == "condensed" else self._no_P
+        phases.addresses(self.buffers, values, self._unused[0], P, self._timespec)
         self._settings = (scale, contraction, saturated, values)
         return values
 
