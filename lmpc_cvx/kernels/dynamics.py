@@ -176,8 +176,8 @@ def step(v: Vehicle, x: Any, u: Any, d: Any, dt: float, rk4: bool) -> Any:
         The body-frame generalized disturbance force [N, N, N m].
     dt : float
         The step [s].
-    rk4 : bool
-        RK4 (else explicit Euler).
+    rk4 : bool or None
+        RK4 (else explicit Euler; ``None``: Euler known when compiling, :data:`EULER`).
 
     Returns
     -------

@@ -46,29 +46,6 @@ def predicted(G: Any, k: int, width: int, v: Any) -> Any:
 
 
 @njit(**STAGE)
-def _prediction(lin: Linearization, us: Any, box: Box, G: Any, w_bar: Any) -> None:
-    """``w_bar = (u_bar - c) / r`` and the blocks ``G_kk = B_k diag(r)``, ``G_kj = A_k G_{k-1,j}``."""
-    N, n = us.shape
-    nx = G.shape[1]  # 6, read at run time: a loop around a loop of run-time length is not unrolled
-    A, Bd, radius, center = lin.A, lin.B, box.radius, box.center
-    for k in range(N):
-        for i in range(n):
-            w_bar[k * n + i] = us[k, i] / radius[i] if box.symmetric else (us[k, i] - center[i]) / radius[i]
-    for k in range(N):
-        for a in range(nx):
-            for i in range(n):
-                G[k, a, k * n + i] = Bd[k, a, i] * radius[i]
-        if k > 0:
-            width = k * n
-            P0, P1, P2, P3, P4, P5 = G[k - 1, 0], G[k - 1, 1], G[k - 1, 2], G[k - 1, 3], G[k - 1, 4], G[k - 1, 5]
-            for a in range(nx):
-                a0, a1, a2, a3, a4, a5 = A[k, a, 0], A[k, a, 1], A[k, a, 2], A[k, a, 3], A[k, a, 4], A[k, a, 5]
-                row = G[k, a]
-                for c in range(width):
-                    row[c] = 0.0 + a0 * P0[c] + a1 * P1[c] + a2 * P2[c] + a3 * P3[c] + a4 * P4[c] + a5 * P5[c]
-
-
-@njit(**STAGE)
 def _backward_step(A: Any, W: Any, e: Any, Z: Any, v: Any, vn: Any, T: Any) -> None:
     """``Z <- W + A^T Z A`` and ``vn <- W e + A^T v`` (``T`` scratch)."""
     for a in range(6):
@@ -88,29 +65,6 @@ def _backward_step(A: Any, W: Any, e: Any, Z: Any, v: Any, vn: Any, T: Any) -> N
         for b in range(6):
             acc += W[a, b] * e[b] + A[b, a] * v[b]
         vn[a] = acc
-
-
-@njit(**STAGE)
-def _block_rows(G: Any, j: int, n: int, Z: Any, v: Any, q_u: Any, H: Any, f: Any, ZB: Any) -> None:
-    """Block row ``j``: ``H_ji = 2 G_jj^T Z_j G_ji`` (i <= j) and ``f_j = 2 G_jj^T v_j + q_u,j`` (ZB: scratch)."""
-    for a in range(ZB.shape[0]):  # 6, read at run time (not unrolled around the loop over i)
-        for i in range(n):
-            acc = 0.0
-            for b in range(6):
-                acc += Z[a, b] * G[j, b, j * n + i]
-            ZB[a, i] = acc
-    width = (j + 1) * n
-    G0, G1, G2, G3, G4, G5 = G[j, 0], G[j, 1], G[j, 2], G[j, 3], G[j, 4], G[j, 5]
-    for i in range(n):
-        z0, z1, z2, z3, z4, z5 = ZB[0, i], ZB[1, i], ZB[2, i], ZB[3, i], ZB[4, i], ZB[5, i]
-        row = H[j * n + i]
-        for c in range(width):
-            row[c] = 2.0 * (0.0 + G0[c] * z0 + G1[c] * z1 + G2[c] * z2 + G3[c] * z3 + G4[c] * z4 + G5[c] * z5)
-    for i in range(n):
-        acc = 0.0
-        for a in range(6):
-            acc += G[j, a, j * n + i] * v[a]
-        f[j * n + i] = 2.0 * acc + (q_u[j * n + i] if q_u.shape[0] > 0 else 0.0)
 
 
 @njit(**STAGE)
@@ -171,13 +125,25 @@ def condense(lin: Linearization, us: Any, costs: Costs, box: Box, qp: Condensed,
         Whether ``H`` and ``f`` are finite (before the scaling).
     """
     N, n = us.shape
-    G, W, error = qp.G, costs.W, lin.error
-    _prediction(lin, us, box, G, qp.w_bar)
+    nx = qp.G.shape[1]  # 6, read at run time: a loop around a loop of run-time length is not unrolled
+    A, Bd, radius, center = lin.A, lin.B, box.radius, box.center
+    G, W, w_bar, H, f, q_u = qp.G, costs.W, qp.w_bar, qp.H, qp.f, costs.q_u
+    for k in range(N):  # w_bar = (u_bar - c) / r, G_kk = B_k diag(r) and G_kj = A_k G_{k-1,j}
+        for i in range(n):
+            w_bar[k * n + i] = us[k, i] / radius[i] if box.symmetric else (us[k, i] - center[i]) / radius[i]
+        for a in range(nx):
+            for i in range(n):
+                G[k, a, k * n + i] = Bd[k, a, i] * radius[i]
+            for c in range(k * n):
+                acc = 0.0
+                for b in range(6):
+                    acc += A[k, a, b] * G[k - 1, b, c]
+                G[k, a, c] = acc
     e = np.empty((N, 6))  # the linearized errors e_k - G_k w_bar
     for k in range(N):
-        s = predicted(G, k, (k + 1) * n, qp.w_bar)
+        s = predicted(G, k, (k + 1) * n, w_bar)
         for a in range(6):
-            e[k, a] = error[k, a] - s[a]
+            e[k, a] = lin.error[k, a] - s[a]
     Z = np.empty((6, 6))
     for a in range(6):
         for b in range(6):
@@ -190,9 +156,24 @@ def condense(lin: Linearization, us: Any, costs: Costs, box: Box, qp: Condensed,
         v[a] = acc
     for j in range(N - 1, -1, -1):
         if j < N - 1:
-            _backward_step(lin.A[j + 1], W[j], e[j], Z, v, vn, T)
+            _backward_step(A[j + 1], W[j], e[j], Z, v, vn, T)
             v, vn = vn, v
-        _block_rows(G, j, n, Z, v, costs.q_u, qp.H, qp.f, ZB)
+        for a in range(nx):  # block row j: H_ji = 2 G_jj^T Z_j G_ji (i <= j), f_j = 2 G_jj^T v_j + q_u,j
+            for i in range(n):
+                acc = 0.0
+                for b in range(6):
+                    acc += Z[a, b] * G[j, b, j * n + i]
+                ZB[a, i] = acc
+        for i in range(n):
+            for c in range((j + 1) * n):
+                acc = 0.0
+                for b in range(6):
+                    acc += G[j, b, c] * ZB[b, i]
+                H[j * n + i, c] = 2.0 * acc
+            acc = 0.0
+            for a in range(6):
+                acc += G[j, a, j * n + i] * v[a]
+            f[j * n + i] = 2.0 * acc + (q_u[j * n + i] if q_u.shape[0] > 0 else 0.0)
     return _complete(qp.H, qp.f, costs.Rbar2, n, scale)
 
 

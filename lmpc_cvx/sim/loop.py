@@ -327,7 +327,8 @@ class _Loop:
             with np.errstate(over="ignore", invalid="ignore"):  # a diverging plant is reported by the step
                 if self.kernel is not None:  # the compiled step of the same model
                     force = self.no_force if d is None else d
-                    return dynamics.step(self.kernel, x, thrust, force, self.dt, self.integrator == "rk4")
+                    rk4 = True if self.integrator == "rk4" else dynamics.EULER  # Euler: no RK4 code compiled
+                    return dynamics.step(self.kernel, x, thrust, force, self.dt, rk4)
                 return self.plant.step(x, thrust, self.dt, disturbance=d, integrator=self.integrator)
         except Exception as exc:
             raise _Stop(f"the plant step failed at t = {t:g} s: {type(exc).__name__}: {exc}", exc) from None

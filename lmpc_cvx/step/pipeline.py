@@ -129,6 +129,7 @@ class Pipeline:
         self._kind = DERIVATIVES_GIVEN if kernel is None else _TRAJECTORIES.get(kernel[0], DERIVATIVES_GIVEN)
         self._params = np.zeros(0) if self._kind == DERIVATIVES_GIVEN else np.ascontiguousarray(kernel[1], dtype=float)
         self._settings: tuple[Any, ...] = (None, None, None, None)
+        self._kernels: dict[Any, Any] = {}  # the addresses of the step's kernels, per types of the settings
         self._structures: dict[bool, QPStructure] = {}
         self._daqp: tuple[Any, Any] = (None, None)  # (the handles, their arguments of the DAQP step)
         self._prepared: tuple[bool, float] = (True, np.inf)  # (12e) on, its right-hand side (sparse form)
@@ -169,7 +170,7 @@ class Pipeline:
         cached = self._settings
         if cached[0] == scale and cached[1] is contraction and cached[2] is saturated:
             return cached[3]
-        values = (
+        values: tuple[Any, ...] = (
             self._kind,
             self._params,
             self.dt,
@@ -182,10 +183,16 @@ class Pipeline:
             contraction,
             float(scale),
             (BOUND_PROJECTION_RTOL, CONTRACTION_RTOL),
-            np.zeros(phases.FINISH_KERNEL + 1, dtype=np.int64),
         )
-        P = None if self.form == "condensed" else self._no_P
-        phases.addresses(self.buffers, values, self._unused[0], P, self._timespec)
+        # the kernels' addresses depend on the settings' types only, the same for every call but
+        # for the types of the two flags
+        kind = (type(contraction), type(saturated))
+        kernels = self._kernels.get(kind)
+        if kernels is None:
+            kernels = self._kernels[kind] = np.zeros(phases.FINISH_KERNEL + 1, dtype=np.int64)
+            P = None if self.form == "condensed" else self._no_P
+            phases.addresses(self.buffers, (*values, kernels), self._unused[0], P, self._timespec)
+        values = (*values, kernels)
         self._settings = (scale, contraction, saturated, values)
         return values
 
