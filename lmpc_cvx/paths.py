@@ -14,7 +14,6 @@ from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import make_interp_spline
 
 from ._validation import FloatArray, float_array, show
 from .errors import InvalidArgumentError
@@ -200,6 +199,8 @@ def waypoint_spline(times: ArrayLike, xy: ArrayLike) -> tuple[Functions, tuple[f
         raise InvalidArgumentError(f"times must be finite and strictly increasing, got {show(t)}")
     if pts.shape != (t.size, 2) or not np.all(np.isfinite(pts)):
         raise InvalidArgumentError(f"xy must be a finite array of shape ({t.size}, 2), got shape {pts.shape}")
+    from scipy.interpolate import make_interp_spline  # here: importing it costs a process 0.4 s
+
     spline = make_interp_spline(t, pts, k=5)
     derivs = [spline] + [spline.derivative(k) for k in (1, 2, 3)]
     p, dp, ddp, dddp = (lambda tt, s=s: s(tt) for s in derivs)

@@ -98,25 +98,11 @@ def finite(z: Any) -> bool:
 
 @njit(**STAGE)
 def dense_objective(H: Any, f: Any, z: Any) -> float:
-    """``0.5 z'Hz + f'z``, four rows of ``H z`` side by side, each summed in the order of its column."""
+    """``0.5 z'Hz + f'z``, each row of ``H z`` summed in the order of its column."""
     m = z.shape[0]
     quad = 0.0
     lin = 0.0
-    i = 0
-    while i + 4 <= m:
-        H0, H1, H2, H3 = H[i], H[i + 1], H[i + 2], H[i + 3]
-        a0 = a1 = a2 = a3 = 0.0
-        for j in range(m):
-            zj = z[j]
-            a0 += H0[j] * zj
-            a1 += H1[j] * zj
-            a2 += H2[j] * zj
-            a3 += H3[j] * zj
-        for k, acc in ((0, a0), (1, a1), (2, a2), (3, a3)):
-            quad += z[i + k] * acc
-            lin += f[i + k] * z[i + k]
-        i += 4
-    for r in range(i, m):
+    for r in range(m):
         acc = 0.0
         for j in range(m):
             acc += H[r, j] * z[j]

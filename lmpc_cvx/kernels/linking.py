@@ -17,6 +17,7 @@ by construction.
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 from numba import types
@@ -26,6 +27,9 @@ from numba.extending import intrinsic
 
 def by_address(kernel: Any) -> Any:
     """An intrinsic ``call(address, *args)`` that calls ``kernel``'s native code at ``address``.
+
+    The intrinsic takes the kernel's own number of arguments (not a starred tuple, which Numba
+    would build at each call, with a reference count per array).
 
     Parameters
     ----------
@@ -38,23 +42,25 @@ def by_address(kernel: Any) -> Any:
         ``call(address, *args)`` returns what ``kernel(*args)`` returns, and raises what it raises.
     """
 
-    def typer(typingctx: Any, address: Any, *args: Any) -> Any:
+    def typed(address: Any, args: tuple[Any, ...]) -> Any:
         argtys = tuple(types.unliteral(a) for a in args)
         kernel.compile(argtys)
         restype = kernel.overloads[argtys].signature.return_type
-        sig = restype(types.int64, types.StarArgTuple.from_types(argtys))
 
         def codegen(context: Any, builder: Any, signature: Any, llargs: Any) -> Any:
             fnty = context.call_conv.get_function_type(restype, argtys)
             fn = builder.inttoptr(llargs[0], fnty.as_pointer())
-            values = cgutils.unpack_tuple(builder, llargs[1], len(argtys))
-            status, result = context.call_conv.call_function(builder, fn, restype, argtys, values)
+            status, result = context.call_conv.call_function(builder, fn, restype, argtys, llargs[1:])
             with cgutils.if_unlikely(builder, status.is_error):
                 context.call_conv.return_status_propagate(builder, status)
             return result
 
-        return sig, codegen
+        return restype(types.int64, *argtys), codegen
 
+    names = ", ".join(inspect.signature(kernel.py_func).parameters)
+    namespace = {"typed": typed}
+    exec(f"def typer(typingctx, address, {names}):\n    return typed(address, ({names},))\n", namespace)
+    typer = namespace["typer"]
     typer.__name__ = f"call_{kernel.py_func.__name__}"
     return intrinsic(typer)
 

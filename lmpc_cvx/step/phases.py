@@ -29,7 +29,6 @@ import math
 from typing import Any, NamedTuple
 
 import numba
-import numpy as np
 
 from solvers.native import monotonic
 
@@ -76,8 +75,8 @@ class Settings(NamedTuple):
     kind : int
         The trajectory whose derivatives the step computes (:data:`~lmpc_cvx.kernels.reference.SINE`,
         :data:`~lmpc_cvx.kernels.reference.FIGURE_EIGHT`) or 0 (already in the block).
-    params : ndarray
-        The trajectory's parameters (empty for 0).
+    params : tuple of 3 float
+        The trajectory's parameters (zeros after its own; zeros for 0).
     dt, rk4, coriolis, symmetric : float and bool
         The step, the integrator (``rk4``: ``True``, or ``None`` for Euler, so that an Euler run
         compiles no RK4 code), the model's Coriolis terms, the box's symmetry.
@@ -90,9 +89,13 @@ class Settings(NamedTuple):
         The run's cost scale.
     tolerances : tuple of float
         ``(BOUND_PROJECTION_RTOL, CONTRACTION_RTOL)``.
-    kernels : ndarray of int64
+    kernels : tuple of int
         The addresses of the kernels the step calls, in the order of :data:`DERIVATIVES` ..
-        :data:`QP` (:func:`addresses`; 0 for the derivatives of a trajectory without a kernel).
+        :data:`FINISH_KERNEL` (:func:`addresses`; 0 for the derivatives of a trajectory without
+        a kernel).
+
+    Only numbers: a tuple holding an array costs compiled code a reference count per array at
+    each pass to a stage and each field read.
     """
 
     kind: int
@@ -265,8 +268,8 @@ call_prepare_condensed, call_prepare_sparse = by_address(prepare_condensed), by_
 call_finish_condensed, call_finish_sparse = by_address(finish_condensed), by_address(finish_sparse)
 
 
-def addresses(buffers: Any, settings: tuple[Any, ...], out: Any, P: Any, timespec: Any) -> None:
-    """Fill ``settings``' ``kernels`` with the addresses of the kernels a step of these buffers calls.
+def addresses(buffers: Any, settings: tuple[Any, ...], out: Any, P: Any, timespec: Any) -> tuple[int, ...]:
+    """The addresses of the kernels a step of these buffers calls (the settings' ``kernels``).
 
     Each kernel is compiled (or loaded from the cache) for the types of the arguments its caller
     passes it: the block, its layout, the settings, the outputs, the buffers' records (the same
@@ -277,7 +280,7 @@ def addresses(buffers: Any, settings: tuple[Any, ...], out: Any, P: Any, timespe
     buffers : Buffers
         The pipeline's buffers (their form: condensing or the sparse QP's numbers).
     settings : tuple
-        The fields of :class:`Settings` (their ``kernels`` array is written).
+        The fields of :class:`Settings` but ``kernels``.
     out : tuple of ndarray
         Outputs of the types a finish is given (the plan's thrusts and states, the first thrust).
     P : tuple of ndarray
@@ -285,11 +288,15 @@ def addresses(buffers: Any, settings: tuple[Any, ...], out: Any, P: Any, timespe
         condensed form).
     timespec : ndarray of int64
         The clock's scratch the prepare is given.
+
+    Returns
+    -------
+    tuple of int
+        The addresses, in the order of :data:`DERIVATIVES` .. :data:`FINISH_KERNEL`.
     """
     f = numba.typeof
-    b, s = buffers, Settings(*settings)
-    kernels = np.asarray(s.kernels)
-    kernels[DERIVATIVES] = 0
+    kernels = [0] * (FINISH_KERNEL + 1)
+    b, s = buffers, Settings._make((*settings, tuple(kernels)))
     if s.kind in (SINE, FIGURE_EIGHT):
         kernel = sine_derivatives if s.kind == SINE else figure_eight_derivatives
         kernels[DERIVATIVES] = address(kernel, (f(b.t), f(s.params), f(b.D)))
@@ -297,7 +304,7 @@ def addresses(buffers: Any, settings: tuple[Any, ...], out: Any, P: Any, timespe
     predicting = (b.vehicle, b.gains, b.box, b.ref, b.ws.x_bar[0], s.dt, s.rk4, plan, b.ws)
     kernels[PREDICT] = address(predict, tuple(map(f, predicting)))
     kernels[LINEARIZE] = address(linearize, tuple(map(f, (b.vehicle, b.ws, b.ref.state, s.dt, s.rk4, b.lin))))
-    common = (f(b.block), f(b.layout), f(settings))
+    common = (f(b.block), f(b.layout), f((*settings, tuple(kernels))))  # the addresses' values do not change types
     prepared = (*common, numba.float64, numba.int64, numba.int64, f(timespec))
     if b.form == "condensed":
         condensing = (b.lin, b.ws.u_bar, b.costs, b.box, b.condensed, s.scale)
@@ -309,3 +316,4 @@ def addresses(buffers: Any, settings: tuple[Any, ...], out: Any, P: Any, timespe
         kernels[QP] = address(sparse_values, tuple(map(f, (b.lin, b.ws.u_bar, b.costs.W, b.box, vals, beq, q))))
         kernels[PREPARE_KERNEL] = address(prepare_sparse, prepared)
         kernels[FINISH_KERNEL] = address(finish_sparse, (*common, f(out), f(P)))
+    return tuple(kernels)

@@ -127,7 +127,10 @@ class Pipeline:
         self._clock, self._timespec = _clock(), np.zeros(2, dtype=np.int64)
         kernel: Any = trajectory._kernel
         self._kind = DERIVATIVES_GIVEN if kernel is None else _TRAJECTORIES.get(kernel[0], DERIVATIVES_GIVEN)
-        self._params = np.zeros(0) if self._kind == DERIVATIVES_GIVEN else np.ascontiguousarray(kernel[1], dtype=float)
+        # the trajectory's parameters as a tuple of three (no array in the settings: a tuple of
+        # numbers costs compiled code no reference counts)
+        given = () if self._kind == DERIVATIVES_GIVEN else tuple(float(p) for p in kernel[1])
+        self._params = (*given, *(0.0,) * (3 - len(given)))
         self._settings: tuple[Any, ...] = (None, None, None, None)
         self._kernels: dict[Any, Any] = {}  # the addresses of the step's kernels, per types of the settings
         self._structures: dict[bool, QPStructure] = {}
@@ -189,9 +192,8 @@ class Pipeline:
         kind = (type(contraction), type(saturated))
         kernels = self._kernels.get(kind)
         if kernels is None:
-            kernels = self._kernels[kind] = np.zeros(phases.FINISH_KERNEL + 1, dtype=np.int64)
             P = None if self.form == "condensed" else self._no_P
-            phases.addresses(self.buffers, (*values, kernels), self._unused[0], P, self._timespec)
+            kernels = self._kernels[kind] = phases.addresses(self.buffers, values, self._unused[0], P, self._timespec)
         values = (*values, kernels)
         self._settings = (scale, contraction, saturated, values)
         return values
