@@ -17,9 +17,13 @@ __all__ = ["solve", "update", "update_and_solve"]
 
 #: The kernels' options: cached, without the GIL, and no C callback wrapper (not a first-class function).
 _OPTIONS: dict[str, Any] = {"cache": True, "nogil": True, "no_cfunc_wrapper": True}
+#: The options of :func:`update` and :func:`solve`, which only compiled code calls: no entry point
+#: from Python either (Numba's CPython wrapper, compiled for nothing otherwise; calling them from
+#: Python would crash: call :func:`update_and_solve`).
+_CALLED_COMPILED: dict[str, Any] = {**_OPTIONS, "no_cpython_wrapper": True}
 
 
-@njit(**_OPTIONS)
+@njit(**_CALLED_COMPILED)
 def update(functions: Any, work: int, qp: int, mask: int, pointers: Any, expected: Any) -> Any:
     """``daqp_update_ldp(mask, work, qp)``, as ``Model.update`` makes it, if the problem points at the arrays.
 
@@ -51,7 +55,7 @@ def update(functions: Any, work: int, qp: int, mask: int, pointers: Any, expecte
     return SOLVED, flag
 
 
-@njit(**_OPTIONS)
+@njit(**_CALLED_COMPILED)
 def solve(functions: Any, work: int, result: Any, x: Any, lam: Any) -> Any:
     """``daqp_solve(result, work)``, as ``Model.solve`` makes it (a zeroed ``DAQPResult`` into ``x``, ``lam``).
 

@@ -2,10 +2,11 @@
 
 Every array of a step is a view of one float64 block (:class:`~lmpc_cvx.step.buffers.Buffers`),
 in the order of :data:`BLOCK`; a compiled kernel takes the block and its layout (per array: its
-offset and dimensions) and reads the arrays as the kernels' records (:func:`records`). A view
-is made by :func:`view1`, :func:`view2` or :func:`view3` (an intrinsic that writes the array's
-fields, a few instructions without checks), not by ``block[o:o + n].reshape(shape)``, whose
-checks and calls Numba compiles again at each of the 45 views of a kernel.
+offset and dimensions) and reads the arrays it needs as the kernels' records, one record at a
+time (``read_reference``, ``read_warm_start``, ...; :func:`records` reads them all). A view is
+made by :func:`view1`, :func:`view2` or :func:`view3` and a record by its reader, intrinsics that
+write the arrays' fields (a few instructions without checks), not by
+``block[o:o + n].reshape(shape)``, whose checks and calls Numba compiles again at each view.
 """
 
 from __future__ import annotations

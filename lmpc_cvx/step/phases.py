@@ -4,7 +4,8 @@ Numba compiles a kernel with a copy of each kernel it calls (linked into its mod
 and turned into machine code again), so a kernel called from two places, or from an entry that
 is compiled once per argument type, costs its compilation again each time. The step's kernels
 therefore call one another through their native addresses (:func:`lmpc_cvx.kernels.linking.by_address`),
-which :func:`addresses` reads once per pipeline from the kernels' compiled (or cached) code,
+which :func:`addresses` reads from the kernels' compiled (or cached) code when a pipeline makes
+its first settings,
 so that each is compiled once, alone:
 
 * the entries of :mod:`lmpc_cvx.step.compiled` call a prepare (:func:`prepare_condensed`,
