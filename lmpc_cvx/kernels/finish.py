@@ -15,12 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from . import KERNEL, STAGE, njit
+from . import HELPER, KERNEL, STAGE, njit
 from .qp import predicted
 from .records import Answer, Box, Condensed
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def thrusts_of(w: Any, offset: int, box: Box, thrusts: Any) -> None:
     """``u_k = c + diag(r) w_k`` of the normalized thrusts ``w = z[offset:]``, into ``thrusts`` ``(N, n)``."""
     N, n = thrusts.shape
@@ -109,25 +109,11 @@ def finite(z: Any) -> bool:
 
 @njit(**STAGE)
 def dense_objective(H: Any, f: Any, z: Any) -> float:
-    """``0.5 z'Hz + f'z``, four rows of ``H z`` side by side, each summed in the order of its column."""
+    """``0.5 z'Hz + f'z``, each row of ``H z`` summed in the order of its column."""
     m = z.shape[0]
     quad = 0.0
     lin = 0.0
-    i = 0
-    while i + 4 <= m:
-        H0, H1, H2, H3 = H[i], H[i + 1], H[i + 2], H[i + 3]
-        a0 = a1 = a2 = a3 = 0.0
-        for j in range(m):
-            zj = z[j]
-            a0 += H0[j] * zj
-            a1 += H1[j] * zj
-            a2 += H2[j] * zj
-            a3 += H3[j] * zj
-        for k, acc in ((0, a0), (1, a1), (2, a2), (3, a3)):
-            quad += z[i + k] * acc
-            lin += f[i + k] * z[i + k]
-        i += 4
-    for r in range(i, m):
+    for r in range(m):
         acc = 0.0
         for j in range(m):
             acc += H[r, j] * z[j]
@@ -136,7 +122,7 @@ def dense_objective(H: Any, f: Any, z: Any) -> float:
     return 0.5 * quad + lin
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def sparse_objective(P_data: Any, P_indices: Any, P_indptr: Any, q: Any, z: Any) -> float:
     """``0.5 z'Pz + q'z`` for ``P`` in CSC form (both triangles stored)."""
     quad = 0.0
@@ -168,7 +154,7 @@ def condensed_plan(z: Any, box: Box, x_bar: Any, qp: Condensed, out: Answer) -> 
             states[k + 1, a] = x_bar[k + 1, a] + s[a]
 
 
-@njit(**KERNEL)
+@njit(**HELPER)
 def sparse_plan(z: Any, box: Box, x_bar: Any, out: Answer) -> None:
     """The plan of a sparse solution ``z = (dx_1 .. dx_N, w_0 .. w_{N-1})``: thrusts and ``x_bar_k + dx_k``."""
     N, nx = x_bar.shape[0] - 1, x_bar.shape[1]

@@ -39,9 +39,10 @@ from ..reference import _MIN_SPEED2 as MIN_SPEED2
 from ..reference import Trajectory
 from ..thrust import ThrustBox
 from ..vehicles.frames import NX
-from . import compiled
+from . import compiled, phases
 from .buffers import Buffers
 from .compiled import FINISH, PREPARE, WHOLE
+from .phases import CONTRACTION
 
 #: The trajectory kernels that the compiled step calls itself, by their kind.
 _TRAJECTORIES: dict[Any, int] = {
@@ -126,8 +127,12 @@ class Pipeline:
         self._clock, self._timespec = _clock(), np.zeros(2, dtype=np.int64)
         kernel: Any = trajectory._kernel
         self._kind = DERIVATIVES_GIVEN if kernel is None else _TRAJECTORIES.get(kernel[0], DERIVATIVES_GIVEN)
-        self._params = np.zeros(0) if self._kind == DERIVATIVES_GIVEN else np.ascontiguousarray(kernel[1], dtype=float)
+        # the trajectory's parameters as a tuple of three (no array in the settings: a tuple of
+        # numbers costs compiled code no reference counts)
+        given = () if self._kind == DERIVATIVES_GIVEN else tuple(float(p) for p in kernel[1])
+        self._params = (*given, *(0.0,) * (3 - len(given)))
         self._settings: tuple[Any, ...] = (None, None, None, None)
+        self._kernels: dict[Any, Any] = {}  # the addresses of the step's kernels, per types of the settings
         self._structures: dict[bool, QPStructure] = {}
         self._daqp: tuple[Any, Any] = (None, None)  # (the handles, their arguments of the DAQP step)
         self._prepared: tuple[bool, float] = (True, np.inf)  # (12e) on, its right-hand side (sparse form)
@@ -151,7 +156,7 @@ class Pipeline:
 
     # --- the kernels' settings ---------------------------------------------------------------
     def settings(self, scale: float, contraction: bool, saturated: bool) -> tuple[Any, ...]:
-        """The fields of :class:`~lmpc_cvx.step.compiled.Settings` for a step (cached per argument set).
+        """The fields of :class:`~lmpc_cvx.step.phases.Settings` for a step (cached per argument set).
 
         Parameters
         ----------
@@ -168,7 +173,7 @@ class Pipeline:
         cached = self._settings
         if cached[0] == scale and cached[1] is contraction and cached[2] is saturated:
             return cached[3]
-        values = (
+        values: tuple[Any, ...] = (
             self._kind,
             self._params,
             self.dt,
@@ -182,6 +187,14 @@ class Pipeline:
             float(scale),
             (BOUND_PROJECTION_RTOL, CONTRACTION_RTOL),
         )
+        # the kernels' addresses depend on the settings' types only, the same for every call but
+        # for the types of the two flags
+        kind = (type(contraction), type(saturated))
+        kernels = self._kernels.get(kind)
+        if kernels is None:
+            P = None if self.form == "condensed" else self._no_P
+            kernels = self._kernels[kind] = phases.addresses(self.buffers, values, self._unused[0], P, self._timespec)
+        values = (*values, kernels)
         self._settings = (scale, contraction, saturated, values)
         return values
 
@@ -237,7 +250,7 @@ class Pipeline:
                 self._timespec,
                 PREPARE,
             )
-            self._prepared = (bool(settings[9]), rhs)
+            self._prepared = (bool(settings[CONTRACTION]), rhs)
         if not self._clock:
             b.stamps[0] = b.stamps[1] = time.perf_counter()
         return int(code)

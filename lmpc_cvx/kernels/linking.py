@@ -1,0 +1,101 @@
+"""Calls of compiled kernels by address, so that a caller does not compile its callee again.
+
+Numba compiles a kernel together with a copy of everything it calls: the callee's LLVM IR is
+linked into the caller's module, optimized again and turned into machine code again, so a
+large kernel called from an entry costs its compilation twice. A call by address does not:
+the caller takes the callee's native entry point as an int64 (:func:`address`, read once per
+process from the callee's compiled or cached code) and calls it with Numba's own calling
+convention (:func:`by_address`), so the callee is compiled once, alone, and the caller stays
+cacheable (an address is an ordinary argument, not a global).
+
+The callee's argument types are read when the caller is compiled; the address must be of the
+callee compiled for the same types, which :func:`address` takes as the ``typeof`` of the
+same Python objects. The callees therefore take only arguments the caller itself was given
+(the block, its layout, the settings tuple): their types are those of the caller's arguments
+by construction.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+
+def by_address(kernel: Any) -> Any:
+    """An intrinsic ``call(address, *args)`` that calls ``kernel``'s native code at ``address``.
+
+    The intrinsic takes the kernel's own number of arguments (not a starred tuple, which Numba
+    would build at each call, with a reference count per array).
+
+    Parameters
+    ----------
+    kernel : numba Dispatcher
+        The callee (compiled for the call's argument types when the caller is compiled).
+
+    Returns
+    -------
+    intrinsic
+        ``call(address, *args)`` returns what ``kernel(*args)`` returns, and raises what it raises.
+    """
+
+    def typed(address: Any, args: tuple[Any, ...]) -> Any:
+        argtys = tuple(types.unliteral(a) for a in args)
+        kernel.compile(argtys)
+        restype = kernel.overloads[argtys].signature.return_type
+
+        def codegen(context: Any, builder: Any, signature: Any, llargs: Any) -> Any:
+            fnty = context.call_conv.get_function_type(restype, argtys)
+            fn = builder.inttoptr(llargs[0], fnty.as_pointer())
+            status, result = context.call_conv.call_function(builder, fn, restype, argtys, llargs[1:])
+            with cgutils.if_unlikely(builder, status.is_error):
+                context.call_conv.return_status_propagate(builder, status)
+            return result
+
+        return restype(types.int64, *argtys), codegen
+
+    names = ", ".join(inspect.signature(kernel.py_func).parameters)
+    namespace = {"typed": typed}
+    exec(f"def typer(typingctx, address, {names}):\n    return typed(address, ({names},))\n", namespace)
+    typer = namespace["typer"]
+    typer.__name__ = f"call_{kernel.py_func.__name__}"
+    return intrinsic(typer)
+
+
+def address(kernel: Any, argtypes: tuple[Any, ...]) -> int:
+    """The native entry point of ``kernel`` compiled for ``argtypes`` (compiled or loaded from the cache).
+
+    Parameters
+    ----------
+    kernel : numba Dispatcher
+        The callee.
+    argtypes : tuple of numba types
+        Its argument types (``numba.typeof`` of the arguments the caller passes on).
+
+    Returns
+    -------
+    int
+        The address, for :func:`by_address`'s call.
+    """
+    kernel.compile(argtypes)
+    cres = kernel.overloads[argtypes]
+    return int(cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name))
+
+
+def _optimize_size(typingctx: Any) -> Any:
+    """``optimize_size()``: compile the calling kernel for size (LLVM's ``optsize``), not for speed."""
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        builder.function.attributes.add("optsize")
+        return context.get_dummy_value()
+
+    return types.void(), codegen
+
+
+#: Called first in a kernel of glue code (copies, checks, a few calls), it tells LLVM to keep the
+#: kernel's code small: no unrolling or vectorizing of its loops, so about a third of the IR to
+#: optimize and compile. A kernel whose loops are hot does not call it.
+optimize_size: Any = intrinsic(_optimize_size)
