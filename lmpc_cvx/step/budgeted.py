@@ -31,6 +31,9 @@ CALIBRATION_STEPS, CALIBRATION_WARMUP = 5, 2
 CALIBRATION_FACTOR = 10.0
 #: The least time budget of a calibration step [s].
 CALIBRATION_MIN_S = 1.0
+#: The time budget of a warm-up step [s]: with an empty Numba cache it compiles the budgeted
+#: path's kernels (seconds to a minute), which must not end the calibration.
+CALIBRATION_WARMUP_S = 600.0
 
 
 def calibration_point(runner: Runner) -> tuple[float, FloatArray]:
@@ -65,7 +68,8 @@ def calibrate(runner: Runner) -> PhaseCosts:
     :data:`CALIBRATION_WARMUP` load the kernels of the budgeted path, set the backend up and
     make its first update (a first call of each costs milliseconds, once); the median of the
     others is each phase's calibrated time (robust to one step that an other process slowed).
-    A step longer than its own budget (:data:`CALIBRATION_FACTOR` times the controller's, at
+    The warm-up steps have :data:`CALIBRATION_WARMUP_S` (a cold Numba cache compiles there); a
+    later step longer than its own budget (:data:`CALIBRATION_FACTOR` times the controller's, at
     least :data:`CALIBRATION_MIN_S`) ends the calibration: such a solve would not be started
     anyway, and is not waited for again. A last step, whose prepare is not started, loads what
     such a fallback calls. The controller is reset afterwards (no plan, no cost scale: its
@@ -87,12 +91,13 @@ def calibrate(runner: Runner) -> PhaseCosts:
     runs: list[PhaseCosts] = []
     try:
         t, x = calibration_point(runner)
-        for _ in range(CALIBRATION_STEPS):
+        for i in range(CALIBRATION_STEPS):
             c.reset()
             runs.append(PhaseCosts())
-            clock = StepClock(limit, PHASES)
+            warmup = i < CALIBRATION_WARMUP
+            clock = StepClock(CALIBRATION_WARMUP_S if warmup else limit, PHASES)
             runner._loop(t, x, None, clock, runs[-1])
-            if clock.elapsed() > limit:
+            if not warmup and clock.elapsed() > limit:
                 break
         c.reset()
         runner._loop(t, x, None, StepClock(limit, PHASES), PhaseCosts(prior={"prepare": math.inf}))
