@@ -212,6 +212,21 @@ class PhaseCosts:
             return self.margin * self.prior.get(phase, 0.0)
         return self.margin * recent[-2 if len(recent) > 1 else -1]
 
+    def longest(self, phase: str) -> float:
+        """The longest time of ``phase`` measured since the last :meth:`calibrated` [s] (0 if none).
+
+        Parameters
+        ----------
+        phase : str
+            The phase.
+
+        Returns
+        -------
+        float
+            The time [s].
+        """
+        return max((seconds for _, seconds in self._times.get(phase, ())), default=0.0)
+
     def calibrated(self) -> None:
         """Make the times measured so far the calibration (:attr:`prior`), and forget them."""
         for phase, times in self._times.items():

@@ -31,9 +31,6 @@ CALIBRATION_STEPS, CALIBRATION_WARMUP = 5, 2
 CALIBRATION_FACTOR = 10.0
 #: The least time budget of a calibration step [s].
 CALIBRATION_MIN_S = 1.0
-#: The time budget of a warm-up step [s]: with an empty Numba cache it compiles the budgeted
-#: path's kernels (seconds to a minute), which must not end the calibration.
-CALIBRATION_WARMUP_S = 600.0
 
 
 def calibration_point(runner: Runner) -> tuple[float, FloatArray]:
@@ -68,8 +65,8 @@ def calibrate(runner: Runner) -> PhaseCosts:
     :data:`CALIBRATION_WARMUP` load the kernels of the budgeted path, set the backend up and
     make its first update (a first call of each costs milliseconds, once); the median of the
     others is each phase's calibrated time (robust to one step that an other process slowed).
-    The warm-up steps have :data:`CALIBRATION_WARMUP_S` (a cold Numba cache compiles there); a
-    later step longer than its own budget (:data:`CALIBRATION_FACTOR` times the controller's, at
+    A warm-up step longer than its budget (with an empty Numba cache it compiles the kernels)
+    does not end the calibration; a later step longer than its own budget (:data:`CALIBRATION_FACTOR` times the controller's, at
     least :data:`CALIBRATION_MIN_S`) ends the calibration: such a solve would not be started
     anyway, and is not waited for again. A last step, whose prepare is not started, loads what
     such a fallback calls. The controller is reset afterwards (no plan, no cost scale: its
@@ -94,10 +91,11 @@ def calibrate(runner: Runner) -> PhaseCosts:
         for i in range(CALIBRATION_STEPS):
             c.reset()
             runs.append(PhaseCosts())
-            warmup = i < CALIBRATION_WARMUP
-            clock = StepClock(CALIBRATION_WARMUP_S if warmup else limit, PHASES)
+            clock = StepClock(limit, PHASES)
             runner._loop(t, x, None, clock, runs[-1])
-            if not warmup and clock.elapsed() > limit:
+            # a solve that overran is not waited for again; a warm-up step may overrun compiling
+            overran = runs[-1].longest("solve") >= 0.5 * limit
+            if clock.elapsed() > limit and (i >= CALIBRATION_WARMUP or overran):
                 break
         c.reset()
         runner._loop(t, x, None, StepClock(limit, PHASES), PhaseCosts(prior={"prepare": math.inf}))
