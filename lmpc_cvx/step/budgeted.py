@@ -68,10 +68,11 @@ def calibrate(runner: Runner) -> PhaseCosts:
     A step longer than its own budget (:data:`CALIBRATION_FACTOR` times the controller's, at
     least :data:`CALIBRATION_MIN_S`) ends the calibration, unless it is a warm-up step whose
     solve did not overrun (with an empty Numba cache a warm-up step compiles the kernels): such
-    a solve would not be started anyway, and is not waited for again. A last step, whose prepare is not started, loads what
-    such a fallback calls. The controller is reset afterwards (no plan, no cost scale: its
-    first step is a run's first step). A calibration that fails (the reference or the law not
-    defined at the calibration point) leaves the prediction to the steps.
+    a solve would not be started anyway, and is not waited for again. A last step, whose
+    prepare is not started, loads what such a fallback calls. The controller is reset
+    afterwards (no plan, no cost scale: its first step is a run's first step). A calibration
+    that fails (the reference or the law not defined at the calibration point) leaves the
+    prediction to the steps.
 
     Parameters
     ----------
