@@ -75,6 +75,37 @@ def _methods_arg(text: str) -> list[str]:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _horizons_arg(text: str) -> list[int]:
+    """``--horizons``: comma-separated horizons N, each an integer from 1 to the longest accepted."""
+    from .experiments.bench import check_horizons
+
+    values = []
+    for item in text.split(","):
+        try:
+            values.append(int(item.strip()))
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"each horizon must be an integer, got {item.strip()!r} in {text!r}"
+            ) from None
+    try:
+        return check_horizons(values) or []
+    except LmpcError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _forms_arg(text: str) -> list[str]:
+    """``--forms``: comma-separated LMPC forms (``condensed``, ``sparse``)."""
+    from .experiments.bench import check_forms
+
+    names = [name.strip() for name in text.split(",")]
+    if any(not name for name in names):
+        raise argparse.ArgumentTypeError(f"empty form name in {text!r}")
+    try:
+        return check_forms(names) or []
+    except LmpcError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _method_arg(text: str) -> str:
     """``--method``: an NMPC method (``ipopt``, ``sqpmethod``, ``fatrop``)."""
     from .control.nlp import METHODS
@@ -223,6 +254,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     if args.json is not None:
         _check_file("--json", args.json)
+    if args.plot is not None:
+        from .experiments.benchplot import check_plotting
+
+        _check_file("--plot", args.plot)
+        check_plotting()
     names = args.scenario if args.scenario == "all" else [n.strip() for n in args.scenario.split(",")]
     data = bench(
         names,
@@ -231,11 +267,17 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         methods=args.methods,
         steps=args.steps,
         rounds=args.rounds,
+        horizons=args.horizons,
+        forms=args.forms,
         progress=progress_factory(not args.quiet),
     )
     print(format_bench(data))
     if args.json is not None:
         print(f"wrote {_write_json('--json', args.json, data)}")
+    if args.plot is not None:
+        from .experiments.benchplot import plot_horizons
+
+        print(f"wrote {plot_horizons(data, args.plot)}")
     return 0
 
 
@@ -353,6 +395,25 @@ def build_parser() -> argparse.ArgumentParser:
                 type=_positive_int_arg,
                 default=3,
                 help="runs of every contender per scenario, taking turns; their step times pooled (default: 3)",
+            )
+            p.add_argument(
+                "--horizons",
+                type=_horizons_arg,
+                default=None,
+                help="comma-separated horizons N, every contender at each (default: the scenario's)",
+            )
+            p.add_argument(
+                "--forms",
+                type=_forms_arg,
+                default=None,
+                help="comma-separated LMPC forms, every backend in each it takes: condensed, sparse"
+                " (default: the form form='auto' gives it at the horizon)",
+            )
+            p.add_argument(
+                "--plot",
+                default=None,
+                metavar="PATH",
+                help="write a log-log figure of the step time against N per contender (PNG; needs matplotlib)",
             )
         p.add_argument("--quiet", action="store_true", help="no progress bar")
     p = sub.add_parser("bench-table", help="the README's speed table from a `bench --json` file")

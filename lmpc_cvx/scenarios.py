@@ -8,7 +8,9 @@ nominal ones and a constant body-frame force [100 N, 100 N, 0 N m] acts on it.
 The other presets (:func:`lmpc_cvx.vehicles`) get the same pair, sized to the vehicle:
 ``bluerov2-sine`` / ``bluerov2-sine-disturbed`` (the BlueROV2 Heavy on a 0.3 m/s sinusoid,
 dt = 0.1 s) and ``supply-vessel-sine`` / ``supply-vessel-sine-disturbed`` (the 76 m supply
-vessel on a 2 m/s sinusoid of 40 m amplitude, dt = 1 s, horizon 10). Their controllers take
+vessel on a 2 m/s sinusoid of 40 m amplitude, dt = 1 s, horizon 10), and for the vessel
+``supply-vessel-long``, the nominal run with a horizon sized to its slowest dynamics (N = 50
+at dt = 2 s). Their controllers take
 the thrust weight :func:`falcon_equivalent_R`, so that the cost weighs the normalized thrusts
 as the paper weighs the Falcon's.
 """
@@ -23,7 +25,7 @@ import numpy as np
 from ._validation import FloatArray
 from .errors import UnknownNameError
 from .model import FalconModel
-from .settings import PAPER_R
+from .settings import PAPER_R, HorizonSettings
 from .thrust import ThrustBox
 from .trajectory import Trajectory
 from .vehicles import VehicleModel, vehicle
@@ -100,6 +102,11 @@ class Scenario:
     def model(self) -> VehicleModel:
         """The controllers' model: the nominal vehicle."""
         return self.plant.nominal
+
+    @property
+    def horizon(self) -> int:
+        """int: The receding-horizon controllers' horizon ``N`` (:attr:`settings`, else the paper's 5)."""
+        return int(self.settings.get("horizon", HorizonSettings().horizon))
 
     @property
     def vehicle(self) -> str:
@@ -204,12 +211,42 @@ def _supply_vessel(name: str) -> Scenario:
     )
 
 
+#: the horizon of ``supply-vessel-long`` and its sampling period [s]: 100 s of prediction
+LONG_HORIZON, LONG_DT = 50, 2.0
+
+
+def _supply_vessel_long(name: str) -> Scenario:
+    """The supply vessel with a horizon as long as its slowest dynamics: N = 50 at dt = 2 s.
+
+    The nominal model's time constants (the eigenvalues of ``M^-1 D``) are 11.5 s (surge),
+    44 s (sway) and 88 s (yaw); ``supply-vessel-sine``'s 10 steps of 1 s see less than the
+    fastest of them. 50 steps of 2 s predict 100 s: 1.1 times the slowest, 2.3 times sway's,
+    8.7 times surge's, and a third of the reference's period (2 pi / 0.02 rad/s = 314 s),
+    while dt stays a sixth of the fastest time constant (the explicit Euler step of the plant and
+    the prediction stays accurate and stable). 300 steps run 600 s, about two periods.
+    """
+    plant = VehicleModel(vehicle("supply-vessel"))
+    return Scenario(
+        name=name,
+        description=(
+            "supply vessel (76 m): sinusoid at 2 m/s (amplitude 40 m, 0.02 rad/s), 10 m off, nominal plant;"
+            f" N = {LONG_HORIZON} at dt = {LONG_DT:g} s (100 s, past the 88 s yaw time constant)"
+        ),
+        plant=plant,
+        trajectory=Trajectory.sine(speed=2.0, amplitude=40.0, omega=0.02),
+        x0=np.array([10.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        steps=300,
+        dt=LONG_DT,
+        settings={"dt": LONG_DT, "horizon": LONG_HORIZON, "R": falcon_equivalent_R(plant)},
+    )
+
+
 #: the paper's scenarios (Figs. 2-11, Tables I-II)
 PAPER_SCENARIOS: tuple[str, ...] = ("paper-case1", "paper-case2", "paper-case1-disturbed", "paper-case2-disturbed")
 #: the other presets' scenarios, by vehicle
 VEHICLE_SCENARIOS: dict[str, tuple[str, ...]] = {
     "bluerov2-heavy": ("bluerov2-sine", "bluerov2-sine-disturbed"),
-    "supply-vessel": ("supply-vessel-sine", "supply-vessel-sine-disturbed"),
+    "supply-vessel": ("supply-vessel-sine", "supply-vessel-sine-disturbed", "supply-vessel-long"),
 }
 SCENARIOS: tuple[str, ...] = PAPER_SCENARIOS + tuple(n for names in VEHICLE_SCENARIOS.values() for n in names)
 
@@ -247,6 +284,8 @@ def scenario(name: str) -> Scenario:
         raise UnknownNameError(f"unknown scenario {name!r}; known scenarios: {', '.join(SCENARIOS)}")
     if name.startswith("bluerov2"):
         return _bluerov2(name)
+    if name == "supply-vessel-long":
+        return _supply_vessel_long(name)
     if name.startswith("supply-vessel"):
         return _supply_vessel(name)
     return _paper(name)

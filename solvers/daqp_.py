@@ -93,6 +93,8 @@ class DAQPBackend(NativeHandles, BackendBase):
 
     name = "daqp"
     fresh_results = True  # DAQP returns copies of x and of its multipliers
+    #: the solver takes dense matrices only: a sparse QP is scattered into dense arrays
+    dense_only = True
     package = "daqp"
     extra = "daqp"
     default_eps_abs = 1e-9

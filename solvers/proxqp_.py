@@ -67,6 +67,8 @@ class ProxQPBackend(BackendBase):
 
     name = "proxqp"
     fresh_results = True  # x is copied out of ProxQP's memory, the rest is computed here
+    #: the solver takes dense matrices only: a sparse QP is scattered into dense arrays
+    dense_only = True
     package = "proxsuite"
     extra = "proxqp"
     default_eps_abs = 1e-9

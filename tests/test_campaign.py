@@ -465,8 +465,13 @@ def test_options_must_be_plain_values_and_fit_every_scenario() -> None:
         )
     vessel = {"base.scenario": "supply-vessel-sine"}
     parse_spec(
-        _bad({**vessel, "controllers": [{"controller": "lmpc", "backend": "daqp", "options": {"form": "sparse"}}]})
+        _bad({**vessel, "controllers": [{"controller": "lmpc", "backend": "osqp", "options": {"form": "sparse"}}]})
     )
+    match = r"rejected by lmpc \[daqp\] on supply-vessel-sine: form=.sparse. does not fit"
+    with pytest.raises(CampaignSpecError, match=match):
+        parse_spec(
+            _bad({**vessel, "controllers": [{"controller": "lmpc", "backend": "daqp", "options": {"form": "sparse"}}]})
+        )
     with pytest.raises(CampaignSpecError, match=r"rejected by nmpc on supply-vessel-sine: method must be one of"):
         parse_spec(_bad({**vessel, "controllers": [{"controller": "nmpc", "options": {"method": "newton"}}]}))
 

@@ -89,6 +89,12 @@ CASES = [
     (["bench", "--json", "{file}/x.json", "--quiet"], ["--json", "{file}", "is not a directory"]),
     (["bench", "--scenario", "nope", "--quiet"], ["unknown scenario 'nope'"]),
     (["bench", "--methods", "snopt", "--quiet"], ["--methods", "methods must be one of", "fatrop"]),
+    (["bench", "--horizons", "5,x", "--quiet"], ["--horizons", "each horizon must be an integer, got 'x'"]),
+    (["bench", "--horizons", "0", "--quiet"], ["--horizons", "from 1 to 1000, got 0"]),
+    (["bench", "--horizons", "5,20,5", "--quiet"], ["--horizons", "5 is given more than once"]),
+    (["bench", "--forms", "dense", "--quiet"], ["--forms", "forms must be one of", "'dense'"]),
+    (["bench", "--forms", "sparse,", "--quiet"], ["--forms", "empty form name"]),
+    (["bench", "--plot", "{file}/x.png", "--quiet"], ["--plot", "{file}", "is not a directory"]),
     (["compare", "--methods", "ipopt,,fatrop", "--quiet"], ["--methods", "empty method name"]),
     ([*SIM, "--method", "fatrop"], ["--method applies to --controller nmpc"]),
     ([*SIM, "--controller", "nmpc", "--method", "snopt"], ["--method", "method must be one of", "fatrop"]),
@@ -210,19 +216,34 @@ def _bench_file() -> dict:
         "controller": "lmpc",
         "backend": "osqp",
         "method": None,
+        "form": "condensed",
         "step_time_s": {"median": 1e-4},
         "phases_s": {"solve": 5e-5},
         "speedup_vs_nmpc": 20.0,
         "ratio_to_backstepping": 5.0,
         "solver_calls": {"bare": 4e-5, "cvxpy_floor": None},
     }
-    target = {"scenario": "s", "target": "LMPC osqp step vs bare solver call", "ratio": 2.5, "required": "<= 3"}
+    target = {"scenario": "s", "horizon": 5, "target": "LMPC osqp step vs bare solver call", "ratio": 2.5}
     return {
         "schema": lmpc_cvx.experiments.bench.BENCH_SCHEMA,
         "machine": {},
-        "scenarios": [{"scenario": "s", "steps": 3, "controllers": [entry]}],
-        "targets": [{**target, "met": True}],
+        "horizons": None,
+        "scenarios": [{"scenario": "s", "horizon": 5, "steps": 3, "controllers": [entry]}],
+        "targets": [{**target, "required": "<= 3", "met": True}],
     }
+
+
+@pytest.mark.parametrize("schema", ["lmpc-cvx/bench/3", "lmpc-cvx/bench/8"])
+def test_older_bench_files_are_read(tmp_path, capsys, schema) -> None:
+    """A file from before bench/9 (no horizons, no forms) still makes the speed table."""
+    data = _bench_file()
+    del data["horizons"], data["scenarios"][0]["horizon"], data["targets"][0]["horizon"]
+    del data["scenarios"][0]["controllers"][0]["form"]
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps({**data, "schema": schema}))
+    assert main(["bench-table", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "| lmpc | osqp | 100 | 50 | 40 | 2.5 | 20.0x | - | 5.0 |" in out and "**s** (3 steps)" in out
 
 
 def _spoil(data: dict, path: tuple, value: object) -> dict:
@@ -249,6 +270,11 @@ def _spoil(data: dict, path: tuple, value: object) -> dict:
         (("scenarios", 0, "controllers", 0, "solver_calls", "bare"), "4e-5", "solver_calls.bare: must be a finite"),
         (("targets", 0, "ratio"), "2.5", "targets[0].ratio: must be a finite number"),
         (("targets", 0, "met"), "yes", "targets[0].met: must be true or false"),
+        (("scenarios", 0, "horizon"), KeyError, "scenarios[0].horizon: missing key 'horizon'"),
+        (("scenarios", 0, "horizon"), 0, "scenarios[0].horizon: must be an integer >= 1"),
+        (("scenarios", 0, "horizon"), 5.0, "scenarios[0].horizon: must be an integer >= 1"),
+        (("targets", 0, "horizon"), "5", "targets[0].horizon: must be an integer >= 1 or null"),
+        (("scenarios", 0, "controllers", 0, "form"), 1, "controllers[0].form: must be a string or null"),
     ],
 )
 def test_a_bad_bench_file_is_one_line_naming_the_key(tmp_path, capsys, path, value, where) -> None:

@@ -107,6 +107,19 @@ def test_readme_keeps_the_commands_and_the_speed_block() -> None:
     assert "<!-- speed-table:start -->" in (DOCS / "performance.md").read_text()  # included there
 
 
+def test_readme_keeps_the_horizon_block_and_its_figure() -> None:
+    """The block ``bench-table`` fills from a ``bench --horizons`` file, once, under the speed section."""
+    readme = (ROOT / "README.md").read_text()
+    assert readme.count("<!-- horizon-table:start -->") == 1 and readme.count("<!-- horizon-table:end -->") == 1
+    start, end = readme.index("<!-- horizon-table:start -->"), readme.index("<!-- horizon-table:end -->")
+    assert readme.index("<!-- speed-table:end -->") < start < end
+    performance = (DOCS / "performance.md").read_text()
+    assert "<!-- horizon-table:start -->" in performance  # included there
+    for text, figure in ((readme, "docs/figures/bench_horizons.png"), (performance, "figures/bench_horizons.png")):
+        assert f"({figure})" in text
+    assert (DOCS / "figures" / "bench_horizons.png").read_bytes()[:4] == b"\x89PNG"
+
+
 #: the widest code line that the documentation's HTML shows without scrolling
 CODE_COLUMNS = 88
 

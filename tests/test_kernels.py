@@ -131,7 +131,8 @@ def test_the_pipeline_is_the_numpy_route(form: str, integrator: str) -> None:
         trajectory = trajectories[i % 2]
         R = 1e-4 if i < 2 else falcon_equivalent_R(model)
         horizon = int(rng.integers(1, 15))
-        ctrl = LMPC(model, trajectory, "daqp", R=R, horizon=horizon, integrator=integrator, form=form)
+        backend = "daqp" if form == "condensed" else "osqp"  # DAQP takes the condensed form only
+        ctrl = LMPC(model, trajectory, backend, R=R, horizon=horizon, integrator=integrator, form=form)
         p = ctrl.pipeline
         b = p.buffers
         for case in ("law", "plan", "no-contraction"):

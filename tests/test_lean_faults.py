@@ -24,6 +24,8 @@ NATIVE = [
     if registry.backend_class(name).is_installed()
 ]
 FORMS = ("condensed", "sparse")
+#: every native backend in each form it takes (DAQP and ProxQP are dense only)
+PAIRS = [(name, form) for name in NATIVE for form in FORMS if form == "condensed" or name not in ("daqp", "proxqp")]
 
 
 def _spoiled(x: np.ndarray, kind: str) -> Any:
@@ -69,8 +71,7 @@ def _spoiling(name: str, kind: str) -> Any:
     return Spoiling()
 
 
-@pytest.mark.parametrize("form", FORMS)
-@pytest.mark.parametrize("name", NATIVE)
+@pytest.mark.parametrize(("name", "form"), PAIRS)
 @pytest.mark.parametrize("kind", list(REASONS))
 def test_a_spoiled_lean_answer_is_its_documented_fallback(name: str, form: str, kind: str) -> None:
     sc = scenario("paper-case1-disturbed")
@@ -84,8 +85,7 @@ def test_a_spoiled_lean_answer_is_its_documented_fallback(name: str, form: str, 
     assert all(r.solver.contraction_satisfied for r in run.records)
 
 
-@pytest.mark.parametrize("form", FORMS)
-@pytest.mark.parametrize("name", NATIVE)
+@pytest.mark.parametrize(("name", "form"), PAIRS)
 def test_a_subclass_solve_runs_on_every_step(name: str, form: str) -> None:
     """A backend is anything with ``solve``: an override is never passed by for ``resolve`` or DAQP's compiled step."""
     base: Any = registry.backend_class(name)

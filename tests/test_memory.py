@@ -47,6 +47,7 @@ CASES = [("backstepping", {})] + [
     ("lmpc", {"backend": name, "form": form})
     for name in ("daqp", "osqp", "clarabel", "piqp", "proxqp", "highs")
     for form in ("condensed", "sparse")
+    if form == "condensed" or name not in ("daqp", "proxqp")  # dense-only: the condensed form only
 ]
 
 

@@ -71,12 +71,22 @@ CASES = {
 }
 
 
+def _sparse_daqp() -> Any:
+    """A DAQP backend that takes the sparse form (``dense_only = False``: the QP scattered into dense arrays)."""
+
+    class SparseDAQP(registry.backend_class("daqp")):  # type: ignore[misc, valid-type]
+        dense_only = False
+
+    return SparseDAQP()
+
+
 def _flaky(kind: str) -> Any:
     """A DAQP backend whose every third native answer is spoiled as ``kind`` says."""
     base = registry.backend_class("daqp")
 
     class Flaky(base):  # type: ignore[misc, valid-type]
         name = f"flaky-{kind}"
+        dense_only = False  # takes the sparse form too (scattered into dense arrays): the test drives its loop
 
         def __init__(self) -> None:
             super().__init__()
@@ -150,7 +160,8 @@ def test_every_step_of_a_form_is_one_compiled_signature(form: str, monkeypatch: 
     monkeypatch.setattr(compiled, name, spy)
     sc = scenario("paper-case1-disturbed")
     for backend in [b for b in ("daqp", "osqp", "clarabel") if b in NATIVE]:
-        run_scenario(sc, LMPC(sc.model, sc.trajectory, backend=backend, form=form), steps=4)
+        solver: Any = _sparse_daqp() if (backend, form) == ("daqp", "sparse") else backend  # DAQP: dense only
+        run_scenario(sc, LMPC(sc.model, sc.trajectory, backend=solver, form=form), steps=4)
     modes = {mode for mode, _ in calls}
     assert {compiled.PREPARE, compiled.FINISH} <= modes
     if form == "condensed" and "daqp" in NATIVE:
@@ -414,6 +425,8 @@ def test_sqp_a_time_budget_and_the_sparse_form_take_the_loop(
     options: dict[str, Any], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     routes = Routes(monkeypatch)
-    sc, ctrl = _controller("paper-case1-disturbed", True, backend="daqp", **options)
+    # DAQP refuses the sparse form; a subclass that takes it (scattered into dense arrays) shows the route
+    backend = _sparse_daqp() if options.get("form") == "sparse" else "daqp"
+    sc, ctrl = _controller("paper-case1-disturbed", True, backend=backend, **options)
     run = run_scenario(sc, ctrl, steps=5)
     assert routes.routes == [] and run.fallbacks == {}

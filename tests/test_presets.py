@@ -150,7 +150,7 @@ def test_random_vehicles_warm_start_is_feasible_and_thrust_is_certified(seed: in
     model = VehicleModel(wide_random_vehicle(rng))
     trajectory = Trajectory.sine(speed=0.5, amplitude=1.0, omega=0.5)
     form = ("condensed", "sparse")[seed % 2]
-    backend = ("daqp", "clarabel", "osqp")[seed % 3]
+    backend = ("daqp" if form == "condensed" else "piqp", "clarabel", "osqp")[seed % 3]  # DAQP: condensed only
     ctrl = LMPC(model, trajectory, backend, form=form, R=falcon_equivalent_R(model), horizon=int(rng.integers(1, 9)))
     box = ctrl.box
     for step in range(4):

@@ -302,6 +302,7 @@ def test_warm_start_is_feasible_and_clarabel_solves_the_qp(case: Case) -> None:
 @settings(DETERMINISTIC, max_examples=25)
 @given(case=cases(random_u_max=True))
 def test_applied_thrust_is_bounded_and_contracting(backend: str, case: Case) -> None:
+    assume(case.form == "condensed" or backend not in ("daqp", "proxqp"))  # dense-only: the condensed form only
     traj = case.trajectory()
     x = case.state(traj)
     thrust, _record = case.lmpc(backend, traj).control(case.t, x)

@@ -59,7 +59,7 @@ def test_bench_json(tmp_path, capsys) -> None:
     data = json.loads(path.read_text())
     assert len(data["scenarios"]) == 1
     run = data["scenarios"][0]
-    assert run["scenario"] == "paper-case1-disturbed" and run["steps"] == 12
+    assert run["scenario"] == "paper-case1-disturbed" and run["steps"] == 12 and run["horizon"] == 5
     entries = run["controllers"]
     assert [(e["controller"], e["backend"], e["method"]) for e in entries] == [
         ("backstepping", None, None),
@@ -101,7 +101,10 @@ def test_bench_json(tmp_path, capsys) -> None:
         assert f"LMPC {backend} solve phase vs bare solver call" in names
     sqp = entries[-1]
     assert "solver_calls" not in sqp and sqp["subproblems"]["mean"] > 1.0 and entries[1]["subproblems"]["max"] == 1
-    assert data["schema"] == "lmpc-cvx/bench/8" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
+    assert data["schema"] == "lmpc-cvx/bench/9" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
+    assert data["horizons"] is None and data["forms"] is None  # each scenario's own horizon, form="auto"
+    assert [e["form"] for e in entries] == [None, "condensed", "condensed", None, None, None, "condensed"]
+    assert all(t["horizon"] == 5 for t in data["targets"])
     assert {"python", "platform", "processor", "cpus", "versions"} <= set(data["machine"])
     # the README's speed table, regenerated from the file between its markers
     readme = tmp_path / "README.md"
@@ -117,6 +120,82 @@ def test_bench_json(tmp_path, capsys) -> None:
     assert "| vs IPOPT | vs fastest NMPC | vs backstepping |" in text and "| nmpc | fatrop |" in text
     assert main(["bench-table", str(path)]) == 0
     assert "| lmpc | osqp |" in capsys.readouterr().out
+
+
+def test_bench_over_horizons(tmp_path, capsys) -> None:
+    """``--horizons``: one entry per scenario and horizon, every contender at each; the table and the figure."""
+    pytest.importorskip("matplotlib", reason="--plot needs matplotlib: pip install 'lmpc-cvx[plots]'")
+    path, plot = tmp_path / "horizons.json", tmp_path / "horizons.png"
+    args = ["bench", "--scenario", "paper-case1-disturbed", "--steps", "6", "--horizons", "3,8", "--rounds", "1"]
+    args += ["--backends", "osqp,daqp", "--forms", "condensed,sparse", "--json", str(path), "--plot", str(plot)]
+    assert main([*args, "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "benchmark on paper-case1-disturbed (N = 3, 6 steps)" in out and "(N = 8, 6 steps)" in out
+    data = json.loads(path.read_text())
+    assert data["schema"] == "lmpc-cvx/bench/9" and data["horizons"] == [3, 8]
+    assert data["forms"] == ["condensed", "sparse"]
+    assert [(r["scenario"], r["horizon"]) for r in data["scenarios"]] == [("paper-case1-disturbed", h) for h in (3, 8)]
+    for run in data["scenarios"]:
+        h, entries = run["horizon"], run["controllers"]
+        assert [(e["controller"], e["backend"], e["method"], e["form"]) for e in entries] == [
+            ("backstepping", None, None, None),
+            ("lmpc", "osqp", None, "condensed"),
+            ("lmpc", "osqp", None, "sparse"),
+            ("lmpc", "daqp", None, "condensed"),  # DAQP is dense only: no sparse contender
+            ("nmpc", None, "ipopt", None),
+            ("nmpc", None, "fatrop", None),
+            ("nmpc-sqp", None, "sqpmethod", None),
+            ("lmpc-sqp", "osqp", None, route_form(h)),
+        ]
+        # every LMPC's QP is of the run's horizon: 4 thrusts a stage condensed, 6 states and 4 thrusts sparse
+        for e in entries[1:4]:
+            n = e["solver_calls"]["n"]
+            assert n == (4 * h if e["form"] == "condensed" else 10 * h), (e["backend"], e["form"], n)
+        names = [t["target"] for t in run["targets"]]
+        assert f"fastest native LMPC ({_fastest(entries)}) vs fatrop step" in names
+        assert "LMPC osqp sparse step vs bare solver call" in names and "LMPC daqp step vs bare solver call" in names
+        assert not any("backstepping" in name for name in names)  # the scenario's own horizon (5) only
+        assert {t["horizon"] for t in run["targets"]} == {h}
+    assert data["targets"] == [t for run in data["scenarios"] for t in run["targets"]]  # no N = 20 and 100
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    readme = tmp_path / "README.md"
+    speed = "<!-- speed-table:start -->\nkept\n<!-- speed-table:end -->"
+    readme.write_text(f"# x\n\n{speed}\n\n<!-- horizon-table:start -->\nold\n<!-- horizon-table:end -->\n")
+    assert main(["bench-table", str(path), "--readme", str(readme)]) == 0
+    text = readme.read_text()
+    assert speed in text and "old" not in text  # the horizon table replaced, the speed table kept
+    assert "| controller | backend | N = 3 | N = 8 |" in text and "| lmpc | osqp sparse |" in text
+    assert "--horizons 3,8 --steps 6 --backends osqp,daqp --rounds 1 --forms condensed,sparse`" in text
+
+
+def route_form(horizon: int) -> str:
+    from lmpc_cvx.control.route import auto_form
+
+    return auto_form(horizon, "osqp")
+
+
+def _fastest(entries: list[dict]) -> str:
+    from lmpc_cvx.experiments.summary import backend_label
+
+    natives = [e for e in entries if e["controller"] == "lmpc"]
+    return backend_label(min(natives, key=lambda e: e["step_time_s"]["median"]), entries)
+
+
+def test_the_scaling_target_compares_the_fastest_steps_at_20_and_100() -> None:
+    from lmpc_cvx.experiments.targets import TARGET_SCALING, horizon_targets
+
+    def run(h: int, steps: dict[str, float]) -> dict:
+        rows = [{"controller": "lmpc", "backend": b, "step_time_s": {"median": t}} for b, t in steps.items()]
+        rows.append({"controller": "nmpc", "backend": None, "step_time_s": {"median": 1.0}})
+        rows.append({"controller": "lmpc", "backend": "cvxpy-osqp", "step_time_s": {"median": 1e-9}})  # not native
+        return {"scenario": "s", "horizon": h, "controllers": rows}
+
+    runs = [run(5, {"daqp": 1e-5}), run(20, {"daqp": 2e-4, "hpipm": 5e-4}), run(100, {"daqp": 9e-3, "hpipm": 1.5e-3})]
+    (t,) = horizon_targets(runs)
+    assert t["scenario"] == "s" and t["horizon"] is None and t["required"] == f"<= {TARGET_SCALING:g}"
+    assert t["ratio"] == pytest.approx(1.5e-3 / 2e-4) and t["met"] is (1.5e-3 / 2e-4 <= TARGET_SCALING)
+    assert t["target"] == "fastest native LMPC step at N = 100 (hpipm) vs at N = 20 (daqp)"
+    assert horizon_targets(runs[:2]) == []  # without N = 100
 
 
 def test_compare_json(tmp_path, capsys) -> None:
@@ -218,6 +297,14 @@ def no_runs(monkeypatch):
         ("bench", {"methods": ["snopt"]}, "UnknownNameError", "methods must be one of .*fatrop"),
         ("bench", {"methods": "fatrop"}, "InvalidArgumentError", "not the string"),
         ("bench", {"methods": []}, "InvalidArgumentError", "at least one NMPC method"),
+        ("bench", {"horizons": "5,10"}, "InvalidArgumentError", "not the string"),
+        ("bench", {"horizons": []}, "InvalidArgumentError", "at least one horizon"),
+        ("bench", {"horizons": [5, True]}, "InvalidArgumentError", "horizons: each must be an integer .* got True"),
+        ("bench", {"horizons": [5, 2000]}, "InvalidArgumentError", "from 1 to 1000, got 2000"),
+        ("bench", {"horizons": [10, 10]}, "InvalidArgumentError", "10 is given more than once"),
+        ("bench", {"forms": "sparse"}, "InvalidArgumentError", "not the string"),
+        ("bench", {"forms": []}, "InvalidArgumentError", "at least one form"),
+        ("bench", {"forms": ["auto"]}, "UnknownNameError", "forms must be one of"),
         ("compare", {"methods": ["snopt"]}, "UnknownNameError", "methods must be one of"),
     ],
 )

@@ -52,8 +52,8 @@ from ..step.runner import Runner
 from ..vehicles.model import VehicleModel
 from .base import StepRecord
 from .horizon import RecedingHorizonController
+from .route import FORMS, check_form, choose_route
 
-FORMS = ("condensed", "sparse")
 WARM_STARTS = ("backstepping", "shifted")
 
 #: a predicted speed (m/s or rad/s) beyond this means the discrete prediction diverged
@@ -71,18 +71,22 @@ class LMPC(RecedingHorizonController):
         The controller's (nominal) model, any vehicle.
     trajectory : Trajectory
         The planar reference.
-    backend : str or Backend
-        Name of a QP backend (``solvers.available_backends()``) or a backend object.
+    backend : str, Backend or None
+        Name of a QP backend (``solvers.available_backends()``) or a backend object. ``None``
+        (the default): chosen with the form from the horizon and the installed solvers
+        (:mod:`lmpc_cvx.control.route`); at the paper's N = 5, DAQP on the condensed form.
     settings : HorizonSettings, optional
         The options of (12) shared with the NMPC (horizon, dt, weights, gains, bound,
         integrator, contraction, auxiliary); default :class:`HorizonSettings()`.
     warm_start : str
         Linearization trajectory: ``"backstepping"`` (rollout under ``h_sat``) or
         ``"shifted"`` (the previous plan shifted by one step).
-    form : str, optional
-        ``"condensed"`` (dense, ``nN`` variables for ``n`` thrusters) or ``"sparse"`` (states
-        and thrusts). Default: condensed, or sparse with user constraints or costs and with
-        ``backend="cvxpygen"`` (which need the states).
+    form : str
+        ``"condensed"`` (dense, ``nN`` variables for ``n`` thrusters), ``"sparse"`` (states
+        and thrusts) or ``"auto"`` (the default): the form measured fastest for the backend at
+        this horizon (:func:`~lmpc_cvx.control.route.choose_route`), and the sparse form with
+        user constraints or costs and with ``backend="cvxpygen"`` (which need the states). A
+        dense-only backend (DAQP, ProxQP) refuses ``"sparse"``.
     max_iterations : int
         SQP iterations (Remark 1: more iterations, better optimum): after the first QP,
         re-linearize along the new iterate and solve again, up to this many QPs. Each QP's
@@ -144,7 +148,7 @@ class LMPC(RecedingHorizonController):
         names the pip extra).
     InvalidArgumentError
         For user constraints with a backend that is not a cvxpy one, with the condensed form
-        or with ``max_iterations > 1``.
+        or with ``max_iterations > 1``; for ``form="sparse"`` with a dense-only backend.
     """
 
     name = "lmpc"
@@ -153,11 +157,11 @@ class LMPC(RecedingHorizonController):
         self,
         model: FalconModel | VehicleModel,
         trajectory: Trajectory,
-        backend: str | Backend = "osqp",
+        backend: str | Backend | None = None,
         *,
         settings: HorizonSettings | None = None,
         warm_start: str = "backstepping",
-        form: str | None = None,
+        form: str | None = "auto",
         max_iterations: int = 1,
         sqp_tol: float = 1e-6,
         backend_options: dict[str, Any] | None = None,
@@ -171,8 +175,7 @@ class LMPC(RecedingHorizonController):
         self.constraints = unique_names([as_constraint(item, i) for i, item in enumerate(constraints)])
         self.costs = list(costs)
         cvxpy_route = bool(self.constraints or self.costs) or is_problem_backend(backend)
-        form = ("sparse" if cvxpy_route else "condensed") if form is None else form
-        check_name("form", form, FORMS)
+        backend, form = choose_route(self.horizon, self.box.n, backend, form, cvxpy_route)  # "auto", None
         self.warm_start = warm_start
         self.form = form
         self.max_iterations = as_count("max_iterations", max_iterations, minimum=1)
@@ -192,6 +195,7 @@ class LMPC(RecedingHorizonController):
             self.solver = self.problem_backend = problem_backend(self, backend, backend_options)
         else:
             self.solver = make_backend(backend, backend_options)
+            check_form(self.solver, form)  # never the sparse form on a dense-only solver
         self.backend = str(self.solver.name)
         self._native_time_limit = accepts_time_limit(self.solver)
         builder = CondensedQP if form == "condensed" else SparseQP

@@ -42,21 +42,24 @@ from ..sim import SimulationResult
 from .checks import check_backends, check_methods, check_nmpc_available, check_steps, default_methods
 from .probe import SOLVER_SAMPLES, SolverProbe
 from .summary import _cpu_model, fastest_nmpc, ipopt_entry, peak_rss_mb, summarize
-from .targets import evaluate_targets
+from .targets import evaluate_targets, horizon_targets
 from .turns import run_in_turns
 
-BENCH_SCHEMA = "lmpc-cvx/bench/8"
+BENCH_SCHEMA = "lmpc-cvx/bench/9"
 #: the schemas whose files ``lmpc-cvx bench-table`` reads (bench/4 added the rounds; bench/5 times
 #: each sampled QP right after its predecessor, the layout unchanged; bench/6 times them during
 #: the rounds and adds ``solver_calls.rounds``; bench/7 replays a native backend's whole QP
 #: sequence and adds ``solver_calls.replayed``; bench/8 adds the LMPC's SQP, ``lmpc-sqp``, and
-#: ``subproblems`` to every entry with a solver)
+#: ``subproblems`` to every entry with a solver; bench/9 runs every scenario at each of several
+#: horizons: ``horizons`` at the top, ``horizon`` in every scenario entry and target, ``form`` in
+#: every contender's entry)
 READABLE_SCHEMAS = (
     "lmpc-cvx/bench/3",
     "lmpc-cvx/bench/4",
     "lmpc-cvx/bench/5",
     "lmpc-cvx/bench/6",
     "lmpc-cvx/bench/7",
+    "lmpc-cvx/bench/8",
     BENCH_SCHEMA,
 )
 #: the scenarios of ``lmpc-cvx bench --scenario all``: both paper cases and the presets' vehicles
@@ -110,6 +113,8 @@ def bench(
     steps: int | None = None,
     solver_samples: int = SOLVER_SAMPLES,
     rounds: int = ROUNDS,
+    horizons: Sequence[int] | None = None,
+    forms: Sequence[str] | None = None,
     progress: Callable[[str, int], Callable[[Iterable[int]], Iterable[int]] | None] | None = None,
 ) -> dict[str, Any]:
     """Run the contenders on one or more scenarios and return the benchmark object.
@@ -142,6 +147,14 @@ def bench(
         ``r`` runs all of them before round ``r + 1``); the step times of all rounds are
         pooled (each run's first step apart), the rest comes from the first round; the solver
         calls are timed during the rounds, a share in each.
+    horizons : sequence of int or None
+        The horizons ``N`` at which every contender runs each scenario (one entry of
+        ``scenarios`` per scenario and horizon, the horizons one after the other); ``None``:
+        each scenario's own (:attr:`~lmpc_cvx.scenarios.Scenario.horizon`).
+    forms : sequence of str or None
+        The LMPC's QP forms, ``"condensed"`` and/or ``"sparse"``: every backend in each form it
+        takes (a dense-only backend, DAQP or ProxQP, in the condensed one only); ``None``: each
+        backend in the form ``form="auto"`` gives it at the horizon (:mod:`lmpc_cvx.control.route`).
     progress : callable or None
         ``(description, total) -> iterator wrapper or None``, for progress bars.
 
@@ -159,10 +172,17 @@ def bench(
     if rounds > MAX_ROUNDS:
         raise InvalidArgumentError(f"rounds must be an integer from 1 to {MAX_ROUNDS}, got {rounds}")
     names = list(solvers.available_backends()) if backends is None else check_backends(backends)
+    hs = check_horizons(horizons)
+    fs = check_forms(forms)
     nlp = (check_methods(methods) if methods is not None else default_methods()) if nmpc else []
     if nmpc:
         check_nmpc_available(nlp + (["sqpmethod"] if sqp else []))
-    runs = [_bench_scenario(name, names, (nlp, sqp), steps, samples, rounds, progress) for name in names_sc]
+    runs = []
+    for name in names_sc:
+        sc = scenario(name)
+        for h in [sc.horizon] if hs is None else hs:
+            contenders = _contenders(h, None if hs is None else h, names, fs, (nlp, sqp))
+            runs.append(_bench_scenario(sc, h, contenders, steps, samples, rounds, progress))
     return {
         "schema": BENCH_SCHEMA,
         "machine": {
@@ -173,8 +193,10 @@ def bench(
             "versions": {k: v for k, v in solvers.backend_versions().items() if v},
         },
         "rounds": rounds,
+        "horizons": hs,
+        "forms": fs,
         "scenarios": runs,
-        "targets": [t for run in runs for t in run["targets"]],
+        "targets": [t for run in runs for t in run["targets"]] + horizon_targets(runs),
         "peak_rss_mb": peak_rss_mb(),
     }
 
@@ -185,41 +207,130 @@ Progress = Callable[[str, int], Callable[[Iterable[int]], Iterable[int]] | None]
 Contender = tuple[str, str | None, dict[str, Any]]
 
 
-def _bench_scenario(
-    name: str,
+def check_horizons(horizons: Sequence[int] | None) -> list[int] | None:
+    """The horizons of a benchmark: ``None`` (each scenario's own) or distinct integers from 1 to the longest.
+
+    Parameters
+    ----------
+    horizons : sequence of int or None
+        The horizons ``N``.
+
+    Returns
+    -------
+    list of int or None
+        The horizons, in the order given.
+
+    Raises
+    ------
+    InvalidArgumentError
+        For a string, an empty sequence, a repeated horizon or one that is not an integer from 1
+        to :data:`~lmpc_cvx.settings.MAX_HORIZON`.
+    """
+    from ..settings import MAX_HORIZON
+
+    if horizons is None:
+        return None
+    if isinstance(horizons, str):
+        raise InvalidArgumentError(f"horizons must be a sequence of integers, not the string {horizons!r}")
+    out = list(horizons)
+    if not out:
+        raise InvalidArgumentError("horizons must name at least one horizon, got none")
+    for h in out:
+        if isinstance(h, bool) or not isinstance(h, int) or not 1 <= h <= MAX_HORIZON:
+            raise InvalidArgumentError(f"horizons: each must be an integer from 1 to {MAX_HORIZON}, got {h!r}")
+    repeated = sorted({h for h in out if out.count(h) > 1})
+    if repeated:
+        raise InvalidArgumentError(f"horizons: {repeated[0]} is given more than once in {out}")
+    return out
+
+
+def check_forms(forms: Sequence[str] | None) -> list[str] | None:
+    """The LMPC's forms of a benchmark: ``None`` (``form="auto"``) or some of ``"condensed"``, ``"sparse"``.
+
+    Parameters
+    ----------
+    forms : sequence of str or None
+        The forms.
+
+    Returns
+    -------
+    list of str or None
+        The forms, in order, without repeats.
+
+    Raises
+    ------
+    InvalidArgumentError
+        For a string or an empty sequence.
+    UnknownNameError
+        For a name that is not a form.
+    """
+    from ..control.route import FORMS
+    from ..settings import check_name
+
+    if forms is None:
+        return None
+    if isinstance(forms, str):
+        raise InvalidArgumentError(f"forms must be a sequence of names, not the string {forms!r}")
+    out = list(dict.fromkeys(forms))
+    if not out:
+        raise InvalidArgumentError("forms must name at least one form, got none")
+    for form in out:
+        check_name("forms", form, FORMS)
+    return out
+
+
+def _contenders(
+    horizon: int,
+    given: int | None,
     backends: list[str],
+    forms: list[str] | None,
     nlp: tuple[list[str], bool],
+) -> list[Contender]:
+    """The contenders at one horizon (``given``: the horizon to pass them, None for the scenario's).
+
+    ``nlp`` is ``(methods, sqp)``: the NMPC's methods (none: no NMPC) and whether sqpmethod and
+    the LMPC's own SQP join them. Each LMPC backend runs in each of ``forms`` it takes, or (None)
+    in the form ``form="auto"`` gives it.
+    """
+    from ..control.route import is_dense_only
+
+    n: dict[str, Any] = {} if given is None else {"horizon": given}
+    methods, sqp = nlp
+    contenders: list[Contender] = [("backstepping", None, {})]
+    for b in backends:
+        for f in [None] if forms is None else [f for f in forms if f == "condensed" or not is_dense_only(b)]:
+            contenders.append(("lmpc", b, {"backend": b, **n, **({} if f is None else {"form": f})}))
+    contenders += [("nmpc", m, {"method": m, **n}) for m in methods]
+    if methods and sqp:
+        if "sqpmethod" not in methods:
+            contenders.append(("nmpc", "sqpmethod", {"method": "sqpmethod", **n}))
+        if backends:  # the LMPC's own SQP on the first (fastest) backend, next to the NMPC's
+            contenders.append(("lmpc", "sqp", {"backend": backends[0], "max_iterations": SQP_ITERATIONS, **n}))
+    return contenders
+
+
+def _bench_scenario(
+    sc: Scenario,
+    horizon: int,
+    contenders: list[Contender],
     steps: int | None,
     samples: int,
     rounds: int,
     progress: Progress,
 ) -> dict[str, Any]:
-    """One scenario's entries and targets (``rounds`` runs of every contender, in turns).
-
-    ``nlp`` is ``(methods, sqp)``: the NMPC's methods (none: no NMPC) and whether sqpmethod and
-    the LMPC's own SQP join them.
-    """
-    sc = scenario(name)
+    """One scenario's entries and targets at one horizon (``rounds`` runs of every contender, in turns)."""
     n = sc.steps if steps is None else steps
-    methods, sqp = nlp
-    contenders: list[Contender] = [("backstepping", None, {})]
-    contenders += [("lmpc", b, {"backend": b}) for b in backends]
-    contenders += [("nmpc", m, {"method": m}) for m in methods]
-    if methods and sqp:
-        if "sqpmethod" not in methods:
-            contenders.append(("nmpc", "sqpmethod", {"method": "sqpmethod"}))
-        if backends:  # the LMPC's own SQP on the first (fastest) backend, next to the NMPC's
-            contenders.append(("lmpc", "sqp", {"backend": backends[0], "max_iterations": SQP_ITERATIONS}))
     results: list[list[SimulationResult]] = [[] for _ in contenders]
     first_controllers: list[Any] = []
     #: per LMPC contender (by index), the probe of its solver calls, on the QPs of a preliminary run
-    probes: dict[int, SolverProbe] = _probes(sc, n, contenders, samples, progress) if samples else {}
+    where = f"{sc.name}, N = {horizon}"
+    probes: dict[int, SolverProbe] = _probes((sc, where), n, contenders, samples, progress) if samples else {}
     for r in range(rounds):
         controllers = [
             make_controller(controller, sc.model, sc.trajectory, **_with_scenario_options(sc, controller, options))
             for controller, _, options in contenders
         ]
-        for i, run in _round(sc, n, (r, rounds), contenders, controllers, probes, progress):
+        for i, run in _round((sc, where), n, (r, rounds), contenders, controllers, probes, progress):
             results[i].append(run)
         if r == 0:
             first_controllers = controllers
@@ -227,16 +338,21 @@ def _bench_scenario(
             for ctrl in controllers:
                 _close(ctrl)
     entries = _entries(contenders, results, first_controllers, probes)
-    return {"scenario": sc.name, "steps": n, "controllers": entries, "targets": evaluate_targets(entries, sc.name)}
+    targets = evaluate_targets(entries, sc.name, horizon=horizon, own=horizon == sc.horizon, full=n == sc.steps)
+    return {"scenario": sc.name, "horizon": horizon, "steps": n, "controllers": entries, "targets": targets}
 
 
 def _probes(
-    sc: Scenario, n: int, contenders: list[Contender], samples: int, progress: Progress
+    at: tuple[Scenario, str], n: int, contenders: list[Contender], samples: int, progress: Progress
 ) -> dict[int, SolverProbe]:
-    """The probe of each LMPC contender's solver calls (by index), on the QPs of a preliminary run."""
+    """The probe of each LMPC contender's solver calls (by index), on the QPs of a preliminary run.
+
+    ``at`` is the scenario and the name of the run in the progress bars.
+    """
+    sc, where = at
     probes: dict[int, SolverProbe] = {}
     lmpcs = [i for i, (controller, tag, _) in enumerate(contenders) if controller == "lmpc" and tag != "sqp"]
-    bar = progress(f"{sc.name} (the QPs of the solver calls)", n * len(lmpcs)) if progress and lmpcs else None
+    bar = progress(f"{where} (the QPs of the solver calls)", n * len(lmpcs)) if progress and lmpcs else None
     pending = iter(bar(range(n * len(lmpcs)))) if bar is not None else None
 
     def ticking(steps: Iterable[int]) -> Iterable[int]:
@@ -260,7 +376,7 @@ def _probes(
 
 
 def _round(
-    sc: Scenario,
+    at: tuple[Scenario, str],
     n: int,
     number: tuple[int, int],
     contenders: list[Contender],
@@ -268,12 +384,16 @@ def _round(
     probes: dict[int, SolverProbe],
     progress: Progress,
 ) -> list[tuple[int, SimulationResult]]:
-    """Round ``r`` of ``rounds`` (``number``): each contender's run ``(contender, result)``, in turns with probes."""
+    """Round ``r`` of ``rounds`` (``number``): each contender's run ``(contender, result)``, in turns with probes.
+
+    ``at`` is the scenario and the name of the run in the progress bar.
+    """
+    sc, where = at
     r, rounds = number
     # the probes time their QPs in turns with the loops: the whole replay, or a share of the pairs, every round
     shares = {i: list(range(p.items)) if p.replayed else _share(p.items, r, rounds) for i, p in probes.items()}
     total = n * len(contenders) + sum(len(js) for js in shares.values())
-    bar = progress(f"{sc.name} (round {r + 1} of {rounds})", total) if progress else None
+    bar = progress(f"{where} (round {r + 1} of {rounds})", total) if progress else None
     ticks = iter(bar(range(total))) if bar is not None else None
 
     def loop(ctrl: Any) -> Callable[[Callable[[Iterable[int]], Iterable[int]]], SimulationResult]:
@@ -320,7 +440,10 @@ def _entries(
     for i, ((controller, tag, _), runs, ctrl) in enumerate(zip(contenders, results, controllers)):
         labels: dict[tuple[str, str | None], str] = {("nmpc", "sqpmethod"): "nmpc-sqp", ("lmpc", "sqp"): "lmpc-sqp"}
         label = labels.get((controller, tag), controller)
-        entry = summarize(runs[0], label=label, method=tag if controller == "nmpc" else None, repeats=runs[1:])
+        form = getattr(ctrl, "form", None) if controller == "lmpc" else None
+        entry = summarize(
+            runs[0], label=label, method=tag if controller == "nmpc" else None, form=form, repeats=runs[1:]
+        )
         if i in probes:
             entry["solver_calls"] = probes[i].summary()
         _close(ctrl)

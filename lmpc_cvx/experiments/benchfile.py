@@ -3,7 +3,8 @@
 :func:`check_bench` walks the object of a ``bench --json`` file and raises a
 :class:`~lmpc_cvx.errors.ResultFileError` that names the first key that is missing or of the
 wrong kind: a time that is not a finite number >= 0 (a string, ``null`` where a time is
-required, NaN, a negative one), a ratio that is not finite, a table that is not a table.
+required, NaN, a negative one), a ratio that is not finite, a table that is not a table, a
+horizon that is not an integer >= 1 (bench/9: every scenario entry has one).
 """
 
 from __future__ import annotations
@@ -41,6 +42,12 @@ class _Check:
     def text(self, value: Any, where: str, optional: bool = False) -> None:
         if not (isinstance(value, str) or (optional and value is None)):
             self.fail(where, f"must be a string{' or null' if optional else ''}, got {value!r}")
+
+    def count(self, value: Any, where: str, optional: bool = False) -> None:
+        if optional and value is None:
+            return
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            self.fail(where, f"must be an integer >= 1{' or null' if optional else ''}, got {value!r}")
 
     def number(self, value: Any, where: str, optional: bool = False, minimum: float | None = 0.0) -> None:
         if optional and value is None:
@@ -82,6 +89,8 @@ def check_bench(data: Any, path: str | None = None) -> dict[str, Any]:
         steps = c.key(run, "steps", f"{where}.steps")
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
             c.fail(f"{where}.steps", f"must be an integer >= 1, got {steps!r}")
+        if "horizon" in run or top.get("schema") == "lmpc-cvx/bench/9":  # bench/9 on: every entry has it
+            c.count(c.key(run, "horizon", f"{where}.horizon"), f"{where}.horizon")
         for j, e in enumerate(c.rows(c.key(run, "controllers", f"{where}.controllers"), f"{where}.controllers")):
             _entry(c, c.table(e, f"{where}.controllers[{j}]"), f"{where}.controllers[{j}]")
     for i, t in enumerate(c.rows(c.key(top, "targets", "targets"), "targets")):
@@ -94,6 +103,8 @@ def _entry(c: _Check, e: dict[str, Any], where: str) -> None:
     c.text(c.key(e, "controller", f"{where}.controller"), f"{where}.controller")
     for key in ("backend", "method"):
         c.text(c.key(e, key, f"{where}.{key}"), f"{where}.{key}", optional=True)
+    if "form" in e:  # bench/9 on
+        c.text(e["form"], f"{where}.form", optional=True)
     times = c.table(c.key(e, "step_time_s", f"{where}.step_time_s"), f"{where}.step_time_s")
     c.number(c.key(times, "median", f"{where}.step_time_s.median"), f"{where}.step_time_s.median")
     for name, value in c.table(c.key(e, "phases_s", f"{where}.phases_s"), f"{where}.phases_s").items():
@@ -112,6 +123,8 @@ def _target(c: _Check, t: dict[str, Any], where: str) -> None:
     """One target: its scenario, name, ratio, requirement and verdict."""
     for key in ("scenario", "target"):
         c.text(c.key(t, key, f"{where}.{key}"), f"{where}.{key}")
+    if "horizon" in t:  # bench/9 on: the target's horizon, null for one across horizons
+        c.count(t["horizon"], f"{where}.horizon", optional=True)
     c.number(c.key(t, "ratio", f"{where}.ratio"), f"{where}.ratio", minimum=None)
     required = c.key(t, "required", f"{where}.required")
     if not (isinstance(required, str) and required.startswith((">=", "<="))):

@@ -16,16 +16,20 @@ from typing import Any
 from solvers.daqp_ import LDP_MIN_VARIABLES
 
 from ..errors import InvalidArgumentError
-from .summary import fastest_nmpc, ipopt_entry
+from .summary import backend_label, fastest_nmpc, ipopt_entry
 
 START = "<!-- speed-table:start -->"
 END = "<!-- speed-table:end -->"
 
 
+#: the schemas whose native backends' QPs were replayed (the whole sequence, in order)
+_REPLAYED = ("lmpc-cvx/bench/7", "lmpc-cvx/bench/8", "lmpc-cvx/bench/9")
+
+
 def _how(data: dict[str, Any]) -> str:
-    """How the run's QPs were solved again, by the schema of ``data`` (bench/6: in the rounds; bench/7, 8: replays)."""
+    """How the run's QPs were solved again, by the schema of ``data`` (bench/6: in the rounds; bench/7 on: replays)."""
     schema = data.get("schema")
-    if schema in ("lmpc-cvx/bench/7", "lmpc-cvx/bench/8"):
+    if schema in _REPLAYED:
         return "in order, the whole sequence, timed in turns with the closed loops"
     when = ", timed in turns with the closed loops" if schema == "lmpc-cvx/bench/6" else ""
     return f"each right after the QP of the step before{when}"
@@ -34,17 +38,16 @@ def _how(data: dict[str, Any]) -> str:
 def _floor(data: dict[str, Any]) -> str:
     """What stands for the bare call of a cvxpy backend, by the schema of ``data``."""
     sample = ", on a sample of the QPs, each right after the QP of the step before"
-    return "cvxpy's floor, its smallest problem of that size" + (
-        sample if data.get("schema") in ("lmpc-cvx/bench/7", "lmpc-cvx/bench/8") else ""
-    )
+    return "cvxpy's floor, its smallest problem of that size" + (sample if data.get("schema") in _REPLAYED else "")
 
 
 def _us(value: float | None) -> str:
     return "-" if value is None or not math.isfinite(value) else f"{value * 1e6:.0f}"
 
 
-def _label(e: dict[str, Any]) -> str:
-    return str(e["backend"] or e["method"] or "-")
+def _label(e: dict[str, Any], entries: list[dict[str, Any]] | None = None) -> str:
+    """The entry's backend or method (with its form when the run has the backend in two forms)."""
+    return backend_label(e, entries or [e])
 
 
 def _times(speed: float | None, suffix: str = "") -> str:
@@ -55,7 +58,7 @@ def _times(speed: float | None, suffix: str = "") -> str:
 def _fastest(entries: list[dict[str, Any]]) -> str:
     """The fastest NMPC's median step and method, ``"-"`` without an NMPC."""
     e = fastest_nmpc(entries)
-    return "-" if e is None else f"{_us(e['step_time_s']['median'])} ({_label(e)})"
+    return "-" if e is None else f"{_us(e['step_time_s']['median'])} ({_label(e, entries)})"
 
 
 def format_bench(data: dict[str, Any]) -> str:
@@ -72,14 +75,15 @@ def format_bench(data: dict[str, Any]) -> str:
         The tables.
     """
     head = (
-        f"{'controller':13s} {'backend':15s} {'median':>8s} {'p95':>8s} {'max':>8s} {'first':>9s} {'x NMPC':>7s} "
-        f"{'x fNMPC':>7s} "
+        f"{'controller':13s} {'backend':15s} {'form':9s} {'median':>8s} {'p95':>8s} {'max':>8s} {'first':>9s} "
+        f"{'x NMPC':>7s} {'x fNMPC':>7s} "
         f"{'x BSC':>6s} {'warm+lin':>8s} {'build':>6s} {'solve':>6s} {'b.solve':>7s} {'bare':>6s} "
         f"{'iters':>6s} {'fallb':>5s} {'MSE x':>8s} {'MSE y':>8s} {'MSE psi':>8s}"
     )
     lines: list[str] = []
     for run in data["scenarios"]:
-        lines.append(f"benchmark on {run['scenario']} ({run['steps']} steps); times per step in microseconds")
+        n = f"N = {run['horizon']}, " if run.get("horizon") is not None else ""
+        lines.append(f"benchmark on {run['scenario']} ({n}{run['steps']} steps); times per step in microseconds")
         lines.append(head)
         for e in run["controllers"]:
             st, ph = e["step_time_s"], e["phases_s"]
@@ -89,7 +93,8 @@ def format_bench(data: dict[str, Any]) -> str:
             calls = e.get("solver_calls") or {}
             bare = calls.get("bare") if calls.get("bare") is not None else calls.get("cvxpy_floor")
             lines.append(
-                f"{e['controller']:13s} {_label(e):15s} {st['median'] * 1e6:8.0f} "
+                f"{e['controller']:13s} {_label(e, run['controllers']):15s} {e.get('form') or '-':9s} "
+                f"{st['median'] * 1e6:8.0f} "
                 f"{st['p95'] * 1e6:8.0f} {st['max'] * 1e6:8.0f} {st['first'] * 1e6:9.0f} "
                 f"{speed if speed else float('nan'):7.1f} {e.get('speedup_vs_fastest_nmpc') or float('nan'):7.1f} "
                 f"{e['ratio_to_backstepping']:6.1f} {warm * 1e6:8.0f} {ph.get('build', 0.0) * 1e6:6.0f} "
@@ -101,8 +106,15 @@ def format_bench(data: dict[str, Any]) -> str:
             mark = "met" if t["met"] else "MISSED"
             lines.append(f"  [{mark}] {t['target']}: {t['ratio']:.2f} (required {t['required']})")
         lines.append("")
+    across = [t for t in data["targets"] if "horizon" in t and t["horizon"] is None]
+    for t in across:  # the targets across the horizons of a scenario
+        mark = "met" if t["met"] else "MISSED"
+        lines.append(f"  [{mark}] {t['scenario']}: {t['target']}: {t['ratio']:.2f} (required {t['required']})")
+    if across:
+        lines.append("")
     lines.append(
-        "median, p95, max: steps after the first; 'first': the first step (compilation, cache load, solver setup); "
+        "median, p95, max: steps after the first; form: the LMPC's QP form; "
+        "'first': the first step (compilation, cache load, solver setup); "
         "'x NMPC': speed-up over the IPOPT reference; 'x fNMPC': over the fastest NMPC (any NLP method); "
         "'x BSC': step time over the backstepping step; "
         f"'b.solve': the backend's solve on the run's QPs again, outside the loop, {_how(data)}; "
@@ -115,7 +127,7 @@ def format_bench(data: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _row(e: dict[str, Any]) -> str:
+def _row(e: dict[str, Any], entries: list[dict[str, Any]]) -> str:
     calls = e.get("solver_calls") or {}
     bare = calls.get("bare") if calls.get("bare") is not None else calls.get("cvxpy_floor")
     step = e["step_time_s"]["median"]
@@ -123,7 +135,7 @@ def _row(e: dict[str, Any]) -> str:
     solve = e["phases_s"].get("solve") if e["controller"].startswith(("lmpc", "nmpc")) else None
     cells = [
         e["controller"],
-        _label(e),
+        _label(e, entries),
         _us(step),
         _us(solve),
         _us(bare),
@@ -184,6 +196,10 @@ def speed_table(data: dict[str, Any]) -> str:
         (backstepping, the fastest native LMPC, IPOPT); the targets, one line per kind with how
         many scenarios and backends meet it and the worst ratio.
     """
+    from .horizontable import horizon_table, is_horizon_sweep
+
+    if is_horizon_sweep(data):
+        return horizon_table(data)
     m = data["machine"]
     runs = data["scenarios"]
     out = [
@@ -206,7 +222,7 @@ def speed_table(data: dict[str, Any]) -> str:
         "| vs backstepping |"
     )
     out.append("|---|---|---|---|---|---|---|---|---|")
-    out.extend(_row(e) for e in first["controllers"])
+    out.extend(_row(e, first["controllers"]) for e in first["controllers"])
     out.append("")
     out.extend(_sqp_table(runs))
     if len(runs) > 1:
@@ -265,6 +281,10 @@ def _backend_of(target: dict[str, Any], backends: set[str]) -> str | None:
 def update_readme(path: str | Path, data: dict[str, Any]) -> Path:
     """Replace the speed table between :data:`START` and :data:`END` in a README by :func:`speed_table`.
 
+    A benchmark over horizons (:func:`~lmpc_cvx.experiments.horizontable.is_horizon_sweep`)
+    replaces the table between :data:`lmpc_cvx.experiments.horizontable.START` and ``END``
+    instead, so that the README holds both.
+
     Parameters
     ----------
     path : str or Path
@@ -282,12 +302,15 @@ def update_readme(path: str | Path, data: dict[str, Any]) -> Path:
     InvalidArgumentError
         If the file does not hold the two markers, in order.
     """
+    from . import horizontable
+
+    start, end = (horizontable.START, horizontable.END) if horizontable.is_horizon_sweep(data) else (START, END)
     p = Path(path)
     text = p.read_text()
-    pattern = re.compile(re.escape(START) + r".*?" + re.escape(END), re.DOTALL)
+    pattern = re.compile(re.escape(start) + r".*?" + re.escape(end), re.DOTALL)
     if not pattern.search(text):
-        raise InvalidArgumentError(f"{p} has no speed table between {START!r} and {END!r}")
-    new = pattern.sub(lambda _: f"{START}\n{speed_table(data)}\n{END}", text, count=1)
+        raise InvalidArgumentError(f"{p} has no speed table between {start!r} and {end!r}")
+    new = pattern.sub(lambda _: f"{start}\n{speed_table(data)}\n{end}", text, count=1)
     from ..io import write_atomic
 
     return write_atomic(p, new)

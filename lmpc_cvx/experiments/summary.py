@@ -55,6 +55,7 @@ def summarize(
     *,
     label: str | None = None,
     method: str | None = None,
+    form: str | None = None,
     repeats: Sequence[SimulationResult] = (),
 ) -> dict[str, Any]:
     """One contender's entry of the benchmark JSON.
@@ -67,6 +68,8 @@ def summarize(
         The entry's controller name (default: the result's).
     method : str or None
         The NLP method of the nonlinear reference.
+    form : str or None
+        The LMPC's QP form (``"condensed"``, ``"sparse"``).
     repeats : sequence of SimulationResult
         Further runs of the same contender (the later rounds): their steps after the first
         join the step-time and phase statistics; the rest is the first run's.
@@ -92,6 +95,7 @@ def summarize(
         "controller": result.controller if label is None else label,
         "backend": result.backend,
         "method": method,
+        "form": form,
         "steps": result.steps,
         "step_time_s": _percentiles(times),
         "rounds": 1 + len(repeats),
@@ -136,6 +140,31 @@ def fastest_nmpc(entries: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
     """
     nlps = [e for e in entries if e["controller"] in ("nmpc", "nmpc-sqp")]
     return min(nlps, key=lambda e: e["step_time_s"]["median"]) if nlps else None
+
+
+def backend_label(e: dict[str, Any], entries: Sequence[dict[str, Any]]) -> str:
+    """An entry's backend (or method) as the tables and targets name it: with its form when it needs one.
+
+    Parameters
+    ----------
+    e : dict
+        A contender's entry.
+    entries : sequence of dict
+        The scenario's entries.
+
+    Returns
+    -------
+    str
+        The backend (``"osqp"``), followed by its form (``"osqp sparse"``) when the same
+        controller runs on the same backend in another form among ``entries``; the NMPC's
+        method; ``"-"`` for neither.
+    """
+    name = str(e.get("backend") or e.get("method") or "-")
+    form = e.get("form")
+    if form is None or e.get("backend") is None:
+        return name
+    others = {x.get("form") for x in entries if x["controller"] == e["controller"] and x.get("backend") == e["backend"]}
+    return f"{name} {form}" if len(others) > 1 else name
 
 
 def _cpu_model() -> str:

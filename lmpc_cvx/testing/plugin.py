@@ -3,7 +3,7 @@
 It is a ``pytest11`` entry point of the package, so pytest loads it wherever lmpc-cvx is
 installed. A test with the argument ``lmpc_backend`` runs once per QP backend named by
 ``--lmpc-backends``: comma-separated names, or ``all`` for every installed one (default:
-``osqp``, the LMPC's default backend). A backend that is not installed is a skipped test
+``osqp``). A backend that is not installed is a skipped test
 whose reason names the pip extra that provides it::
 
     def test_my_vehicle_is_certified(lmpc_backend):
