@@ -12,7 +12,7 @@
 Exit codes: 0 on success; 2 on any user error (bad option or value, unknown name, an
 output path that cannot be written, a simulation that cannot continue, not enough
 memory), with one line on stderr and no traceback; 130 when interrupted (Ctrl-C).
-Output paths (``--json``, ``--out``) are checked before the computation starts.
+Output paths (``--json``, ``--out``, ``--plot``) are checked before the computation starts.
 """
 
 from __future__ import annotations

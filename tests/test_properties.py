@@ -8,7 +8,8 @@ Properties (each over random trajectories, times, states, weights and options):
    contraction constraint (12e), recomputed independently, for every native backend;
 3. every native backend's first thrust agrees with Clarabel at eps 1e-10 on the same QP
    within the tolerance table of ``tests/test_lmpc.py``, for QPs with a bounded warm start
-   and cond(H) <= 1e4 (see the preconditions there);
+   and cond(H) <= 1e4 (see the preconditions there); ProxQP's is right or refused as
+   primal infeasible (the pinned ``PROXQP_*`` cases: a refusal is a certified fallback);
 4. the analytic discrete Jacobians match central finite differences (both integrators);
 5. shifting the heading by ``2 pi k`` changes neither the backstepping law, the QP and
    its first thrust, nor the applied thrust.
@@ -327,6 +328,9 @@ def check_backends_agree(backend: str, case: Case) -> None:
     b = solvers.get_backend(backend).solve(qp)
     if backend in UNRELIABLE and not b.status.is_usable:
         assume(False)  # documented occasional NUMERICAL_ERROR, only for these backends
+    if backend == "proxqp" and b.status is solvers.Status.PRIMAL_INFEASIBLE:
+        event("proxqp: refused as primal infeasible")  # right or refused: PROXQP_FALSE_INFEASIBLE
+        assume(False)
     assert b.status.is_usable, (b.status, b.message)
     ua, ub = ctrl.builder.thrusts(a.x)[0], ctrl.builder.thrusts(b.x)[0]
     atol = THRUST_ATOL.get(backend, DEFAULT_THRUST_ATOL)
@@ -468,6 +472,21 @@ LAW_RTOL = 1e-9
 #: to ~1e-7 in w (solvers/clarabel_.py), and two such solves of QPs equal to 1e-12 were
 #: seen to differ by 1.6e-6 N with the same iteration count.
 EXACT_BACKEND = "daqp"
+
+
+def _exact(form: str) -> Any:
+    """A new :data:`EXACT_BACKEND` for the form: by name for the condensed one; for the sparse one, which
+    DAQP refuses, a subclass that takes it (``dense_only = False``: the QP scattered into its dense arrays,
+    solved as exactly)."""
+    if form == "condensed":
+        return EXACT_BACKEND
+
+    class Taking(solvers.registry.backend_class(EXACT_BACKEND)):  # type: ignore[misc, valid-type]
+        dense_only = False
+
+    return Taking()
+
+
 THRUST_INVARIANCE_ATOL = 1e-6  # N, i.e. 2e-9 of u_max
 
 
@@ -508,7 +527,7 @@ def test_heading_shift_by_full_turns_changes_nothing(case: Case, k: int) -> None
 
     # the QP: same data to rounding, same first thrust (fresh controllers and backends,
     # so that no solver state is carried from one solve to the other)
-    ctrl, ctrl_k = case.lmpc(EXACT_BACKEND, traj), case.lmpc(EXACT_BACKEND, traj)
+    ctrl, ctrl_k = case.lmpc(_exact(case.form), traj), case.lmpc(_exact(case.form), traj)
     warm, warm_k = _bounded_warm_start(ctrl, x, case.t), _bounded_warm_start(ctrl_k, x_k, case.t)
     assert (warm is None) == (warm_k is None)
     if warm is None:
@@ -535,8 +554,8 @@ def test_heading_shift_by_full_turns_changes_nothing(case: Case, k: int) -> None
         np.testing.assert_allclose(u_qp_k, u_qp, rtol=0.0, atol=THRUST_INVARIANCE_ATOL)
 
     # the applied thrust (fresh controllers again)
-    u, _ = case.lmpc(EXACT_BACKEND, traj).control(case.t, x)
-    u_k, _ = case.lmpc(EXACT_BACKEND, traj).control(case.t, x_k)
+    u, _ = case.lmpc(_exact(case.form), traj).control(case.t, x)
+    u_k, _ = case.lmpc(_exact(case.form), traj).control(case.t, x_k)
     np.testing.assert_allclose(u_k, u, rtol=0.0, atol=THRUST_INVARIANCE_ATOL)
 
 
@@ -760,18 +779,31 @@ PROXQP_NONDETERMINISTIC = Case(
         (10.27062074080763, -20.03757309710205, 12.288952400335967)),
     horizon=3, dt=0.19964034644384637, integrator="rk4", form="condensed",
 )
+#: Found by property 3 once the examples changed (hypothesis draws constants from the source of
+#: the imported modules, so new library code changes the examples), shrunk: a feasible QP of 4
+#: variables, cond(H) = 10, whose optimum has three thrusts at the box's bounds (+-500 N), which
+#: DAQP, PIQP, OSQP and HiGHS solve to within 1e-7 N of Clarabel and ProxQP (eps 1e-9) refuses as
+#: PRIMAL_INFEASIBLE after 11 iterations, in 30 of 30 fresh solves.
+PROXQP_FALSE_INFEASIBLE = Case(
+    traj=("eight", 3.5, 0.78125), t=15.0, offset=(-1.5, 1.75), psi=1.0, nu=(0.0, -1.5, 1.25),
+    Q=(1.0, 1.0, 1.0, 1.0, 1.0, 1.0), R=(0.1, 0.01, 0.1, 0.01), P=(1.0, 1.0, 100000.0, 1.0, 1.0, 1.0),
+    Kp=(1.0, 1.0, 1.0), Kd=(1.0, 1.0, 1.0), u_max=None, horizon=1, dt=0.125, integrator="rk4",
+    form="condensed",
+)
 # fmt: on
 
 
 @pytest.mark.skipif("proxqp" not in NATIVE_BACKENDS, reason="needs the proxqp backend")
-def test_known_counterexample_proxqp_is_right_or_refused() -> None:
-    """On the QP where ProxQP is not repeatable, each answer is either right or not usable.
+@pytest.mark.parametrize(
+    "case", [PROXQP_NONDETERMINISTIC, PROXQP_FALSE_INFEASIBLE], ids=["nondeterministic", "false-infeasible"]
+)
+def test_known_counterexample_proxqp_is_right_or_refused(case: Case) -> None:
+    """On the QPs where ProxQP is not repeatable or refuses a feasible QP, each answer is right or not usable.
 
     A usable status must come with the reference's thrust (to ProxQP's table tolerance), and the
     LMPC at this state applies a certified thrust whichever answer comes (a refusal is a
     recorded fallback to h_sat, never a wrong thrust). 30 fresh solves, as in the measurement.
     """
-    case = PROXQP_NONDETERMINISTIC
     traj = case.trajectory()
     x = case.state(traj)
     reference = case.lmpc(_accurate_clarabel(), traj)

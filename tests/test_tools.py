@@ -171,7 +171,7 @@ def test_bench_over_horizons(tmp_path, capsys) -> None:
 def route_form(horizon: int) -> str:
     from lmpc_cvx.control.route import auto_form
 
-    return auto_form(horizon, "osqp")
+    return auto_form(horizon, 4, "osqp")  # the Falcon's four thrusters
 
 
 def _fastest(entries: list[dict]) -> str:
@@ -181,7 +181,7 @@ def _fastest(entries: list[dict]) -> str:
     return backend_label(min(natives, key=lambda e: e["step_time_s"]["median"]), entries)
 
 
-def test_the_scaling_target_compares_the_fastest_steps_at_20_and_100() -> None:
+def test_the_scaling_target_follows_the_fastest_lmpc_from_100_back_to_20() -> None:
     from lmpc_cvx.experiments.targets import TARGET_SCALING, horizon_targets
 
     def run(h: int, steps: dict[str, float]) -> dict:
@@ -193,9 +193,12 @@ def test_the_scaling_target_compares_the_fastest_steps_at_20_and_100() -> None:
     runs = [run(5, {"daqp": 1e-5}), run(20, {"daqp": 2e-4, "hpipm": 5e-4}), run(100, {"daqp": 9e-3, "hpipm": 1.5e-3})]
     (t,) = horizon_targets(runs)
     assert t["scenario"] == "s" and t["horizon"] is None and t["required"] == f"<= {TARGET_SCALING:g}"
-    assert t["ratio"] == pytest.approx(1.5e-3 / 2e-4) and t["met"] is (1.5e-3 / 2e-4 <= TARGET_SCALING)
-    assert t["target"] == "fastest native LMPC step at N = 100 (hpipm) vs at N = 20 (daqp)"
+    # the fastest at N = 100 is hpipm: its own step at N = 20, not daqp's (the fastest there)
+    assert t["ratio"] == pytest.approx(1.5e-3 / 5e-4) and t["met"] is (1.5e-3 / 5e-4 <= TARGET_SCALING)
+    assert t["target"] == "fastest native LMPC (hpipm) step at N = 100 vs its step at N = 20"
     assert horizon_targets(runs[:2]) == []  # without N = 100
+    slow = [*runs[:2], run(100, {"daqp": 9e-3, "hpipm": 5e-3})]
+    assert horizon_targets(slow)[0]["met"] is False  # 5e-3 / 5e-4 = 10 > 6
 
 
 def test_compare_json(tmp_path, capsys) -> None:

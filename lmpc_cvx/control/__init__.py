@@ -9,6 +9,8 @@
 * :mod:`~lmpc_cvx.control.budget` - the per-step time budget and its worker thread;
 * :mod:`~lmpc_cvx.control.lmpc` - the LMPC (Algorithm 1), whose steps run through
   :mod:`lmpc_cvx.step`;
+* :mod:`~lmpc_cvx.control.route` - the LMPC's QP form and backend when not given
+  (``form="auto"``): the measured rule;
 * :mod:`~lmpc_cvx.control.nmpc` - the nonlinear MPC reference, on the CasADi NLP of
   :mod:`~lmpc_cvx.control.nlp`.
 

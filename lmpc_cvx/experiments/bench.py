@@ -6,7 +6,11 @@ The report gives per-step time in the steady state (median, p95, max over every 
 first) and the first step's time apart (it includes JIT compilation or the loading of the
 compiled cache, and the solvers' first setup), the median of each phase, solver iterations,
 fallbacks and the MSE, with ratios to the IPOPT reference and to the backstepping step, and the
-peak resident memory of the process.
+peak resident memory of the process. With ``horizons`` every contender runs each scenario at
+each of them (one entry per scenario and horizon, the horizons one after the other, the
+contenders of a horizon in turns), and with ``forms`` each LMPC backend in each QP form it takes
+(by default the form ``form="auto"`` gives it, :mod:`lmpc_cvx.control.route`);
+:mod:`~lmpc_cvx.experiments.benchplot` draws the step time against N.
 
 For every LMPC backend the QPs of a preliminary run (the closed loop is deterministic: they are
 the QPs of every round) are rebuilt and solved again (:class:`~lmpc_cvx.experiments.probe.SolverProbe`): for a native
@@ -181,7 +185,7 @@ def bench(
     for name in names_sc:
         sc = scenario(name)
         for h in [sc.horizon] if hs is None else hs:
-            contenders = _contenders(h, None if hs is None else h, names, fs, (nlp, sqp))
+            contenders = _contenders(None if hs is None else h, names, fs, (nlp, sqp))
             runs.append(_bench_scenario(sc, h, contenders, steps, samples, rounds, progress))
     return {
         "schema": BENCH_SCHEMA,
@@ -280,11 +284,7 @@ def check_forms(forms: Sequence[str] | None) -> list[str] | None:
 
 
 def _contenders(
-    horizon: int,
-    given: int | None,
-    backends: list[str],
-    forms: list[str] | None,
-    nlp: tuple[list[str], bool],
+    given: int | None, backends: list[str], forms: list[str] | None, nlp: tuple[list[str], bool]
 ) -> list[Contender]:
     """The contenders at one horizon (``given``: the horizon to pass them, None for the scenario's).
 

@@ -20,9 +20,11 @@ _KINDS: dict[str, dict[str, Any]] = {
     "backstepping": {"color": "black", "linestyle": ":", "marker": "."},
     "lmpc": {"linestyle": "-"},
     "nmpc": {"linestyle": "--", "marker": "D"},
-    "nmpc-sqp": {"linestyle": "--", "marker": "^"},
-    "lmpc-sqp": {"linestyle": "-.", "marker": "v"},
+    "nmpc-sqp": {"linestyle": "--", "marker": "^", "color": "0.55"},
+    "lmpc-sqp": {"linestyle": "-.", "marker": "v", "color": "darkgoldenrod"},
 }
+#: the NMPC's lines in shades of grey, apart from the LMPC's colours (by method; others: mid grey)
+_METHOD_COLORS = {"ipopt": "black", "fatrop": "0.35", "sqpmethod": "0.55"}
 #: the marker of an LMPC's point by its QP form (hollow squares: sparse)
 _FORM_MARKERS: dict[str, dict[str, Any]] = {
     "condensed": {"marker": "o"},
@@ -78,6 +80,8 @@ def _draw(ax: Any, lines: dict[str, Points]) -> None:
         if kind == "lmpc":
             style["color"] = palette(hues[backends.index(label.split(" ")[1]) % 20])
             style["linestyle"] = "--" if label.endswith(" sparse") else "-"
+        elif kind == "nmpc":
+            style["color"] = _METHOD_COLORS.get(label.split(" ")[-1], "0.5")
         ns, ts = [n for n, _, _ in points], [t * 1e6 for _, t, _ in points]
         (line,) = ax.plot(ns, ts, label=label, lw=1.2, ms=4, **style)
         if kind == "lmpc":

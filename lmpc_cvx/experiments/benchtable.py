@@ -16,6 +16,7 @@ from typing import Any
 from solvers.daqp_ import LDP_MIN_VARIABLES
 
 from ..errors import InvalidArgumentError
+from .horizontable import ratio
 from .summary import backend_label, fastest_nmpc, ipopt_entry
 
 START = "<!-- speed-table:start -->"
@@ -104,12 +105,12 @@ def format_bench(data: dict[str, Any]) -> str:
             )
         for t in run["targets"]:
             mark = "met" if t["met"] else "MISSED"
-            lines.append(f"  [{mark}] {t['target']}: {t['ratio']:.2f} (required {t['required']})")
+            lines.append(f"  [{mark}] {t['target']}: {ratio(t['ratio'])} (required {t['required']})")
         lines.append("")
     across = [t for t in data["targets"] if "horizon" in t and t["horizon"] is None]
     for t in across:  # the targets across the horizons of a scenario
         mark = "met" if t["met"] else "MISSED"
-        lines.append(f"  [{mark}] {t['scenario']}: {t['target']}: {t['ratio']:.2f} (required {t['required']})")
+        lines.append(f"  [{mark}] {t['scenario']}: {t['target']}: {ratio(t['ratio'])} (required {t['required']})")
     if across:
         lines.append("")
     lines.append(

@@ -47,6 +47,22 @@ def _own_steps(name: str) -> int | None:
         return None
 
 
+def ratio(value: float) -> str:
+    """A target's ratio as text: two decimals, or two significant digits below 0.01 (0 stays 0.00).
+
+    Parameters
+    ----------
+    value : float
+        The ratio.
+
+    Returns
+    -------
+    str
+        ``"1.04"``, ``"3.2e-12"``.
+    """
+    return f"{value:.2f}" if value == 0 or abs(value) >= 0.01 else f"{value:.1e}"
+
+
 def _us(value: float | None) -> str:
     return "-" if value is None else f"{value * 1e6:.0f}"
 
@@ -125,12 +141,16 @@ def _targets(data: dict[str, Any], name: str, runs: list[dict[str, Any]]) -> lis
             required[kind] = t["required"]
     out = ["| target | required | " + " | ".join(f"N = {h}" for h in hs) + " |", "|---|---|" + "---|" * len(hs)]
     for kind, by_n in kinds.items():
-        cells = [f"{by_n[h]['ratio']:.2f} {'met' if by_n[h]['met'] else 'MISSED'}" if h in by_n else "-" for h in hs]
+        cells = [f"{ratio(by_n[h]['ratio'])} {'met' if by_n[h]['met'] else 'MISSED'}" if h in by_n else "-" for h in hs]
         out.append(f"| {kind} | {required[kind]} | " + " | ".join(cells) + " |")
+    out.append("")
     for t in data["targets"]:
         if t["scenario"] == name and "horizon" in t and t["horizon"] is None:
-            out.append(f"| {t['target']} | {t['required']} | {t['ratio']:.2f} {'met' if t['met'] else 'MISSED'} |")
-    out.append("")
+            verdict = "met" if t["met"] else "MISSED"
+            out += [
+                f"Across the horizons: {t['target']}: {ratio(t['ratio'])} (required {t['required']}), {verdict}.",
+                "",
+            ]
     return out
 
 

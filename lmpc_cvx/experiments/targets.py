@@ -6,7 +6,8 @@ fatrop NMPC's and the backstepping step, each native LMPC step and solve phase a
 solver call, a cvxpy backend's step against cvxpy's floor plus the native non-solve phases, the
 LMPC's MSE against the nonlinear reference's and, on the paper's disturbed cases at their
 horizon, the default route's MSE against Tables I-II as reproduced. :func:`horizon_targets`
-compares horizons of one scenario: the fastest native LMPC step at N = 100 against N = 20.
+compares horizons of one scenario: the step of the fastest native LMPC at N = 100 against its
+step at N = 20.
 """
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ TARGET_STEP_VS_BARE = 3.0
 TARGET_SOLVE_VS_BARE = 2.0
 TARGET_CVXPY_VS_FLOOR = 1.3
 TARGET_MSE_VS_NMPC = 1.05
-#: the horizons (short, long) of the scaling target and the most the fastest native LMPC step
-#: may grow from the one to the other (5 is linear growth from 20 to 100)
+#: the horizons (short, long) of the scaling target and the most the step of the fastest native
+#: LMPC at the long one may have grown from its step at the short one (5: linear growth)
 SCALING_HORIZONS = (20, 100)
 TARGET_SCALING = 6.0
 #: the largest relative change of an MSE from Tables I-II as reproduced that counts as unchanged:
@@ -123,25 +124,28 @@ def horizon_targets(runs: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     Returns
     -------
     list of dict
-        For each scenario run at both :data:`SCALING_HORIZONS`: the fastest native LMPC's
-        median step at the long one over the fastest's at the short one, ``<=``
-        :data:`TARGET_SCALING` (``"horizon": None``: it belongs to no single horizon).
+        For each scenario run at both :data:`SCALING_HORIZONS`: the median step of the fastest
+        native LMPC at the long one over the same contender's (its backend, and its form when
+        the run has the backend in two) at the short one, ``<=`` :data:`TARGET_SCALING`
+        (``"horizon": None``: it belongs to no single horizon).
     """
     short, long = SCALING_HORIZONS
-    fastest: dict[tuple[str, Any], dict[str, Any]] = {}
+    steps: dict[tuple[str, Any], dict[str, dict[str, Any]]] = {}
     for run in runs:
         natives = [e for e in run["controllers"] if e["controller"] == "lmpc" and not _is_cvxpy(e["backend"])]
-        if natives:
-            fastest[(run["scenario"], run.get("horizon"))] = min(natives, key=_median)
+        key = (run["scenario"], run.get("horizon"))
+        steps[key] = {backend_label(e, run["controllers"]): e for e in natives}
     targets = []
     for name in dict.fromkeys(run["scenario"] for run in runs):
-        a, b = fastest.get((name, short)), fastest.get((name, long))
-        if a is None or b is None:
+        at_short, at_long = steps.get((name, short), {}), steps.get((name, long), {})
+        if not at_long:
             continue
-        what = f"fastest native LMPC step at N = {long} ({b['backend']}) vs at N = {short} ({a['backend']})"
-        targets.append(
-            {"scenario": name, "horizon": None, **_target(name, what, _median(b) / _median(a), "<=", TARGET_SCALING)}
-        )
+        label = min(at_long, key=lambda k: _median(at_long[k]))
+        if label not in at_short:
+            continue
+        ratio = _median(at_long[label]) / _median(at_short[label])
+        what = f"fastest native LMPC ({label}) step at N = {long} vs its step at N = {short}"
+        targets.append({"scenario": name, "horizon": None, **_target(name, what, ratio, "<=", TARGET_SCALING)})
     return targets
 
 
