@@ -94,6 +94,8 @@ class DAQPBackend(NativeHandles, BackendBase):
     name = "daqp"
     fresh_results = True  # DAQP returns copies of x and of its multipliers
     exact_active_set = True  # a dual active-set method: its working set's KKT system solved by factorization
+    #: the solver takes dense matrices only: a sparse QP is scattered into dense arrays
+    dense_only = True
     package = "daqp"
     extra = "daqp"
     default_eps_abs = 1e-9
