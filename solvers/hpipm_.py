@@ -25,14 +25,24 @@ Update path: the numbers are gathered into HPIPM's stage arrays and packed by
 Interior point: a primal warm start is ignored. HPIPM has no time limit and no
 infeasibility detection (an infeasible QP ends at the iteration limit or at HPIPM's
 minimal step, both non-usable statuses).
-:meth:`~solvers.timing.BareCalls.bare_call`: the stage arrays copied in, ``set_all`` and the
-solve; it returns HPIPM's status.
+
+Active-set guess (:mod:`solvers.hpipm_shortcut`, on by default for a QP with declared
+stages whose only equalities are its dynamics): the QP is first solved without its
+inequalities (one Riccati factorization) and, where that breaks at most three of them, with
+those held at their sides (one back-substitution each); the answer is taken only when it
+satisfies the QP's optimality conditions (every inequality, the multipliers' signs), else
+HPIPM's interior point solves the QP as before. Such an answer reports 0 iterations, the
+message ``"SUCCESS (active-set guess)"`` and ``guess_active`` (the number held) in its
+extras. On the LMPC's sparse QPs at N = 100, 53 of 60 closed-loop QPs were answered so.
+:meth:`~solvers.timing.BareCalls.bare_call`: the stage arrays copied in and the solve (the
+guess below, else ``set_all`` and the interior point); it returns HPIPM's status.
 
 Settings: ``mode`` (HPIPM's default set: ``"speed_abs"``, ``"speed"``, ``"balance"``,
 ``"robust"``; default ``"speed"`` for a QP with declared stages, ``"robust"`` for one without:
 in ``"speed"`` HPIPM ran to its iteration limit on test QPs with 30 equality rows among the
 general rows, which is where the equalities of a QP without stages go) and the names of ``d_ocp_qp_ipm_arg_set_<name>``
-(:data:`~solvers.hpipm_native.ARG_SETTINGS`: ``iter_max``, ``tol_stat``, ``mu0``, ...).
+(:data:`~solvers.hpipm_native.ARG_SETTINGS`: ``iter_max``, ``tol_stat``, ``mu0``, ...), and
+``guess`` (``True``/``False``, the active-set guess above).
 Extras: HPIPM's residuals (``res_stat``, ``res_eq``, ``res_ineq``, ``res_comp``), ``dual_gap``
 and ``obj``.
 """
@@ -51,6 +61,7 @@ from .backend import BackendBase
 from .errors import InvalidOptionError, InvalidQPError, NativeSolverError
 from .hpipm_map import StageMap
 from .hpipm_native import ARG_SETTINGS, MODES, HPIPMProblem, library_path
+from .hpipm_shortcut import ActiveSetGuess, GuessAnswer
 from .qp import QP, Status
 
 __all__ = ["HPIPMBackend"]
@@ -106,11 +117,18 @@ class HPIPMBackend(BackendBase):
 
     @classmethod
     def _native_option_names(cls) -> frozenset[str]:
-        return frozenset(ARG_SETTINGS) | {"mode"}
+        return frozenset(ARG_SETTINGS) | {"mode", "guess"}
 
     def _check_native_settings(self) -> None:
         values = self._values()
         mode = values.pop("mode")
+        guess = values.pop("guess")
+        if not isinstance(guess, (bool, np.bool_)):
+            raise InvalidOptionError(
+                f"setting 'guess' of backend 'hpipm' must be True or False, got {guess!r}",
+                option="guess",
+                backend=self.name,
+            )
         if mode not in MODES:
             raise InvalidOptionError(
                 f"setting 'mode' of backend 'hpipm' must be one of {sorted(MODES)}, got {mode!r}",
@@ -130,7 +148,7 @@ class HPIPMBackend(BackendBase):
                 )
 
     def _values(self, staged: bool = False) -> dict[str, Any]:
-        values: dict[str, Any] = {"mode": "speed" if staged else "robust", "iter_max": self.max_iter}
+        values: dict[str, Any] = {"mode": "speed" if staged else "robust", "guess": True, "iter_max": self.max_iter}
         for key in ("tol_stat", "tol_eq", "tol_ineq", "tol_comp"):
             values[key] = self.eps_abs
         values.update(self.settings)
@@ -142,9 +160,13 @@ class HPIPMBackend(BackendBase):
         smap = StageMap(qp)
         st = smap.stages
         values = self._values(qp.stages is not None)
-        mode = values.pop("mode")
+        mode, guess = values.pop("mode"), values.pop("guess")
         self._problem = HPIPMProblem(st.nx, st.nu, st.ng, smap.idxbx, smap.idxbu, smap.idxe, smap.masks, mode, values)
         self._map = smap
+        self._guess = None
+        if guess and qp.stages is not None:
+            candidate = ActiveSetGuess(smap, self._problem, self.eps_abs)
+            self._guess = candidate if candidate.applies else None
         self._n, self._m = qp.n, qp.m
         P: Any = qp.P
         self._P_indices = P.indices if sp.issparse(P) and P.format == "csc" else None
@@ -189,7 +211,11 @@ class HPIPMBackend(BackendBase):
             self._setup(qp, None)
 
     def _load(self, qp: QP) -> None:
-        """Gather the numbers of ``qp`` into HPIPM's stage arrays and pack them (``set_all``)."""
+        """Gather the numbers of ``qp`` into HPIPM's stage arrays; pack them (``set_all``) unless the guess may answer.
+
+        With the active-set guess the packing waits for the interior point (:meth:`_run`), which
+        a verified guess does not need.
+        """
         smap, problem = self._map, self._problem
         P = self._P_values(qp)
         A = qp.A_data()
@@ -207,7 +233,9 @@ class HPIPMBackend(BackendBase):
         np.take(values, self._gather, out=block)
         if self._sign is not None:
             np.multiply(block, self._sign, out=block)
-        problem.set_all()  # type: ignore[union-attr]
+        if self._guess is None:
+            problem.set_all()  # type: ignore[union-attr]
+        self._packed = self._guess is None
 
     def _P_values(self, qp: QP) -> np.ndarray:
         """The stored entries of ``P`` in the order of the map (C order for a dense ``P``)."""
@@ -235,18 +263,34 @@ class HPIPMBackend(BackendBase):
         return self._complete(qp, self._run(qp, warm_start))
 
     def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
-        return self._problem.solve()  # type: ignore[union-attr]
+        problem = self._problem
+        if self._guess is not None:
+            answer = self._guess.solve()
+            if answer is not None:
+                return answer
+        if not self._packed:
+            problem.set_all()  # type: ignore[union-attr]
+            self._packed = True
+        return problem.solve()  # type: ignore[union-attr]
 
     def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
+        x = np.empty(self._n)
+        if type(handle) is GuessAnswer:
+            guess = self._guess
+            n_u, z = guess._n_u, handle.z  # type: ignore[union-attr]
+            for field, js, src in self._map.x_parts:
+                x[js] = z[src] if field == "u" else z[n_u + src]
+            return x, "SUCCESS", "SUCCESS (active-set guess)", 0
         status, iterations = handle
         sol = self._problem.sol_flat  # type: ignore[union-attr]
-        x = np.empty(self._n)
         for field, js, src in self._map.x_parts:
             x[js] = sol[field][src]
         name = _NAMES.get(status, status)
         return x, name, name, iterations
 
     def _complete(self, qp: QP, handle: Any) -> RawResult:
+        if type(handle) is GuessAnswer:
+            return self._guess_result(qp, handle)
         x, name, message, iterations = self._primal(qp, handle)
         smap, sol = self._map, self._problem.sol_flat  # type: ignore[union-attr]
         y = np.zeros(self._m)
@@ -262,19 +306,45 @@ class HPIPMBackend(BackendBase):
             (x, y, y_bounds if qp.has_bounds else None, name, message, iterations, None, None, extras)
         )
 
+    def _guess_result(self, qp: QP, handle: GuessAnswer) -> RawResult:
+        """The whole answer of a verified guess, its measures computed as HPIPM's are named."""
+        x, name, message, iterations = self._primal(qp, handle)
+        smap = self._map
+        pi = handle.z[self._guess._n_ux :]  # type: ignore[union-attr]
+        y = np.zeros(self._m)
+        rows, src = smap.y_dyn
+        y[rows] = -pi[src]
+        rows, src = smap.y_gen
+        y[rows] = handle.y_rows[src]
+        y_bounds = np.zeros(self._n)
+        js, src = smap.y_bnd
+        y_bounds[js] = handle.y_bounds[src]
+        yb = y_bounds if qp.has_bounds else None
+        extras = {
+            "res_stat": qp.dual_residual(x, y, yb),
+            "res_eq": qp.primal_residual(x),
+            "res_ineq": qp.primal_residual(x),
+            "res_comp": 0.0,
+            "dual_gap": qp.duality_gap(x, y, yb),
+            "obj": qp.objective(x),
+            "guess_active": handle.active,
+        }
+        return RawResult._make((x, y, yb, name, message, iterations, None, None, extras))
+
     def _bare(self, qp: QP, warm_start: np.ndarray | None) -> Callable[[], Any]:
-        """The stage arrays copied in, ``d_ocp_qp_set_all`` and ``d_ocp_qp_ipm_solve``; returns the status."""
+        """The stage arrays copied in and :meth:`_run` (the guess, else ``set_all`` and the IPM); HPIPM's status."""
         problem = self._problem
         if problem is None:
             raise NativeSolverError("hpipm: no problem is set up")
         saved = [(flat, flat.copy()) for flat in problem.flat.values()]
-        set_all, solve = problem.set_all, problem.solve
+        run = self._run
 
         def bare() -> Any:
             for flat, values in saved:
                 np.copyto(flat, values)
-            set_all()
-            return solve()[0]
+            self._packed = False  # the guess's call packs its own problem, the IPM's set_all this one
+            answer = run(qp, None)
+            return 0 if type(answer) is GuessAnswer else answer[0]
 
         return bare
 

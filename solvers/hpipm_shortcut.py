@@ -1,0 +1,273 @@
+"""HPIPM's Riccati recursion on a guessed active set, verified by the QP's optimality conditions.
+
+An interior-point method pays several Riccati factorizations a QP (4-5 on the LMPC's sparse
+QPs), whatever the answer. Many QPs of a receding horizon have few active inequalities, and
+HPIPM solves a QP *without* inequalities in one factorization (its ``nc = 0`` branch of
+``d_ocp_qp_ipm_solve``). :class:`ActiveSetGuess` uses that:
+
+1. Solve the QP without its bounds and general rows (the dynamics only): ``z_0``. If ``z_0``
+   satisfies every inequality it is the QP's solution (KKT with all inequality multipliers 0).
+2. Otherwise take the violated inequalities ``V`` (at most :data:`MAX_ACTIVE`) as the guessed
+   active set. For each ``v`` in ``V``, the direction ``z_v``: the solution of the same problem
+   with the cost's linear term ``a_v`` (the constraint's row, or the unit vector of a bound)
+   and no constant terms, which HPIPM's forward sensitivity gives by a back-substitution with
+   the factorization of step 1 (``d_ocp_qp_ipm_sens_frw``, a third of a factorization's
+   time). By linearity the QP with ``V`` held at the violated sides is
+   ``z = z_0 + sum_v s_v z_v``, and ``s`` solves ``a_w' z = target_w`` (``w`` in ``V``), a
+   ``|V| x |V|`` system.
+3. Accept ``z`` only if it satisfies every inequality and every ``s_v`` has the sign of its
+   side (``s_v >= 0`` at an upper side, ``<= 0`` at a lower one): then ``z`` with the
+   multipliers ``s`` (and the dynamics' ``pi`` combined the same way) satisfies the QP's
+   KKT conditions, and it is the optimum of the convex QP. Anything else (more violated
+   inequalities, a wrong sign, a new violation, a failed factorization) returns ``None`` and
+   the backend runs HPIPM's interior-point method as usual.
+
+The guess is exact where it is accepted (to the rounding of the factorizations), not an
+approximation: the feasibility and sign checks are the QP's optimality conditions, with
+HPIPM's absolute tolerance ``eps_abs`` on the inequalities and on the signs. It needs the
+QP's equalities to be its dynamics only (no fixed variable, no equality among the general
+rows: :attr:`ActiveSetGuess.applies`) and the cost to be strictly convex on the dynamics'
+null space (else the first factorization fails and the interior point takes over).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from typing import NamedTuple
+
+import numpy as np
+
+from .errors import NativeSolverError
+from .hpipm_map import StageMap
+from .hpipm_native import HPIPMProblem
+
+__all__ = ["MAX_ACTIVE", "ActiveSetGuess", "GuessAnswer"]
+
+#: The most violated inequalities the guess holds active; with more, each costing one more
+#: factorization, the interior point (4-5 factorizations and their residuals) is no slower.
+MAX_ACTIVE = 3
+
+_VOID = ctypes.c_void_p
+#: the fields of the dynamics and the cost: the same sizes in the problem without inequalities
+_DATA = ("A", "B", "b", "Q", "S", "R", "q", "r")
+
+
+class GuessAnswer(NamedTuple):
+    """A verified answer of the guess, in HPIPM's solution layout.
+
+    ``z`` is ``[u, x, pi]`` (the flat ``sol_flat`` arrays of the inputs, the states and the
+    dynamics' multipliers, one after the other); ``y_bounds`` and ``y_rows`` are the signed
+    multipliers ``lam_u - lam_l`` in the layout of ``lam_lb`` and ``lam_lg`` (zero off the
+    active set); ``active`` the number of inequalities held.
+    """
+
+    z: np.ndarray
+    y_bounds: np.ndarray
+    y_rows: np.ndarray
+    active: int
+
+
+class ActiveSetGuess:
+    """The problem without inequalities beside an HPIPM problem, and the checks of the guess.
+
+    Parameters
+    ----------
+    smap : StageMap
+        The map of the QP's structure.
+    problem : HPIPMProblem
+        The backend's problem (its stage arrays hold the loaded QP's numbers).
+    tol : float
+        The absolute tolerance of the inequalities and of the multipliers' signs.
+    """
+
+    def __init__(self, smap: StageMap, problem: HPIPMProblem, tol: float) -> None:
+        st = smap.stages
+        N = st.N
+        none = [np.zeros(0, dtype=np.int32)] * (N + 1)
+        self.tol = float(tol)
+        self.main = problem
+        self.free = HPIPMProblem(
+            st.nx, st.nu, [0] * (N + 1), none, none, none, [(np.zeros(0), np.zeros(0))] * (N + 1), "speed", {}
+        )
+        self.free.set_argument("comp_res_exit", 0)  # its one factorization: no residuals wanted
+        end = sum(problem.flat[f].size for f in _DATA)
+        if any(problem.start[f] != self.free.start[f] for f in _DATA) or self.free.start.get("lbx", end) != end:
+            raise NativeSolverError("hpipm: the dynamics and cost fields must lead both problems' blocks")
+        self._end = end
+        self._seed, self._sens = self._sensitivity_structs()
+        self._constraints(smap, problem)
+
+    def _sensitivity_structs(self) -> tuple[_VOID, _VOID]:
+        """HPIPM's seed struct and a solution struct for the sensitivities, in memory kept here."""
+        free, lib = self.free, self.free._lib
+        lib.d_ocp_qp_seed_strsize.restype = lib.d_ocp_qp_seed_memsize.restype = ctypes.c_size_t
+        seed = free._struct(lib.d_ocp_qp_seed_strsize(), lib.d_ocp_qp_seed_memsize(free.dim))
+        lib.d_ocp_qp_seed_create(free.dim, _VOID(seed[0]), _VOID(seed[1]))
+        sens = free._struct(lib.d_ocp_qp_sol_strsize(), lib.d_ocp_qp_sol_memsize(free.dim))
+        lib.d_ocp_qp_sol_create(free.dim, _VOID(sens[0]), _VOID(sens[1]))
+        self._sens_get_all = [_VOID(sens[0]), *free._get_all_args[1:]]  # into free's solution arrays
+        return _VOID(seed[0]), _VOID(sens[0])
+
+    @property
+    def applies(self) -> bool:
+        """bool: Whether the QP's only equalities are its dynamics (the guess's requirement)."""
+        return self._applies
+
+    def _constraints(self, smap: StageMap, problem: HPIPMProblem) -> None:
+        """Index arrays of every inequality, stage by stage (the bounds of ``u_k``, of ``x_k``, the rows).
+
+        For each: where its value is in ``[u, x]`` of a solution (a bound) or its stage's rows,
+        where its sides are in the main block, and where its direction's cost entry goes.
+        """
+        st, start = smap.stages, problem.start
+        sizes = {f: [v.size for v in problem.data[f]] for f in problem.data}
+        off = {f: np.concatenate(([0], np.cumsum(n))).astype(np.int64) for f, n in sizes.items()}
+        n_u = problem.sol_flat["u"].size
+        sol_u = np.concatenate(([0], np.cumsum([v.size for v in problem.sol["u"]])))
+        sol_x = np.concatenate(([0], np.cumsum([v.size for v in problem.sol["x"]])))
+        pos, src, lo, hi, lam = [], [], [], [], []
+        self._kind: list[int] = []  # per constraint: >= 0 a bound (see _bound_seed), -1 - j row block j
+        self._bound_seed: dict[int, tuple[int, str, int, int]] = {}
+        lam_b = np.concatenate(([0], np.cumsum([v.size for v in problem.sol["lam_lb"]])))
+        lam_g = np.concatenate(([0], np.cumsum([v.size for v in problem.sol["lam_lg"]])))
+        n_lam_b = int(lam_b[-1])
+        self._rows: list[tuple[int, int, slice, slice, np.ndarray, np.ndarray]] = []
+        count = 0
+        for k in range(st.N + 1):
+            local = 0  # the place in the stage's [bu, bx] of HPIPM's lam_lb
+            for idx, base, lo_f, hi_f, q_f, size in (
+                (smap.idxbu[k], sol_u[k], "lbu", "ubu", "r", st.nu[k]),
+                (smap.idxbx[k], n_u + sol_x[k], "lbx", "ubx", "q", st.nx[k]),
+            ):
+                idx = np.asarray(idx, dtype=np.int64)
+                lam.append(lam_b[k] + local + np.arange(idx.size))
+                local += idx.size
+                pos.append(count + np.arange(idx.size))
+                src.append(base + idx)
+                lo.append(start[lo_f] + off[lo_f][k] + np.arange(idx.size))
+                hi.append(start[hi_f] + off[hi_f][k] + np.arange(idx.size))
+                for j, component in enumerate(idx):
+                    self._bound_seed[count + j] = (k, q_f, int(size), int(component))
+                    self._kind.append(count + j)
+                count += idx.size
+            ng = st.ng[k]
+            if ng:
+                lo.append(start["lg"] + off["lg"][k] + np.arange(ng))
+                hi.append(start["ug"] + off["ug"][k] + np.arange(ng))
+                self._kind.extend([-1 - len(self._rows)] * ng)
+                lam.append(n_lam_b + lam_g[k] + np.arange(ng))
+                C = problem.data["C"][k].reshape(st.nx[k], ng).T  # views: the loaded QP's numbers
+                D = problem.data["D"][k].reshape(st.nu[k], ng).T
+                u_k = slice(int(sol_u[k]), int(sol_u[k + 1]))
+                x_k = slice(int(n_u + sol_x[k]), int(n_u + sol_x[k + 1]))
+                self._rows.append((k, count, u_k, x_k, C, D))
+                count += ng
+        ints = lambda parts: np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)  # noqa: E731
+        self._pos, self._src = ints(pos), ints(src)
+        self._lo, self._hi = ints(lo), ints(hi)
+        self._lmask = np.concatenate([m[0] for m in smap.masks]).astype(bool)
+        self._umask = np.concatenate([m[1] for m in smap.masks]).astype(bool)
+        self._count = count
+        self._lam = ints(lam)  # into [lam_lb, lam_lg] flat
+        self._n_lam = (n_lam_b, int(lam_g[-1]))
+        self._n_u, self._n_ux = n_u, n_u + problem.sol_flat["x"].size
+        self._applies = not any(len(e) for e in smap.idxe)
+
+    def _values(self, ux: np.ndarray) -> np.ndarray:
+        """Every inequality's value at a solution ``[u, x]``: the bounded components, ``C_k x_k + D_k u_k``."""
+        c = np.empty(self._count)
+        c[self._pos] = ux[self._src]
+        for _, first, u_k, x_k, C, D in self._rows:
+            c[first : first + C.shape[0]] = C @ ux[x_k] + D @ ux[u_k]
+        return c
+
+    def _direction(self, i: int) -> None:
+        """Seed constraint ``i``'s row (or a bound's unit vector) as the cost's linear term; back-solve.
+
+        HPIPM's forward sensitivity (``d_ocp_qp_ipm_sens_frw``) reuses the factorization of the
+        last solve: the solution's derivative with respect to the cost's linear term along the
+        seed, which for the problem without inequalities is the direction ``z_i`` itself. The
+        result is read into the free problem's solution arrays.
+        """
+        lib, seed, free = self.free._lib, self._seed, self.free
+        lib.d_ocp_qp_seed_set_zero(seed)
+        for k, field, vector in self._seeds(i):
+            getattr(lib, f"d_ocp_qp_seed_set_seed_{field}")(k, _VOID(vector.ctypes.data), seed)
+        lib.d_ocp_qp_ipm_sens_frw(free.qp, seed, self._sens, free.arg, free.ws)
+        lib.d_ocp_qp_sol_get_all(*self._sens_get_all)
+
+    def _seeds(self, i: int) -> list[tuple[int, str, np.ndarray]]:
+        """The stage vectors of constraint ``i``'s seed: ``(stage, "r" or "q", vector)``."""
+        kind = self._kind[i]
+        if kind >= 0:  # a bound: the unit vector of its component
+            k, field, size, j = self._bound_seed[i]
+            unit = np.zeros(size)
+            unit[j] = 1.0
+            return [(k, field, unit)]
+        k, first, _, _, C, D = self._rows[-kind - 1]
+        out = [(k, "r", np.ascontiguousarray(D[i - first]))] if D.shape[1] else []
+        return out + ([(k, "q", np.ascontiguousarray(C[i - first]))] if C.shape[1] else [])
+
+    def _solution(self) -> np.ndarray:
+        """``[u, x, pi]`` of the free problem's last solve (one copy)."""
+        sol = self.free.sol_flat
+        return np.concatenate((sol["u"], sol["x"], sol["pi"]))
+
+    def solve(self) -> GuessAnswer | None:
+        """The QP's solution by the guess, or ``None`` when the guess is not verified.
+
+        Reads the numbers loaded in the main problem's stage arrays (after its ``set_all``).
+
+        Returns
+        -------
+        GuessAnswer or None
+            The verified solution, or ``None``: the caller runs the interior point.
+        """
+        main, free = self.main, self.free
+        end = self._end
+        free.block[:end] = main.block[:end]
+        free.set_all()
+        if free.solve()[0] != 0:
+            return None
+        z0 = self._solution()
+        n_ux = self._n_ux
+        c0 = self._values(z0[:n_ux])
+        lo, hi = main.block[self._lo], main.block[self._hi]
+        tol = self.tol
+        above = self._umask & (c0 > hi + tol)
+        active = np.flatnonzero((self._lmask & (c0 < lo - tol)) | above)
+        if active.size == 0:
+            return self._answer(z0, active, np.zeros(0))
+        if active.size > MAX_ACTIVE:
+            return None
+        k = active.size
+        Z = np.empty((z0.size, k))
+        for j in range(k):
+            self._direction(int(active[j]))
+            Z[:, j] = self._solution()
+        C = np.empty((self._count, k))  # the inequalities' values along each direction
+        for j in range(k):
+            C[:, j] = self._values(Z[:n_ux, j])
+        S = C[active]
+        if not (np.diag(S) < 0.0).all():  # a_i' z_i = -a_i' M a_i < 0 unless M a_i = 0
+            return None
+        upper = above[active]
+        rhs = np.where(upper, hi[active], lo[active]) - c0[active]
+        if k == 1:
+            s = rhs / S[0]
+        else:
+            try:
+                s = np.linalg.solve(S, rhs)
+            except np.linalg.LinAlgError:
+                return None
+        c = c0 + C @ s
+        if np.where(upper, s < -tol, s > tol).any():
+            return None
+        if (self._lmask & (c < lo - tol)).any() or (self._umask & (c > hi + tol)).any():
+            return None
+        return self._answer(z0 + Z @ s, active, s)
+
+    def _answer(self, z: np.ndarray, active: np.ndarray, s: np.ndarray) -> GuessAnswer:
+        y = np.zeros(sum(self._n_lam))
+        y[self._lam[active]] = s
+        return GuessAnswer(z, y[: self._n_lam[0]], y[self._n_lam[0] :], int(active.size))
