@@ -35,8 +35,8 @@ def _expected_form(backend: str, horizon: int, thrusters: int = 4) -> str:
 
 
 def test_the_thresholds_fall_between_measured_horizons() -> None:
-    """On the Falcon the sparse form takes over at N = 20 for a named backend, and the default route at N = 40."""
-    assert route.SPARSE_FROM == 4 * 20 and route.AUTO_SPARSE_FROM == 4 * 40
+    """On the Falcon the sparse form takes over at N = 20 for a named backend, and the default route at N = 30."""
+    assert route.SPARSE_FROM == 4 * 20 and route.AUTO_SPARSE_FROM == 4 * 30
     assert "highs" not in route.SPARSE_BACKENDS and not any(route.is_dense_only(b) for b in route.SPARSE_BACKENDS)
 
 
@@ -75,7 +75,7 @@ def test_the_rule_skips_backends_that_are_not_installed() -> None:
     assert route.auto_backend(100, 4, ["daqp", "piqp"]) == ("piqp", "sparse")
     assert route.auto_backend(100, 4, ["daqp", "highs"]) == ("daqp", "condensed")
     assert route.auto_backend(5, 4, ["osqp", "hpipm"]) == ("hpipm", "condensed")
-    assert route.auto_backend(30, 4, ["osqp", "hpipm"]) == ("hpipm", "sparse")  # below 160 variables, above 80
+    assert route.auto_backend(25, 4, ["osqp", "hpipm"]) == ("hpipm", "sparse")  # below 120 variables, above 80
     with pytest.raises(BackendUnavailableError, match="no QP backend of the LMPC's rule is installed"):
         route.auto_backend(5, 4, [])
 

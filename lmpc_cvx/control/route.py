@@ -18,7 +18,8 @@ this module:
 * :data:`AUTO_SPARSE_FROM`, :data:`SHORT`, :data:`LONG` - with no backend named, the backends
   in order of preference below and from that size, fastest first; the first installed one is
   taken, in the form of :func:`auto_form`. On the Falcon that is DAQP on the condensed form
-  for N < 40 (the paper's N = 5 included) and HPIPM on the sparse form from N = 40 on.
+  for N < 30 (the paper's N = 5 included) and HPIPM on the sparse form from N = 30 on; on a
+  six-thruster vessel, from N = 20.
 
 A dense-only solver (a backend whose class sets ``dense_only = True``: DAQP's and ProxQP's) is
 never handed the sparse form:
@@ -55,13 +56,15 @@ SPARSE_FROM = 80
 SPARSE_BACKENDS = ("hpipm", "piqp", "osqp", "clarabel")
 
 #: With no backend named: the size of the condensed QP (``nN``) from which :data:`LONG` is
-#: preferred to :data:`SHORT`. Measured as :data:`SPARSE_FROM`: on paper-case1-disturbed, DAQP's
-#: condensed step against HPIPM's sparse one was 155 against 479 us at N = 20, 330 against 551 at
-#: N = 30, 637 against 869 at N = 35, 851 against 822 at N = 40 (160 variables), 2691 against 974
-#: at N = 45 and 27005 against 1729 at N = 100; on supply-vessel-long, 633 against 515 at N = 20
-#: (120 variables) and 14900 against 1593 at N = 50 (the vessel's crossover lies lower, between
-#: 60 and 120 variables: at 120, below this rule's 160, its DAQP step was 1.23x HPIPM's).
-AUTO_SPARSE_FROM = 160
+#: preferred to :data:`SHORT`. Measured with HPIPM's active-set guess (:mod:`solvers.hpipm_shortcut`;
+#: ``bench --horizons ... --backends daqp,hpipm --forms condensed,sparse --no-nmpc``, 100 steps,
+#: 2 rounds): on paper-case1-disturbed, DAQP's condensed step against HPIPM's sparse one was 129
+#: against 212 us at N = 20, 193 against 291 at N = 25, 281 against 252 at N = 30 (120
+#: variables) and 555 against 269 at N = 40; on supply-vessel-long (n = 6), 171 against 315 at
+#: N = 15 (90 variables), 546 against 458 at N = 20 (120) and 1449 against 476 at N = 30. Both
+#: crossovers lie between 100 and 120 variables. (Before the guess, HPIPM's IPM moved the
+#: Falcon's crossover to N = 40: 851 against 822 us.)
+AUTO_SPARSE_FROM = 120
 #: the backends preferred below :data:`AUTO_SPARSE_FROM` variables, fastest first (each in its form
 #: of :func:`auto_form`): DAQP's condensed step was the fastest of every backend and form at N = 5,
 #: 10 and 20 on paper-case1-disturbed, then ProxQP's
