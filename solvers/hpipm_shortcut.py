@@ -90,7 +90,7 @@ class ActiveSetGuess:
             st.nx, st.nu, [0] * (N + 1), none, none, none, [(np.zeros(0), np.zeros(0))] * (N + 1), "speed", {}
         )
         self.free.set_argument("comp_res_exit", 0)  # its one factorization: no residuals wanted
-        end = sum(problem.flat[f].size for f in _DATA)
+        end = sum(v.size for f in _DATA for v in problem.data[f])  # (an empty field's flat holds 1 entry)
         if any(problem.start[f] != self.free.start[f] for f in _DATA) or self.free.start.get("lbx", end) != end:
             raise NativeSolverError("hpipm: the dynamics and cost fields must lead both problems' blocks")
         self._end = end

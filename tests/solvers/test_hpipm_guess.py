@@ -83,3 +83,14 @@ def test_the_guess_setting_is_checked(name: str) -> None:
         InvalidOptionError, match=r"setting 'guess' of backend 'hpipm' must be True or False, got 'yes'"
     ):
         get_backend(name, settings={"guess": "yes"})
+
+
+@pytest.mark.parametrize("name", HPIPM)
+def test_the_guess_on_a_one_stage_horizon(name: str) -> None:
+    """N = 1: the dynamics fields of stage 0 are empty (no state at stage 0), as in the LMPC's sparse form."""
+    from lmpc_cvx import FalconModel, Trajectory
+    from lmpc_cvx.control.lmpc import LMPC
+
+    lmpc = LMPC(FalconModel(), Trajectory.sine(), "hpipm", form="sparse", horizon=1)
+    u, record = lmpc.control(0.0, np.array([0.5, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    assert record.solver is not None and record.solver.status == Status.OPTIMAL.value
