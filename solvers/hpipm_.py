@@ -51,7 +51,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -61,12 +61,21 @@ from .backend import BackendBase
 from .errors import InvalidOptionError, InvalidQPError, NativeSolverError
 from .hpipm_map import StageMap
 from .hpipm_native import ARG_SETTINGS, MODES, HPIPMProblem, library_path
-from .hpipm_shortcut import ActiveSetGuess, GuessAnswer
+from .hpipm_shortcut import ActiveSetGuess, GuessAnswer, stationarity
 from .qp import QP, Status
 
 __all__ = ["HPIPMBackend"]
 
 _NAMES = {0: "SUCCESS", 1: "MAX_ITER", 2: "MIN_STEP", 3: "NAN_SOL", 4: "INCONS_EQ"}
+
+
+class _Guessed(NamedTuple):
+    """A verified active-set guess in the QP's terms: ``x``, ``y``, ``y_bounds`` and how many were held."""
+
+    x: np.ndarray
+    y: np.ndarray
+    y_bounds: np.ndarray
+    active: int
 
 
 class HPIPMBackend(BackendBase):
@@ -267,29 +276,54 @@ class HPIPMBackend(BackendBase):
         if self._guess is not None:
             answer = self._guess.solve()
             if answer is not None:
-                return answer
+                guessed = self._stationary(qp, answer)
+                if guessed is not None:
+                    return guessed
         if not self._packed:
             problem.set_all()  # type: ignore[union-attr]
             self._packed = True
         return problem.solve()  # type: ignore[union-attr]
 
-    def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
+    def _stationary(self, qp: QP, answer: GuessAnswer) -> _Guessed | None:
+        """The guess in the QP's variables and rows, if it is also stationary, else ``None``.
+
+        The guess checked the inequalities and the multipliers' signs; the last optimality
+        condition, ``P x + q + A'y + y_bounds = 0``, holds by construction where HPIPM's
+        factorization is that of a strictly convex problem, and is checked here, relative to
+        the largest of its terms, so that a singular one (a cost flat along a direction the
+        dynamics leave free, factored with a zero pivot) cannot pass.
+        """
+        smap, guess, z = self._map, self._guess, answer.z
+        n_u = guess._n_u  # type: ignore[union-attr]
         x = np.empty(self._n)
-        if type(handle) is GuessAnswer:
-            guess = self._guess
-            n_u, z = guess._n_u, handle.z  # type: ignore[union-attr]
-            for field, js, src in self._map.x_parts:
-                x[js] = z[src] if field == "u" else z[n_u + src]
-            return x, "SUCCESS", "SUCCESS (active-set guess)", 0
+        for field, js, src in smap.x_parts:
+            x[js] = z[src] if field == "u" else z[n_u + src]
+        y = np.zeros(self._m)
+        rows, src = smap.y_dyn
+        y[rows] = -z[guess._n_ux + src]  # type: ignore[union-attr]  # HPIPM's pi multiplies A x + B u + b - x_{k+1}
+        rows, src = smap.y_gen
+        y[rows] = answer.y_rows[src]
+        y_bounds = np.zeros(self._n)
+        js, src = smap.y_bnd
+        y_bounds[js] = answer.y_bounds[src]
+        residual, scale = stationarity(qp.P, qp.A, qp.q, x, y, y_bounds)
+        if not residual <= self.eps_abs * scale:
+            return None
+        return _Guessed(x, y, y_bounds, answer.active)
+
+    def _primal(self, qp: QP, handle: Any) -> tuple[Any, Any, Any, Any]:
+        if type(handle) is _Guessed:
+            return handle.x, "SUCCESS", "SUCCESS (active-set guess)", 0
         status, iterations = handle
         sol = self._problem.sol_flat  # type: ignore[union-attr]
+        x = np.empty(self._n)
         for field, js, src in self._map.x_parts:
             x[js] = sol[field][src]
         name = _NAMES.get(status, status)
         return x, name, name, iterations
 
     def _complete(self, qp: QP, handle: Any) -> RawResult:
-        if type(handle) is GuessAnswer:
+        if type(handle) is _Guessed:
             return self._guess_result(qp, handle)
         x, name, message, iterations = self._primal(qp, handle)
         smap, sol = self._map, self._problem.sol_flat  # type: ignore[union-attr]
@@ -306,20 +340,10 @@ class HPIPMBackend(BackendBase):
             (x, y, y_bounds if qp.has_bounds else None, name, message, iterations, None, None, extras)
         )
 
-    def _guess_result(self, qp: QP, handle: GuessAnswer) -> RawResult:
+    def _guess_result(self, qp: QP, handle: _Guessed) -> RawResult:
         """The whole answer of a verified guess, its measures computed as HPIPM's are named."""
         x, name, message, iterations = self._primal(qp, handle)
-        smap = self._map
-        pi = handle.z[self._guess._n_ux :]  # type: ignore[union-attr]
-        y = np.zeros(self._m)
-        rows, src = smap.y_dyn
-        y[rows] = -pi[src]
-        rows, src = smap.y_gen
-        y[rows] = handle.y_rows[src]
-        y_bounds = np.zeros(self._n)
-        js, src = smap.y_bnd
-        y_bounds[js] = handle.y_bounds[src]
-        yb = y_bounds if qp.has_bounds else None
+        y, yb = handle.y, (handle.y_bounds if qp.has_bounds else None)
         extras = {
             "res_stat": qp.dual_residual(x, y, yb),
             "res_eq": qp.primal_residual(x),
@@ -344,7 +368,7 @@ class HPIPMBackend(BackendBase):
                 np.copyto(flat, values)
             self._packed = False  # the guess's call packs its own problem, the IPM's set_all this one
             answer = run(qp, None)
-            return 0 if type(answer) is GuessAnswer else answer[0]
+            return 0 if type(answer) is _Guessed else answer[0]
 
         return bare
 

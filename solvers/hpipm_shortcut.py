@@ -16,9 +16,11 @@ HPIPM solves a QP *without* inequalities in one factorization (its ``nc = 0`` br
    ``z = z_0 + sum_v s_v z_v``, and ``s`` solves ``a_w' z = target_w`` (``w`` in ``V``), a
    ``|V| x |V|`` system.
 3. Accept ``z`` only if it satisfies every inequality and every ``s_v`` has the sign of its
-   side (``s_v >= 0`` at an upper side, ``<= 0`` at a lower one): then ``z`` with the
-   multipliers ``s`` (and the dynamics' ``pi`` combined the same way) satisfies the QP's
-   KKT conditions, and it is the optimum of the convex QP. Anything else (more violated
+   side (``s_v >= 0`` at an upper side, ``<= 0`` at a lower one), and (checked by the backend
+   in the QP's own terms, :func:`stationarity`) ``P x + q + A'y + y_bounds = 0`` to the
+   tolerance relative to its largest term: then ``z`` with the multipliers ``s`` (and the
+   dynamics' ``pi`` combined the same way) satisfies the QP's KKT conditions, and it is the
+   optimum of the convex QP. Anything else (more violated
    inequalities, a wrong sign, a new violation, a failed factorization) returns ``None`` and
    the backend runs HPIPM's interior-point method as usual.
 
@@ -33,15 +35,17 @@ null space (else the first factorization fails and the interior point takes over
 from __future__ import annotations
 
 import ctypes
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+import scipy.sparse as sp
 
+from ._compiled import AVAILABLE, njit
 from .errors import NativeSolverError
 from .hpipm_map import StageMap
 from .hpipm_native import HPIPMProblem
 
-__all__ = ["MAX_ACTIVE", "ActiveSetGuess", "GuessAnswer"]
+__all__ = ["MAX_ACTIVE", "ActiveSetGuess", "GuessAnswer", "stationarity"]
 
 #: The most violated inequalities the guess holds active; with more, each costing one more
 #: factorization, the interior point (4-5 factorizations and their residuals) is no slower.
@@ -271,3 +275,48 @@ class ActiveSetGuess:
         y = np.zeros(sum(self._n_lam))
         y[self._lam[active]] = s
         return GuessAnswer(z, y[: self._n_lam[0]], y[self._n_lam[0] :], int(active.size))
+
+
+@njit(cache=True)
+def _csc_stationarity(P_ptr, P_idx, P_val, A_ptr, A_idx, A_val, x, q, y, y_bounds):
+    """``max|P x + q + A'y + y_bounds|`` and the largest of ``|q|``, ``|P x|``, ``|A'y|`` (CSC ``P``, ``A``)."""
+    n = x.shape[0]
+    Px = np.zeros(n)
+    for j in range(n):
+        xj = x[j]
+        for k in range(P_ptr[j], P_ptr[j + 1]):
+            Px[P_idx[k]] += P_val[k] * xj
+    worst, scale = 0.0, 1.0
+    for j in range(n):
+        aty = 0.0
+        for k in range(A_ptr[j], A_ptr[j + 1]):
+            aty += A_val[k] * y[A_idx[k]]
+        r = abs(Px[j] + q[j] + aty + y_bounds[j])
+        worst = max(worst, r)
+        scale = max(scale, abs(q[j]), abs(Px[j]), abs(aty))
+    return worst, scale
+
+
+def stationarity(
+    P: Any, A: Any, q: np.ndarray, x: np.ndarray, y: np.ndarray, y_bounds: np.ndarray
+) -> tuple[float, float]:
+    """The stationarity residual ``max|P x + q + A'y + y_bounds|`` and its scale.
+
+    Parameters
+    ----------
+    P, A : ndarray or scipy.sparse matrix
+        The QP's (full, symmetric) ``P`` and ``A``.
+    q, x, y, y_bounds : ndarray
+        The linear cost and a primal-dual point.
+
+    Returns
+    -------
+    residual, scale : float
+        The residual and ``max(1, |q|, |P x|, |A'y|)`` (infinity norms), compiled for CSC
+        matrices (one pass over their entries), NumPy otherwise.
+    """
+    if AVAILABLE and sp.isspmatrix_csc(P) and sp.isspmatrix_csc(A):
+        return _csc_stationarity(P.indptr, P.indices, P.data, A.indptr, A.indices, A.data, x, q, y, y_bounds)
+    Px, Aty = P @ x, A.T @ y
+    residual = float(np.abs(Px + q + Aty + y_bounds).max(initial=0.0))
+    return residual, max(1.0, *(float(np.abs(v).max(initial=0.0)) for v in (q, Px, Aty)))

@@ -7,6 +7,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from solvers import InvalidOptionError, Status, get_backend
 
@@ -94,3 +95,26 @@ def test_the_guess_on_a_one_stage_horizon(name: str) -> None:
     lmpc = LMPC(FalconModel(), Trajectory.sine(), "hpipm", form="sparse", horizon=1)
     u, record = lmpc.control(0.0, np.array([0.5, 0.0, 0.0, 0.0, 0.0, 0.0]))
     assert record.solver is not None and record.solver.status == Status.OPTIMAL.value
+
+
+@pytest.mark.parametrize("name", HPIPM)
+def test_a_flat_direction_is_left_to_the_interior_point(name: str) -> None:
+    """An input without cost or dynamics: the problem without inequalities is singular.
+
+    HPIPM factors it with its regularized zero pivot and puts the input at -1e15, past its
+    bound; the guess holds that bound and the answer is the reference's (the optimum at the
+    lower bound, as the input's cost is +1). Whatever the factorization gives along a flat
+    direction, the guess's answer is checked for stationarity before it is taken.
+    """
+    for seed in range(6):
+        qp = widened(seed, 100.0)
+        st = qp.stages
+        j = st.variables[st.nx[0]] if st.variables is not None else st.nx[0]  # stage 0's first input
+        P, A, q = qp.P_dense().copy(), qp.A.toarray(), qp.q.copy()
+        P[j, :] = P[:, j] = 0.0
+        A[:, j] = 0.0
+        q[j] = 1.0  # the optimum holds it at its lower bound
+        flat = dataclasses.replace(qp, P=P, A=sp.csc_matrix(A), q=q)
+        sol = get_backend(name).solve(flat)
+        check_against_reference(name, flat, sol, reference(flat))
+        assert sol.x[j] == pytest.approx(flat.lb[j], abs=1e-6)
