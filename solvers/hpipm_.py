@@ -61,7 +61,7 @@ from .backend import BackendBase
 from .errors import InvalidOptionError, InvalidQPError, NativeSolverError
 from .hpipm_map import StageMap
 from .hpipm_native import ARG_SETTINGS, MODES, HPIPMProblem, library_path
-from .hpipm_shortcut import ActiveSetGuess, GuessAnswer, stationarity
+from .hpipm_shortcut import ActiveSetGuess, GuessAnswer, kkt_residuals
 from .qp import QP, Status
 
 __all__ = ["HPIPMBackend"]
@@ -285,13 +285,15 @@ class HPIPMBackend(BackendBase):
         return problem.solve()  # type: ignore[union-attr]
 
     def _stationary(self, qp: QP, answer: GuessAnswer) -> _Guessed | None:
-        """The guess in the QP's variables and rows, if it is also stationary, else ``None``.
+        """The guess in the QP's variables and rows, if it satisfies the QP's KKT conditions, else ``None``.
 
-        The guess checked the inequalities and the multipliers' signs; the last optimality
-        condition, ``P x + q + A'y + y_bounds = 0``, holds by construction where HPIPM's
-        factorization is that of a strictly convex problem, and is checked here, relative to
-        the largest of its terms, so that a singular one (a cost flat along a direction the
-        dynamics leave free, factored with a zero pivot) cannot pass.
+        The guess checked the inequalities and the multipliers' signs on HPIPM's side; here all
+        of the optimality conditions are checked again on the QP's own numbers
+        (:func:`~solvers.hpipm_shortcut.kkt_residuals`: stationarity, every row and bound
+        including the dynamics, every held side tight), each relative to its largest term. A
+        factorization with a regularized zero pivot (a cost flat along a direction the dynamics
+        leave free) puts 1e15-sized numbers into the guess, whose cancellation can break the
+        dynamics while HPIPM's side of the checks still holds.
         """
         smap, guess, z = self._map, self._guess, answer.z
         n_u = guess._n_u  # type: ignore[union-attr]
@@ -306,8 +308,8 @@ class HPIPMBackend(BackendBase):
         y_bounds = np.zeros(self._n)
         js, src = smap.y_bnd
         y_bounds[js] = answer.y_bounds[src]
-        residual, scale = stationarity(qp.P, qp.A, qp.q, x, y, y_bounds)
-        if not residual <= self.eps_abs * scale:
+        dual, dual_scale, primal, primal_scale = kkt_residuals(qp, x, y, y_bounds)
+        if not (dual <= self.eps_abs * dual_scale and primal <= self.eps_abs * primal_scale):
             return None
         return _Guessed(x, y, y_bounds, answer.active)
 
@@ -347,7 +349,7 @@ class HPIPMBackend(BackendBase):
         extras = {
             "res_stat": qp.dual_residual(x, y, yb),
             "res_eq": qp.primal_residual(x),
-            "res_ineq": qp.primal_residual(x),
+            "res_ineq": qp.primal_residual(x),  # HPIPM's two measures; the QP has one for both
             "res_comp": 0.0,
             "dual_gap": qp.duality_gap(x, y, yb),
             "obj": qp.objective(x),

@@ -16,11 +16,12 @@ HPIPM solves a QP *without* inequalities in one factorization (its ``nc = 0`` br
    ``z = z_0 + sum_v s_v z_v``, and ``s`` solves ``a_w' z = target_w`` (``w`` in ``V``), a
    ``|V| x |V|`` system.
 3. Accept ``z`` only if it satisfies every inequality and every ``s_v`` has the sign of its
-   side (``s_v >= 0`` at an upper side, ``<= 0`` at a lower one), and (checked by the backend
-   in the QP's own terms, :func:`stationarity`) ``P x + q + A'y + y_bounds = 0`` to the
-   tolerance relative to its largest term: then ``z`` with the multipliers ``s`` (and the
-   dynamics' ``pi`` combined the same way) satisfies the QP's KKT conditions, and it is the
-   optimum of the convex QP. Anything else (more violated
+   side (``s_v >= 0`` at an upper side, ``<= 0`` at a lower one), and (checked again by the
+   backend in the QP's own terms, :func:`kkt_residuals`: the numbers of a factorization with a
+   regularized zero pivot can cancel badly) ``P x + q + A'y + y_bounds = 0``, every row and
+   bound, and every held side tight, each to the tolerance relative to its largest term: then
+   ``z`` with the multipliers ``s`` (and the dynamics' ``pi`` combined the same way) satisfies
+   the QP's KKT conditions, and it is the optimum of the convex QP. Anything else (more violated
    inequalities, a wrong sign, a new violation, a failed factorization) returns ``None`` and
    the backend runs HPIPM's interior-point method as usual.
 
@@ -28,8 +29,9 @@ The guess is exact where it is accepted (to the rounding of the factorizations),
 approximation: the feasibility and sign checks are the QP's optimality conditions, with
 HPIPM's absolute tolerance ``eps_abs`` on the inequalities and on the signs. It needs the
 QP's equalities to be its dynamics only (no fixed variable, no equality among the general
-rows: :attr:`ActiveSetGuess.applies`) and the cost to be strictly convex on the dynamics'
-null space (else the first factorization fails and the interior point takes over).
+rows: :attr:`ActiveSetGuess.applies`). Where the cost is not strictly convex on the dynamics'
+null space, HPIPM's factorization regularizes the zero pivot and its numbers are meaningless;
+the check in the QP's own terms refuses them and the interior point takes over.
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ from .errors import NativeSolverError
 from .hpipm_map import StageMap
 from .hpipm_native import HPIPMProblem
 
-__all__ = ["MAX_ACTIVE", "ActiveSetGuess", "GuessAnswer", "stationarity"]
+__all__ = ["MAX_ACTIVE", "ActiveSetGuess", "GuessAnswer", "kkt_residuals"]
 
 #: The most violated inequalities the guess holds active; with more, each costing one more
 #: factorization, the interior point (4-5 factorizations and their residuals) is no slower.
@@ -278,45 +280,88 @@ class ActiveSetGuess:
 
 
 @njit(cache=True)
-def _csc_stationarity(P_ptr, P_idx, P_val, A_ptr, A_idx, A_val, x, q, y, y_bounds):
-    """``max|P x + q + A'y + y_bounds|`` and the largest of ``|q|``, ``|P x|``, ``|A'y|`` (CSC ``P``, ``A``)."""
-    n = x.shape[0]
-    Px = np.zeros(n)
+def _csc_kkt(P_ptr, P_idx, P_val, A_ptr, A_idx, A_val, x, q, y, y_bounds, l, u, lb, ub):
+    """The KKT residuals of ``(x, y, y_bounds)`` for CSC ``P``, ``A`` (see :func:`kkt_residuals`)."""
+    n, m = x.shape[0], l.shape[0]
+    Px, Ax = np.zeros(n), np.zeros(m)
     for j in range(n):
         xj = x[j]
         for k in range(P_ptr[j], P_ptr[j + 1]):
             Px[P_idx[k]] += P_val[k] * xj
-    worst, scale = 0.0, 1.0
+        for k in range(A_ptr[j], A_ptr[j + 1]):
+            Ax[A_idx[k]] += A_val[k] * xj
+    dual, dual_scale, primal, primal_scale = 0.0, 1.0, 0.0, 1.0
     for j in range(n):
         aty = 0.0
         for k in range(A_ptr[j], A_ptr[j + 1]):
             aty += A_val[k] * y[A_idx[k]]
         r = abs(Px[j] + q[j] + aty + y_bounds[j])
-        worst = max(worst, r)
-        scale = max(scale, abs(q[j]), abs(Px[j]), abs(aty))
-    return worst, scale
+        dual = max(dual, r if r == r else np.inf)  # NaN counts as the worst
+        dual_scale = max(dual_scale, abs(q[j]), abs(Px[j]), abs(aty))
+        primal = max(primal, _side_residual(x[j], lb[j], ub[j], y_bounds[j]))
+        primal_scale = max(primal_scale, abs(x[j]))
+    for i in range(m):
+        primal = max(primal, _side_residual(Ax[i], l[i], u[i], y[i]))
+        primal_scale = max(primal_scale, abs(Ax[i]))
+    return dual, dual_scale, primal, primal_scale
 
 
-def stationarity(
-    P: Any, A: Any, q: np.ndarray, x: np.ndarray, y: np.ndarray, y_bounds: np.ndarray
-) -> tuple[float, float]:
-    """The stationarity residual ``max|P x + q + A'y + y_bounds|`` and its scale.
+@njit(cache=True)
+def _side_residual(value, lower, upper, multiplier):
+    """How far ``lower <= value <= upper`` fails, and (complementarity) how far a side whose
+    multiplier is nonzero (``> 0``: the upper one, ``< 0``: the lower one) is from holding tight."""
+    if value != value or multiplier != multiplier:  # NaN: the worst
+        return np.inf
+    r = max(lower - value, value - upper, 0.0)
+    if multiplier > 0.0:
+        r = max(r, abs(upper - value))
+    elif multiplier < 0.0:
+        r = max(r, abs(value - lower))
+    return r
+
+
+def kkt_residuals(qp: Any, x: np.ndarray, y: np.ndarray, y_bounds: np.ndarray) -> tuple[float, float, float, float]:
+    """The optimality conditions of a QP at a primal-dual point, as residuals and their scales.
+
+    ``dual``: stationarity ``max|P x + q + A'y + y_bounds|``, scaled by ``max(1, |q|, |P x|,
+    |A'y|)``; ``primal``: the largest violation of ``l <= A x <= u`` and ``lb <= x <= ub``,
+    together with complementarity (a nonzero multiplier's side, ``> 0`` the upper one and ``< 0``
+    the lower one, must hold tight: an infinite side with a nonzero multiplier is an infinite
+    residual), scaled by ``max(1, |A x|, |x|)``. A NaN anywhere is an infinite residual.
 
     Parameters
     ----------
-    P, A : ndarray or scipy.sparse matrix
-        The QP's (full, symmetric) ``P`` and ``A``.
-    q, x, y, y_bounds : ndarray
-        The linear cost and a primal-dual point.
+    qp : QP
+        The problem (its full symmetric ``P``, ``A``, ``q``, ``l``, ``u`` and bounds).
+    x, y, y_bounds : ndarray
+        The point and its multipliers (the QP's convention, ``y = lam_u - lam_l``).
 
     Returns
     -------
-    residual, scale : float
-        The residual and ``max(1, |q|, |P x|, |A'y|)`` (infinity norms), compiled for CSC
-        matrices (one pass over their entries), NumPy otherwise.
+    dual, dual_scale, primal, primal_scale : float
+        Compiled for CSC matrices (one pass over their entries), NumPy otherwise.
     """
+    lb, ub = qp.bounds()
+    P, A = qp.P, qp.A
     if AVAILABLE and sp.isspmatrix_csc(P) and sp.isspmatrix_csc(A):
-        return _csc_stationarity(P.indptr, P.indices, P.data, A.indptr, A.indices, A.data, x, q, y, y_bounds)
-    Px, Aty = P @ x, A.T @ y
-    residual = float(np.abs(Px + q + Aty + y_bounds).max(initial=0.0))
-    return residual, max(1.0, *(float(np.abs(v).max(initial=0.0)) for v in (q, Px, Aty)))
+        return _csc_kkt(
+            P.indptr, P.indices, P.data, A.indptr, A.indices, A.data, x, qp.q, y, y_bounds, qp.l, qp.u, lb, ub
+        )
+    Px, Ax, Aty = P @ x, A @ x, A.T @ y
+    stationary = np.abs(Px + qp.q + Aty + y_bounds)
+    sides = [
+        np.maximum.reduce([low - v, v - high, np.zeros_like(v)]) for v, low, high in ((Ax, qp.l, qp.u), (x, lb, ub))
+    ]
+    tight = [
+        np.where(mult > 0, np.abs(high - v), np.where(mult < 0, np.abs(v - low), 0.0))
+        for v, low, high, mult in ((Ax, qp.l, qp.u, y), (x, lb, ub, y_bounds))
+    ]
+    primal_parts = np.concatenate([np.maximum(a, b) for a, b in zip(sides, tight)])
+
+    def worst(v: np.ndarray) -> float:
+        return float(np.inf if np.isnan(v).any() else v.max(initial=0.0))
+
+    def largest(*vs: np.ndarray) -> float:
+        return max(1.0, *(float(np.abs(v).max(initial=0.0)) for v in vs))
+
+    return worst(stationary), largest(qp.q, Px, Aty), worst(primal_parts), largest(Ax, x)

@@ -54,19 +54,25 @@ def test_the_guess_is_the_qps_solution_or_gives_way(name: str) -> None:
 
 @pytest.mark.parametrize("name", HPIPM)
 def test_the_guess_follows_updates_and_the_bare_call(name: str) -> None:
-    qps = [widened(seed, 12.0) for seed in (0, 2, 4)]
-    stages = qps[0].stages
-    qps = [qps[0]] + [dataclasses.replace(qps[0], q=qp.q, stages=stages) for qp in qps[1:]]
+    """Updates answered by the guess and by the interior point in turn (the IPM packs the QP
+    only when it runs): each answer is the reference's, and the bare call gives SUCCESS."""
+    base = widened(0, 8.0)
+    qps = [dataclasses.replace(base, q=base.q * f) for f in (0.01, 5.0, 1.0, 5.0, 0.01)]
     backend = get_backend(name)
+    paths = []
     for qp in qps:
-        check_against_reference(name, qp, backend.solve(qp), reference(qp))
-    assert backend.updates == 2
-    assert backend.bare_call(qps[2])() == 0  # HPIPM's SUCCESS, by the guess or the IPM
+        sol = backend.solve(qp)
+        check_against_reference(name, qp, sol, reference(qp))
+        paths.append("guess" if "guess_active" in sol.extras else "ipm")
+    assert paths == ["guess", "ipm", "guess", "ipm", "guess"]
+    assert (backend.setups, backend.updates) == (1, 4)
+    assert backend.bare_call(qps[1])() == 0 and backend.bare_call(qps[2])() == 0  # the IPM's and the guess's
 
 
 @pytest.mark.parametrize("name", HPIPM)
 def test_no_guess_with_equalities_beyond_the_dynamics(name: str) -> None:
-    """A fixed variable or an equality general row: the guess does not apply, the IPM answers."""
+    """A fixed variable: the guess does not apply, the IPM answers (an equality general row is
+    refused alike, by the same check of HPIPM's equalities, ``ActiveSetGuess.applies``)."""
     qp = widened(0, 100.0)
     assert "guess_active" in get_backend(name).solve(qp).extras
     lb, ub = qp.lb.copy(), qp.ub.copy()
@@ -97,24 +103,63 @@ def test_the_guess_on_a_one_stage_horizon(name: str) -> None:
     assert record.solver is not None and record.solver.status == Status.OPTIMAL.value
 
 
-@pytest.mark.parametrize("name", HPIPM)
-def test_a_flat_direction_is_left_to_the_interior_point(name: str) -> None:
-    """An input without cost or dynamics: the problem without inequalities is singular.
+def flat_last_stage(seed: int, permute: bool) -> object:
+    """:func:`ocp_qp` (N = 4) with a flat direction: the last state without cost or bounds, and
+    stage N - 1's first input without cost in ``P`` but a linear cost of +1 (its optimum: its
+    lower bound). Without the inequalities the problem is singular along that input."""
+    qp = ocp_qp(seed, N=4, permute=permute)
+    vs, vk, vl, *_ = qp.stages.layout()
+    N = qp.stages.N
+    last = np.flatnonzero((vs == N) & (vk == 0))
+    j = int(np.flatnonzero((vs == N - 1) & (vk == 1) & (vl == 0))[0])
+    P, q = qp.P_dense().copy(), qp.q.copy()
+    P[last, :] = P[:, last] = 0.0
+    q[last] = 0.0
+    P[j, :] = P[:, j] = 0.0
+    q[j] = 1.0
+    lb, ub = qp.lb * 50, qp.ub * 50
+    lb[last], ub[last] = -np.inf, np.inf
+    u = np.where(qp.l == qp.u, qp.u, qp.u * 50)
+    return dataclasses.replace(qp, P=sp.csc_matrix(P), q=q, lb=lb, ub=ub, u=u), j
 
-    HPIPM factors it with its regularized zero pivot and puts the input at -1e15, past its
-    bound; the guess holds that bound and the answer is the reference's (the optimum at the
-    lower bound, as the input's cost is +1). Whatever the factorization gives along a flat
-    direction, the guess's answer is checked for stationarity before it is taken.
-    """
-    for seed in range(6):
-        qp = widened(seed, 100.0)
-        st = qp.stages
-        j = st.variables[st.nx[0]] if st.variables is not None else st.nx[0]  # stage 0's first input
-        P, A, q = qp.P_dense().copy(), qp.A.toarray(), qp.q.copy()
-        P[j, :] = P[:, j] = 0.0
-        A[:, j] = 0.0
-        q[j] = 1.0  # the optimum holds it at its lower bound
-        flat = dataclasses.replace(qp, P=P, A=sp.csc_matrix(A), q=q)
-        sol = get_backend(name).solve(flat)
-        check_against_reference(name, flat, sol, reference(flat))
-        assert sol.x[j] == pytest.approx(flat.lb[j], abs=1e-6)
+
+@pytest.mark.parametrize("permute", [False, True])
+@pytest.mark.parametrize("name", HPIPM)
+def test_a_flat_direction_is_not_taken_from_the_guess(name: str, permute: bool) -> None:
+    """HPIPM factors the singular problem with a regularized zero pivot and puts the flat input
+    at about -1e15; holding its bound, the guess's sum cancels numbers of that size and breaks
+    the dynamics of the cost-free last state by 1e-2 (measured), while its multipliers still
+    look right. The check on the QP's own numbers (every row, the dynamics included) refuses
+    it, and the interior point answers: feasible to 1e-8, the reference's solution."""
+    for seed in range(4):
+        qp, j = flat_last_stage(seed, permute)
+        sol = get_backend(name).solve(qp)
+        assert sol.status is Status.OPTIMAL and sol.primal_residual() <= 1e-8
+        assert sol.objective == pytest.approx(reference(qp).objective, rel=1e-7, abs=1e-7)
+        assert sol.x[j] == pytest.approx(qp.lb[j], abs=1e-6)
+        assert "guess_active" not in sol.extras  # refused: the interior point's answer
+
+
+@pytest.mark.parametrize("name", HPIPM)
+def test_a_nan_fails_the_kkt_check(name: str) -> None:
+    """The check counts a NaN as the worst residual (a comparison with NaN is false), compiled
+    (CSC matrices) and in NumPy (dense ones), and both give the same residuals."""
+    from solvers.hpipm_shortcut import kkt_residuals
+
+    base = widened(0, 100.0)
+    rng = np.random.default_rng(3)
+    point = (rng.standard_normal(base.n), rng.standard_normal(base.m), rng.standard_normal(base.n))
+    forms = [
+        dataclasses.replace(base, P=sp.csc_matrix(base.P_dense()), A=sp.csc_matrix(base.A)),
+        dataclasses.replace(base, P=base.P_dense(), A=base.A.toarray()),
+    ]
+    compiled, dense = (kkt_residuals(qp, *point) for qp in forms)
+    assert np.allclose(compiled, dense, rtol=1e-12)  # a multiplier on an infinite side: inf in both
+    no_multipliers = (point[0], np.zeros(base.m), np.zeros(base.n))
+    compiled, dense = (kkt_residuals(qp, *no_multipliers) for qp in forms)
+    assert np.allclose(compiled, dense, rtol=1e-12) and all(np.isfinite(compiled))
+    for qp in forms:
+        x = point[0].copy()
+        x[0] = np.nan
+        dual, _, primal, _ = kkt_residuals(qp, x, *point[1:])
+        assert dual == np.inf and primal == np.inf
