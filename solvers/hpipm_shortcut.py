@@ -280,8 +280,16 @@ class ActiveSetGuess:
 
 
 @njit(cache=True)
-def _csc_kkt(P_ptr, P_idx, P_val, A_ptr, A_idx, A_val, x, q, y, y_bounds, l, u, lb, ub):
-    """The KKT residuals of ``(x, y, y_bounds)`` for CSC ``P``, ``A`` (see :func:`kkt_residuals`)."""
+def _csc_kkt(P, A, x, q, y, y_bounds, rows, bounds):
+    """The KKT residuals of ``(x, y, y_bounds)`` (see :func:`kkt_residuals`).
+
+    ``P``, ``A``: ``(indptr, indices, data)`` of CSC matrices; ``rows``: ``(l, u)``; ``bounds``:
+    ``(lb, ub)``.
+    """
+    P_ptr, P_idx, P_val = P
+    A_ptr, A_idx, A_val = A
+    l, u = rows
+    lb, ub = bounds
     n, m = x.shape[0], l.shape[0]
     Px, Ax = np.zeros(n), np.zeros(m)
     for j in range(n):
@@ -344,9 +352,8 @@ def kkt_residuals(qp: Any, x: np.ndarray, y: np.ndarray, y_bounds: np.ndarray) -
     lb, ub = qp.bounds()
     P, A = qp.P, qp.A
     if AVAILABLE and sp.isspmatrix_csc(P) and sp.isspmatrix_csc(A):
-        return _csc_kkt(
-            P.indptr, P.indices, P.data, A.indptr, A.indices, A.data, x, qp.q, y, y_bounds, qp.l, qp.u, lb, ub
-        )
+        csc = (P.indptr, P.indices, P.data), (A.indptr, A.indices, A.data)
+        return _csc_kkt(*csc, x, qp.q, y, y_bounds, (qp.l, qp.u), (lb, ub))
     Px, Ax, Aty = P @ x, A @ x, A.T @ y
     stationary = np.abs(Px + qp.q + Aty + y_bounds)
     sides = [
