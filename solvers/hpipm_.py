@@ -30,8 +30,9 @@ Active-set guess (:mod:`solvers.hpipm_shortcut`, on by default for a QP with dec
 stages whose only equalities are its dynamics): the QP is first solved without its
 inequalities (one Riccati factorization) and, where that breaks at most three of them, with
 those held at their sides (one back-substitution each); the answer is taken only when it
-satisfies the QP's optimality conditions (every inequality, the multipliers' signs), else
-HPIPM's interior point solves the QP as before. Such an answer reports 0 iterations, the
+satisfies the QP's optimality conditions, checked on the QP's own numbers (every row and
+bound, the multipliers' signs on tight sides, stationarity), else HPIPM's interior point
+solves the QP as before. Such an answer reports 0 iterations, the
 message ``"SUCCESS (active-set guess)"`` and ``guess_active`` (the number held) in its
 extras. On the LMPC's sparse QPs at N = 100, 53 of 60 closed-loop QPs were answered so.
 :meth:`~solvers.timing.BareCalls.bare_call`: the stage arrays copied in and the solve (the
