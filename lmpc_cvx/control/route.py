@@ -100,6 +100,24 @@ def auto_form(horizon: int, thrusters: int, backend: str) -> str:
     return "sparse" if backend in SPARSE_BACKENDS and horizon * thrusters >= SPARSE_FROM else "condensed"
 
 
+def preference(horizon: int, thrusters: int) -> tuple[str, ...]:
+    """The backends in the rule's order for the condensed QP's size ``nN``.
+
+    Parameters
+    ----------
+    horizon : int
+        The prediction horizon ``N``.
+    thrusters : int
+        The vehicle's number of thrusters ``n``.
+
+    Returns
+    -------
+    tuple of str
+        :data:`LONG` from :data:`AUTO_SPARSE_FROM` variables on, else :data:`SHORT`.
+    """
+    return LONG if horizon * thrusters >= AUTO_SPARSE_FROM else SHORT
+
+
 def auto_backend(horizon: int, thrusters: int, installed: Sequence[str] | None = None) -> tuple[str, str]:
     """The ``(backend, form)`` of an LMPC given neither (:data:`SHORT`, :data:`LONG`, :func:`auto_form`).
 
@@ -128,7 +146,7 @@ def auto_backend(horizon: int, thrusters: int, installed: Sequence[str] | None =
 
         installed = solvers.available_backends()
     names = set(installed)
-    order = LONG if horizon * thrusters >= AUTO_SPARSE_FROM else SHORT
+    order = preference(horizon, thrusters)
     for backend in order:
         if backend in names:
             return backend, auto_form(horizon, thrusters, backend)
@@ -180,7 +198,7 @@ def choose_route(horizon: int, thrusters: int, backend: Any, form: str | None, p
             return auto_backend(horizon, thrusters)
         import solvers
 
-        order = LONG if horizon * thrusters >= AUTO_SPARSE_FROM else SHORT
+        order = preference(horizon, thrusters)
         names = set(solvers.available_backends())
         takes = [b for b in order if b in names and (form == "condensed" or not is_dense_only(b))]
         return (takes[0] if takes else auto_backend(horizon, thrusters)[0]), form
