@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import minimize_scalar
 
 from . import paths
 from ._validation import (
@@ -414,6 +413,8 @@ class Trajectory:
         t_min, v_min, top, minima = _sampled_speed(self.dp, t0, t1, n, density)
         # refine around the slowest local minima of the sampled speed: a reference that
         # reverses along a line stops between two samples, possibly not at the slowest one
+        from scipy.optimize import minimize_scalar  # here: its import costs a tenth of a second
+
         for _, lo, hi in heapq.nsmallest(_REFINED, minima):
             res = minimize_scalar(
                 lambda s: float(np.linalg.norm(self.dp(s))),

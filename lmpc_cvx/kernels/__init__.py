@@ -19,6 +19,8 @@ is :mod:`lmpc_cvx.vehicles`, :mod:`lmpc_cvx.reference`, :mod:`lmpc_cvx.backstepp
   first thrust;
 * :mod:`~lmpc_cvx.kernels.linking` - calls of a kernel by its address, and the hint that a
   kernel of glue code be compiled for size.
+* :mod:`~lmpc_cvx.kernels.background` - at a cold start, kernels compiled by a second process
+  meanwhile.
 
 A kernel called from Python is compiled with :data:`KERNEL` (``@njit(cache=True)``, without the
 C callback wrapper that only a first-class function needs): a machine compiles each one once, on

@@ -8,9 +8,11 @@ process from the callee's compiled or cached code) and calls it with Numba's own
 convention (:func:`by_address`), so the callee is compiled once, alone, and the caller stays
 cacheable (an address is an ordinary argument, not a global).
 
-The callee's argument types are read when the caller is compiled; the address must be of the
-callee compiled for the same types, which :func:`address` takes as the ``typeof`` of the
-same Python objects. The callees therefore take only arguments the caller itself was given
+The callee's argument types are read when the caller is compiled, its return type is declared
+(so that compiling the caller does not compile the callee: the two may be compiled in two
+processes, :mod:`lmpc_cvx.kernels.background`); the address must be of the callee compiled for
+the same types, which :func:`address` takes as the ``typeof`` of the same Python objects, and
+checks against the declared return type. The callees therefore take only arguments the caller itself was given
 (the block, its layout, the settings tuple): their types are those of the caller's arguments
 by construction.
 """
@@ -24,8 +26,11 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+#: The declared return type of each kernel called by address.
+_RETURNS: dict[Any, Any] = {}
 
-def by_address(kernel: Any) -> Any:
+
+def by_address(kernel: Any, restype: Any) -> Any:
     """An intrinsic ``call(address, *args)`` that calls ``kernel``'s native code at ``address``.
 
     The intrinsic takes the kernel's own number of arguments (not a starred tuple, which Numba
@@ -34,18 +39,19 @@ def by_address(kernel: Any) -> Any:
     Parameters
     ----------
     kernel : numba Dispatcher
-        The callee (compiled for the call's argument types when the caller is compiled).
+        The callee.
+    restype : numba type
+        What it returns (:func:`address` checks it on the compiled callee).
 
     Returns
     -------
     intrinsic
         ``call(address, *args)`` returns what ``kernel(*args)`` returns, and raises what it raises.
     """
+    _RETURNS[kernel] = restype
 
     def typed(address: Any, args: tuple[Any, ...]) -> Any:
         argtys = tuple(types.unliteral(a) for a in args)
-        kernel.compile(argtys)
-        restype = kernel.overloads[argtys].signature.return_type
 
         def codegen(context: Any, builder: Any, signature: Any, llargs: Any) -> Any:
             fnty = context.call_conv.get_function_type(restype, argtys)
@@ -79,9 +85,19 @@ def address(kernel: Any, argtypes: tuple[Any, ...]) -> int:
     -------
     int
         The address, for :func:`by_address`'s call.
+
+    Raises
+    ------
+    TypeError
+        If the compiled kernel does not return the type :func:`by_address` declared.
     """
     kernel.compile(argtypes)
     cres = kernel.overloads[argtypes]
+    declared = _RETURNS.get(kernel)
+    if declared is not None and cres.signature.return_type != declared:
+        raise TypeError(
+            f"{kernel.py_func.__qualname__} returns {cres.signature.return_type}, not the declared {declared}"
+        )
     return int(cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name))
 
 

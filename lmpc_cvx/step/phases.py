@@ -30,10 +30,11 @@ import math
 from typing import Any, NamedTuple
 
 import numba
+from numba import types
 
 from solvers.native import monotonic
 
-from ..kernels import HELPER, STAGE, njit
+from ..kernels import HELPER, STAGE, background, njit
 from ..kernels.finish import certify_first, condensed_plan, dense_objective, sparse_objective, sparse_plan
 from ..kernels.horizon import linearize, predict
 from ..kernels.linking import address, by_address, optimize_size
@@ -120,9 +121,10 @@ CONTRACTION, KERNELS = Settings._fields.index("contraction"), Settings._fields.i
 
 #: The calls by address: the derivatives (either trajectory's), the warm start, the linearization,
 #: condensing, the sparse QP's numbers.
-call_derivatives = by_address(sine_derivatives)
-call_predict, call_linearize = by_address(predict), by_address(linearize)
-call_condense, call_sparse_values = by_address(condense), by_address(sparse_values)
+call_derivatives = by_address(sine_derivatives, types.none)
+call_predict = by_address(predict, types.Tuple((types.float64, types.boolean)))
+call_linearize = by_address(linearize, types.none)
+call_condense, call_sparse_values = by_address(condense, types.boolean), by_address(sparse_values, types.none)
 #: The places of the addresses in ``Settings.kernels``: the prepare's callees, then the form's
 #: prepare and finish.
 DERIVATIVES, PREDICT, LINEARIZE, QP, PREPARE_KERNEL, FINISH_KERNEL = range(6)
@@ -265,8 +267,13 @@ def finish_sparse(block: Any, layout: Any, settings: Any, out: Any, P: Any) -> A
 
 
 #: The prepares and finishes of the two forms (called by the entries).
-call_prepare_condensed, call_prepare_sparse = by_address(prepare_condensed), by_address(prepare_sparse)
-call_finish_condensed, call_finish_sparse = by_address(finish_condensed), by_address(finish_sparse)
+_FINISHED = types.Tuple((types.int64, types.float64, types.float64, types.float64))
+call_prepare_condensed = by_address(prepare_condensed, types.int64)
+call_prepare_sparse = by_address(prepare_sparse, types.Tuple((types.int64, types.float64)))
+call_finish_condensed, call_finish_sparse = (
+    by_address(finish_condensed, _FINISHED),
+    by_address(finish_sparse, _FINISHED),
+)
 
 
 def addresses(buffers: Any, settings: tuple[Any, ...], out: Any, P: Any, timespec: Any) -> tuple[int, ...]:
@@ -298,23 +305,30 @@ def addresses(buffers: Any, settings: tuple[Any, ...], out: Any, P: Any, timespe
     f = numba.typeof
     kernels = [0] * (FINISH_KERNEL + 1)
     b, s = buffers, Settings._make((*settings, tuple(kernels)))
+    # the linearization and the QP's numbers compile in a second process meanwhile (where Numba's
+    # cache lacks them and the machine has two CPUs): nothing the others compile calls them
+    linearizing = tuple(map(f, (b.vehicle, b.ws, b.ref.state, s.dt, s.rk4, b.lin)))
+    if b.form == "condensed":
+        qp_kernel, qp_types = condense, tuple(map(f, (b.lin, b.ws.u_bar, b.costs, b.box, b.condensed, s.scale)))
+    else:
+        vals, beq, q = b.sparse
+        qp_kernel, qp_types = sparse_values, tuple(map(f, (b.lin, b.ws.u_bar, b.costs.W, b.box, vals, beq, q)))
+    elsewhere = background.start([(linearize, linearizing), (qp_kernel, qp_types)])
     if s.kind in (SINE, FIGURE_EIGHT):
         kernel = sine_derivatives if s.kind == SINE else figure_eight_derivatives
         kernels[DERIVATIVES] = address(kernel, (f(b.t), f(s.params), f(b.D)))
     plan = b.plan_view[:0]
     predicting = (b.vehicle, b.gains, b.box, b.ref, b.ws.x_bar[0], s.dt, s.rk4, plan, b.ws)
     kernels[PREDICT] = address(predict, tuple(map(f, predicting)))
-    kernels[LINEARIZE] = address(linearize, tuple(map(f, (b.vehicle, b.ws, b.ref.state, s.dt, s.rk4, b.lin))))
     common = (f(b.block), f(b.layout), f((*settings, tuple(kernels))))  # the addresses' values do not change types
     prepared = (*common, numba.float64, numba.int64, numba.int64, f(timespec))
     if b.form == "condensed":
-        condensing = (b.lin, b.ws.u_bar, b.costs, b.box, b.condensed, s.scale)
-        kernels[QP] = address(condense, tuple(map(f, condensing)))
         kernels[PREPARE_KERNEL] = address(prepare_condensed, prepared)
         kernels[FINISH_KERNEL] = address(finish_condensed, (*common, f(out)))
     else:
-        vals, beq, q = b.sparse
-        kernels[QP] = address(sparse_values, tuple(map(f, (b.lin, b.ws.u_bar, b.costs.W, b.box, vals, beq, q))))
         kernels[PREPARE_KERNEL] = address(prepare_sparse, prepared)
         kernels[FINISH_KERNEL] = address(finish_sparse, (*common, f(out), f(P)))
+    elsewhere.wait()
+    kernels[LINEARIZE] = address(linearize, linearizing)
+    kernels[QP] = address(qp_kernel, qp_types)
     return tuple(kernels)
