@@ -410,6 +410,29 @@ class HPIPMProblem:
         c_value = ARG_SETTINGS[name](value)
         getattr(self._lib, f"d_ocp_qp_ipm_arg_set_{name}")(ctypes.byref(c_value), self.arg)
 
+    def read(self, other: HPIPMProblem, fields: Sequence[str]) -> None:
+        """Let :meth:`set_all` pack ``fields`` from ``other``'s stage arrays instead of this problem's.
+
+        Parameters
+        ----------
+        other : HPIPMProblem
+            A problem whose stage arrays of ``fields`` have this problem's sizes.
+        fields : sequence of str
+            Names of float fields of :data:`FIELDS`.
+
+        Raises
+        ------
+        NativeSolverError
+            If a field's stage sizes differ.
+        """
+        names = [name for name, _, _ in FIELDS]
+        for name in fields:
+            if [v.size for v in self.data[name]] != [v.size for v in other.data[name]]:
+                raise NativeSolverError(f"hpipm: field {name!r} has other stage sizes in the problem to read from")
+            i = names.index(name)
+            self._set_all_args[i] = other._set_all_args[i]
+        self._keep.append(other)  # its arrays, which set_all reads
+
     def set_all(self) -> None:
         """Pack the stage arrays of :attr:`data` into HPIPM's QP (``d_ocp_qp_set_all``)."""
         self._lib.d_ocp_qp_set_all(*self._set_all_args)

@@ -43,7 +43,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._compiled import AVAILABLE, njit
-from .errors import NativeSolverError
 from .hpipm_map import StageMap
 from .hpipm_native import HPIPMProblem
 
@@ -96,10 +95,7 @@ class ActiveSetGuess:
             st.nx, st.nu, [0] * (N + 1), none, none, none, [(np.zeros(0), np.zeros(0))] * (N + 1), "speed", {}
         )
         self.free.set_argument("comp_res_exit", 0)  # its one factorization: no residuals wanted
-        end = sum(v.size for f in _DATA for v in problem.data[f])  # (an empty field's flat holds 1 entry)
-        if any(problem.start[f] != self.free.start[f] for f in _DATA) or self.free.start.get("lbx", end) != end:
-            raise NativeSolverError("hpipm: the dynamics and cost fields must lead both problems' blocks")
-        self._end = end
+        self.free.read(problem, _DATA)  # its dynamics and cost: the loaded QP's, packed from the main arrays
         self._seed, self._sens = self._sensitivity_structs()
         self._constraints(smap, problem)
 
@@ -222,7 +218,7 @@ class ActiveSetGuess:
     def solve(self) -> GuessAnswer | None:
         """The QP's solution by the guess, or ``None`` when the guess is not verified.
 
-        Reads the numbers loaded in the main problem's stage arrays (after its ``set_all``).
+        Reads the numbers loaded in the main problem's stage arrays (its ``set_all`` is not needed).
 
         Returns
         -------
@@ -230,8 +226,6 @@ class ActiveSetGuess:
             The verified solution, or ``None``: the caller runs the interior point.
         """
         main, free = self.main, self.free
-        end = self._end
-        free.block[:end] = main.block[:end]
         free.set_all()
         if free.solve()[0] != 0:
             return None

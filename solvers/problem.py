@@ -323,14 +323,18 @@ class QP:
         return float(0.5 * z @ (self.P @ z) + self.q @ z)
 
     def primal_residual(self, z: Any) -> float:
-        """Largest violation of the rows and bounds at ``z`` (>= 0)."""
+        """Largest violation of the rows and bounds at ``z`` (>= 0; NaN where ``z`` or ``A z`` has a NaN, as
+        :meth:`dual_residual`)."""
         z = self._point(z, "z")
         lb, ub = self._bounds
         Az = self.A @ z
         worst = 0.0
         for excess in (self.l - Az, Az - self.u, lb - z, z - ub):
             if excess.size:
-                worst = max(worst, float(np.max(excess)))
+                largest = float(np.max(excess))  # NaN if any entry is
+                if largest != largest:
+                    return largest  # not dropped, as max(0.0, nan) would
+                worst = max(worst, largest)
         return worst
 
     def dual_residual(self, x: Any, y: Any = None, y_bounds: Any = None) -> float:

@@ -52,6 +52,15 @@ def test_measures_at_a_known_kkt_point() -> None:
     assert (sol.primal_residual(), sol.dual_residual(), sol.duality_gap()) == (0.0, 0.0, 0.0)
 
 
+def test_a_nan_point_has_nan_residuals() -> None:
+    """A NaN in the point is not a satisfied constraint: the primal residual is NaN (as the dual one), also where the
+    NaN reaches only some of the rows and bounds, and wherever it comes in their order."""
+    for x in ([np.nan, 0.0], [0.0, np.nan], [5.0, np.nan]):
+        assert np.isnan(KKT_QP.primal_residual(np.array(x))), x
+        assert np.isnan(KKT_QP.dual_residual(np.array(x), KKT_Y, KKT_YB)), x
+    assert KKT_QP.primal_residual(np.array([2.0, -1.0])) == 1.0  # finite points as before: x2 >= 0 broken by 1
+
+
 def test_missing_values() -> None:
     no_x = QPSolution(status=Status.PRIMAL_INFEASIBLE, qp=KKT_QP)
     assert no_x.primal_residual() == float("inf")
