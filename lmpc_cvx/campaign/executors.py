@@ -17,26 +17,33 @@ from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExe
 from typing import Any
 
 from ..errors import InvalidArgumentError
+from ..kernels import background
 from .run import execute
 
 #: environment variables that make BLAS/OpenMP libraries use one thread per worker
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
 
 
+#: and the one that keeps a worker's cold start in the worker (:mod:`lmpc_cvx.kernels.background`):
+#: the workers already use every core
+SINGLE_PROCESS = {background.SWITCH: "0"}
+
+
 @contextlib.contextmanager
 def single_threaded() -> Iterator[None]:
-    """Set :data:`THREAD_VARIABLES` to 1 (where unset) for the processes started meanwhile."""
-    saved = {k: os.environ.get(k) for k in THREAD_VARIABLES}
-    for k in THREAD_VARIABLES:
-        os.environ.setdefault(k, "1")
+    """Set :data:`THREAD_VARIABLES` to 1 and :data:`SINGLE_PROCESS` (where unset) for the processes started now."""
+    values = {**dict.fromkeys(THREAD_VARIABLES, "1"), **SINGLE_PROCESS}
+    saved = {k: os.environ.get(k) for k in values}
+    for k, v in values.items():
+        os.environ.setdefault(k, v)
     try:
         yield
     finally:
-        for k, v in saved.items():
-            if v is None:
+        for k, old in saved.items():
+            if old is None:
                 os.environ.pop(k, None)
             else:
-                os.environ[k] = v
+                os.environ[k] = old
 
 
 def default_workers() -> int:

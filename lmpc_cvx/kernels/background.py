@@ -10,15 +10,21 @@ load from the cache as any cached kernel does.
 
 A kernel goes to the second process only where that can save time and cannot change a result:
 
-* the machine lets this process use two CPUs or more;
+* the machine lets this process use two CPUs or more, and the interpreter is a plain Python
+  (not a frozen application);
 * the kernel is cached (``cache=True``) and is neither compiled in this process nor in the
   cache for these types (:func:`start` loads a cached one at once);
-* ``LMPC_CVX_BACKGROUND_COMPILE`` is not ``0`` (set it to ``0`` to compile everything here).
+* ``LMPC_CVX_BACKGROUND_COMPILE`` is not ``0`` (set it to ``0`` to compile everything here;
+  a campaign's worker processes have it so, as they already use every CPU).
 
-The second process imports the kernels from the same ``sys.path`` and compiles the same source
-for the same types, so its cache entries are the ones this process would write. Whatever it
-does not leave in the cache (it failed, was killed, or the cache is not writable), this process
-compiles itself when it asks for the kernel: the background only ever saves time.
+The second process touches Numba's cache for its jobs' kernels only: the kernels they call are
+compiled there afresh, neither loaded from nor saved to the cache (Numba writes an entry's index
+before its data, so a reader between the two could take an older version's data; this process
+compiles the same helpers meanwhile). It imports the kernels from this process's ``sys.path``
+and checks that they come from the same source files; this process loads the jobs' entries only
+once it has exited. Whatever it does not leave in the cache (it failed, was stopped, or the
+cache is not writable), this process compiles itself when it asks for the kernel, after a
+warning: the background only ever saves time.
 """
 
 from __future__ import annotations
@@ -27,10 +33,12 @@ import os
 import pickle
 import subprocess
 import sys
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
 from numba.core.caching import FunctionCache
+from numba.core.compiler_lock import global_compiler_lock
 
 #: The environment variable that turns the background compilation off (``0``).
 SWITCH = "LMPC_CVX_BACKGROUND_COMPILE"
@@ -38,7 +46,9 @@ SWITCH = "LMPC_CVX_BACKGROUND_COMPILE"
 #: imports the same source), then :func:`_main` (the jobs' types are unpickled on that path).
 _BOOTSTRAP = f"import pickle, sys; sys.path[:] = pickle.load(sys.stdin.buffer); from {__name__} import _main; _main()"
 #: The longest wait for the second process [s]; after it, it is stopped and this process compiles.
-TIMEOUT = 300.0
+TIMEOUT = 60.0
+#: The second process's exit code when a kernel it imported is not from the source this process runs.
+OTHER_SOURCE = 3
 
 
 def _cpus() -> int:
@@ -50,12 +60,15 @@ def _cpus() -> int:
 
 
 def _cached(kernel: Any, argtypes: tuple[Any, ...]) -> bool:
-    """Whether ``kernel`` is compiled here for ``argtypes`` or loaded now from Numba's cache."""
+    """Whether ``kernel`` is compiled here for ``argtypes`` or in Numba's cache (then loaded as ``compile`` would)."""
     if tuple(argtypes) in kernel.overloads:
         return True
-    if kernel._cache.load_overload(argtypes, kernel.targetctx) is None:
-        return False
-    kernel.compile(argtypes)  # load it into the dispatcher
+    with global_compiler_lock:
+        cres = kernel._cache.load_overload(argtypes, kernel.targetctx)
+        if cres is None:
+            return False
+        kernel.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+        kernel.add_overload(cres)
     return True
 
 
@@ -75,16 +88,35 @@ class Compilation:
         self.names = names
 
     def wait(self) -> bool:
-        """Wait for the process (at most :data:`TIMEOUT`, then stop it); whether it compiled every kernel."""
-        process, self._process = self._process, None
+        """Wait for the process (at most :data:`TIMEOUT`, then stop it); whether it compiled every kernel.
+
+        A process that failed or was stopped is reported by a :class:`RuntimeWarning` (this
+        process then compiles its kernels when it needs them). An interruption of the wait
+        stops it too.
+        """
+        process = self._process
         if process is None:
             return not self.names
+        self._process = None
         try:
-            return process.wait(timeout=TIMEOUT) == 0
+            code = process.wait(timeout=TIMEOUT)
         except subprocess.TimeoutExpired:
+            code = None
+        except BaseException:  # an interrupt: no process left behind
             process.kill()
             process.wait()
-            return False
+            raise
+        if code is None:
+            process.kill()
+            process.wait()
+        if code != 0:
+            why = f"exit code {code}" if code is not None else f"stopped after {TIMEOUT:g} s"
+            warnings.warn(
+                f"the background compilation of {', '.join(self.names)} failed ({why}): this process compiles them",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        return code == 0
 
 
 def start(jobs: Sequence[tuple[Any, tuple[Any, ...]]]) -> Compilation:
@@ -101,7 +133,8 @@ def start(jobs: Sequence[tuple[Any, tuple[Any, ...]]]) -> Compilation:
         Its :meth:`~Compilation.wait` returns once the kernels are in the cache (or the process
         gave up); with nothing to compile, or no second CPU, no process is started.
     """
-    if os.environ.get(SWITCH, "1") == "0" or _cpus() < 2 or not sys.executable:
+    off = os.environ.get(SWITCH, "1") == "0" or getattr(sys, "frozen", False) or not sys.executable
+    if off or _cpus() < 2:
         return Compilation(None, ())
     todo = [
         (kernel, tuple(argtypes))
@@ -110,29 +143,52 @@ def start(jobs: Sequence[tuple[Any, tuple[Any, ...]]]) -> Compilation:
     ]
     if not todo:
         return Compilation(None, ())
-    payload = pickle.dumps(list(sys.path)) + pickle.dumps(
-        [(k.py_func.__module__, k.py_func.__name__, argtypes) for k, argtypes in todo]
-    )
-    process = subprocess.Popen(
-        [sys.executable, "-c", _BOOTSTRAP],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    described = [(k.py_func.__module__, k.py_func.__name__, k.py_func.__code__.co_filename, a) for k, a in todo]
+    payload = pickle.dumps(list(sys.path)) + pickle.dumps(described)
+    try:
+        process = subprocess.Popen(
+            [sys.executable, "-c", _BOOTSTRAP],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env={**os.environ, SWITCH: "0"},  # it never starts one of its own
+        )
+    except OSError:  # no process: this one compiles the kernels
+        return Compilation(None, ())
     assert process.stdin is not None
     try:
         process.stdin.write(payload)
         process.stdin.close()
-    except OSError:  # it died at start: this process compiles the kernels
+    except OSError:  # it died at start
         process.kill()
         process.wait()
         return Compilation(None, ())
-    return Compilation(process, tuple(f"{k.py_func.__module__}.{k.py_func.__name__}" for k, _ in todo))
+    return Compilation(process, tuple(f"{module}.{name}" for module, name, _, _ in described))
 
 
 def _main() -> None:
-    """The second process, once :data:`_BOOTSTRAP` set its ``sys.path``: compile each job read from stdin."""
+    """The second process, once :data:`_BOOTSTRAP` set its ``sys.path``: compile each job read from stdin.
+
+    Exits with :data:`OTHER_SOURCE` when a kernel's source file is not the one the first process
+    runs. Numba's cache is used for the jobs' kernels only.
+    """
     import importlib
 
-    for module, name, argtypes in pickle.load(sys.stdin.buffer):
-        getattr(importlib.import_module(module), name).compile(argtypes)
+    jobs = pickle.load(sys.stdin.buffer)
+    kernels = [getattr(importlib.import_module(module), name) for module, name, _, _ in jobs]
+    if any(k.py_func.__code__.co_filename != filename for k, (_, _, filename, _) in zip(kernels, jobs)):
+        sys.exit(OTHER_SOURCE)
+    mine = {k.py_func for k in kernels}
+    load, save = FunctionCache.load_overload, FunctionCache.save_overload
+
+    def load_mine(self: Any, sig: Any, target_context: Any) -> Any:
+        return load(self, sig, target_context) if self._py_func in mine else None
+
+    def save_mine(self: Any, sig: Any, data: Any) -> None:
+        if self._py_func in mine:
+            save(self, sig, data)
+
+    FunctionCache.load_overload = load_mine  # type: ignore[method-assign]
+    FunctionCache.save_overload = save_mine  # type: ignore[method-assign]
+    for kernel, (_, _, _, argtypes) in zip(kernels, jobs):
+        kernel.compile(argtypes)

@@ -30,6 +30,19 @@ from numba.extending import intrinsic
 _RETURNS: dict[Any, Any] = {}
 
 
+def declare(kernel: Any, restype: Any) -> None:
+    """Declare what ``kernel`` returns, for :func:`address` to check (:func:`by_address` declares its kernel's).
+
+    Parameters
+    ----------
+    kernel : numba Dispatcher
+        A kernel called by address (through another's :func:`by_address` call of the same arguments).
+    restype : numba type
+        What it returns.
+    """
+    _RETURNS[kernel] = restype
+
+
 def by_address(kernel: Any, restype: Any) -> Any:
     """An intrinsic ``call(address, *args)`` that calls ``kernel``'s native code at ``address``.
 
@@ -48,7 +61,7 @@ def by_address(kernel: Any, restype: Any) -> Any:
     intrinsic
         ``call(address, *args)`` returns what ``kernel(*args)`` returns, and raises what it raises.
     """
-    _RETURNS[kernel] = restype
+    declare(kernel, restype)
 
     def typed(address: Any, args: tuple[Any, ...]) -> Any:
         argtys = tuple(types.unliteral(a) for a in args)

@@ -37,7 +37,7 @@ from solvers.native import monotonic
 from ..kernels import HELPER, STAGE, background, njit
 from ..kernels.finish import certify_first, condensed_plan, dense_objective, sparse_objective, sparse_plan
 from ..kernels.horizon import linearize, predict
-from ..kernels.linking import address, by_address, optimize_size
+from ..kernels.linking import address, by_address, declare, optimize_size
 from ..kernels.qp import condense, contraction_row, sparse_values
 from ..kernels.records import Answer
 from ..kernels.reference import FIGURE_EIGHT, SINE, augment, figure_eight_derivatives, sine_derivatives
@@ -122,6 +122,7 @@ CONTRACTION, KERNELS = Settings._fields.index("contraction"), Settings._fields.i
 #: The calls by address: the derivatives (either trajectory's), the warm start, the linearization,
 #: condensing, the sparse QP's numbers.
 call_derivatives = by_address(sine_derivatives, types.none)
+declare(figure_eight_derivatives, types.none)  # called by the same call
 call_predict = by_address(predict, types.Tuple((types.float64, types.boolean)))
 call_linearize = by_address(linearize, types.none)
 call_condense, call_sparse_values = by_address(condense, types.boolean), by_address(sparse_values, types.none)
