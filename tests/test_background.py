@@ -108,3 +108,19 @@ def test_a_second_process_leaves_the_kernel_and_only_it_in_the_cache(twice: Any)
     entries = os.listdir(twice.stats.cache_path)
     assert any(e.startswith("only_here.twice-") for e in entries), entries
     assert not any(e.startswith("only_here.half-") for e in entries), entries
+
+
+def test_a_containers_cpu_quota_counts(tmp_path: Any) -> None:
+    """A control group's quota (v2's ``cpu.max``, v1's quota and period) limits the CPUs counted: one CPU's quota
+    is one CPU whatever the affinity; no quota (``max``, ``-1``) or no file, no limit."""
+    v2, v1, period = tmp_path / "cpu.max", tmp_path / "quota", tmp_path / "period"
+    v2.write_text("100000 100000\n")
+    assert background._quota([(str(v2), None)]) == 1.0
+    v2.write_text("max 100000\n")
+    assert background._quota([(str(v2), None)]) == float("inf")
+    v1.write_text("150000\n")
+    period.write_text("100000\n")
+    assert background._quota([(str(tmp_path / "none"), None), (str(v1), str(period))]) == 1.5
+    v1.write_text("-1\n")
+    assert background._quota([(str(v1), str(period))]) == float("inf")
+    assert background._quota([(str(tmp_path / "none"), None)]) == float("inf")

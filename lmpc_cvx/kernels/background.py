@@ -10,8 +10,8 @@ load from the cache as any cached kernel does.
 
 A kernel goes to the second process only where that can save time and cannot change a result:
 
-* the machine lets this process use two CPUs or more, and the interpreter is a plain Python
-  (not a frozen application);
+* the machine lets this process use two CPUs or more (its affinity, and a container's CPU
+  quota), and the interpreter is a plain Python (not a frozen application);
 * the kernel is cached (``cache=True``) and is neither compiled in this process nor in the
   cache for these types (:func:`start` loads a cached one at once);
 * ``LMPC_CVX_BACKGROUND_COMPILE`` is not ``0`` (set it to ``0`` to compile everything here;
@@ -51,12 +51,42 @@ TIMEOUT = 60.0
 OTHER_SOURCE = 3
 
 
-def _cpus() -> int:
-    """The CPUs this process may run on."""
+#: Where Linux's control groups (v2, then v1) give a CPU quota: ``(file, file of the period or None)``.
+_QUOTAS = (
+    ("/sys/fs/cgroup/cpu.max", None),
+    ("/sys/fs/cgroup/cpu/cpu.cfs_quota_us", "/sys/fs/cgroup/cpu/cpu.cfs_period_us"),
+)
+
+
+def _quota(quotas: Sequence[tuple[str, str | None]] = _QUOTAS) -> float:
+    """The CPUs a control group's quota allows this process (``inf`` without a quota, or where none is read).
+
+    A container limited to one CPU (``docker run --cpus 1``) still shows the machine's CPUs to
+    ``os.sched_getaffinity``; a second compiling process there would share the one CPU's time.
+    """
+    for quota_file, period_file in quotas:
+        try:
+            with open(quota_file) as f:
+                fields = f.read().split()
+            if period_file is not None:
+                with open(period_file) as f:
+                    fields.append(f.read().strip())
+            quota, period = fields[0], float(fields[1])
+        except (OSError, IndexError, ValueError):
+            continue
+        if quota in ("max", "-1") or period <= 0.0:
+            return float("inf")
+        return float(quota) / period
+    return float("inf")
+
+
+def _cpus() -> float:
+    """The CPUs this process may run on: its affinity, and a control group's quota."""
     try:
-        return len(os.sched_getaffinity(0))
+        count = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+        count = os.cpu_count() or 1
+    return min(float(count), _quota())
 
 
 def _cached(kernel: Any, argtypes: tuple[Any, ...]) -> bool:
