@@ -67,6 +67,7 @@ def twice(tmp_path: Any, monkeypatch: Any) -> Any:
     )
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.delitem(sys.modules, "only_here", raising=False)
+    monkeypatch.setenv(background.SWITCH, "1")  # whatever the environment of the tests says
     import only_here  # type: ignore[import-not-found]
 
     return only_here.twice
@@ -110,6 +111,20 @@ def test_a_second_process_leaves_the_kernel_and_only_it_in_the_cache(twice: Any)
     assert not any(e.startswith("only_here.half-") for e in entries), entries
 
 
+@two_cpus
+def test_the_second_process_reads_no_cache_entry_of_a_helper(twice: Any) -> None:
+    """The helper's entry in the cache, made unreadable here, is not read by the second process (reading it would
+    fail the process): it compiles the helper afresh."""
+    half = sys.modules["only_here"].half
+    assert half(3.0) == 1.5  # compiled and cached here
+    index = [e for e in os.listdir(half.stats.cache_path) if e.startswith("only_here.half-") and e.endswith(".nbi")]
+    assert len(index) == 1
+    with open(os.path.join(half.stats.cache_path, index[0]), "wb") as f:
+        f.write(b"not an index")
+    assert background.start([(twice, (numba.float64,))]).wait() is True
+    assert twice(1.5) == 3.0 and twice.stats.cache_hits
+
+
 def test_a_containers_cpu_quota_counts(tmp_path: Any) -> None:
     """A control group's quota (v2's ``cpu.max``, v1's quota and period) limits the CPUs counted: one CPU's quota
     is one CPU whatever the affinity; no quota (``max``, ``-1``) or no file, no limit."""
@@ -124,3 +139,5 @@ def test_a_containers_cpu_quota_counts(tmp_path: Any) -> None:
     v1.write_text("-1\n")
     assert background._quota([(str(v1), str(period))]) == float("inf")
     assert background._quota([(str(tmp_path / "none"), None)]) == float("inf")
+    v2.write_text("abc 100000\n")  # unreadable: as no quota
+    assert background._quota([(str(v2), None)]) == float("inf")

@@ -71,12 +71,12 @@ def _quota(quotas: Sequence[tuple[str, str | None]] = _QUOTAS) -> float:
             if period_file is not None:
                 with open(period_file) as f:
                     fields.append(f.read().strip())
-            quota, period = fields[0], float(fields[1])
+            if fields[0] in ("max", "-1"):
+                return float("inf")
+            quota, period = float(fields[0]), float(fields[1])
         except (OSError, IndexError, ValueError):
             continue
-        if quota in ("max", "-1") or period <= 0.0:
-            return float("inf")
-        return float(quota) / period
+        return quota / period if period > 0.0 else float("inf")
     return float("inf")
 
 
@@ -90,14 +90,20 @@ def _cpus() -> float:
 
 
 def _cached(kernel: Any, argtypes: tuple[Any, ...]) -> bool:
-    """Whether ``kernel`` is compiled here for ``argtypes`` or in Numba's cache (then loaded as ``compile`` would)."""
-    if tuple(argtypes) in kernel.overloads:
-        return True
+    """Whether ``kernel`` is compiled here for ``argtypes`` or in Numba's cache (then loaded as ``compile`` loads it).
+
+    The steps of ``Dispatcher.compile`` on a cache hit, without its compiling on a miss.
+    """
+    sig = tuple(argtypes)
     with global_compiler_lock:
-        cres = kernel._cache.load_overload(argtypes, kernel.targetctx)
+        if sig in kernel.overloads:
+            return True
+        cres = kernel._cache.load_overload(sig, kernel.targetctx)
         if cres is None:
             return False
-        kernel.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+        kernel._cache_hits[sig] += 1
+        if not cres.objectmode:
+            kernel.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
         kernel.add_overload(cres)
     return True
 
@@ -116,6 +122,13 @@ class Compilation:
     def __init__(self, process: subprocess.Popen[bytes] | None, names: tuple[str, ...]) -> None:
         self._process = process
         self.names = names
+
+    def stop(self) -> None:
+        """Stop the process, if any, and reap it (this process compiles what it was compiling)."""
+        process, self._process = self._process, None
+        if process is not None:
+            process.kill()
+            process.wait()
 
     def wait(self) -> bool:
         """Wait for the process (at most :data:`TIMEOUT`, then stop it); whether it compiled every kernel.
@@ -200,15 +213,11 @@ def _main() -> None:
     """The second process, once :data:`_BOOTSTRAP` set its ``sys.path``: compile each job read from stdin.
 
     Exits with :data:`OTHER_SOURCE` when a kernel's source file is not the one the first process
-    runs. Numba's cache is used for the jobs' kernels only.
+    runs. Numba's cache is used for the jobs' kernels only, from before anything is imported.
     """
     import importlib
 
-    jobs = pickle.load(sys.stdin.buffer)
-    kernels = [getattr(importlib.import_module(module), name) for module, name, _, _ in jobs]
-    if any(k.py_func.__code__.co_filename != filename for k, (_, _, filename, _) in zip(kernels, jobs)):
-        sys.exit(OTHER_SOURCE)
-    mine = {k.py_func for k in kernels}
+    mine: set[Any] = set()  # the jobs' Python functions, once imported
     load, save = FunctionCache.load_overload, FunctionCache.save_overload
 
     def load_mine(self: Any, sig: Any, target_context: Any) -> Any:
@@ -220,5 +229,10 @@ def _main() -> None:
 
     FunctionCache.load_overload = load_mine  # type: ignore[method-assign]
     FunctionCache.save_overload = save_mine  # type: ignore[method-assign]
+    jobs = pickle.load(sys.stdin.buffer)
+    kernels = [getattr(importlib.import_module(module), name) for module, name, _, _ in jobs]
+    if any(k.py_func.__code__.co_filename != filename for k, (_, _, filename, _) in zip(kernels, jobs)):
+        sys.exit(OTHER_SOURCE)
+    mine.update(k.py_func for k in kernels)
     for kernel, (_, _, _, argtypes) in zip(kernels, jobs):
         kernel.compile(argtypes)

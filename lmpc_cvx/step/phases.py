@@ -315,6 +315,22 @@ def addresses(buffers: Any, settings: tuple[Any, ...], out: Any, P: Any, timespe
         vals, beq, q = b.sparse
         qp_kernel, qp_types = sparse_values, tuple(map(f, (b.lin, b.ws.u_bar, b.costs.W, b.box, vals, beq, q)))
     elsewhere = background.start([(linearize, linearizing), (qp_kernel, qp_types)])
+    try:
+        _compile_here(b, s, settings, out, P, timespec, kernels)
+    except BaseException:  # an interrupt or an error while compiling here: no process left behind
+        elsewhere.stop()
+        raise
+    elsewhere.wait()
+    kernels[LINEARIZE] = address(linearize, linearizing)
+    kernels[QP] = address(qp_kernel, qp_types)
+    return tuple(kernels)
+
+
+def _compile_here(
+    b: Any, s: Settings, settings: tuple[Any, ...], out: Any, P: Any, timespec: Any, kernels: list[int]
+) -> None:
+    """The addresses of the derivatives, the warm start, the prepare and the finish into ``kernels``."""
+    f = numba.typeof
     if s.kind in (SINE, FIGURE_EIGHT):
         kernel = sine_derivatives if s.kind == SINE else figure_eight_derivatives
         kernels[DERIVATIVES] = address(kernel, (f(b.t), f(s.params), f(b.D)))
@@ -329,7 +345,3 @@ def addresses(buffers: Any, settings: tuple[Any, ...], out: Any, P: Any, timespe
     else:
         kernels[PREPARE_KERNEL] = address(prepare_sparse, prepared)
         kernels[FINISH_KERNEL] = address(finish_sparse, (*common, f(out), f(P)))
-    elsewhere.wait()
-    kernels[LINEARIZE] = address(linearize, linearizing)
-    kernels[QP] = address(qp_kernel, qp_types)
-    return tuple(kernels)
