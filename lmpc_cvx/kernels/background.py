@@ -213,7 +213,8 @@ def _main() -> None:
     """The second process, once :data:`_BOOTSTRAP` set its ``sys.path``: compile each job read from stdin.
 
     Exits with :data:`OTHER_SOURCE` when a kernel's source file is not the one the first process
-    runs. Numba's cache is used for the jobs' kernels only, from before anything is imported.
+    runs. Numba's cache is used for the jobs' kernels only, from before the jobs are read (importing the
+    package compiles nothing).
     """
     import importlib
 
