@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import json
 import os
-import subprocess
 import sys
 from typing import Any
 
@@ -14,47 +12,6 @@ import pytest
 from lmpc_cvx.kernels import background
 
 two_cpus = pytest.mark.skipif(background._cpus() < 2, reason="the background compilation needs two CPUs")
-
-#: A process with an empty cache that runs two steps of both forms and prints, as JSON, the
-#: kernels it compiled itself.
-_PROCESS = """
-import json
-from numba.core import event
-
-compiled = []
-
-
-class Compiles(event.Listener):
-    def on_start(self, e):
-        function = e.data["dispatcher"].py_func
-        compiled.append(f"{function.__module__}.{function.__qualname__}")
-
-    def on_end(self, e):
-        pass
-
-
-event.register("numba:compile", Compiles())
-from lmpc_cvx import LMPC, run_scenario, scenario
-
-sc = scenario("paper-case1-disturbed")
-for backend, form in (("daqp", "condensed"), ("osqp", "sparse")):
-    run_scenario(sc, LMPC(sc.model, sc.trajectory, backend, form=form), steps=2)
-print(json.dumps(compiled))
-"""
-
-
-@two_cpus
-def test_a_cold_start_compiles_the_linearization_and_the_qp_elsewhere(tmp_path: Any) -> None:
-    """In an empty cache the step's linearization and QP kernels are compiled by the second process, not by this one
-    (the others are)."""
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), background.SWITCH: "1"}
-    run = subprocess.run(  # from tmp_path: the installed package, not the source tree of the working directory
-        [sys.executable, "-c", _PROCESS], env=env, cwd=tmp_path, capture_output=True, text=True, check=True
-    )
-    here = set(json.loads(run.stdout.splitlines()[-1]))
-    assert "lmpc_cvx.kernels.horizon.predict" in here and "lmpc_cvx.step.phases.prepare_condensed" in here
-    for kernel in ("horizon.linearize", "qp.condense", "qp.sparse_values"):
-        assert f"lmpc_cvx.kernels.{kernel}" not in here, here
 
 
 @pytest.fixture

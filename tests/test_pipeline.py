@@ -488,16 +488,23 @@ print(" ".join(name for name in compiled if name.startswith(("lmpc_cvx", "solver
 
 def test_a_second_process_loads_every_kernel_of_the_step_from_the_cache(tmp_path: Any) -> None:
     """The entries, the kernels they call by address and the plant's are cached (Numba's ``cache=True``): in an empty
-    cache a first process compiles them (both forms), a second one compiles none of them."""
+    cache a first process compiles them (both forms), a second one compiles none of them. With two CPUs the first
+    process leaves the linearization and the QP's kernels to the background compilation
+    (:mod:`lmpc_cvx.kernels.background`), which compiles them in a process of its own."""
     import os
     import subprocess
     import sys
 
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    from lmpc_cvx.kernels import background
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), background.SWITCH: "1"}
     command = [sys.executable, "-c", _SECOND_PROCESS]
     first, second = (
         subprocess.run(command, env=env, capture_output=True, text=True, check=True).stdout.split() for _ in "12"
     )
     for kernel in ("step.compiled.condensed_step", "step.compiled.sparse_step", "kernels.horizon.predict"):
         assert f"lmpc_cvx.{kernel}" in first, first
+    elsewhere = ("kernels.horizon.linearize", "kernels.qp.condense", "kernels.qp.sparse_values")
+    if background._cpus() >= 2:
+        assert not any(f"lmpc_cvx.{kernel}" in first for kernel in elsewhere), first
     assert second == []
