@@ -50,6 +50,7 @@ and ``obj``.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any, NamedTuple
@@ -57,9 +58,12 @@ from typing import Any, NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
+from ._compiled import AVAILABLE
 from .answers import RawResult
 from .backend import BackendBase
 from .errors import InvalidOptionError, InvalidQPError, NativeSolverError
+from .hpipm_kernels import A_OUTSIDE, NOT_IDENTITY, P_OUTSIDE, guess_kkt, load_block, load_block_numpy
+from .hpipm_library import LIBRARY_DIR
 from .hpipm_map import StageMap
 from .hpipm_native import ARG_SETTINGS, MODES, HPIPMProblem, library_path
 from .hpipm_shortcut import ActiveSetGuess, GuessAnswer, kkt_residuals
@@ -68,6 +72,11 @@ from .qp import QP, Status
 __all__ = ["HPIPMBackend"]
 
 _NAMES = {0: "SUCCESS", 1: "MAX_ITER", 2: "MIN_STEP", 3: "NAN_SOL", 4: "INCONS_EQ"}
+_BROKEN = {
+    P_OUTSIDE: "hpipm: P couples variables of different stages (not the declared stage structure)",
+    A_OUTSIDE: "hpipm: A has an entry outside the declared stage structure",
+    NOT_IDENTITY: "hpipm: a dynamics row's coefficient of x_{k+1} is not 1",
+}
 
 
 class _Guessed(NamedTuple):
@@ -122,6 +131,9 @@ class HPIPMBackend(BackendBase):
         """``("casadi", "hpipm")`` when CasADi or the HPIPM library in it is missing, else ``None``."""
         missing = super().missing_requirement()
         if missing is None and library_path() is None:
+            folder = os.environ.get(LIBRARY_DIR, "")
+            if folder:
+                return (f"libhpipm in the folder named by {LIBRARY_DIR} ({folder!r})", cls.extra)
             return ("casadi (a build shipping libhpipm)", cls.extra)
         return missing
 
@@ -211,8 +223,23 @@ class HPIPMBackend(BackendBase):
             gather[start[field] + dst] = base[side] + src
             gather[start[field] + off] = zero  # masked off: HPIPM reads a 0.0 it does not use
         self._values_buffer = np.zeros(zero + 1)
-        self._slices = [slice(b, b + n) for b, n in zip(base.values(), lengths)]
-        self._gather, self._sign = gather, (sign if (sign < 0).any() else None)
+        self._bases = np.array(list(base.values()), dtype=np.int64)
+        self._gather, self._sign = gather, sign
+        self._checks = (smap.P_outside, smap.A_outside, smap.identity)
+        self._maps = self._solution_maps()
+
+    def _solution_maps(self) -> tuple[np.ndarray, ...]:
+        """The maps of :func:`~solvers.hpipm_kernels.guess_kkt`: from a guess (``z``, multipliers) to the QP."""
+        smap, guess = self._map, self._guess
+        if guess is None:
+            return ()
+        x_from = np.empty(self._n, dtype=np.int64)
+        for field, js, src in smap.x_parts:
+            x_from[js] = src if field == "u" else guess._n_u + src
+        n_lam_b = guess._n_lam[0]
+        (dyn, dyn_src), (gen, gen_src), (jb, bnd_src) = smap.y_dyn, smap.y_gen, smap.y_bnd
+        ints = lambda a: np.ascontiguousarray(a, dtype=np.int64)  # noqa: E731
+        return tuple(ints(a) for a in (x_from, dyn, guess._n_ux + dyn_src, gen, n_lam_b + gen_src, jb, bnd_src))
 
     def _update(self, qp: QP) -> None:
         if self._same_P_pattern(qp):
@@ -226,23 +253,16 @@ class HPIPMBackend(BackendBase):
         With the active-set guess the packing waits for the interior point (:meth:`_run`), which
         a verified guess does not need.
         """
-        smap, problem = self._map, self._problem
         P = self._P_values(qp)
         A = qp.A_data()
-        if smap.P_outside.size and np.any(P[smap.P_outside]):
-            raise InvalidQPError("hpipm: P couples variables of different stages (not the declared stage structure)")
-        if smap.A_outside.size and np.any(A[smap.A_outside]):
-            raise InvalidQPError("hpipm: A has an entry outside the declared stage structure")
-        if smap.identity.size and not np.all(A[smap.identity] == 1.0):
-            raise InvalidQPError("hpipm: a dynamics row's coefficient of x_{k+1} is not 1")
-        values, slices = self._values_buffer, self._slices
         lb, ub = qp.bounds()
-        for part, value in zip(slices, (P, A, qp.q, qp.l, qp.u, lb, ub)):
-            values[part] = value
+        problem = self._problem
+        sources = (P, A, qp.q, qp.l, qp.u, lb, ub)
         block = problem.block  # type: ignore[union-attr]
-        np.take(values, self._gather, out=block)
-        if self._sign is not None:
-            np.multiply(block, self._sign, out=block)
+        load = load_block if AVAILABLE else load_block_numpy
+        code = load(sources, self._bases, self._values_buffer, self._gather, self._sign, block, self._checks)
+        if code:
+            raise InvalidQPError(_BROKEN[code])
         if self._guess is None:
             problem.set_all()  # type: ignore[union-attr]
         self._packed = self._guess is None
@@ -296,19 +316,28 @@ class HPIPMBackend(BackendBase):
         leave free) puts 1e15-sized numbers into the guess, whose cancellation can break the
         dynamics while HPIPM's side of the checks still holds.
         """
-        smap, guess, z = self._map, self._guess, answer.z
-        n_u = guess._n_u  # type: ignore[union-attr]
-        x = np.empty(self._n)
-        for field, js, src in smap.x_parts:
-            x[js] = z[src] if field == "u" else z[n_u + src]
+        P: Any = qp.P
+        A: Any = qp.A
+        if not (AVAILABLE and sp.isspmatrix_csc(P) and sp.isspmatrix_csc(A)):
+            return self._stationary_numpy(qp, answer)
+        lb, ub = qp.bounds()
+        x, y, y_bounds = np.empty(self._n), np.empty(self._m), np.empty(self._n)
+        matrices = (P.indptr, P.indices, P.data, A.indptr, A.indices, A.data, qp.q, qp.l, qp.u, lb, ub)
+        dual, dual_scale, primal, primal_scale = guess_kkt(answer.z, answer.lam, self._maps, matrices, (x, y, y_bounds))
+        if not (dual <= self.eps_abs * dual_scale and primal <= self.eps_abs * primal_scale):
+            return None
+        return _Guessed(x, y, y_bounds, answer.active)
+
+    def _stationary_numpy(self, qp: QP, answer: GuessAnswer) -> _Guessed | None:
+        """:meth:`_stationary` in NumPy (for matrices other than CSC, or without Numba)."""
+        x_from, dyn, dyn_src, gen, gen_src, jb, bnd_src = self._maps
+        z, lam = answer.z, answer.lam
+        x = z[x_from]
         y = np.zeros(self._m)
-        rows, src = smap.y_dyn
-        y[rows] = -z[guess._n_ux + src]  # type: ignore[union-attr]  # HPIPM's pi multiplies A x + B u + b - x_{k+1}
-        rows, src = smap.y_gen
-        y[rows] = answer.y_rows[src]
+        y[dyn] = -z[dyn_src]  # HPIPM's pi multiplies A x + B u + b - x_{k+1}
+        y[gen] = lam[gen_src]
         y_bounds = np.zeros(self._n)
-        js, src = smap.y_bnd
-        y_bounds[js] = answer.y_bounds[src]
+        y_bounds[jb] = lam[bnd_src]
         dual, dual_scale, primal, primal_scale = kkt_residuals(qp, x, y, y_bounds)
         if not (dual <= self.eps_abs * dual_scale and primal <= self.eps_abs * primal_scale):
             return None

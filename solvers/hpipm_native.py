@@ -23,15 +23,13 @@ finite numbers reach the solver; the components without any finite bound are lef
 from __future__ import annotations
 
 import ctypes
-import functools
-import importlib.util
-import os
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from .errors import NativeSolverError
+from .hpipm_library import library, library_path
 
 __all__ = ["FIELDS", "SOL_FIELDS", "HPIPMProblem", "field_sizes", "library", "library_path"]
 
@@ -94,69 +92,6 @@ ARG_SETTINGS: dict[str, type] = {
 MODES = {"speed_abs": 0, "speed": 1, "balance": 2, "robust": 3}
 
 _VOID = ctypes.c_void_p
-_SIZES = (
-    "d_ocp_qp_dim_strsize",
-    "d_ocp_qp_dim_memsize",
-    "d_ocp_qp_strsize",
-    "d_ocp_qp_memsize",
-    "d_ocp_qp_sol_strsize",
-    "d_ocp_qp_sol_memsize",
-    "d_ocp_qp_ipm_arg_strsize",
-    "d_ocp_qp_ipm_arg_memsize",
-    "d_ocp_qp_ipm_ws_strsize",
-    "d_ocp_qp_ipm_ws_memsize",
-)
-
-
-def library_path() -> str | None:
-    """The path of CasADi's ``libhpipm.so`` (without importing CasADi), or ``None`` when absent.
-
-    Returns
-    -------
-    str or None
-        The library's path in CasADi's package directory.
-    """
-    spec = importlib.util.find_spec("casadi")
-    if spec is None or not spec.submodule_search_locations:
-        return None
-    for folder in spec.submodule_search_locations:
-        for name in ("libhpipm.so", "libhpipm.dylib", "hpipm.dll", "libhpipm.dll"):
-            path = os.path.join(folder, name)
-            if os.path.exists(path):
-                return path
-    return None
-
-
-@functools.cache
-def library() -> ctypes.CDLL:
-    """HPIPM's shared library, loaded once (BLASFEO first, globally, for its symbols).
-
-    Returns
-    -------
-    ctypes.CDLL
-        The library, with the result types of its size functions set.
-
-    Raises
-    ------
-    NativeSolverError
-        If CasADi ships no HPIPM library, or it cannot be loaded.
-    """
-    path = library_path()
-    if path is None:
-        raise NativeSolverError("CasADi's package directory holds no HPIPM library (libhpipm)")
-    folder = os.path.dirname(path)
-    for name in ("libblasfeo.so", "libblasfeo.dylib", "blasfeo.dll", "libblasfeo.dll"):
-        blasfeo = os.path.join(folder, name)
-        if os.path.exists(blasfeo):
-            ctypes.CDLL(blasfeo, mode=ctypes.RTLD_GLOBAL)
-            break
-    try:
-        lib = ctypes.CDLL(path)
-    except OSError as exc:
-        raise NativeSolverError(f"HPIPM's library {path} cannot be loaded: {exc}") from None
-    for name in _SIZES:
-        getattr(lib, name).restype = ctypes.c_size_t
-    return lib
 
 
 def field_sizes(

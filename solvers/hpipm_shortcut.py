@@ -42,7 +42,8 @@ from typing import Any, NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
-from ._compiled import AVAILABLE, njit
+from ._compiled import AVAILABLE
+from .hpipm_kernels import csc_kkt, inequality_values, violated
 from .hpipm_map import StageMap
 from .hpipm_native import HPIPMProblem
 
@@ -61,12 +62,13 @@ class GuessAnswer(NamedTuple):
     """A verified answer of the guess, in HPIPM's solution layout.
 
     ``z`` is ``[u, x, pi]`` (the flat ``sol_flat`` arrays of the inputs, the states and the
-    dynamics' multipliers, one after the other); ``y_bounds`` and ``y_rows`` are the signed
-    multipliers ``lam_u - lam_l`` in the layout of ``lam_lb`` and ``lam_lg`` (zero off the
-    active set); ``active`` the number of inequalities held.
+    dynamics' multipliers, one after the other); ``lam`` the signed multipliers ``lam_u -
+    lam_l`` in the layout of ``lam_lb`` then ``lam_lg`` (zero off the active set), of which
+    ``y_bounds`` and ``y_rows`` are the two parts; ``active`` the number of inequalities held.
     """
 
     z: np.ndarray
+    lam: np.ndarray
     y_bounds: np.ndarray
     y_rows: np.ndarray
     active: int
@@ -134,6 +136,7 @@ class ActiveSetGuess:
         lam_g = np.concatenate(([0], np.cumsum([v.size for v in problem.sol["lam_lg"]])))
         n_lam_b = int(lam_b[-1])
         self._rows: list[tuple[int, int, slice, slice, np.ndarray, np.ndarray]] = []
+        table: list[tuple[int, ...]] = []  # the rows for the kernels (hpipm_kernels.inequality_values)
         count = 0
         for k in range(st.N + 1):
             local = 0  # the place in the stage's [bu, bx] of HPIPM's lam_lb
@@ -163,6 +166,18 @@ class ActiveSetGuess:
                 u_k = slice(int(sol_u[k]), int(sol_u[k + 1]))
                 x_k = slice(int(n_u + sol_x[k]), int(n_u + sol_x[k + 1]))
                 self._rows.append((k, count, u_k, x_k, C, D))
+                table.append(
+                    (
+                        count,
+                        ng,
+                        u_k.start,
+                        st.nu[k],
+                        x_k.start,
+                        st.nx[k],
+                        start["C"] + off["C"][k],
+                        start["D"] + off["D"][k],
+                    )
+                )
                 count += ng
         ints = lambda parts: np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)  # noqa: E731
         self._pos, self._src = ints(pos), ints(src)
@@ -170,17 +185,23 @@ class ActiveSetGuess:
         self._lmask = np.concatenate([m[0] for m in smap.masks]).astype(bool)
         self._umask = np.concatenate([m[1] for m in smap.masks]).astype(bool)
         self._count = count
+        self._bounds, self._sides, self._side_masks = (
+            (self._pos, self._src),
+            (self._lo, self._hi),
+            (self._lmask, self._umask),
+        )
+        self._table = np.array(table, dtype=np.int64).reshape(-1, 8)
+        self._c = np.empty(count)
+        self._broken, self._above = np.zeros(MAX_ACTIVE + 1, np.int64), np.zeros(MAX_ACTIVE + 1, np.bool_)
         self._lam = ints(lam)  # into [lam_lb, lam_lg] flat
         self._n_lam = (n_lam_b, int(lam_g[-1]))
         self._n_u, self._n_ux = n_u, n_u + problem.sol_flat["x"].size
         self._applies = not any(len(e) for e in smap.idxe)
 
-    def _values(self, ux: np.ndarray) -> np.ndarray:
-        """Every inequality's value at a solution ``[u, x]``: the bounded components, ``C_k x_k + D_k u_k``."""
-        c = np.empty(self._count)
-        c[self._pos] = ux[self._src]
-        for _, first, u_k, x_k, C, D in self._rows:
-            c[first : first + C.shape[0]] = C @ ux[x_k] + D @ ux[u_k]
+    def _values(self, ux: np.ndarray, c: np.ndarray | None = None) -> np.ndarray:
+        """Every inequality's value at a solution ``[u, x, ...]``: the bounded components, ``C_k x_k + D_k u_k``."""
+        c = np.empty(self._count) if c is None else c
+        inequality_values(ux, self._bounds, self._table, self.main.block, c)
         return c
 
     def _direction(self, i: int) -> None:
@@ -230,18 +251,16 @@ class ActiveSetGuess:
         if free.solve()[0] != 0:
             return None
         z0 = self._solution()
-        n_ux = self._n_ux
-        c0 = self._values(z0[:n_ux])
-        lo, hi = main.block[self._lo], main.block[self._hi]
-        tol = self.tol
-        above = self._umask & (c0 > hi + tol)
-        active = np.flatnonzero((self._lmask & (c0 < lo - tol)) | above)
-        if active.size == 0:
-            return self._answer(z0, active, np.zeros(0))
-        if active.size > MAX_ACTIVE:
+        c0 = self._values(z0, self._c)
+        block, tol = main.block, self.tol
+        k = violated(c0, block, self._sides, self._side_masks, tol, self._broken, self._above)
+        if k == 0:
+            return self._answer(z0, self._broken[:0], np.zeros(0))
+        if k > MAX_ACTIVE:
             return None
-        k = active.size
-        Z = np.empty((z0.size, k))
+        active, upper = self._broken[:k].copy(), self._above[:k].copy()
+        n_ux = self._n_ux
+        Z = np.empty((z0.size, k), order="F")  # its columns contiguous, as the kernels read them
         for j in range(k):
             self._direction(int(active[j]))
             Z[:, j] = self._solution()
@@ -251,8 +270,7 @@ class ActiveSetGuess:
         S = C[active]
         if not (np.diag(S) < 0.0).all():  # a_i' z_i = -a_i' M a_i < 0 unless M a_i = 0
             return None
-        upper = above[active]
-        rhs = np.where(upper, hi[active], lo[active]) - c0[active]
+        rhs = np.where(upper, block[self._hi[active]], block[self._lo[active]]) - c0[active]
         if k == 1:
             s = rhs / S[0]
         else:
@@ -260,66 +278,17 @@ class ActiveSetGuess:
                 s = np.linalg.solve(S, rhs)
             except np.linalg.LinAlgError:
                 return None
-        c = c0 + C @ s
         if np.where(upper, s < -tol, s > tol).any():
             return None
-        if (self._lmask & (c < lo - tol)).any() or (self._umask & (c > hi + tol)).any():
+        c = c0 + C @ s
+        if violated(c, block, self._sides, self._side_masks, tol, self._broken, self._above):
             return None
         return self._answer(z0 + Z @ s, active, s)
 
     def _answer(self, z: np.ndarray, active: np.ndarray, s: np.ndarray) -> GuessAnswer:
         y = np.zeros(sum(self._n_lam))
         y[self._lam[active]] = s
-        return GuessAnswer(z, y[: self._n_lam[0]], y[self._n_lam[0] :], int(active.size))
-
-
-@njit(cache=True)
-def _csc_kkt(P, A, x, q, y, y_bounds, rows, bounds):
-    """The KKT residuals of ``(x, y, y_bounds)`` (see :func:`kkt_residuals`).
-
-    ``P``, ``A``: ``(indptr, indices, data)`` of CSC matrices; ``rows``: ``(l, u)``; ``bounds``:
-    ``(lb, ub)``.
-    """
-    P_ptr, P_idx, P_val = P
-    A_ptr, A_idx, A_val = A
-    l, u = rows
-    lb, ub = bounds
-    n, m = x.shape[0], l.shape[0]
-    Px, Ax = np.zeros(n), np.zeros(m)
-    for j in range(n):
-        xj = x[j]
-        for k in range(P_ptr[j], P_ptr[j + 1]):
-            Px[P_idx[k]] += P_val[k] * xj
-        for k in range(A_ptr[j], A_ptr[j + 1]):
-            Ax[A_idx[k]] += A_val[k] * xj
-    dual, dual_scale, primal, primal_scale = 0.0, 1.0, 0.0, 1.0
-    for j in range(n):
-        aty = 0.0
-        for k in range(A_ptr[j], A_ptr[j + 1]):
-            aty += A_val[k] * y[A_idx[k]]
-        r = abs(Px[j] + q[j] + aty + y_bounds[j])
-        dual = max(dual, r if r == r else np.inf)  # NaN counts as the worst
-        dual_scale = max(dual_scale, abs(q[j]), abs(Px[j]), abs(aty))
-        primal = max(primal, _side_residual(x[j], lb[j], ub[j], y_bounds[j]))
-        primal_scale = max(primal_scale, abs(x[j]))
-    for i in range(m):
-        primal = max(primal, _side_residual(Ax[i], l[i], u[i], y[i]))
-        primal_scale = max(primal_scale, abs(Ax[i]))
-    return dual, dual_scale, primal, primal_scale
-
-
-@njit(cache=True)
-def _side_residual(value, lower, upper, multiplier):
-    """How far ``lower <= value <= upper`` fails, and (complementarity) how far a side whose
-    multiplier is nonzero (``> 0``: the upper one, ``< 0``: the lower one) is from holding tight."""
-    if value != value or multiplier != multiplier:  # NaN: the worst
-        return np.inf
-    r = max(lower - value, value - upper, 0.0)
-    if multiplier > 0.0:
-        r = max(r, abs(upper - value))
-    elif multiplier < 0.0:
-        r = max(r, abs(value - lower))
-    return r
+        return GuessAnswer(z, y, y[: self._n_lam[0]], y[self._n_lam[0] :], int(active.size))
 
 
 def kkt_residuals(qp: Any, x: np.ndarray, y: np.ndarray, y_bounds: np.ndarray) -> tuple[float, float, float, float]:
@@ -347,7 +316,7 @@ def kkt_residuals(qp: Any, x: np.ndarray, y: np.ndarray, y_bounds: np.ndarray) -
     P, A = qp.P, qp.A
     if AVAILABLE and sp.isspmatrix_csc(P) and sp.isspmatrix_csc(A):
         csc = (P.indptr, P.indices, P.data), (A.indptr, A.indices, A.data)
-        return _csc_kkt(*csc, x, qp.q, y, y_bounds, (qp.l, qp.u), (lb, ub))
+        return csc_kkt(*csc, x, qp.q, y, y_bounds, (qp.l, qp.u), (lb, ub))
     Px, Ax, Aty = P @ x, A @ x, A.T @ y
     stationary = np.abs(Px + qp.q + Aty + y_bounds)
     sides = [

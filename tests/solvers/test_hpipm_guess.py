@@ -163,3 +163,41 @@ def test_a_nan_fails_the_kkt_check(name: str) -> None:
         x[0] = np.nan
         dual, _, primal, _ = kkt_residuals(qp, x, *point[1:])
         assert dual == np.inf and primal == np.inf
+
+
+@pytest.mark.parametrize("name", HPIPM)
+def test_the_compiled_load_and_check_are_the_numpy_ones(name: str) -> None:
+    """The backend's compiled load (``hpipm_kernels.load_block``) fills HPIPM's block bit for bit
+    as its NumPy route does, and names the same broken structure; the compiled check of a guess
+    (``guess_kkt``) accepts where the NumPy route does, with its ``x``, ``y``, ``y_bounds`` bit for bit."""
+    from solvers.hpipm_kernels import load_block, load_block_numpy
+
+    checked = 0
+    for seed in range(6):
+        qp = widened(seed, 8.0)
+        backend = get_backend(name)
+        backend.solve(qp)
+        args = backend._bases, backend._values_buffer, backend._gather, backend._sign
+        P, A, (lb, ub) = backend._P_values(qp), qp.A_data(), qp.bounds()
+        blocks = []
+        for load in (load_block, load_block_numpy):
+            block = np.full_like(backend._problem.block, np.nan)
+            assert load((P, A, qp.q, qp.l, qp.u, lb, ub), *args, block, backend._checks) == 0
+            blocks.append(block)
+        assert np.array_equal(blocks[0], blocks[1]) and np.isfinite(blocks[0]).all()
+        broken = A.copy()
+        broken[backend._checks[2][0]] = 2.0  # a dynamics coefficient of x_{k+1}
+        sources = (P, broken, qp.q, qp.l, qp.u, lb, ub)
+        codes = [load(sources, *args, blocks[0], backend._checks) for load in (load_block, load_block_numpy)]
+        assert codes[0] == codes[1] == 3
+        backend._load(qp)
+        answer = backend._guess.solve()
+        if answer is None:
+            continue
+        compiled, numpy = backend._stationary(qp, answer), backend._stationary_numpy(qp, answer)
+        assert (compiled is None) == (numpy is None)
+        if compiled is not None:
+            checked += 1
+            for a, b in zip(compiled[:3], numpy[:3]):
+                assert np.array_equal(a, b)
+    assert checked  # some of the QPs were answered by the guess
