@@ -22,9 +22,13 @@ out of HPIPM's ``idxbx``/``idxbu``, and an infinite side of a bound or row is sw
 by HPIPM's mask of that side. Equalities (``l = u``, fixed variables) are declared as such.
 Update path: the numbers are gathered into HPIPM's stage arrays and packed by
 ``d_ocp_qp_set_all``; the solve is ``d_ocp_qp_ipm_solve`` and ``d_ocp_qp_sol_get_all``.
-Interior point: a primal warm start is ignored. HPIPM has no time limit and no
-infeasibility detection (an infeasible QP ends at the iteration limit or at HPIPM's
-minimal step, both non-usable statuses).
+Interior point: a primal warm start is ignored. HPIPM has no infeasibility detection (an
+infeasible QP ends at the iteration limit or at HPIPM's minimal step, both non-usable
+statuses) and no time limit of its own: a ``time_limit`` caps the interior point's
+iterations instead, at the time left over the time of one iteration (the last interior
+point's, or before any the guess's one factorization), and an interior point stopped by
+that cap, or not started because no iteration fits, is :attr:`~solvers.Status.TIME_LIMIT`.
+The guess is not limited (one factorization), nor the load of the QP before it.
 
 Active-set guess (:mod:`solvers.hpipm_shortcut`, on by default for a QP with declared
 stages whose only equalities are its dynamics): the QP is first solved without its
@@ -41,7 +45,10 @@ guess below, else ``set_all`` and the interior point); it returns HPIPM's status
 Settings: ``mode`` (HPIPM's default set: ``"speed_abs"``, ``"speed"``, ``"balance"``,
 ``"robust"``; default ``"speed"`` for a QP with declared stages, ``"robust"`` for one without:
 in ``"speed"`` HPIPM ran to its iteration limit on test QPs with 30 equality rows among the
-general rows, which is where the equalities of a QP without stages go) and the names of ``d_ocp_qp_ipm_arg_set_<name>``
+general rows, which is where the equalities of a QP without stages go; an interior point in that
+default ``"robust"`` that fails, at its iteration limit or minimal step, runs once more in
+``"balance"``, which solved a condensed QP on which robust stopped at its limit) and the names
+of ``d_ocp_qp_ipm_arg_set_<name>``
 (:data:`~solvers.hpipm_native.ARG_SETTINGS`: ``iter_max``, ``tol_stat``, ``mu0``, ...), and
 ``guess`` (``True``/``False``, the active-set guess above).
 Extras: HPIPM's residuals (``res_stat``, ``res_eq``, ``res_ineq``, ``res_comp``), ``dual_gap``
@@ -50,7 +57,9 @@ and ``obj``.
 
 from __future__ import annotations
 
+import math
 import os
+import time
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any, NamedTuple
@@ -71,7 +80,9 @@ from .qp import QP, Status
 
 __all__ = ["HPIPMBackend"]
 
-_NAMES = {0: "SUCCESS", 1: "MAX_ITER", 2: "MIN_STEP", 3: "NAN_SOL", 4: "INCONS_EQ"}
+#: The status of an interior point stopped by the time limit (not HPIPM's: its own is MAX_ITER).
+_TIMED_OUT = -1
+_NAMES = {0: "SUCCESS", 1: "MAX_ITER", 2: "MIN_STEP", 3: "NAN_SOL", 4: "INCONS_EQ", _TIMED_OUT: "TIME_LIMIT"}
 _BROKEN = {
     P_OUTSIDE: "hpipm: P couples variables of different stages (not the declared stage structure)",
     A_OUTSIDE: "hpipm: A has an entry outside the declared stage structure",
@@ -106,7 +117,9 @@ class HPIPMBackend(BackendBase):
     default_eps_abs = 1e-9
     default_eps_rel = 1e-9
     default_max_iter = 100
-    supports_time_limit = False
+    # HPIPM has no time limit of its own: a call's time limit caps its iterations instead, by the
+    # time an iteration took (see _iteration_cap).
+    supports_time_limit = True
     option_checks = MappingProxyType(
         {
             "tol_stat": "tolerance",
@@ -123,6 +136,7 @@ class HPIPMBackend(BackendBase):
             "MIN_STEP": Status.NUMERICAL_ERROR,
             "NAN_SOL": Status.NUMERICAL_ERROR,
             "INCONS_EQ": Status.PRIMAL_INFEASIBLE,
+            "TIME_LIMIT": Status.TIME_LIMIT,
         }
     )
 
@@ -184,6 +198,11 @@ class HPIPMBackend(BackendBase):
         values = self._values(qp.stages is not None)
         mode, guess = values.pop("mode"), values.pop("guess")
         self._problem = HPIPMProblem(st.nx, st.nu, st.ng, smap.idxbx, smap.idxbu, smap.idxe, smap.masks, mode, values)
+        self._iter_max = self._loaded_cap = int(values["iter_max"])
+        self._per_iteration = 0.0  # seconds an interior-point iteration takes (0: not measured yet)
+        # robust's interior point failed (MAX_ITER, 100 iterations) on a condensed LMPC QP of
+        # cond(P) = 175 that balance solved in 40: a default robust mode gets a second try in balance
+        self._retry = (mode, values) if mode == "robust" and "mode" not in self.settings else None
         self._map = smap
         self._guess = None
         if guess and qp.stages is not None:
@@ -293,6 +312,7 @@ class HPIPMBackend(BackendBase):
         return self._complete(qp, self._run(qp, warm_start))
 
     def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
+        tic = time.perf_counter()
         problem = self._problem
         if self._guess is not None:
             answer = self._guess.solve()
@@ -300,10 +320,66 @@ class HPIPMBackend(BackendBase):
                 guessed = self._stationary(qp, answer)
                 if guessed is not None:
                     return guessed
+            if not self._per_iteration:  # one factorization and its checks: about an iteration's time
+                self._per_iteration = time.perf_counter() - tic
         if not self._packed:
             problem.set_all()  # type: ignore[union-attr]
             self._packed = True
-        return problem.solve()  # type: ignore[union-attr]
+        cap = self._iteration_cap(tic)
+        if cap == 0:
+            return _TIMED_OUT, 0
+        start = time.perf_counter()
+        status, iterations = problem.solve()  # type: ignore[union-attr]
+        if iterations:
+            self._per_iteration = (time.perf_counter() - start) / iterations
+        if status == 1 and cap < self._iter_max:  # MAX_ITER under a cap of the time limit
+            return _TIMED_OUT, iterations
+        if status in (1, 2) and self._retry is not None:
+            status, more = self._retried(tic)
+            iterations += more
+        return status, iterations
+
+    def _retried(self, tic: float) -> tuple[int, int]:
+        """The interior point again in HPIPM's ``"balance"`` mode (robust's failed), then robust restored.
+
+        Both modes use the same workspace (the LQ factorization's, square-root Riccati); the
+        settings (tolerances, ``iter_max``) are loaded again over each mode's defaults, and the
+        call's time limit caps the second run as the first.
+        """
+        problem = self._problem
+        mode, values = self._retry  # type: ignore[misc]
+        problem.set_mode("balance", values)  # type: ignore[union-attr]
+        self._loaded_cap = self._iter_max
+        try:
+            cap = self._iteration_cap(tic)
+            if cap == 0:
+                return _TIMED_OUT, 0
+            status, iterations = problem.solve()  # type: ignore[union-attr]
+            if status == 1 and cap < self._iter_max:
+                status = _TIMED_OUT
+            return status, iterations
+        finally:
+            problem.set_mode(mode, values)  # type: ignore[union-attr]
+            self._loaded_cap = self._iter_max
+
+    def _iteration_cap(self, tic: float) -> int:
+        """The interior point's iterations within the call's time limit (0: none fit), loaded as ``iter_max``.
+
+        The time limit left after ``tic`` (the start of the solve) over the time of an iteration
+        (the last interior point's, or before any, the guess's one factorization), at most the
+        configured ``iter_max``; without a time limit, or before any time was measured, that
+        ``iter_max``. An iteration takes about the same time at every iterate (one factorization
+        of the same size), so the solve ends within about one iteration of the limit.
+        """
+        limit = self._call_time_limit if self._call_time_limit is not None else self.time_limit
+        cap = self._iter_max
+        if limit is not None and math.isfinite(limit) and self._per_iteration > 0.0:
+            left = limit - (time.perf_counter() - tic)
+            cap = max(0, min(cap, int(left / self._per_iteration)))
+        if cap and cap != self._loaded_cap:
+            self._problem.set_argument("iter_max", cap)  # type: ignore[union-attr]
+            self._loaded_cap = cap
+        return cap
 
     def _stationary(self, qp: QP, answer: GuessAnswer) -> _Guessed | None:
         """The guess in the QP's variables and rows, if it satisfies the QP's KKT conditions, else ``None``.

@@ -345,6 +345,23 @@ class HPIPMProblem:
         c_value = ARG_SETTINGS[name](value)
         getattr(self._lib, f"d_ocp_qp_ipm_arg_set_{name}")(ctypes.byref(c_value), self.arg)
 
+    def set_mode(self, mode: str, settings: dict[str, Any]) -> None:
+        """Load HPIPM's default set ``mode`` into the IPM argument, then ``settings`` over it.
+
+        Only between modes whose workspace is the same (``"balance"`` and ``"robust"``: both
+        with the LQ factorization and the square-root Riccati; ``"speed"`` has no LQ workspace).
+
+        Parameters
+        ----------
+        mode : str
+            A key of :data:`MODES`.
+        settings : dict of str to number
+            As the constructor's.
+        """
+        self._lib.d_ocp_qp_ipm_arg_set_default(MODES[mode], self.arg)
+        for name, value in settings.items():
+            self.set_argument(name, value)
+
     def read(self, other: HPIPMProblem, fields: Sequence[str]) -> None:
         """Let :meth:`set_all` pack ``fields`` from ``other``'s stage arrays instead of this problem's.
 

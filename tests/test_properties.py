@@ -723,6 +723,19 @@ KNOWN_DISAGREEMENTS = [
         # although the warm start is feasible (residual 1e-16); with the cost scaling it solves it
         id="proxqp-claims-infeasible",
     ),
+    pytest.param(
+        "hpipm",
+        Case(traj=("circle", (0.0, 0.0), 4.125, 0.546875, 2.71875), t=0.0, offset=(2.0, 0.0), psi=0.3125,
+             nu=(0.0, 1.75, 1.375), Q=(1.0, 865964.3233600653, 1.0, 1.0, 1.0, 1000.0),
+             R=((0.01, 0.0, 0.0, 0.0), (0.0, 0.03162277660168379, 0.0, 0.0), (0.0, 0.0, 0.001, 0.0),
+                (0.0, 0.0, 0.0, 0.01)),
+             P=(1.0, 1.0, 1.0, 268959.87855750433, 1.0, 1.0), horizon=4, dt=0.07493200903256717,
+             integrator="rk4", form="condensed"),
+        # inside (a)-(c), cond(H) = 175 (condensed, no stages): HPIPM's robust mode stopped at its
+        # 100 iterations 0.197 from Clarabel (speed, balance and speed_abs solve it in 11-40); the
+        # backend retries a failed robust interior point in balance mode
+        id="hpipm-robust-max-iterations",
+    ),
 ]
 # fmt: on
 

@@ -34,8 +34,9 @@ What a budget can and cannot interrupt
 * A backend with a native time limit (``supports_time_limit``) is given the remaining budget,
   less the finish's predicted cost, as that limit, and stops itself. What it does before its
   iterations (a setup, a factorization) is not limited by every backend: such a backend's
-  solve is started only when its predicted cost, setup included, fits.
-* The library's backends without a time limit (PIQP, ProxQP, HPIPM, the cvxpy ones) solve in
+  solve is started only when its predicted cost, setup included, fits. HPIPM's backend
+  emulates the limit by capping the interior point's iterations (:mod:`solvers.hpipm_`).
+* The library's backends without a time limit (PIQP, ProxQP, the cvxpy ones) solve in
   the caller's thread, started only when predicted to fit, as the prepare: the native ones
   hold the GIL while they solve, so a thread could not stop them, and the hand-over to a
   thread costs what a loaded machine takes to schedule it (milliseconds).

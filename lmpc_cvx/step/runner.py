@@ -285,7 +285,7 @@ class Runner:
 
         The solve is given what is left less the finish's predicted cost: as the backend's time
         limit, or as the time the worker thread is waited for. The library's own backends
-        without a time limit (PIQP, ProxQP, HPIPM, ...) hold the GIL while they solve, so a
+        without a time limit (PIQP, ProxQP, ...) hold the GIL while they solve, so a
         thread could not stop them either: they solve in this thread (no hand-over to a thread
         that a loaded machine may not schedule for milliseconds), and only when predicted to
         fit, as the prepare. A worker still busy with a solve that overran is waited for while

@@ -13,9 +13,10 @@ from .qp_cases import EXPECT, backend_params, random_qp
 
 # Measured (osqp 1.1.3, clarabel 0.11.1, highspy 1.16, daqp 0.11, piqp 0.7,
 # proxsuite 0.8, cvxpy 1.9.3, HPIPM of casadi 3.8.2): the native solvers with a time
-# limit. PIQP, ProxQP and HPIPM have no such setting; CVXPY drops DAQP's time_limit.
-WITH_TIME_LIMIT = ["osqp", "clarabel", "highs", "daqp", "cvxpy-osqp", "cvxpy-clarabel"]
-WITHOUT_TIME_LIMIT = ["piqp", "proxqp", "hpipm", "cvxpy-piqp", "cvxpy-daqp"]
+# limit. PIQP and ProxQP have no such setting; CVXPY drops DAQP's time_limit. HPIPM has none
+# either: the backend caps its iterations by the time an iteration takes.
+WITH_TIME_LIMIT = ["osqp", "clarabel", "highs", "daqp", "hpipm", "cvxpy-osqp", "cvxpy-clarabel"]
+WITHOUT_TIME_LIMIT = ["piqp", "proxqp", "cvxpy-piqp", "cvxpy-daqp"]
 
 # QPs of one structure that need more iterations than a first time check
 # takes: DAQP looks at the clock every 32 iterations, and needs 46-57
@@ -83,3 +84,23 @@ def test_invalid_call_time_limits(bad) -> None:
     with pytest.raises(InvalidArgumentError, match="time_limit must be a positive number of seconds or None"):
         backend.solve(random_qp(0), time_limit=bad)
     assert backend.setups == 0
+
+
+@pytest.mark.parametrize("name", backend_params(["hpipm"]))
+def test_hpipm_caps_its_iterations_by_the_time_limit(name: str) -> None:
+    """HPIPM has no time limit: a call's limit caps its interior point's iterations at the time
+    left over the last iteration's time. A limit of 2.5 iterations allows at most two, fewer than
+    the QP needs: TIME_LIMIT, not usable; without the limit the cap is lifted again (the
+    same iterations as before). The assertions are on iterations, never on a clock."""
+    from .test_stages import ocp_qp
+
+    qp = ocp_qp(3, N=8)  # its bounds and rows active: the guess gives way to the interior point
+    backend = get_backend(name)
+    first = backend.solve(qp)
+    assert first.status is Status.OPTIMAL and first.iterations >= 4, (first.status, first.iterations)
+    stopped = backend.solve(qp, time_limit=2.5 * backend._per_iteration)
+    assert stopped.status is Status.TIME_LIMIT and not stopped.status.is_usable, stopped.message
+    assert stopped.iterations <= 2
+    again = backend.solve(qp)
+    assert again.status is Status.OPTIMAL and again.iterations == first.iterations
+    assert backend._loaded_cap == backend._iter_max
