@@ -301,7 +301,9 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
             sol = self._finish(qp, raw, t1 - t0, t2 - t1, t0)
         return verified(qp, sol, *self._accuracy()) if self.verifies_optimal else sol
 
-    def resolve(self, qp: QP, warm_start: np.ndarray | None = None) -> LeanAnswer | QPSolution:
+    def resolve(
+        self, qp: QP, warm_start: np.ndarray | None = None, time_limit: float | None = None
+    ) -> LeanAnswer | QPSolution:
         """:meth:`solve` for a hot loop: the usual answer as a :class:`LeanAnswer`.
 
         For a producer that builds one QP after another of one structure
@@ -310,10 +312,11 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
         exactly as :meth:`solve` does it (the same native calls with the same
         numbers, so the same answer), and a usable, well-formed, finite ``x``
         comes back as ``(x, status, iterations, message)``, without the
-        objective, the duals, the timings or a :class:`QPSolution`. Anything
-        else returns what :meth:`solve` would have returned: the first QP of
-        a structure (it sets the solver up), a call after a solve with a
-        ``time_limit``, a failure, a malformed answer (explained in the
+        objective, the duals, the timings or a :class:`QPSolution`; a
+        ``time_limit`` is loaded (a loaded one unloaded) as :meth:`solve` loads
+        it. Anything else returns what :meth:`solve` would have returned: the
+        first QP of a structure (it sets the solver up), a failure (a stop at
+        the time limit included), a malformed answer (explained in the
         message). Never raises for a solver failure.
 
         Nothing is validated: ``qp`` must be a :class:`QP` and ``warm_start``
@@ -326,24 +329,26 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
             The problem.
         warm_start : ndarray, shape (n,), optional
             Primal guess, used as :meth:`solve` uses it.
+        time_limit : float, optional
+            As :meth:`solve`'s (a positive number of seconds).
 
         Returns
         -------
         LeanAnswer or QPSolution
             The lean answer when usable, else the full solution.
         """
-        structure = qp.structure
-        if (
-            (structure is not self._structure and structure != self._structure)
-            or self._loaded_time_limit is not None
-            or (qp.lb is not None or qp.ub is not None) is not self._has_bounds
-        ):
-            return self.solve(qp, warm_start)  # set-up, a time limit to unload: the general path
+        structure, bounded = qp.structure, qp.lb is not None or qp.ub is not None
+        same = structure is self._structure or structure == self._structure
+        if not same or bounded is not self._has_bounds or (time_limit is not None and not _valid_seconds(time_limit)):
+            return self.solve(qp, warm_start, time_limit)  # set-up, a bad time limit: the general path
         t0 = t1 = time.perf_counter()
         try:
             self._update(qp)
             self.updates += 1
-            self._call_time_limit = None
+            limit = self._call_time_limit = None if time_limit is None else float(time_limit)
+            if (limit is not None or self._loaded_time_limit is not None) and self.supports_time_limit:
+                self._apply_time_limit(limit)  # as solve loads and unloads it
+                self._loaded_time_limit = limit
             t1 = time.perf_counter()
             split = _SPLIT.get(type(self))
             if split is None:
@@ -380,8 +385,7 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
             return LeanAnswer(x, sol.status, sol.iterations, sol.message)  # checked: the usual answer
         return sol
 
-    def _meets_tolerance(self, handle: Any) -> bool:  # optional hook
-        """Whether the answer in ``_run``'s ``handle`` is within tolerance by the solver's measures."""
+    def _meets_tolerance(self, handle: Any) -> bool:  # optional hook: the answer in handle within tolerance?
         return False  # resolve then converts it whole and checks it (solvers.accuracy.verified)
 
     def _accuracy(self) -> tuple[float, float]:  # the absolute and relative tolerances checked
@@ -459,10 +463,8 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
         """Drop the solver object (override to release native resources)."""
 
     def __repr__(self) -> str:
-        return (
-            f"{type(self).__name__}(eps_abs={self.eps_abs:g}, eps_rel={self.eps_rel:g}, "
-            f"max_iter={self.max_iter}, time_limit={self.time_limit}, verbose={self.verbose})"
-        )
+        options = f"eps_abs={self.eps_abs:g}, eps_rel={self.eps_rel:g}, max_iter={self.max_iter}"
+        return f"{type(self).__name__}({options}, time_limit={self.time_limit}, verbose={self.verbose})"
 
 
 # ---------------------------------------------------------------- helpers
@@ -478,11 +480,7 @@ def _all_finite_first(x: np.ndarray) -> bool:
 #: ``all_finite(x)``: whether every entry of a float64 vector is finite
 #: (:func:`solvers._compiled.all_finite`, bound at the first call).
 all_finite: Callable[[np.ndarray], bool] = _all_finite_first
-
-
-_FLOAT = np.dtype(float)
-_NDARRAY = np.ndarray
-
+_FLOAT, _NDARRAY = np.dtype(float), np.ndarray
 #: backend class -> whether resolve may call its _run, _primal and _complete (see _splits_solve)
 _SPLIT: dict[type, bool] = {}
 

@@ -218,7 +218,9 @@ class ProxQPBackend(BackendBase):
     def _update(self, qp: QP) -> None:
         self._solver.update(**self._arguments(qp))
 
-    def resolve(self, qp: QP, warm_start: np.ndarray | None = None) -> LeanAnswer | QPSolution:
+    def resolve(
+        self, qp: QP, warm_start: np.ndarray | None = None, time_limit: float | None = None
+    ) -> LeanAnswer | QPSolution:
         """:meth:`BackendBase.resolve <solvers.BackendBase.resolve>`, with its usual case in one method.
 
         A dense QP in ProxQP's layout (no equality rows or fixed variables: its own arrays go to
@@ -236,8 +238,9 @@ class ProxQPBackend(BackendBase):
             or (qp.lb is not None and qp.ub is not None) is not self._has_bounds
             or (warm_start is not None and not self._has_bounds)
             or self._loaded_time_limit is not None
+            or time_limit is not None
         ):
-            return super().resolve(qp, warm_start)
+            return super().resolve(qp, warm_start, time_limit)
         t0 = t1 = time.perf_counter()
         try:
             if self._m:  # keywords: ProxQP's overloads take them faster than positions

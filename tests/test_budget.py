@@ -134,11 +134,16 @@ def test_a_solve_predicted_over_the_budget_is_not_started(monkeypatch: pytest.Mo
 def test_the_solve_is_given_the_remaining_budget_less_the_finish(monkeypatch: pytest.MonkeyPatch) -> None:
     sc, ctrl = _controller()
     limits = []
-    solve = ctrl.solver.solve
+    solve, resolve = ctrl.solver.solve, ctrl.solver.resolve
     monkeypatch.setattr(
         ctrl.solver,
         "solve",
         lambda qp, warm_start=None, time_limit=None: limits.append(time_limit) or solve(qp, warm_start),
+    )
+    monkeypatch.setattr(  # the library's backends take the lean call, time limit and all
+        ctrl.solver,
+        "resolve",
+        lambda qp, warm_start=None, time_limit=None: limits.append(time_limit) or resolve(qp, warm_start),
     )
     ctrl.runner.costs = PhaseCosts(prior={**ctrl.runner.costs.prior, "finish": 0.02})  # 25 ms kept
     _, record = ctrl.control(0.0, sc.x0)

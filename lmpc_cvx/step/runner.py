@@ -328,6 +328,8 @@ class Runner:
             if remaining <= 0.0:
                 raise BudgetExceeded("the time budget was spent before the solve")
             if c._native_time_limit:
+                if lean:
+                    return solver.resolve(qp, start, remaining)
                 return solver.solve(qp, warm_start=start, time_limit=remaining)
             if self._worker is None:
                 self._worker = SolveWorker()
