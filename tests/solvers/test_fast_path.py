@@ -706,20 +706,21 @@ def test_resolve_gives_what_solve_gives(name: str, family: str) -> None:
 @pytest.mark.parametrize("name", NATIVE)
 def test_resolve_loads_and_unloads_a_time_limit_as_solve(name: str) -> None:
     """resolve with a time limit answers what solve with it answers (the same native calls: the
-    same x bit for bit, lean), unloads a limit loaded by either, and passes a bad limit to solve,
-    which raises as for any call."""
+    same x bit for bit, lean; ProxQP's answers are not repeatable to the bit, so within its
+    agreement there), unloads a limit loaded by either, and passes a bad limit to solve, which
+    raises as for any call."""
     qps = [random_qp(seed) for seed in SEEDS]
     backend, other = get_backend(name), get_backend(name)
+    tol = AGREE[name] if name == "proxqp" else 0.0
     backend.solve(qps[0], time_limit=30.0)
     other.solve(qps[0], time_limit=30.0)
     limited = backend.resolve(qps[1], None, 30.0)
-    assert type(limited) is LeanAnswer and limited.status is Status.OPTIMAL
-    assert np.array_equal(limited.x, other.solve(qps[1], time_limit=30.0).x)
+    _same_answer(limited, other.solve(qps[1], time_limit=30.0), tol)
     if backend.supports_time_limit:
         assert backend._loaded_time_limit == 30.0
     unloaded = backend.resolve(qps[2])
-    assert type(unloaded) is LeanAnswer and backend._loaded_time_limit is None
-    assert np.array_equal(unloaded.x, other.solve(qps[2]).x)
+    _same_answer(unloaded, other.solve(qps[2]), tol)
+    assert backend._loaded_time_limit is None
     with pytest.raises(InvalidArgumentError, match="time_limit must be a positive number"):
         backend.resolve(qps[3], None, -1.0)
     assert backend.setups == 1
