@@ -26,8 +26,8 @@ Interior point: a primal warm start is ignored. HPIPM has no infeasibility detec
 infeasible QP ends at the iteration limit or at HPIPM's minimal step, both non-usable
 statuses) and no time limit of its own: a ``time_limit`` caps the interior point's
 iterations instead, at the time left over the time of one iteration (the last interior
-point's, or before any the guess's one factorization), and an interior point stopped by
-that cap, or not started because no iteration fits, is :attr:`~solvers.Status.TIME_LIMIT`.
+point's, or before any the guess's one factorization), one iteration at least, and an
+interior point stopped by that cap before it converged is :attr:`~solvers.Status.TIME_LIMIT`.
 The guess is not limited (one factorization), nor the load of the QP before it.
 
 Active-set guess (:mod:`solvers.hpipm_shortcut`, on by default for a QP with declared
@@ -46,8 +46,8 @@ Settings: ``mode`` (HPIPM's default set: ``"speed_abs"``, ``"speed"``, ``"balanc
 ``"robust"``; default ``"speed"`` for a QP with declared stages, ``"robust"`` for one without:
 in ``"speed"`` HPIPM ran to its iteration limit on test QPs with 30 equality rows among the
 general rows, which is where the equalities of a QP without stages go; an interior point in that
-default ``"robust"`` that fails, at its iteration limit or minimal step, runs once more in
-``"balance"``, which solved a condensed QP on which robust stopped at its limit) and the names
+default ``"robust"`` that fails, at its iteration limit or minimal step, runs once more with
+``"balance"``'s settings, which solved a condensed QP on which robust stopped at its limit) and the names
 of ``d_ocp_qp_ipm_arg_set_<name>``
 (:data:`~solvers.hpipm_native.ARG_SETTINGS`: ``iter_max``, ``tol_stat``, ``mu0``, ...), and
 ``guess`` (``True``/``False``, the active-set guess above).
@@ -82,6 +82,13 @@ __all__ = ["HPIPMBackend"]
 
 #: The status of an interior point stopped by the time limit (not HPIPM's: its own is MAX_ITER).
 _TIMED_OUT = -1
+#: HPIPM's residuals at exit and the tolerances they meet at convergence.
+_RESIDUAL_TOLERANCES = (
+    ("res_stat", "tol_stat"),
+    ("res_eq", "tol_eq"),
+    ("res_ineq", "tol_ineq"),
+    ("res_comp", "tol_comp"),
+)
 _NAMES = {0: "SUCCESS", 1: "MAX_ITER", 2: "MIN_STEP", 3: "NAN_SOL", 4: "INCONS_EQ", _TIMED_OUT: "TIME_LIMIT"}
 _BROKEN = {
     P_OUTSIDE: "hpipm: P couples variables of different stages (not the declared stage structure)",
@@ -199,6 +206,7 @@ class HPIPMBackend(BackendBase):
         mode, guess = values.pop("mode"), values.pop("guess")
         self._problem = HPIPMProblem(st.nx, st.nu, st.ng, smap.idxbx, smap.idxbu, smap.idxe, smap.masks, mode, values)
         self._iter_max = self._loaded_cap = int(values["iter_max"])
+        self._tolerances = {**values, "comp_res_exit": bool(values.get("comp_res_exit", mode != "speed_abs"))}
         self._per_iteration = 0.0  # seconds an interior-point iteration takes (0: not measured yet)
         # robust's interior point failed (MAX_ITER, 100 iterations) on a condensed LMPC QP of
         # cond(P) = 175 that balance solved in 40: a default robust mode gets a second try in balance
@@ -326,25 +334,36 @@ class HPIPMBackend(BackendBase):
             problem.set_all()  # type: ignore[union-attr]
             self._packed = True
         cap = self._iteration_cap(tic)
-        if cap == 0:
-            return _TIMED_OUT, 0
         start = time.perf_counter()
         status, iterations = problem.solve()  # type: ignore[union-attr]
         if iterations:
             self._per_iteration = (time.perf_counter() - start) / iterations
         if status == 1 and cap < self._iter_max:  # MAX_ITER under a cap of the time limit
-            return _TIMED_OUT, iterations
+            return self._capped(), iterations
         if status in (1, 2) and self._retry is not None:
             status, more = self._retried(tic)
             iterations += more
         return status, iterations
 
-    def _retried(self, tic: float) -> tuple[int, int]:
-        """The interior point again in HPIPM's ``"balance"`` mode (robust's failed), then robust restored.
+    def _capped(self) -> int:
+        """The status of an interior point stopped at the time limit's cap: SUCCESS if its last iterate converged.
 
-        Both modes use the same workspace (the LQ factorization's, square-root Riccati); the
-        settings (tolerances, ``iter_max``) are loaded again over each mode's defaults, and the
-        call's time limit caps the second run as the first.
+        HPIPM reports MAX_ITER whenever it made ``iter_max`` iterations, also when the last one
+        met the tolerances; its residuals at exit (every mode but ``"speed_abs"`` computes them)
+        say which.
+        """
+        residuals = self._problem.residuals()  # type: ignore[union-attr]
+        tolerances = self._tolerances
+        met = all(residuals[r] <= tolerances[t] for r, t in _RESIDUAL_TOLERANCES) and tolerances["comp_res_exit"]
+        return 0 if met else _TIMED_OUT
+
+    def _retried(self, tic: float) -> tuple[int, int]:
+        """The interior point again with HPIPM's ``"balance"`` settings (robust's failed), then robust's restored.
+
+        The settings of ``"balance"`` (its ``mu0``, its iterative refinement), then the backend's
+        (tolerances, ``iter_max``), are loaded into the IPM argument; the factorization stays the
+        workspace's, robust's LQ one (HPIPM copies it into the workspace when it creates it), so
+        this is not a fresh ``"balance"`` solve. The call's time limit caps the second run as the first.
         """
         problem = self._problem
         mode, values = self._retry  # type: ignore[misc]
@@ -352,31 +371,31 @@ class HPIPMBackend(BackendBase):
         self._loaded_cap = self._iter_max
         try:
             cap = self._iteration_cap(tic)
-            if cap == 0:
-                return _TIMED_OUT, 0
             status, iterations = problem.solve()  # type: ignore[union-attr]
             if status == 1 and cap < self._iter_max:
-                status = _TIMED_OUT
+                status = self._capped()
             return status, iterations
         finally:
             problem.set_mode(mode, values)  # type: ignore[union-attr]
             self._loaded_cap = self._iter_max
 
     def _iteration_cap(self, tic: float) -> int:
-        """The interior point's iterations within the call's time limit (0: none fit), loaded as ``iter_max``.
+        """The interior point's iterations within the call's time limit (at least one), loaded as ``iter_max``.
 
         The time limit left after ``tic`` (the start of the solve) over the time of an iteration
-        (the last interior point's, or before any, the guess's one factorization), at most the
-        configured ``iter_max``; without a time limit, or before any time was measured, that
-        ``iter_max``. An iteration takes about the same time at every iterate (one factorization
-        of the same size), so the solve ends within about one iteration of the limit.
+        (the last interior point's, or before any, the guess's one factorization), at least one
+        and at most the configured ``iter_max``; without a time limit, or before any time was
+        measured, that ``iter_max``. An iteration takes about the same time at every iterate
+        (one factorization of the same size), so the solve ends within about one iteration of
+        the limit; the one iteration run when none fits measures the time of one again, so an
+        inflated measurement (a preemption, a first call loading compiled code) does not stay.
         """
         limit = self._call_time_limit if self._call_time_limit is not None else self.time_limit
         cap = self._iter_max
         if limit is not None and math.isfinite(limit) and self._per_iteration > 0.0:
             left = limit - (time.perf_counter() - tic)
-            cap = max(0, min(cap, int(left / self._per_iteration)))
-        if cap and cap != self._loaded_cap:
+            cap = max(1, min(cap, int(left / self._per_iteration)))
+        if cap != self._loaded_cap:
             self._problem.set_argument("iter_max", cap)  # type: ignore[union-attr]
             self._loaded_cap = cap
         return cap

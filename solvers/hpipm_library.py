@@ -33,6 +33,8 @@ __all__ = ["LIBRARY_DIR", "library", "library_path"]
 LIBRARY_DIR = "LMPC_CVX_HPIPM_DIR"
 #: Set in the checking child process: it loads the library without checking it again.
 _CHECKING = "_LMPC_CVX_HPIPM_CHECKING"
+#: The library paths whose check failed in this process, and the error (raised again, not rechecked).
+_REFUSED: dict[str, NativeSolverError] = {}
 
 _HPIPM = ("libhpipm.so", "libhpipm.dylib", "hpipm.dll", "libhpipm.dll")
 _BLASFEO = ("libblasfeo.so", "libblasfeo.dylib", "blasfeo.dll", "libblasfeo.dll")
@@ -103,7 +105,14 @@ def library() -> ctypes.CDLL:
         where = f"the folder {LIBRARY_DIR}={named!r}" if named else "CasADi's package folder"
         raise NativeSolverError(f"{where} holds no HPIPM library (libhpipm)")
     if named and not os.environ.get(_CHECKING):
-        _check_in_child(named)
+        refused = _REFUSED.get(path)
+        if refused is not None:
+            raise refused  # checked once: a child process per solve would cost its start each time
+        try:
+            _check_in_child(named)
+        except NativeSolverError as exc:
+            _REFUSED[path] = exc
+            raise
     blasfeo = _in(os.path.dirname(path), _BLASFEO)
     try:
         if blasfeo is not None:
@@ -117,16 +126,26 @@ def library() -> ctypes.CDLL:
 
 
 def _check_in_child(folder: str) -> None:
-    """:func:`~solvers.hpipm_check.check_build` in a child process; a crash or a wrong answer there raises here."""
+    """:func:`~solvers.hpipm_check.check_build` in a child process; a crash or a wrong answer there raises here.
+
+    The child runs isolated (``-I``: neither the working directory nor ``PYTHON*`` variables on
+    its path) with this package's folder first on ``sys.path``, so that it checks these
+    bindings; it must print ``OK`` (an interpreter that does not run ``-c``, a frozen
+    application, does not).
+    """
     package_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    if not sys.executable:
+        raise NativeSolverError(f"the HPIPM in {LIBRARY_DIR}={folder!r} cannot be checked: no Python executable")
+    code = (
+        f"import sys; sys.path.insert(0, {package_root!r}); "
+        "from solvers.hpipm_check import check_build; check_build(); print('OK')"
+    )
     env = {**os.environ, _CHECKING: "1"}
-    env["PYTHONPATH"] = os.pathsep.join([package_root, *filter(None, [env.get("PYTHONPATH", "")])])
-    code = "from solvers.hpipm_check import check_build; check_build()"
     try:
-        done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+        done = subprocess.run([sys.executable, "-I", "-c", code], env=env, capture_output=True, text=True, timeout=120)
     except (OSError, subprocess.TimeoutExpired) as exc:
         raise NativeSolverError(f"the check of the HPIPM in {LIBRARY_DIR}={folder!r} did not run: {exc}") from None
-    if done.returncode != 0:
+    if done.returncode != 0 or done.stdout.strip().splitlines()[-1:] != ["OK"]:
         last = (done.stderr.strip().splitlines() or ["no message"])[-1]
         raise NativeSolverError(
             f"the HPIPM in {LIBRARY_DIR}={folder!r} failed its check (exit code {done.returncode}: {last}); "

@@ -143,7 +143,7 @@ def test_the_solve_is_given_the_remaining_budget_less_the_finish(monkeypatch: py
     monkeypatch.setattr(  # the library's backends take the lean call, time limit and all
         ctrl.solver,
         "resolve",
-        lambda qp, warm_start=None, time_limit=None: limits.append(time_limit) or resolve(qp, warm_start),
+        lambda qp, warm_start=None, time_limit=None: limits.append(time_limit) or resolve(qp, warm_start, time_limit),
     )
     ctrl.runner.costs = PhaseCosts(prior={**ctrl.runner.costs.prior, "finish": 0.02})  # 25 ms kept
     _, record = ctrl.control(0.0, sc.x0)

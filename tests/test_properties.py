@@ -733,7 +733,7 @@ KNOWN_DISAGREEMENTS = [
              integrator="rk4", form="condensed"),
         # inside (a)-(c), cond(H) = 175 (condensed, no stages): HPIPM's robust mode stopped at its
         # 100 iterations 0.197 from Clarabel (speed, balance and speed_abs solve it in 11-40); the
-        # backend retries a failed robust interior point in balance mode
+        # backend retries a failed robust interior point with balance's settings
         id="hpipm-robust-max-iterations",
     ),
 ]

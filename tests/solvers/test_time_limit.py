@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import warnings
 
+import numpy as np
 import pytest
 
 from solvers import InvalidArgumentError, Status, get_backend, registry
@@ -104,3 +105,47 @@ def test_hpipm_caps_its_iterations_by_the_time_limit(name: str) -> None:
     again = backend.solve(qp)
     assert again.status is Status.OPTIMAL and again.iterations == first.iterations
     assert backend._loaded_cap == backend._iter_max
+
+
+@pytest.mark.parametrize("name", backend_params(["hpipm"]))
+def test_hpipm_converged_on_its_capped_iteration_is_optimal(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """HPIPM says MAX_ITER whenever it made ``iter_max`` iterations, also when the last one met the
+    tolerances: capped at exactly the iterations the QP needs, the answer is OPTIMAL (the same
+    x); one fewer, TIME_LIMIT. The cap is set directly (no clock)."""
+    from .test_stages import ocp_qp
+
+    qp = ocp_qp(3, N=8)
+    backend = get_backend(name)
+    first = backend.solve(qp)
+    k = first.iterations
+    assert first.status is Status.OPTIMAL and 2 <= k < backend._iter_max
+    for cap, status in ((k, Status.OPTIMAL), (k - 1, Status.TIME_LIMIT)):
+
+        def capped(tic: float, cap: int = cap) -> int:
+            backend._problem.set_argument("iter_max", cap)
+            backend._loaded_cap = cap
+            return cap
+
+        monkeypatch.setattr(backend, "_iteration_cap", capped)
+        answer = backend.solve(qp)
+        assert answer.status is status and answer.iterations == cap, (cap, answer.status, answer.message)
+        if status is Status.OPTIMAL:
+            assert np.array_equal(answer.x, first.x)
+
+
+@pytest.mark.parametrize("name", backend_params(["hpipm"]))
+def test_hpipm_recovers_from_an_inflated_iteration_time(name: str) -> None:
+    """One inflated time of an iteration (a preemption; the first call loading compiled code)
+    does not stop every later call: when no iteration fits, one runs (TIME_LIMIT, an iterate of
+    this QP) and measures the time again, and the next call with the same limit converges."""
+    from .test_stages import ocp_qp
+
+    qp = ocp_qp(3, N=8)
+    backend = get_backend(name)
+    first = backend.solve(qp)
+    backend._per_iteration = 10.0  # as if an iteration had taken 10 s
+    stopped = backend.solve(qp, time_limit=1.0)
+    assert stopped.status is Status.TIME_LIMIT and stopped.iterations == 1
+    assert backend._per_iteration < 1.0  # measured again
+    again = backend.solve(qp, time_limit=1.0)
+    assert again.status is Status.OPTIMAL and again.iterations == first.iterations
