@@ -57,7 +57,6 @@ and ``obj``.
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from collections.abc import Callable, Mapping
@@ -71,6 +70,7 @@ from ._compiled import AVAILABLE
 from .answers import RawResult
 from .backend import BackendBase
 from .errors import InvalidOptionError, InvalidQPError, NativeSolverError
+from .hpipm_cap import TIMED_OUT, IterationCap
 from .hpipm_kernels import A_OUTSIDE, NOT_IDENTITY, P_OUTSIDE, guess_kkt, load_block, load_block_numpy
 from .hpipm_library import LIBRARY_DIR
 from .hpipm_map import StageMap
@@ -80,16 +80,7 @@ from .qp import QP, Status
 
 __all__ = ["HPIPMBackend"]
 
-#: The status of an interior point stopped by the time limit (not HPIPM's: its own is MAX_ITER).
-_TIMED_OUT = -1
-#: HPIPM's residuals at exit and the tolerances they meet at convergence.
-_RESIDUAL_TOLERANCES = (
-    ("res_stat", "tol_stat"),
-    ("res_eq", "tol_eq"),
-    ("res_ineq", "tol_ineq"),
-    ("res_comp", "tol_comp"),
-)
-_NAMES = {0: "SUCCESS", 1: "MAX_ITER", 2: "MIN_STEP", 3: "NAN_SOL", 4: "INCONS_EQ", _TIMED_OUT: "TIME_LIMIT"}
+_NAMES = {0: "SUCCESS", 1: "MAX_ITER", 2: "MIN_STEP", 3: "NAN_SOL", 4: "INCONS_EQ", TIMED_OUT: "TIME_LIMIT"}
 _BROKEN = {
     P_OUTSIDE: "hpipm: P couples variables of different stages (not the declared stage structure)",
     A_OUTSIDE: "hpipm: A has an entry outside the declared stage structure",
@@ -106,7 +97,7 @@ class _Guessed(NamedTuple):
     active: int
 
 
-class HPIPMBackend(BackendBase):
+class HPIPMBackend(IterationCap, BackendBase):
     """HPIPM.
 
     ``eps_abs`` maps to HPIPM's ``tol_stat``, ``tol_eq``, ``tol_ineq`` and ``tol_comp``
@@ -233,7 +224,7 @@ class HPIPMBackend(BackendBase):
         lengths = [self._P_values(qp).size, qp.A_data().size, qp.n, qp.m, qp.m, qp.n, qp.n]
         base = dict(zip(("P", "A", "q", "l", "u", "lb", "ub"), np.cumsum([0, *lengths[:-1]])))
         zero = int(sum(lengths))
-        block, start = problem.block, problem.start  # type: ignore[union-attr]
+        block, start = problem.block, problem.start
         gather = np.full(block.size, zero, dtype=np.intp)
         sign = np.ones(block.size)
         for field, dst, src in smap.P_gathers:
@@ -285,13 +276,13 @@ class HPIPMBackend(BackendBase):
         lb, ub = qp.bounds()
         problem = self._problem
         sources = (P, A, qp.q, qp.l, qp.u, lb, ub)
-        block = problem.block  # type: ignore[union-attr]
+        block = problem.block
         load = load_block if AVAILABLE else load_block_numpy
         code = load(sources, self._bases, self._values_buffer, self._gather, self._sign, block, self._checks)
         if code:
             raise InvalidQPError(_BROKEN[code])
         if self._guess is None:
-            problem.set_all()  # type: ignore[union-attr]
+            problem.set_all()
         self._packed = self._guess is None
 
     def _P_values(self, qp: QP) -> np.ndarray:
@@ -331,11 +322,11 @@ class HPIPMBackend(BackendBase):
             if not self._per_iteration:  # one factorization and its checks: about an iteration's time
                 self._per_iteration = time.perf_counter() - tic
         if not self._packed:
-            problem.set_all()  # type: ignore[union-attr]
+            problem.set_all()
             self._packed = True
         cap = self._iteration_cap(tic)
         start = time.perf_counter()
-        status, iterations = problem.solve()  # type: ignore[union-attr]
+        status, iterations = problem.solve()
         if iterations:
             self._per_iteration = (time.perf_counter() - start) / iterations
         if status == 1 and cap < self._iter_max:  # MAX_ITER under a cap of the time limit
@@ -344,61 +335,6 @@ class HPIPMBackend(BackendBase):
             status, more = self._retried(tic)
             iterations += more
         return status, iterations
-
-    def _capped(self) -> int:
-        """The status of an interior point stopped at the time limit's cap: SUCCESS if its last iterate converged.
-
-        HPIPM reports MAX_ITER whenever it made ``iter_max`` iterations, also when the last one
-        met the tolerances; its residuals at exit (every mode but ``"speed_abs"`` computes them)
-        say which.
-        """
-        residuals = self._problem.residuals()  # type: ignore[union-attr]
-        tolerances = self._tolerances
-        met = all(residuals[r] <= tolerances[t] for r, t in _RESIDUAL_TOLERANCES) and tolerances["comp_res_exit"]
-        return 0 if met else _TIMED_OUT
-
-    def _retried(self, tic: float) -> tuple[int, int]:
-        """The interior point again with HPIPM's ``"balance"`` settings (robust's failed), then robust's restored.
-
-        The settings of ``"balance"`` (its ``mu0``, its iterative refinement), then the backend's
-        (tolerances, ``iter_max``), are loaded into the IPM argument; the factorization stays the
-        workspace's, robust's LQ one (HPIPM copies it into the workspace when it creates it), so
-        this is not a fresh ``"balance"`` solve. The call's time limit caps the second run as the first.
-        """
-        problem = self._problem
-        mode, values = self._retry  # type: ignore[misc]
-        problem.set_mode("balance", values)  # type: ignore[union-attr]
-        self._loaded_cap = self._iter_max
-        try:
-            cap = self._iteration_cap(tic)
-            status, iterations = problem.solve()  # type: ignore[union-attr]
-            if status == 1 and cap < self._iter_max:
-                status = self._capped()
-            return status, iterations
-        finally:
-            problem.set_mode(mode, values)  # type: ignore[union-attr]
-            self._loaded_cap = self._iter_max
-
-    def _iteration_cap(self, tic: float) -> int:
-        """The interior point's iterations within the call's time limit (at least one), loaded as ``iter_max``.
-
-        The time limit left after ``tic`` (the start of the solve) over the time of an iteration
-        (the last interior point's, or before any, the guess's one factorization), at least one
-        and at most the configured ``iter_max``; without a time limit, or before any time was
-        measured, that ``iter_max``. An iteration takes about the same time at every iterate
-        (one factorization of the same size), so the solve ends within about one iteration of
-        the limit; the one iteration run when none fits measures the time of one again, so an
-        inflated measurement (a preemption, a first call loading compiled code) does not stay.
-        """
-        limit = self._call_time_limit if self._call_time_limit is not None else self.time_limit
-        cap = self._iter_max
-        if limit is not None and math.isfinite(limit) and self._per_iteration > 0.0:
-            left = limit - (time.perf_counter() - tic)
-            cap = max(1, min(cap, int(left / self._per_iteration)))
-        if cap != self._loaded_cap:
-            self._problem.set_argument("iter_max", cap)  # type: ignore[union-attr]
-            self._loaded_cap = cap
-        return cap
 
     def _stationary(self, qp: QP, answer: GuessAnswer) -> _Guessed | None:
         """The guess in the QP's variables and rows, if it satisfies the QP's KKT conditions, else ``None``.
@@ -442,7 +378,7 @@ class HPIPMBackend(BackendBase):
         if type(handle) is _Guessed:
             return handle.x, "SUCCESS", "SUCCESS (active-set guess)", 0
         status, iterations = handle
-        sol = self._problem.sol_flat  # type: ignore[union-attr]
+        sol = self._problem.sol_flat
         x = np.empty(self._n)
         for field, js, src in self._map.x_parts:
             x[js] = sol[field][src]
@@ -453,7 +389,7 @@ class HPIPMBackend(BackendBase):
         if type(handle) is _Guessed:
             return self._guess_result(qp, handle)
         x, name, message, iterations = self._primal(qp, handle)
-        smap, sol = self._map, self._problem.sol_flat  # type: ignore[union-attr]
+        smap, sol = self._map, self._problem.sol_flat
         y = np.zeros(self._m)
         rows, src = smap.y_dyn
         y[rows] = -sol["pi"][src]  # HPIPM's pi multiplies A x + B u + b - x_{k+1}
@@ -462,7 +398,7 @@ class HPIPMBackend(BackendBase):
         y_bounds = np.zeros(self._n)
         js, src = smap.y_bnd
         y_bounds[js] = sol["lam_ub"][src] - sol["lam_lb"][src]
-        extras = self._problem.residuals()  # type: ignore[union-attr]
+        extras = self._problem.residuals()
         return RawResult._make(
             (x, y, y_bounds if qp.has_bounds else None, name, message, iterations, None, None, extras)
         )
