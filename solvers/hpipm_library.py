@@ -33,8 +33,8 @@ __all__ = ["LIBRARY_DIR", "library", "library_path"]
 LIBRARY_DIR = "LMPC_CVX_HPIPM_DIR"
 #: Set in the checking child process: it loads the library without checking it again.
 _CHECKING = "_LMPC_CVX_HPIPM_CHECKING"
-#: The library paths whose check failed in this process, and the error (raised again, not rechecked).
-_REFUSED: dict[str, NativeSolverError] = {}
+#: The library paths whose check failed in this process, and why (raised again, not rechecked).
+_REFUSED: dict[str, str] = {}
 
 _HPIPM = ("libhpipm.so", "libhpipm.dylib", "hpipm.dll", "libhpipm.dll")
 _BLASFEO = ("libblasfeo.so", "libblasfeo.dylib", "blasfeo.dll", "libblasfeo.dll")
@@ -106,12 +106,12 @@ def library() -> ctypes.CDLL:
         raise NativeSolverError(f"{where} holds no HPIPM library (libhpipm)")
     if named and not os.environ.get(_CHECKING):
         refused = _REFUSED.get(path)
-        if refused is not None:
-            raise refused  # checked once: a child process per solve would cost its start each time
+        if refused is not None:  # checked once: a child process per solve would cost its start each time
+            raise NativeSolverError(refused)
         try:
             _check_in_child(named)
         except NativeSolverError as exc:
-            _REFUSED[path] = exc
+            _REFUSED[path] = str(exc)
             raise
     blasfeo = _in(os.path.dirname(path), _BLASFEO)
     try:
