@@ -63,6 +63,7 @@ class ClarabelBackend(BackendBase):
 
     name = "clarabel"
     fresh_results = True  # every array is built here from Clarabel's lists
+    uses_warm_start = False  # an interior point from its own starting point
     package = "clarabel"
     extra = "clarabel"
     # 1e-10, not Clarabel's 1e-8: near-degenerate constraints make x converge

@@ -107,6 +107,7 @@ class HPIPMBackend(IterationCap, BackendBase):
 
     name = "hpipm"
     fresh_results = True  # x, y and y_bounds are gathered into new arrays
+    uses_warm_start = False  # an interior point from its own starting point
     package = "casadi"
     extra = "hpipm"
     # HPIPM's absolute tolerances: at 1e-10 its stationarity stalls above the tolerance on

@@ -8,6 +8,9 @@ than their arithmetic, since their code and data are out of the caches between s
   of the declared stage structure (:meth:`~solvers.hpipm_.HPIPMBackend._load`);
 * :func:`inequality_values` and :func:`violated`: every inequality's value at a solution
   and the inequalities it breaks (:meth:`~solvers.hpipm_shortcut.ActiveSetGuess.solve`);
+* :func:`free_solve`: HPIPM's solve of the problem without inequalities called by address (its
+  ``set_all``, ``ipm_solve``, ``sol_get_all`` and status), its solution and the inequalities it
+  breaks, in one call (:meth:`~solvers.hpipm_shortcut.ActiveSetGuess.solve`);
 * :func:`guess_kkt`: a guessed solution in the QP's variables and rows, and the QP's
   optimality conditions at it (:func:`csc_kkt`).
 
@@ -21,9 +24,12 @@ from typing import Any
 
 import numpy as np
 
-from ._compiled import njit
+from ._compiled import AVAILABLE, njit
 
-__all__ = ["csc_kkt", "guess_kkt", "inequality_values", "load_block", "load_block_numpy", "violated"]
+if AVAILABLE:
+    from .native import call_void_pointers, load_int32
+
+__all__ = ["csc_kkt", "free_solve", "guess_kkt", "inequality_values", "load_block", "load_block_numpy", "violated"]
 
 #: :func:`load_block`'s codes: the structure holds, or which check failed.
 LOADED, P_OUTSIDE, A_OUTSIDE, NOT_IDENTITY = 0, 1, 2, 3
@@ -172,6 +178,53 @@ def violated(c: Any, block: Any, sides: Any, masks: Any, tol: float, active: Any
 
 
 @njit(cache=True)
+def free_solve(
+    calls: Any, solution: Any, z: Any, inequalities: Any, block: Any, c: Any, tol: float, active: Any, upper: Any
+) -> tuple[int, int]:
+    """HPIPM's solve of the problem without inequalities (by address), its ``[u, x, pi]``, the inequalities it breaks.
+
+    Parameters
+    ----------
+    calls : tuple
+        The addresses of ``d_ocp_qp_set_all``, ``d_ocp_qp_ipm_solve``, ``d_ocp_qp_sol_get_all``
+        and ``d_ocp_qp_ipm_get_status``, then each one's pointer arguments (tuples of int64;
+        the status's second is an ``int`` that :func:`~solvers.native.load_int32` reads).
+    solution : tuple of 3 ndarray
+        The arrays that ``sol_get_all`` fills with ``u``, ``x`` and ``pi``.
+    z : ndarray
+        ``[u, x, pi]`` (written).
+    inequalities : tuple
+        ``(bounds, rows, sides, masks)`` of :func:`inequality_values` and :func:`violated`.
+    block : ndarray
+        The main problem's float block (its rows and sides).
+    c, tol, active, upper
+        As :func:`violated` (``c`` the values, written).
+
+    Returns
+    -------
+    status, broken : int
+        HPIPM's status (0: solved; nothing else is written otherwise) and the number of
+        inequalities broken (:func:`violated`).
+    """
+    set_all, solve, get_all, get_status, set_all_args, solve_args, get_all_args, status_args = calls
+    call_void_pointers(set_all, set_all_args)
+    call_void_pointers(solve, solve_args)
+    call_void_pointers(get_all, get_all_args)
+    call_void_pointers(get_status, status_args)
+    status = load_int32(status_args[1])
+    if status != 0:
+        return status, 0
+    at = 0
+    for part in solution:
+        for i in range(part.shape[0]):
+            z[at + i] = part[i]
+        at += part.shape[0]
+    bounds, rows, sides, masks = inequalities
+    inequality_values(z, bounds, rows, block, c)  # z's [u, x] come first
+    return 0, violated(c, block, sides, masks, tol, active, upper)
+
+
+@njit(cache=True)
 def guess_kkt(z: Any, lam: Any, maps: Any, qp: Any, out: Any) -> tuple[float, float, float, float]:
     """A guessed solution in the QP's terms, and the residuals of the QP's optimality conditions there.
 
@@ -218,30 +271,32 @@ def csc_kkt(
     """The KKT residuals of ``(x, y, y_bounds)`` (see :func:`~solvers.hpipm_shortcut.kkt_residuals`).
 
     ``P``, ``A``: ``(indptr, indices, data)`` of CSC matrices; ``rows``: ``(l, u)``; ``bounds``:
-    ``(lb, ub)``.
+    ``(lb, ub)``. One pass over each matrix: ``P`` is symmetric (the QP's convention), so
+    ``(P x)_j`` is column ``j`` times ``x``, and ``A``'s column ``j`` gives ``(A'y)_j`` and its
+    share of ``A x`` at once.
     """
     P_ptr, P_idx, P_val = P
     A_ptr, A_idx, A_val = A
     l, u = rows
     lb, ub = bounds
     n, m = x.shape[0], l.shape[0]
-    Px, Ax = np.zeros(n), np.zeros(m)
-    for j in range(n):
-        xj = x[j]
-        for k in range(P_ptr[j], P_ptr[j + 1]):
-            Px[P_idx[k]] += P_val[k] * xj
-        for k in range(A_ptr[j], A_ptr[j + 1]):
-            Ax[A_idx[k]] += A_val[k] * xj
+    Ax = np.zeros(m)
     dual, dual_scale, primal, primal_scale = 0.0, 1.0, 0.0, 1.0
     for j in range(n):
+        xj = x[j]
+        px = 0.0
+        for k in range(P_ptr[j], P_ptr[j + 1]):
+            px += P_val[k] * x[P_idx[k]]
         aty = 0.0
         for k in range(A_ptr[j], A_ptr[j + 1]):
-            aty += A_val[k] * y[A_idx[k]]
-        r = abs(Px[j] + q[j] + aty + y_bounds[j])
+            i = A_idx[k]
+            aty += A_val[k] * y[i]
+            Ax[i] += A_val[k] * xj
+        r = abs(px + q[j] + aty + y_bounds[j])
         dual = max(dual, r if r == r else np.inf)  # NaN counts as the worst
-        dual_scale = max(dual_scale, abs(q[j]), abs(Px[j]), abs(aty))
-        primal = max(primal, _side_residual(x[j], lb[j], ub[j], y_bounds[j]))
-        primal_scale = max(primal_scale, abs(x[j]))
+        dual_scale = max(dual_scale, abs(q[j]), abs(px), abs(aty))
+        primal = max(primal, _side_residual(xj, lb[j], ub[j], y_bounds[j]))
+        primal_scale = max(primal_scale, abs(xj))
     for i in range(m):
         primal = max(primal, _side_residual(Ax[i], l[i], u[i], y[i]))
         primal_scale = max(primal_scale, abs(Ax[i]))

@@ -43,9 +43,10 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._compiled import AVAILABLE
-from .hpipm_kernels import csc_kkt, inequality_values, violated
+from .hpipm_kernels import csc_kkt, free_solve, inequality_values, violated
 from .hpipm_map import StageMap
 from .hpipm_native import HPIPMProblem
+from .native_address import address
 
 __all__ = ["MAX_ACTIVE", "ActiveSetGuess", "GuessAnswer", "kkt_residuals"]
 
@@ -100,6 +101,21 @@ class ActiveSetGuess:
         self.free.read(problem, _DATA)  # its dynamics and cost: the loaded QP's, packed from the main arrays
         self._seed, self._sens = self._sensitivity_structs()
         self._constraints(smap, problem)
+        self._calls = self._free_calls() if AVAILABLE else None
+
+    def _free_calls(self) -> tuple[Any, ...]:
+        """The free problem's solve as :func:`~solvers.hpipm_kernels.free_solve` takes it: addresses, pointers."""
+        free, lib = self.free, self.free._lib
+        self._status = np.zeros(1, dtype=np.int32)  # d_ocp_qp_ipm_get_status writes it
+        pointers = lambda args: tuple(int(a.value or 0) for a in args)  # noqa: E731
+        names = ("d_ocp_qp_set_all", "d_ocp_qp_ipm_solve", "d_ocp_qp_sol_get_all", "d_ocp_qp_ipm_get_status")
+        return (
+            *(address(lib, name) for name in names),
+            pointers(free._set_all_args),
+            pointers((free.qp, free.qp_sol, free.arg, free.ws)),
+            pointers(free._get_all_args),
+            (int(free.ws.value or 0), int(self._status.ctypes.data)),
+        )
 
     def _sensitivity_structs(self) -> tuple[_VOID, _VOID]:
         """HPIPM's seed struct and a solution struct for the sensitivities, in memory kept here."""
@@ -247,13 +263,32 @@ class ActiveSetGuess:
             The verified solution, or ``None``: the caller runs the interior point.
         """
         main, free = self.main, self.free
-        free.set_all()
-        if free.solve()[0] != 0:
-            return None
-        z0 = self._solution()
-        c0 = self._values(z0, self._c)
         block, tol = main.block, self.tol
-        k = violated(c0, block, self._sides, self._side_masks, tol, self._broken, self._above)
+        c0 = self._c
+        if self._calls is not None:  # compiled: the C calls by address and the checks, one call
+            sol = free.sol_flat
+            z0 = np.empty(sol["u"].size + sol["x"].size + sol["pi"].size)
+            inequalities = (self._bounds, self._table, self._sides, self._side_masks)
+            status, k = free_solve(
+                self._calls,
+                (sol["u"], sol["x"], sol["pi"]),
+                z0,
+                inequalities,
+                block,
+                c0,
+                tol,
+                self._broken,
+                self._above,
+            )
+            if status != 0:
+                return None
+        else:
+            free.set_all()
+            if free.solve()[0] != 0:
+                return None
+            z0 = self._solution()
+            self._values(z0, c0)
+            k = violated(c0, block, self._sides, self._side_masks, tol, self._broken, self._above)
         if k == 0:
             return self._answer(z0, self._broken[:0], np.zeros(0))
         if k > MAX_ACTIVE:

@@ -36,6 +36,7 @@ __all__ = [
     "address",
     "call_int_int_ptr",
     "call_int_int_ptr_ptr",
+    "call_void_pointers",
     "call_void_ptr_ptr",
     "clock",
     "load_int32",
@@ -96,6 +97,30 @@ def _call_void_ptr_ptr(typingctx: Any, fn: Any, p: Any, q: Any) -> Any:
 
 #: The intrinsic of :func:`_call_void_ptr_ptr`.
 call_void_ptr_ptr: Any = intrinsic(_call_void_ptr_ptr)
+
+
+def _call_void_pointers(typingctx: Any, fn: Any, pointers: Any) -> Any:
+    """``void fn(void *p_0, ..., void *p_{n-1})``: ``fn`` int64, ``pointers`` a tuple of ``n`` int64.
+
+    The tuple's length is the callee's arity (one compiled call per arity), for the C functions
+    that take nothing but pointers (HPIPM's ``d_ocp_qp_set_all`` takes 27).
+    """
+    if not (isinstance(pointers, types.UniTuple) and isinstance(pointers.dtype, types.Integer)):
+        return None
+    sig = types.void(types.int64, pointers)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        count = signature.args[1].count
+        fnty = ir.FunctionType(ir.VoidType(), [_I8P] * count)
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(builder.extract_value(args[1], i), _I8P) for i in range(count)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+#: The intrinsic of :func:`_call_void_pointers`.
+call_void_pointers: Any = intrinsic(_call_void_pointers)
 
 
 def _store_int64(typingctx: Any, p: Any, v: Any) -> Any:

@@ -508,3 +508,41 @@ def test_a_second_process_loads_every_kernel_of_the_step_from_the_cache(tmp_path
     if background._cpus() >= 2:
         assert not any(f"lmpc_cvx.{kernel}" in first for kernel in elsewhere), first
     assert second == []
+
+
+@pytest.mark.parametrize(("backend", "form"), [("clarabel", "sparse"), ("osqp", "sparse"), ("osqp", "condensed")])
+@pytest.mark.parametrize("budget", [None, 50.0])
+def test_the_initial_point_is_made_only_for_a_backend_that_reads_it(
+    backend: str, form: str, budget: float | None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A backend with ``uses_warm_start = False`` (Clarabel's interior point) is given ``None``,
+    and the pipeline makes no initial point for it; one that reads it (OSQP) gets the pipeline's,
+    on the usual step and on the budgeted loop, and both runs stay free of fallbacks."""
+    if backend not in NATIVE:
+        pytest.skip(f"{backend} not installed")
+    from lmpc_cvx.step.pipeline import Pipeline
+    from solvers.backend import BackendBase
+
+    made, given = [], []
+    initial_point, resolve, solve = Pipeline.initial_point, BackendBase.resolve, BackendBase.solve
+
+    def spy_point(self: Any) -> Any:
+        made.append(1)
+        return initial_point(self)
+
+    def spy_resolve(self: Any, qp: Any, warm_start: Any = None, time_limit: Any = None) -> Any:
+        given.append(warm_start is not None)
+        return resolve(self, qp, warm_start, time_limit)
+
+    def spy_solve(self: Any, qp: Any, warm_start: Any = None, time_limit: Any = None) -> Any:
+        given.append(warm_start is not None)
+        return solve(self, qp, warm_start, time_limit)
+
+    monkeypatch.setattr(Pipeline, "initial_point", spy_point)
+    monkeypatch.setattr(BackendBase, "resolve", spy_resolve)
+    monkeypatch.setattr(BackendBase, "solve", spy_solve)
+    sc, ctrl = _controller("paper-case1-disturbed", False, backend=backend, form=form, time_budget=budget)
+    run = run_scenario(sc, ctrl, steps=6)
+    reads = registry.backend_class(backend).uses_warm_start
+    assert run.fallbacks == {} and given
+    assert all(g is reads for g in given) and bool(made) is reads  # resolve sets up through solve: given twice

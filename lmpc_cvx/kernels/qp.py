@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from . import HELPER, STAGE, njit
+from . import HELPER, KERNEL, STAGE, njit
 from .records import Box, Condensed, Costs, Linearization
 
 
@@ -261,3 +261,31 @@ def sparse_values(lin: Linearization, us: Any, W: Any, box: Box, vals: Any, beq:
             for b in range(6):
                 acc += W[k, a, b] * error[k, b]
             q[k * 6 + a] = 2.0 * acc
+
+
+@njit(**KERNEL)
+def sparse_rows(vals: Any, perm: Any, data: Any, beq: Any, rhs: float, l: Any, u: Any) -> None:
+    """The sparse QP's constraint arrays from :func:`sparse_values`' numbers, in one call.
+
+    Parameters
+    ----------
+    vals : ndarray
+        The constraint matrix's entries in the builder's order.
+    perm : ndarray of int
+        Per CSC entry, its place in ``vals``.
+    data : ndarray
+        Out: the CSC matrix's entries, ``vals[perm]``.
+    beq : ndarray, shape (6N,)
+        The dynamics' right-hand side: both sides of their rows.
+    rhs : float
+        The right-hand side of (12e)'s row, the upper side of the row after them.
+    l, u : ndarray, shape (6N + 1,)
+        Out: the rows' sides (the lower side of (12e)'s row is left as it is).
+    """
+    for i in range(data.shape[0]):
+        data[i] = vals[perm[i]]
+    nx = beq.shape[0]
+    for i in range(nx):
+        l[i] = beq[i]
+        u[i] = beq[i]
+    u[nx] = rhs

@@ -35,6 +35,7 @@ from ..formulation.problem import Weights
 from ..formulation.sparse import SparseQP
 from ..kernels import reference as reference_kernels
 from ..kernels.dynamics import EULER
+from ..kernels.qp import sparse_rows
 from ..reference import _MIN_SPEED2 as MIN_SPEED2
 from ..reference import Trajectory
 from ..thrust import ThrustBox
@@ -300,11 +301,7 @@ class Pipeline:
             qp = QP.trusted(b.condensed.H, b.condensed.f, b.Arow, b.l, b.u, b.lb, b.ub, structure=structure)
         else:
             builder: Any = self.builder
-            nx = self._nx
-            np.take(b.sparse.vals, self._perm, out=self._A.data)
-            self._l[:nx] = b.sparse.beq
-            self._u[:nx] = b.sparse.beq
-            self._u[nx] = self._prepared[1]
+            sparse_rows(b.sparse.vals, self._perm, self._A.data, b.sparse.beq, self._prepared[1], self._l, self._u)
             self._P = builder.scaled_hessian(builder.scale)
             qp = QP.trusted(
                 self._P,

@@ -80,6 +80,7 @@ class Runner:
         self.pipeline = pipeline
         self._worker: SolveWorker | None = None
         self._backend: tuple[Any, bool, bool] = (None, False, False)  # (solver, resolve it, DAQP's handles)
+        self._warm = True  # whether the solver reads a primal warm start (else it is given None)
         self.costs: PhaseCosts | None = None
         if controller.time_budget is not None:
             self.costs = calibrate(self)
@@ -97,7 +98,13 @@ class Runner:
             solver = c.solver
             own = isinstance(solver, BackendBase) and _library_solve(solver)
             cached = self._backend = (solver, own, own and callable(getattr(solver, "native_handles", None)))
+            self._warm = bool(getattr(solver, "uses_warm_start", True))
         return cached
+
+    def _initial_point(self) -> FloatArray | None:
+        """The warm start as the QP's initial point, or ``None`` for a solver that reads none (an interior point)."""
+        self._solver()
+        return self.pipeline.initial_point() if self._warm else None
 
     # --- a step ------------------------------------------------------------------------------------
     def step(self, t: float, x: FloatArray) -> tuple[FloatArray, StepRecord]:
@@ -260,7 +267,7 @@ class Runner:
 
     def _built(
         self, clock: StepClock, costs: PhaseCosts | None, on: bool, saturated: bool, settings: tuple[Any, ...]
-    ) -> tuple[Any, FloatArray, tuple[Any, ...]]:
+    ) -> tuple[Any, FloatArray | None, tuple[Any, ...]]:
         """The QP of the prepare and its initial point (a run's first QP chooses the cost scale), and the settings."""
         c, p = self.controller, self.pipeline
         if costs is not None:
@@ -273,14 +280,14 @@ class Runner:
                 p.rescale(scale)
             settings = p.settings(scale, on, saturated)
         qp = p.qp(on)
-        start = p.initial_point()
+        start = self._initial_point()
         clock.lap("build")
         if costs is not None:
             costs.measured("build", time.perf_counter() - tic)
         clock.check("build")
         return qp, start, settings
 
-    def _timed_solve(self, qp: Any, start: FloatArray, clock: StepClock, costs: PhaseCosts | None) -> Any:
+    def _timed_solve(self, qp: Any, start: FloatArray | None, clock: StepClock, costs: PhaseCosts | None) -> Any:
         """:meth:`_solve` with the remaining budget; with ``costs``, started only when predicted to fit.
 
         The solve is given what is left less the finish's predicted cost: as the backend's time
@@ -315,7 +322,7 @@ class Runner:
         costs.measured("solve", time.perf_counter() - tic)
         return answer
 
-    def _solve(self, qp: Any, start: FloatArray, remaining: float | None) -> Any:
+    def _solve(self, qp: Any, start: FloatArray | None, remaining: float | None) -> Any:
         """The backend's answer to ``qp`` within ``remaining`` seconds (``None``: no budget).
 
         An exception is a ``SOLVER_ERROR`` answer, never raised.
@@ -407,7 +414,7 @@ class Runner:
         if p.prepare(t, x, guess, settings) != compiled.READY:
             return None
         qp = p.qp(on)
-        z0 = p.initial_point()
+        z0 = self._initial_point()
         t3 = time.perf_counter()
         answer = self._solve(qp, z0, None)
         t4 = time.perf_counter()

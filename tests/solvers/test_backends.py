@@ -194,6 +194,23 @@ def test_warm_start(name: str) -> None:
         backend.solve(qp, warm_start=np.full(qp.n, np.nan))
 
 
+@pytest.mark.parametrize("name", [p for p in BACKENDS if not registry.backend_class(p.values[0]).uses_warm_start])
+def test_a_backend_that_reads_no_warm_start_answers_the_same_without_one(name: str) -> None:
+    """``uses_warm_start = False`` (a caller then passes ``None``) holds: the answer with a warm
+    start far from the solution, with one at it and with none are the same bit for bit, on a
+    fresh backend and on an updated one (the LMPC's runner skips making the point for it)."""
+    qp = random_qp(8)
+    qp2 = dataclasses.replace(qp, q=qp.q * 0.5)
+    ref = reference(qp)
+    for problem in (qp, qp2):
+        answers = []
+        for start in (None, ref.x, np.full(qp.n, 50.0)):
+            backend = get_backend(name)
+            backend.solve(qp)  # set up, then the problem as an update
+            answers.append(backend.solve(problem, warm_start=start).x)
+        assert all(np.array_equal(answers[0], x) for x in answers[1:])
+
+
 @pytest.mark.parametrize("name", BACKENDS)
 def test_iteration_limit(name: str) -> None:
     with warnings.catch_warnings():

@@ -201,3 +201,36 @@ def test_the_compiled_load_and_check_are_the_numpy_ones(name: str) -> None:
             for a, b in zip(compiled[:3], numpy[:3]):
                 assert np.array_equal(a, b)
     assert checked  # some of the QPs were answered by the guess
+
+
+@pytest.mark.parametrize("name", HPIPM)
+def test_the_compiled_free_solve_is_the_ctypes_one(name: str) -> None:
+    """The guess's solve of the problem without inequalities, called by address in one kernel
+    (``hpipm_kernels.free_solve``), gives the same answer bit for bit as its ``ctypes`` route,
+    over QPs with 0, 1-3 and more broken inequalities (the same guesses, held the same)."""
+    if not __import__("solvers._compiled", fromlist=["AVAILABLE"]).AVAILABLE:
+        pytest.skip("numba is not installed: only the ctypes route exists")
+    seen: Counter[str] = Counter()
+    for seed in range(20):
+        qp = widened(seed, 8.0)
+        backend = get_backend(name)
+        backend.solve(qp)
+        backend._load(qp)
+        guess = backend._guess
+        calls = guess._calls
+        assert calls is not None
+        answers = []
+        for route in (calls, None):
+            guess._calls = route
+            answers.append(guess.solve())
+        guess._calls = calls
+        compiled, ctypes_route = answers
+        assert (compiled is None) == (ctypes_route is None)
+        if compiled is None:
+            seen["refused"] += 1
+            continue
+        seen["none held" if compiled.active == 0 else "some held"] += 1
+        assert compiled.active == ctypes_route.active
+        for a, b in zip(compiled[:4], ctypes_route[:4]):
+            assert np.array_equal(a, b)
+    assert seen["none held"] and seen["some held"] and seen["refused"], seen
