@@ -179,8 +179,7 @@ class BackendBase(Options, Installation, Answers, BareCalls, ABC):
     #: native memory that the next solve overwrites), so that the solution
     #: can take them without copying.
     fresh_results: ClassVar[bool] = False
-    #: Whether ``_solve`` reads a primal ``warm_start`` at all (``False``: an interior point that
-    #: starts from its own point), so that a caller in a hot loop can pass ``None`` and skip making one.
+    #: Whether ``_solve`` reads a primal ``warm_start`` (``False``: a hot loop may pass ``None``, making none).
     uses_warm_start: ClassVar[bool] = True
 
     def __init__(
