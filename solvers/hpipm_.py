@@ -71,6 +71,7 @@ from .answers import RawResult
 from .backend import BackendBase
 from .errors import InvalidOptionError, InvalidQPError, NativeSolverError
 from .hpipm_cap import TIMED_OUT, IterationCap
+from .hpipm_handles import GuessHandles
 from .hpipm_kernels import A_OUTSIDE, NOT_IDENTITY, P_OUTSIDE, guess_kkt, load_block, load_block_numpy
 from .hpipm_library import LIBRARY_DIR
 from .hpipm_map import StageMap
@@ -97,7 +98,7 @@ class _Guessed(NamedTuple):
     active: int
 
 
-class HPIPMBackend(IterationCap, BackendBase):
+class HPIPMBackend(GuessHandles, IterationCap, BackendBase):
     """HPIPM.
 
     ``eps_abs`` maps to HPIPM's ``tol_stat``, ``tol_eq``, ``tol_ineq`` and ``tol_comp``
@@ -108,6 +109,7 @@ class HPIPMBackend(IterationCap, BackendBase):
     name = "hpipm"
     fresh_results = True  # x, y and y_bounds are gathered into new arrays
     uses_warm_start = False  # an interior point from its own starting point
+    _native_class = True  # guess handles for this class, not for its subclasses (GuessHandles)
     package = "casadi"
     extra = "hpipm"
     # HPIPM's absolute tolerances: at 1e-10 its stationarity stalls above the tolerance on
@@ -261,6 +263,8 @@ class HPIPMBackend(IterationCap, BackendBase):
         return tuple(ints(a) for a in (x_from, dyn, guess._n_ux + dyn_src, gen, n_lam_b + gen_src, jb, bnd_src))
 
     def _update(self, qp: QP) -> None:
+        if self._preloaded is not None:  # loaded by a compiled caller (GuessHandles.guess_answer)
+            return
         if self._same_P_pattern(qp):
             self._load(qp)
         else:  # another full pattern of the same upper triangle: set up anew
@@ -314,13 +318,17 @@ class HPIPMBackend(IterationCap, BackendBase):
     def _run(self, qp: QP, warm_start: np.ndarray | None) -> Any:
         tic = time.perf_counter()
         problem = self._problem
+        preloaded = self._preloaded  # a compiled caller's free solve: its solution and broken inequalities
         if self._guess is not None:
-            answer = self._guess.solve()
+            if preloaded is None:
+                answer = self._guess.solve()
+            else:
+                answer = None if preloaded[0] is None else self._guess.held(*preloaded)
             if answer is not None:
                 guessed = self._stationary(qp, answer)
                 if guessed is not None:
                     return guessed
-            if not self._per_iteration:  # one factorization and its checks: about an iteration's time
+            if not self._per_iteration and preloaded is None:  # one factorization and its checks: an iteration's time
                 self._per_iteration = time.perf_counter() - tic
         if not self._packed:
             problem.set_all()

@@ -103,6 +103,26 @@ class ActiveSetGuess:
         self._constraints(smap, problem)
         self._calls = self._free_calls() if AVAILABLE else None
 
+    @property
+    def z_size(self) -> int:
+        """int: The size of ``[u, x, pi]``, a solution of the free problem."""
+        sol = self.free.sol_flat
+        return int(sol["u"].size + sol["x"].size + sol["pi"].size)
+
+    def free_arguments(self, z: np.ndarray) -> tuple[Any, ...]:
+        """:func:`~solvers.hpipm_kernels.free_solve`'s arguments but the block, its solution into ``z``.
+
+        Returns
+        -------
+        tuple
+            ``(calls, solution, z, inequalities, c, tol, active, upper)`` (compiled: ``calls`` is
+            ``None`` without Numba).
+        """
+        sol = self.free.sol_flat
+        inequalities = (self._bounds, self._table, self._sides, self._side_masks)
+        solution = (sol["u"], sol["x"], sol["pi"])
+        return (self._calls, solution, z, inequalities, self._c, self.tol, self._broken, self._above)
+
     def _free_calls(self) -> tuple[Any, ...]:
         """The free problem's solve as :func:`~solvers.hpipm_kernels.free_solve` takes it: addresses, pointers."""
         free, lib = self.free, self.free._lib
@@ -266,20 +286,10 @@ class ActiveSetGuess:
         block, tol = main.block, self.tol
         c0 = self._c
         if self._calls is not None:  # compiled: the C calls by address and the checks, one call
-            sol = free.sol_flat
-            z0 = np.empty(sol["u"].size + sol["x"].size + sol["pi"].size)
-            inequalities = (self._bounds, self._table, self._sides, self._side_masks)
-            status, k = free_solve(
-                self._calls,
-                (sol["u"], sol["x"], sol["pi"]),
-                z0,
-                inequalities,
-                block,
-                c0,
-                tol,
-                self._broken,
-                self._above,
-            )
+            z0 = np.empty(self.z_size)
+            args = self.free_arguments(z0)
+            kernel: Any = free_solve  # a Numba dispatcher (its type hides the signature)
+            status, k = kernel(*args[:4], block, *args[4:])
             if status != 0:
                 return None
         else:
@@ -289,6 +299,21 @@ class ActiveSetGuess:
             z0 = self._solution()
             self._values(z0, c0)
             k = violated(c0, block, self._sides, self._side_masks, tol, self._broken, self._above)
+        return self.held(z0, k)
+
+    def held(self, z0: np.ndarray, k: int) -> GuessAnswer | None:
+        """:meth:`solve` after the free problem's solve: ``z0`` its ``[u, x, pi]``, ``k`` the inequalities it breaks.
+
+        The values at ``z0`` and the first broken inequalities are the ones the free solve left
+        in this guess's arrays (``_c``, ``_broken``, ``_above``), as :meth:`solve` or
+        :func:`~solvers.hpipm_kernels.guess_step` writes them.
+
+        Returns
+        -------
+        GuessAnswer or None
+            As :meth:`solve`'s.
+        """
+        block, tol, c0 = self.main.block, self.tol, self._c
         if k == 0:
             return self._answer(z0, self._broken[:0], np.zeros(0))
         if k > MAX_ACTIVE:

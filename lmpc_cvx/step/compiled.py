@@ -31,11 +31,13 @@ from typing import Any
 
 from solvers.daqp_compiled import solve, update
 from solvers.daqp_native import NOT_ATTEMPTED, SOLVED
+from solvers.hpipm_kernels import GUESSED, guess_step
 from solvers.ldp import least_distance, primal
 from solvers.native import monotonic
 
 from ..kernels import HELPER, KERNEL, STAGE, njit
 from ..kernels.linking import optimize_size
+from ..kernels.qp import sparse_rows
 from .layout import (
     BLOCK,
     BLOCK_NDIM,
@@ -46,6 +48,7 @@ from .layout import (
     Z,
     read_condensed,
     read_constraints,
+    read_sparse,
     records,
     view1,
     view2,
@@ -77,12 +80,13 @@ __all__ = [
     "Settings",
     "StepRecords",
     "condensed_step",
+    "hpipm_step",
     "records",
     "sparse_step",
 ]
 
-#: The routes of :func:`condensed_step`.
-DONE, NOT_PREPARED, UNUSUAL, UPDATE_FAILED, NOT_UPDATED = 0, 1, 2, 3, 4
+#: The routes of :func:`condensed_step` (and :func:`hpipm_step`'s: :data:`NOT_GUESSED`, the guess did not answer).
+DONE, NOT_PREPARED, UNUSUAL, UPDATE_FAILED, NOT_UPDATED, NOT_GUESSED = 0, 1, 2, 3, 4, 5
 #: The parts of a step that :func:`condensed_step` and :func:`sparse_step` make (flags of their ``mode``).
 PREPARE, SOLVE, FINISH = 1, 2, 4
 #: A whole step with DAQP.
@@ -260,6 +264,73 @@ def sparse_step(
     _solution(block, layout, z)
     code, violation, cost_scale, objective = call_finish_sparse(kernels[FINISH_KERNEL], block, layout, settings, out, P)
     return READY, 0.0, code, violation, cost_scale, objective
+
+
+@njit(**KERNEL, nogil=True)
+def hpipm_step(
+    block: Any,
+    layout: Any,
+    x: Any,
+    plan: Any,
+    t: float,
+    settings: Any,
+    qp: Any,
+    hpipm: Any,
+    z: Any,
+    out: Any,
+    clock: int,
+    timespec: Any,
+) -> Any:
+    """The sparse form's step with HPIPM's active-set guess: prepare, the QP's rows, HPIPM's load and guess, finish.
+
+    ``qp``: the sparse QP's arrays ``(perm, P_data, P_indices, P_indptr, A_data, A_indices,
+    A_indptr, q, l, u, lb, ub)`` (``A_data``, ``l`` and ``u`` written, as
+    :meth:`~lmpc_cvx.step.pipeline.Pipeline.qp` writes them); ``hpipm``: the backend's handles
+    (:meth:`solvers.hpipm_handles.GuessHandles.guess_handles`), whose
+    :func:`~solvers.hpipm_kernels.guess_step` loads the QP and guesses ``z``, the QP's solution.
+    The other arguments are :func:`sparse_step`'s.
+
+    Returns
+    -------
+    route : int
+        :data:`DONE`, :data:`NOT_PREPARED` (``flag`` the prepare's code) or :data:`NOT_GUESSED`
+        (loaded, not answered: ``flag`` and ``held`` are ``guess_step``'s route and code).
+    flag, held : int
+        As above (:data:`READY` and 0 when done).
+    code, violation, cost_scale, objective
+        The finish's, as :func:`condensed_step`'s.
+    rhs : float
+        The right-hand side of (12e)'s row.
+
+    Notes
+    -----
+    The block's ``stamps`` receive the clock after the warm start and the linearization (the
+    prepare's), after the QP's rows, after the guess and after the finish.
+    """
+    optimize_size()
+    kernels = settings[KERNELS]
+    planned = _copied(block, layout, x, plan)
+    code, rhs = call_prepare_sparse(
+        kernels[PREPARE_KERNEL], block, layout, settings, float(t), planned, clock, timespec
+    )
+    if code != READY:
+        return NOT_PREPARED, code, 0, 2, 0.0, 0.0, 0.0, rhs
+    perm, P_data, P_indices, P_indptr, A_data, A_indices, A_indptr, q, l, u, lb, ub = qp
+    vals, beq, _ = read_sparse(block, layout)
+    sparse_rows(vals, perm, A_data, beq, rhs, l, u)
+    stamps = view1(block, layout, STAMPS)
+    stamps[2] = monotonic(clock, timespec)
+    sources = (P_data, A_data, q, l, u, lb, ub)
+    matrices = (P_indptr, P_indices, P_data, A_indptr, A_indices, A_data, q, l, u, lb, ub)
+    route, held = guess_step(hpipm, sources, matrices, z)
+    stamps[3] = monotonic(clock, timespec)
+    if route != GUESSED:
+        return NOT_GUESSED, route, held, 2, 0.0, 0.0, 0.0, rhs
+    _solution(block, layout, z)
+    P = (P_data, P_indices, P_indptr)
+    code, violation, cost_scale, objective = call_finish_sparse(kernels[FINISH_KERNEL], block, layout, settings, out, P)
+    stamps[4] = monotonic(clock, timespec)
+    return DONE, READY, 0, code, violation, cost_scale, objective, rhs
 
 
 @njit(**HELPER)

@@ -151,6 +151,7 @@ class Pipeline:
             self._l, self._u = np.empty(nx + 1), np.empty(nx + 1)
             self._l[nx] = -np.inf
             self._initial = np.zeros(builder.n)
+            self._z = np.empty(builder.n)  # the QP's solution of the HPIPM step
             self._P: Any = None
             H = builder.scaled_hessian(1.0)  # the types of the Hessian's arrays, for a prepare's P
             self._no_P = (np.zeros(0), np.zeros(0, dtype=H.indices.dtype), np.zeros(0, dtype=H.indptr.dtype))
@@ -302,7 +303,7 @@ class Pipeline:
         else:
             builder: Any = self.builder
             sparse_rows(b.sparse.vals, self._perm, self._A.data, b.sparse.beq, self._prepared[1], self._l, self._u)
-            self._P = builder.scaled_hessian(builder.scale)
+            self._P = self.hessian()
             qp = QP.trusted(
                 self._P,
                 b.q_scaled,
@@ -433,6 +434,33 @@ class Pipeline:
             b.block, b.layout, x, b.plan(plan), t, settings, daqp, native.x, out, self._clock, self._timespec, WHOLE
         )
         return (*answer, *out)
+
+    def hpipm_step(
+        self, t: float, x: FloatArray, plan: FloatArray | None, settings: tuple[Any, ...], hpipm: Any
+    ) -> Any:
+        """Prepare, the QP's rows, HPIPM's load and active-set guess on the backend's arrays, and finish, in one call.
+
+        ``hpipm``: the backend's handles (:meth:`solvers.hpipm_handles.GuessHandles.guess_handles`,
+        for :meth:`hessian`). The other arguments are :meth:`daqp_step`'s. Returns
+        :func:`~lmpc_cvx.step.compiled.hpipm_step`'s answer but ``rhs``, then the plan's thrusts,
+        states and first thrust (as :meth:`finish`); the QP of :meth:`qp` holds its numbers.
+        """
+        b = self.buffers
+        if settings[0] == DERIVATIVES_GIVEN:
+            self._derivatives(t)
+        out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
+        P, A, builder = self.hessian(), self._A, self.builder
+        qp = (self._perm, P.data, P.indices, P.indptr, A.data, A.indices, A.indptr, b.q_scaled, self._l, self._u)
+        kernel: Any = compiled.hpipm_step
+        args = (b.block, b.layout, x, b.plan(plan), t, settings, (*qp, builder._lb, builder._ub), hpipm)
+        *answer, rhs = kernel(*args, self._z, out, self._clock, self._timespec)
+        self._prepared = (bool(settings[CONTRACTION]), rhs)
+        return (*answer, *out)
+
+    def hessian(self) -> Any:
+        """The sparse form's Hessian at the builder's cost scale (the QP's ``P``, one matrix per scale)."""
+        builder: Any = self.builder
+        return builder.scaled_hessian(builder.scale)
 
     def _daqp_arguments(self, native: Any) -> tuple[Any, ...]:
         """The backend's DAQP arrays and handles as :func:`~lmpc_cvx.step.compiled.condensed_step` reads them."""

@@ -42,7 +42,7 @@ from ..control.horizon import PHASES, Outcome, Plan
 from ..errors import InvalidArgumentError
 from ..formulation.problem import Contraction
 from ..reference import augmented_reference
-from . import compiled
+from . import compiled, fused
 from .answers import checked_answer
 from .budgeted import calibrate, law_into_buffers
 from .pipeline import Pipeline
@@ -426,51 +426,14 @@ class Runner:
         outcome.warm_started = guess is not None
         return self._end(t, outcome, phases, start)
 
-    # --- the step in one compiled call (the condensed form with DAQP) ---------------------------------
+    # --- the step in one compiled call (DAQP on the condensed form, HPIPM's guess on the sparse form) ---
     def _compiled_step(
         self, t: float, x: FloatArray, guess: FloatArray | None, start: float
     ) -> tuple[FloatArray, StepRecord] | None:
-        """The step in one compiled call when the backend gives DAQP's handles; ``None``: take the loop."""
-        c, p = self.controller, self.pipeline
-        solver, _, native_handles = self._solver()
-        if not native_handles or p.form != "condensed" or not p._clock:
-            return None
-        on = c.contraction
-        native = solver.native_handles(p.structure(on))
-        if native is None:
-            return None
-        settings = p.settings(c.builder.scale, on, c.auxiliary == "saturated")
-        route, flag, iterations, code, violation, scale, objective, thrusts, states, thrust = p.daqp_step(
-            t, x, guess, settings, native
-        )
-        if route == compiled.NOT_PREPARED or route == compiled.NOT_UPDATED:
-            return None  # nothing solved: the loop takes the step (and meets the same condition)
-        t1, t2, t3, t4, _, updated = p.buffers.stamps.tolist()
-        phases = {"warm_start": t1 - start, "linearize": t2 - t1, "build": t3 - t2, "solve": t4 - t3, "certify": 0.0}
-        if route == compiled.DONE:
-            solver.native_solved()
-            status, message = solver.native_status(flag)
-            if code < 2:  # accepted as the full certification accepts it
-                cost = c.builder.scale
-                c._previous = thrusts
-                record = c._stepped(
-                    t, Plan(p.buffers.t.copy(), thrusts, states),
-                    (status, message, iterations, 1, objective / cost if cost != 1.0 else objective),
-                    guess is not None, None, code == 1, violation / max(scale, 1e-300), phases, t4 - start, t4,
-                )  # fmt: skip
-                return thrust, record
-            outcome = Outcome(status=status, message=message, iterations=iterations)
-            self._accepted(outcome, thrusts, states, objective)
-            outcome.certified = (code, violation, scale, thrust)
-        else:  # an unusual answer or a failed update: the answer resolve would give, checked as any
-            qp = p.qp(on)
-            answer = solver.native_answer(
-                qp, native, flag, iterations if route == compiled.UNUSUAL else -1, (t3, updated, t4)
-            )
-            outcome = self._answered(answer, qp.n, settings)
-        outcome.subproblems = 1
-        outcome.warm_started = guess is not None
-        return self._end(t, outcome, phases, start)
+        """The step in one compiled call (:mod:`lmpc_cvx.step.fused`); ``None``: take the loop."""
+        if self.pipeline.form == "condensed":
+            return fused.daqp_step(self, t, x, guess, start)
+        return fused.hpipm_step(self, t, x, guess, start)
 
 
 def _library_solve(solver: object) -> bool:

@@ -1,0 +1,131 @@
+"""The active-set guess of a set-up HPIPM backend, for a caller that loads and guesses from compiled code.
+
+:class:`GuessHandles` is the part of :class:`solvers.hpipm_.HPIPMBackend` that such a caller uses
+(:mod:`lmpc_cvx.step` with HPIPM on the sparse form): the backend's arrays for
+:func:`~solvers.hpipm_kernels.guess_step` (:meth:`~GuessHandles.guess_handles`), the count of a
+compiled answer, and the answer :meth:`~solvers.BackendBase.resolve` gives where the compiled guess
+did not answer, solved on from what the compiled call left loaded.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from .hpipm_kernels import BROKEN_INEQUALITIES, BROKEN_STRUCTURE
+
+__all__ = ["GuessHandles"]
+
+#: The names whose instance attributes rule out the handles (a patched instance).
+_OWN = frozenset(("_update", "_load", "_solve", "_run", "_primal", "_complete", "_stationary", "solve", "resolve"))
+
+
+class GuessHandles:
+    """The compiled caller's access to an HPIPM backend's guess (a mixin of :class:`~solvers.hpipm_.HPIPMBackend`).
+
+    The class that mixes it in sets ``_native_class = True`` in its own body: a subclass of it (which
+    may load, solve or read answers otherwise) gets no handles.
+    """
+
+    _guess_handles: tuple[Any, Any, int] | None = None  # (the problem, its handles, the instance dict's size)
+    _preloaded: tuple[np.ndarray | None, int] | None = None  # what a compiled call left loaded (guess_answer)
+    _problem: Any
+    _guess: Any
+    _structure: Any
+    _loaded_time_limit: Any
+    _call_time_limit: Any
+    _P_indices: Any
+    _packed: bool
+    updates: int
+
+    def guess_handles(self, structure: Any, P: Any) -> Any:
+        """The backend's arrays for :func:`~solvers.hpipm_kernels.guess_step`, or ``None``.
+
+        For a caller that loads a QP of the set-up structure and makes the active-set guess in
+        compiled code: the same load into the same arrays, the same calls of HPIPM and the same
+        check as :meth:`~solvers.BackendBase.resolve` makes. After the call the caller reports a
+        guessed answer with :meth:`guess_solved` or asks for the answer with :meth:`guess_answer`;
+        it must not use the handles after another setup.
+
+        Parameters
+        ----------
+        structure : QPStructure
+            The structure of the caller's QP: no handles unless the solver is set up for it.
+        P : scipy.sparse.csc_matrix
+            The caller's Hessian: no handles unless it has the set-up pattern (the same index array).
+
+        Returns
+        -------
+        tuple or None
+            ``None`` before a setup, for another structure or pattern, while a time limit is loaded,
+            without the guess (a QP without stages, ``guess=False``, no Numba), for a subclass or an
+            instance with a method of its own.
+        """
+        problem, guess = getattr(self, "_problem", None), getattr(self, "_guess", None)
+        if problem is None or guess is None or guess._calls is None or self._structure is None:
+            return None
+        if structure is not self._structure and structure != self._structure:
+            return None
+        if self._loaded_time_limit is not None or "_native_class" not in type(self).__dict__:
+            return None
+        if not (sp.isspmatrix_csc(P) and P.indices is self._P_indices):
+            return None
+        found, own = self._guess_handles, vars(self)
+        if found is not None and found[0] is problem and len(own) == found[2]:
+            return found[1]
+        if not _OWN.isdisjoint(own):
+            return None
+        handles = self._make_guess_handles()
+        self._guess_handles = (problem, handles, len(vars(self)))
+        return handles
+
+    def _make_guess_handles(self) -> tuple[Any, ...]:
+        backend: Any = self
+        guess = self._guess
+        load = (backend._bases, backend._values_buffer, backend._gather, backend._sign, self._problem.block)
+        check = (np.zeros(sum(guess._n_lam)), backend._maps, np.empty(backend._m), np.empty(backend._n))
+        return (
+            (*load, backend._checks),
+            guess.free_arguments(np.empty(guess.z_size)),
+            (*check, float(backend.eps_abs)),
+        )
+
+    def guess_solved(self) -> None:
+        """Count a compiled load and guess that answered, as :meth:`resolve` counts its own."""
+        self.updates += 1
+        self._call_time_limit = None
+        self._packed = False  # HPIPM's own QP was not packed: an interior point packs it first
+
+    def guess_answer(self, qp: Any, route: int, code: int, handles: Any) -> Any:
+        """What :meth:`resolve` returns for ``qp`` where the compiled guess did not answer.
+
+        Solved on from what the call left: its load and its free solve (the inequalities it broke
+        are held here, as the guess holds them, or the interior point runs); a broken structure
+        (nothing loaded) is resolved from the start, which names the broken entry.
+
+        Parameters
+        ----------
+        qp : QP
+            The QP whose numbers the call loaded.
+        route, code : int
+            :func:`~solvers.hpipm_kernels.guess_step`'s answer.
+        handles : tuple
+            The handles of the call (:meth:`guess_handles`).
+
+        Returns
+        -------
+        LeanAnswer or QPSolution
+            As :meth:`resolve`'s.
+        """
+        backend: Any = self
+        if route == BROKEN_STRUCTURE:
+            return backend.resolve(qp)
+        z = handles[1][2]
+        self._packed = False  # the call loaded the stage arrays, not HPIPM's own QP
+        self._preloaded = (z, code) if route == BROKEN_INEQUALITIES else (None, -1)
+        try:
+            return backend.resolve(qp)
+        finally:
+            self._preloaded = None

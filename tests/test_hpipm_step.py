@@ -1,0 +1,115 @@
+"""The sparse form's step with HPIPM's active-set guess in one compiled call (lmpc_cvx.step.fused.hpipm_step).
+
+The call is the pipeline's prepare and finish kernels around the backend's own load and guess
+(:func:`solvers.hpipm_kernels.guess_step`); a QP the guess does not answer is solved on by the
+backend (held inequalities, the interior point). So the closed loops with and without the call
+must be equal bitwise: states, thrusts, fallbacks, statuses, iterations, objectives, margins.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Any
+
+import numpy as np
+import pytest
+
+from lmpc_cvx import LMPC, run_scenario
+from lmpc_cvx.step import compiled
+from solvers import registry
+
+from .test_pipeline import CASES, _assert_same_counters, _assert_same_loop, _controller
+
+pytestmark = pytest.mark.skipif(
+    registry.backend_class("hpipm").missing_requirement() is not None,
+    reason="hpipm not installed (pip install lmpc-cvx[hpipm])",
+)
+
+
+class Routes:
+    """The routes of the compiled HPIPM steps (a spy on :func:`lmpc_cvx.step.compiled.hpipm_step`)."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        self.routes: Counter[tuple[int, int]] = Counter()
+        kernel = compiled.hpipm_step
+
+        def spy(*args: Any) -> Any:
+            answer = kernel(*args)
+            self.routes[(int(answer[0]), int(answer[1]))] += 1
+            return answer
+
+        monkeypatch.setattr(compiled, "hpipm_step", spy)
+
+
+@pytest.mark.parametrize("case", list(CASES))
+@pytest.mark.parametrize("horizon", [5, 20])
+def test_the_sparse_hpipm_step_is_one_compiled_call(case: str, horizon: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every step but a run's first (which chooses the cost scale) is one compiled call, and the
+    closed loop is the loop's, bitwise, with the same counts of HPIPM's setups and updates."""
+    routes = Routes(monkeypatch)
+    name, options = CASES[case]
+    options = {**options, "backend": "hpipm", "form": "sparse", "horizon": horizon}
+    steps = 40
+    sc, loop = _controller(name, False, **options)
+    _, fused = _controller(name, True, **options)
+    general = run_scenario(sc, loop, steps=steps)
+    assert not routes.routes  # the loop takes no compiled step
+    lean = run_scenario(sc, fused, steps=steps)
+    _assert_same_loop(general, lean)
+    _assert_same_counters(loop.solver, fused.solver)
+    assert sum(routes.routes.values()) == steps - 1, routes.routes  # answered or solved on (the vessel: always)
+
+
+def test_steps_the_guess_does_not_answer_are_solved_on_by_the_backend(monkeypatch: pytest.MonkeyPatch) -> None:
+    """At N = 20 on the disturbed Falcon, some compiled steps break inequalities (held, or the
+    interior point): each such step's answer is the loop's, and both kinds occur."""
+    from solvers.hpipm_kernels import BROKEN_INEQUALITIES
+
+    routes = Routes(monkeypatch)
+    options = {"backend": "hpipm", "form": "sparse", "horizon": 20}
+    sc, loop = _controller("paper-case1-disturbed", False, **options)
+    _, fused = _controller("paper-case1-disturbed", True, **options)
+    general, lean = run_scenario(sc, loop, steps=150), run_scenario(sc, fused, steps=150)
+    _assert_same_loop(general, lean)
+    assert routes.routes[(compiled.NOT_GUESSED, BROKEN_INEQUALITIES)], routes.routes
+    assert routes.routes[(compiled.DONE, compiled.READY)], routes.routes
+    iterations = Counter(r.solver.iterations > 0 for r in lean.records[1:])
+    assert iterations[True] and iterations[False], iterations  # the interior point, and guesses
+
+
+@pytest.mark.parametrize("options", [{"max_iterations": 2}, {"time_budget": 10.0}, {"form": "condensed"}])
+def test_sqp_a_time_budget_and_the_condensed_form_take_no_compiled_hpipm_step(
+    options: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    routes = Routes(monkeypatch)
+    sc, ctrl = _controller("paper-case1-disturbed", True, **{"backend": "hpipm", "form": "sparse", **options})
+    run = run_scenario(sc, ctrl, steps=5)
+    assert not routes.routes and run.fallbacks == {}
+
+
+@pytest.mark.parametrize("integrator", ["euler", "rk4"])
+def test_the_compiled_hpipm_step_serves_any_vehicle_and_horizon(
+    integrator: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Random vehicles (2-8 thrusters) and horizons 1-30: the compiled step's closed loop is the loop's, bitwise."""
+    from lmpc_cvx import Trajectory, simulate
+    from lmpc_cvx.scenarios import falcon_equivalent_R
+    from tests.test_kernels import _falcon_and_models
+
+    rng = np.random.default_rng(7)
+    trajectories = [Trajectory.sine(speed=0.5, amplitude=1.0, omega=0.5), Trajectory.figure_eight(1.5, 0.4)]
+    routes = Routes(monkeypatch)
+    for i, model in enumerate(_falcon_and_models(4)):
+        trajectory = trajectories[i % 2]
+        R = 1e-4 if i < 2 else falcon_equivalent_R(model)
+        horizon = int(rng.integers(1, 31))
+        x0 = np.concatenate((trajectory.p(0.0), [0.0, 0.0, 0.0, 0.0]))
+        runs = []
+        for compiled_step in (False, True):
+            ctrl = LMPC(model, trajectory, "hpipm", form="sparse", R=R, horizon=horizon, integrator=integrator)
+            if not compiled_step:
+                ctrl.runner._compiled_step = lambda *args: None  # type: ignore[method-assign]
+            runs.append(simulate(model, ctrl, trajectory, x0, 20, 0.1))
+        np.testing.assert_array_equal(runs[0].x, runs[1].x)
+        np.testing.assert_array_equal(runs[0].thrust, runs[1].thrust)
+    assert routes.routes[(compiled.DONE, compiled.READY)]
