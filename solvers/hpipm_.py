@@ -38,7 +38,9 @@ satisfies the QP's optimality conditions, checked on the QP's own numbers (every
 bound, the multipliers' signs on tight sides, stationarity), else HPIPM's interior point
 solves the QP as before. Such an answer reports 0 iterations, the
 message ``"SUCCESS (active-set guess)"`` and ``guess_active`` (the number held) in its
-extras. On the LMPC's sparse QPs at N = 100, 53 of 60 closed-loop QPs were answered so.
+extras. On the LMPC's sparse QPs at N = 100, 53 of 60 closed-loop QPs were answered so. A
+caller compiled end to end (the LMPC's sparse step) makes the load and the guess itself, on the
+backend's arrays (:mod:`solvers.hpipm_handles`).
 :meth:`~solvers.timing.BareCalls.bare_call`: the stage arrays copied in and the solve (the
 guess below, else ``set_all`` and the interior point); it returns HPIPM's status.
 

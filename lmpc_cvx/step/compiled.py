@@ -14,7 +14,9 @@ around them):
 One kernel per form makes them, :func:`condensed_step` and :func:`sparse_step`, each part
 chosen by a flag of ``mode``: a prepare is ``mode=PREPARE``, a finish ``mode=FINISH``, and
 with DAQP on the condensed form a usual step is the three in one call (``mode=WHOLE``), which
-saves the Python round trip of the solve. An entry copies its inputs into the block (the
+saves the Python round trip of the solve. With HPIPM on the sparse form, :func:`hpipm_step` is
+the same for the sparse form: its prepare, HPIPM's load and active-set guess on the backend's
+arrays (:func:`solvers.hpipm_kernels.guess_step`) and its finish. An entry copies its inputs into the block (the
 measured state, the plan, the solution), calls its form's prepare and finish by address
 (:mod:`lmpc_cvx.step.phases`: each compiled once, alone, as the kernels they call) and makes
 DAQP's update and solve itself; it is compiled for size (its code is glue).

@@ -37,7 +37,26 @@ _GUESSED = (Status.OPTIMAL.value, "SUCCESS (active-set guess)")
 def daqp_step(
     runner: Runner, t: float, x: FloatArray, guess: FloatArray | None, start: float
 ) -> tuple[FloatArray, StepRecord] | None:
-    """The step in one compiled call when the backend gives DAQP's handles; ``None``: take the loop."""
+    """The step in one compiled call when the backend gives DAQP's handles; ``None``: take the loop.
+
+    Parameters
+    ----------
+    runner : Runner
+        The controller's runner (its pipeline, backend and records).
+    t : float
+        The time [s].
+    x : ndarray, shape (6,)
+        The measured state (finite).
+    guess : ndarray, shape (N, n), optional
+        Thrusts to roll out for the warm start; ``None``: under ``h_sat``.
+    start : float
+        :func:`time.perf_counter` at the step's start.
+
+    Returns
+    -------
+    tuple or None
+        The certified thrust and the step's record, or ``None`` (nothing solved).
+    """
     c, p = runner.controller, runner.pipeline
     solver, _, native_handles = runner._solver()
     if not native_handles or p.form != "condensed" or not p._clock:
@@ -79,7 +98,26 @@ def daqp_step(
 def hpipm_step(
     runner: Runner, t: float, x: FloatArray, guess: FloatArray | None, start: float
 ) -> tuple[FloatArray, StepRecord] | None:
-    """The step in one compiled call when the backend gives HPIPM's guess handles; ``None``: take the loop."""
+    """The step in one compiled call when the backend gives HPIPM's guess handles; ``None``: take the loop.
+
+    Parameters
+    ----------
+    runner : Runner
+        The controller's runner (its pipeline, backend and records).
+    t : float
+        The time [s].
+    x : ndarray, shape (6,)
+        The measured state (finite).
+    guess : ndarray, shape (N, n), optional
+        Thrusts to roll out for the warm start; ``None``: under ``h_sat``.
+    start : float
+        :func:`time.perf_counter` at the step's start.
+
+    Returns
+    -------
+    tuple or None
+        The certified thrust and the step's record, or ``None`` (nothing solved).
+    """
     c, p = runner.controller, runner.pipeline
     solver, lean, _ = runner._solver()
     handles_of = getattr(solver, "guess_handles", None)

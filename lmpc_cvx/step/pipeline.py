@@ -440,10 +440,26 @@ class Pipeline:
     ) -> Any:
         """Prepare, the QP's rows, HPIPM's load and active-set guess on the backend's arrays, and finish, in one call.
 
-        ``hpipm``: the backend's handles (:meth:`solvers.hpipm_handles.GuessHandles.guess_handles`,
-        for :meth:`hessian`). The other arguments are :meth:`daqp_step`'s. Returns
-        :func:`~lmpc_cvx.step.compiled.hpipm_step`'s answer but ``rhs``, then the plan's thrusts,
-        states and first thrust (as :meth:`finish`); the QP of :meth:`qp` holds its numbers.
+        Parameters
+        ----------
+        t : float
+            The time [s].
+        x : ndarray, shape (6,)
+            The measured state (finite).
+        plan : ndarray, shape (N, n), optional
+            Thrusts to roll out for the warm start; ``None``: under ``h_sat``.
+        settings : tuple
+            :meth:`settings`.
+        hpipm : tuple
+            The backend's handles (:meth:`solvers.hpipm_handles.GuessHandles.guess_handles`, for
+            :meth:`hessian`).
+
+        Returns
+        -------
+        tuple
+            :func:`~lmpc_cvx.step.compiled.hpipm_step`'s answer but ``rhs``, then the plan's
+            thrusts, states and first thrust (as :meth:`finish`); :meth:`qp` then gives the QP
+            whose numbers the call wrote.
         """
         b = self.buffers
         if settings[0] == DERIVATIVES_GIVEN:

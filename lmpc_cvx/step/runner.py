@@ -13,8 +13,9 @@
   controller is built, :mod:`lmpc_cvx.step.budgeted`), the budget checked after each phase (from
   the kernels' clock stamps) and the solve given the rest less the finish's cost;
 * a step that needs none of the above takes the same calls once, its phases read from the
-  kernels' stamps (:meth:`Runner._usual_step`); with DAQP on the condensed form in one compiled
-  call (:meth:`~lmpc_cvx.step.pipeline.Pipeline.daqp_step`: the same kernel's prepare and finish);
+  kernels' stamps (:meth:`Runner._usual_step`); with DAQP on the condensed form, or HPIPM's
+  active-set guess on the sparse form, in one compiled call (:mod:`lmpc_cvx.step.fused`: the same
+  kernels' prepare and finish);
 * anything that fails (a diverged warm start, a non-finite QP, a solver error, a malformed or
   unusable answer, a spent budget) is a fallback with its reason
   (:meth:`~lmpc_cvx.control.horizon.RecedingHorizonController.conclude`), never an exception: only a
