@@ -86,11 +86,9 @@ class GuessHandles:
         guess = self._guess
         load = (backend._bases, backend._values_buffer, backend._gather, backend._sign, self._problem.block)
         check = (np.zeros(sum(guess._n_lam)), backend._maps, np.empty(backend._m), np.empty(backend._n))
-        return (
-            (*load, backend._checks),
-            guess.free_arguments(np.empty(guess.z_size)),
-            (*check, float(backend.eps_abs)),
-        )
+        held = (guess._held, np.empty(guess.z_size), np.zeros(sum(guess._n_lam)))
+        free = guess.free_arguments(np.empty(guess.z_size))
+        return ((*load, backend._checks), free, (*check, float(backend.eps_abs)), held)
 
     def guess_solved(self) -> None:
         """Count a compiled load and guess that answered, as :meth:`resolve` counts its own."""

@@ -11,8 +11,6 @@ than their arithmetic, since their code and data are out of the caches between s
 * :func:`free_solve`: HPIPM's solve of the problem without inequalities called by address (its
   ``set_all``, ``ipm_solve``, ``sol_get_all`` and status), its solution and the inequalities it
   breaks, in one call (:meth:`~solvers.hpipm_shortcut.ActiveSetGuess.solve`);
-* :func:`guess_step`: the load, the free solve and (nothing broken) the check in one call, for a
-  caller compiled end to end (:mod:`solvers.hpipm_handles`);
 * :func:`guess_kkt`: a guessed solution in the QP's variables and rows, and the QP's
   optimality conditions at it (:func:`csc_kkt`).
 
@@ -35,7 +33,6 @@ __all__ = [
     "csc_kkt",
     "free_solve",
     "guess_kkt",
-    "guess_step",
     "inequality_values",
     "load_block",
     "load_block_numpy",
@@ -236,51 +233,6 @@ def free_solve(
     bounds, rows, sides, masks = inequalities
     inequality_values(z, bounds, rows, block, c)  # z's [u, x] come first
     return 0, violated(c, block, sides, masks, tol, active, upper)
-
-
-@njit(cache=True)
-def guess_step(handles: Any, sources: Any, matrices: Any, x: Any) -> tuple[int, int]:
-    """:func:`load_block`, :func:`free_solve` and, where it breaks no inequality, :func:`guess_kkt`'s check.
-
-    The load and the guess of :meth:`~solvers.hpipm_.HPIPMBackend.resolve` for a QP of the
-    set-up structure, in one call (:meth:`~solvers.hpipm_handles.GuessHandles.guess_handles`).
-
-    Parameters
-    ----------
-    handles : tuple
-        The backend's arrays: ``load_block``'s ``(bases, values, gather, sign, block, checks)``,
-        ``free_solve``'s ``(calls, solution, z, inequalities, c, tol, active, upper)``, the zero
-        multipliers, ``guess_kkt``'s ``maps``, the ``y`` and ``y_bounds`` it writes and the
-        tolerance of the check.
-    sources : tuple of 7 ndarray
-        As :func:`load_block`'s: ``P``'s stored entries, ``A``'s, ``q``, ``l``, ``u``, ``lb``, ``ub``.
-    matrices : tuple
-        As :func:`guess_kkt`'s ``qp``.
-    x : ndarray
-        The QP's solution (written when answered).
-
-    Returns
-    -------
-    route, code : int
-        :data:`GUESSED` (``x`` is the QP's solution; code 0); :data:`BROKEN_INEQUALITIES` (code:
-        how many, the first ones in ``active``); :data:`NO_GUESS` (code -1); or
-        :data:`BROKEN_STRUCTURE` (code: :func:`load_block`'s; nothing was loaded).
-    """
-    bases, values, gather, sign, block, checks = handles[0]
-    calls, solution, z, inequalities, c, tol, active, upper = handles[1]
-    lam, maps, y, y_bounds, eps = handles[2]
-    code = load_block(sources, bases, values, gather, sign, block, checks)
-    if code != LOADED:
-        return BROKEN_STRUCTURE, code
-    status, broken = free_solve(calls, solution, z, inequalities, block, c, tol, active, upper)
-    if status != 0:
-        return NO_GUESS, -1
-    if broken:
-        return BROKEN_INEQUALITIES, broken
-    dual, dual_scale, primal, primal_scale = guess_kkt(z, lam, maps, matrices, (x, y, y_bounds))
-    if dual <= eps * dual_scale and primal <= eps * primal_scale:
-        return GUESSED, 0
-    return NO_GUESS, -1
 
 
 @njit(cache=True)

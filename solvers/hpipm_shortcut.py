@@ -43,6 +43,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from ._compiled import AVAILABLE
+from .hpipm_held import SEED_Q, SEED_R
+from .hpipm_held import held as held_kernel
 from .hpipm_kernels import csc_kkt, free_solve, inequality_values, violated
 from .hpipm_map import StageMap
 from .hpipm_native import HPIPMProblem
@@ -102,6 +104,7 @@ class ActiveSetGuess:
         self._seed, self._sens = self._sensitivity_structs()
         self._constraints(smap, problem)
         self._calls = self._free_calls() if AVAILABLE else None
+        self._held = self._held_arguments(st) if AVAILABLE else None
 
     @property
     def z_size(self) -> int:
@@ -122,6 +125,39 @@ class ActiveSetGuess:
         inequalities = (self._bounds, self._table, self._sides, self._side_masks)
         solution = (sol["u"], sol["x"], sol["pi"])
         return (self._calls, solution, z, inequalities, self._c, self.tol, self._broken, self._above)
+
+    def _held_arguments(self, st: Any) -> tuple[Any, ...]:
+        """:func:`~solvers.hpipm_held.held`'s ``guess``: HPIPM's sensitivity calls, the seeds' tables, scratch."""
+        free, lib = self.free, self.free._lib
+        pointer = lambda a: int(a.value or 0)  # noqa: E731
+        names = ("d_ocp_qp_seed_set_zero", "d_ocp_qp_seed_set_seed_r", "d_ocp_qp_seed_set_seed_q")
+        calls = (
+            *(address(lib, name) for name in names),
+            address(lib, "d_ocp_qp_ipm_sens_frw"),
+            address(lib, "d_ocp_qp_sol_get_all"),
+            pointer(self._seed),
+            tuple(pointer(a) for a in (free.qp, self._seed, self._sens, free.arg, free.ws)),
+            tuple(pointer(a) for a in self._sens_get_all),
+        )
+        count = self._count
+        bound = np.zeros((4, count), dtype=np.int64)  # per bound: its stage, field, stage size, component
+        for i, (k, field, size, component) in self._bound_seed.items():
+            bound[:, i] = (k, SEED_R if field == "r" else SEED_Q, size, component)
+        row_stage = np.array([row[0] for row in self._rows], dtype=np.int64)
+        scratch = np.empty(max(1, *st.nx, *st.nu))
+        seeds = (np.array(self._kind, dtype=np.int64), *bound, self._table, row_stage, scratch)
+        sol = free.sol_flat
+        inequalities = (self._bounds, self._table, self._sides, self._side_masks)
+        work = (
+            np.empty((MAX_ACTIVE, self.z_size)),
+            np.empty((MAX_ACTIVE, count)),
+            np.empty((MAX_ACTIVE, MAX_ACTIVE)),
+            np.empty(MAX_ACTIVE),
+            np.empty(MAX_ACTIVE),
+            np.empty(count),
+        )
+        broken = (self._broken, self._above, self._c, self._lam)
+        return (calls, seeds, (sol["u"], sol["x"], sol["pi"]), inequalities, work, broken)
 
     def _free_calls(self) -> tuple[Any, ...]:
         """The free problem's solve as :func:`~solvers.hpipm_kernels.free_solve` takes it: addresses, pointers."""
@@ -318,6 +354,13 @@ class ActiveSetGuess:
             return self._answer(z0, self._broken[:0], np.zeros(0))
         if k > MAX_ACTIVE:
             return None
+        if self._held is not None:  # compiled (the compiled caller's numbers: hpipm_held.guess_step)
+            z, lam = np.empty(z0.size), np.empty(sum(self._n_lam))
+            kernel: Any = held_kernel
+            if not kernel(self._held, z0, k, block, tol, z, lam):
+                return None
+            n_b = self._n_lam[0]
+            return GuessAnswer(z, lam, lam[:n_b], lam[n_b:], k)
         active, upper = self._broken[:k].copy(), self._above[:k].copy()
         n_ux = self._n_ux
         Z = np.empty((z0.size, k), order="F")  # its columns contiguous, as the kernels read them

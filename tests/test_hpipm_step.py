@@ -61,8 +61,9 @@ def test_the_sparse_hpipm_step_is_one_compiled_call(case: str, horizon: int, mon
 
 
 def test_steps_the_guess_does_not_answer_are_solved_on_by_the_backend(monkeypatch: pytest.MonkeyPatch) -> None:
-    """At N = 20 on the disturbed Falcon, some compiled steps break inequalities (held, or the
-    interior point): each such step's answer is the loop's, and both kinds occur."""
+    """At N = 20 on the disturbed Falcon, some compiled steps break more inequalities than the
+    guess holds, and the interior point solves them: each such step's answer is the loop's, and
+    guessed steps (none or some held) occur too."""
     from solvers.hpipm_kernels import BROKEN_INEQUALITIES
 
     routes = Routes(monkeypatch)

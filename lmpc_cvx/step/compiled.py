@@ -33,7 +33,8 @@ from typing import Any
 
 from solvers.daqp_compiled import solve, update
 from solvers.daqp_native import NOT_ATTEMPTED, SOLVED
-from solvers.hpipm_kernels import GUESSED, guess_step
+from solvers.hpipm_held import guess_step
+from solvers.hpipm_kernels import GUESSED
 from solvers.ldp import least_distance, primal
 from solvers.native import monotonic
 

@@ -32,7 +32,7 @@ def _with(qp: Any, **fields: Any) -> Any:
 
 def _call(handles: Any, qp: Any) -> tuple[int, int, np.ndarray]:
     """:func:`~solvers.hpipm_kernels.guess_step` on ``qp``'s arrays, as the LMPC's kernel passes them."""
-    from solvers.hpipm_kernels import guess_step
+    from solvers.hpipm_held import guess_step
 
     P, A, (lb, ub) = qp.P, qp.A, qp.bounds()
     x = np.full(qp.n, np.nan)
@@ -44,11 +44,11 @@ def _call(handles: Any, qp: Any) -> tuple[int, int, np.ndarray]:
 
 @pytest.mark.parametrize("name", HPIPM)
 def test_the_compiled_guess_answers_as_resolve(name: str) -> None:
-    """Over QPs that the guess answers, whose broken inequalities it holds, and that go to the
+    """Over QPs that the guess answers with none held, with one to three held, and that go to the
     interior point: ``guess_step`` then ``guess_solved`` or ``guess_answer`` give resolve's answer
     bit for bit (``x``, status, iterations, message) and count the update as resolve does; the
     route without a guess gives the interior point's answer."""
-    from solvers.hpipm_kernels import BROKEN_INEQUALITIES, GUESSED, NO_GUESS
+    from solvers.hpipm_kernels import GUESSED, NO_GUESS
 
     routes: Counter[int] = Counter()
     kinds: Counter[str] = Counter()
@@ -80,15 +80,17 @@ def test_the_compiled_guess_answers_as_resolve(name: str) -> None:
         # the next usual solve on the compiled caller's backend is resolve's as well
         again = _with(qp, q=qp.q * 2.0)
         assert np.array_equal(compiled.resolve(again).x, usual.resolve(again).x)
-        if route != GUESSED:
-            kinds["held" if answer.iterations == 0 else "interior point"] += 1
+        if route == GUESSED:
+            kinds["held" if code else "none held"] += 1
+        else:
+            kinds["interior point" if answer.iterations else "guessed in Python"] += 1
         # the route without a guess (a failed free solve, a refused check): the interior point's answer
         ipm = get_backend(name, settings={"guess": False})
         ipm.solve(base)
         _call(handles, qp)
         answer = compiled.guess_answer(qp, NO_GUESS, -1, handles)
         assert answer.iterations > 0 and np.array_equal(answer.x, ipm.resolve(qp).x)
-    assert routes[GUESSED] and routes[BROKEN_INEQUALITIES] and kinds["held"] and kinds["interior point"], kinds
+    assert kinds["none held"] and kinds["held"] and kinds["interior point"] and not kinds["guessed in Python"], kinds
 
 
 @pytest.mark.parametrize("name", HPIPM)
