@@ -18,8 +18,8 @@ this module:
 * :data:`AUTO_SPARSE_FROM`, :data:`SHORT`, :data:`LONG` - with no backend named, the backends
   in order of preference below and from that size, fastest first; the first installed one is
   taken, in the form of :func:`auto_form`. On the Falcon that is DAQP on the condensed form
-  for N < 30 (the paper's N = 5 included) and HPIPM on the sparse form from N = 30 on; on a
-  six-thruster vessel, from N = 20.
+  for N < 20 (the paper's N = 5 included) and HPIPM on the sparse form from N = 20 on; on a
+  six-thruster vessel, from N = 14.
 
 A dense-only solver (a backend whose class sets ``dense_only = True``: DAQP's and ProxQP's) is
 never handed the sparse form:
@@ -41,33 +41,37 @@ FORMS = ("condensed", "sparse")
 #: the values of the LMPC's ``form`` argument: a form, or ``"auto"`` (:func:`choose_route`)
 FORM_CHOICES = ("auto", *FORMS)
 
-#: The size of the condensed QP (its ``nN`` variables: ``n`` thrusters, horizon ``N``) from which
-#: a backend of :data:`SPARSE_BACKENDS` gets the sparse form under ``form="auto"``; below it,
-#: the condensed form. Measured (docs/performance.md, "Choosing the form"; 100 steps, 2 rounds,
-#: the closed loops of each horizon in turns): on paper-case1-disturbed (n = 4) the sparse step
-#: of HPIPM, PIQP, OSQP and Clarabel was slower than their condensed one at N = 10 (40 variables)
-#: and faster at N = 20 (80) and at every longer horizon measured (25 to 45 for HPIPM and PIQP,
-#: 50 and 100 for all four); on
-#: supply-vessel-long (n = 6) HPIPM's, PIQP's and OSQP's sparse steps were faster at N = 20
-#: (120) and longer. HiGHS's sparse step was slower at every horizon (5 to 100): it stays condensed.
-SPARSE_FROM = 80
-#: the backends whose sparse step overtakes their condensed one (:data:`SPARSE_FROM`); the others
-#: stay condensed: DAQP and ProxQP (dense only), HiGHS, the cvxpy backends, a backend of your own
-SPARSE_BACKENDS = ("hpipm", "piqp", "osqp", "clarabel")
+#: Per backend whose sparse step overtakes its condensed one: the size of the condensed QP (its
+#: ``nN`` variables: ``n`` thrusters, horizon ``N``) from which it gets the sparse form under
+#: ``form="auto"``; below it, the condensed form. Measured (docs/performance.md, "Choosing the
+#: form"; 100 steps, 2 rounds, the closed loops of each horizon in turns): HPIPM's sparse step,
+#: one compiled call (lmpc_cvx.step.fused), was faster than its condensed one at every horizon
+#: measured, from N = 5 (20 variables) on paper-case1-disturbed (65 against 110 us) and on
+#: supply-vessel-long (30 variables: 120 against 300 us); on paper-case1-disturbed the sparse
+#: step of PIQP, OSQP and Clarabel was slower than their condensed one at N = 10 (40 variables)
+#: and faster at N = 20 (80) and at every longer horizon measured (25 to 45 for PIQP, 50 and 100
+#: for all three); on supply-vessel-long (n = 6) PIQP's and OSQP's sparse steps were faster at
+#: N = 20 (120) and longer. HiGHS's sparse step was slower at every horizon (5 to 100): it stays
+#: condensed, as do DAQP and ProxQP (dense only), the cvxpy backends and a backend of your own.
+SPARSE_FROM: dict[str, int] = {"hpipm": 20, "piqp": 80, "osqp": 80, "clarabel": 80}
+#: the backends whose sparse step overtakes their condensed one (the keys of :data:`SPARSE_FROM`)
+SPARSE_BACKENDS = tuple(SPARSE_FROM)
 
 #: With no backend named: the size of the condensed QP (``nN``) from which :data:`LONG` is
-#: preferred to :data:`SHORT`. Measured with HPIPM's active-set guess (:mod:`solvers.hpipm_shortcut`;
-#: ``bench --horizons ... --backends daqp,hpipm --forms condensed,sparse --no-nmpc``, 100 steps,
-#: 2 rounds): on paper-case1-disturbed, DAQP's condensed step against HPIPM's sparse one was 129
-#: against 212 us at N = 20, 193 against 291 at N = 25, 281 against 252 at N = 30 (120
-#: variables) and 555 against 269 at N = 40; on supply-vessel-long (n = 6), 171 against 315 at
-#: N = 15 (90 variables), 546 against 458 at N = 20 (120) and 1449 against 476 at N = 30. Both
-#: crossovers lie between 100 and 120 variables. (Before the guess, HPIPM's IPM moved the
-#: Falcon's crossover to N = 40: 851 against 822 us.)
-AUTO_SPARSE_FROM = 120
+#: preferred to :data:`SHORT`. Measured with HPIPM's sparse step in one compiled call
+#: (``bench --horizons 5,10,15,20,25 --backends daqp,hpipm --forms condensed,sparse --no-nmpc``,
+#: 100 steps, 2 rounds): on paper-case1-disturbed, DAQP's condensed step against HPIPM's sparse
+#: one was 90 against 134 us at N = 10, 153 against 140 at N = 15 (60 variables), 216 against 186
+#: at N = 20 (80) and 223 against 148 at N = 25; on supply-vessel-long (n = 6), 71 against 120 at
+#: N = 5, 150 against 116 at N = 10 (60), 193 against 189 at N = 15 (90) and 507 against 210 at
+#: N = 20 (120). The medians cross near 60 variables; HPIPM's 95th percentile (its steps that need
+#: the interior point) was 2-4 times DAQP's there, and from 80 variables on its median was the
+#: lower by 14 % or more, so the rule switches at 80. (With HPIPM's step through the runner's
+#: loop the crossovers lay between 100 and 120 variables; before the guess, at N = 40 on the Falcon.)
+AUTO_SPARSE_FROM = 80
 #: the backends preferred below :data:`AUTO_SPARSE_FROM` variables, fastest first (each in its form
-#: of :func:`auto_form`): DAQP's condensed step was the fastest of every backend and form at N = 5,
-#: 10 and 20 on paper-case1-disturbed, then ProxQP's
+#: of :func:`auto_form`): DAQP's condensed step was the fastest of every backend and form at N = 5
+#: and 10 on paper-case1-disturbed, then ProxQP's
 SHORT = ("daqp", "proxqp", "hpipm", "piqp", "osqp", "clarabel", "highs")
 #: the backends preferred from :data:`AUTO_SPARSE_FROM` variables on, fastest first at N = 100 on
 #: paper-case1-disturbed (HPIPM 1729 us, PIQP 3520, OSQP 7797, Clarabel 13501, all sparse;
@@ -97,7 +101,8 @@ def auto_form(horizon: int, thrusters: int, backend: str) -> str:
     str
         ``"condensed"`` or ``"sparse"``.
     """
-    return "sparse" if backend in SPARSE_BACKENDS and horizon * thrusters >= SPARSE_FROM else "condensed"
+    threshold = SPARSE_FROM.get(backend)
+    return "sparse" if threshold is not None and horizon * thrusters >= threshold else "condensed"
 
 
 def preference(horizon: int, thrusters: int) -> tuple[str, ...]:
