@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from ._compiled import AVAILABLE, njit
 from .hpipm_kernels import (
     BROKEN_INEQUALITIES,
@@ -154,22 +156,23 @@ def held(guess: Any, z0: Any, k: int, block: Any, tol: float, z: Any, lam: Any) 
         for j in range(k):
             total += C[j, i] * s[j]
         c[i] = total
-    held_active = active[:k].copy()
-    held_upper = upper[:k].copy()
-    if violated(c, block, sides, masks, tol, active, upper):
-        active[:k] = held_active
-        upper[:k] = held_upper
+    held_active, held_upper = np.empty(k, dtype=np.int64), np.empty(k, dtype=np.bool_)
+    for a in range(k):  # loops, not slices: a slice's shape check compiles an error message's code
+        held_active[a], held_upper[a] = active[a], upper[a]
+    broken_at_z = violated(c, block, sides, masks, tol, active, upper)
+    for a in range(k):
+        active[a], upper[a] = held_active[a], held_upper[a]
+    if broken_at_z:
         return False
     for i in range(z.shape[0]):
         total = z0[i]
         for j in range(k):
             total += Z[j, i] * s[j]
         z[i] = total
-    lam[:] = 0.0
+    for i in range(lam.shape[0]):
+        lam[i] = 0.0
     for a in range(k):
         lam[lam_index[held_active[a]]] = s[a]
-    active[:k] = held_active
-    upper[:k] = held_upper
     return True
 
 

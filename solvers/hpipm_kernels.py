@@ -263,12 +263,14 @@ def guess_kkt(z: Any, lam: Any, maps: Any, qp: Any, out: Any) -> tuple[float, fl
     x, y, y_bounds = out
     for j in range(x.shape[0]):
         x[j] = z[x_from[j]]
-    y[:] = 0.0
+    for i in range(y.shape[0]):  # loops, not slices: a slice's shape check compiles an error message's code
+        y[i] = 0.0
     for i in range(dyn_rows.shape[0]):
         y[dyn_rows[i]] = -z[dyn_src[i]]  # HPIPM's pi multiplies A x + B u + b - x_{k+1}
     for i in range(gen_rows.shape[0]):
         y[gen_rows[i]] = lam[gen_src[i]]
-    y_bounds[:] = 0.0
+    for j in range(y_bounds.shape[0]):
+        y_bounds[j] = 0.0
     for i in range(bnd_js.shape[0]):
         y_bounds[bnd_js[i]] = lam[bnd_src[i]]
     P_ptr, P_idx, P_val, A_ptr, A_idx, A_val, q, l, u, lb, ub = qp

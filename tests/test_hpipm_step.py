@@ -26,6 +26,13 @@ pytestmark = pytest.mark.skipif(
 )
 
 
+@pytest.fixture(autouse=True)
+def _compiled_here(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The compiled step compiles in this process (not in a second one meanwhile): every step after
+    the first takes it, whatever Numba's cache holds (the background route has its own test)."""
+    monkeypatch.setenv("LMPC_CVX_BACKGROUND_COMPILE", "0")
+
+
 class Routes:
     """The routes of the compiled HPIPM steps (a spy on :func:`lmpc_cvx.step.compiled.hpipm_step`)."""
 
@@ -114,3 +121,47 @@ def test_the_compiled_hpipm_step_serves_any_vehicle_and_horizon(
         np.testing.assert_array_equal(runs[0].x, runs[1].x)
         np.testing.assert_array_equal(runs[0].thrust, runs[1].thrust)
     assert routes.routes[(compiled.DONE, compiled.READY)]
+
+
+_COLD = """
+import json, time
+from lmpc_cvx import LMPC, run_scenario, scenario
+from lmpc_cvx.step import compiled
+sc = scenario("paper-case1-disturbed")
+kernel = compiled.hpipm_step
+ctrl = LMPC(sc.model, sc.trajectory, "hpipm", form="sparse", horizon=10)
+loop = LMPC(sc.model, sc.trajectory, "hpipm", form="sparse", horizon=10)
+loop.runner._compiled_step = lambda *args: None
+first = run_scenario(sc, ctrl, steps=4)
+compiling = ctrl.runner.pipeline._hpipm_compiling[1]
+started, before = bool(compiling.names), len(kernel.overloads)
+deadline = time.time() + 300
+while not compiling.done() and time.time() < deadline:
+    time.sleep(0.2)
+later = run_scenario(sc, ctrl, steps=6)
+hits = sum(kernel.stats.cache_hits.values())
+same = [run_scenario(sc, loop, steps=n).thrust.tolist() == r.thrust.tolist() for n, r in ((4, first), (6, later))]
+print(json.dumps([started, before, len(kernel.overloads), hits, same]))
+"""
+
+
+def test_a_cold_cache_compiles_the_step_in_a_second_process_meanwhile(tmp_path: Any) -> None:
+    """With Numba's cache empty and two CPUs, the compiled HPIPM step is compiled by a second
+    process while the steps take the runner's loop; once it is in the cache the steps load it
+    (a cache hit, not a compilation here) and take it, with the loop's thrusts throughout."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from lmpc_cvx.kernels.background import _cpus
+
+    if _cpus() < 2:
+        pytest.skip("one CPU: the step compiles in this process")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "LMPC_CVX_BACKGROUND_COMPILE": "1"}
+    done = subprocess.run([sys.executable, "-c", _COLD], env=env, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    started, before, after, hits, same = json.loads(done.stdout)
+    assert started and before == 0  # the loop's steps while the second process compiles
+    assert after == 1 and hits == 1  # then loaded from the cache
+    assert same == [True, True]

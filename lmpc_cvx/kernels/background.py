@@ -130,6 +130,10 @@ class Compilation:
             process.kill()
             process.wait()
 
+    def done(self) -> bool:
+        """Whether the process has exited (or none was started): :meth:`wait` then returns at once."""
+        return self._process is None or self._process.poll() is not None
+
     def wait(self) -> bool:
         """Wait for the process (at most :data:`TIMEOUT`, then stop it); whether it compiled every kernel.
 
@@ -182,7 +186,7 @@ def start(jobs: Sequence[tuple[Any, tuple[Any, ...]]]) -> Compilation:
     todo = [
         (kernel, tuple(argtypes))
         for kernel, argtypes in jobs
-        if isinstance(kernel._cache, FunctionCache) and not _cached(kernel, argtypes)
+        if isinstance(getattr(kernel, "_cache", None), FunctionCache) and not _cached(kernel, argtypes)
     ]
     if not todo:
         return Compilation(None, ())

@@ -129,6 +129,8 @@ def hpipm_step(
     if handles is None:
         return None
     settings = p.settings(c.builder.scale, on, c.auxiliary == "saturated")
+    if not p.hpipm_ready(x, settings, handles):  # compiled in a second process meanwhile
+        return None
     route, flag, held, code, violation, scale, objective, thrusts, states, thrust = p.hpipm_step(
         t, x, guess, settings, handles
     )

@@ -42,7 +42,8 @@ from ..thrust import ThrustBox
 from ..vehicles.frames import NX
 from . import compiled, phases
 from .buffers import Buffers
-from .compiled import FINISH, PREPARE, WHOLE
+from .calls import DERIVATIVES_GIVEN, OneCallSteps
+from .compiled import FINISH, PREPARE
 from .phases import CONTRACTION
 
 #: The trajectory kernels that the compiled step calls itself, by their kind.
@@ -50,8 +51,6 @@ _TRAJECTORIES: dict[Any, int] = {
     reference_kernels.sine_derivatives: reference_kernels.SINE,
     reference_kernels.figure_eight_derivatives: reference_kernels.FIGURE_EIGHT,
 }
-#: The kind of a trajectory whose derivatives are computed in Python.
-DERIVATIVES_GIVEN = 0
 #: The ``daqp`` argument of :func:`~lmpc_cvx.step.compiled.condensed_step` without DAQP's solve:
 #: empty arrays and zero handles of the types of :meth:`Pipeline._daqp_arguments`, so that every
 #: call is the one compiled kernel.
@@ -72,7 +71,7 @@ def _clock() -> int:
     return clock()
 
 
-class Pipeline:
+class Pipeline(OneCallSteps):
     """The kernels of one controller's steps on its buffers.
 
     Parameters
@@ -139,6 +138,7 @@ class Pipeline:
         self._prepared: tuple[bool, float] = (True, np.inf)  # (12e) on, its right-hand side (sparse form)
         #: The outputs and the solution a kernel call that makes no finish is given (never read).
         self._unused = (np.empty((horizon, self.n)), np.empty((horizon + 1, NX)), np.empty(self.n)), np.empty(0)
+        self._hpipm_compiling: tuple[Any, Any] = (None, None)  # (handles, their compilation)
         if self.form == "condensed":
             self._initial = b.condensed.w_bar
         else:
@@ -398,99 +398,7 @@ class Pipeline:
             )[2:]
         return (*answer, *out)
 
-    # --- 1-4 in one call --------------------------------------------------------------------------
-    def daqp_step(
-        self, t: float, x: FloatArray, plan: FloatArray | None, settings: tuple[Any, ...], native: Any
-    ) -> tuple[Any, ...]:
-        """Prepare, DAQP's update and solve on the backend's workspace, and finish, in one compiled call.
-
-        Parameters
-        ----------
-        t : float
-            The time [s].
-        x : ndarray, shape (6,)
-            The measured state (finite).
-        plan : ndarray, shape (N, n), optional
-            Thrusts to roll out for the warm start; ``None``: under ``h_sat``.
-        settings : tuple
-            :meth:`settings`.
-        native : solvers.daqp_native.DAQPNative
-            The backend's handles (:meth:`solvers.daqp_.DAQPBackend.native_handles`).
-
-        Returns
-        -------
-        tuple
-            :func:`~lmpc_cvx.step.compiled.condensed_step`'s answer, then the plan's
-            thrusts, states and first thrust (as :meth:`finish`).
-        """
-        b = self.buffers
-        if settings[0] == DERIVATIVES_GIVEN:
-            self._derivatives(t)
-        out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
-        cached = self._daqp
-        daqp = cached[1] if cached[0] is native else self._daqp_arguments(native)
-        kernel: Any = compiled.condensed_step
-        answer = kernel(
-            b.block, b.layout, x, b.plan(plan), t, settings, daqp, native.x, out, self._clock, self._timespec, WHOLE
-        )
-        return (*answer, *out)
-
-    def hpipm_step(
-        self, t: float, x: FloatArray, plan: FloatArray | None, settings: tuple[Any, ...], hpipm: Any
-    ) -> Any:
-        """Prepare, the QP's rows, HPIPM's load and active-set guess on the backend's arrays, and finish, in one call.
-
-        Parameters
-        ----------
-        t : float
-            The time [s].
-        x : ndarray, shape (6,)
-            The measured state (finite).
-        plan : ndarray, shape (N, n), optional
-            Thrusts to roll out for the warm start; ``None``: under ``h_sat``.
-        settings : tuple
-            :meth:`settings`.
-        hpipm : tuple
-            The backend's handles (:meth:`solvers.hpipm_handles.GuessHandles.guess_handles`, for
-            :meth:`hessian`).
-
-        Returns
-        -------
-        tuple
-            :func:`~lmpc_cvx.step.compiled.hpipm_step`'s answer but ``rhs``, then the plan's
-            thrusts, states and first thrust (as :meth:`finish`); :meth:`qp` then gives the QP
-            whose numbers the call wrote.
-        """
-        b = self.buffers
-        if settings[0] == DERIVATIVES_GIVEN:
-            self._derivatives(t)
-        out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
-        P, A, builder = self.hessian(), self._A, self.builder
-        qp = (self._perm, P.data, P.indices, P.indptr, A.data, A.indices, A.indptr, b.q_scaled, self._l, self._u)
-        kernel: Any = compiled.hpipm_step
-        args = (b.block, b.layout, x, b.plan(plan), t, settings, (*qp, builder._lb, builder._ub), hpipm)
-        *answer, rhs = kernel(*args, self._z, out, self._clock, self._timespec)
-        self._prepared = (bool(settings[CONTRACTION]), rhs)
-        return (*answer, *out)
-
     def hessian(self) -> Any:
         """The sparse form's Hessian at the builder's cost scale (the QP's ``P``, one matrix per scale)."""
         builder: Any = self.builder
         return builder.scaled_hessian(builder.scale)
-
-    def _daqp_arguments(self, native: Any) -> tuple[Any, ...]:
-        """The backend's DAQP arrays and handles as :func:`~lmpc_cvx.step.compiled.condensed_step` reads them."""
-        daqp = (
-            *native.arrays,
-            native.functions,
-            native.work,
-            native.qp,
-            native.mask,
-            native.pointers,
-            native.expected,
-            native.result,
-            native.lam,
-            (native.L, native.U, native.y) if native.ldp else None,  # None: no least-distance code compiled
-        )
-        self._daqp = (native, daqp)
-        return daqp

@@ -1,0 +1,179 @@
+"""The steps of :class:`~lmpc_cvx.step.pipeline.Pipeline` made in one compiled call, on a backend's own arrays.
+
+A mixin of the pipeline: its prepare and finish kernels with DAQP's update and solve between them
+(the condensed form, :func:`~lmpc_cvx.step.compiled.condensed_step` with ``mode=WHOLE``), or with
+HPIPM's load and active-set guess (the sparse form, :func:`~lmpc_cvx.step.compiled.hpipm_step`).
+:mod:`lmpc_cvx.step.fused` takes a step through them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba
+import numpy as np
+
+from .._validation import FloatArray
+from ..kernels import background
+from ..vehicles.frames import NX
+from . import compiled
+from .compiled import WHOLE
+from .phases import CONTRACTION
+
+__all__ = ["DERIVATIVES_GIVEN", "OneCallSteps"]
+
+#: The kind of a trajectory whose derivatives are computed in Python.
+DERIVATIVES_GIVEN = 0
+
+
+class OneCallSteps:
+    """The one-call steps of the pipeline (a mixin of :class:`~lmpc_cvx.step.pipeline.Pipeline`)."""
+
+    buffers: Any
+    builder: Any
+    horizon: int
+    n: int
+    _clock: int
+    _timespec: np.ndarray
+    _daqp: tuple[Any, Any]
+    _A: Any
+    _l: np.ndarray
+    _u: np.ndarray
+    _perm: np.ndarray
+    _prepared: tuple[bool, float]
+    _z: np.ndarray
+    _hpipm_compiling: tuple[Any, Any]
+
+    def _derivatives(self, t: float) -> None:
+        """The trajectory's derivatives into the buffers (the pipeline's)."""
+        raise NotImplementedError
+
+    def hessian(self) -> Any:
+        """The sparse form's Hessian at the cost scale (:meth:`lmpc_cvx.step.pipeline.Pipeline.hessian`)."""
+        raise NotImplementedError
+
+    # --- 1-4 in one call --------------------------------------------------------------------------
+    def daqp_step(
+        self, t: float, x: FloatArray, plan: FloatArray | None, settings: tuple[Any, ...], native: Any
+    ) -> tuple[Any, ...]:
+        """Prepare, DAQP's update and solve on the backend's workspace, and finish, in one compiled call.
+
+        Parameters
+        ----------
+        t : float
+            The time [s].
+        x : ndarray, shape (6,)
+            The measured state (finite).
+        plan : ndarray, shape (N, n), optional
+            Thrusts to roll out for the warm start; ``None``: under ``h_sat``.
+        settings : tuple
+            :meth:`settings`.
+        native : solvers.daqp_native.DAQPNative
+            The backend's handles (:meth:`solvers.daqp_.DAQPBackend.native_handles`).
+
+        Returns
+        -------
+        tuple
+            :func:`~lmpc_cvx.step.compiled.condensed_step`'s answer, then the plan's
+            thrusts, states and first thrust (as :meth:`finish`).
+        """
+        b = self.buffers
+        if settings[0] == DERIVATIVES_GIVEN:
+            self._derivatives(t)
+        out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
+        cached = self._daqp
+        daqp = cached[1] if cached[0] is native else self._daqp_arguments(native)
+        kernel: Any = compiled.condensed_step
+        answer = kernel(
+            b.block, b.layout, x, b.plan(plan), t, settings, daqp, native.x, out, self._clock, self._timespec, WHOLE
+        )
+        return (*answer, *out)
+
+    def hpipm_step(
+        self, t: float, x: FloatArray, plan: FloatArray | None, settings: tuple[Any, ...], hpipm: Any
+    ) -> Any:
+        """Prepare, the QP's rows, HPIPM's load and active-set guess on the backend's arrays, and finish, in one call.
+
+        Parameters
+        ----------
+        t : float
+            The time [s].
+        x : ndarray, shape (6,)
+            The measured state (finite).
+        plan : ndarray, shape (N, n), optional
+            Thrusts to roll out for the warm start; ``None``: under ``h_sat``.
+        settings : tuple
+            :meth:`settings`.
+        hpipm : tuple
+            The backend's handles (:meth:`solvers.hpipm_handles.GuessHandles.guess_handles`, for
+            :meth:`hessian`).
+
+        Returns
+        -------
+        tuple
+            :func:`~lmpc_cvx.step.compiled.hpipm_step`'s answer but ``rhs``, then the plan's
+            thrusts, states and first thrust (as :meth:`finish`); :meth:`qp` then gives the QP
+            whose numbers the call wrote.
+        """
+        if settings[0] == DERIVATIVES_GIVEN:
+            self._derivatives(t)
+        out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
+        kernel: Any = compiled.hpipm_step
+        *answer, rhs = kernel(*self._hpipm_arguments(t, x, plan, settings, hpipm, out))
+        self._prepared = (bool(settings[CONTRACTION]), rhs)
+        return (*answer, *out)
+
+    def _hpipm_arguments(self, t: float, x: Any, plan: Any, settings: Any, hpipm: Any, out: Any) -> tuple[Any, ...]:
+        b, P, A, builder = self.buffers, self.hessian(), self._A, self.builder
+        matrices = (self._perm, P.data, P.indices, P.indptr, A.data, A.indices, A.indptr)
+        qp = (*matrices, b.q_scaled, self._l, self._u, builder._lb, builder._ub)
+        return (b.block, b.layout, x, b.plan(plan), t, settings, qp, hpipm, self._z, out, self._clock, self._timespec)
+
+    def hpipm_ready(self, x: FloatArray, settings: tuple[Any, ...], hpipm: Any) -> bool:
+        """Whether :meth:`hpipm_step` is compiled (or in Numba's cache) for ``hpipm``; else it is being compiled.
+
+        It takes 10-20 s to compile where the cache is empty. With a second CPU
+        (:mod:`lmpc_cvx.kernels.background`) a second process compiles it into the cache while
+        this one steps on (the runner's loop, the same answers), and this says ``False`` until
+        that process is done; without one, ``True``: the call compiles it here.
+
+        Parameters
+        ----------
+        x : ndarray, shape (6,)
+            A measured state (its type).
+        settings : tuple
+            :meth:`settings`.
+        hpipm : tuple
+            The backend's handles.
+
+        Returns
+        -------
+        bool
+            Whether to make the call.
+        """
+        state = self._hpipm_compiling
+        if state[0] is not hpipm:  # new handles: their types
+            out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
+            types = tuple(map(numba.typeof, self._hpipm_arguments(0.0, x, None, settings, hpipm, out)))
+            state = self._hpipm_compiling = (hpipm, background.start([(compiled.hpipm_step, types)]))
+        if not state[1].done():
+            return False
+        state[1].wait()  # reaped (a failed process: warned, and the call compiles here)
+        return True
+
+    def _daqp_arguments(self, native: Any) -> tuple[Any, ...]:
+        """The backend's DAQP arrays and handles as :func:`~lmpc_cvx.step.compiled.condensed_step` reads them."""
+        daqp = (
+            *native.arrays,
+            native.functions,
+            native.work,
+            native.qp,
+            native.mask,
+            native.pointers,
+            native.expected,
+            native.result,
+            native.lam,
+            (native.L, native.U, native.y) if native.ldp else None,  # None: no least-distance code compiled
+        )
+        self._daqp = (native, daqp)
+        return daqp
