@@ -59,7 +59,8 @@ class GuessHandles:
         Returns
         -------
         tuple or None
-            ``None`` before a setup, for another structure or pattern, while a time limit is loaded,
+            ``None`` before a setup, for another structure or pattern, with a time limit (the
+            backend's or a loaded one),
             without the guess (a QP without stages, ``guess=False``, no Numba), for a subclass or an
             instance with a method of its own.
         """
@@ -68,18 +69,20 @@ class GuessHandles:
             return None
         if structure is not self._structure and structure != self._structure:
             return None
-        if self._loaded_time_limit is not None or "_native_class" not in type(self).__dict__:
-            return None
-        if not (sp.isspmatrix_csc(P) and P.indices is self._P_indices):
+        if self._loaded_time_limit is not None or getattr(self, "time_limit", None) is not None:
+            return None  # a time limit caps the interior point by the time the guess took: resolve's
+        if "_native_class" not in type(self).__dict__ or not (sp.isspmatrix_csc(P) and P.indices is self._P_indices):
             return None
         found, own = self._guess_handles, vars(self)
-        if found is not None and found[0] is problem and len(own) == found[2]:
-            return found[1]
-        if not _OWN.isdisjoint(own):
-            return None
-        handles = self._make_guess_handles()
-        self._guess_handles = (problem, handles, len(vars(self)))
-        return handles
+        if found is None or found[0] is not problem:
+            if not _OWN.isdisjoint(own):
+                return None
+            self._guess_handles = found = (problem, self._make_guess_handles(), -1)
+        if len(own) != found[2]:  # an attribute added since the last look: patched methods rule the handles out
+            if not _OWN.isdisjoint(own):
+                return None
+            self._guess_handles = found = (problem, found[1], len(own))
+        return found[1]
 
     def _make_guess_handles(self) -> tuple[Any, ...]:
         backend: Any = self

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from lmpc_cvx import LMPC, run_scenario
+from lmpc_cvx import LMPC, run_scenario, scenario
 from lmpc_cvx.step import compiled
 from solvers import registry
 
@@ -133,7 +133,7 @@ ctrl = LMPC(sc.model, sc.trajectory, "hpipm", form="sparse", horizon=10)
 loop = LMPC(sc.model, sc.trajectory, "hpipm", form="sparse", horizon=10)
 loop.runner._compiled_step = lambda *args: None
 first = run_scenario(sc, ctrl, steps=4)
-compiling = ctrl.runner.pipeline._hpipm_compiling[1]
+compiling = ctrl.runner.pipeline._hpipm_compiling[1][0]
 started, before = bool(compiling.names), len(kernel.overloads)
 deadline = time.time() + 300
 while not compiling.done() and time.time() < deadline:
@@ -165,3 +165,49 @@ def test_a_cold_cache_compiles_the_step_in_a_second_process_meanwhile(tmp_path: 
     assert started and before == 0  # the loop's steps while the second process compiles
     assert after == 1 and hits == 1  # then loaded from the cache
     assert same == [True, True]
+
+
+class _Compiling:
+    """A background compilation that never ends (its process is not started): records its stop."""
+
+    names = ("lmpc_cvx.step.compiled.hpipm_step",)
+
+    def __init__(self) -> None:
+        self.stopped = False
+
+    def done(self) -> bool:
+        return self.stopped
+
+    def stop(self) -> None:
+        self.stopped = True
+
+    def wait(self) -> bool:
+        return False
+
+
+def test_one_background_compilation_per_types_and_a_deadline(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two controllers of the same types wait for one second process, not one each; past the
+    background's TIMEOUT it is stopped with a warning and the call compiles here."""
+    from lmpc_cvx.kernels import background
+    from lmpc_cvx.step import calls
+
+    started: list[_Compiling] = []
+
+    def start(jobs: Any) -> Any:
+        if jobs[0][0] is not compiled.hpipm_step:  # the pipeline's own kernels: nothing in the background
+            return background.Compilation(None, ())
+        started.append(_Compiling())
+        return started[-1]
+
+    routes = Routes(monkeypatch)  # compiled.hpipm_step is its spy from here on
+    monkeypatch.setattr(background, "start", start)
+    monkeypatch.setattr(calls, "_COMPILING", {})
+    sc = scenario("paper-case1-disturbed")
+    controllers = [LMPC(sc.model, sc.trajectory, "hpipm", form="sparse", horizon=10) for _ in range(2)]
+    for ctrl in controllers:
+        run_scenario(sc, ctrl, steps=4)
+    assert len(started) == 1 and not routes.routes  # one compilation, the loop's steps meanwhile
+    monkeypatch.setattr(background, "TIMEOUT", 0.0)
+    with pytest.warns(RuntimeWarning, match="took over 0 s: this process compiles it"):
+        run_scenario(sc, controllers[0], steps=4)
+    assert started[0].stopped and routes.routes  # then the call, compiled here

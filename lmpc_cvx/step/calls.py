@@ -8,6 +8,8 @@ HPIPM's load and active-set guess (the sparse form, :func:`~lmpc_cvx.step.compil
 
 from __future__ import annotations
 
+import time
+import warnings
 from typing import Any
 
 import numba
@@ -24,6 +26,9 @@ __all__ = ["DERIVATIVES_GIVEN", "OneCallSteps"]
 
 #: The kind of a trajectory whose derivatives are computed in Python.
 DERIVATIVES_GIVEN = 0
+#: The compilations of the HPIPM call in a second process, per argument types, with their start
+#: (:func:`time.monotonic`): one per types in a process, whatever the pipelines that wait for it.
+_COMPILING: dict[tuple[Any, ...], tuple[Any, float]] = {}
 
 
 class OneCallSteps:
@@ -135,7 +140,10 @@ class OneCallSteps:
         It takes 10-20 s to compile where the cache is empty. With a second CPU
         (:mod:`lmpc_cvx.kernels.background`) a second process compiles it into the cache while
         this one steps on (the runner's loop, the same answers), and this says ``False`` until
-        that process is done; without one, ``True``: the call compiles it here.
+        that process is done; without one, ``True``: the call compiles it here. One second
+        process per argument types, for every pipeline of this process; one that takes longer
+        than :data:`~lmpc_cvx.kernels.background.TIMEOUT` is stopped (with a warning), and the
+        call compiles here.
 
         Parameters
         ----------
@@ -152,14 +160,27 @@ class OneCallSteps:
             Whether to make the call.
         """
         state = self._hpipm_compiling
-        if state[0] is not hpipm:  # new handles: their types
+        if state[0] is not hpipm:  # new handles: their types, compiled once per process for all pipelines
             out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
             types = tuple(map(numba.typeof, self._hpipm_arguments(0.0, x, None, settings, hpipm, out)))
-            state = self._hpipm_compiling = (hpipm, background.start([(compiled.hpipm_step, types)]))
-        if not state[1].done():
-            return False
-        state[1].wait()  # reaped (a failed process: warned, and the call compiles here)
-        return True
+            entry = _COMPILING.get(types)
+            if entry is None:
+                entry = _COMPILING[types] = (background.start([(compiled.hpipm_step, types)]), time.monotonic())
+            state = self._hpipm_compiling = (hpipm, entry)
+        compilation, started = state[1]
+        if compilation.done():
+            compilation.wait()  # reaped (a failed process: warned, and the call compiles here)
+            return True
+        if time.monotonic() - started > background.TIMEOUT:  # stopped: the call compiles here
+            compilation.stop()
+            warnings.warn(
+                f"the background compilation of {', '.join(compilation.names)} took over "
+                f"{background.TIMEOUT:g} s: this process compiles it",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            return True
+        return False
 
     def _daqp_arguments(self, native: Any) -> tuple[Any, ...]:
         """The backend's DAQP arrays and handles as :func:`~lmpc_cvx.step.compiled.condensed_step` reads them."""

@@ -116,14 +116,18 @@ def test_a_broken_structure_in_the_compiled_guess_is_resolves_solver_error(name:
 
 @pytest.mark.parametrize("name", HPIPM)
 def test_the_handles_are_refused_where_resolve_would_solve_otherwise(name: str) -> None:
-    """No handles before a setup, for another structure or Hessian pattern, while a time limit is
-    loaded, without the guess, for a subclass and for an instance with a method of its own."""
+    """No handles before a setup, for another structure or Hessian pattern, with a time limit (a
+    loaded one, the backend's), without the guess, for a subclass and for an instance with a
+    method of its own; the same handles again otherwise, after a continuation too."""
     qp, other = _csc(0), _csc(1, 3.0)
     backend = get_backend(name)
     assert backend.guess_handles(qp.structure, qp.P) is None  # not set up
     backend.solve(qp)
-    assert backend.guess_handles(qp.structure, qp.P) is not None
-    assert backend.guess_handles(qp.structure, qp.P) is backend.guess_handles(qp.structure, qp.P)  # kept
+    handles = backend.guess_handles(qp.structure, qp.P)
+    assert handles is not None and backend.guess_handles(qp.structure, qp.P) is handles  # kept
+    route, code, _ = _call(handles, qp)
+    backend.guess_answer(qp, route, code, handles)  # a continuation adds no reason to rebuild them
+    assert backend.guess_handles(qp.structure, qp.P) is handles
     assert backend.guess_handles(qp.structure, sp.csc_matrix(qp.P.toarray())) is None  # another index array
     if other.structure != qp.structure:
         assert backend.guess_handles(other.structure, qp.P) is None
@@ -131,6 +135,9 @@ def test_the_handles_are_refused_where_resolve_would_solve_otherwise(name: str) 
     assert backend.guess_handles(qp.structure, qp.P) is None  # a loaded time limit
     backend.solve(qp)
     assert backend.guess_handles(qp.structure, qp.P) is not None
+    limited = get_backend(name, time_limit=10.0)  # the backend's own limit: resolve caps by the guess's time
+    limited.solve(qp)
+    assert limited.guess_handles(qp.structure, qp.P) is None
     no_guess = get_backend(name, settings={"guess": False})
     no_guess.solve(qp)
     assert no_guess.guess_handles(qp.structure, qp.P) is None
