@@ -2,7 +2,7 @@
 
 :class:`GuessHandles` is the part of :class:`solvers.hpipm_.HPIPMBackend` that such a caller uses
 (:mod:`lmpc_cvx.step` with HPIPM on the sparse form): the backend's arrays for
-:func:`~solvers.hpipm_kernels.guess_step` (:meth:`~GuessHandles.guess_handles`), the count of a
+:func:`~solvers.hpipm_held.guess_step` (:meth:`~GuessHandles.guess_handles`), the count of a
 compiled answer, and the answer :meth:`~solvers.BackendBase.resolve` gives where the compiled guess
 did not answer, solved on from what the compiled call left loaded.
 """
@@ -41,7 +41,7 @@ class GuessHandles:
     updates: int
 
     def guess_handles(self, structure: Any, P: Any) -> Any:
-        """The backend's arrays for :func:`~solvers.hpipm_kernels.guess_step`, or ``None``.
+        """The backend's arrays for :func:`~solvers.hpipm_held.guess_step`, or ``None``.
 
         For a caller that loads a QP of the set-up structure and makes the active-set guess in
         compiled code: the same load into the same arrays, the same calls of HPIPM and the same
@@ -111,7 +111,7 @@ class GuessHandles:
         qp : QP
             The QP whose numbers the call loaded.
         route, code : int
-            :func:`~solvers.hpipm_kernels.guess_step`'s answer.
+            :func:`~solvers.hpipm_held.guess_step`'s answer.
         handles : tuple
             The handles of the call (:meth:`guess_handles`).
 

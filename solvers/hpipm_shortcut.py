@@ -342,7 +342,7 @@ class ActiveSetGuess:
 
         The values at ``z0`` and the first broken inequalities are the ones the free solve left
         in this guess's arrays (``_c``, ``_broken``, ``_above``), as :meth:`solve` or
-        :func:`~solvers.hpipm_kernels.guess_step` writes them.
+        :func:`~solvers.hpipm_held.guess_step` writes them.
 
         Returns
         -------

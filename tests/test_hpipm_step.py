@@ -1,7 +1,7 @@
 """The sparse form's step with HPIPM's active-set guess in one compiled call (lmpc_cvx.step.fused.hpipm_step).
 
 The call is the pipeline's prepare and finish kernels around the backend's own load and guess
-(:func:`solvers.hpipm_kernels.guess_step`); a QP the guess does not answer is solved on by the
+(:func:`solvers.hpipm_held.guess_step`); a QP the guess does not answer is solved on by the
 backend (held inequalities, the interior point). So the closed loops with and without the call
 must be equal bitwise: states, thrusts, fallbacks, statuses, iterations, objectives, margins.
 """

@@ -16,7 +16,7 @@ chosen by a flag of ``mode``: a prepare is ``mode=PREPARE``, a finish ``mode=FIN
 with DAQP on the condensed form a usual step is the three in one call (``mode=WHOLE``), which
 saves the Python round trip of the solve. With HPIPM on the sparse form, :func:`hpipm_step` is
 the same for the sparse form: its prepare, HPIPM's load and active-set guess on the backend's
-arrays (:func:`solvers.hpipm_kernels.guess_step`) and its finish. An entry copies its inputs into the block (the
+arrays (:func:`solvers.hpipm_held.guess_step`) and its finish. An entry copies its inputs into the block (the
 measured state, the plan, the solution), calls its form's prepare and finish by address
 (:mod:`lmpc_cvx.step.phases`: each compiled once, alone, as the kernels they call) and makes
 DAQP's update and solve itself; it is compiled for size (its code is glue).
@@ -290,7 +290,7 @@ def hpipm_step(
     A_indptr, q, l, u, lb, ub)`` (``A_data``, ``l`` and ``u`` written, as
     :meth:`~lmpc_cvx.step.pipeline.Pipeline.qp` writes them); ``hpipm``: the backend's handles
     (:meth:`solvers.hpipm_handles.GuessHandles.guess_handles`), whose
-    :func:`~solvers.hpipm_kernels.guess_step` loads the QP and guesses ``z``, the QP's solution.
+    :func:`~solvers.hpipm_held.guess_step` loads the QP and guesses ``z``, the QP's solution.
     The other arguments are :func:`sparse_step`'s.
 
     Returns

@@ -1,4 +1,4 @@
-"""HPIPM's guess for a compiled caller (solvers.hpipm_handles, hpipm_kernels.guess_step): resolve's answers."""
+"""HPIPM's guess for a compiled caller (solvers.hpipm_handles, hpipm_held.guess_step): resolve's answers."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def _with(qp: Any, **fields: Any) -> Any:
 
 
 def _call(handles: Any, qp: Any) -> tuple[int, int, np.ndarray]:
-    """:func:`~solvers.hpipm_kernels.guess_step` on ``qp``'s arrays, as the LMPC's kernel passes them."""
+    """:func:`~solvers.hpipm_held.guess_step` on ``qp``'s arrays, as the LMPC's kernel passes them."""
     from solvers.hpipm_held import guess_step
 
     P, A, (lb, ub) = qp.P, qp.A, qp.bounds()
