@@ -8,6 +8,7 @@
 ``lmpc-cvx bench-table`` the README's speed table from a ``bench --json`` file
 ``lmpc-cvx compare``    every backend on the QPs of a paper run, and the QP-vs-NLP gap
 ``lmpc-cvx campaign``   Monte Carlo campaigns: ``run SPEC --out DIR``, ``status DIR``, ``report DIR``
+``lmpc-cvx hpipm-library`` HPIPM on a BLASFEO built for AVX2: ``status``, ``install``, ``remove``
 
 Exit codes: 0 on success; 2 on any user error (bad option or value, unknown name, an
 output path that cannot be written, a simulation that cannot continue, not enough
@@ -345,6 +346,16 @@ def _cmd_roa(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_reproduce(sub: Any) -> None:
+    p = sub.add_parser("reproduce", help="reproduce the paper's scenarios, figures and Tables I-II")
+    p.add_argument("--out", default="results", help="output directory (default: results)")
+    p.add_argument("--backend", default=None, help="QP backend of the LMPC (default: the fastest installed)")
+    nmpc = "leave out the nonlinear MPC reference (run by default when CasADi is installed)"
+    p.add_argument("--no-nmpc", action="store_true", help=nmpc)
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``lmpc-cvx``."""
     parser = _Parser(
@@ -354,16 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_simulate(sub)
     sub.add_parser("scenarios", help="list the named scenarios")
     sub.add_parser("backends", help="list the QP backends and their versions")
-    p = sub.add_parser("reproduce", help="reproduce the paper's scenarios, figures and Tables I-II")
-    p.add_argument("--out", default="results", help="output directory (default: results)")
-    p.add_argument("--backend", default=None, help="QP backend of the LMPC (default: the fastest installed)")
-    p.add_argument(
-        "--no-nmpc",
-        action="store_true",
-        help="leave out the nonlinear MPC reference (run by default when CasADi is installed)",
-    )
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_reproduce(sub)
     for cmd, text, default in (
         ("bench", "time backstepping, the LMPC on every backend and the NMPC in one process", "paper-case1-disturbed"),
         ("compare", "compare the backends on the QPs of a paper run", "paper-case2-disturbed"),
@@ -409,12 +411,8 @@ def build_parser() -> argparse.ArgumentParser:
                 help="comma-separated LMPC forms, every backend in each it takes: condensed, sparse"
                 " (default: the form form='auto' gives it at the horizon)",
             )
-            p.add_argument(
-                "--plot",
-                default=None,
-                metavar="PATH",
-                help="write a log-log figure of the step time against N per contender (PNG; needs matplotlib)",
-            )
+            plot = "write a log-log figure of the step time against N per contender (PNG; needs matplotlib)"
+            p.add_argument("--plot", default=None, metavar="PATH", help=plot)
         p.add_argument("--quiet", action="store_true", help="no progress bar")
     p = sub.add_parser("bench-table", help="the README's speed table from a `bench --json` file")
     p.add_argument("file", help="a JSON file written by `lmpc-cvx bench --json`")
@@ -424,8 +422,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kp", type=float, default=1.0, help="Kp = kp I (default: 1, the paper's)")
     p.add_argument("--kd", type=float, default=1.0, help="Kd = kd I (default: 1, the paper's)")
     from .campaign.cli import add_parser as add_campaign
+    from .library_cli import add_parser as add_library
 
     add_campaign(sub, _positive_int_arg)
+    add_library(sub)
     return parser
 
 
@@ -433,6 +433,12 @@ def _cmd_campaign(args: argparse.Namespace) -> int:
     from .campaign.cli import command
 
     return command(args)
+
+
+def _cmd_hpipm_library(args: argparse.Namespace) -> int:
+    from .library_cli import command as library_command
+
+    return library_command(args)
 
 
 _COMMANDS = {
@@ -445,6 +451,7 @@ _COMMANDS = {
     "compare": _cmd_compare,
     "roa": _cmd_roa,
     "campaign": _cmd_campaign,
+    "hpipm-library": _cmd_hpipm_library,
 }
 
 

@@ -72,10 +72,11 @@ from ._compiled import AVAILABLE
 from .answers import RawResult
 from .backend import BackendBase
 from .errors import InvalidOptionError, InvalidQPError, NativeSolverError
+from .hpipm_blasfeo import describe
 from .hpipm_cap import TIMED_OUT, IterationCap
 from .hpipm_handles import GuessHandles
 from .hpipm_kernels import A_OUTSIDE, NOT_IDENTITY, P_OUTSIDE, guess_kkt, load_block, load_block_numpy
-from .hpipm_library import LIBRARY_DIR
+from .hpipm_library import CASADI, LIBRARY_DIR, named_folder
 from .hpipm_map import StageMap
 from .hpipm_native import ARG_SETTINGS, MODES, HPIPMProblem, library_path
 from .hpipm_shortcut import ActiveSetGuess, GuessAnswer, kkt_residuals
@@ -148,11 +149,23 @@ class HPIPMBackend(GuessHandles, IterationCap, BackendBase):
         """``("casadi", "hpipm")`` when CasADi or the HPIPM library in it is missing, else ``None``."""
         missing = super().missing_requirement()
         if missing is None and library_path() is None:
-            folder = os.environ.get(LIBRARY_DIR, "")
+            folder = named_folder()
             if folder:
                 return (f"libhpipm in the folder named by {LIBRARY_DIR} ({folder!r})", cls.extra)
             return ("casadi (a build shipping libhpipm)", cls.extra)
         return missing
+
+    @classmethod
+    def version(cls) -> str | None:
+        """CasADi's version, and the library where it is not CasADi's (``"3.8.2; BLASFEO X64_INTEL_HASWELL (...)"``)."""
+        version = super().version()
+        if version is None:
+            return None
+        folder = named_folder()
+        if folder:
+            return f"{version}; libhpipm from {LIBRARY_DIR}={folder}"
+        fast = describe() if os.environ.get(LIBRARY_DIR, "") != CASADI else None
+        return version if fast is None else f"{version}; {fast}"
 
     @classmethod
     def _native_option_names(cls) -> frozenset[str]:

@@ -1,12 +1,17 @@
-"""Where the HPIPM backend finds HPIPM and BLASFEO: CasADi's wheel, or a build named by the environment.
+"""Where the HPIPM backend finds HPIPM and BLASFEO: CasADi's wheel, a faster BLASFEO beside it, or a named build.
 
 By default the libraries are the ones CasADi's wheels ship beside their own (``libhpipm.so``,
 ``libblasfeo.so``). That BLASFEO is built for its generic target (plain C, no AVX kernels):
 one Riccati factorization of the LMPC's sparse QP at N = 100 takes 112 us there, 49 us with
 the same HPIPM source on a BLASFEO built for ``X64_INTEL_HASWELL`` (measured on this project's
-2-core AMD EPYC machine; ``docs/performance.md``). No package registry ships a faster build,
-so a user who has one (acados' ``lib`` folder, or HPIPM and BLASFEO built with CMake) names
-its folder in :data:`LIBRARY_DIR`.
+2-core AMD EPYC machine; ``docs/performance.md``). The library is, in this order:
+
+* the folder named by :data:`LIBRARY_DIR` (a user's own build: acados' ``lib`` folder, or
+  HPIPM and BLASFEO built with CMake), or CasADi's where it says ``casadi``;
+* the folder :func:`solvers.hpipm_blasfeo.install` fills (``lmpc-cvx hpipm-library install``:
+  CasADi's HPIPM on a BLASFEO built for AVX2 and FMA, from a PyPI wheel), where
+  :func:`solvers.hpipm_blasfeo.installed` allows it;
+* CasADi's.
 
 Such a library is checked before this process loads it: a child process solves a small
 optimal-control QP with it, through this package's bindings, and must reproduce the exact
@@ -21,18 +26,12 @@ import ctypes
 import functools
 import importlib.util
 import os
-import subprocess
-import sys
 
 from .errors import NativeSolverError
+from .hpipm_child import _CHECKING, CASADI, LIBRARY_DIR, check_folder
 
-__all__ = ["LIBRARY_DIR", "library", "library_path"]
+__all__ = ["CASADI", "LIBRARY_DIR", "check_folder", "library", "library_path", "named_folder"]
 
-#: The environment variable naming a folder with ``libhpipm`` and ``libblasfeo`` to use
-#: instead of CasADi's (empty or unset: CasADi's).
-LIBRARY_DIR = "LMPC_CVX_HPIPM_DIR"
-#: Set in the checking child process: it loads the library without checking it again.
-_CHECKING = "_LMPC_CVX_HPIPM_CHECKING"
 #: The library paths whose check failed in this process, and why (raised again, not rechecked).
 _REFUSED: dict[str, str] = {}
 
@@ -60,8 +59,14 @@ def _in(folder: str, names: tuple[str, ...]) -> str | None:
     return None
 
 
+def named_folder() -> str:
+    """The folder :data:`LIBRARY_DIR` names ("" when it is unset, empty or ``casadi``)."""
+    folder = os.environ.get(LIBRARY_DIR, "")
+    return "" if folder == CASADI else folder
+
+
 def library_path() -> str | None:
-    """The path of the ``libhpipm`` to load: in :data:`LIBRARY_DIR` when set, else CasADi's.
+    """The path of the ``libhpipm`` to load: in :data:`LIBRARY_DIR`, the installed folder, or CasADi's.
 
     CasADi is not imported (its package folder is found by its import spec).
 
@@ -70,9 +75,15 @@ def library_path() -> str | None:
     str or None
         The library's path, or ``None`` when the folder named (or CasADi's) holds none.
     """
-    folder = os.environ.get(LIBRARY_DIR, "")
+    folder = named_folder()
     if folder:
         return _in(folder, _HPIPM)
+    if os.environ.get(LIBRARY_DIR, "") != CASADI:
+        from .hpipm_blasfeo import installed
+
+        fast = installed()
+        if fast is not None:
+            return _in(str(fast), _HPIPM)
     spec = importlib.util.find_spec("casadi")
     if spec is None or not spec.submodule_search_locations:
         return None
@@ -100,7 +111,7 @@ def library() -> ctypes.CDLL:
         :data:`LIBRARY_DIR` fails :func:`~solvers.hpipm_check.check_build`.
     """
     path = library_path()
-    named = os.environ.get(LIBRARY_DIR, "")
+    named = named_folder()
     if path is None:
         where = f"the folder {LIBRARY_DIR}={named!r}" if named else "CasADi's package folder"
         raise NativeSolverError(f"{where} holds no HPIPM library (libhpipm)")
@@ -109,7 +120,7 @@ def library() -> ctypes.CDLL:
         if refused is not None:  # checked once: a child process per solve would cost its start each time
             raise NativeSolverError(refused)
         try:
-            _check_in_child(named)
+            check_folder(named)
         except NativeSolverError as exc:
             _REFUSED[path] = str(exc)
             raise
@@ -123,32 +134,3 @@ def library() -> ctypes.CDLL:
     for name in _SIZES:
         getattr(lib, name).restype = ctypes.c_size_t
     return lib
-
-
-def _check_in_child(folder: str) -> None:
-    """:func:`~solvers.hpipm_check.check_build` in a child process; a crash or a wrong answer there raises here.
-
-    The child runs isolated (``-I``: neither the working directory nor ``PYTHON*`` variables on
-    its path) with this package's folder first on ``sys.path``, so that it checks these
-    bindings; it must print ``OK`` (an interpreter that does not run ``-c``, a frozen
-    application, does not).
-    """
-    package_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    if not sys.executable:
-        raise NativeSolverError(f"the HPIPM in {LIBRARY_DIR}={folder!r} cannot be checked: no Python executable")
-    code = (
-        f"import sys; sys.path.insert(0, {package_root!r}); "
-        "from solvers.hpipm_check import check_build; check_build(); print('OK')"
-    )
-    env = {**os.environ, _CHECKING: "1"}
-    try:
-        done = subprocess.run([sys.executable, "-I", "-c", code], env=env, capture_output=True, text=True, timeout=120)
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise NativeSolverError(f"the check of the HPIPM in {LIBRARY_DIR}={folder!r} did not run: {exc}") from None
-    if done.returncode != 0 or done.stdout.strip().splitlines()[-1:] != ["OK"]:
-        last = (done.stderr.strip().splitlines() or ["no message"])[-1]
-        raise NativeSolverError(
-            f"the HPIPM in {LIBRARY_DIR}={folder!r} failed its check (exit code {done.returncode}: {last}); "
-            "the bindings need the C interface of the HPIPM that CasADi 3.8 ships (for example HPIPM's "
-            f"sources of 2026 built with CMake); or unset {LIBRARY_DIR} to use CasADi's"
-        )

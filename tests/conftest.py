@@ -31,6 +31,11 @@ def _test_the_installed_packages() -> None:
 
 
 _test_the_installed_packages()
+# The suite tests CasADi's HPIPM library unless a run names another (LMPC_CVX_HPIPM_DIR): a faster
+# BLASFEO installed in the user's cache (`lmpc-cvx hpipm-library install`) is tested by its own
+# tests (tests/solvers/test_hpipm_blasfeo.py), so that the rest of the suite gives the same answers
+# on every machine.
+os.environ.setdefault("LMPC_CVX_HPIPM_DIR", "casadi")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

@@ -13,7 +13,7 @@ import pytest
 
 from solvers import NativeSolverError, get_backend, hpipm_library
 from solvers.hpipm_check import check_build
-from solvers.hpipm_library import LIBRARY_DIR, library, library_path
+from solvers.hpipm_library import CASADI, LIBRARY_DIR, library, library_path
 
 from .qp_cases import backend_params
 from .test_stages import ocp_qp
@@ -24,11 +24,11 @@ HPIPM = backend_params(["hpipm"])
 @pytest.fixture
 def fresh_library(monkeypatch: pytest.MonkeyPatch) -> Iterator[pytest.MonkeyPatch]:
     """A library loaded anew under the test's environment, and CasADi's again afterwards."""
-    monkeypatch.delenv(LIBRARY_DIR, raising=False)
+    monkeypatch.setenv(LIBRARY_DIR, CASADI)
     casadi = library_path()
     library.cache_clear()
     yield monkeypatch
-    monkeypatch.delenv(LIBRARY_DIR, raising=False)
+    monkeypatch.setenv(LIBRARY_DIR, CASADI)
     library.cache_clear()
     hpipm_library._REFUSED.clear()
     assert library_path() == casadi

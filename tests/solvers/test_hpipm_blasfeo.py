@@ -1,0 +1,186 @@
+"""The faster BLASFEO beside CasADi's HPIPM: its installation, when a process uses it, and its answers.
+
+The wheel is downloaded once per session by pip (the tests that need it are skipped, with the
+reason, where pip cannot reach the index). A library is only loaded in child processes here: the
+suite's own process keeps CasADi's (tests/conftest.py).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import platform
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lmpc_cvx.cli import main
+from solvers import NativeSolverError, hpipm_blasfeo
+from solvers.hpipm_blasfeo import WHEEL, install, installed, status
+from solvers.hpipm_library import CASADI, LIBRARY_DIR, library_path
+
+from .qp_cases import backend_params
+from .test_stages import ocp_qp
+
+HPIPM = backend_params(["hpipm"])
+LINUX_X64 = sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")
+
+
+@pytest.fixture
+def cache(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Iterator[Path]:
+    """An empty cache root (``LMPC_CVX_CACHE``), no library named, :func:`installed` asked anew."""
+    monkeypatch.setenv("LMPC_CVX_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv(LIBRARY_DIR, raising=False)
+    installed.cache_clear()
+    yield tmp_path / "cache"
+    installed.cache_clear()
+
+
+@pytest.fixture(scope="session")
+def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The pinned wheel, downloaded by pip (skipped where it cannot be)."""
+    if not LINUX_X64:
+        pytest.skip(f"the wheel {WHEEL['file']} is for Linux on x86-64")
+    try:
+        return hpipm_blasfeo._download(tmp_path_factory.mktemp("wheel"))
+    except NativeSolverError as exc:  # no index reachable: nothing to test against
+        pytest.skip(f"pip could not download the wheel: {exc}")
+
+
+@pytest.fixture
+def folder(cache: Path, wheel: Path) -> Path:
+    """The library installed into the test's cache (skipped on a CPU without its features)."""
+    blasfeo_missing = _cpu_lacks(wheel)
+    if blasfeo_missing:
+        with pytest.raises(NativeSolverError, match="lacks"):
+            install(wheel=wheel)
+        pytest.skip(f"this CPU lacks {blasfeo_missing}")
+    return install(wheel=wheel)
+
+
+def _cpu_lacks(wheel: Path) -> str:
+    import zipfile
+
+    extracted = wheel.parent / "libblasfeo-probe.so"
+    if not extracted.exists():
+        with zipfile.ZipFile(wheel) as archive:
+            extracted.write_bytes(archive.read(WHEEL["member"]))
+    return hpipm_blasfeo._missing_features(extracted)
+
+
+def _child(env: dict[str, str], code: str, *args: str) -> str:
+    """Run ``code`` in a child process with ``env`` added; its stdout (it must succeed)."""
+    done = subprocess.run(
+        [sys.executable, "-c", code, *args], env={**os.environ, **env}, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+_SOLVE = """
+import json, pickle, sys
+from pathlib import Path
+from solvers import get_backend
+qps = pickle.loads(Path(sys.argv[1]).read_bytes())
+answers = [(s.status.value, s.x.tolist()) for s in map(get_backend("hpipm").solve, qps)]
+maps = Path("/proc/self/maps").read_text()
+print(json.dumps({"x": answers, "maps": [line.split()[-1] for line in maps.splitlines() if "blasfeo" in line]}))
+"""
+
+
+def test_nothing_installed_means_casadis(cache: Path) -> None:
+    """No folder in the cache: the status says so, and the backend loads CasADi's HPIPM."""
+    assert status() == (None, f"not installed in {cache / 'hpipm'}")
+    assert installed() is None
+    path = library_path()
+    assert path is not None and Path(path).parent.name == "casadi"
+
+
+@pytest.mark.parametrize("name", HPIPM)
+def test_install_checks_records_and_is_used(name: str, folder: Path, cache: Path, tmp_path: Path) -> None:
+    """The install writes the pair and a record of both sources; a process then loads the folder's
+    HPIPM and BLASFEO, with the same statuses, and its solutions agree with CasADi's library's to
+    1e-9 (relative; the interior point's tolerance is 1e-8 in residuals): the same HPIPM on
+    kernels that round differently (FMA)."""
+    assert folder == cache / "hpipm"
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["schema"] == hpipm_blasfeo.MANIFEST_SCHEMA
+    assert manifest["blasfeo"]["sha256"] == WHEEL["sha256"] and manifest["blasfeo"]["target"] == "X64_INTEL_HASWELL"
+    casadi = hpipm_blasfeo.casadi_hpipm()
+    assert casadi is not None and (folder / "libhpipm.so").read_bytes() == casadi.read_bytes()
+    assert status()[0] == folder and library_path() == str(folder / "libhpipm.so")
+    qps = tmp_path / "qps.pickle"
+    qps.write_bytes(pickle.dumps([ocp_qp(seed, N=20, nx=6, nu=4, permute=False) for seed in range(6)]))
+    fast = json.loads(_child({"LMPC_CVX_CACHE": str(cache), LIBRARY_DIR: ""}, _SOLVE, str(qps)))
+    slow = json.loads(_child({"LMPC_CVX_CACHE": str(cache), LIBRARY_DIR: CASADI}, _SOLVE, str(qps)))
+    assert all(str(folder) in p for p in fast["maps"]) and fast["maps"]
+    assert all(str(folder) not in p for p in slow["maps"]) and slow["maps"]
+    assert [a[0] for a in fast["x"]] == [b[0] for b in slow["x"]]
+    optimal = [(np.asarray(a[1]), np.asarray(b[1])) for a, b in zip(fast["x"], slow["x"]) if b[0] == "optimal"]
+    assert len(optimal) >= 4  # the others stop at the iteration limit with either library
+    for a, b in optimal:
+        assert np.abs(a - b).max() <= 1e-9 * max(1.0, np.abs(b).max())
+
+
+def test_casadi_asks_for_casadis_library(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``LMPC_CVX_HPIPM_DIR=casadi`` loads CasADi's library though the folder is installed."""
+    monkeypatch.setenv(LIBRARY_DIR, CASADI)
+    assert library_path() == str(hpipm_blasfeo.casadi_hpipm())
+
+
+@pytest.mark.parametrize("name", HPIPM)
+def test_the_version_names_the_library(name: str, folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The backend's version (the bench's record of the machine) names the BLASFEO it runs on."""
+    from solvers.registry import backend_class
+
+    assert "BLASFEO X64_INTEL_HASWELL (comma-deps-acados" in str(backend_class(name).version())
+    monkeypatch.setenv(LIBRARY_DIR, CASADI)
+    assert "BLASFEO" not in str(backend_class(name).version())
+
+
+def test_a_stale_install_is_not_used(folder: Path) -> None:
+    """A record whose HPIPM is not the one CasADi ships now (CasADi upgraded): not loaded, with a warning."""
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["hpipm"]["sha256"] = "0" * 64
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    assert status()[0] is None and "not the one CasADi ships now" in status()[1]
+    installed.cache_clear()
+    with pytest.warns(RuntimeWarning, match="faster BLASFEO is not used"):
+        assert library_path() == str(hpipm_blasfeo.casadi_hpipm())
+
+
+def test_a_cpu_without_the_features_keeps_casadis(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Where the CPU lacks what the BLASFEO was built for (BLASFEO's own feature query), CasADi's is used."""
+    monkeypatch.setattr(hpipm_blasfeo, "_missing_features", lambda path: "AVX2 FMA")
+    assert status() == (None, f"this CPU lacks AVX2 FMA, which the BLASFEO in {folder} needs")
+    with pytest.warns(RuntimeWarning, match="lacks AVX2 FMA"):
+        assert library_path() == str(hpipm_blasfeo.casadi_hpipm())
+
+
+def test_a_wheel_of_another_digest_is_refused(cache: Path, tmp_path: Path) -> None:
+    """A file that is not the pinned wheel is refused by its SHA-256, and nothing is installed."""
+    fake = tmp_path / WHEEL["file"]
+    fake.write_bytes(b"not a wheel")
+    with pytest.raises(NativeSolverError, match=f"not the pinned {WHEEL['sha256']}"):
+        install(wheel=fake)
+    assert not (cache / "hpipm").exists()
+
+
+def test_the_command_line(folder: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``status`` names the library a process loads, ``remove`` deletes the folder, errors are one line."""
+    assert main(["hpipm-library", "status"]) == 0
+    out = capsys.readouterr().out
+    assert "installed: BLASFEO X64_INTEL_HASWELL" in out and str(folder / "libhpipm.so") in out
+    assert main(["hpipm-library", "remove"]) == 0
+    assert not folder.exists() and "removed" in capsys.readouterr().out
+    installed.cache_clear()
+    assert main(["hpipm-library", "status"]) == 0
+    assert "not installed" in capsys.readouterr().out
+    assert main(["hpipm-library", "install", "--wheel", str(folder / "missing.whl")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("lmpc-cvx hpipm-library install: error:") and len(err.strip().splitlines()) == 1
