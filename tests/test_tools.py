@@ -166,6 +166,15 @@ def test_bench_over_horizons(tmp_path, capsys) -> None:
     assert speed in text and "old" not in text  # the horizon table replaced, the speed table kept
     assert "| controller | backend | N = 3 | N = 8 |" in text and "| lmpc | osqp sparse |" in text
     assert "--horizons 3,8 --steps 6 --backends osqp,daqp --rounds 1 --forms condensed,sparse`" in text
+    assert "HPIPM's library" not in text  # no HPIPM run
+    from lmpc_cvx.experiments.horizontable import horizon_table
+
+    for run in data["scenarios"]:  # an HPIPM run on the faster BLASFEO names it in the table's first line
+        for e in run["controllers"]:
+            e["backend"] = "hpipm" if e["backend"] == "osqp" else e["backend"]
+    data["machine"]["versions"]["hpipm"] = "3.8.2; BLASFEO X64_INTEL_HASWELL (comma-deps-acados 0.2.2.post92)"
+    first = horizon_table(data).splitlines()[0]
+    assert first.endswith("HPIPM's library: BLASFEO X64_INTEL_HASWELL (comma-deps-acados 0.2.2.post92).")
 
 
 def route_form(horizon: int) -> str:

@@ -196,6 +196,9 @@ def horizon_table(data: dict[str, Any]) -> str:
     ]
     if data.get("forms"):
         out[0] = out[0].replace("` on", f" --forms {','.join(data['forms'])}` on", 1)
+    hpipm = str((m.get("versions") or {}).get("hpipm") or "")
+    if "hpipm" in backends and ";" in hpipm:  # not CasADi's own libraries: which ones
+        out[0] += f" HPIPM's library: {hpipm.split(';', 1)[1].strip()}."
     for name in names:
         runs = [run for run in data["scenarios"] if run["scenario"] == name]
         out += _scenario_table(name, runs)
