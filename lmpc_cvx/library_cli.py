@@ -10,6 +10,7 @@ checked in a child process; the HPIPM backend then loads it in every process
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from typing import Any
 
@@ -44,7 +45,7 @@ def command(args: argparse.Namespace) -> int:
         The exit code: 0, or 2 with one line on stderr when the command failed.
     """
     from solvers import NativeSolverError, hpipm_blasfeo
-    from solvers.hpipm_library import LIBRARY_DIR, library_path, named_folder
+    from solvers.hpipm_library import LIBRARY_DIR, library_path
 
     try:
         if args.library_command == "install":
@@ -56,7 +57,8 @@ def command(args: argparse.Namespace) -> int:
         else:
             usable, why = hpipm_blasfeo.status()
             print(f"installed: {why}" if usable is not None else f"faster BLASFEO: {why}")
-            where = f" ({LIBRARY_DIR}={named_folder()})" if named_folder() else ""
+            value = os.environ.get(LIBRARY_DIR, "")
+            where = f" (as {LIBRARY_DIR}={value} asks)" if value else ""
             print(f"the backend loads: {library_path() or 'no HPIPM library'}{where}")
     except NativeSolverError as exc:
         print(f"lmpc-cvx hpipm-library {args.library_command}: error: {exc}", file=sys.stderr)

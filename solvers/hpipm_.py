@@ -59,7 +59,6 @@ and ``obj``.
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
@@ -72,11 +71,10 @@ from ._compiled import AVAILABLE
 from .answers import RawResult
 from .backend import BackendBase
 from .errors import InvalidOptionError, InvalidQPError, NativeSolverError
-from .hpipm_blasfeo import describe
 from .hpipm_cap import TIMED_OUT, IterationCap
 from .hpipm_handles import GuessHandles
 from .hpipm_kernels import A_OUTSIDE, NOT_IDENTITY, P_OUTSIDE, guess_kkt, load_block, load_block_numpy
-from .hpipm_library import CASADI, LIBRARY_DIR, named_folder
+from .hpipm_library import LIBRARY_DIR, description, named_folder
 from .hpipm_map import StageMap
 from .hpipm_native import ARG_SETTINGS, MODES, HPIPMProblem, library_path
 from .hpipm_shortcut import ActiveSetGuess, GuessAnswer, kkt_residuals
@@ -157,15 +155,14 @@ class HPIPMBackend(GuessHandles, IterationCap, BackendBase):
 
     @classmethod
     def version(cls) -> str | None:
-        """CasADi's version, and the library where it is not CasADi's (``"3.8.2; BLASFEO X64_INTEL_HASWELL (...)"``)."""
+        """CasADi's version, and the library where it is not CasADi's (``"3.8.2; BLASFEO X64_INTEL_HASWELL (...)"``).
+
+        The library this process loaded, else the one it would load
+        (:func:`solvers.hpipm_library.description`).
+        """
         version = super().version()
-        if version is None:
-            return None
-        folder = named_folder()
-        if folder:
-            return f"{version}; libhpipm from {LIBRARY_DIR}={folder}"
-        fast = describe() if os.environ.get(LIBRARY_DIR, "") != CASADI else None
-        return version if fast is None else f"{version}; {fast}"
+        library = description() if version is not None else None
+        return version if library is None else f"{version}; {library}"
 
     @classmethod
     def _native_option_names(cls) -> frozenset[str]:

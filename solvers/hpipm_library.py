@@ -30,10 +30,21 @@ import os
 from .errors import NativeSolverError
 from .hpipm_child import _CHECKING, CASADI, LIBRARY_DIR, check_folder
 
-__all__ = ["CASADI", "LIBRARY_DIR", "check_folder", "library", "library_path", "named_folder"]
+__all__ = [
+    "CASADI",
+    "LIBRARY_DIR",
+    "check_folder",
+    "description",
+    "library",
+    "library_path",
+    "loaded_path",
+    "named_folder",
+]
 
 #: The library paths whose check failed in this process, and why (raised again, not rechecked).
 _REFUSED: dict[str, str] = {}
+#: The path of the ``libhpipm`` :func:`library` loaded in this process (``"path"``), if any.
+_LOADED: dict[str, str] = {}
 
 _HPIPM = ("libhpipm.so", "libhpipm.dylib", "hpipm.dll", "libhpipm.dll")
 _BLASFEO = ("libblasfeo.so", "libblasfeo.dylib", "blasfeo.dll", "libblasfeo.dll")
@@ -133,4 +144,28 @@ def library() -> ctypes.CDLL:
         raise NativeSolverError(f"HPIPM's library {path} cannot be loaded: {exc}") from None
     for name in _SIZES:
         getattr(lib, name).restype = ctypes.c_size_t
+    _LOADED["path"] = path
     return lib
+
+
+def loaded_path() -> str | None:
+    """The path of the ``libhpipm`` this process loaded (:func:`library`), or ``None`` before it did."""
+    return _LOADED.get("path")
+
+
+def description() -> str | None:
+    """Which library the backend runs on when it is not CasADi's, for its version; ``None`` for CasADi's.
+
+    The library loaded in this process, else the one :func:`library_path` would load:
+    ``"libhpipm from LMPC_CVX_HPIPM_DIR=<folder>"``, or what the installed folder holds
+    (:func:`solvers.hpipm_blasfeo.describe`).
+    """
+    path = loaded_path() or library_path()
+    if path is None:
+        return None
+    named = named_folder()
+    if named and os.path.dirname(os.path.abspath(path)) == os.path.abspath(named):
+        return f"libhpipm from {LIBRARY_DIR}={named}"
+    from .hpipm_blasfeo import describe
+
+    return describe(path)

@@ -35,7 +35,8 @@ _test_the_installed_packages()
 # BLASFEO installed in the user's cache (`lmpc-cvx hpipm-library install`) is tested by its own
 # tests (tests/solvers/test_hpipm_blasfeo.py), so that the rest of the suite gives the same answers
 # on every machine.
-os.environ.setdefault("LMPC_CVX_HPIPM_DIR", "casadi")
+if not os.environ.get("LMPC_CVX_HPIPM_DIR"):  # unset or empty: the installed folder would be used
+    os.environ["LMPC_CVX_HPIPM_DIR"] = "casadi"
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402

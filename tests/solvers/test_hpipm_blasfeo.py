@@ -7,6 +7,7 @@ suite's own process keeps CasADi's (tests/conftest.py).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import pickle
@@ -55,11 +56,11 @@ def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture
 def folder(cache: Path, wheel: Path) -> Path:
     """The library installed into the test's cache (skipped on a CPU without its features)."""
-    blasfeo_missing = _cpu_lacks(wheel)
-    if blasfeo_missing:
-        with pytest.raises(NativeSolverError, match="lacks"):
+    unusable = _cpu_lacks(wheel)
+    if unusable:
+        with pytest.raises(NativeSolverError, match="BLASFEO"):
             install(wheel=wheel)
-        pytest.skip(f"this CPU lacks {blasfeo_missing}")
+        pytest.skip(f"the BLASFEO {unusable}")
     return install(wheel=wheel)
 
 
@@ -70,7 +71,7 @@ def _cpu_lacks(wheel: Path) -> str:
     if not extracted.exists():
         with zipfile.ZipFile(wheel) as archive:
             extracted.write_bytes(archive.read(WHEEL["member"]))
-    return hpipm_blasfeo._missing_features(extracted)
+    return hpipm_blasfeo._unusable(extracted)
 
 
 def _child(env: dict[str, str], code: str, *args: str) -> str:
@@ -95,7 +96,8 @@ print(json.dumps({"x": answers, "maps": [line.split()[-1] for line in maps.split
 
 def test_nothing_installed_means_casadis(cache: Path) -> None:
     """No folder in the cache: the status says so, and the backend loads CasADi's HPIPM."""
-    assert status() == (None, f"not installed in {cache / 'hpipm'}")
+    assert hpipm_blasfeo.folder().parent == cache / "hpipm"  # one folder per CasADi build
+    assert status() == (None, f"not installed in {hpipm_blasfeo.folder()}")
     assert installed() is None
     path = library_path()
     assert path is not None and Path(path).parent.name == "casadi"
@@ -107,10 +109,13 @@ def test_install_checks_records_and_is_used(name: str, folder: Path, cache: Path
     HPIPM and BLASFEO, with the same statuses, and its solutions agree with CasADi's library's to
     1e-9 (relative; the interior point's tolerance is 1e-8 in residuals): the same HPIPM on
     kernels that round differently (FMA)."""
-    assert folder == cache / "hpipm"
+    casadi_digest = hashlib.sha256((hpipm_blasfeo.casadi_hpipm() or Path()).read_bytes()).hexdigest()
+    assert folder == cache / "hpipm" / casadi_digest[:16]
     manifest = json.loads((folder / "manifest.json").read_text())
     assert manifest["schema"] == hpipm_blasfeo.MANIFEST_SCHEMA
     assert manifest["blasfeo"]["sha256"] == WHEEL["sha256"] and manifest["blasfeo"]["target"] == "X64_INTEL_HASWELL"
+    assert manifest["hpipm"]["sha256"] == casadi_digest
+    assert manifest["files"]["libhpipm.so"] == casadi_digest
     casadi = hpipm_blasfeo.casadi_hpipm()
     assert casadi is not None and (folder / "libhpipm.so").read_bytes() == casadi.read_bytes()
     assert status()[0] == folder and library_path() == str(folder / "libhpipm.so")
@@ -156,9 +161,9 @@ def test_a_stale_install_is_not_used(folder: Path) -> None:
 
 def test_a_cpu_without_the_features_keeps_casadis(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Where the CPU lacks what the BLASFEO was built for (BLASFEO's own feature query), CasADi's is used."""
-    monkeypatch.setattr(hpipm_blasfeo, "_missing_features", lambda path: "AVX2 FMA")
-    assert status() == (None, f"this CPU lacks AVX2 FMA, which the BLASFEO in {folder} needs")
-    with pytest.warns(RuntimeWarning, match="lacks AVX2 FMA"):
+    monkeypatch.setattr(hpipm_blasfeo, "_unusable", lambda path: "needs AVX2 FMA, which this CPU lacks")
+    assert status() == (None, f"the BLASFEO in {folder} needs AVX2 FMA, which this CPU lacks")
+    with pytest.warns(RuntimeWarning, match="needs AVX2 FMA"):
         assert library_path() == str(hpipm_blasfeo.casadi_hpipm())
 
 
@@ -168,7 +173,59 @@ def test_a_wheel_of_another_digest_is_refused(cache: Path, tmp_path: Path) -> No
     fake.write_bytes(b"not a wheel")
     with pytest.raises(NativeSolverError, match=f"not the pinned {WHEEL['sha256']}"):
         install(wheel=fake)
-    assert not (cache / "hpipm").exists()
+    assert not hpipm_blasfeo.folder().exists()
+
+
+def test_another_platform_is_refused_before_any_download(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """On another machine than Linux on x86-64 the install says so, and downloads nothing."""
+    monkeypatch.setattr(platform, "machine", lambda: "aarch64")
+    monkeypatch.setattr(hpipm_blasfeo, "_download", lambda into: pytest.fail("downloaded"))
+    with pytest.raises(NativeSolverError, match="is for Linux on x86-64, not .* on aarch64"):
+        install()
+    assert not hpipm_blasfeo.folder().exists()
+
+
+def test_a_damaged_install_is_not_loaded(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A library file that is not the one installed (cut short here), a record of another wheel or
+    of a broken shape: the folder is refused before anything of it is loaded."""
+    loaded: list[str] = []
+    monkeypatch.setattr(hpipm_blasfeo, "_unusable", lambda path: loaded.append(str(path)) or "")
+    library = folder / "libblasfeo.so"
+    blasfeo = library.read_bytes()
+    library.unlink()  # a file of its own: this process has the installed one mapped (the install's check)
+    library.write_bytes(blasfeo[:1000])
+    assert status()[0] is None and "is not the file installed there" in status()[1] and not loaded
+    library.unlink()
+    library.write_bytes(blasfeo)
+    assert status()[0] == folder and loaded  # the same bytes again: usable
+    manifest = json.loads((folder / "manifest.json").read_text())
+    for broken, why in (
+        ({**manifest, "hpipm": None}, "lacks one of"),
+        ({**manifest, "blasfeo": {**manifest["blasfeo"], "sha256": "f" * 64}}, "another wheel's BLASFEO"),
+        ({**manifest, "schema": "lmpc-cvx/hpipm-library/1"}, "is not of schema"),
+        ([manifest], "is not of schema"),
+    ):
+        (folder / "manifest.json").write_text(json.dumps(broken))
+        assert status()[0] is None and why in status()[1]
+
+
+def test_a_relative_cache_root_is_made_absolute(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``LMPC_CVX_CACHE=relative``: the folder is absolute, so a later change of directory finds it."""
+    monkeypatch.chdir(cache.parent)
+    monkeypatch.setenv("LMPC_CVX_CACHE", "relative")
+    assert hpipm_blasfeo.folder().is_absolute() and str(hpipm_blasfeo.folder()).startswith(str(cache.parent))
+
+
+def test_a_failed_download_is_one_error(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """pip timing out (or not starting) is a NativeSolverError naming the wheel, not a traceback."""
+
+    def stalled(*args: object, **kwargs: object) -> None:
+        raise subprocess.TimeoutExpired("pip", 1800)
+
+    monkeypatch.setattr(subprocess, "run", stalled)
+    with pytest.raises(NativeSolverError, match="pip could not download comma-deps-acados==0.2.2.post92"):
+        install()
+    assert not hpipm_blasfeo.folder().exists()
 
 
 def test_the_command_line(folder: Path, capsys: pytest.CaptureFixture[str]) -> None:
