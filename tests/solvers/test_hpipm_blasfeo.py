@@ -140,12 +140,20 @@ def test_casadi_asks_for_casadis_library(folder: Path, monkeypatch: pytest.Monke
 
 @pytest.mark.parametrize("name", HPIPM)
 def test_the_version_names_the_library(name: str, folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The backend's version (the bench's record of the machine) names the BLASFEO it runs on."""
+    """The backend's version (the bench's record of the machine) names the BLASFEO it runs on: the
+    library this process loaded, else the one it would load."""
+    from solvers import hpipm_library
     from solvers.registry import backend_class
 
+    monkeypatch.setattr(hpipm_library, "_LOADED", {})  # nothing loaded yet: the one it would load
     assert "BLASFEO X64_INTEL_HASWELL (comma-deps-acados" in str(backend_class(name).version())
     monkeypatch.setenv(LIBRARY_DIR, CASADI)
     assert "BLASFEO" not in str(backend_class(name).version())
+    monkeypatch.delenv(LIBRARY_DIR)
+    monkeypatch.setattr(hpipm_library, "_LOADED", {"path": str(hpipm_blasfeo.casadi_hpipm())})
+    assert "BLASFEO" not in str(backend_class(name).version())  # CasADi's loaded: that is the one in use
+    monkeypatch.setattr(hpipm_library, "_LOADED", {"path": str(folder / "libhpipm.so")})
+    assert "BLASFEO X64_INTEL_HASWELL" in str(backend_class(name).version())
 
 
 def test_a_stale_install_is_not_used(folder: Path) -> None:
