@@ -15,9 +15,10 @@ the same HPIPM source on a BLASFEO built for ``X64_INTEL_HASWELL`` (measured on 
 
 A named build is checked before this process loads it (the installed folder was checked so
 when it was installed): a child process solves a small optimal-control QP with it, through this
-package's bindings, and must reproduce the exact solution of its optimality system to 1e-9. A build whose C interface differs from the one the
-bindings are written for (an older HPIPM, whose structs have other fields) would crash or
-answer wrongly; it is refused with a :class:`~solvers.NativeSolverError` naming the variable.
+package's bindings, and must reproduce the exact solution of its optimality system to 1e-9. A
+build whose C interface differs from the one the bindings are written for (an older HPIPM,
+whose structs have other fields) would crash or answer wrongly; it is refused with a
+:class:`~solvers.NativeSolverError` naming the variable.
 """
 
 from __future__ import annotations
