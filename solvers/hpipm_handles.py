@@ -13,10 +13,50 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
+from numba import types
 
 from .hpipm_kernels import BROKEN_INEQUALITIES, BROKEN_STRUCTURE
+from .packing import array, template
 
-__all__ = ["GuessHandles"]
+__all__ = ["HANDLES", "GuessHandles"]
+
+_I, _F = types.int64, types.float64
+_I1, _I2, _F1, _F2, _B1 = array(_I), array(_I, 2), array(_F), array(_F, 2), array(types.boolean)
+#: The inequalities' tables: ``(bounds, rows, sides, masks)`` (:func:`~solvers.hpipm_kernels.free_solve`).
+_INEQUALITIES = template(template(_I1, _I1), _I2, template(_I1, _I1), template(_B1, _B1))
+#: HPIPM's solution arrays ``u``, ``x``, ``pi``.
+_SOLUTION = template(_F1, _F1, _F1)
+#: The type of :meth:`GuessHandles.guess_handles`, as :mod:`solvers.packing` packs it: the load's
+#: arrays; the free solve's addresses (``set_all``, ``ipm_solve``, ``sol_get_all``, ``get_status``)
+#: and their pointer arguments (27, 4, 12 and 2: the C functions' arities), its arrays and
+#: tolerance; the check's; the held guess's (``seed_set_zero``, ``seed_set_seed_r``, ``_q``,
+#: ``ipm_sens_frw``, ``sol_get_all``, the seed, then 5 and 12 pointers), seeds' tables, scratch.
+HANDLES = template(
+    template(_I1, _F1, _I1, _F1, _F1, template(_I1, _I1, _I1)),
+    template(
+        template(_I, _I, _I, _I, template(*[_I] * 27), template(*[_I] * 4), template(*[_I] * 12), template(_I, _I)),
+        _SOLUTION,
+        _F1,
+        _INEQUALITIES,
+        _F1,
+        _F,
+        _I1,
+        _B1,
+    ),
+    template(_F1, template(*[_I1] * 7), _F1, _F1, _F),
+    template(
+        template(
+            template(*[_I] * 6, template(*[_I] * 5), template(*[_I] * 12)),
+            template(*[_I1] * 5, _I2, _I1, _F1),
+            _SOLUTION,
+            _INEQUALITIES,
+            template(_F2, _F2, _F2, _F1, _F1, _F1),
+            template(_I1, _B1, _F1, _I1),
+        ),
+        _F1,
+        _F1,
+    ),
+)
 
 #: The names whose instance attributes rule out the handles (a patched instance).
 _OWN = frozenset(("_update", "_load", "_solve", "_run", "_primal", "_complete", "_stationary", "solve", "resolve"))

@@ -95,6 +95,29 @@ def test_sqp_a_time_budget_and_the_condensed_form_take_no_compiled_hpipm_step(
     assert not routes.routes and run.fallbacks == {}
 
 
+def test_arguments_that_do_not_pack_leave_the_steps_to_the_loop(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Where the stable arguments do not pack into :data:`~lmpc_cvx.step.compiled.HPIPM_STABLE`
+    (here a template that wants 64-bit CSC indices), no compiled step is taken and the closed
+    loop is the loop's, bitwise; the call is made again once they pack."""
+    from solvers.packing import array, template
+
+    routes = Routes(monkeypatch)
+    options = {"backend": "hpipm", "form": "sparse", "horizon": 10}
+    sc, loop = _controller("paper-case1-disturbed", False, **options)
+    _, fused = _controller("paper-case1-disturbed", True, **options)
+    f1, i1 = array(np.float64), array(np.int64)
+    wide = template(f1, array(np.int64, 2), template(*[i1] * 4, f1, i1, *[f1] * 6), *compiled.HPIPM_STABLE[3:])
+    original = compiled.HPIPM_STABLE
+    monkeypatch.setattr(compiled, "HPIPM_STABLE", wide)
+    general, lean = run_scenario(sc, loop, steps=20), run_scenario(sc, fused, steps=20)
+    _assert_same_loop(general, lean)
+    assert not routes.routes
+    monkeypatch.setattr(compiled, "HPIPM_STABLE", original)
+    fused.runner.pipeline._hpipm_packed = (None,) * 5  # packed again (a new Hessian would do it too)
+    run_scenario(sc, fused, steps=5)
+    assert sum(routes.routes.values()) == 4, routes.routes
+
+
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])
 def test_the_compiled_hpipm_step_serves_any_vehicle_and_horizon(
     integrator: str, monkeypatch: pytest.MonkeyPatch

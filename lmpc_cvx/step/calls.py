@@ -15,6 +15,8 @@ from typing import Any
 import numba
 import numpy as np
 
+from solvers import InvalidArgumentError, packing
+
 from .._validation import FloatArray
 from ..kernels import background
 from ..vehicles.frames import NX
@@ -48,6 +50,7 @@ class OneCallSteps:
     _prepared: tuple[bool, float]
     _z: np.ndarray
     _hpipm_compiling: tuple[Any, Any]
+    _hpipm_packed: tuple[Any, ...] = (None,) * 5  # (handles, P, lb, ub, their Packed)
 
     def _derivatives(self, t: float) -> None:
         """The trajectory's derivatives into the buffers (the pipeline's)."""
@@ -129,10 +132,29 @@ class OneCallSteps:
         return (*answer, *out)
 
     def _hpipm_arguments(self, t: float, x: Any, plan: Any, settings: Any, hpipm: Any, out: Any) -> tuple[Any, ...]:
-        b, P, A, builder = self.buffers, self.hessian(), self._A, self.builder
+        return (self._hpipm_stable(hpipm).words, x, self.buffers.plan(plan), t, settings, out, self._clock)
+
+    def _hpipm_stable(self, hpipm: Any) -> Any:
+        """The arguments of :func:`~lmpc_cvx.step.compiled.hpipm_step` that do not change, packed.
+
+        Packed once per handles, Hessian and bounds (:data:`~lmpc_cvx.step.compiled.HPIPM_STABLE`);
+        the :class:`~solvers.packing.Packed` is kept (it holds the arrays its words point to) until
+        one of them changes. ``None`` where they do not pack (an array of other indices, a handle
+        of another type: :meth:`hpipm_ready` then says to take the loop).
+        """
+        P, builder = self.hessian(), self.builder
+        cached = self._hpipm_packed
+        if cached[0] is hpipm and cached[1] is P and cached[2] is builder._lb and cached[3] is builder._ub:
+            return cached[4]
+        b, A = self.buffers, self._A
         matrices = (self._perm, P.data, P.indices, P.indptr, A.data, A.indices, A.indptr)
         qp = (*matrices, b.q_scaled, self._l, self._u, builder._lb, builder._ub)
-        return (b.block, b.layout, x, b.plan(plan), t, settings, qp, hpipm, self._z, out, self._clock, self._timespec)
+        try:
+            packed = packing.pack((b.block, b.layout, qp, hpipm, self._z, self._timespec), compiled.HPIPM_STABLE)
+        except InvalidArgumentError:
+            packed = None
+        self._hpipm_packed = (hpipm, P, builder._lb, builder._ub, packed)
+        return packed
 
     def hpipm_ready(self, x: FloatArray, settings: tuple[Any, ...], hpipm: Any) -> bool:
         """Whether :meth:`hpipm_step` is compiled (or in Numba's cache) for ``hpipm``; else it is being compiled.
@@ -157,8 +179,10 @@ class OneCallSteps:
         Returns
         -------
         bool
-            Whether to make the call.
+            Whether to make the call (``False`` also where the arguments do not pack).
         """
+        if self._hpipm_stable(hpipm) is None:
+            return False
         state = self._hpipm_compiling
         if state[0] is not hpipm:  # new handles: their types, compiled once per process for all pipelines
             out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))

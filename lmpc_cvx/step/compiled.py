@@ -31,12 +31,16 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from numba import types
+
 from solvers.daqp_compiled import solve, update
 from solvers.daqp_native import NOT_ATTEMPTED, SOLVED
+from solvers.hpipm_handles import HANDLES
 from solvers.hpipm_held import guess_step
 from solvers.hpipm_kernels import GUESSED
 from solvers.ldp import least_distance, primal
 from solvers.native import monotonic
+from solvers.packing import array, slots, template, unpacker
 
 from ..kernels import HELPER, KERNEL, STAGE, njit
 from ..kernels.linking import optimize_size
@@ -76,6 +80,7 @@ __all__ = [
     "BLOCK",
     "BLOCK_NDIM",
     "DIVERGED",
+    "HPIPM_STABLE",
     "LAW_NOT_FINITE",
     "NON_FINITE",
     "READY",
@@ -88,8 +93,17 @@ __all__ = [
     "sparse_step",
 ]
 
-#: The routes of :func:`condensed_step` (and :func:`hpipm_step`'s: :data:`NOT_GUESSED`, the guess did not answer).
-DONE, NOT_PREPARED, UNUSUAL, UPDATE_FAILED, NOT_UPDATED, NOT_GUESSED = 0, 1, 2, 3, 4, 5
+#: The routes of :func:`condensed_step` (and :func:`hpipm_step`'s: :data:`NOT_GUESSED`, the guess did not
+#: answer; :data:`NOT_PACKED`, its words are not of :data:`HPIPM_STABLE`).
+DONE, NOT_PREPARED, UNUSUAL, UPDATE_FAILED, NOT_UPDATED, NOT_GUESSED, NOT_PACKED = 0, 1, 2, 3, 4, 5, 6
+_F1, _I1, _CSC = array(types.float64), array(types.int64), (array(types.float64), *[array(types.int32)] * 2)
+#: The arguments of :func:`hpipm_step` that do not change between steps, packed
+#: (:mod:`solvers.packing`): the block, its layout, the sparse QP's arrays (the permutation,
+#: ``P`` and ``A`` as CSC with 32-bit indices, ``q``, ``l``, ``u``, ``lb``, ``ub``), HPIPM's
+#: handles, the QP's solution and the clock's scratch.
+HPIPM_STABLE = template(_F1, array(types.int64, 2), template(_I1, *_CSC, *_CSC, *[_F1] * 5), HANDLES, _F1, _I1)
+HPIPM_STABLE_SLOTS = slots(HPIPM_STABLE)
+_unpack_hpipm_stable = unpacker(HPIPM_STABLE)
 #: The parts of a step that :func:`condensed_step` and :func:`sparse_step` make (flags of their ``mode``).
 PREPARE, SOLVE, FINISH = 1, 2, 4
 #: A whole step with DAQP.
@@ -270,34 +284,23 @@ def sparse_step(
 
 
 @njit(**KERNEL, nogil=True)
-def hpipm_step(
-    block: Any,
-    layout: Any,
-    x: Any,
-    plan: Any,
-    t: float,
-    settings: Any,
-    qp: Any,
-    hpipm: Any,
-    z: Any,
-    out: Any,
-    clock: int,
-    timespec: Any,
-) -> Any:
+def hpipm_step(stable: Any, x: Any, plan: Any, t: float, settings: Any, out: Any, clock: int) -> Any:
     """The sparse form's step with HPIPM's active-set guess: prepare, the QP's rows, HPIPM's load and guess, finish.
 
-    ``qp``: the sparse QP's arrays ``(perm, P_data, P_indices, P_indptr, A_data, A_indices,
-    A_indptr, q, l, u, lb, ub)`` (``A_data``, ``l`` and ``u`` written, as
-    :meth:`~lmpc_cvx.step.pipeline.Pipeline.qp` writes them); ``hpipm``: the backend's handles
-    (:meth:`solvers.hpipm_handles.GuessHandles.guess_handles`), whose
-    :func:`~solvers.hpipm_held.guess_step` loads the QP and guesses ``z``, the QP's solution.
-    The other arguments are :func:`sparse_step`'s.
+    ``stable``: the words of :data:`HPIPM_STABLE` (:func:`solvers.packing.pack`), the arguments
+    that do not change from step to step, unpacked here: the block and its layout, the sparse
+    QP's arrays ``(perm, P_data, P_indices, P_indptr, A_data, A_indices, A_indptr, q, l, u, lb,
+    ub)`` (``A_data``, ``l`` and ``u`` written, as :meth:`~lmpc_cvx.step.pipeline.Pipeline.qp`
+    writes them), the backend's handles (:meth:`solvers.hpipm_handles.GuessHandles.guess_handles`),
+    whose :func:`~solvers.hpipm_held.guess_step` loads the QP and guesses ``z``, the QP's
+    solution, and the clock's scratch. The other arguments are :func:`sparse_step`'s.
 
     Returns
     -------
     route : int
-        :data:`DONE`, :data:`NOT_PREPARED` (``flag`` the prepare's code) or :data:`NOT_GUESSED`
-        (loaded, not answered: ``flag`` and ``held`` are ``guess_step``'s route and code).
+        :data:`DONE`, :data:`NOT_PREPARED` (``flag`` the prepare's code), :data:`NOT_GUESSED`
+        (loaded, not answered: ``flag`` and ``held`` are ``guess_step``'s route and code) or
+        :data:`NOT_PACKED` (``stable`` is not of :data:`HPIPM_STABLE`: nothing done).
     flag, held : int
         As above (:data:`READY` and 0 when done).
     code, violation, cost_scale, objective
@@ -311,6 +314,9 @@ def hpipm_step(
     prepare's), after the QP's rows, after the guess and after the finish.
     """
     optimize_size()
+    if stable.shape[0] != HPIPM_STABLE_SLOTS:
+        return NOT_PACKED, 0, 0, 2, 0.0, 0.0, 0.0, 0.0
+    block, layout, qp, hpipm, z, timespec = _unpack_hpipm_stable(stable)
     kernels = settings[KERNELS]
     planned = _copied(block, layout, x, plan)
     code, rhs = call_prepare_sparse(

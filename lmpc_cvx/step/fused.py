@@ -134,7 +134,7 @@ def hpipm_step(
     route, flag, held, code, violation, scale, objective, thrusts, states, thrust = p.hpipm_step(
         t, x, guess, settings, handles
     )
-    if route == compiled.NOT_PREPARED:
+    if route == compiled.NOT_PREPARED or route == compiled.NOT_PACKED:
         return None  # nothing solved: the loop takes the step (and meets the same condition)
     t1, t2, t3, t4 = p.buffers.stamps.tolist()[:4]
     if route == compiled.DONE:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections import Counter
 from typing import Any
 
@@ -30,24 +31,53 @@ def _with(qp: Any, **fields: Any) -> Any:
     return QP.trusted(*values.values(), stages=qp.stages)
 
 
-def _call(handles: Any, qp: Any) -> tuple[int, int, np.ndarray]:
-    """:func:`~solvers.hpipm_held.guess_step` on ``qp``'s arrays, as the LMPC's kernel passes them."""
+def _call(handles: Any, qp: Any, packed: bool = False) -> tuple[int, int, np.ndarray]:
+    """:func:`~solvers.hpipm_held.guess_step` on ``qp``'s arrays, as the LMPC's kernel passes them.
+
+    ``packed``: the handles packed into words (:data:`~solvers.hpipm_handles.HANDLES`) and unpacked
+    in the compiled call, as the LMPC's kernel is given them.
+    """
+    from solvers.hpipm_handles import HANDLES
     from solvers.hpipm_held import guess_step
+    from solvers.packing import pack
 
     P, A, (lb, ub) = qp.P, qp.A, qp.bounds()
     x = np.full(qp.n, np.nan)
     sources = (P.data, A.data, qp.q, qp.l, qp.u, lb, ub)
     matrices = (P.indptr, P.indices, P.data, A.indptr, A.indices, A.data, qp.q, qp.l, qp.u, lb, ub)
-    route, code = guess_step(handles, sources, matrices, x)
+    if packed:
+        route, code = _packed_guess_step()(pack(handles, HANDLES).words, sources, matrices, x)
+    else:
+        route, code = guess_step(handles, sources, matrices, x)
     return route, code, x
 
 
+@functools.cache
+def _packed_guess_step() -> Any:
+    """:func:`~solvers.hpipm_held.guess_step` on the handles unpacked from their words (compiled once)."""
+    from numba import njit
+
+    from solvers.hpipm_handles import HANDLES
+    from solvers.hpipm_held import guess_step
+    from solvers.packing import unpacker
+
+    unpack = unpacker(HANDLES)
+
+    @njit
+    def call(words: Any, sources: Any, matrices: Any, x: Any) -> Any:
+        return guess_step(unpack(words), sources, matrices, x)
+
+    return call
+
+
+@pytest.mark.parametrize("packed", [False, True], ids=["tuple", "packed"])
 @pytest.mark.parametrize("name", HPIPM)
-def test_the_compiled_guess_answers_as_resolve(name: str) -> None:
+def test_the_compiled_guess_answers_as_resolve(name: str, packed: bool) -> None:
     """Over QPs that the guess answers with none held, with one to three held, and that go to the
     interior point: ``guess_step`` then ``guess_solved`` or ``guess_answer`` give resolve's answer
     bit for bit (``x``, status, iterations, message) and count the update as resolve does; the
-    route without a guess gives the interior point's answer."""
+    route without a guess gives the interior point's answer. The same with the handles packed
+    (their stage sizes and general rows differ from QP to QP; the template is one)."""
     from solvers.hpipm_kernels import GUESSED, NO_GUESS
 
     routes: Counter[int] = Counter()
@@ -60,7 +90,7 @@ def test_the_compiled_guess_answers_as_resolve(name: str) -> None:
         usual.solve(base)
         handles = compiled.guess_handles(qp.structure, qp.P)
         assert handles is not None
-        route, code, x = _call(handles, qp)
+        route, code, x = _call(handles, qp, packed)
         expected = usual.resolve(qp)
         routes[route] += 1
         if route == GUESSED:
@@ -87,7 +117,7 @@ def test_the_compiled_guess_answers_as_resolve(name: str) -> None:
         # the route without a guess (a failed free solve, a refused check): the interior point's answer
         ipm = get_backend(name, settings={"guess": False})
         ipm.solve(base)
-        _call(handles, qp)
+        _call(handles, qp, packed)
         answer = compiled.guess_answer(qp, NO_GUESS, -1, handles)
         assert answer.iterations > 0 and np.array_equal(answer.x, ipm.resolve(qp).x)
     assert kinds["none held"] and kinds["held"] and kinds["interior point"] and not kinds["guessed in Python"], kinds
