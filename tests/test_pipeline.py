@@ -181,7 +181,7 @@ class Routes:
         kernel = compiled.condensed_step
 
         def spy(*args: Any) -> Any:
-            whole = args[-1] == compiled.WHOLE
+            whole = args[-1] & compiled.WHOLE == compiled.WHOLE  # with SHIFTED too
             if whole and before is not None:
                 before(len(self.routes) + 1)
             answer = kernel(*args)

@@ -21,7 +21,7 @@ from .._validation import FloatArray
 from ..kernels import background
 from ..vehicles.frames import NX
 from . import compiled
-from .compiled import WHOLE
+from .compiled import SHIFTED, WHOLE
 from .phases import CONTRACTION
 
 __all__ = ["DERIVATIVES_GIVEN", "OneCallSteps"]
@@ -62,7 +62,7 @@ class OneCallSteps:
 
     # --- 1-4 in one call --------------------------------------------------------------------------
     def daqp_step(
-        self, t: float, x: FloatArray, plan: FloatArray | None, settings: tuple[Any, ...], native: Any
+        self, t: float, x: FloatArray, previous: FloatArray | None, settings: tuple[Any, ...], native: Any
     ) -> tuple[Any, ...]:
         """Prepare, DAQP's update and solve on the backend's workspace, and finish, in one compiled call.
 
@@ -72,8 +72,9 @@ class OneCallSteps:
             The time [s].
         x : ndarray, shape (6,)
             The measured state (finite).
-        plan : ndarray, shape (N, n), optional
-            Thrusts to roll out for the warm start; ``None``: under ``h_sat``.
+        previous : ndarray, shape (N, n), optional
+            The previous step's plan, rolled out a step on for the warm start (the kernel shifts
+            it: :data:`~lmpc_cvx.step.compiled.SHIFTED`); ``None``: under ``h_sat``.
         settings : tuple
             :meth:`settings`.
         native : solvers.daqp_native.DAQPNative
@@ -92,13 +93,14 @@ class OneCallSteps:
         cached = self._daqp
         daqp = cached[1] if cached[0] is native else self._daqp_arguments(native)
         kernel: Any = compiled.condensed_step
+        mode = WHOLE if previous is None else WHOLE | SHIFTED
         answer = kernel(
-            b.block, b.layout, x, b.plan(plan), t, settings, daqp, native.x, out, self._clock, self._timespec, WHOLE
+            b.block, b.layout, x, b.plan(previous), t, settings, daqp, native.x, out, self._clock, self._timespec, mode
         )
         return (*answer, *out)
 
     def hpipm_step(
-        self, t: float, x: FloatArray, plan: FloatArray | None, settings: tuple[Any, ...], hpipm: Any
+        self, t: float, x: FloatArray, previous: FloatArray | None, settings: tuple[Any, ...], hpipm: Any
     ) -> Any:
         """Prepare, the QP's rows, HPIPM's load and active-set guess on the backend's arrays, and finish, in one call.
 
@@ -108,8 +110,9 @@ class OneCallSteps:
             The time [s].
         x : ndarray, shape (6,)
             The measured state (finite).
-        plan : ndarray, shape (N, n), optional
-            Thrusts to roll out for the warm start; ``None``: under ``h_sat``.
+        previous : ndarray, shape (N, n), optional
+            The previous step's plan, rolled out a step on for the warm start (the kernel
+            shifts it); ``None``: under ``h_sat``.
         settings : tuple
             :meth:`settings`.
         hpipm : tuple
@@ -127,12 +130,13 @@ class OneCallSteps:
             self._derivatives(t)
         out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
         kernel: Any = compiled.hpipm_step
-        *answer, rhs = kernel(*self._hpipm_arguments(t, x, plan, settings, hpipm, out))
+        *answer, rhs = kernel(*self._hpipm_arguments(t, x, previous, settings, hpipm, out))
         self._prepared = (bool(settings[CONTRACTION]), rhs)
         return (*answer, *out)
 
-    def _hpipm_arguments(self, t: float, x: Any, plan: Any, settings: Any, hpipm: Any, out: Any) -> tuple[Any, ...]:
-        return (self._hpipm_stable(hpipm).words, x, self.buffers.plan(plan), t, settings, out, self._clock)
+    def _hpipm_arguments(self, t: float, x: Any, previous: Any, settings: Any, hpipm: Any, out: Any) -> tuple[Any, ...]:
+        plan, shift = self.buffers.plan(previous), 0 if previous is None else 1
+        return (self._hpipm_stable(hpipm).words, x, plan, shift, t, settings, out, self._clock)
 
     def _hpipm_stable(self, hpipm: Any) -> Any:
         """The arguments of :func:`~lmpc_cvx.step.compiled.hpipm_step` that do not change, packed.

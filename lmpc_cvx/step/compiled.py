@@ -104,22 +104,30 @@ _F1, _I1, _CSC = array(types.float64), array(types.int64), (array(types.float64)
 HPIPM_STABLE = template(_F1, array(types.int64, 2), template(_I1, *_CSC, *_CSC, *[_F1] * 5), HANDLES, _F1, _I1)
 HPIPM_STABLE_SLOTS = slots(HPIPM_STABLE)
 _unpack_hpipm_stable = unpacker(HPIPM_STABLE)
-#: The parts of a step that :func:`condensed_step` and :func:`sparse_step` make (flags of their ``mode``).
-PREPARE, SOLVE, FINISH = 1, 2, 4
+#: The parts of a step that :func:`condensed_step` and :func:`sparse_step` make (flags of their ``mode``),
+#: and :data:`SHIFTED`: the plan given is the previous step's, rolled out a step on (its row ``j + 1``
+#: at row ``j``, the last one twice), as :meth:`~lmpc_cvx.control.lmpc.LMPC._shifted_guess` shifts it.
+PREPARE, SOLVE, FINISH, SHIFTED = 1, 2, 4, 8
 #: A whole step with DAQP.
 WHOLE = PREPARE | SOLVE | FINISH
 
 
 @njit(**STAGE)
-def _copied(block: Any, layout: Any, x: Any, plan: Any) -> int:
-    """The measured state into ``x_bar_0`` and the plan into the block's ``plan``; the plan's rows."""
+def _copied(block: Any, layout: Any, x: Any, plan: Any, shift: int) -> int:
+    """The measured state into ``x_bar_0`` and the plan into the block's ``plan``; the plan's rows.
+
+    ``shift`` 1: the plan is the previous step's, and its row ``j + 1`` goes to row ``j`` (the
+    last row twice); 0: as given.
+    """
     x_bar = view2(block, layout, X_BAR)
     for i in range(x.shape[0]):
         x_bar[0, i] = x[i]
     rows = view2(block, layout, PLAN)
+    last = plan.shape[0] - 1
     for j in range(plan.shape[0]):
+        k = min(j + shift, last)
         for i in range(plan.shape[1]):
-            rows[j, i] = plan[j, i]
+            rows[j, i] = plan[k, i]
     return plan.shape[0]
 
 
@@ -179,7 +187,8 @@ def condensed_step(
     timespec : ndarray of int64, shape (2,)
         Scratch of the clock.
     mode : int
-        The parts, a sum of :data:`PREPARE`, :data:`SOLVE`, :data:`FINISH` (:data:`WHOLE`: all three).
+        The parts, a sum of :data:`PREPARE`, :data:`SOLVE`, :data:`FINISH` (:data:`WHOLE`: all
+        three), and :data:`SHIFTED` with a plan to roll out a step on.
 
     Returns
     -------
@@ -211,7 +220,7 @@ def condensed_step(
     optimize_size()
     kernels = settings[KERNELS]
     if mode & PREPARE:
-        planned = _copied(block, layout, x, plan)
+        planned = _copied(block, layout, x, plan, 1 if mode & SHIFTED else 0)
         prepared = call_prepare_condensed(
             kernels[PREPARE_KERNEL], block, layout, settings, float(t), planned, clock, timespec
         )
@@ -273,7 +282,7 @@ def sparse_step(
     optimize_size()
     kernels = settings[KERNELS]
     if mode & PREPARE:
-        planned = _copied(block, layout, x, plan)
+        planned = _copied(block, layout, x, plan, 1 if mode & SHIFTED else 0)
         code, rhs = call_prepare_sparse(
             kernels[PREPARE_KERNEL], block, layout, settings, float(t), planned, clock, timespec
         )
@@ -284,7 +293,7 @@ def sparse_step(
 
 
 @njit(**KERNEL, nogil=True)
-def hpipm_step(stable: Any, x: Any, plan: Any, t: float, settings: Any, out: Any, clock: int) -> Any:
+def hpipm_step(stable: Any, x: Any, plan: Any, shift: int, t: float, settings: Any, out: Any, clock: int) -> Any:
     """The sparse form's step with HPIPM's active-set guess: prepare, the QP's rows, HPIPM's load and guess, finish.
 
     ``stable``: the words of :data:`HPIPM_STABLE` (:func:`solvers.packing.pack`), the arguments
@@ -293,7 +302,8 @@ def hpipm_step(stable: Any, x: Any, plan: Any, t: float, settings: Any, out: Any
     ub)`` (``A_data``, ``l`` and ``u`` written, as :meth:`~lmpc_cvx.step.pipeline.Pipeline.qp`
     writes them), the backend's handles (:meth:`solvers.hpipm_handles.GuessHandles.guess_handles`),
     whose :func:`~solvers.hpipm_held.guess_step` loads the QP and guesses ``z``, the QP's
-    solution, and the clock's scratch. The other arguments are :func:`sparse_step`'s.
+    solution, and the clock's scratch. ``shift`` 1: ``plan`` is the previous step's, rolled out a
+    step on (:data:`SHIFTED`). The other arguments are :func:`sparse_step`'s.
 
     Returns
     -------
@@ -318,7 +328,7 @@ def hpipm_step(stable: Any, x: Any, plan: Any, t: float, settings: Any, out: Any
         return NOT_PACKED, 0, 0, 2, 0.0, 0.0, 0.0, 0.0
     block, layout, qp, hpipm, z, timespec = _unpack_hpipm_stable(stable)
     kernels = settings[KERNELS]
-    planned = _copied(block, layout, x, plan)
+    planned = _copied(block, layout, x, plan, shift)
     code, rhs = call_prepare_sparse(
         kernels[PREPARE_KERNEL], block, layout, settings, float(t), planned, clock, timespec
     )

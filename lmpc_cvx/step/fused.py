@@ -35,7 +35,7 @@ _GUESSED = (Status.OPTIMAL.value, "SUCCESS (active-set guess)")
 
 
 def daqp_step(
-    runner: Runner, t: float, x: FloatArray, guess: FloatArray | None, start: float
+    runner: Runner, t: float, x: FloatArray, previous: FloatArray | None, start: float
 ) -> tuple[FloatArray, StepRecord] | None:
     """The step in one compiled call when the backend gives DAQP's handles; ``None``: take the loop.
 
@@ -47,8 +47,10 @@ def daqp_step(
         The time [s].
     x : ndarray, shape (6,)
         The measured state (finite).
-    guess : ndarray, shape (N, n), optional
-        Thrusts to roll out for the warm start; ``None``: under ``h_sat``.
+    previous : ndarray, shape (N, n), optional
+        The previous step's plan, rolled out a step on for the warm start (shifted in the
+        compiled call, as :meth:`~lmpc_cvx.control.lmpc.LMPC._shifted_guess` shifts it); ``None``:
+        under ``h_sat``.
     start : float
         :func:`time.perf_counter` at the step's start.
 
@@ -67,7 +69,7 @@ def daqp_step(
         return None
     settings = p.settings(c.builder.scale, on, c.auxiliary == "saturated")
     route, flag, iterations, code, violation, scale, objective, thrusts, states, thrust = p.daqp_step(
-        t, x, guess, settings, native
+        t, x, previous, settings, native
     )
     if route == compiled.NOT_PREPARED or route == compiled.NOT_UPDATED:
         return None  # nothing solved: the loop takes the step (and meets the same condition)
@@ -79,7 +81,7 @@ def daqp_step(
         if code < 2:  # accepted as the full certification accepts it
             answer = (status, message, iterations, objective)
             return _record(
-                runner, t, guess, answer, thrusts, states, (code, violation, scale, thrust), phases, start, t4
+                runner, t, previous, answer, thrusts, states, (code, violation, scale, thrust), phases, start, t4
             )
         outcome = Outcome(status=status, message=message, iterations=iterations)
         runner._accepted(outcome, thrusts, states, objective)
@@ -91,12 +93,12 @@ def daqp_step(
         )
         outcome = runner._answered(answer, qp.n, settings)
     outcome.subproblems = 1
-    outcome.warm_started = guess is not None
+    outcome.warm_started = previous is not None
     return runner._end(t, outcome, phases, start)
 
 
 def hpipm_step(
-    runner: Runner, t: float, x: FloatArray, guess: FloatArray | None, start: float
+    runner: Runner, t: float, x: FloatArray, previous: FloatArray | None, start: float
 ) -> tuple[FloatArray, StepRecord] | None:
     """The step in one compiled call when the backend gives HPIPM's guess handles; ``None``: take the loop.
 
@@ -108,8 +110,10 @@ def hpipm_step(
         The time [s].
     x : ndarray, shape (6,)
         The measured state (finite).
-    guess : ndarray, shape (N, n), optional
-        Thrusts to roll out for the warm start; ``None``: under ``h_sat``.
+    previous : ndarray, shape (N, n), optional
+        The previous step's plan, rolled out a step on for the warm start (shifted in the
+        compiled call, as :meth:`~lmpc_cvx.control.lmpc.LMPC._shifted_guess` shifts it); ``None``:
+        under ``h_sat``.
     start : float
         :func:`time.perf_counter` at the step's start.
 
@@ -132,7 +136,7 @@ def hpipm_step(
     if not p.hpipm_ready(x, settings, handles):  # compiled in a second process meanwhile
         return None
     route, flag, held, code, violation, scale, objective, thrusts, states, thrust = p.hpipm_step(
-        t, x, guess, settings, handles
+        t, x, previous, settings, handles
     )
     if route == compiled.NOT_PREPARED or route == compiled.NOT_PACKED:
         return None  # nothing solved: the loop takes the step (and meets the same condition)
@@ -143,7 +147,7 @@ def hpipm_step(
         if code < 2:  # accepted as the full certification accepts it
             answer = (*_GUESSED, 0, objective)
             return _record(
-                runner, t, guess, answer, thrusts, states, (code, violation, scale, thrust), phases, start, t4
+                runner, t, previous, answer, thrusts, states, (code, violation, scale, thrust), phases, start, t4
             )
         outcome = Outcome(status=_GUESSED[0], message=_GUESSED[1], iterations=0)
         runner._accepted(outcome, thrusts, states, objective)
@@ -161,14 +165,14 @@ def hpipm_step(
         }
         outcome = runner._answered(answer, qp.n, settings)
     outcome.subproblems = 1
-    outcome.warm_started = guess is not None
+    outcome.warm_started = previous is not None
     return runner._end(t, outcome, phases, start)
 
 
 def _record(
     runner: Runner,
     t: float,
-    guess: FloatArray | None,
+    previous: FloatArray | None,
     answer: tuple[Any, ...],
     thrusts: FloatArray,
     states: FloatArray,
@@ -190,6 +194,6 @@ def _record(
     record = c._stepped(
         t, Plan(p.buffers.t.copy(), thrusts, states),
         (status, message, iterations, 1, objective / cost if cost != 1.0 else objective),
-        guess is not None, None, code == 1, violation / max(scale, 1e-300), phases, end - start, end,
+        previous is not None, None, code == 1, violation / max(scale, 1e-300), phases, end - start, end,
     )  # fmt: skip
     return thrust, record

@@ -148,13 +148,14 @@ class Runner:
         if budget is not None and self.costs is None:  # a budget given after construction
             self.costs = calibrate(self)
         start = time.perf_counter()
-        guess = c._shifted_guess() if c.warm_start == "shifted" else None
+        previous = c._previous if c.warm_start == "shifted" else None  # the compiled step shifts it itself
         if c.max_iterations == 1 and budget is None and c.builder.fixed_scale is not None:
-            done = self._compiled_step(t, x, guess, start)
+            done = self._compiled_step(t, x, previous, start)
             if done is None:
-                done = self._usual_step(t, x, guess, start)
+                done = self._usual_step(t, x, c._shifted_guess() if previous is not None else None, start)
             if done is not None:
                 return done
+        guess = c._shifted_guess() if previous is not None else None
         return self._loop(t, x, guess, StepClock(budget, PHASES, start), None if budget is None else self.costs)
 
     def _loop(
@@ -429,12 +430,12 @@ class Runner:
 
     # --- the step in one compiled call (DAQP on the condensed form, HPIPM's guess on the sparse form) ---
     def _compiled_step(
-        self, t: float, x: FloatArray, guess: FloatArray | None, start: float
+        self, t: float, x: FloatArray, previous: FloatArray | None, start: float
     ) -> tuple[FloatArray, StepRecord] | None:
-        """The step in one compiled call (:mod:`lmpc_cvx.step.fused`); ``None``: take the loop."""
+        """The step in one compiled call (:mod:`lmpc_cvx.step.fused`: it shifts the last plan); ``None``: the loop."""
         if self.pipeline.form == "condensed":
-            return fused.daqp_step(self, t, x, guess, start)
-        return fused.hpipm_step(self, t, x, guess, start)
+            return fused.daqp_step(self, t, x, previous, start)
+        return fused.hpipm_step(self, t, x, previous, start)
 
 
 def _library_solve(solver: object) -> bool:
