@@ -42,7 +42,7 @@ class OneCallSteps:
     n: int
     _clock: int
     _timespec: np.ndarray
-    _daqp: tuple[Any, Any]
+    _daqp: tuple[Any, Any]  # (the handles, their arguments of the DAQP step or None)
     _A: Any
     _l: np.ndarray
     _u: np.ndarray
@@ -92,11 +92,11 @@ class OneCallSteps:
         out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
         cached = self._daqp
         daqp = cached[1] if cached[0] is native else self._daqp_arguments(native)
+        if daqp is None:  # its arrays do not pack: nothing done
+            return (compiled.NOT_PACKED, 0, 0, 2, 0.0, 0.0, 0.0, *out)
         kernel: Any = compiled.condensed_step
         mode = WHOLE if previous is None else WHOLE | SHIFTED
-        answer = kernel(
-            b.block, b.layout, x, b.plan(previous), t, settings, daqp, native.x, out, self._clock, self._timespec, mode
-        )
+        answer = kernel(daqp[0].words, daqp[1], x, b.plan(previous), native.x, t, settings, out, self._clock, mode)
         return (*answer, *out)
 
     def hpipm_step(
@@ -210,8 +210,14 @@ class OneCallSteps:
             return True
         return False
 
-    def _daqp_arguments(self, native: Any) -> tuple[Any, ...]:
-        """The backend's DAQP arrays and handles as :func:`~lmpc_cvx.step.compiled.condensed_step` reads them."""
+    def _daqp_arguments(self, native: Any) -> tuple[Any, Any] | None:
+        """The backend's DAQP arrays and handles as :func:`~lmpc_cvx.step.compiled.condensed_step` reads them.
+
+        ``(stable, ldp)``: the block, its layout, DAQP's arrays and handles and the clock's
+        scratch packed (:data:`~lmpc_cvx.step.compiled.CONDENSED_STABLE`), and the least-distance
+        form ``(L, U, y)`` or ``None``; ``None`` where they do not pack (an array of another type).
+        """
+        b = self.buffers
         daqp = (
             *native.arrays,
             native.functions,
@@ -222,7 +228,12 @@ class OneCallSteps:
             native.expected,
             native.result,
             native.lam,
-            (native.L, native.U, native.y) if native.ldp else None,  # None: no least-distance code compiled
         )
-        self._daqp = (native, daqp)
-        return daqp
+        try:
+            stable = packing.pack((b.block, b.layout, daqp, self._timespec), compiled.CONDENSED_STABLE)
+        except InvalidArgumentError:
+            self._daqp = (native, None)
+            return None
+        arguments = (stable, (native.L, native.U, native.y) if native.ldp else None)  # None: no least-distance code
+        self._daqp = (native, arguments)
+        return arguments

@@ -79,6 +79,7 @@ from .phases import (
 __all__ = [
     "BLOCK",
     "BLOCK_NDIM",
+    "CONDENSED_STABLE",
     "DIVERGED",
     "HPIPM_STABLE",
     "LAW_NOT_FINITE",
@@ -104,6 +105,15 @@ _F1, _I1, _CSC = array(types.float64), array(types.int64), (array(types.float64)
 HPIPM_STABLE = template(_F1, array(types.int64, 2), template(_I1, *_CSC, *_CSC, *[_F1] * 5), HANDLES, _F1, _I1)
 HPIPM_STABLE_SLOTS = slots(HPIPM_STABLE)
 _unpack_hpipm_stable = unpacker(HPIPM_STABLE)
+_F2, _U1 = array(types.float64, 2), array(types.uint64)
+#: The arguments of :func:`condensed_step` that do not change between steps, packed: the block, its
+#: layout, DAQP's arrays and handles ``(Hd, fd, Ad, bupper, blower, functions, work, qp, mask,
+#: pointers, expected, result, lam)`` (or :data:`~lmpc_cvx.step.pipeline.NO_DAQP`'s) and the clock's
+#: scratch.
+_DAQP = template(_F2, _F1, _F2, _F1, _F1, _I1, types.int64, types.int64, types.int64, _U1, _U1, _F1, _F1)
+CONDENSED_STABLE = template(_F1, array(types.int64, 2), _DAQP, _I1)
+CONDENSED_STABLE_SLOTS = slots(CONDENSED_STABLE)
+_unpack_condensed_stable = unpacker(CONDENSED_STABLE)
 #: The parts of a step that :func:`condensed_step` and :func:`sparse_step` make (flags of their ``mode``),
 #: and :data:`SHIFTED`: the plan given is the previous step's, rolled out a step on (its row ``j + 1``
 #: at row ``j``, the last one twice), as :meth:`~lmpc_cvx.control.lmpc.LMPC._shifted_guess` shifts it.
@@ -141,51 +151,40 @@ def _solution(block: Any, layout: Any, z: Any) -> None:
 
 @njit(**KERNEL, nogil=True)
 def condensed_step(
-    block: Any,
-    layout: Any,
-    x: Any,
-    plan: Any,
-    t: float,
-    settings: Any,
-    daqp: Any,
-    z: Any,
-    out: Any,
-    clock: int,
-    timespec: Any,
-    mode: int,
+    stable: Any, ldp: Any, x: Any, plan: Any, z: Any, t: float, settings: Any, out: Any, clock: int, mode: int
 ) -> Any:
     """The condensed form's step, or the parts of it that ``mode`` names: prepare, DAQP's solve, finish.
 
     Parameters
     ----------
-    block, layout : ndarray
-        The step's arrays and their layout (:func:`records`).
+    stable : ndarray of int64
+        The words of :data:`CONDENSED_STABLE` (:func:`solvers.packing.pack`), the arguments that
+        do not change from step to step, unpacked here: the step's arrays and their layout
+        (:func:`records`); with :data:`SOLVE` the backend's DAQP arrays ``(Hd, fd, Ad, bupper,
+        blower)`` (``bupper = [ub; u]``, ``blower = [lb; l]``), :class:`solvers.daqp_native.DAQPNative`'s
+        handles ``(functions, work, qp, mask, pointers, expected, result)`` and DAQP's dual answer
+        ``lam``, otherwise :data:`~lmpc_cvx.step.pipeline.NO_DAQP`'s (of the same types); the
+        clock's scratch (``int64``, shape (2,)).
+    ldp : tuple or None
+        The least-distance form, ``(L, U, y)``: with it DAQP's problem is the QP in ``y = R z``
+        (:mod:`solvers.ldp`), ``Hd`` the identity, and DAQP's answer ``y`` gives ``z = U y``;
+        ``None`` compiles no least-distance code.
     x : ndarray, shape (6,)
         The measured state.
     plan : ndarray, shape (N, n) or (0, n)
         Thrusts to roll out for the warm start; empty: under ``h_sat``.
+    z : ndarray, shape (nN,)
+        The QP's solution ``w = (w_0, .., w_{N-1})``: given to :data:`FINISH` alone, out with
+        :data:`SOLVE` (DAQP's primal answer).
     t : float
         The time [s]: ``t + offsets`` are the horizon's times.
     settings : tuple
         The fields of :class:`Settings`, in order (the prepare multiplies the Hessian and the
         gradient by its ``scale``).
-    daqp : tuple
-        With :data:`SOLVE`: the backend's DAQP arrays ``(Hd, fd, Ad, bupper, blower)``
-        (``bupper = [ub; u]``, ``blower = [lb; l]``), :class:`solvers.daqp_native.DAQPNative`'s
-        handles ``(functions, work, qp, mask, pointers, expected, result)``, DAQP's dual answer
-        ``lam`` and the least-distance form, ``(L, U, y)`` or ``None``: with it DAQP's problem is
-        the QP in ``y = R z`` (:mod:`solvers.ldp`), ``Hd`` the identity, and DAQP's answer ``y``
-        gives ``z = U y``; ``None`` compiles no least-distance code. Otherwise
-        :data:`~lmpc_cvx.step.pipeline.NO_DAQP` (of the same types).
-    z : ndarray, shape (nN,)
-        The QP's solution ``w = (w_0, .., w_{N-1})``: given to :data:`FINISH` alone, out with
-        :data:`SOLVE` (DAQP's primal answer).
     out : tuple of ndarray
         The fields of :class:`~lmpc_cvx.kernels.records.Answer`: out, the plan and the first thrust.
     clock : int
         :func:`solvers.native.clock` (0: no phase times).
-    timespec : ndarray of int64, shape (2,)
-        Scratch of the clock.
     mode : int
         The parts, a sum of :data:`PREPARE`, :data:`SOLVE`, :data:`FINISH` (:data:`WHOLE`: all
         three), and :data:`SHIFTED` with a plan to roll out a step on.
@@ -197,7 +196,8 @@ def condensed_step(
         the prepare's code), :data:`NOT_UPDATED` (prepared, not solved: DAQP's problem no longer
         points at the backend's arrays, or the least-distance form does not apply),
         :data:`UNUSUAL` (solved; the answer is not a usable finite one), :data:`UPDATE_FAILED`
-        (DAQP's update failed; nothing solved).
+        (DAQP's update failed; nothing solved), :data:`NOT_PACKED` (``stable`` is not of
+        :data:`CONDENSED_STABLE`: nothing done).
     flag, iterations : int
         The prepare's code (:data:`READY`, or why there is nothing to solve: :data:`LAW_NOT_FINITE`,
         :data:`SLOW_REFERENCE`, :data:`DIVERGED`, :data:`NON_FINITE`) without :data:`SOLVE`;
@@ -218,6 +218,9 @@ def condensed_step(
     :func:`time.perf_counter`'s time base].
     """
     optimize_size()
+    if stable.shape[0] != CONDENSED_STABLE_SLOTS:
+        return NOT_PACKED, 0, 0, 2, 0.0, 0.0, 0.0
+    block, layout, daqp, timespec = _unpack_condensed_stable(stable)
     kernels = settings[KERNELS]
     if mode & PREPARE:
         planned = _copied(block, layout, x, plan, 1 if mode & SHIFTED else 0)
@@ -230,7 +233,7 @@ def condensed_step(
     if mode & SOLVE:
         qp, stamps = read_condensed(block, layout), view1(block, layout, STAMPS)
         route, flag, iterations = _daqp_solve(
-            qp.H, qp.f, read_constraints(block, layout), daqp, daqp[13], z, stamps, clock, timespec
+            qp.H, qp.f, read_constraints(block, layout), daqp, ldp, z, stamps, clock, timespec
         )
         if route != DONE:
             return route, flag, 0, 2, 0.0, 0.0, 0.0
@@ -358,13 +361,13 @@ def _daqp_solve(
 ) -> Any:
     """The backend's update (``[ub; u]``, ``[lb; l]`` and the QP or its least-distance form) and DAQP's solve.
 
-    ``ldp``: ``daqp``'s least-distance form ``(L, U, y)`` or ``None`` (pruned by Numba: no stage).
+    ``ldp``: the least-distance form ``(L, U, y)`` or ``None`` (pruned by Numba: no stage).
     Returns ``(route, flag, iterations)`` with ``route`` :data:`DONE` for an answer to check,
     :data:`NOT_UPDATED` (nothing done: the problem no longer points at the backend's arrays, or
     the least-distance form does not apply) or :data:`UPDATE_FAILED`.
     """
     Arow, l, u, lb, ub = constraints
-    Hd, fd, Ad, bupper, blower, functions, work, qp, mask, pointers, expected, result, lam, _ = daqp
+    Hd, fd, Ad, bupper, blower, functions, work, qp, mask, pointers, expected, result, lam = daqp
     nb = lb.shape[0]
     for i in range(nb):
         bupper[i] = ub[i]

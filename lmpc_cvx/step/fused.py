@@ -71,7 +71,7 @@ def daqp_step(
     route, flag, iterations, code, violation, scale, objective, thrusts, states, thrust = p.daqp_step(
         t, x, previous, settings, native
     )
-    if route == compiled.NOT_PREPARED or route == compiled.NOT_UPDATED:
+    if route == compiled.NOT_PREPARED or route == compiled.NOT_UPDATED or route == compiled.NOT_PACKED:
         return None  # nothing solved: the loop takes the step (and meets the same condition)
     t1, t2, t3, t4, _, updated = p.buffers.stamps.tolist()
     phases = {"warm_start": t1 - start, "linearize": t2 - t1, "build": t3 - t2, "solve": t4 - t3, "certify": 0.0}

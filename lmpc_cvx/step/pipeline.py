@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from solvers import packing
 from solvers.qp import QP, QPStructure
 
 from .._validation import FloatArray
@@ -51,16 +52,15 @@ _TRAJECTORIES: dict[Any, int] = {
     reference_kernels.sine_derivatives: reference_kernels.SINE,
     reference_kernels.figure_eight_derivatives: reference_kernels.FIGURE_EIGHT,
 }
-#: The ``daqp`` argument of :func:`~lmpc_cvx.step.compiled.condensed_step` without DAQP's solve:
-#: empty arrays and zero handles of the types of :meth:`Pipeline._daqp_arguments`, so that every
-#: call is the one compiled kernel.
+#: DAQP's arrays and handles in :func:`~lmpc_cvx.step.compiled.condensed_step`'s packed arguments
+#: without DAQP's solve: empty arrays and zero handles of the types of
+#: :meth:`Pipeline._daqp_arguments` (:data:`~lmpc_cvx.step.compiled.CONDENSED_STABLE`).
 NO_DAQP: tuple[Any, ...] = (
     *(np.zeros((0, 0)), np.zeros(0), np.zeros((0, 0)), np.zeros(0), np.zeros(0)),  # Hd, fd, Ad, bupper, blower
     np.zeros(2, dtype=np.int64),  # functions
     *(0, 0, 0),  # work, qp, mask
     *(np.zeros(5, dtype=np.uint64), np.zeros(5, dtype=np.uint64)),  # pointers, expected
     *(np.zeros(8), np.zeros(0)),  # result, lam
-    None,  # the least-distance form: none
 )
 
 
@@ -141,6 +141,8 @@ class Pipeline(OneCallSteps):
         self._hpipm_compiling: tuple[Any, Any] = (None, None)  # (handles, their compilation)
         if self.form == "condensed":
             self._initial = b.condensed.w_bar
+            #: the condensed kernel's arguments that never change, without DAQP's (prepare, finish)
+            self._stable = packing.pack((b.block, b.layout, NO_DAQP, self._timespec), compiled.CONDENSED_STABLE)
         else:
             assert isinstance(builder, SparseQP)
             nx = horizon * NX
@@ -234,7 +236,7 @@ class Pipeline(OneCallSteps):
         out, z = self._unused
         if self.form == "condensed":
             answer = compiled.condensed_step(
-                b.block, b.layout, x, b.plan(plan), t, settings, NO_DAQP, z, out, self._clock, self._timespec, PREPARE
+                self._stable.words, None, x, b.plan(plan), z, t, settings, out, self._clock, PREPARE
             )
             code = answer[1]
         else:
@@ -388,9 +390,8 @@ class Pipeline(OneCallSteps):
         out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
         x = z  # a state the finish does not read
         if self.form == "condensed":
-            answer = compiled.condensed_step(
-                b.block, b.layout, x, b.plan(None), 0.0, settings, NO_DAQP, z, out, 0, self._timespec, FINISH
-            )[3:]
+            words = self._stable.words
+            answer = compiled.condensed_step(words, None, x, b.plan(None), z, 0.0, settings, out, 0, FINISH)[3:]
         else:
             P = (self._P.data, self._P.indices, self._P.indptr)
             answer = compiled.sparse_step(
