@@ -13,12 +13,22 @@ the value in compiled code from those words, for a type fixed when the caller is
 (the *template*, :func:`template`): its arrays are views without a reference count, so the
 unpacking costs a few loads, and the entry's dispatch one array.
 
-The arrays must outlive the calls: :class:`Packed` holds the value it was packed from, and a
-caller keeps the :class:`Packed` as long as it passes its ``words``.
+The first word is the template's signature (:func:`signature`), and a compiled caller checks
+it and the number of words (:func:`slots`) against the constants it was compiled with before it
+unpacks: Numba's cache keys a kernel on its own source file, so a kernel cached before a
+template changed (in another module) refuses the new words rather than reading them as the old
+ones.
+
+The arrays must outlive the calls: :class:`Packed` holds the value it was packed from (its
+NumPy arrays; the owners of memory that the value holds only as addresses, C structs and
+buffers of a solver, are the caller's to keep), and a caller keeps the :class:`Packed` as long
+as it passes its ``words``. An unpacked array has no owner: compiled code must not return one
+(or a view of one) to Python.
 """
 
 from __future__ import annotations
 
+import hashlib
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -29,7 +39,10 @@ from numba.np.arrayobj import make_array, populate_array
 
 from .errors import InvalidArgumentError
 
-__all__ = ["Packed", "array", "pack", "slots", "template", "unpacker"]
+__all__ = ["Packed", "array", "pack", "signature", "slots", "template", "unpacker"]
+
+#: The version of the words' layout, part of every :func:`signature`.
+FORMAT = "lmpc-cvx/packing/1"
 
 
 class Packed(NamedTuple):
@@ -38,10 +51,11 @@ class Packed(NamedTuple):
     Attributes
     ----------
     words : ndarray of int64
-        The value's integers, floats' bits, booleans, and its arrays' addresses, shapes and
-        strides, depth first.
+        The template's :func:`signature`, then the value's integers, floats' bits, booleans, and
+        its arrays' addresses, shapes and strides, depth first.
     value : tuple
-        The value itself, which holds its arrays (and so the memory the words point to).
+        The value itself, which holds its arrays (and so the memory the words point to; not the
+        memory that it holds only as addresses).
     """
 
     words: np.ndarray
@@ -68,20 +82,34 @@ def _members(ty: Any) -> tuple[Any, ...]:
 
 
 def slots(ty: Any) -> int:
-    """How many words a value of template ``ty`` packs into.
+    """How many words a value of template ``ty`` packs into (its :func:`signature`'s included).
 
     Raises
     ------
     InvalidArgumentError
-        (a ``TypeError``) If ``ty`` has a leaf other than an integer, ``float64``, a boolean or a C-contiguous array.
+        (a ``TypeError``) If ``ty`` has a leaf other than an integer, ``float64``, a boolean or a
+        mutable, aligned, C-contiguous array.
     """
+    return 1 + _words(ty)
+
+
+def _words(ty: Any) -> int:
     if isinstance(ty, types.BaseTuple):
-        return sum(slots(t) for t in _members(ty))
-    if isinstance(ty, types.Array) and ty.layout == "C":
+        return sum(_words(t) for t in _members(ty))
+    if isinstance(ty, types.Array) and ty.layout == "C" and ty.mutable and ty.aligned:
         return 1 + 2 * ty.ndim
     if isinstance(ty, (types.Boolean, types.Integer)) or ty == types.float64:
         return 1
-    raise InvalidArgumentError(f"a template of {ty} cannot be packed (tuples, C-contiguous arrays, int, float64, bool)")
+    raise InvalidArgumentError(
+        f"a template of {ty} cannot be packed (tuples, mutable aligned C-contiguous arrays, int, float64, bool)"
+    )
+
+
+def signature(ty: Any) -> int:
+    """The first word of a value of template ``ty``: 63 bits of the SHA-256 of the template and :data:`FORMAT`."""
+    slots(ty)
+    digest = hashlib.sha256(f"{FORMAT} {ty}".encode()).digest()
+    return int.from_bytes(digest[:8], "little") >> 1
 
 
 def pack(value: Any, ty: Any) -> Packed:
@@ -102,11 +130,11 @@ def pack(value: Any, ty: Any) -> Packed:
     Raises
     ------
     InvalidArgumentError
-        (a ``TypeError``) Naming the place in ``value`` (``value[1][3]``) of a leaf that does not match ``ty``:
-        another kind or length, an array of another dtype or dimension, or one that is not
-        C-contiguous.
+        (a ``TypeError``) Naming the place in ``value`` (``value[1][3]``) of a leaf that does not
+        match ``ty``: another kind or length, an integer out of the template's range, an array
+        of another dtype or dimension, or one that is not C-contiguous, writeable and aligned.
     """
-    words: list[int] = []
+    words = [signature(ty)]
     _flatten(value, ty, words, "value")
     return Packed(np.array(words, dtype=np.int64), value)
 
@@ -118,10 +146,14 @@ def _flatten(value: Any, ty: Any, words: list[int], at: str) -> None:
         for i, (v, t) in enumerate(zip(value, _members(ty))):
             _flatten(v, t, words, f"{at}[{i}]")
     elif isinstance(ty, types.Array):
-        if not isinstance(value, np.ndarray) or value.ndim != ty.ndim or from_dtype(value.dtype) != ty.dtype:
+        if not isinstance(value, np.ndarray) or value.ndim != ty.ndim or _scalar(value.dtype) != ty.dtype:
             raise InvalidArgumentError(f"{at} must be a {ty.ndim}-d array of {ty.dtype}, got {_kind(value)}")
-        if not value.flags.c_contiguous:
-            raise InvalidArgumentError(f"{at} must be C-contiguous (its strides are {value.strides})")
+        flags = value.flags
+        if not (flags.c_contiguous and flags.writeable and flags.aligned):
+            raise InvalidArgumentError(
+                f"{at} must be C-contiguous, writeable and aligned (strides {value.strides}, "
+                f"writeable {flags.writeable}, aligned {flags.aligned})"
+            )
         words.append(int(value.ctypes.data))
         words.extend(int(n) for n in value.shape)
         words.extend(int(s) for s in value.strides)
@@ -132,6 +164,10 @@ def _flatten(value: Any, ty: Any, words: list[int], at: str) -> None:
     elif isinstance(ty, types.Integer):
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
             raise InvalidArgumentError(f"{at} must be an int, got {_kind(value)}")
+        bits, signed = int(getattr(ty, "bitwidth")), bool(getattr(ty, "signed"))  # noqa: B009 (untyped in numba)
+        low, high = (-(2 ** (bits - 1)), 2 ** (bits - 1)) if signed else (0, 2**bits)
+        if not low <= int(value) < min(high, 2**63):
+            raise InvalidArgumentError(f"{at} = {int(value)} is out of the range of {ty} (and of a 64-bit word)")
         words.append(int(value))
     elif ty == types.float64:
         if not isinstance(value, (float, np.floating)):
@@ -139,6 +175,14 @@ def _flatten(value: Any, ty: Any, words: list[int], at: str) -> None:
         words.append(int(np.float64(value).view(np.int64)))
     else:
         raise InvalidArgumentError(f"{at}: a template of {ty} cannot be packed (tuples, arrays, int, float, bool)")
+
+
+def _scalar(dtype: np.dtype) -> Any:
+    """Numba's type of a NumPy dtype, or ``None`` for one it has none of (a byte-swapped one)."""
+    try:
+        return from_dtype(dtype)
+    except Exception:  # numba raises its own NotImplementedError's subclasses for these
+        return None
 
 
 def _kind(value: Any) -> str:
@@ -152,9 +196,10 @@ def _kind(value: Any) -> str:
 def unpacker(ty: Any) -> Any:
     """The intrinsic ``unpack(words)`` that rebuilds a value of template ``ty`` from :func:`pack`'s words.
 
-    The value's arrays are views of the packed arrays' memory (no reference count: the caller
-    keeps the :class:`Packed`). The intrinsic trusts the words: a compiled caller checks that
-    ``words.shape[0] == slots(ty)`` first.
+    The value's arrays are views of the packed arrays' memory (no reference count and no owner:
+    the caller keeps the :class:`Packed`, and returns none of them to Python). The intrinsic
+    trusts the words: a compiled caller checks ``words.shape[0] == slots(ty)`` and
+    ``words[0] == signature(ty)`` first (both constants when it compiles).
 
     Parameters
     ----------
@@ -172,9 +217,9 @@ def unpacker(ty: Any) -> Any:
         if not (isinstance(words, types.Array) and words.ndim == 1 and words.dtype == types.int64):
             return None
 
-        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
             data = make_array(words)(context, builder, value=args[0]).data
-            at = [0]
+            at = [1]  # after the signature
 
             def word() -> Any:
                 value = builder.load(cgutils.gep(builder, data, at[0]))

@@ -113,9 +113,30 @@ def test_arguments_that_do_not_pack_leave_the_steps_to_the_loop(monkeypatch: pyt
     _assert_same_loop(general, lean)
     assert not routes.routes
     monkeypatch.setattr(compiled, "HPIPM_STABLE", original)
-    fused.runner.pipeline._hpipm_packed = (None,) * 5  # packed again (a new Hessian would do it too)
+    fused.runner.pipeline._hpipm_packed = ()  # packed again (a new Hessian would do it too)
     run_scenario(sc, fused, steps=5)
     assert sum(routes.routes.values()) == 4, routes.routes
+
+
+def test_words_of_another_template_are_refused_with_a_warning_and_the_loop_steps(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Words whose signature is not the one the call was compiled for (a call cached before its
+    template changed): the call does nothing (``NOT_PACKED``), the step warns that Numba's cache
+    is stale and takes the loop, and the closed loop is the loop's, bitwise."""
+    from solvers import packing
+
+    routes = Routes(monkeypatch)
+    options = {"backend": "hpipm", "form": "sparse", "horizon": 10}
+    sc, loop = _controller("paper-case1-disturbed", False, **options)
+    _, fused = _controller("paper-case1-disturbed", True, **options)
+    real = packing.signature
+    monkeypatch.setattr(packing, "signature", lambda ty: real(ty) ^ 1)
+    general = run_scenario(sc, loop, steps=10)
+    with pytest.warns(RuntimeWarning, match="empty Numba's cache"):
+        lean = run_scenario(sc, fused, steps=10)
+    _assert_same_loop(general, lean)
+    assert set(routes.routes) == {(compiled.NOT_PACKED, compiled.NOT_PACKED)}, routes.routes
 
 
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])

@@ -230,6 +230,19 @@ def test_the_condensed_daqp_step_is_one_compiled_call(case: str, monkeypatch: py
         assert record.time_s >= sum(record.phases_s.values()) - 1e-9
 
 
+def test_a_condensed_kernel_given_words_of_another_template_raises_what_to_do(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A condensed prepare whose words are not of the template it was compiled for (a kernel cached
+    before the template changed) has no loop to fall back to: it raises, naming the stale cache."""
+    from solvers import packing
+
+    real = packing.signature
+    monkeypatch.setattr(packing, "signature", lambda ty: real(ty) ^ 1)
+    sc = scenario("paper-case1-disturbed")
+    ctrl = LMPC(sc.model, sc.trajectory, "osqp", form="condensed")
+    with pytest.raises(RuntimeError, match="condensed_step was compiled .* empty Numba's cache"):
+        ctrl.control(0.0, sc.x0)
+
+
 @needs_daqp
 def test_an_unusual_daqp_answer_leaves_the_compiled_step_as_the_lean_step_leaves_it(
     monkeypatch: pytest.MonkeyPatch,

@@ -194,6 +194,10 @@ class Buffers:
         Returns
         -------
         ndarray
-            A contiguous float array, or an empty ``(0, n)`` one for ``None``.
+            A contiguous, writeable float array (a copy of a read-only one, so that the kernels
+            are called with the types they were compiled for), or an empty ``(0, n)`` one for ``None``.
         """
-        return self.no_plan if plan is None else np.ascontiguousarray(plan, dtype=float)
+        if plan is None:
+            return self.no_plan
+        plan = np.ascontiguousarray(plan, dtype=float)
+        return plan if plan.flags.writeable else plan.copy()

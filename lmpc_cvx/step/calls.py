@@ -1,8 +1,10 @@
 """The steps of :class:`~lmpc_cvx.step.pipeline.Pipeline` made in one compiled call, on a backend's own arrays.
 
 A mixin of the pipeline: its prepare and finish kernels with DAQP's update and solve between them
-(the condensed form, :func:`~lmpc_cvx.step.compiled.condensed_step` with ``mode=WHOLE``), or with
-HPIPM's load and active-set guess (the sparse form, :func:`~lmpc_cvx.step.compiled.hpipm_step`).
+(the condensed form, :func:`~lmpc_cvx.step.compiled.condensed_step` with ``mode=WHOLE``, and
+``SHIFTED`` with the previous plan), or with HPIPM's load and active-set guess (the sparse form,
+:func:`~lmpc_cvx.step.compiled.hpipm_step`). The arguments that stay the same from step to step
+are packed once (:mod:`solvers.packing`), and the calls are given their words.
 :mod:`lmpc_cvx.step.fused` takes a step through them.
 """
 
@@ -50,7 +52,7 @@ class OneCallSteps:
     _prepared: tuple[bool, float]
     _z: np.ndarray
     _hpipm_compiling: tuple[Any, Any]
-    _hpipm_packed: tuple[Any, ...] = (None,) * 5  # (handles, P, lb, ub, their Packed)
+    _hpipm_packed: tuple[Any, ...] = ()  # (handles, P and its arrays, A's arrays, lb, ub, their Packed)
 
     def _derivatives(self, t: float) -> None:
         """The trajectory's derivatives into the buffers (the pipeline's)."""
@@ -130,6 +132,8 @@ class OneCallSteps:
             self._derivatives(t)
         out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
         kernel: Any = compiled.hpipm_step
+        if self._hpipm_stable(hpipm) is None:  # its arrays do not pack: nothing done
+            return (compiled.NOT_PACKED, 0, 0, 2, 0.0, 0.0, 0.0, *out)
         *answer, rhs = kernel(*self._hpipm_arguments(t, x, previous, settings, hpipm, out))
         self._prepared = (bool(settings[CONTRACTION]), rhs)
         return (*answer, *out)
@@ -141,23 +145,26 @@ class OneCallSteps:
     def _hpipm_stable(self, hpipm: Any) -> Any:
         """The arguments of :func:`~lmpc_cvx.step.compiled.hpipm_step` that do not change, packed.
 
-        Packed once per handles, Hessian and bounds (:data:`~lmpc_cvx.step.compiled.HPIPM_STABLE`);
-        the :class:`~solvers.packing.Packed` is kept (it holds the arrays its words point to) until
-        one of them changes. ``None`` where they do not pack (an array of other indices, a handle
-        of another type: :meth:`hpipm_ready` then says to take the loop).
+        Packed once per handles, Hessian, constraint matrix (their arrays) and bounds
+        (:data:`~lmpc_cvx.step.compiled.HPIPM_STABLE`); the :class:`~solvers.packing.Packed` is
+        kept (it holds the arrays its words point to) until one of them changes. ``None`` where
+        they do not pack (an array of other indices, a handle of another type: :meth:`hpipm_ready`
+        then says to take the loop).
         """
-        P, builder = self.hessian(), self.builder
-        cached = self._hpipm_packed
-        if cached[0] is hpipm and cached[1] is P and cached[2] is builder._lb and cached[3] is builder._ub:
-            return cached[4]
-        b, A = self.buffers, self._A
+        P, A, builder = self.hessian(), self._A, self.builder
+        key = (hpipm, P, P.data, P.indices, P.indptr, A.data, A.indices, A.indptr, builder._lb, builder._ub)
+        c = self._hpipm_packed
+        if c and c[0] is hpipm and c[1] is P and c[2] is key[2] and c[3] is key[3] and c[4] is key[4]:
+            if c[5] is key[5] and c[6] is key[6] and c[7] is key[7] and c[8] is key[8] and c[9] is key[9]:
+                return c[10]
+        b = self.buffers
         matrices = (self._perm, P.data, P.indices, P.indptr, A.data, A.indices, A.indptr)
         qp = (*matrices, b.q_scaled, self._l, self._u, builder._lb, builder._ub)
         try:
             packed = packing.pack((b.block, b.layout, qp, hpipm, self._z, self._timespec), compiled.HPIPM_STABLE)
         except InvalidArgumentError:
             packed = None
-        self._hpipm_packed = (hpipm, P, builder._lb, builder._ub, packed)
+        self._hpipm_packed = (*key, packed)
         return packed
 
     def hpipm_ready(self, x: FloatArray, settings: tuple[Any, ...], hpipm: Any) -> bool:
@@ -188,7 +195,7 @@ class OneCallSteps:
         if self._hpipm_stable(hpipm) is None:
             return False
         state = self._hpipm_compiling
-        if state[0] is not hpipm:  # new handles: their types, compiled once per process for all pipelines
+        if state[0] is not hpipm:  # new handles: the call's types (the same for any handles, as packed), once a process
             out = (np.empty((self.horizon, self.n)), np.empty((self.horizon + 1, NX)), np.empty(self.n))
             types = tuple(map(numba.typeof, self._hpipm_arguments(0.0, x, None, settings, hpipm, out)))
             entry = _COMPILING.get(types)

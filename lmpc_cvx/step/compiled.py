@@ -40,7 +40,7 @@ from solvers.hpipm_held import guess_step
 from solvers.hpipm_kernels import GUESSED
 from solvers.ldp import least_distance, primal
 from solvers.native import monotonic
-from solvers.packing import array, slots, template, unpacker
+from solvers.packing import array, signature, slots, template, unpacker
 
 from ..kernels import HELPER, KERNEL, STAGE, njit
 from ..kernels.linking import optimize_size
@@ -103,7 +103,7 @@ _F1, _I1, _CSC = array(types.float64), array(types.int64), (array(types.float64)
 #: ``P`` and ``A`` as CSC with 32-bit indices, ``q``, ``l``, ``u``, ``lb``, ``ub``), HPIPM's
 #: handles, the QP's solution and the clock's scratch.
 HPIPM_STABLE = template(_F1, array(types.int64, 2), template(_I1, *_CSC, *_CSC, *[_F1] * 5), HANDLES, _F1, _I1)
-HPIPM_STABLE_SLOTS = slots(HPIPM_STABLE)
+HPIPM_STABLE_SLOTS, HPIPM_STABLE_SIGNATURE = slots(HPIPM_STABLE), signature(HPIPM_STABLE)
 _unpack_hpipm_stable = unpacker(HPIPM_STABLE)
 _F2, _U1 = array(types.float64, 2), array(types.uint64)
 #: The arguments of :func:`condensed_step` that do not change between steps, packed: the block, its
@@ -112,7 +112,7 @@ _F2, _U1 = array(types.float64, 2), array(types.uint64)
 #: scratch.
 _DAQP = template(_F2, _F1, _F2, _F1, _F1, _I1, types.int64, types.int64, types.int64, _U1, _U1, _F1, _F1)
 CONDENSED_STABLE = template(_F1, array(types.int64, 2), _DAQP, _I1)
-CONDENSED_STABLE_SLOTS = slots(CONDENSED_STABLE)
+CONDENSED_STABLE_SLOTS, CONDENSED_STABLE_SIGNATURE = slots(CONDENSED_STABLE), signature(CONDENSED_STABLE)
 _unpack_condensed_stable = unpacker(CONDENSED_STABLE)
 #: The parts of a step that :func:`condensed_step` and :func:`sparse_step` make (flags of their ``mode``),
 #: and :data:`SHIFTED`: the plan given is the previous step's, rolled out a step on (its row ``j + 1``
@@ -120,6 +120,19 @@ _unpack_condensed_stable = unpacker(CONDENSED_STABLE)
 PREPARE, SOLVE, FINISH, SHIFTED = 1, 2, 4, 8
 #: A whole step with DAQP.
 WHOLE = PREPARE | SOLVE | FINISH
+
+
+def stale(kernel: str) -> RuntimeError:
+    """The error of a call that returned :data:`NOT_PACKED`: ``kernel`` was compiled for other packed arguments.
+
+    Numba's cache keys a kernel on its own file, so a kernel cached before a template of
+    :mod:`solvers.packing` changed in another module is still loaded; it refuses the new words.
+    """
+    return RuntimeError(
+        f"lmpc_cvx.step.compiled.{kernel} was compiled (or loaded from Numba's cache) for other packed "
+        "arguments than this version of lmpc_cvx packs: empty Numba's cache (the folder NUMBA_CACHE_DIR "
+        "names, or the __pycache__ folders beside lmpc_cvx's sources) and run again"
+    )
 
 
 @njit(**STAGE)
@@ -172,7 +185,8 @@ def condensed_step(
     x : ndarray, shape (6,)
         The measured state.
     plan : ndarray, shape (N, n) or (0, n)
-        Thrusts to roll out for the warm start; empty: under ``h_sat``.
+        Thrusts to roll out for the warm start (with :data:`SHIFTED`, the previous step's plan,
+        rolled out a step on); empty: under ``h_sat``.
     z : ndarray, shape (nN,)
         The QP's solution ``w = (w_0, .., w_{N-1})``: given to :data:`FINISH` alone, out with
         :data:`SOLVE` (DAQP's primal answer).
@@ -197,7 +211,8 @@ def condensed_step(
         points at the backend's arrays, or the least-distance form does not apply),
         :data:`UNUSUAL` (solved; the answer is not a usable finite one), :data:`UPDATE_FAILED`
         (DAQP's update failed; nothing solved), :data:`NOT_PACKED` (``stable`` is not of
-        :data:`CONDENSED_STABLE`: nothing done).
+        :data:`CONDENSED_STABLE` as this kernel was compiled, e.g. one cached before the
+        template changed: nothing done; ``flag`` is :data:`NOT_PACKED` too, never :data:`READY`).
     flag, iterations : int
         The prepare's code (:data:`READY`, or why there is nothing to solve: :data:`LAW_NOT_FINITE`,
         :data:`SLOW_REFERENCE`, :data:`DIVERGED`, :data:`NON_FINITE`) without :data:`SOLVE`;
@@ -218,8 +233,8 @@ def condensed_step(
     :func:`time.perf_counter`'s time base].
     """
     optimize_size()
-    if stable.shape[0] != CONDENSED_STABLE_SLOTS:
-        return NOT_PACKED, 0, 0, 2, 0.0, 0.0, 0.0
+    if stable.shape[0] != CONDENSED_STABLE_SLOTS or stable[0] != CONDENSED_STABLE_SIGNATURE:  # compiled for others
+        return NOT_PACKED, NOT_PACKED, 0, 2, 0.0, 0.0, 0.0
     block, layout, daqp, timespec = _unpack_condensed_stable(stable)
     kernels = settings[KERNELS]
     if mode & PREPARE:
@@ -313,7 +328,8 @@ def hpipm_step(stable: Any, x: Any, plan: Any, shift: int, t: float, settings: A
     route : int
         :data:`DONE`, :data:`NOT_PREPARED` (``flag`` the prepare's code), :data:`NOT_GUESSED`
         (loaded, not answered: ``flag`` and ``held`` are ``guess_step``'s route and code) or
-        :data:`NOT_PACKED` (``stable`` is not of :data:`HPIPM_STABLE`: nothing done).
+        :data:`NOT_PACKED` (``stable`` is not of :data:`HPIPM_STABLE` as this kernel was
+        compiled: nothing done).
     flag, held : int
         As above (:data:`READY` and 0 when done).
     code, violation, cost_scale, objective
@@ -327,8 +343,8 @@ def hpipm_step(stable: Any, x: Any, plan: Any, shift: int, t: float, settings: A
     prepare's), after the QP's rows, after the guess and after the finish.
     """
     optimize_size()
-    if stable.shape[0] != HPIPM_STABLE_SLOTS:
-        return NOT_PACKED, 0, 0, 2, 0.0, 0.0, 0.0, 0.0
+    if stable.shape[0] != HPIPM_STABLE_SLOTS or stable[0] != HPIPM_STABLE_SIGNATURE:  # compiled for others
+        return NOT_PACKED, NOT_PACKED, 0, 2, 0.0, 0.0, 0.0, 0.0
     block, layout, qp, hpipm, z, timespec = _unpack_hpipm_stable(stable)
     kernels = settings[KERNELS]
     planned = _copied(block, layout, x, plan, shift)

@@ -16,6 +16,7 @@ Each returns ``None`` where nothing was solved: the runner then takes the step i
 from __future__ import annotations
 
 import time
+import warnings
 from typing import TYPE_CHECKING, Any
 
 from solvers.qp import Status
@@ -71,7 +72,10 @@ def daqp_step(
     route, flag, iterations, code, violation, scale, objective, thrusts, states, thrust = p.daqp_step(
         t, x, previous, settings, native
     )
-    if route == compiled.NOT_PREPARED or route == compiled.NOT_UPDATED or route == compiled.NOT_PACKED:
+    if route == compiled.NOT_PACKED:
+        _not_packed(flag)
+        return None
+    if route == compiled.NOT_PREPARED or route == compiled.NOT_UPDATED:
         return None  # nothing solved: the loop takes the step (and meets the same condition)
     t1, t2, t3, t4, _, updated = p.buffers.stamps.tolist()
     phases = {"warm_start": t1 - start, "linearize": t2 - t1, "build": t3 - t2, "solve": t4 - t3, "certify": 0.0}
@@ -138,7 +142,10 @@ def hpipm_step(
     route, flag, held, code, violation, scale, objective, thrusts, states, thrust = p.hpipm_step(
         t, x, previous, settings, handles
     )
-    if route == compiled.NOT_PREPARED or route == compiled.NOT_PACKED:
+    if route == compiled.NOT_PACKED:
+        _not_packed(flag)
+        return None
+    if route == compiled.NOT_PREPARED:
         return None  # nothing solved: the loop takes the step (and meets the same condition)
     t1, t2, t3, t4 = p.buffers.stamps.tolist()[:4]
     if route == compiled.DONE:
@@ -167,6 +174,14 @@ def hpipm_step(
     outcome.subproblems = 1
     outcome.warm_started = previous is not None
     return runner._end(t, outcome, phases, start)
+
+
+def _not_packed(flag: int) -> None:
+    """Nothing solved (the loop takes the step): the arguments did not pack (``flag`` 0), or the call
+    was compiled for other packed arguments (``flag`` :data:`~lmpc_cvx.step.compiled.NOT_PACKED`:
+    warned, with what to do)."""
+    if flag == compiled.NOT_PACKED:
+        warnings.warn(str(compiled.stale("hpipm_step or condensed_step")), RuntimeWarning, stacklevel=4)
 
 
 def _record(

@@ -53,8 +53,8 @@ _TRAJECTORIES: dict[Any, int] = {
     reference_kernels.figure_eight_derivatives: reference_kernels.FIGURE_EIGHT,
 }
 #: DAQP's arrays and handles in :func:`~lmpc_cvx.step.compiled.condensed_step`'s packed arguments
-#: without DAQP's solve: empty arrays and zero handles of the types of
-#: :meth:`Pipeline._daqp_arguments` (:data:`~lmpc_cvx.step.compiled.CONDENSED_STABLE`).
+#: without DAQP's solve (a prepare, a finish): empty arrays and zero handles of the types the
+#: template :data:`~lmpc_cvx.step.compiled.CONDENSED_STABLE` gives them.
 NO_DAQP: tuple[Any, ...] = (
     *(np.zeros((0, 0)), np.zeros(0), np.zeros((0, 0)), np.zeros(0), np.zeros(0)),  # Hd, fd, Ad, bupper, blower
     np.zeros(2, dtype=np.int64),  # functions
@@ -238,6 +238,8 @@ class Pipeline(OneCallSteps):
             answer = compiled.condensed_step(
                 self._stable.words, None, x, b.plan(plan), z, t, settings, out, self._clock, PREPARE
             )
+            if answer[0] == compiled.NOT_PACKED:
+                raise compiled.stale("condensed_step")
             code = answer[1]
         else:
             code, rhs, *_ = compiled.sparse_step(
@@ -391,7 +393,10 @@ class Pipeline(OneCallSteps):
         x = z  # a state the finish does not read
         if self.form == "condensed":
             words = self._stable.words
-            answer = compiled.condensed_step(words, None, x, b.plan(None), z, 0.0, settings, out, 0, FINISH)[3:]
+            answer = compiled.condensed_step(words, None, x, b.plan(None), z, 0.0, settings, out, 0, FINISH)
+            if answer[0] == compiled.NOT_PACKED:
+                raise compiled.stale("condensed_step")
+            answer = answer[3:]
         else:
             P = (self._P.data, self._P.indices, self._P.indptr)
             answer = compiled.sparse_step(

@@ -11,7 +11,7 @@ import pytest
 numba = pytest.importorskip("numba", reason="the packed words are unpacked in compiled code")
 from numba import njit, types  # noqa: E402
 
-from solvers.packing import array, pack, slots, template, unpacker  # noqa: E402
+from solvers.packing import array, pack, signature, slots, template, unpacker  # noqa: E402
 
 TEMPLATE = template(
     array(np.float64),
@@ -99,5 +99,37 @@ def test_a_template_of_another_leaf_is_refused_when_made(leaf: Any) -> None:
 
 def test_slots_count_a_word_per_scalar_and_one_plus_two_per_dimension_per_array() -> None:
     """An array of ``d`` dimensions packs its address, shape and strides: ``1 + 2 d`` words."""
-    assert slots(TEMPLATE) == 3 + 4 + 5 + (3 + 3) + 3
+    assert slots(TEMPLATE) == 1 + 3 + 4 + 5 + (3 + 3) + 3  # the signature first
     assert len(pack(_value(), TEMPLATE).words) == slots(TEMPLATE)
+
+
+def test_the_first_word_is_the_templates_signature() -> None:
+    """The words start with the template's signature, which differs between templates (a kernel
+    compiled for one refuses the other's words) and is a non-negative 63-bit integer."""
+    other = template(array(np.float64), template(types.int64, types.float64, types.boolean, types.float64))
+    words = pack(_value(), TEMPLATE).words
+    assert words[0] == signature(TEMPLATE) != signature(other)
+    assert 0 <= signature(TEMPLATE) < 2**63 and signature(TEMPLATE) == signature(TEMPLATE)
+
+
+def test_arrays_that_compiled_code_could_not_use_as_the_template_types_them_are_refused() -> None:
+    """A read-only array (the template's are writeable), an unaligned one and a byte-swapped one
+    (no Numba type) are refused by name, as are integers out of the template's range."""
+    value = list(_value())
+    readonly = np.linspace(0.0, 1.0, 5)
+    readonly.flags.writeable = False
+    unaligned = np.frombuffer(bytearray(41), dtype=np.float64, count=5, offset=1)
+    swapped = np.zeros(5, dtype=">f8")
+    for bad, message in ((readonly, "writeable False"), (unaligned, "aligned False"), (swapped, "got a 1-d array")):
+        value[0] = bad
+        with pytest.raises(TypeError, match=rf"value\[0\] must be .*{message}"):
+            pack(tuple(value), TEMPLATE)
+    value[0] = np.zeros(5)
+    for wrong in (2**63, -(2**63) - 1):
+        value[4] = (1, 2, wrong)
+        with pytest.raises(TypeError, match=r"value\[4\]\[2\] = .* is out of the range of int64"):
+            pack(tuple(value), TEMPLATE)
+    small = template(types.int32)
+    with pytest.raises(TypeError, match="out of the range of int32"):
+        pack((2**40,), small)
+    assert pack((-(2**31),), small).words[1] == -(2**31)
