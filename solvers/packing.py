@@ -63,15 +63,36 @@ class Packed(NamedTuple):
 
 
 def array(dtype: Any, ndim: int = 1) -> types.Array:
-    """The template of a C-contiguous array of ``dtype`` (a NumPy dtype or Numba type) and ``ndim`` dimensions."""
+    """The template of a C-contiguous array of ``dtype`` and ``ndim`` dimensions.
+
+    Parameters
+    ----------
+    dtype : numpy dtype or numba type
+        The arrays' element type (``np.float64``, ``types.int32``).
+    ndim : int
+        Their number of dimensions.
+
+    Returns
+    -------
+    numba.types.Array
+        Mutable and aligned, as :func:`numba.typeof` types such an array.
+    """
     scalar = dtype if isinstance(dtype, types.Type) else from_dtype(np.dtype(dtype))
     return types.Array(scalar, ndim, "C")
 
 
 def template(*items: Any) -> types.BaseTuple:
-    """The template of a tuple of ``items`` (templates), typed as :func:`numba.typeof` types such a tuple.
+    """The template of a tuple, typed as :func:`numba.typeof` types such a tuple.
 
-    A tuple of items of one type is a ``UniTuple``, any other a ``Tuple``.
+    Parameters
+    ----------
+    *items : numba type
+        The templates of its items: a tuple of items of one type is a ``UniTuple``, any other a
+        ``Tuple``.
+
+    Returns
+    -------
+    numba.types.BaseTuple
     """
     return types.BaseTuple.from_types(items)
 
@@ -83,6 +104,15 @@ def _members(ty: Any) -> tuple[Any, ...]:
 
 def slots(ty: Any) -> int:
     """How many words a value of template ``ty`` packs into (its :func:`signature`'s included).
+
+    Parameters
+    ----------
+    ty : numba type
+        The template.
+
+    Returns
+    -------
+    int
 
     Raises
     ------
@@ -106,7 +136,18 @@ def _words(ty: Any) -> int:
 
 
 def signature(ty: Any) -> int:
-    """The first word of a value of template ``ty``: 63 bits of the SHA-256 of the template and :data:`FORMAT`."""
+    """The first word of a value of template ``ty``: 63 bits of the SHA-256 of the template and :data:`FORMAT`.
+
+    Parameters
+    ----------
+    ty : numba type
+        The template.
+
+    Returns
+    -------
+    int
+        In ``[0, 2**63)``; the same in every process for the same template.
+    """
     slots(ty)
     digest = hashlib.sha256(f"{FORMAT} {ty}".encode()).digest()
     return int.from_bytes(digest[:8], "little") >> 1

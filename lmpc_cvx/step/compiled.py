@@ -127,6 +127,16 @@ def stale(kernel: str) -> RuntimeError:
 
     Numba's cache keys a kernel on its own file, so a kernel cached before a template of
     :mod:`solvers.packing` changed in another module is still loaded; it refuses the new words.
+
+    Parameters
+    ----------
+    kernel : str
+        The kernel's name in this module (``"condensed_step"``).
+
+    Returns
+    -------
+    RuntimeError
+        Naming the kernel, with what to do: empty Numba's cache.
     """
     return RuntimeError(
         f"lmpc_cvx.step.compiled.{kernel} was compiled (or loaded from Numba's cache) for other packed "
