@@ -36,9 +36,9 @@ def _expected_form(backend: str, horizon: int, thrusters: int = 4) -> str:
 
 def test_the_thresholds_fall_between_measured_horizons() -> None:
     """On the Falcon the sparse form takes over at N = 5 for HPIPM, at N = 20 for the other named
-    backends, and the default route at N = 20."""
+    backends, and the default route at N = 15."""
     assert route.SPARSE_FROM == {"hpipm": 4 * 5, "piqp": 4 * 20, "osqp": 4 * 20, "clarabel": 4 * 20}
-    assert route.AUTO_SPARSE_FROM == 4 * 20
+    assert route.AUTO_SPARSE_FROM == 4 * 15
     assert "highs" not in route.SPARSE_BACKENDS and not any(route.is_dense_only(b) for b in route.SPARSE_BACKENDS)
 
 
@@ -52,10 +52,11 @@ def test_a_named_backend_gets_the_form_of_the_rule_at_each_horizon(backend: str,
 
 def test_the_rule_counts_the_condensed_variables() -> None:
     """The vessel's six thrusters make its QPs larger at the same N: the sparse form from N = 14, not 20
-    (from N = 4 for HPIPM, not 5)."""
+    (from N = 4 for HPIPM, not 5), and the default route from N = 10, not 15."""
     assert VESSEL.model.n_thrusters == 6
     assert route.auto_form(13, 6, "osqp") == "condensed" and route.auto_form(14, 6, "osqp") == "sparse"
     assert route.auto_form(3, 6, "hpipm") == "condensed" and route.auto_form(4, 6, "hpipm") == "sparse"
+    assert route.preference(9, 6) == route.SHORT and route.preference(10, 6) == route.LONG  # with none named
     ctrl = LMPC(VESSEL.model, VESSEL.trajectory, "osqp", **{**VESSEL.settings, "horizon": 14})
     assert ctrl.box.n == 6 and ctrl.form == "sparse"
 
@@ -79,7 +80,7 @@ def test_the_rule_skips_backends_that_are_not_installed() -> None:
     assert route.auto_backend(100, 4, ["daqp", "piqp"]) == ("piqp", "sparse")
     assert route.auto_backend(100, 4, ["daqp", "highs"]) == ("daqp", "condensed")
     assert route.auto_backend(4, 4, ["osqp", "hpipm"]) == ("hpipm", "condensed")  # below 20 variables
-    assert route.auto_backend(5, 4, ["osqp", "hpipm"]) == ("hpipm", "sparse")  # below 80 variables, above 20
+    assert route.auto_backend(5, 4, ["osqp", "hpipm"]) == ("hpipm", "sparse")  # below 60 variables, above 20
     with pytest.raises(BackendUnavailableError, match="no QP backend of the LMPC's rule is installed"):
         route.auto_backend(5, 4, [])
 

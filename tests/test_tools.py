@@ -80,7 +80,7 @@ def test_bench_json(tmp_path, capsys) -> None:
     assert entries[4]["fallbacks"] == 0 and entries[4]["iterations"]["median"] >= 1
     for e in entries:
         assert ENTRY_KEYS <= set(e)
-        assert set(e["step_time_s"]) == {"median", "p95", "max", "first"}
+        assert set(e["step_time_s"]) == {"median", "p95", "max", "first", "mean", "p99"}
         assert set(e["mse"]) == {"x", "y", "psi"}
         assert e["step_time_s"]["median"] > 0
         assert e["rounds"] == 2
@@ -101,7 +101,7 @@ def test_bench_json(tmp_path, capsys) -> None:
         assert f"LMPC {backend} solve phase vs bare solver call" in names
     sqp = entries[-1]
     assert "solver_calls" not in sqp and sqp["subproblems"]["mean"] > 1.0 and entries[1]["subproblems"]["max"] == 1
-    assert data["schema"] == "lmpc-cvx/bench/9" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
+    assert data["schema"] == "lmpc-cvx/bench/10" and data["rounds"] == 2 and data["peak_rss_mb"] > 10.0
     assert data["horizons"] is None and data["forms"] is None  # each scenario's own horizon, form="auto"
     assert [e["form"] for e in entries] == [None, "condensed", "condensed", None, None, None, "condensed"]
     assert all(t["horizon"] == 5 for t in data["targets"])
@@ -132,7 +132,7 @@ def test_bench_over_horizons(tmp_path, capsys) -> None:
     out = capsys.readouterr().out
     assert "benchmark on paper-case1-disturbed (N = 3, 6 steps)" in out and "(N = 8, 6 steps)" in out
     data = json.loads(path.read_text())
-    assert data["schema"] == "lmpc-cvx/bench/9" and data["horizons"] == [3, 8]
+    assert data["schema"] == "lmpc-cvx/bench/10" and data["horizons"] == [3, 8]
     assert data["forms"] == ["condensed", "sparse"]
     assert [(r["scenario"], r["horizon"]) for r in data["scenarios"]] == [("paper-case1-disturbed", h) for h in (3, 8)]
     for run in data["scenarios"]:

@@ -18,8 +18,8 @@ this module:
 * :data:`AUTO_SPARSE_FROM`, :data:`SHORT`, :data:`LONG` - with no backend named, the backends
   in order of preference below and from that size, fastest first; the first installed one is
   taken, in the form of :func:`auto_form`. On the Falcon that is DAQP on the condensed form
-  for N < 20 (the paper's N = 5 included) and HPIPM on the sparse form from N = 20 on; on a
-  six-thruster vessel, from N = 14.
+  for N < 15 (the paper's N = 5 included) and HPIPM on the sparse form from N = 15 on; on a
+  six-thruster vessel, from N = 10.
 
 A dense-only solver (a backend whose class sets ``dense_only = True``: DAQP's and ProxQP's) is
 never handed the sparse form:
@@ -58,17 +58,20 @@ SPARSE_FROM: dict[str, int] = {"hpipm": 20, "piqp": 80, "osqp": 80, "clarabel": 
 SPARSE_BACKENDS = tuple(SPARSE_FROM)
 
 #: With no backend named: the size of the condensed QP (``nN``) from which :data:`LONG` is
-#: preferred to :data:`SHORT`. Measured with HPIPM's sparse step in one compiled call
-#: (``bench --horizons 5,10,15,20,25 --backends daqp,hpipm --forms condensed,sparse --no-nmpc``,
-#: 100 steps, 2 rounds): on paper-case1-disturbed, DAQP's condensed step against HPIPM's sparse
-#: one was 90 against 134 us at N = 10, 153 against 140 at N = 15 (60 variables), 216 against 186
-#: at N = 20 (80) and 223 against 148 at N = 25; on supply-vessel-long (n = 6), 71 against 120 at
-#: N = 5, 150 against 116 at N = 10 (60), 193 against 189 at N = 15 (90) and 507 against 210 at
-#: N = 20 (120). The medians cross near 60 variables; HPIPM's 95th percentile (its steps that need
-#: the interior point) was 2-4 times DAQP's there, and from 80 variables on its median was the
-#: lower by 14 % or more, so the rule switches at 80. (With HPIPM's step through the runner's
-#: loop the crossovers lay between 100 and 120 variables; before the guess, at N = 40 on the Falcon.)
-AUTO_SPARSE_FROM = 80
+#: preferred to :data:`SHORT`. Measured with HPIPM's one-call step on its packed arguments
+#: (``bench --horizons 5,8,10,12,15,20 --backends daqp,hpipm --forms condensed,sparse --no-nmpc
+#: --rounds 3``; on supply-vessel-long ``--horizons 5,6,7,8,10,12``; docs/performance.md,
+#: "Choosing the form"): DAQP's condensed step against HPIPM's sparse one, mean and median in
+#: microseconds. On paper-case1-disturbed 30.6/27.1 against 32.5/21.9 at N = 10 (40 variables),
+#: 39.3/35.0 against 35.7/24.3 at N = 12 (48), 56.1/50.9 against 41.0/28.0 at N = 15 (60) and
+#: 100.0/90.0 against 49.4/34.4 at N = 20 (80); on supply-vessel-long (n = 6) 32.7/27.2 against
+#: 35.1/22.5 at N = 7 (42), 46.0/34.9 against 45.0/25.3 at N = 8 (48) and 60.3/50.8 against
+#: 47.7/29.1 at N = 10 (60). HPIPM's median is the lower from 32-36 variables on, its mean (which
+#: carries the steps its interior point solves) from 48, and from 60 on both are lower on both
+#: vehicles by 21 % or more, so the rule switches at 60. (It switched at 80 before the packed
+#: arguments, at 120 while HPIPM's step went through the runner's loop, and at 160 before the
+#: active-set guess.)
+AUTO_SPARSE_FROM = 60
 #: the backends preferred below :data:`AUTO_SPARSE_FROM` variables, fastest first (each in its form
 #: of :func:`auto_form`): DAQP's condensed step was the fastest of every backend and form at N = 5
 #: and 10 on paper-case1-disturbed, then ProxQP's

@@ -2,7 +2,7 @@
 
 All contenders run the same closed loop in one process, one after the other, on one or more
 scenarios; each step's controller time comes from its :class:`~lmpc_cvx.StepRecord`.
-The report gives per-step time in the steady state (median, p95, max over every step after the
+The report gives per-step time in the steady state (median, mean, p95, p99, max over every step after the
 first) and the first step's time apart (it includes JIT compilation or the loading of the
 compiled cache, and the solvers' first setup), the median of each phase, solver iterations,
 fallbacks and the MSE, with ratios to the IPOPT reference and to the backstepping step, and the
@@ -49,14 +49,14 @@ from .summary import _cpu_model, fastest_nmpc, ipopt_entry, peak_rss_mb, summari
 from .targets import evaluate_targets, horizon_targets
 from .turns import run_in_turns
 
-BENCH_SCHEMA = "lmpc-cvx/bench/9"
+BENCH_SCHEMA = "lmpc-cvx/bench/10"
 #: the schemas whose files ``lmpc-cvx bench-table`` reads (bench/4 added the rounds; bench/5 times
 #: each sampled QP right after its predecessor, the layout unchanged; bench/6 times them during
 #: the rounds and adds ``solver_calls.rounds``; bench/7 replays a native backend's whole QP
 #: sequence and adds ``solver_calls.replayed``; bench/8 adds the LMPC's SQP, ``lmpc-sqp``, and
 #: ``subproblems`` to every entry with a solver; bench/9 runs every scenario at each of several
 #: horizons: ``horizons`` at the top, ``horizon`` in every scenario entry and target, ``form`` in
-#: every contender's entry)
+#: every contender's entry; bench/10 adds ``mean`` and ``p99`` to every ``step_time_s``)
 READABLE_SCHEMAS = (
     "lmpc-cvx/bench/3",
     "lmpc-cvx/bench/4",
@@ -64,6 +64,7 @@ READABLE_SCHEMAS = (
     "lmpc-cvx/bench/6",
     "lmpc-cvx/bench/7",
     "lmpc-cvx/bench/8",
+    "lmpc-cvx/bench/9",
     BENCH_SCHEMA,
 )
 #: the scenarios of ``lmpc-cvx bench --scenario all``: both paper cases and the presets' vehicles

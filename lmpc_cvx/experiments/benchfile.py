@@ -14,6 +14,9 @@ from typing import Any
 
 from ..errors import ResultFileError
 
+#: the schemas whose every scenario entry has a ``horizon`` (bench/9 on)
+_WITH_HORIZONS = ("lmpc-cvx/bench/9", "lmpc-cvx/bench/10")
+
 
 class _Check:
     """The checks of one file, each naming the key path it looks at."""
@@ -89,7 +92,7 @@ def check_bench(data: Any, path: str | None = None) -> dict[str, Any]:
         steps = c.key(run, "steps", f"{where}.steps")
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
             c.fail(f"{where}.steps", f"must be an integer >= 1, got {steps!r}")
-        if "horizon" in run or top.get("schema") == "lmpc-cvx/bench/9":  # bench/9 on: every entry has it
+        if "horizon" in run or top.get("schema") in _WITH_HORIZONS:  # bench/9 on: every entry has it
             c.count(c.key(run, "horizon", f"{where}.horizon"), f"{where}.horizon")
         for j, e in enumerate(c.rows(c.key(run, "controllers", f"{where}.controllers"), f"{where}.controllers")):
             _entry(c, c.table(e, f"{where}.controllers[{j}]"), f"{where}.controllers[{j}]")

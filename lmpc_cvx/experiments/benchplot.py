@@ -99,7 +99,7 @@ def plot_horizons(data: dict[str, Any], path: str | Path) -> Path:
     Parameters
     ----------
     data : dict
-        The object of :func:`~lmpc_cvx.experiments.bench.bench` (bench/9, with horizons).
+        The object of :func:`~lmpc_cvx.experiments.bench.bench` (bench/9 on, with horizons).
     path : str or Path
         The PNG file.
 

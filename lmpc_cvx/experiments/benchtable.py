@@ -24,7 +24,7 @@ END = "<!-- speed-table:end -->"
 
 
 #: the schemas whose native backends' QPs were replayed (the whole sequence, in order)
-_REPLAYED = ("lmpc-cvx/bench/7", "lmpc-cvx/bench/8", "lmpc-cvx/bench/9")
+_REPLAYED = ("lmpc-cvx/bench/7", "lmpc-cvx/bench/8", "lmpc-cvx/bench/9", "lmpc-cvx/bench/10")
 
 
 def _how(data: dict[str, Any]) -> str:
@@ -76,7 +76,8 @@ def format_bench(data: dict[str, Any]) -> str:
         The tables.
     """
     head = (
-        f"{'controller':13s} {'backend':15s} {'form':9s} {'median':>8s} {'p95':>8s} {'max':>8s} {'first':>9s} "
+        f"{'controller':13s} {'backend':15s} {'form':9s} {'median':>8s} {'mean':>8s} {'p95':>8s} {'max':>8s} "
+        f"{'first':>9s} "
         f"{'x NMPC':>7s} {'x fNMPC':>7s} "
         f"{'x BSC':>6s} {'warm+lin':>8s} {'build':>6s} {'solve':>6s} {'b.solve':>7s} {'bare':>6s} "
         f"{'iters':>6s} {'fallb':>5s} {'MSE x':>8s} {'MSE y':>8s} {'MSE psi':>8s}"
@@ -95,7 +96,7 @@ def format_bench(data: dict[str, Any]) -> str:
             bare = calls.get("bare") if calls.get("bare") is not None else calls.get("cvxpy_floor")
             lines.append(
                 f"{e['controller']:13s} {_label(e, run['controllers']):15s} {e.get('form') or '-':9s} "
-                f"{st['median'] * 1e6:8.0f} "
+                f"{st['median'] * 1e6:8.0f} {st.get('mean', float('nan')) * 1e6:8.0f} "
                 f"{st['p95'] * 1e6:8.0f} {st['max'] * 1e6:8.0f} {st['first'] * 1e6:9.0f} "
                 f"{speed if speed else float('nan'):7.1f} {e.get('speedup_vs_fastest_nmpc') or float('nan'):7.1f} "
                 f"{e['ratio_to_backstepping']:6.1f} {warm * 1e6:8.0f} {ph.get('build', 0.0) * 1e6:6.0f} "
@@ -114,7 +115,7 @@ def format_bench(data: dict[str, Any]) -> str:
     if across:
         lines.append("")
     lines.append(
-        "median, p95, max: steps after the first; form: the LMPC's QP form; "
+        "median, mean, p95, max: steps after the first; form: the LMPC's QP form; "
         "'first': the first step (compilation, cache load, solver setup); "
         "'x NMPC': speed-up over the IPOPT reference; 'x fNMPC': over the fastest NMPC (any NLP method); "
         "'x BSC': step time over the backstepping step; "

@@ -1,6 +1,6 @@
 """The benchmark over horizons as markdown: step time per contender and N, the targets per N.
 
-A ``bench --horizons`` file (schema bench/9) holds one entry of ``scenarios`` per scenario and
+A ``bench --horizons`` file (schema bench/9 on) holds one entry of ``scenarios`` per scenario and
 horizon. :func:`horizon_table` writes, per scenario, the median step of every contender at
 every horizon, the fastest native LMPC's ratios to the NMPCs and the targets at each horizon;
 ``lmpc-cvx bench-table FILE --readme README.md`` puts it between :data:`START` and :data:`END`
@@ -160,7 +160,7 @@ def horizon_table(data: dict[str, Any]) -> str:
     Parameters
     ----------
     data : dict
-        The object of :func:`~lmpc_cvx.experiments.bench.bench` with ``horizons`` (bench/9).
+        The object of :func:`~lmpc_cvx.experiments.bench.bench` with ``horizons`` (bench/9 on).
 
     Returns
     -------

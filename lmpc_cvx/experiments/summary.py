@@ -2,7 +2,7 @@
 
 :func:`summarize` turns the runs of a contender (the rounds of
 :func:`~lmpc_cvx.experiments.bench.bench`) into its entry of the benchmark JSON: the step
-time in the steady state (median, p95, max over every step after the first) and the first
+time in the steady state (median, mean, p95, p99, max over every step after the first) and the first
 step's time apart, the median of each phase, the solver iterations, the fallbacks and the
 MSE. :func:`peak_rss_mb` and the processor's name describe the machine.
 """
@@ -20,17 +20,19 @@ from ..sim import SimulationResult
 
 
 def _percentiles(values: np.ndarray) -> dict[str, float]:
-    """Steady-state statistics (every step after the first) and the first step apart."""
+    """Steady-state statistics (every step after the first: median, mean, p95, p99, max) and the first step apart."""
     nan = float("nan")
     first = float(values[0]) if values.size else nan
     steady = values[1:] if values.size > 1 else values
     if steady.size == 0:
-        return {"median": nan, "p95": nan, "max": nan, "first": first}
+        return {"median": nan, "p95": nan, "max": nan, "first": first, "mean": nan, "p99": nan}
     return {
         "median": float(np.median(steady)),
         "p95": float(np.percentile(steady, 95)),
         "max": float(np.max(steady)),
         "first": first,
+        "mean": float(np.mean(steady)),
+        "p99": float(np.percentile(steady, 99)),
     }
 
 
