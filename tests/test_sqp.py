@@ -64,9 +64,21 @@ def test_an_iteration_limit_returns_a_better_iterate_and_says_it_did_not_converg
     assert record.solver.merit_decrease > 0.0  # each accepted step decreased the nonlinear cost
 
 
+#: The LMPC route of the closed loop whose states the checks below sample: the one
+#: ``form="auto"`` gave each scenario when the tolerances were measured (DAQP's condensed form,
+#: HPIPM's sparse one on supply-vessel-long). Named, so that the states (and the NLPs solved at
+#: them) do not move with the rule: from 60 condensed variables on it gives HPIPM's sparse form,
+#: so supply-vessel-sine-disturbed (N = 10, six thrusters) has it now, whose closed loop differs
+#: from DAQP's in the solvers' last digits, and at one of its sampled states (step 65) IPOPT
+#: stops at its iteration limit.
+STATES_ROUTE = {"supply-vessel-long": ("hpipm", "sparse")}
+
+
 @cache
 def _states(name: str) -> SimulationResult:
-    return run_scenario(name, "lmpc", steps=100)
+    """100 steps of the scenario's closed loop under the LMPC of :data:`STATES_ROUTE` (default DAQP, condensed)."""
+    backend, form = STATES_ROUTE.get(name, ("daqp", "condensed"))
+    return run_scenario(name, "lmpc", steps=100, backend=backend, form=form)
 
 
 @pytest.mark.parametrize("name", scenario_names())
